@@ -1,0 +1,437 @@
+"""The LAMMPS engine: the only module that drives LAMMPS.
+
+:class:`Engine` wraps one LAMMPS instance as a context manager: it fills the
+templates of ``lammps_inputs/`` (plain LAMMPS script with ``${variables}``),
+runs in chunks, exposes numpy views of the per-sphere state, calls a Python
+force provider through ``fix external`` (``pf/callback``), keeps the LAMMPS
+log in the run folder, and turns LAMMPS failures into
+:class:`~fiberdesign.errors.SimulationUnstable` or
+:class:`~fiberdesign.errors.EngineError`.
+
+:func:`build_fiber_system` sets up the fiber model of a :class:`Scene`: bonds
+from Euler-Bernoulli, Hertz-Mindlin contacts, the pipe walls, the integrator,
+the hook and the automatic time step. Under ``mpiexec -n N`` every rank builds
+the same system and LAMMPS decomposes the domain.
+
+Example
+-------
+>>> with Engine("runs/demo") as engine:                      # doctest: +SKIP
+...     system = build_fiber_system(engine, Scene())
+...     engine.add_fibers(system, [[0.05, 0, 0]], [[1, 0, 0]])
+...     engine.run(1000)
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Callable, Iterable, Protocol
+
+import numpy as np
+
+from . import fibers as fiber_geometry
+from .errors import EngineError, SimulationUnstable
+from .mechanics import BondStiffness
+from .runtime import lammps_module
+from .scene import Scene
+from .timestep import TimestepLimits, automatic_timestep, timestep_limits
+
+TEMPLATE_PACKAGE = "fiberdesign.lammps_inputs"
+_VARIABLE = re.compile(r"\$\{(\w+)\}")
+
+
+class ForceProvider(Protocol):
+    """Hydrodynamic (or any external) forces on the local spheres.
+
+    Called with (N, 3) arrays of positions (m), velocities (m/s) and angular
+    velocities (rad/s) and an (N,) array of radii (m); returns an (N, 3) force
+    array (N) and either None or an (N, 3) torque array (N m).
+    """
+
+    def __call__(self, x: np.ndarray, v: np.ndarray, omega: np.ndarray,
+                 radius: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]: ...
+
+
+def template_text(name: str) -> str:
+    """Text of template ``name`` (e.g. ``"system.lmp"``) from ``lammps_inputs/``."""
+    return resources.files(TEMPLATE_PACKAGE).joinpath(name).read_text()
+
+
+def template_variables(name: str) -> set[str]:
+    """Names of the ``${variables}`` a template uses."""
+    return set(_VARIABLE.findall(template_text(name)))
+
+
+@dataclass
+class FiberSystem:
+    """What :func:`build_fiber_system` set up, for metadata and later commands."""
+
+    scene: Scene
+    timestep: float  # s
+    limits: TimestepLimits
+    bonds: BondStiffness | None
+    hook_every: int
+    walls: bool
+    molecule_file: Path
+    fibers_added: int = 0
+    variables: dict[str, dict[str, float | str]] = field(default_factory=dict)
+
+    def describe_timestep(self) -> str:
+        """One sentence: the step, its ratio to the critical step, and what sets it."""
+        critical = self.limits.critical
+        return (f"the step is {self.timestep:.3g} s, {self.timestep / critical:.3g}x the critical "
+                f"{critical:.3g} s set by {self.limits.controlling}")
+
+    def metadata(self) -> dict:
+        """Time step, its limits and the bond stiffness, for the run metadata."""
+        return {
+            "timestep_s": self.timestep,
+            "timestep_limits_s": self.limits.as_dict(),
+            "timestep_controlling_limit": self.limits.controlling,
+            "timestep_safety": self.timestep / self.limits.critical,
+            "bond_stiffness": None if self.bonds is None else vars(self.bonds),
+            "hook_every": self.hook_every,
+        }
+
+
+class Engine:
+    """One LAMMPS instance, its run folder and its log.
+
+    Parameters
+    ----------
+    folder : path
+        Run folder; created if missing. The LAMMPS log is ``folder/log_name``.
+    log_name : str
+        File name of the LAMMPS log.
+    """
+
+    def __init__(self, folder: str | Path, log_name: str = "log.lammps"):
+        lammps = lammps_module()
+        self.folder = Path(folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.log_path = self.folder / log_name
+        try:
+            self._lmp = lammps.lammps(cmdargs=["-nocite", "-log", str(self.log_path), "-screen", "none"])
+        except Exception as err:
+            raise EngineError(f"LAMMPS could not start: {err}") from err
+        self._provider: ForceProvider | None = None
+        self._provider_every = 1
+        self._needs_setup = True
+        self._closed = False
+        self.system: FiberSystem | None = None
+
+    # ------------------------------------------------------------ lifecycle
+    def __enter__(self) -> "Engine":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Release the LAMMPS instance (the log is flushed and closed)."""
+        if not self._closed:
+            self._closed = True
+            self._lmp.close()
+
+    @property
+    def rank(self) -> int:
+        """MPI rank of this process (0 on a serial run)."""
+        return int(self._lmp.extract_setting("world_rank"))
+
+    @property
+    def nranks(self) -> int:
+        """Number of MPI ranks LAMMPS runs on."""
+        return int(self._lmp.extract_setting("world_size"))
+
+    # -------------------------------------------------------------- commands
+    def command(self, text: str) -> None:
+        """Run one LAMMPS command; failures become fiberdesign errors."""
+        try:
+            self._lmp.command(text)
+        except Exception as err:
+            raise self._translate(err, text) from err
+        if not text.lstrip().startswith(("run", "print", "#")):
+            self._needs_setup = True
+
+    def commands(self, lines: Iterable[str]) -> None:
+        for line in lines:
+            self.command(line)
+
+    def include(self, name: str, **variables) -> None:
+        """Set the template's variables (as LAMMPS string variables) and include it.
+
+        Raises
+        ------
+        EngineError
+            When a variable the template uses is not given.
+        """
+        missing = template_variables(name) - set(variables)
+        if missing:
+            raise EngineError(f"template {name} needs variables {sorted(missing)}")
+        for key, value in variables.items():
+            self.command(f'variable {key} string "{_lammps_value(value)}"')
+        with resources.as_file(resources.files(TEMPLATE_PACKAGE).joinpath(name)) as path:
+            self.command(f"include {path}")
+
+    # ------------------------------------------------------------- hook
+    def set_force_provider(self, provider: ForceProvider | None, every: int = 1) -> None:
+        """Plug ``provider`` into ``fix hook`` (called every ``every`` steps).
+
+        The returned force is held and applied at every step; a returned
+        torque acts on call steps only, so it is scaled by ``every`` (the same
+        angular impulse).
+        """
+        if self.system is None:
+            raise EngineError("build the fiber system before setting a force provider")
+        if every != self.system.hook_every:
+            raise EngineError(f"the hook was built to call every {self.system.hook_every} steps, not {every}")
+        self._provider = provider
+        self._provider_every = every
+        self._lmp.set_fix_external_callback("hook", self._callback if provider else _zero_callback, None)
+
+    def _callback(self, caller, ntimestep, nlocal, tag, x, fext) -> None:
+        numpy = self._lmp.numpy
+        v = numpy.extract_atom("v")[:nlocal]
+        omega = numpy.extract_atom("omega")[:nlocal]
+        radius = numpy.extract_atom("radius")[:nlocal]
+        force, torque = self._provider(x[:nlocal], v, omega, radius)
+        fext[:nlocal] = force
+        if torque is not None:
+            numpy.extract_atom("torque")[:nlocal] += torque * self._provider_every
+
+    # ----------------------------------------------------------------- run
+    def run(self, steps: int, chunk: int = 1000,
+            check: Callable[["Engine"], None] | None = None) -> None:
+        """Advance ``steps`` time steps in chunks of ``chunk``, calling ``check`` after each.
+
+        A chunk is a whole multiple of the hook interval, so newly created
+        atoms get their external force at the next set-up.
+        """
+        every = self.system.hook_every if self.system else 1
+        chunk = max(every, (chunk // every) * every)
+        done = 0
+        while done < steps:
+            n = min(chunk, steps - done)
+            pre = "yes" if self._needs_setup else "no"
+            self.command(f"run {n} pre {pre} post no")
+            self._needs_setup = False
+            done += n
+            if check is not None:
+                check(self)
+
+    # --------------------------------------------------------------- state
+    @property
+    def step(self) -> int:
+        """Current LAMMPS time step."""
+        return int(self._lmp.get_thermo("step"))
+
+    @property
+    def natoms(self) -> int:
+        """Number of spheres in the whole system (all ranks)."""
+        return int(self._lmp.get_natoms())
+
+    def _atom(self, name: str) -> np.ndarray:
+        nlocal = self._lmp.extract_setting("nlocal")
+        array = self._lmp.numpy.extract_atom(name)
+        if array is None:
+            return np.empty((0, 3))
+        return array[:nlocal]
+
+    def positions(self) -> np.ndarray:
+        """(n_local, 3) view of the sphere positions on this rank, m."""
+        return self._atom("x")
+
+    def velocities(self) -> np.ndarray:
+        """(n_local, 3) view of the velocities, m/s."""
+        return self._atom("v")
+
+    def angular_velocities(self) -> np.ndarray:
+        """(n_local, 3) view of the spins, rad/s."""
+        return self._atom("omega")
+
+    def quaternions(self) -> np.ndarray:
+        """(n_local, 4) view of the orientations (w, x, y, z)."""
+        return self._atom("quat")
+
+    def radii(self) -> np.ndarray:
+        """(n_local,) view of the sphere radii, m."""
+        return self._atom("radius")
+
+    def masses(self) -> np.ndarray:
+        """(n_local,) view of the sphere masses, kg."""
+        return self._atom("rmass")
+
+    def ids(self) -> np.ndarray:
+        """(n_local,) view of the atom IDs."""
+        return self._atom("id")
+
+    def fiber_ids(self) -> np.ndarray:
+        """(n_local,) view of the molecule (fiber) IDs."""
+        return self._atom("molecule")
+
+    def diagnostics(self) -> dict[str, float]:
+        """Global kinetic energy (J), rotational energy (J), fastest speed (m/s), atom count."""
+        lmp = self._lmp
+        return {
+            "step": int(lmp.get_thermo("step")),
+            "atoms": int(lmp.get_natoms()),
+            "kinetic_energy": float(lmp.get_thermo("ke")),
+            "rotational_energy": float(lmp.extract_compute("erot", 0, 0)),
+            "max_speed": float(lmp.extract_compute("vmax", 0, 0)),
+        }
+
+    def add_fibers(self, centres, directions) -> int:
+        """Create straight fibers with midpoints ``centres`` (m) along ``directions``; return how many."""
+        system = self._require_system()
+        centres = np.atleast_2d(np.asarray(centres, dtype=float))
+        directions = np.atleast_2d(np.asarray(directions, dtype=float))
+        for centre, direction in zip(centres, directions):
+            angle, axis = fiber_geometry.rotation_to(direction)
+            system.fibers_added += 1
+            self.command(
+                f"create_atoms 0 single {centre[0]:.17g} {centre[1]:.17g} {centre[2]:.17g} "
+                f"mol fiber {system.scene.seed + system.fibers_added} "
+                f"rotate {angle:.17g} {axis[0]:.17g} {axis[1]:.17g} {axis[2]:.17g} units box")
+        return len(centres)
+
+    def _require_system(self) -> FiberSystem:
+        if self.system is None:
+            raise EngineError("build_fiber_system() must come first")
+        return self.system
+
+    # -------------------------------------------------------------- errors
+    def _translate(self, err: Exception, text: str) -> Exception:
+        message = str(err).strip()
+        try:
+            step = int(self._lmp.get_thermo("step"))
+        except Exception:
+            step = -1
+        dt_hint = _timestep_hint(self.system)
+        for pattern, cause, remedy in _UNSTABLE_PATTERNS:
+            if re.search(pattern, message, re.IGNORECASE):
+                return SimulationUnstable(step, f"{cause} (LAMMPS: {message})", remedy + dt_hint,
+                                          str(self.log_path))
+        return EngineError(f"LAMMPS failed on `{text.strip()}`: {message} (log: {self.log_path})")
+
+
+_UNSTABLE_PATTERNS = [
+    (r"lost atoms|out of range atoms|atom.*outside",
+     "spheres were lost (they crossed a wall or left the box within a step)",
+     "reduce the time step (Numerics.timestep_safety)"),
+    (r"bond atoms .* missing|atom missing in bpm bond",
+     "a bond partner was lost (a sphere moved too far within a step)",
+     "reduce the time step (Numerics.timestep_safety)"),
+    (r"bond.*(broke|break|damage)|broken bond",
+     "a bond was strained beyond Numerics.bond_strain_limit",
+     "reduce the time step (Numerics.timestep_safety), or check forces that could tear a fiber"),
+    (r"\bnan\b|not a number|inf\b",
+     "non-finite numbers appeared",
+     "reduce the time step (Numerics.timestep_safety)"),
+]
+
+
+def _timestep_hint(system: FiberSystem | None) -> str:
+    return "" if system is None else "; " + system.describe_timestep()
+
+
+def _lammps_value(value) -> str:
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def _zero_callback(caller, ntimestep, nlocal, tag, x, fext):
+    fext[:nlocal] = 0.0
+
+
+def bond_variables(system_bonds: BondStiffness, strain_limit: float, damping: float = 0.0,
+                   sphere_mass: float = 0.0) -> dict[str, float]:
+    """Variables of ``fiber_bonds.lmp``.
+
+    Critical values encode the stability guard's bond-strain limit eps: the
+    run stops when eps_r/eps + gamma_s/eps + theta_b/(2 eps) + psi_t/(2 eps)
+    reaches 1 (stretch, shear angle, bend and twist angles in rad).
+    ``damping`` is a damping ratio of the axial mode (0 = none).
+    """
+    k = system_bonds
+    eps = strain_limit
+    gn = 2 * damping * math.sqrt(k.axial * sphere_mass / 2) if damping else 0.0
+    gs = 2 * damping * math.sqrt(k.shear * sphere_mass / 2) if damping else 0.0
+    inertia = 0.4 * sphere_mass * (k.rest_length / 2) ** 2
+    gr = 2 * damping * math.sqrt(k.bending * inertia) if damping else 0.0
+    gt = 2 * damping * math.sqrt(k.twist * inertia) if damping else 0.0
+    return {"kr": k.axial, "ks": k.shear, "kt": k.twist, "kb": k.bending,
+            "fr_c": k.axial * eps * k.rest_length, "fs_c": k.shear * eps * k.rest_length,
+            "tt_c": k.twist * 2 * eps, "tb_c": k.bending * 2 * eps,
+            "gn": gn, "gs": gs, "gr": gr, "gt": gt}
+
+
+def build_fiber_system(engine: Engine, scene: Scene, *, walls: bool = True, hook_every: int = 1,
+                       max_speed: float | None = None, viscosity: float | None | str = "scene",
+                       timestep: float | None = None, timestep_multiplier: float = 1.0,
+                       bond_damping: float = 0.0, box_margin: float | None = None) -> FiberSystem:
+    """Set up the fiber model of ``scene`` in ``engine`` (no fibers yet).
+
+    Parameters
+    ----------
+    walls : bool
+        Build the pipe, taper and throat walls.
+    hook_every : int
+        Steps between calls of the force provider.
+    max_speed : float, optional
+        Fastest speed expected (m/s), for the travel limit of the time step;
+        default: the mean fluid speed in the throat times 2 (the laminar peak).
+    viscosity : float, None or "scene"
+        Viscosity for the hydrodynamic limit (Pa s); None in vacuum.
+    timestep : float, optional
+        Force this step (s) instead of the automatic one.
+    timestep_multiplier : float
+        Multiplies the automatic step (stability studies).
+    bond_damping : float
+        Damping ratio of the bond springs (0 for none).
+    """
+    fiber, geometry, numerics = scene.fiber, scene.geometry, scene.numerics
+    if max_speed is None:
+        throat_area = math.pi * geometry.restriction_diameter**2 / 4
+        max_speed = 2 * scene.volumetric_flow_rate / throat_area
+    mu = scene.fluid.viscosity if viscosity == "scene" else viscosity
+    limits = timestep_limits(fiber, mu, max_speed, numerics.contact_softening, contacts=True)
+    dt = timestep if timestep is not None else automatic_timestep(limits, numerics.timestep_safety)
+    dt *= timestep_multiplier
+
+    R = geometry.pipe_diameter / 2
+    margin = box_margin if box_margin is not None else max(fiber.length, 4 * fiber.diameter)
+    engine.include("system.lmp", xlo=-margin, xhi=geometry.length + margin, ylo=-R - margin, yhi=R + margin,
+                   zlo=-R - margin, zhi=R + margin, skin=0.3 * fiber.diameter,
+                   bonds_per_atom=2, specials_per_atom=8,
+                   comm_cutoff=2 * (max(fiber.diameter, fiber.bond_length) + 0.3 * fiber.diameter))
+    bonds = None
+    if fiber.spheres > 1:
+        bonds = BondStiffness.for_fiber(fiber)
+        engine.include("fiber_bonds.lmp", **bond_variables(bonds, numerics.bond_strain_limit, bond_damping,
+                                                           fiber.sphere_mass))
+    else:
+        engine.command("bond_style zero")
+        engine.command("bond_coeff *")
+    engine.include("contacts.lmp", contact_modulus=fiber.contact_modulus * numerics.contact_softening,
+                   restitution=fiber.restitution, poisson=fiber.poisson_ratio, friction=fiber.friction)
+    if walls:
+        engine.include("pipe_walls.lmp", pipe_r=R, throat_r=geometry.restriction_diameter / 2,
+                       taper_x0=geometry.taper_start, throat_x0=geometry.throat_start, outlet_x=geometry.length,
+                       wall_modulus=fiber.contact_modulus * numerics.contact_softening,
+                       wall_restitution=fiber.wall_restitution, poisson=fiber.poisson_ratio,
+                       wall_friction=fiber.wall_friction)
+    molecule_file = engine.folder / "fiber.mol"
+    if engine.rank == 0:
+        molecule_file.write_text(fiber_geometry.molecule_text(fiber))
+    engine.command(f"molecule fiber {molecule_file}")  # LAMMPS reads it on rank 0 and broadcasts
+    engine.include("integrate.lmp", dt=dt, hook_every=hook_every, thermo_every=10000)
+    system = FiberSystem(scene=scene, timestep=dt, limits=limits, bonds=bonds, hook_every=hook_every,
+                         walls=walls, molecule_file=molecule_file)
+    engine.system = system
+    engine._lmp.set_fix_external_callback("hook", _zero_callback, None)
+    return system
+

@@ -1,0 +1,59 @@
+"""Exceptions of fiberdesign.
+
+All errors derive from :class:`FiberDesignError`, so a caller can catch the
+project's failures without catching programming errors.
+"""
+
+from __future__ import annotations
+
+
+class FiberDesignError(Exception):
+    """Base class of every error raised on purpose by fiberdesign."""
+
+
+class InputError(FiberDesignError, ValueError):
+    """A scene, option or file value breaks a constraint.
+
+    The message follows one template, ``"<Class>.<field> must be
+    <constraint>; got <value>"``, and is raised before any engine starts.
+    """
+
+    def __init__(self, where: str, constraint: str, value: object, hint: str = ""):
+        self.where = where
+        self.constraint = constraint
+        self.value = value
+        message = f"{where} must be {constraint}; got {value!r}"
+        if hint:
+            message += f" ({hint})"
+        super().__init__(message)
+
+
+class EngineError(FiberDesignError, RuntimeError):
+    """The simulation engine (LAMMPS) is missing, cannot start, or failed.
+
+    The message says why and what to install or where the log is.
+    """
+
+
+class SimulationUnstable(FiberDesignError, RuntimeError):
+    """A run became numerically unstable and was stopped.
+
+    Attributes
+    ----------
+    step : int
+        Time step (LAMMPS step counter) at or before which it was detected.
+    cause : str
+        What was seen (NaN positions, runaway kinetic energy, bond strain...).
+    remedy : str
+        The change most likely to cure it.
+    """
+
+    def __init__(self, step: int, cause: str, remedy: str, log_path: str | None = None):
+        self.step = step
+        self.cause = cause
+        self.remedy = remedy
+        self.log_path = log_path
+        message = f"simulation unstable at step {step}: {cause}. Remedy: {remedy}"
+        if log_path:
+            message += f" (LAMMPS log: {log_path})"
+        super().__init__(message)

@@ -1,0 +1,380 @@
+"""The scene model: what is simulated, as frozen dataclasses in SI units.
+
+A :class:`Scene` holds a :class:`Fiber`, a :class:`Fluid`, a
+:class:`Geometry`, an :class:`Operation`, :class:`Numerics` and a seed. Every
+quantity is a float in SI inside; any field also accepts a string with a field
+unit (``Fluid(viscosity="60 cP")``), converted once by :mod:`fiberdesign.units`.
+Every field is validated in ``__post_init__``; a bad value raises
+:class:`~fiberdesign.errors.InputError` naming the field, the constraint and the
+value, before any engine starts.
+
+Defaults are the paper's Table 4 set-up (fluid 923 kg/m³ and 60 cP, 1 kg/s,
+fibers 1400 kg/m³ and 1.5 cm long, spheres of 1.6 mm, E = 3.7 MPa, loading
+17 g/L; a 1 in pipe narrowing to 0.25 in, 5.5 in long) with the contact
+parameters of its Table 1. The paper prints densities in "g/L"; they are g/cm³.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import tomllib
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .errors import InputError
+from .units import to_si
+
+INCH = 0.0254  # m
+
+# Random packing limit of rods (Philipse 1996, Langmuir 12, 1127): phi * L/d ~ 5.4
+# for long rods; spheres pack randomly to 0.64.
+RANDOM_PACKING_ROD_CONSTANT = 5.4
+RANDOM_PACKING_SPHERES = 0.64
+
+COUPLING_MODES = ("one-way", "two-way", "auto")
+INJECTION_MODES = ("dispersed", "flocs")
+PRESETS = ("custom",)
+
+
+class FiberModelWarning(UserWarning):
+    """A fiber is valid but coarse enough to change its contacts."""  # named presets arrive with the time-vs-error benchmark
+
+
+def quantity(default: float, kind: str, check: str = "positive", doc: str = ""):
+    """A dataclass field holding an SI float of physical ``kind``.
+
+    ``check`` is one of ``positive`` (> 0), ``nonnegative`` (>= 0),
+    ``fraction`` (in (0, 1]), ``unit_interval`` ([0, 1]) or ``poisson`` ((-1, 0.5)).
+    """
+    return field(default=default, metadata={"kind": kind, "check": check, "doc": doc})
+
+
+_CHECKS = {
+    "positive": (lambda v: v > 0, "a finite number > 0"),
+    "nonnegative": (lambda v: v >= 0, "a finite number >= 0"),
+    "fraction": (lambda v: 0 < v <= 1, "a finite number in (0, 1]"),
+    "unit_interval": (lambda v: 0 <= v <= 1, "a finite number in [0, 1]"),
+    "poisson": (lambda v: -1 < v < 0.5, "a finite number in (-1, 0.5)"),
+}
+
+
+def _convert_and_check(obj) -> None:
+    """Convert quantity fields of a frozen dataclass to SI and check them."""
+    cls = type(obj).__name__
+    for f in dataclasses.fields(obj):
+        kind = f.metadata.get("kind")
+        if kind is None:
+            continue
+        where = f"{cls}.{f.name}"
+        value = to_si(getattr(obj, f.name), kind, where)
+        ok, constraint = _CHECKS[f.metadata["check"]]
+        if not (math.isfinite(value) and ok(value)):
+            raise InputError(where, constraint, value)
+        object.__setattr__(obj, f.name, value)
+
+
+def _check_int(obj, name: str, minimum: int) -> None:
+    value = getattr(obj, name)
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise InputError(f"{type(obj).__name__}.{name}", f"an integer >= {minimum}", value)
+
+
+def _check_choice(obj, name: str, choices: tuple[str, ...]) -> None:
+    value = getattr(obj, name)
+    if value not in choices:
+        raise InputError(f"{type(obj).__name__}.{name}", f"one of {', '.join(choices)}", value)
+
+
+@dataclass(frozen=True)
+class Fiber:
+    """A flexible fiber: a chain of ``spheres`` bonded spheres.
+
+    The chain spans ``length`` from end to end: sphere centres are
+    ``(length - diameter) / (spheres - 1)`` apart (a :class:`FiberModelWarning`
+    says when that exceeds two diameters, so that another sphere could slip
+    through the chain). A fiber of one sphere
+    (``length == diameter``) is a particle, a particulate diverter. Its mass is
+    that of a spherocylinder, ``density * (pi d^2/4 (L - d) + pi d^3/6)``,
+    shared equally by its spheres. Bending and stretching stiffness come from
+    ``youngs_modulus`` (Euler-Bernoulli, see :mod:`fiberdesign.mechanics`);
+    contacts use ``contact_modulus`` (Hertz).
+    """
+
+    length: float = quantity(0.015, "length", doc="m, end to end")
+    diameter: float = quantity(1.6e-3, "length", doc="m, sphere and fiber diameter")
+    spheres: int = 10
+    density: float = quantity(1400.0, "density", doc="kg/m^3")
+    youngs_modulus: float = quantity(3.7e6, "pressure", doc="Pa, bending/stretching modulus of the fiber")
+    contact_modulus: float = quantity(100e6, "pressure", doc="Pa, Hertz modulus of the spheres (Table 1)")
+    poisson_ratio: float = quantity(0.35, "dimensionless", "poisson")
+    friction: float = quantity(0.61, "dimensionless", "nonnegative", doc="fiber-fiber static friction")
+    restitution: float = quantity(0.5, "dimensionless", "fraction", doc="fiber-fiber, normal and tangential")
+    wall_friction: float = quantity(0.35, "dimensionless", "nonnegative")
+    wall_restitution: float = quantity(0.01, "dimensionless", "fraction")
+    cohesion: float = quantity(0.0, "surface_energy", "nonnegative", doc="J/m^2, work of cohesion; 0 = off")
+
+    def __post_init__(self):
+        _convert_and_check(self)
+        _check_int(self, "spheres", 1)
+        if self.length < self.diameter * (1 - 1e-12):
+            raise InputError("Fiber.length", f">= Fiber.diameter = {self.diameter:g} m", self.length)
+        if self.spheres == 1 and not math.isclose(self.length, self.diameter, rel_tol=1e-9):
+            raise InputError("Fiber.length", "equal to Fiber.diameter for a one-sphere particle", self.length,
+                             hint="a fiber of one sphere is a particle")
+        if self.spheres > 1:
+            if math.isclose(self.length, self.diameter, rel_tol=1e-9):
+                raise InputError("Fiber.length", f"> Fiber.diameter = {self.diameter:g} m for a chain of "
+                                 f"{self.spheres} spheres", self.length)
+            if self.bond_length > 2 * self.diameter:
+                warnings.warn(f"Fiber: sphere centres are {self.bond_length / self.diameter:.3g} diameters apart "
+                              f"(> 2): another fiber's sphere can pass between them; use spheres >= "
+                              f"{math.ceil((self.length - self.diameter) / (2 * self.diameter)) + 1} for contacts "
+                              "to hold", FiberModelWarning, stacklevel=3)
+
+    @property
+    def bond_length(self) -> float:
+        """Distance between neighbouring sphere centres, m (0 for a particle)."""
+        return 0.0 if self.spheres == 1 else (self.length - self.diameter) / (self.spheres - 1)
+
+    @property
+    def volume(self) -> float:
+        """Spherocylinder volume, m³: pi d²/4 (L - d) + pi d³/6."""
+        d = self.diameter
+        return math.pi * d**2 / 4 * (self.length - d) + math.pi * d**3 / 6
+
+    @property
+    def mass(self) -> float:
+        """Fiber mass, kg."""
+        return self.density * self.volume
+
+    @property
+    def sphere_mass(self) -> float:
+        """Mass of one sphere, kg (the fiber mass shared equally)."""
+        return self.mass / self.spheres
+
+    @property
+    def aspect_ratio(self) -> float:
+        """c = L/d."""
+        return self.length / self.diameter
+
+
+@dataclass(frozen=True)
+class Fluid:
+    """A Newtonian carrier fluid."""
+
+    density: float = quantity(923.0, "density", doc="kg/m^3")
+    viscosity: float = quantity(0.06, "viscosity", doc="Pa s (60 cP)")
+
+    def __post_init__(self):
+        _convert_and_check(self)
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """A pipe along +x that narrows through a linear taper into a throat.
+
+    From the inlet at x = 0: a straight pipe of ``pipe_diameter``, a cone of
+    ``taper_length`` down to ``restriction_diameter``, and a throat of that
+    diameter and ``throat_length`` ending at the outlet x = ``length``.
+    """
+
+    pipe_diameter: float = quantity(1.0 * INCH, "length", doc="m")
+    restriction_diameter: float = quantity(0.25 * INCH, "length", doc="m")
+    length: float = quantity(5.5 * INCH, "length", doc="m, inlet to outlet")
+    taper_length: float = quantity(0.020, "length", doc="m")
+    throat_length: float = quantity(0.010, "length", doc="m")
+
+    def __post_init__(self):
+        _convert_and_check(self)
+        if self.restriction_diameter >= self.pipe_diameter:
+            raise InputError("Geometry.restriction_diameter",
+                             f"< Geometry.pipe_diameter = {self.pipe_diameter:g} m", self.restriction_diameter)
+        if self.taper_length + self.throat_length >= self.length:
+            raise InputError("Geometry.length", "> taper_length + throat_length = "
+                             f"{self.taper_length + self.throat_length:g} m", self.length)
+
+    @property
+    def taper_start(self) -> float:
+        """x where the cone begins, m."""
+        return self.length - self.taper_length - self.throat_length
+
+    @property
+    def throat_start(self) -> float:
+        """x where the throat begins, m."""
+        return self.length - self.throat_length
+
+    @property
+    def volume(self) -> float:
+        """Fluid volume of pipe, cone and throat, m³."""
+        R, r = self.pipe_diameter / 2, self.restriction_diameter / 2
+        cone = math.pi * self.taper_length * (R * R + R * r + r * r) / 3
+        return math.pi * R * R * self.taper_start + cone + math.pi * r * r * self.throat_length
+
+    def radius_at(self, x: float) -> float:
+        """Wall radius at axial position x, m."""
+        R, r = self.pipe_diameter / 2, self.restriction_diameter / 2
+        if x <= self.taper_start:
+            return R
+        if x >= self.throat_start:
+            return r
+        return R + (r - R) * (x - self.taper_start) / self.taper_length
+
+
+@dataclass(frozen=True)
+class Operation:
+    """The pumping schedule: rate, fiber loading and how fibers are injected."""
+
+    mass_flow_rate: float = quantity(1.0, "mass_flow_rate", doc="kg/s of fluid")
+    fiber_loading: float = quantity(17.0, "loading", doc="kg/m^3 = g/L of fiber in the fluid")
+    injection_time: float = quantity(1.0, "time", doc="s of fiber injection")
+    injection_mode: str = "dispersed"
+
+    def __post_init__(self):
+        _convert_and_check(self)
+        _check_choice(self, "injection_mode", INJECTION_MODES)
+
+
+@dataclass(frozen=True)
+class Numerics:
+    """Numerical knobs; they change cost and error, not the physics asked for."""
+
+    timestep_safety: float = quantity(0.15, "dimensionless", "fraction",
+                                      doc="dt = safety * smallest critical step")
+    contact_softening: float = quantity(1.0, "dimensionless", "fraction",
+                                        doc="multiplies Fiber.contact_modulus")
+    coupling: str = "one-way"
+    coupling_interval: int = 100
+    preset: str = "custom"
+    bond_strain_limit: float = quantity(0.5, "dimensionless", "fraction",
+                                        doc="stability guard: largest bond stretch (r - r0)/r0")
+
+    def __post_init__(self):
+        _convert_and_check(self)
+        _check_choice(self, "coupling", COUPLING_MODES)
+        _check_int(self, "coupling_interval", 1)
+        _check_choice(self, "preset", PRESETS)
+
+
+PARTS = {"fiber": Fiber, "fluid": Fluid, "geometry": Geometry, "operation": Operation, "numerics": Numerics}
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Everything one simulation needs, with the seed of its random numbers."""
+
+    fiber: Fiber = field(default_factory=Fiber)
+    fluid: Fluid = field(default_factory=Fluid)
+    geometry: Geometry = field(default_factory=Geometry)
+    operation: Operation = field(default_factory=Operation)
+    numerics: Numerics = field(default_factory=Numerics)
+    seed: int = 12345
+
+    def __post_init__(self):
+        for name, cls in PARTS.items():
+            if not isinstance(getattr(self, name), cls):
+                raise InputError(f"Scene.{name}", f"a {cls.__name__}", getattr(self, name))
+        _check_int(self, "seed", 0)
+        fiber, geometry = self.fiber, self.geometry
+        if fiber.length >= geometry.length:
+            raise InputError("Fiber.length", f"< Geometry.length = {geometry.length:g} m", fiber.length)
+        if fiber.diameter >= geometry.restriction_diameter:
+            raise InputError("Fiber.diameter", "< Geometry.restriction_diameter = "
+                             f"{geometry.restriction_diameter:g} m (spheres must fit the throat)", fiber.diameter)
+        phi = self.fiber_volume_fraction
+        phi_max = self.max_fiber_volume_fraction
+        if phi >= phi_max:
+            raise InputError("Operation.fiber_loading", f"< {phi_max * fiber.density:.4g} kg/m^3, the random "
+                             f"packing limit of these fibers (volume fraction {phi_max:.3g}, Philipse 1996)",
+                             self.operation.fiber_loading)
+
+    @property
+    def fiber_volume_fraction(self) -> float:
+        """phi_f = loading / fiber density (dimensionless)."""
+        return self.operation.fiber_loading / self.fiber.density
+
+    @property
+    def max_fiber_volume_fraction(self) -> float:
+        """Random close packing of the fibers: min(0.64, 5.4 d/L) (Philipse 1996)."""
+        return min(RANDOM_PACKING_SPHERES, RANDOM_PACKING_ROD_CONSTANT / self.fiber.aspect_ratio)
+
+    @property
+    def volumetric_flow_rate(self) -> float:
+        """Q = mass flow rate / fluid density, m³/s."""
+        return self.operation.mass_flow_rate / self.fluid.density
+
+    def replace(self, **parts: Any) -> "Scene":
+        """A copy with whole parts or ``part__field`` values replaced.
+
+        ``scene.replace(fluid__viscosity="1 cP", seed=3)``
+        """
+        direct = {k: v for k, v in parts.items() if "__" not in k}
+        nested: dict[str, dict[str, Any]] = {}
+        for key, value in parts.items():
+            if "__" in key:
+                part, name = key.split("__", 1)
+                nested.setdefault(part, {})[name] = value
+        for part, values in nested.items():
+            if part not in PARTS:
+                raise InputError("Scene", f"a part among {', '.join(PARTS)}", part)
+            base = direct.get(part, getattr(self, part))
+            direct[part] = dataclasses.replace(base, **_checked_keys(PARTS[part], values))
+        return dataclasses.replace(self, **direct)
+
+    # ------------------------------------------------------------------ TOML
+    def to_dict(self) -> dict[str, Any]:
+        """Plain nested dict of SI floats, ints and strings."""
+        out: dict[str, Any] = {"seed": self.seed}
+        for name in PARTS:
+            out[name] = dataclasses.asdict(getattr(self, name))
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "Scene":
+        """Build from a nested dict; values may carry units (``"60 cP"``)."""
+        data = _checked_keys(cls, dict(data))
+        kwargs: dict[str, Any] = {}
+        for name, value in data.items():
+            if name in PARTS:
+                if not isinstance(value, dict):
+                    raise InputError(f"Scene.{name}", "a table of fields", value)
+                kwargs[name] = PARTS[name](**_checked_keys(PARTS[name], value))
+            else:
+                kwargs[name] = value
+        return cls(**kwargs)
+
+    def to_toml(self, path: str | Path) -> Path:
+        """Write the scene to a TOML file in SI units; return its path."""
+        import tomli_w
+
+        path = Path(path)
+        header = ("# fiberdesign scene, SI units: m, kg/m^3, Pa, Pa s, kg/s, s, J/m^2.\n"
+                  "# Any value may instead be written with a unit, e.g. viscosity = \"60 cP\".\n")
+        path.write_text(header + tomli_w.dumps(self.to_dict()))
+        return path
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> "Scene":
+        """Read a scene from a TOML file (unknown keys are refused)."""
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text())
+        except FileNotFoundError:
+            raise InputError("scene file", "an existing file", str(path)) from None
+        except tomllib.TOMLDecodeError as err:
+            raise InputError(f"scene file {path}", "valid TOML", str(err)) from None
+        return cls.from_dict(data)
+
+
+def _checked_keys(cls, values: dict[str, Any]) -> dict[str, Any]:
+    """Refuse keys that are not fields of ``cls``, suggesting the nearest one."""
+    names = [f.name for f in dataclasses.fields(cls)]
+    for key in values:
+        if key not in names:
+            near = difflib.get_close_matches(key, names, n=1)
+            hint = f"did you mean {near[0]!r}?" if near else f"valid keys: {', '.join(names)}"
+            raise InputError(f"{cls.__name__}.{key}", f"a known field ({hint})", values[key])
+    return values

@@ -1,0 +1,60 @@
+"""Stability guard: stop an unstable run within the chunk where it happened.
+
+After every chunk the guard reads global diagnostics (correct on N ranks)
+and raises :class:`~fiberdesign.errors.SimulationUnstable` with the step, the
+cause and a remedy when:
+
+* the kinetic or rotational energy, or the fastest speed, is not finite;
+* a sphere moves faster than ``max_speed`` (runaway: faster than anything the
+  flow or the initial state can explain);
+* kinetic plus rotational energy exceeds ``energy_ceiling`` (energy growing
+  with no source, for runs without external forcing).
+
+Lost atoms and over-strained bonds are caught by LAMMPS itself during the
+chunk (``thermo_modify lost error``; bpm bonds with ``break no``) and
+translated by the engine.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from .errors import SimulationUnstable
+
+
+@dataclass
+class StabilityGuard:
+    """Checks run after each chunk.
+
+    Parameters
+    ----------
+    max_speed : float
+        Largest credible sphere speed, m/s.
+    energy_ceiling : float, optional
+        Largest credible kinetic + rotational energy, J (None: no check).
+    """
+
+    max_speed: float
+    energy_ceiling: float | None = None
+
+    def __call__(self, engine) -> None:
+        d = engine.diagnostics()
+        hint = _hint(engine)
+        values = (d["kinetic_energy"], d["rotational_energy"], d["max_speed"])
+        if not all(math.isfinite(v) for v in values):
+            raise SimulationUnstable(d["step"], "non-finite velocities or energies (NaN or inf)",
+                                     "reduce the time step (Numerics.timestep_safety)" + hint, str(engine.log_path))
+        if d["max_speed"] > self.max_speed:
+            raise SimulationUnstable(d["step"], f"runaway velocity: a sphere moves at {d['max_speed']:.3g} m/s, "
+                                     f"above the credible {self.max_speed:.3g} m/s",
+                                     "reduce the time step (Numerics.timestep_safety)" + hint, str(engine.log_path))
+        energy = d["kinetic_energy"] + d["rotational_energy"]
+        if self.energy_ceiling is not None and energy > self.energy_ceiling:
+            raise SimulationUnstable(d["step"], f"energy grew with no source: kinetic + rotational "
+                                     f"{energy:.3g} J exceeds {self.energy_ceiling:.3g} J",
+                                     "reduce the time step (Numerics.timestep_safety)" + hint, str(engine.log_path))
+
+
+def _hint(engine) -> str:
+    return "" if engine.system is None else "; " + engine.system.describe_timestep()

@@ -1,0 +1,102 @@
+"""Automatic time step: the smallest critical step of the physics, times a safety factor.
+
+Each limit is the largest stable step of one mechanism for velocity Verlet,
+``2 / omega_max``, or a travel limit:
+
+* Rayleigh: dt_R = pi R sqrt(rho / G) / (0.1631 nu + 0.8766), G = E_c / (2 (1 + nu)),
+  with E_c the (softened) contact modulus and rho the sphere's effective density;
+* bond axial: omega² = 4 k_r / m (highest mode of a chain);
+* bond shear: omega² = 4 k_s / m;
+* bond bending and twist: omega² = (4 k_b + k_s L0²) / I_s and 4 k_t / I_s,
+  I_s = (2/5) m a²;
+* hydrodynamic relaxation: explicit drag is stable for dt < 2 tau,
+  tau = m / (3 pi mu d);
+* travel: v_max dt <= d/2 (with the default safety 0.15, a sphere moves at most
+  7.5 % of its diameter a step).
+
+dt = safety * min(limits). Every limit is reported in the run metadata.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+from .mechanics import BondStiffness
+from .scene import Fiber
+
+TRAVEL_FRACTION = 0.5
+
+
+@dataclass(frozen=True)
+class TimestepLimits:
+    """Critical steps, s (``inf`` where a mechanism is absent)."""
+
+    rayleigh: float
+    bond_axial: float
+    bond_shear: float
+    bond_rotation: float
+    hydrodynamic: float
+    travel: float
+
+    @property
+    def critical(self) -> float:
+        """The smallest limit, s."""
+        return min(asdict(self).values())
+
+    @property
+    def controlling(self) -> str:
+        """Name of the smallest limit."""
+        values = asdict(self)
+        return min(values, key=values.get)
+
+    def as_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+
+def rayleigh_step(radius: float, density: float, modulus: float, poisson: float) -> float:
+    """Rayleigh critical step, s: pi R sqrt(rho/G) / (0.1631 nu + 0.8766)."""
+    shear = modulus / (2 * (1 + poisson))
+    return math.pi * radius * math.sqrt(density / shear) / (0.1631 * poisson + 0.8766)
+
+
+def timestep_limits(fiber: Fiber, viscosity: float | None, max_speed: float,
+                    contact_softening: float = 1.0, contacts: bool = True) -> TimestepLimits:
+    """All critical steps of a scene's fibers, s.
+
+    Parameters
+    ----------
+    fiber : Fiber
+    viscosity : float or None
+        Pa s; None for a run in vacuum (no drag limit).
+    max_speed : float
+        Fastest speed expected, m/s (for the travel limit); 0 disables it.
+    contact_softening : float
+        Multiplier of the contact modulus.
+    contacts : bool
+        False when no sphere can touch another or a wall (no Rayleigh limit).
+    """
+    inf = math.inf
+    a = fiber.diameter / 2
+    m = fiber.sphere_mass
+    sphere_volume = 4 / 3 * math.pi * a**3
+    rayleigh = (rayleigh_step(a, m / sphere_volume, fiber.contact_modulus * contact_softening,
+                              fiber.poisson_ratio) if contacts else inf)
+    if fiber.spheres > 1:
+        k = BondStiffness.for_fiber(fiber)
+        inertia = 0.4 * m * a * a
+        axial = 2 / math.sqrt(4 * k.axial / m)
+        shear = 2 / math.sqrt(4 * k.shear / m)
+        rotation = 2 / math.sqrt(max(4 * k.bending + k.shear * k.rest_length**2, 4 * k.twist) / inertia)
+    else:
+        axial = shear = rotation = inf
+    hydro = 2 * m / (3 * math.pi * viscosity * fiber.diameter) if viscosity else inf
+    travel = TRAVEL_FRACTION * fiber.diameter / max_speed if max_speed > 0 else inf
+    return TimestepLimits(rayleigh, axial, shear, rotation, hydro, travel)
+
+
+def automatic_timestep(limits: TimestepLimits, safety: float) -> float:
+    """dt = safety * min(limits), s."""
+    if not math.isfinite(limits.critical):
+        raise ValueError("no finite time-step limit: nothing constrains the step")
+    return safety * limits.critical

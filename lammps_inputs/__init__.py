@@ -1,0 +1,1 @@
+"""LAMMPS input templates (plain LAMMPS script with ${variables}); see README.md here."""
