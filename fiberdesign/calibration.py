@@ -126,7 +126,7 @@ class BendingCalibration:
         ax.legend()
         ax = axes[1]
         for n in sorted({p.spheres for p in self.points}):
-            pts = [p for p in self.points if p.spheres == n]
+            pts = sorted((p for p in self.points if p.spheres == n), key=lambda p: p.target_modulus)
             xs = [p.bond_radius_multiplier if by_multiplier else p.target_modulus / 1e6 for p in pts]
             ax.plot(xs, [100 * p.relative_error for p in pts], "o-", label=f"{n} spheres")
         ax.axhspan(-2, 2, color="0.9", label="±2 %")

@@ -37,7 +37,7 @@ from .errors import EngineError, SimulationUnstable
 from .mechanics import BondStiffness
 from .runtime import lammps_module
 from .scene import Scene
-from .timestep import TimestepLimits, automatic_timestep, timestep_limits
+from .timestep import TimestepLimits, automatic_timestep, limits_for_scene
 
 TEMPLATE_PACKAGE = "fiberdesign.lammps_inputs"
 _VARIABLE = re.compile(r"\$\{(\w+)\}")
@@ -73,7 +73,7 @@ class FiberSystem:
     timestep: float  # s
     limits: TimestepLimits
     bonds: BondStiffness | None
-    hook_every: int
+    hook_every: int  # 0 when built without the hook
     walls: bool
     molecule_file: Path
     fibers_added: int = 0
@@ -177,19 +177,18 @@ class Engine:
             self.command(f"include {path}")
 
     # ------------------------------------------------------------- hook
-    def set_force_provider(self, provider: ForceProvider | None, every: int = 1) -> None:
-        """Plug ``provider`` into ``fix hook`` (called every ``every`` steps).
+    def set_force_provider(self, provider: ForceProvider | None) -> None:
+        """Plug ``provider`` into ``fix hook`` (called every ``system.hook_every`` steps).
 
         The returned force is held and applied at every step; a returned
-        torque acts on call steps only, so it is scaled by ``every`` (the same
-        angular impulse).
+        torque acts on call steps only, so it is scaled by the interval (the
+        same angular impulse). ``None`` unplugs it (zero force).
         """
-        if self.system is None:
-            raise EngineError("build the fiber system before setting a force provider")
-        if every != self.system.hook_every:
-            raise EngineError(f"the hook was built to call every {self.system.hook_every} steps, not {every}")
+        system = self._require_system()
+        if system.hook_every == 0:
+            raise EngineError("this fiber system was built without the hook (build_fiber_system(hook=False))")
         self._provider = provider
-        self._provider_every = every
+        self._provider_every = system.hook_every
         self._lmp.set_fix_external_callback("hook", self._callback if provider else _zero_callback, None)
 
     def _callback(self, caller, ntimestep, nlocal, tag, x, fext) -> None:
@@ -210,7 +209,7 @@ class Engine:
         A chunk is a whole multiple of the hook interval, so newly created
         atoms get their external force at the next set-up.
         """
-        every = self.system.hook_every if self.system else 1
+        every = max(1, self.system.hook_every) if self.system else 1
         chunk = max(every, (chunk // every) * every)
         done = 0
         while done < steps:
@@ -304,7 +303,8 @@ class Engine:
 
     # -------------------------------------------------------------- errors
     def _translate(self, err: Exception, text: str) -> Exception:
-        message = str(err).strip()
+        lines = str(err).strip().splitlines() or ["(no message)"]
+        message = lines[0]  # LAMMPS adds the echoed input line and a caret below
         try:
             step = int(self._lmp.get_thermo("step"))
         except Exception:
@@ -369,7 +369,8 @@ def bond_variables(system_bonds: BondStiffness, strain_limit: float, damping: fl
             "gn": gn, "gs": gs, "gr": gr, "gt": gt}
 
 
-def build_fiber_system(engine: Engine, scene: Scene, *, walls: bool = True, hook_every: int = 1,
+def build_fiber_system(engine: Engine, scene: Scene, *, walls: bool = True, hook: bool = True,
+                       hook_every: int = 1,
                        max_speed: float | None = None, viscosity: float | None | str = "scene",
                        timestep: float | None = None, timestep_multiplier: float = 1.0,
                        bond_damping: float = 0.0, box_margin: float | None = None) -> FiberSystem:
@@ -379,11 +380,13 @@ def build_fiber_system(engine: Engine, scene: Scene, *, walls: bool = True, hook
     ----------
     walls : bool
         Build the pipe, taper and throat walls.
+    hook : bool
+        Build the external-force hook (``fix external``); False gives bare LAMMPS.
     hook_every : int
         Steps between calls of the force provider.
     max_speed : float, optional
         Fastest speed expected (m/s), for the travel limit of the time step;
-        default: the mean fluid speed in the throat times 2 (the laminar peak).
+        default: :func:`fiberdesign.timestep.peak_flow_speed`.
     viscosity : float, None or "scene"
         Viscosity for the hydrodynamic limit (Pa s); None in vacuum.
     timestep : float, optional
@@ -394,11 +397,7 @@ def build_fiber_system(engine: Engine, scene: Scene, *, walls: bool = True, hook
         Damping ratio of the bond springs (0 for none).
     """
     fiber, geometry, numerics = scene.fiber, scene.geometry, scene.numerics
-    if max_speed is None:
-        throat_area = math.pi * geometry.restriction_diameter**2 / 4
-        max_speed = 2 * scene.volumetric_flow_rate / throat_area
-    mu = scene.fluid.viscosity if viscosity == "scene" else viscosity
-    limits = timestep_limits(fiber, mu, max_speed, numerics.contact_softening, contacts=True)
+    limits = limits_for_scene(scene, viscosity=viscosity, max_speed=max_speed)
     dt = timestep if timestep is not None else automatic_timestep(limits, numerics.timestep_safety)
     dt *= timestep_multiplier
 
@@ -428,10 +427,13 @@ def build_fiber_system(engine: Engine, scene: Scene, *, walls: bool = True, hook
     if engine.rank == 0:
         molecule_file.write_text(fiber_geometry.molecule_text(fiber))
     engine.command(f"molecule fiber {molecule_file}")  # LAMMPS reads it on rank 0 and broadcasts
-    engine.include("integrate.lmp", dt=dt, hook_every=hook_every, thermo_every=10000)
-    system = FiberSystem(scene=scene, timestep=dt, limits=limits, bonds=bonds, hook_every=hook_every,
-                         walls=walls, molecule_file=molecule_file)
+    engine.include("integrate.lmp", dt=dt, thermo_every=10000)
+    if hook:
+        engine.include("hook.lmp", hook_every=hook_every)
+    system = FiberSystem(scene=scene, timestep=dt, limits=limits, bonds=bonds,
+                         hook_every=hook_every if hook else 0, walls=walls, molecule_file=molecule_file)
     engine.system = system
-    engine._lmp.set_fix_external_callback("hook", _zero_callback, None)
+    if hook:
+        engine._lmp.set_fix_external_callback("hook", _zero_callback, None)
     return system
 

@@ -23,7 +23,7 @@ import math
 from dataclasses import asdict, dataclass
 
 from .mechanics import BondStiffness
-from .scene import Fiber
+from .scene import Fiber, Scene
 
 TRAVEL_FRACTION = 0.5
 
@@ -100,3 +100,21 @@ def automatic_timestep(limits: TimestepLimits, safety: float) -> float:
     if not math.isfinite(limits.critical):
         raise ValueError("no finite time-step limit: nothing constrains the step")
     return safety * limits.critical
+
+
+def peak_flow_speed(scene: Scene) -> float:
+    """Twice the mean speed in the throat (the laminar centreline), m/s."""
+    throat_area = math.pi * scene.geometry.restriction_diameter**2 / 4
+    return 2 * scene.volumetric_flow_rate / throat_area
+
+
+def limits_for_scene(scene: Scene, *, viscosity: float | None | str = "scene",
+                     max_speed: float | None = None) -> TimestepLimits:
+    """The time-step limits of a scene's fibers in its fluid and flow.
+
+    ``viscosity`` is the scene's unless given (None: vacuum); ``max_speed``
+    defaults to :func:`peak_flow_speed`.
+    """
+    mu = scene.fluid.viscosity if viscosity == "scene" else viscosity
+    speed = peak_flow_speed(scene) if max_speed is None else max_speed
+    return timestep_limits(scene.fiber, mu, speed, scene.numerics.contact_softening, contacts=True)

@@ -1,0 +1,156 @@
+"""The ``fiberdesign`` command line: a thin layer over the Python API.
+
+One subcommand per job; heavy imports happen inside the command; an error is
+one readable line on stderr and a non-zero exit (2 for bad input, 1 for an
+engine failure or an unstable run); ``--json`` prints machine-readable output.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .errors import FiberDesignError, InputError
+
+
+def _moduli(tokens: list[str] | None) -> list[float] | None:
+    """Moduli from the command line: bare numbers are MPa, or give a unit ("500 kPa")."""
+    if tokens is None:
+        return None
+    from .units import to_si
+
+    values = []
+    for token in tokens:
+        try:
+            values.append(float(token) * 1e6)
+        except ValueError:
+            values.append(to_si(token, "pressure", "--moduli"))
+    for value in values:
+        if not value > 0:
+            raise InputError("--moduli", "moduli > 0", value)
+    return values
+
+
+def _positive_ints(tokens: list[str], name: str) -> list[int]:
+    out = []
+    for token in tokens:
+        try:
+            value = int(token)
+        except ValueError:
+            raise InputError(name, "whole numbers", token) from None
+        if value < 1:
+            raise InputError(name, "whole numbers >= 1", value)
+        out.append(value)
+    return out
+
+
+def _floats(tokens: list[str] | None, name: str) -> list[float] | None:
+    if tokens is None:
+        return None
+    try:
+        return [float(t) for t in tokens]
+    except ValueError as err:
+        raise InputError(name, "numbers", str(err).split(": ")[-1]) from None
+
+
+def cmd_calibrate(args) -> int:
+    from .calibration import calibrate_bending
+    from .scene import Scene
+
+    scene = Scene.from_toml(args.scene) if args.scene else Scene()
+    moduli = _moduli(args.moduli)
+    spheres = _positive_ints(args.spheres, "--spheres")
+    multipliers = _floats(args.multipliers, "--multipliers")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+
+    def progress(done, total, point):
+        print(f"[{done}/{total}] {point.spheres} spheres, E target {point.target_modulus / 1e6:.4g} MPa: "
+              f"measured {point.measured_modulus / 1e6:.6g} MPa ({100 * point.relative_error:+.4f} %), "
+              f"{point.steps} steps in {point.wall_time:.2f} s", file=sys.stderr, flush=True)
+
+    result = calibrate_bending(scene.fiber, moduli, spheres=spheres, multipliers=multipliers,
+                               folder=out / "runs", progress=progress)
+    table = result.table()
+    table.to_csv(out / "bending.csv", index=False)
+    result.to_json(out / "bending.json")
+    png = result.plot(out / "bending.png")
+    if args.json:
+        print(json.dumps(result.to_dict(), indent=2))
+    else:
+        print(table.to_string(index=False, float_format=lambda v: f"{v:.6g}"))
+        print(f"\nlargest |E_measured/E_target - 1| = {100 * result.max_abs_error:.4f} %")
+        print(f"wrote {png}, {out / 'bending.csv'}, {out / 'bending.json'} (LAMMPS logs in {out / 'runs'})")
+    return 0
+
+
+def cmd_scene(args) -> int:
+    from .scene import Scene
+    from .timestep import automatic_timestep, limits_for_scene
+
+    if args.action == "new":
+        path = Scene().to_toml(args.path)
+        print(f"wrote the default scene (the paper's Table 4) to {path}")
+        return 0
+    scene = Scene.from_toml(args.path)
+    limits = limits_for_scene(scene)
+    dt = automatic_timestep(limits, scene.numerics.timestep_safety)
+    summary = {"scene": scene.to_dict(), "timestep_s": dt, "timestep_limits_s": limits.as_dict(),
+               "controlling_limit": limits.controlling}
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(f"{args.path}: valid")
+        print(f"automatic time step {dt:.4g} s = {scene.numerics.timestep_safety:g} x {limits.critical:.4g} s "
+              f"({limits.controlling})")
+        for name, value in limits.as_dict().items():
+            print(f"  {name:14s} {value:.4g} s")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
+    parser = argparse.ArgumentParser(prog="fiberdesign", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"fiberdesign {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("calibrate", help="three-point bending calibration of the fiber model (paper Fig. 11)")
+    p.add_argument("--scene", help="scene TOML whose fiber is calibrated (default: Table 4 fiber)")
+    p.add_argument("--moduli", nargs="+", metavar="E",
+                   help="target Young's moduli; bare numbers are MPa (default: 0.5 1 3.7 5 50)")
+    p.add_argument("--multipliers", nargs="+", metavar="LAMBDA",
+                   help="bond-radius multipliers instead of moduli: E = E_contact * lambda^4 (Fig. 11b)")
+    p.add_argument("--spheres", nargs="+", default=["25"], metavar="N", help="spheres per fiber (default: 25)")
+    p.add_argument("--out", default="out/calibration", help="output folder (default: out/calibration)")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.set_defaults(func=cmd_calibrate)
+
+    p = sub.add_parser("scene", help="write a default scene, or check one and show its time step")
+    p.add_argument("action", choices=["new", "check"])
+    p.add_argument("path")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_scene)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except InputError as err:
+        print(f"fiberdesign: error: {err}", file=sys.stderr)
+        return 2
+    except FiberDesignError as err:
+        print(f"fiberdesign: error: {err}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("fiberdesign: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

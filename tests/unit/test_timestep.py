@@ -1,0 +1,54 @@
+"""Automatic time step: each limit against its formula (REFERENCES.md)."""
+
+import math
+
+import pytest
+
+from fiberdesign import Fiber, Scene
+from fiberdesign.mechanics import BondStiffness
+from fiberdesign.timestep import (automatic_timestep, limits_for_scene, peak_flow_speed, rayleigh_step,
+                                  timestep_limits)
+
+
+def test_rayleigh_step_formula():
+    # dt_R = pi R sqrt(rho/G) / (0.1631 nu + 0.8766), G = E / (2 (1 + nu))
+    R, rho, E, nu = 0.8e-3, 1450.0, 100e6, 0.35
+    G = E / (2 * 1.35)
+    assert rayleigh_step(R, rho, E, nu) == pytest.approx(math.pi * R * math.sqrt(rho / G) / (0.1631 * nu + 0.8766))
+
+
+def test_limits_follow_their_formulas():
+    f = Fiber(spheres=25)
+    m = f.sphere_mass
+    k = BondStiffness.for_fiber(f)
+    lim = timestep_limits(f, viscosity=0.06, max_speed=10.0)
+    assert lim.bond_axial == pytest.approx(2 / math.sqrt(4 * k.axial / m))
+    assert lim.bond_shear == pytest.approx(2 / math.sqrt(4 * k.shear / m))
+    assert lim.hydrodynamic == pytest.approx(2 * m / (3 * math.pi * 0.06 * f.diameter))
+    assert lim.travel == pytest.approx(0.5 * f.diameter / 10.0)
+    assert lim.critical == min(lim.as_dict().values())
+
+
+def test_vacuum_and_no_contacts_remove_limits():
+    lim = timestep_limits(Fiber(), viscosity=None, max_speed=0.0, contacts=False)
+    assert math.isinf(lim.hydrodynamic) and math.isinf(lim.travel) and math.isinf(lim.rayleigh)
+    assert math.isfinite(lim.critical)
+
+
+def test_softer_contacts_allow_a_longer_step():
+    f = Fiber()
+    hard = timestep_limits(f, None, 0.0, contact_softening=1.0)
+    soft = timestep_limits(f, None, 0.0, contact_softening=0.01)
+    assert soft.rayleigh == pytest.approx(10 * hard.rayleigh)  # dt_R ~ 1/sqrt(E)
+
+
+def test_automatic_step_is_safety_times_critical():
+    s = Scene()
+    lim = limits_for_scene(s)
+    assert automatic_timestep(lim, 0.15) == pytest.approx(0.15 * lim.critical)
+    assert peak_flow_speed(s) == pytest.approx(2 * (1 / 923) / (math.pi * 0.00635**2 / 4))
+
+
+def test_particle_has_only_contact_limits():
+    lim = timestep_limits(Fiber(spheres=1, length=1.6e-3), None, 0.0)
+    assert math.isinf(lim.bond_axial) and lim.controlling == "rayleigh"
