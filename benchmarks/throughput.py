@@ -8,6 +8,9 @@ scene, with contacts and walls. Each configuration runs in its own process
 * hook: the same plus ``fix external`` calling a numpy force provider every
   step (Stokes drag and rotational drag in Hagen-Poiseuille flow).
 
+Both start with every sphere moving with the flow (velocity u, spin Omega/2),
+so both do the same neighbour-list rebuilds and quaternion updates.
+
 Usage::
 
     python benchmarks/throughput.py [--fibers 400] [--spheres 25] [--steps 2000]
@@ -31,27 +34,57 @@ from pathlib import Path
 import numpy as np
 
 
+def poiseuille_flow(scene, x):
+    """Fluid velocity u (m/s) and half the vorticity Omega/2 (rad/s) at points x (m)."""
+    R = scene.geometry.pipe_diameter / 2
+    U = scene.volumetric_flow_rate / (math.pi * R * R)
+    u, half_vorticity = np.zeros_like(x), np.zeros_like(x)
+    u[:, 0] = 2 * U * np.maximum(1 - (x[:, 1] ** 2 + x[:, 2] ** 2) / (R * R), 0.0)
+    half_vorticity[:, 1] = -2 * U * x[:, 2] / (R * R)
+    half_vorticity[:, 2] = 2 * U * x[:, 1] / (R * R)
+    return u, half_vorticity
+
+
 def poiseuille_drag(scene):
     """A numpy force provider: Stokes drag and rotational drag in pipe flow.
 
-    u_x = 2 U (1 - r^2/R^2), vorticity Omega = du_x/dr (e_theta direction);
-    F = 3 pi mu d (u - v), T = 8 pi mu a^3 (Omega/2 - omega).
+    u_x = 2 U (1 - r²/R²), vorticity Omega = (0, -4 U z/R², 4 U y/R²);
+    F = 3 pi mu d (u - v), T = 8 pi mu a³ (Omega/2 - omega). Work arrays are
+    kept between calls (no temporaries in the hot path).
     """
     mu = scene.fluid.viscosity
     R = scene.geometry.pipe_diameter / 2
     U = scene.volumetric_flow_rate / (math.pi * R * R)
+    buffers: dict[str, np.ndarray] = {}
+
+    def work(name, shape):
+        a = buffers.get(name)
+        if a is None or a.shape != shape:
+            a = buffers[name] = np.empty(shape)
+        return a
 
     def provider(x, v, omega, radius):
+        n = len(x)
+        drag, spin, s = work("drag", (n,)), work("spin", (n,)), work("s", (n,))
+        force, torque = work("force", (n, 3)), work("torque", (n, 3))
+        np.multiply(radius, 6 * math.pi * mu, out=drag)  # 3 pi mu d, N s/m
+        np.multiply(radius, radius, out=spin)
+        np.multiply(spin, radius, out=spin)
+        np.multiply(spin, -8 * math.pi * mu, out=spin)  # -8 pi mu a³, N m s
+        np.multiply(v, drag[:, None], out=force)
+        np.negative(force, out=force)
         y, z = x[:, 1], x[:, 2]
-        r2 = (y * y + z * z) / (R * R)
-        u = np.zeros_like(x)
-        u[:, 0] = 2 * U * np.clip(1 - r2, 0, None)
-        force = (6 * math.pi * mu * radius)[:, None] * (u - v)
-        # vorticity of u_x(r): Omega = curl u = (0, du_x/dz, -du_x/dy), du_x/dy = -4 U y / R^2
-        vort = np.zeros_like(x)
-        vort[:, 1] = -4 * U * z / (R * R)
-        vort[:, 2] = 4 * U * y / (R * R)
-        torque = (8 * math.pi * mu * radius**3)[:, None] * (0.5 * vort - omega)
+        np.multiply(y, y, out=s)
+        s += z * z
+        np.multiply(s, -1 / (R * R), out=s)
+        s += 1.0
+        np.maximum(s, 0.0, out=s)
+        s *= drag
+        force[:, 0] += s * (2 * U)
+        np.multiply(omega, spin[:, None], out=torque)
+        np.multiply(spin, 2 * U / (R * R), out=s)  # = -8 pi mu a³ * Omega-scale / 2
+        torque[:, 1] += s * z
+        torque[:, 2] -= s * y
         return force, torque
 
     return provider
@@ -71,6 +104,12 @@ def worker(variant: str, fibers: int, spheres: int, steps: int, out: str) -> Non
             centres = aligned_lattice(fiber, fibers, radius=geometry.pipe_diameter / 2,
                                       x_range=(0.002, geometry.taper_start))
             engine.add_fibers(centres, np.tile([[1.0, 0.0, 0.0]], (fibers, 1)))
+            # Both variants start moving with the flow (velocity u, spin Omega/2), so that they
+            # rebuild neighbour lists and turn quaternions alike: only the hook differs.
+            u, half_vorticity = poiseuille_flow(scene, engine.positions())
+            engine.velocities()[:] = u
+            engine.angular_velocities()[:] = half_vorticity
+            engine.balance()
             if variant == "hook":
                 engine.set_force_provider(poiseuille_drag(scene))
             engine.run(200, chunk=200)  # set-up, neighbour lists, first allocation

@@ -77,6 +77,7 @@ class FiberSystem:
     walls: bool
     molecule_file: Path
     fibers_added: int = 0
+    bonds_expected: int = 0
     variables: dict[str, dict[str, float | str]] = field(default_factory=dict)
 
     def describe_timestep(self) -> str:
@@ -271,6 +272,15 @@ class Engine:
         """(n_local,) view of the molecule (fiber) IDs."""
         return self._atom("molecule")
 
+    def gather(self, name: str, columns: int = 3) -> np.ndarray:
+        """A per-atom property of the whole system on every rank, ordered by atom ID.
+
+        Collective under MPI: every rank must call it. ``name`` is a LAMMPS
+        per-atom property (``"x"``, ``"v"``, ``"omega"``, ``"quat"``...).
+        """
+        data = self._lmp.gather_atoms(name, 1, columns)
+        return np.ctypeslib.as_array(data).reshape(-1, columns).copy()
+
     def diagnostics(self) -> dict[str, float]:
         """Global kinetic energy (J), rotational energy (J), fastest speed (m/s), atom count."""
         lmp = self._lmp
@@ -280,6 +290,7 @@ class Engine:
             "kinetic_energy": float(lmp.get_thermo("ke")),
             "rotational_energy": float(lmp.extract_compute("erot", 0, 0)),
             "max_speed": float(lmp.extract_compute("vmax", 0, 0)),
+            "bonds": int(lmp.get_thermo("bonds")),
         }
 
     def add_fibers(self, centres, directions) -> int:
@@ -290,11 +301,30 @@ class Engine:
         for centre, direction in zip(centres, directions):
             angle, axis = fiber_geometry.rotation_to(direction)
             system.fibers_added += 1
+            system.bonds_expected += system.scene.fiber.spheres - 1
             self.command(
                 f"create_atoms 0 single {centre[0]:.17g} {centre[1]:.17g} {centre[2]:.17g} "
                 f"mol fiber {system.scene.seed + system.fibers_added} "
                 f"rotate {angle:.17g} {axis[0]:.17g} {axis[1]:.17g} {axis[2]:.17g} units box")
         return len(centres)
+
+    def balance(self, threshold: float = 1.05) -> None:
+        """Even out the atoms per rank by shifting the cuts along the pipe (x); no-op on one rank.
+
+        LAMMPS's ``balance`` with ``shift x``: cuts move until the most loaded
+        rank holds at most ``threshold`` times the mean.
+        """
+        if self.nranks > 1:
+            self.command(f"balance {threshold} shift x 20 1.01")
+
+    def _broken_bonds(self) -> int:
+        """Bonds missing against those created (0 when unknown)."""
+        if self.system is None or self.system.bonds is None:
+            return 0
+        try:
+            return max(0, self.system.bonds_expected - int(self._lmp.get_thermo("bonds")))
+        except Exception:
+            return 0
 
     def _require_system(self) -> FiberSystem:
         if self.system is None:
@@ -310,6 +340,12 @@ class Engine:
         except Exception:
             step = -1
         dt_hint = _timestep_hint(self.system)
+        broken = self._broken_bonds()
+        if broken:
+            return SimulationUnstable(step, f"{broken} bond(s) strained beyond Numerics.bond_strain_limit broke "
+                                      f"(LAMMPS then said: {message})",
+                                      "reduce the time step (Numerics.timestep_safety), or check forces that "
+                                      "could tear a fiber" + dt_hint, str(self.log_path))
         for pattern, cause, remedy in _UNSTABLE_PATTERNS:
             if re.search(pattern, message, re.IGNORECASE):
                 return SimulationUnstable(step, f"{cause} (LAMMPS: {message})", remedy + dt_hint,
@@ -324,9 +360,6 @@ _UNSTABLE_PATTERNS = [
     (r"bond atoms .* missing|atom missing in bpm bond",
      "a bond partner was lost (a sphere moved too far within a step)",
      "reduce the time step (Numerics.timestep_safety)"),
-    (r"bond.*(broke|break|damage)|broken bond",
-     "a bond was strained beyond Numerics.bond_strain_limit",
-     "reduce the time step (Numerics.timestep_safety), or check forces that could tear a fiber"),
     (r"\bnan\b|not a number|inf\b",
      "non-finite numbers appeared",
      "reduce the time step (Numerics.timestep_safety)"),

@@ -8,11 +8,13 @@ cause and a remedy when:
 * a sphere moves faster than ``max_speed`` (runaway: faster than anything the
   flow or the initial state can explain);
 * kinetic plus rotational energy exceeds ``energy_ceiling`` (energy growing
-  with no source, for runs without external forcing).
+  with no source, for runs without external forcing);
+* a bond broke: its strain passed ``Numerics.bond_strain_limit`` (the bond's
+  critical values, see ``lammps_inputs/fiber_bonds.lmp``).
 
-Lost atoms and over-strained bonds are caught by LAMMPS itself during the
-chunk (``thermo_modify lost error``; bpm bonds with ``break no``) and
-translated by the engine.
+Lost atoms are caught by LAMMPS itself (``thermo_modify lost error``) at the
+end of the chunk and translated by the engine, which names a broken bond as
+the cause when one is missing.
 """
 
 from __future__ import annotations
@@ -49,6 +51,12 @@ class StabilityGuard:
             raise SimulationUnstable(d["step"], f"runaway velocity: a sphere moves at {d['max_speed']:.3g} m/s, "
                                      f"above the credible {self.max_speed:.3g} m/s",
                                      "reduce the time step (Numerics.timestep_safety)" + hint, str(engine.log_path))
+        system = engine.system
+        if system is not None and system.bonds is not None and d["bonds"] < system.bonds_expected:
+            raise SimulationUnstable(d["step"], f"{system.bonds_expected - d['bonds']} bond(s) strained beyond "
+                                     "Numerics.bond_strain_limit broke",
+                                     "reduce the time step (Numerics.timestep_safety), or check forces that "
+                                     "could tear a fiber" + hint, str(engine.log_path))
         energy = d["kinetic_energy"] + d["rotational_energy"]
         if self.energy_ceiling is not None and energy > self.energy_ceiling:
             raise SimulationUnstable(d["step"], f"energy grew with no source: kinetic + rotational "

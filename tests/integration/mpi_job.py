@@ -1,7 +1,7 @@
 """A small fiber job run serially or under mpiexec by test_engine.py.
 
-Twelve fibers, spread along the pipe so that they never touch, pushed by a
-position-dependent force through the hook; rank 0 writes the global diagnostics.
+Twelve fibers, spread along the pipe so that they never touch, bent and turned
+by a position-dependent force through the hook; rank 0 writes the global diagnostics.
 """
 
 import json
@@ -27,13 +27,15 @@ def main(folder, out):
         build_fiber_system(engine, scene)
         xs = np.linspace(0.012, 0.10, 12)
         engine.add_fibers(np.column_stack([xs, np.zeros(12), np.zeros(12)]),
-                          np.tile([[0.0, 0.6, 0.8]], (12, 1)))
+                          np.tile([[1.0, 0.3, 0.2]], (12, 1)))
+        engine.balance()
         engine.set_force_provider(push)
         engine.run(3000, chunk=500)
         diag = engine.diagnostics()
+        x, v = engine.gather("x"), engine.gather("v")
         if engine.rank == 0:
             with open(out, "w") as fh:
-                json.dump(dict(diag, ranks=engine.nranks), fh)
+                json.dump(dict(diag, ranks=engine.nranks, x=x.tolist(), v=v.tolist()), fh)
 
 
 if __name__ == "__main__":

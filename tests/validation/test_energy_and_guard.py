@@ -73,3 +73,22 @@ def test_ten_times_the_step_is_stopped_and_named(tmp_path):
     assert err.step < 100_000
     assert err.cause and "time step" in err.remedy and "critical" in err.remedy
     assert "log.lammps" in str(err)
+
+
+def test_a_torn_fiber_is_reported_as_a_broken_bond(tmp_path):
+    """Ends pulled with 8 N stretch bonds far past the 50 % limit: named, not returned."""
+    scene = Scene()
+    with Engine(tmp_path) as engine:
+        build_fiber_system(engine, scene, viscosity=None, max_speed=0.0)
+        engine.add_fibers([[0.06, 0, 0]], [[1, 0, 0]])
+        last = scene.fiber.spheres
+
+        def pull(x, v, w, r):
+            f = np.zeros_like(x)
+            ids = engine.ids()
+            f[ids == 1, 0], f[ids == last, 0] = -8.0, 8.0
+            return f, None
+
+        engine.set_force_provider(pull)
+        with pytest.raises(SimulationUnstable, match=r"bond\(s\) strained beyond Numerics.bond_strain_limit"):
+            engine.run(20_000, chunk=1000, check=StabilityGuard(max_speed=1e3))
