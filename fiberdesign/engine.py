@@ -23,9 +23,8 @@ Example
 
 from __future__ import annotations
 
-import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Callable, Iterable, Protocol
@@ -37,6 +36,7 @@ from .errors import EngineError, SimulationUnstable
 from .mechanics import BondStiffness
 from .runtime import lammps_module
 from .scene import Scene
+from .stability import REDUCE_STEP, broken_bonds_error
 from .timestep import TimestepLimits, automatic_timestep, limits_for_scene
 
 TEMPLATE_PACKAGE = "fiberdesign.lammps_inputs"
@@ -78,7 +78,6 @@ class FiberSystem:
     molecule_file: Path
     fibers_added: int = 0
     bonds_expected: int = 0
-    variables: dict[str, dict[str, float | str]] = field(default_factory=dict)
 
     def describe_timestep(self) -> str:
         """One sentence: the step, its ratio to the critical step, and what sets it."""
@@ -342,10 +341,7 @@ class Engine:
         dt_hint = _timestep_hint(self.system)
         broken = self._broken_bonds()
         if broken:
-            return SimulationUnstable(step, f"{broken} bond(s) strained beyond Numerics.bond_strain_limit broke "
-                                      f"(LAMMPS then said: {message})",
-                                      "reduce the time step (Numerics.timestep_safety), or check forces that "
-                                      "could tear a fiber" + dt_hint, str(self.log_path))
+            return broken_bonds_error(step, broken, dt_hint, self.log_path, detail=f"LAMMPS then said: {message}")
         for pattern, cause, remedy in _UNSTABLE_PATTERNS:
             if re.search(pattern, message, re.IGNORECASE):
                 return SimulationUnstable(step, f"{cause} (LAMMPS: {message})", remedy + dt_hint,
@@ -355,14 +351,10 @@ class Engine:
 
 _UNSTABLE_PATTERNS = [
     (r"lost atoms|out of range atoms|atom.*outside",
-     "spheres were lost (they crossed a wall or left the box within a step)",
-     "reduce the time step (Numerics.timestep_safety)"),
+     "spheres were lost (they crossed a wall or left the box within a step)", REDUCE_STEP),
     (r"bond atoms .* missing|atom missing in bpm bond",
-     "a bond partner was lost (a sphere moved too far within a step)",
-     "reduce the time step (Numerics.timestep_safety)"),
-    (r"\bnan\b|not a number|inf\b",
-     "non-finite numbers appeared",
-     "reduce the time step (Numerics.timestep_safety)"),
+     "a bond partner was lost (a sphere moved too far within a step)", REDUCE_STEP),
+    (r"\bnan\b|not a number|inf\b", "non-finite numbers appeared", REDUCE_STEP),
 ]
 
 
@@ -380,33 +372,25 @@ def _zero_callback(caller, ntimestep, nlocal, tag, x, fext):
     fext[:nlocal] = 0.0
 
 
-def bond_variables(system_bonds: BondStiffness, strain_limit: float, damping: float = 0.0,
-                   sphere_mass: float = 0.0) -> dict[str, float]:
-    """Variables of ``fiber_bonds.lmp``.
+def bond_variables(bonds: BondStiffness, strain_limit: float) -> dict[str, float]:
+    """Variables of ``fiber_bonds.lmp`` (no bond damping).
 
-    Critical values encode the stability guard's bond-strain limit eps: the
-    run stops when eps_r/eps + gamma_s/eps + theta_b/(2 eps) + psi_t/(2 eps)
+    Critical values encode the stability guard's bond-strain limit eps: a bond
+    breaks when eps_r/eps + gamma_s/eps + theta_b/(2 eps) + psi_t/(2 eps)
     reaches 1 (stretch, shear angle, bend and twist angles in rad).
-    ``damping`` is a damping ratio of the axial mode (0 = none).
     """
-    k = system_bonds
-    eps = strain_limit
-    gn = 2 * damping * math.sqrt(k.axial * sphere_mass / 2) if damping else 0.0
-    gs = 2 * damping * math.sqrt(k.shear * sphere_mass / 2) if damping else 0.0
-    inertia = 0.4 * sphere_mass * (k.rest_length / 2) ** 2
-    gr = 2 * damping * math.sqrt(k.bending * inertia) if damping else 0.0
-    gt = 2 * damping * math.sqrt(k.twist * inertia) if damping else 0.0
+    k, eps = bonds, strain_limit
     return {"kr": k.axial, "ks": k.shear, "kt": k.twist, "kb": k.bending,
             "fr_c": k.axial * eps * k.rest_length, "fs_c": k.shear * eps * k.rest_length,
             "tt_c": k.twist * 2 * eps, "tb_c": k.bending * 2 * eps,
-            "gn": gn, "gs": gs, "gr": gr, "gt": gt}
+            "gn": 0.0, "gs": 0.0, "gr": 0.0, "gt": 0.0}
 
 
 def build_fiber_system(engine: Engine, scene: Scene, *, walls: bool = True, hook: bool = True,
                        hook_every: int = 1,
                        max_speed: float | None = None, viscosity: float | None | str = "scene",
                        timestep: float | None = None, timestep_multiplier: float = 1.0,
-                       bond_damping: float = 0.0, box_margin: float | None = None) -> FiberSystem:
+                       box_margin: float | None = None) -> FiberSystem:
     """Set up the fiber model of ``scene`` in ``engine`` (no fibers yet).
 
     Parameters
@@ -426,8 +410,8 @@ def build_fiber_system(engine: Engine, scene: Scene, *, walls: bool = True, hook
         Force this step (s) instead of the automatic one.
     timestep_multiplier : float
         Multiplies the automatic step (stability studies).
-    bond_damping : float
-        Damping ratio of the bond springs (0 for none).
+    box_margin : float, optional
+        Space around the pipe inside the LAMMPS box, m (default: a fiber length).
     """
     fiber, geometry, numerics = scene.fiber, scene.geometry, scene.numerics
     limits = limits_for_scene(scene, viscosity=viscosity, max_speed=max_speed)
@@ -443,8 +427,7 @@ def build_fiber_system(engine: Engine, scene: Scene, *, walls: bool = True, hook
     bonds = None
     if fiber.spheres > 1:
         bonds = BondStiffness.for_fiber(fiber)
-        engine.include("fiber_bonds.lmp", **bond_variables(bonds, numerics.bond_strain_limit, bond_damping,
-                                                           fiber.sphere_mass))
+        engine.include("fiber_bonds.lmp", **bond_variables(bonds, numerics.bond_strain_limit))
     else:
         engine.command("bond_style zero")
         engine.command("bond_coeff *")

@@ -25,6 +25,16 @@ from dataclasses import dataclass
 from .errors import SimulationUnstable
 
 
+REDUCE_STEP = "reduce the time step (Numerics.timestep_safety)"
+TORN_FIBER = REDUCE_STEP + ", or check forces that could tear a fiber"
+
+
+def broken_bonds_error(step: int, broken: int, hint: str, log_path, detail: str = "") -> SimulationUnstable:
+    """The error for ``broken`` bonds that passed the bond-strain limit."""
+    cause = f"{broken} bond(s) strained beyond Numerics.bond_strain_limit broke" + (f" ({detail})" if detail else "")
+    return SimulationUnstable(step, cause, TORN_FIBER + hint, str(log_path))
+
+
 @dataclass
 class StabilityGuard:
     """Checks run after each chunk.
@@ -42,27 +52,20 @@ class StabilityGuard:
 
     def __call__(self, engine) -> None:
         d = engine.diagnostics()
-        hint = _hint(engine)
-        values = (d["kinetic_energy"], d["rotational_energy"], d["max_speed"])
-        if not all(math.isfinite(v) for v in values):
-            raise SimulationUnstable(d["step"], "non-finite velocities or energies (NaN or inf)",
-                                     "reduce the time step (Numerics.timestep_safety)" + hint, str(engine.log_path))
-        if d["max_speed"] > self.max_speed:
-            raise SimulationUnstable(d["step"], f"runaway velocity: a sphere moves at {d['max_speed']:.3g} m/s, "
-                                     f"above the credible {self.max_speed:.3g} m/s",
-                                     "reduce the time step (Numerics.timestep_safety)" + hint, str(engine.log_path))
         system = engine.system
-        if system is not None and system.bonds is not None and d["bonds"] < system.bonds_expected:
-            raise SimulationUnstable(d["step"], f"{system.bonds_expected - d['bonds']} bond(s) strained beyond "
-                                     "Numerics.bond_strain_limit broke",
-                                     "reduce the time step (Numerics.timestep_safety), or check forces that "
-                                     "could tear a fiber" + hint, str(engine.log_path))
+        hint = "" if system is None else "; " + system.describe_timestep()
+
+        def unstable(cause: str) -> SimulationUnstable:
+            return SimulationUnstable(d["step"], cause, REDUCE_STEP + hint, str(engine.log_path))
+
         energy = d["kinetic_energy"] + d["rotational_energy"]
+        if not all(math.isfinite(v) for v in (energy, d["max_speed"])):
+            raise unstable("non-finite velocities or energies (NaN or inf)")
+        if d["max_speed"] > self.max_speed:
+            raise unstable(f"runaway velocity: a sphere moves at {d['max_speed']:.3g} m/s, "
+                           f"above the credible {self.max_speed:.3g} m/s")
+        if system is not None and system.bonds is not None and d["bonds"] < system.bonds_expected:
+            raise broken_bonds_error(d["step"], system.bonds_expected - d["bonds"], hint, engine.log_path)
         if self.energy_ceiling is not None and energy > self.energy_ceiling:
-            raise SimulationUnstable(d["step"], f"energy grew with no source: kinetic + rotational "
-                                     f"{energy:.3g} J exceeds {self.energy_ceiling:.3g} J",
-                                     "reduce the time step (Numerics.timestep_safety)" + hint, str(engine.log_path))
-
-
-def _hint(engine) -> str:
-    return "" if engine.system is None else "; " + engine.system.describe_timestep()
+            raise unstable(f"energy grew with no source: kinetic + rotational {energy:.3g} J "
+                           f"exceeds {self.energy_ceiling:.3g} J")
