@@ -19,7 +19,9 @@ Discretisation: finite volumes on a FiPy ``CylindricalGrid2D`` (x = r, y = z),
 all three equations coupled in one sparse matrix and solved directly; inertia
 by Picard iterations (face mass fluxes from the previous iterate, upwind);
 collocated pressure-velocity coupling stabilised by a Rhie-Chow-type term
-tau (lap p - div(face average of grad p)), which vanishes as h² for smooth p.
+tau (lap p - div(face average of grad p)), which vanishes as h² for smooth p;
+both halves are implicit (the wide one is assembled with scipy and added to
+FiPy's matrix), so Stokes flow is one linear solve.
 Boundary fluxes are imposed explicitly (FiPy's own constraint handling of
 convection terms averages cell and boundary values): uniform inflow at z = 0,
 p = 0 and zero-gradient outflow at the outlet z = L for r < R(L), no slip on
@@ -27,11 +29,6 @@ the walls, symmetry on the axis (zero face area). The pressure gradient is
 built from face values and the hoop term -p/r, never from ``CellVariable.grad``
 (wrong on cylindrical grids, FiPy issue #547).
 
-Status (work in progress of the "Flow field" issue): Stokes flow is validated
-against Hagen-Poiseuille (tests/validation/test_flow_solver.py). With inertia
-the Picard iterations stall or diverge from a pipe Reynolds number of about
-300, because the Rhie-Chow term is lagged; the next step is to assemble that
-term implicitly. ``solve_pipe_flow`` is not yet wired into a public API.
 """
 
 from __future__ import annotations
@@ -45,22 +42,76 @@ import numpy as np
 PENALTY_PERMEABILITY = 1e-12  # m², K of a fully solid cell (a = mu / K)
 
 
-def _direct_solver():
-    """FiPy's scipy LU solver with SuperLU's default partial pivoting.
+def _direct_solver(extra):
+    """A FiPy solver that adds ``extra()`` (a scipy sparse matrix) to the assembled
+    coupled matrix and solves it with SuperLU (default partial pivoting).
 
-    FiPy's own ``LinearLUSolver`` sets the diagonal pivot threshold to the
-    largest diagonal entry, which fails ("exactly singular") on the coupled
-    velocity-pressure matrix, whose pressure rows have small diagonals.
+    FiPy assembles the coupled matrix row by row in its own convention (each
+    row is the cell integral of the equation's terms); the Rhie-Chow operator
+    needs a wider stencil than FiPy's terms provide, so it is added here.
+    FiPy's ``LinearLUSolver`` would also fail on this matrix: it sets the
+    diagonal pivot threshold to the largest diagonal entry.
     """
     from fipy.solvers.scipy.linearLUSolver import LinearLUSolver
     from scipy.sparse.linalg import splu
 
     class DirectSolver(LinearLUSolver):
         def _solve_(self, L, x, b):
-            x[:] = splu(L.asformat("csc"), permc_spec="COLAMD").solve(b)
+            x[:] = splu((L + extra()).tocsc(), permc_spec="COLAMD").solve(b)
             return x
 
     return DirectSolver()
+
+
+def _rhie_chow_operator(mesh, rc, ncell, exterior, outlet):
+    """Sparse pieces of V tau div(face average of grad p) on interior faces.
+
+    Returns (C, B, interior_faces): the term is C diag(tau_f) B p, with B p
+    the face-normal component of the face-averaged cell gradient times the
+    face area, and C the +1/-1 incidence of faces on their two cells. The
+    cell gradient is Gauss's: (1/V) sum_f p_f n_f A_f, with p_f the face mean
+    on interior faces, the cell value on walls and inlet (zero normal
+    gradient), 0 on the outlet, and the hoop term -p/r in the radial part.
+    """
+    import scipy.sparse as sp
+
+    ids = np.asarray(mesh.faceCellIDs.filled(-1))
+    areas = np.asarray(mesh._faceAreas)
+    normals = np.asarray(mesh.faceNormals)
+    volume = np.asarray(mesh.cellVolumes)
+    nface = areas.size
+    first, second = ids[0], ids[1]
+    interior = ~exterior
+    # face value operator P (nface x ncell)
+    rows, cols, vals = [], [], []
+    f_in = np.nonzero(interior)[0]
+    rows += [f_in, f_in]
+    cols += [first[f_in], second[f_in]]
+    vals += [np.full(f_in.size, 0.5), np.full(f_in.size, 0.5)]
+    f_zero_gradient = np.nonzero(exterior & ~outlet)[0]
+    rows.append(f_zero_gradient)
+    cols.append(first[f_zero_gradient])
+    vals.append(np.ones(f_zero_gradient.size))
+    P = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(nface, ncell))
+    # Gauss sums: S_k (ncell x nface) with entries n_k A / V for the cell on each side
+    def gauss(k):
+        r1 = first
+        v1 = normals[k] * areas / volume[first]
+        f2 = np.nonzero(second >= 0)[0]
+        v2 = -normals[k, f2] * areas[f2] / volume[second[f2]]
+        return sp.csr_matrix((np.concatenate([v1, v2]), (np.concatenate([r1, second[f2]]),
+                              np.concatenate([np.arange(nface), f2]))), shape=(ncell, nface))
+    G_r = gauss(0) @ P - sp.diags(1.0 / rc)
+    G_z = gauss(1) @ P
+    # face average of the cell gradient, normal component, times area, on interior faces
+    avg = sp.csr_matrix((np.full(2 * f_in.size, 0.5), (np.tile(np.arange(f_in.size), 2),
+                         np.concatenate([first[f_in], second[f_in]]))), shape=(f_in.size, ncell))
+    B = (sp.diags(normals[0, f_in] * areas[f_in]) @ avg @ G_r
+         + sp.diags(normals[1, f_in] * areas[f_in]) @ avg @ G_z)
+    C = sp.csr_matrix((np.concatenate([np.ones(f_in.size), -np.ones(f_in.size)]),
+                       (np.concatenate([first[f_in], second[f_in]]), np.tile(np.arange(f_in.size), 2))),
+                      shape=(ncell, f_in.size))
+    return C.tocsr(), B.tocsr(), f_in
 
 
 class FlowSolveError(RuntimeError):
@@ -132,7 +183,7 @@ def solve_pipe_flow(length: float, pipe_radius: float, wall_radius: Callable[[fl
         When the iterations do not converge.
     """
     import fipy as fp
-    from fipy import CellVariable, FaceVariable, ImplicitSourceTerm
+    from fipy import CellVariable, FaceVariable
     from fipy import CentralDifferenceConvectionTerm as Central
     from fipy import DiffusionTerm
     from fipy import UpwindConvectionTerm as Upwind
@@ -167,7 +218,7 @@ def solve_pipe_flow(length: float, pipe_radius: float, wall_radius: Callable[[fl
         np.add.at(out, face_cells[face_mask], (np.broadcast_to(values, areas.shape) * areas)[face_mask])
         return out / volume
 
-    inlet_area = per_cell(inlet)  # A/V of the inlet face of each cell
+    inlet_area = per_cell(inlet)  # A/V of the inlet face of each cell, 1/m
     outlet_area = per_cell(outlet)
     wall_area = per_cell(wall)
     U_in = flow_rate / (np.pi * pipe_radius**2)
@@ -186,14 +237,7 @@ def solve_pipe_flow(length: float, pipe_radius: float, wall_radius: Callable[[fl
 
     e_r = FaceVariable(mesh=mesh, rank=1, value=np.vstack([interior * 1.0, np.zeros_like(areas)]))
     e_z = FaceVariable(mesh=mesh, rank=1, value=np.vstack([np.zeros_like(areas), interior * 1.0]))
-    penalty = CellVariable(mesh=mesh, value=mu / PENALTY_PERMEABILITY * solid)
-    hoop = CellVariable(mesh=mesh, value=mu / rc**2)
-    inv_r = CellVariable(mesh=mesh, value=1.0 / rc)
-
-    # pressure gradient from face values: interior faces by the central term; boundary faces
-    # take the cell value (zero normal gradient) except the outlet, where p = 0
-    dpdr_boundary = CellVariable(mesh=mesh, value=wall_area)  # n_r = +1 on the pipe wall
-    dpdz_boundary = CellVariable(mesh=mesh, value=per_cell(outlet_all & ~outlet) - inlet_area)  # n_z = -1 inlet
+    penalty = mu / PENALTY_PERMEABILITY * solid  # a = mu / K, 1/(m² s) * Pa s
 
     source_r = CellVariable(mesh=mesh, value=0.0)
     source_z = CellVariable(mesh=mesh, value=0.0)
@@ -203,50 +247,70 @@ def solve_pipe_flow(length: float, pipe_radius: float, wall_radius: Callable[[fl
 
     h2 = dr * dz
     mass_flux = FaceVariable(mesh=mesh, rank=1, value=0.0)  # rho u at faces (interior), for inertia
-    outflow_momentum = CellVariable(mesh=mesh, value=0.0)  # rho u_z A / V on outlet cells
-    flux_divergence = CellVariable(mesh=mesh, value=0.0)  # discrete div(rho u), boundary fluxes included
-    stab = CellVariable(mesh=mesh, value=0.0)
     tau_face = FaceVariable(mesh=mesh, value=0.25 * h2 / mu)
 
-    def momentum(var, component):
-        dpd = (Central(e_r, var=p) - ImplicitSourceTerm(inv_r, var=p) + ImplicitSourceTerm(dpdr_boundary, var=p)
-               if component == 0 else Central(e_z, var=p) + ImplicitSourceTerm(dpdz_boundary, var=p))
-        eq = DiffusionTerm(mu, var=var) - dpd - ImplicitSourceTerm(penalty, var=var)
-        eq = eq + (source_r if component == 0 else source_z)
-        if component == 0:
-            eq = eq - ImplicitSourceTerm(hoop, var=var)
-        if inertia:
-            # convective form rho u . grad(u): the divergence of the (not exactly solenoidal)
-            # face fluxes is taken out, which keeps the Picard iterations stable
-            eq = (eq - Upwind(mass_flux, var=var) - ImplicitSourceTerm(outflow_momentum, var=var)
-                  + ImplicitSourceTerm(flux_divergence, var=var))
-        return eq
-
+    # FiPy's terms: diffusion, the interior-face parts of the pressure gradient and of the
+    # divergence, upwind convection, constant sources. Pressure gradient dp/dx_k on a cell is
+    # (1/V) sum_f p_f n_k A_f (- p/r for k = r); FiPy's central term gives the interior faces.
+    eq_r = DiffusionTerm(mu, var=ur) - Central(e_r, var=p) + source_r
+    eq_z = DiffusionTerm(mu, var=uz) - Central(e_z, var=p) + source_z
+    if inertia:
+        eq_r = eq_r - Upwind(mass_flux, var=ur)
+        # inflow momentum rho U² A / V enters the z equation of inlet cells
+        eq_z = eq_z - Upwind(mass_flux, var=uz) + CellVariable(mesh=mesh, value=rho * U_in**2 * inlet_area)
     inflow_source = CellVariable(mesh=mesh, value=U_in * inlet_area)
-    outflow_sink = CellVariable(mesh=mesh, value=outlet_area)
-    continuity = (Central(e_r, var=ur) + Central(e_z, var=uz) + ImplicitSourceTerm(outflow_sink, var=uz)
-                  - inflow_source - DiffusionTerm(tau_face, var=p) + stab)
-    # inflow momentum rho U² A / V enters the z equation of inlet cells as a source
-    inflow_momentum = CellVariable(mesh=mesh, value=(rho * U_in * U_in * inlet_area) if inertia else 0.0)
-    eq_z = momentum(uz, 1) + inflow_momentum
-    system = (momentum(ur, 0) == 0) & (eq_z == 0) & (continuity == 0)
-    solver = _direct_solver()
+    continuity = Central(e_r, var=ur) + Central(e_z, var=uz) - inflow_source - DiffusionTerm(tau_face, var=p)
+    system = (eq_r == 0) & (eq_z == 0) & (continuity == 0)
+
+    # Terms linear in the unknowns with a cell-diagonal stencil are assembled here, not with
+    # FiPy's ImplicitSourceTerm: FiPy makes that term explicit (lagged) whenever its sign does
+    # not match the diagonal's, which would turn the coupled solve into an iteration.
+    # Row convention (FiPy's): each row is the cell integral of the equation's left side.
+    import scipy.sparse as sp
+
+    C, B, interior_faces = _rhie_chow_operator(mesh, rc, ncell, exterior, outlet)
+    n3 = 3 * ncell
+    I_r, I_z, I_p = 0, ncell, 2 * ncell  # unknowns (u_r, u_z, p); equations (r, z, continuity)
+    cells = np.arange(ncell)
+    static = {
+        # -mu u_r / r² (hoop) and the Brinkman penalty
+        (I_r, I_r): -(mu / rc**2 + penalty) * volume,
+        (I_z, I_z): -penalty * volume,
+        # -dp/dr: boundary faces (wall: p_f = p_P, n_r = +1) and the hoop term +p/r
+        (I_r, I_p): -(wall_area - 1.0 / rc) * volume,
+        # -dp/dz: inlet (p_f = p_P, n_z = -1) and solid part of the outlet plane (n_z = +1)
+        (I_z, I_p): -(per_cell(outlet_all & ~outlet) - inlet_area) * volume,
+        # outflow u_z A through the outlet
+        (I_p, I_z): outlet_area * volume,
+    }
+    inertial = {"outflow": np.zeros(ncell), "divergence": np.zeros(ncell)}
+
+    def block(row, col, diagonal):
+        return sp.csr_matrix((diagonal, (cells + row, cells + col)), shape=(n3, n3))
+
+    static_matrix = sum(block(r0, c0, d) for (r0, c0), d in static.items())
+
+    def extra():
+        rhie_chow = (C @ sp.diags(np.asarray(tau_face)[interior_faces]) @ B).tocoo()
+        total = static_matrix + sp.csr_matrix((rhie_chow.data, (rhie_chow.row + I_p, rhie_chow.col + I_p)),
+                                              shape=(n3, n3))
+        if inertia:
+            # outflow of momentum -rho u_z u A / V, and + u div(rho u) (convective form: the
+            # face fluxes are not exactly solenoidal; removing their divergence keeps Picard stable)
+            d = (-inertial["outflow"] + inertial["divergence"]) * volume
+            total = total + block(I_r, I_r, d) + block(I_z, I_z, d)
+        return total
+
+    solver = _direct_solver(extra)
 
     residuals: list[float] = []
     for iteration in range(1, max_iterations + 1):
-        # explicit half of the stabilisation: tau div(face average of the cell pressure gradient)
-        grad_r = np.asarray((p.faceValue * [[1.0], [0.0]]).divergence) - p.value / rc
-        grad_z = np.asarray((p.faceValue * [[0.0], [1.0]]).divergence)
-        g = np.vstack([CellVariable(mesh=mesh, value=grad_r).arithmeticFaceValue.value,
-                       CellVariable(mesh=mesh, value=grad_z).arithmeticFaceValue.value])
-        g[:, exterior] = np.asarray(p.faceGrad)[:, exterior]
-        stab.value = np.asarray((FaceVariable(mesh=mesh, rank=1, value=g) * tau_face).divergence)
         if inertia:
             u_face = np.vstack([ur.arithmeticFaceValue.value, uz.arithmeticFaceValue.value])
             mass_flux.value = rho * u_face * interior
-            outflow_momentum.value = rho * np.maximum(uz.value, 0.0) * outlet_area
-            flux_divergence.value = (np.asarray(mass_flux.divergence) + outflow_momentum.value
-                                     - rho * U_in * inlet_area)
+            inertial["outflow"] = rho * np.maximum(uz.value, 0.0) * outlet_area
+            inertial["divergence"] = (np.asarray(mass_flux.divergence) + inertial["outflow"]
+                                      - rho * U_in * inlet_area)
             speed = np.sqrt(u_face[0] ** 2 + u_face[1] ** 2)
             tau_face.value = 1.0 / (rho * speed / np.sqrt(h2) + 4 * mu / h2)
         old = np.concatenate([ur.value, uz.value]).copy()
