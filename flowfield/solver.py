@@ -139,11 +139,20 @@ class RawSolution:
     outflow: float = 0.0  # m³/s through the outlet (discrete fluxes)
 
 
-def _solid_fraction(r_faces: np.ndarray, z_centres: np.ndarray, wall_radius: Callable) -> np.ndarray:
-    """Area fraction (in r) of each cell beyond the wall radius R(z), (nz, nr)."""
-    R = np.array([wall_radius(z) for z in z_centres])[:, None]
-    lo, hi = r_faces[None, :-1], r_faces[None, 1:]
-    return np.clip((hi - R) / (hi - lo), 0.0, 1.0)
+def _solid_fraction(r_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Callable,
+                    samples: int = 16) -> np.ndarray:
+    """Volume fraction (weights r dr dz) of each cell beyond the wall radius R(z), (nz, nr).
+
+    R(z) is sampled at ``samples`` heights inside each cell, so that a tapered
+    wall cuts cells in proportion and the penalised region changes smoothly
+    with the grid.
+    """
+    z_sub = z_faces[:-1, None] + (np.arange(samples) + 0.5) / samples * np.diff(z_faces)[:, None]
+    R = np.vectorize(wall_radius)(z_sub)[:, :, None]  # (nz, samples, 1)
+    lo, hi = r_faces[None, None, :-1], r_faces[None, None, 1:]
+    cut = np.clip(R, lo, hi)
+    solid = (hi**2 - cut**2) / (hi**2 - lo**2)  # the part of the annulus beyond R
+    return solid.mean(axis=1)
 
 
 def solve_pipe_flow(length: float, pipe_radius: float, wall_radius: Callable[[float], float],
@@ -196,8 +205,8 @@ def solve_pipe_flow(length: float, pipe_radius: float, wall_radius: Callable[[fl
     volume = np.asarray(mesh.cellVolumes)
     ncell = nr * nz
     r_faces = np.arange(nr + 1) * dr
-    z_cells = (np.arange(nz) + 0.5) * dz
-    solid = _solid_fraction(r_faces, z_cells, wall_radius).ravel()
+    z_faces = np.arange(nz + 1) * dz
+    solid = _solid_fraction(r_faces, z_faces, wall_radius).ravel()
     mu, rho = viscosity, density
 
     face_centres = np.asarray(mesh.faceCenters)
