@@ -155,17 +155,19 @@ def _solid_fraction(r_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Calla
     return solid.mean(axis=1)
 
 
-def solve_pipe_flow(length: float, pipe_radius: float, wall_radius: Callable[[float], float],
+def solve_pipe_flow(r_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Callable[[float], float],
                     outlet_radius: float, viscosity: float, density: float, flow_rate: float,
-                    nr: int, nz: int, *, inertia: bool = True, momentum_source=None,
+                    *, inertia: bool = True, momentum_source=None,
                     initial: RawSolution | None = None, tolerance: float = 1e-9,
-                    max_iterations: int = 300, relaxation: float = 0.7) -> RawSolution:
+                    max_iterations: int = 300, relaxation: float = 0.7,
+                    central_weight: float = 1.0, newton_switch: float = 1e-2) -> RawSolution:
     """Solve for the flow; return cell-centred fields.
 
     Parameters
     ----------
-    length, pipe_radius : float
-        Domain 0 <= z <= length, 0 <= r <= pipe_radius, m.
+    r_faces, z_faces : array
+        Cell faces in r (from 0 to the pipe radius) and z (from the inlet, 0,
+        to the outlet), m; cells may be graded.
     wall_radius : callable
         R(z), m: the wall; cells beyond it are penalised (solid).
     outlet_radius : float
@@ -174,14 +176,20 @@ def solve_pipe_flow(length: float, pipe_radius: float, wall_radius: Callable[[fl
         Pa s, kg/m³.
     flow_rate : float
         Volumetric rate Q, m³/s, imposed as a uniform inflow.
-    nr, nz : int
-        Cells in r and z.
     inertia : bool
         False solves Stokes flow (one linear solve).
     momentum_source : (2, nz, nr) array, optional
         f_r, f_z, N/m³.
     initial : RawSolution, optional
         Warm start (same grid).
+    central_weight : float
+        Convection by deferred correction: implicit first-order upwind plus
+        ``central_weight`` times (central - upwind) from the previous iterate;
+        1 gives second-order central differencing at convergence, 0 pure upwind
+        (whose numerical viscosity U h / 2 far exceeds mu / rho in the throat).
+    newton_switch : float
+        Picard iterations (under-relaxed by ``relaxation``) until the change
+        falls below this, then Newton's linearisation of the convection.
     tolerance : float
         Converged when the relative change of the velocity field between
         Picard iterations falls below it.
@@ -198,14 +206,16 @@ def solve_pipe_flow(length: float, pipe_radius: float, wall_radius: Callable[[fl
     from fipy import UpwindConvectionTerm as Upwind
 
     start = time.perf_counter()
-    dr, dz = pipe_radius / nr, length / nz
-    mesh = fp.CylindricalGrid2D(nx=nr, ny=nz, dx=dr, dy=dz)
+    r_faces, z_faces = np.asarray(r_faces, float), np.asarray(z_faces, float)
+    dr, dz = np.diff(r_faces), np.diff(z_faces)
+    nr, nz = dr.size, dz.size
+    pipe_radius, length = r_faces[-1], z_faces[-1]
+    mesh = fp.CylindricalGrid2D(dx=dr, dy=dz)
+    ids = np.asarray(mesh.faceCellIDs.filled(-1))
     rc = np.asarray(mesh.cellCenters[0])
     zc = np.asarray(mesh.cellCenters[1])
     volume = np.asarray(mesh.cellVolumes)
     ncell = nr * nz
-    r_faces = np.arange(nr + 1) * dr
-    z_faces = np.arange(nz + 1) * dz
     solid = _solid_fraction(r_faces, z_faces, wall_radius).ravel()
     mu, rho = viscosity, density
 
@@ -214,7 +224,7 @@ def solve_pipe_flow(length: float, pipe_radius: float, wall_radius: Callable[[fl
     exterior = np.asarray(mesh.exteriorFaces)
     interior = ~exterior
     normals = np.asarray(mesh.faceNormals)
-    face_cells = np.asarray(mesh.faceCellIDs.filled(-1))[0]  # the (only) cell of an exterior face
+    face_cells = ids[0]  # the (only) cell of an exterior face
 
     inlet = exterior & np.isclose(face_centres[1], 0.0)
     outlet_all = exterior & np.isclose(face_centres[1], length)
@@ -254,7 +264,9 @@ def solve_pipe_flow(length: float, pipe_radius: float, wall_radius: Callable[[fl
         source_r.value = np.asarray(momentum_source[0]).ravel()
         source_z.value = np.asarray(momentum_source[1]).ravel()
 
-    h2 = dr * dz
+    # squared length scale of each face: the mean cell area of its two cells
+    cell_area = (dr[None, :] * dz[:, None]).ravel()
+    h2 = 0.5 * (cell_area[ids[0]] + np.where(ids[1] >= 0, cell_area[ids[1]], cell_area[ids[0]]))
     mass_flux = FaceVariable(mesh=mesh, rank=1, value=0.0)  # rho u at faces (interior), for inertia
     tau_face = FaceVariable(mesh=mesh, value=0.25 * h2 / mu)
 
@@ -263,10 +275,16 @@ def solve_pipe_flow(length: float, pipe_radius: float, wall_radius: Callable[[fl
     # (1/V) sum_f p_f n_k A_f (- p/r for k = r); FiPy's central term gives the interior faces.
     eq_r = DiffusionTerm(mu, var=ur) - Central(e_r, var=p) + source_r
     eq_z = DiffusionTerm(mu, var=uz) - Central(e_z, var=p) + source_z
+    newton_r = CellVariable(mesh=mesh, value=0.0)  # + rho (u* . grad) u*: Newton's right-hand side
+    newton_z = CellVariable(mesh=mesh, value=0.0)
+    correction_r = CellVariable(mesh=mesh, value=0.0)  # deferred correction, upwind -> central
+    correction_z = CellVariable(mesh=mesh, value=0.0)
     if inertia:
-        eq_r = eq_r - Upwind(mass_flux, var=ur)
+        convection = Central if central_weight == 1.0 else Upwind
+        eq_r = eq_r - convection(mass_flux, var=ur) + correction_r + newton_r
+        eq_z = eq_z + correction_z + newton_z
         # inflow momentum rho U² A / V enters the z equation of inlet cells
-        eq_z = eq_z - Upwind(mass_flux, var=uz) + CellVariable(mesh=mesh, value=rho * U_in**2 * inlet_area)
+        eq_z = eq_z - convection(mass_flux, var=uz) + CellVariable(mesh=mesh, value=rho * U_in**2 * inlet_area)
     inflow_source = CellVariable(mesh=mesh, value=U_in * inlet_area)
     continuity = Central(e_r, var=ur) + Central(e_z, var=uz) - inflow_source - DiffusionTerm(tau_face, var=p)
     system = (eq_r == 0) & (eq_z == 0) & (continuity == 0)
@@ -292,7 +310,13 @@ def solve_pipe_flow(length: float, pipe_radius: float, wall_radius: Callable[[fl
         # outflow u_z A through the outlet
         (I_p, I_z): outlet_area * volume,
     }
-    inertial = {"outflow": np.zeros(ncell), "divergence": np.zeros(ncell)}
+    inertial = {"outflow": np.zeros(ncell), "divergence": np.zeros(ncell), "newton": None}
+
+    def gradient(var):
+        """Cell gradient (d/dr, d/dz) by Gauss from FiPy face values (constraints honoured)."""
+        face = var.faceValue
+        return (np.asarray((face * [[1.0], [0.0]]).divergence) - var.value / rc,
+                np.asarray((face * [[0.0], [1.0]]).divergence))
 
     def block(row, col, diagonal):
         return sp.csr_matrix((diagonal, (cells + row, cells + col)), shape=(n3, n3))
@@ -308,6 +332,11 @@ def solve_pipe_flow(length: float, pipe_radius: float, wall_radius: Callable[[fl
             # face fluxes are not exactly solenoidal; removing their divergence keeps Picard stable)
             d = (-inertial["outflow"] + inertial["divergence"]) * volume
             total = total + block(I_r, I_r, d) + block(I_z, I_z, d)
+            if inertial["newton"] is not None:
+                # Newton part of the convection: -rho (u . grad) u*, u* the current iterate
+                (drr, drz), (dzr, dzz) = inertial["newton"]
+                total = (total + block(I_r, I_r, -rho * drr * volume) + block(I_r, I_z, -rho * drz * volume)
+                         + block(I_z, I_r, -rho * dzr * volume) + block(I_z, I_z, -rho * dzz * volume))
         return total
 
     solver = _direct_solver(extra)
@@ -320,6 +349,22 @@ def solve_pipe_flow(length: float, pipe_radius: float, wall_radius: Callable[[fl
             inertial["outflow"] = rho * np.maximum(uz.value, 0.0) * outlet_area
             inertial["divergence"] = (np.asarray(mass_flux.divergence) + inertial["outflow"]
                                       - rho * U_in * inlet_area)
+            flux = (mass_flux.value * normals).sum(axis=0) * areas  # kg/s through each face, first -> second
+            inner = np.nonzero(interior)[0]
+            a, b = ids[0, inner], ids[1, inner]
+            for var, correction in ((ur, correction_r), (uz, correction_z)) if 0 < central_weight < 1 else ():
+                values = var.value
+                upwind_value = np.where(flux[inner] >= 0, values[a], values[b])
+                excess = flux[inner] * (0.5 * (values[a] + values[b]) - upwind_value)
+                net = np.zeros(ncell)
+                np.add.at(net, a, excess)
+                np.add.at(net, b, -excess)
+                correction.value = -central_weight * net / volume  # -(div_central - div_upwind)
+            if residuals and residuals[-1] < newton_switch:
+                g_r, g_z = gradient(ur), gradient(uz)
+                inertial["newton"] = (g_r, g_z)
+                newton_r.value = rho * (ur.value * g_r[0] + uz.value * g_r[1])
+                newton_z.value = rho * (ur.value * g_z[0] + uz.value * g_z[1])
             speed = np.sqrt(u_face[0] ** 2 + u_face[1] ** 2)
             tau_face.value = 1.0 / (rho * speed / np.sqrt(h2) + 4 * mu / h2)
         old = np.concatenate([ur.value, uz.value]).copy()
@@ -329,7 +374,7 @@ def solve_pipe_flow(length: float, pipe_radius: float, wall_radius: Callable[[fl
         residuals.append(change)
         if change < tolerance:
             break
-        if inertia and relaxation < 1.0:
+        if inertia and relaxation < 1.0 and inertial["newton"] is None:
             blend = relaxation * new + (1 - relaxation) * old
             ur.value, uz.value = blend[:ncell], blend[ncell:]
         if not np.all(np.isfinite(new)):
