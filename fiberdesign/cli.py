@@ -110,6 +110,43 @@ def cmd_scene(args) -> int:
     return 0
 
 
+def cmd_flow(args) -> int:
+    import warnings
+
+    import flowfield
+    from flowfield.plot import plot_field
+
+    from .scene import Scene
+
+    scene = Scene.from_toml(args.scene)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", flowfield.FlowRegimeWarning)
+        field = flowfield.solve(scene.geometry, scene.fluid, scene.operation.mass_flow_rate,
+                                resolution=args.resolution, cache=not args.no_cache)
+    meta = field.metadata
+    field.save(out / "flow.npz")
+    png = plot_field(field, out / "flow.png", title=f"{args.scene}: {scene.operation.mass_flow_rate:g} kg/s, "
+                     f"{scene.fluid.viscosity * 1e3:g} cP")
+    summary = {"pressure_drop_Pa": field.pressure_drop, **field.reynolds, "cells": meta["cells"],
+               "iterations": meta["iterations"], "solve_wall_time_s": meta["wall_time_s"],
+               "cache": meta.get("cache"), "regime": meta.get("regime"),
+               "scaled_from": meta.get("scaled_from"), "warnings": [str(w.message) for w in caught],
+               "files": [str(out / "flow.npz"), str(png)]}
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        for w in caught:
+            print(f"warning: {w.message}", file=sys.stderr)
+        cached = " (from the cache)" if (meta.get("cache") or {}).get("hit") else ""
+        print(f"pressure drop {field.pressure_drop / 1e3:.4g} kPa; Re pipe {meta['reynolds_pipe']:.4g}, "
+              f"throat {meta['reynolds_throat']:.4g}; {meta['regime']} solve on {meta['cells']} cells, "
+              f"{meta['iterations']} iterations, {meta['wall_time_s']:.2f} s{cached}")
+        print(f"wrote {out / 'flow.npz'} and {png}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
 
@@ -127,6 +164,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="out/calibration", help="output folder (default: out/calibration)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(func=cmd_calibrate)
+
+    p = sub.add_parser("flow", help="solve the flow of a scene's pipe (FiPy), write flow.npz and flow.png")
+    p.add_argument("scene", help="scene TOML")
+    p.add_argument("--out", default="out/flow", help="output folder (default: out/flow)")
+    p.add_argument("--resolution", type=float, default=None, help="grid refinement factor (default grid = 1)")
+    p.add_argument("--no-cache", action="store_true", help="neither read nor fill the flow cache")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_flow)
 
     p = sub.add_parser("scene", help="write a default scene, or check one and show its time step")
     p.add_argument("action", choices=["new", "check"])

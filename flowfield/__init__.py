@@ -1,7 +1,13 @@
-"""flowfield: the FiPy flow solver for the pipe with a restriction (issue "Flow field").
+"""flowfield: the steady flow in the pipe with a restriction (FiPy), as a FlowField.
 
-Holds the FlowField object (velocity, pressure gradient and vorticity at
-particle positions), its on-disk cache and the two-way exchange hooks. Only
-its solver module will import ``fipy``. Not implemented yet: this package is
-created by the foundation so that the distribution's layout is fixed.
+``flowfield.solve(geometry, fluid, mass_flow_rate)`` returns a cached
+:class:`FlowField` that gives fluid velocity, pressure gradient and vorticity
+at (N, 3) Cartesian points. Only :mod:`flowfield.solver` imports ``fipy``.
 """
+
+from .api import DEFAULT_GRID, FlowRegimeWarning, cache_dir, reynolds_numbers, solve
+from .field import FlowField
+from .grid import GridSpec, graded_faces
+
+__all__ = ["solve", "FlowField", "GridSpec", "graded_faces", "cache_dir", "reynolds_numbers",
+           "FlowRegimeWarning", "DEFAULT_GRID"]

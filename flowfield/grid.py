@@ -47,9 +47,12 @@ class GridSpec:
     throat: int = 20  # cells along the throat
     wall_fraction: float = 0.25  # size of the cell at a wall relative to the uniform size
 
-    def refine(self, k: int) -> "GridSpec":
-        return GridSpec(self.throat_radial * k, self.outer_radial * k, self.upstream * k, self.taper * k,
-                        self.throat * k, self.wall_fraction)
+    def refine(self, k: float) -> "GridSpec":
+        """Every cell count times k (rounded), the grading kept."""
+        def n(count):
+            return max(1, int(round(count * k)))
+        return GridSpec(n(self.throat_radial), n(self.outer_radial), n(self.upstream), n(self.taper),
+                        n(self.throat), self.wall_fraction)
 
     @property
     def cells(self) -> int:

@@ -40,6 +40,7 @@ from typing import Callable
 import numpy as np
 
 PENALTY_PERMEABILITY = 1e-12  # m², K of a fully solid cell (a = mu / K)
+CUT_CELL_RESISTANCE = 2.0  # a = c mu / h² phi / (1 - phi) in a cell of solid fraction phi
 
 
 def _direct_solver(extra):
@@ -256,7 +257,14 @@ def solve_pipe_flow(r_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Calla
 
     e_r = FaceVariable(mesh=mesh, rank=1, value=np.vstack([interior * 1.0, np.zeros_like(areas)]))
     e_z = FaceVariable(mesh=mesh, rank=1, value=np.vstack([np.zeros_like(areas), interior * 1.0]))
-    penalty = mu / PENALTY_PERMEABILITY * solid  # a = mu / K, 1/(m² s) * Pa s
+    # Brinkman resistance a (Pa s/m²): a cut cell resists in proportion phi / (1 - phi) of its
+    # viscous scale mu / h², so the wall sits inside it where phi ~ 1/2 and moves smoothly with
+    # the grid; a fully solid cell gets mu / K with K tiny.
+    cell_h2 = (dr[None, :] * dz[:, None]).ravel()
+    with np.errstate(divide="ignore"):
+        penalty = np.minimum(CUT_CELL_RESISTANCE * mu / cell_h2 * solid / (1.0 - solid),
+                             mu / PENALTY_PERMEABILITY)
+    penalty = np.where(solid > 0, penalty, 0.0)
 
     source_r = CellVariable(mesh=mesh, value=0.0)
     source_z = CellVariable(mesh=mesh, value=0.0)

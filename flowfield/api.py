@@ -1,0 +1,174 @@
+"""flowfield.solve: a cached, validated flow field for a scene's pipe.
+
+* Cache: a solve is stored under a hash of what changes it (geometry,
+  density, viscosity, rate, grid, solver version) in the user cache folder
+  (``$FIBERDESIGN_CACHE``, else ``$XDG_CACHE_HOME/fiberdesign/flow``, else
+  ``~/.cache/fiberdesign/flow``); files are written atomically, so two
+  processes filling the cache at once are safe (the last complete write wins).
+* Stokes reuse: when the throat Reynolds number is below
+  :data:`STOKES_REYNOLDS` inertia is negligible and one Stokes solve per
+  geometry and grid serves every rate and viscosity, scaled (velocity ∝ Q,
+  pressure ∝ mu Q); the metadata says so.
+* Regime: above :data:`LAMINAR_REYNOLDS` (throat) a :class:`FlowRegimeWarning`
+  says the laminar model is outside its trusted range.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import time
+import warnings
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from .field import FlowField
+from .grid import GridSpec, graded_faces
+
+SOLVER_VERSION = "coupled-newton-1"
+DEFAULT_GRID = GridSpec().refine(2)
+STOKES_REYNOLDS = 1.0  # throat Re below which one Stokes solve is scaled (see README: measured)
+LAMINAR_REYNOLDS = 2300.0  # throat Re above which steady laminar flow is not to be trusted
+
+
+class FlowRegimeWarning(UserWarning):
+    """The flow is outside the regime the laminar model is trusted for."""
+
+
+def cache_dir() -> Path:
+    """The flow-field cache folder (created on demand)."""
+    root = os.environ.get("FIBERDESIGN_CACHE")
+    if root:
+        return Path(root) / "flow"
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "fiberdesign" / "flow"
+
+
+def reynolds_numbers(geometry, fluid, mass_flow_rate: float) -> dict[str, float]:
+    """Re = rho U D / mu in the pipe and in the throat (U the mean speed)."""
+    Q = mass_flow_rate / fluid.density
+    out = {}
+    for name, D in (("reynolds_pipe", geometry.pipe_diameter), ("reynolds_throat", geometry.restriction_diameter)):
+        U = Q / (math.pi * D * D / 4)
+        out[name] = fluid.density * U * D / fluid.viscosity
+    return out
+
+
+def _key(kind: str, geometry, spec: GridSpec, **values) -> str:
+    text = json.dumps({"kind": kind, "geometry": asdict(geometry), "grid": asdict(spec),
+                       "solver": SOLVER_VERSION, **values}, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:24]
+
+
+def _metadata(geometry, fluid, mass_flow_rate, spec, raw, extra=None) -> dict:
+    meta = {
+        "geometry": asdict(geometry), "fluid": asdict(fluid), "mass_flow_rate": mass_flow_rate,
+        "grid": asdict(spec), "cells": spec.cells, "solver_version": SOLVER_VERSION,
+        "iterations": raw.iterations, "residuals": raw.residuals, "wall_time_s": raw.wall_time,
+        "inflow_m3_s": raw.inflow, "outflow_m3_s": raw.outflow,
+        **reynolds_numbers(geometry, fluid, mass_flow_rate),
+    }
+    meta.update(extra or {})
+    return meta
+
+
+def _field(raw, geometry, meta) -> FlowField:
+    r_faces = np.concatenate([[0.0], 0.5 * (raw.r[1:] + raw.r[:-1]), [geometry.pipe_diameter / 2]])
+    return FlowField(r=raw.r, z=raw.z, r_faces=meta.pop("_r_faces", r_faces), z_faces=meta.pop("_z_faces"),
+                     ur=raw.ur, uz=raw.uz, p=raw.p, fluid=raw.fluid,
+                     wall=np.array([geometry.radius_at(z) for z in raw.z]), metadata=meta)
+
+
+def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float | None = None, *,
+          solid_fraction=None, momentum_source=None, initial: FlowField | None = None,
+          cache: bool = True, tolerance: float = 1e-7) -> FlowField:
+    """The steady flow in ``geometry`` for ``fluid`` at ``mass_flow_rate`` (kg/s).
+
+    Parameters
+    ----------
+    geometry : fiberdesign.Geometry
+    fluid : fiberdesign.Fluid
+    mass_flow_rate : float
+        kg/s.
+    resolution : GridSpec or float, optional
+        The grid, or a refinement factor of the default (1 = default).
+    solid_fraction, momentum_source : arrays, optional
+        Two-way coupling (not cached): solid volume fraction (nz, nr) and
+        momentum source (2, nz, nr), N/m³, on this grid.
+    initial : FlowField, optional
+        Warm start from a field on the same grid.
+    cache : bool
+        Read and fill the on-disk cache.
+
+    Raises
+    ------
+    fiberdesign.InputError
+        For a non-positive rate.
+    flowfield.solver.FlowSolveError
+        When the solve does not converge (with its residual history).
+    """
+    from fiberdesign.errors import InputError
+
+    from .solver import solve_pipe_flow
+
+    if not (isinstance(mass_flow_rate, (int, float)) and math.isfinite(mass_flow_rate) and mass_flow_rate > 0):
+        raise InputError("mass_flow_rate", "a finite number > 0 (kg/s)", mass_flow_rate)
+    if solid_fraction is not None:
+        raise NotImplementedError("two-way coupling (solid_fraction) arrives with the fully coupled runs")
+    spec = DEFAULT_GRID if resolution is None else (resolution if isinstance(resolution, GridSpec)
+                                                     else DEFAULT_GRID.refine(resolution))
+    re = reynolds_numbers(geometry, fluid, mass_flow_rate)
+    if re["reynolds_throat"] > LAMINAR_REYNOLDS:
+        warnings.warn(f"throat Reynolds number {re['reynolds_throat']:.0f} exceeds {LAMINAR_REYNOLDS:.0f}: "
+                      "the steady laminar model is outside its trusted range (transition in pipe flow); "
+                      "treat the field as a laminar estimate", FlowRegimeWarning, stacklevel=2)
+    r_faces, z_faces = graded_faces(geometry, spec)
+    Q = mass_flow_rate / fluid.density
+    stokes = re["reynolds_throat"] < STOKES_REYNOLDS and momentum_source is None
+    use_cache = cache and momentum_source is None and initial is None
+    if stokes:
+        key = _key("stokes", geometry, spec)
+    else:
+        key = _key("navier-stokes", geometry, spec, density=fluid.density, viscosity=fluid.viscosity,
+                   mass_flow_rate=mass_flow_rate)
+    path = cache_dir() / f"{key}.npz"
+    start = time.perf_counter()
+    if use_cache and path.exists():
+        try:
+            base = FlowField.load(path)
+            base.metadata["cache"] = {"hit": True, "path": str(path), "load_s": time.perf_counter() - start}
+        except InputError:
+            base = None  # a damaged cache entry is solved again and replaced
+    else:
+        base = None
+    if base is None:
+        from .solver import RawSolution
+
+        warm = None
+        if initial is not None:
+            warm = RawSolution(r=initial.r, z=initial.z, ur=initial.ur, uz=initial.uz, p=initial.p,
+                               fluid=initial.fluid)
+        if stokes:  # unit viscosity and rate; scaled below
+            raw = solve_pipe_flow(r_faces, z_faces, geometry.radius_at, geometry.restriction_diameter / 2,
+                                  1.0, fluid.density, 1.0, inertia=False, tolerance=tolerance)
+        else:
+            raw = solve_pipe_flow(r_faces, z_faces, geometry.radius_at, geometry.restriction_diameter / 2,
+                                  fluid.viscosity, fluid.density, Q, inertia=True, initial=warm,
+                                  momentum_source=momentum_source, tolerance=tolerance)
+        meta = _metadata(geometry, fluid, mass_flow_rate, spec, raw,
+                         {"_r_faces": r_faces, "_z_faces": z_faces, "regime": "stokes" if stokes else "navier-stokes"})
+        base = _field(raw, geometry, meta)
+        base.metadata["cache"] = {"hit": False, "path": str(path) if use_cache else None}
+        if use_cache:
+            base.save(path)
+    if stokes:
+        meta = dict(base.metadata, fluid=asdict(fluid), mass_flow_rate=mass_flow_rate, **re,
+                    scaled_from={"viscosity": 1.0, "volumetric_flow_rate": 1.0,
+                                 "rule": "Stokes: u ~ Q, p ~ mu Q", "reason":
+                                 f"throat Reynolds number {re['reynolds_throat']:.3g} < {STOKES_REYNOLDS:g}"})
+        return base.scaled(Q, fluid.viscosity, meta)
+    return base

@@ -1,0 +1,231 @@
+"""FlowField: a solved axisymmetric flow, evaluated at Cartesian points.
+
+The pipe axis is the Cartesian x axis; a point (x, y, z) has radius
+r = sqrt(y² + z²) and axial position x. Axisymmetric fields map to 3D as
+
+    u = (u_z, u_r y/r, u_r z/r),   grad p = (dp/dz, dp/dr y/r, dp/dr z/r),
+    omega = omega_theta (0, -z/r, y/r),   omega_theta = du_r/dz - du_z/dr,
+
+where (u_r, u_z) are the solver's radial and axial components (its z is the
+pipe axis). Values are bilinear in the cell centres, completed by the
+boundary values (axis: symmetry; wall: no slip); outside the fluid (beyond
+the wall profile, upstream of the inlet, downstream of the outlet) every
+field is zero.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+FORMAT_VERSION = 1
+
+
+@dataclass
+class FlowField:
+    """Velocity and pressure of the fluid in the pipe, SI units.
+
+    Attributes
+    ----------
+    r, z : (nr,), (nz,) cell centres, m (z along the pipe axis from the inlet)
+    r_faces, z_faces : cell faces, m
+    ur, uz, p : (nz, nr) radial and axial velocity (m/s), pressure (Pa, 0 at the outlet)
+    fluid : (nz, nr) fluid volume fraction of each cell
+    wall : (nz,) wall radius at each z centre, m
+    metadata : dict
+        Inputs (geometry, fluid, rate), solver (iterations, residuals, wall
+        time, resolution, version), Reynolds numbers, scaling.
+    """
+
+    r: np.ndarray
+    z: np.ndarray
+    r_faces: np.ndarray
+    z_faces: np.ndarray
+    ur: np.ndarray
+    uz: np.ndarray
+    p: np.ndarray
+    fluid: np.ndarray
+    wall: np.ndarray
+    metadata: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        self._build_tables()
+
+    # ----------------------------------------------------------- tables
+    def _build_tables(self) -> None:
+        """Node grids (cell centres plus boundary nodes) and the fields on them."""
+        R, L = float(self.r_faces[-1]), float(self.z_faces[-1])
+        self._rn = np.concatenate([[0.0], self.r, [R]])
+        self._zn = np.concatenate([[0.0], self.z, [L]])
+        ur = _pad(self.ur, axis_value=0.0, wall_value=0.0)
+        uz = _pad(self.uz, axis_value=None, wall_value=0.0)
+        p = _pad(self.p, axis_value=None, wall_value=None)
+        # gradients on the node grid (second order on non-uniform nodes)
+        dp_dz, dp_dr = np.gradient(p, self._zn, self._rn)
+        dur_dz = np.gradient(ur, self._zn, axis=0)
+        duz_dr = np.gradient(uz, self._rn, axis=1)
+        self._table = np.stack([ur, uz, dp_dr, dp_dz, dur_dz - duz_dr], axis=-1)  # (nz+2, nr+2, 5)
+        self._wall_z = np.concatenate([[self.wall[0]], self.wall, [self.wall[-1]]])
+        self._columns = np.ascontiguousarray(self._table.reshape(-1, 5).T)
+        self._dwall_z = np.append(np.diff(self._wall_z), 0.0)
+        self._lut_z = _Locator(self._zn)
+        self._lut_r = _Locator(self._rn)
+
+    def _sample(self, points):
+        """Bilinear values of the 5 tabulated fields at points (N, 3).
+
+        Returns (values (5, N): u_r, u_z, dp/dr, dp/dz, omega_theta; cos and
+        sin of the azimuth; inside mask).
+        """
+        pts = np.asarray(points, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 3:
+            raise ValueError(f"points must be an (N, 3) array, got shape {pts.shape}")
+        x, y, zc = np.ascontiguousarray(pts.T)
+        r = np.sqrt(y * y + zc * zc)
+        i, tz = self._lut_z(x)
+        j, tr = self._lut_r(r)
+        ncol = self._rn.size
+        k = i * ncol
+        k += j
+        T = self._columns  # (5, n_nodes): one contiguous row per field
+        w11 = tz * tr
+        w10 = tz - w11
+        w01 = tr - w11
+        w00 = 1.0 - tz - w01
+        values = T[:, k] * w00
+        values += T[:, k + 1] * w01
+        values += T[:, k + ncol] * w10
+        values += T[:, k + ncol + 1] * w11
+        wall = self._wall_z[i] + tz * self._dwall_z[i]
+        inside = r <= wall
+        inside &= x >= self._zn[0]
+        inside &= x <= self._zn[-1]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            inv = np.where(r > 0, 1.0 / r, 0.0)
+        return values, y * inv, zc * inv, inside
+
+    # -------------------------------------------------------- evaluation
+    def velocity(self, points) -> np.ndarray:
+        """Fluid velocity (N, 3), m/s, at Cartesian points (N, 3), m."""
+        return self.evaluate(points)[0]
+
+    def pressure_gradient(self, points) -> np.ndarray:
+        """grad p (N, 3), Pa/m."""
+        return self.evaluate(points)[1]
+
+    def vorticity(self, points) -> np.ndarray:
+        """curl u (N, 3), 1/s: omega_theta times the azimuthal unit vector (0, -z/r, y/r)."""
+        return self.evaluate(points)[2]
+
+    def evaluate(self, points):
+        """(velocity, pressure gradient, vorticity), each (N, 3), from one table lookup."""
+        v, cy, cz, inside = self._sample(points)
+        v *= inside
+        n = v.shape[1]
+        u, g, w = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+        u[:, 0] = v[1]
+        np.multiply(v[0], cy, out=u[:, 1])
+        np.multiply(v[0], cz, out=u[:, 2])
+        g[:, 0] = v[3]
+        np.multiply(v[2], cy, out=g[:, 1])
+        np.multiply(v[2], cz, out=g[:, 2])
+        w[:, 0] = 0.0
+        np.multiply(v[4], -cz, out=w[:, 1])
+        np.multiply(v[4], cy, out=w[:, 2])
+        return u, g, w
+
+    @property
+    def pressure_drop(self) -> float:
+        """Inlet minus outlet pressure, Pa: area-weighted over the fluid of the first cell row."""
+        weights = self.r * np.diff(self.r_faces) * self.fluid[0]
+        return float(np.sum(self.p[0] * weights) / np.sum(weights))
+
+    @property
+    def reynolds(self) -> dict[str, float]:
+        return {k: self.metadata[k] for k in ("reynolds_pipe", "reynolds_throat") if k in self.metadata}
+
+    # ---------------------------------------------------------- storage
+    def save(self, path: str | Path) -> Path:
+        """Write one ``.npz`` (arrays and JSON metadata), atomically."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        meta = dict(self.metadata, format_version=FORMAT_VERSION)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp.npz")
+        os.close(fd)
+        try:
+            np.savez_compressed(tmp, r=self.r, z=self.z, r_faces=self.r_faces, z_faces=self.z_faces,
+                                ur=self.ur, uz=self.uz, p=self.p, fluid=self.fluid, wall=self.wall,
+                                metadata=np.array(json.dumps(meta)))
+            os.replace(tmp, path)
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> "FlowField":
+        """Read a field written by :meth:`save`; refuse other files with a clear error."""
+        from fiberdesign.errors import InputError
+
+        path = Path(path)
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                meta = json.loads(str(data["metadata"]))
+                arrays = {k: data[k] for k in ("r", "z", "r_faces", "z_faces", "ur", "uz", "p", "fluid", "wall")}
+        except FileNotFoundError:
+            raise InputError("flow field file", "an existing file", str(path)) from None
+        except Exception as err:
+            raise InputError("flow field file", "a FlowField .npz written by fiberdesign", str(path),
+                             hint=str(err)) from None
+        if meta.get("format_version") != FORMAT_VERSION:
+            raise InputError("flow field file", f"format version {FORMAT_VERSION}", meta.get("format_version"))
+        return cls(metadata=meta, **arrays)
+
+    def scaled(self, rate_factor: float, viscosity_factor: float, metadata: dict) -> "FlowField":
+        """Stokes scaling: velocity times the rate factor, pressure times viscosity x rate factors."""
+        return FlowField(r=self.r, z=self.z, r_faces=self.r_faces, z_faces=self.z_faces,
+                         ur=self.ur * rate_factor, uz=self.uz * rate_factor,
+                         p=self.p * rate_factor * viscosity_factor, fluid=self.fluid, wall=self.wall,
+                         metadata=metadata)
+
+
+class _Locator:
+    """Interval index and fraction of points on sorted non-uniform nodes, in O(1) per point.
+
+    A uniform lookup table with bins no wider than the narrowest interval maps
+    a coordinate to the interval where its bin starts; one comparison fixes a
+    bin that straddles a node. Points beyond the ends clamp to the end intervals.
+    """
+
+    def __init__(self, nodes: np.ndarray):
+        self.nodes = nodes
+        self.lo = float(nodes[0])
+        span = float(nodes[-1] - nodes[0])
+        bins = int(min(2_000_000, math.ceil(span / np.diff(nodes).min()) + 1))
+        self.scale = bins / span
+        starts = self.lo + np.arange(bins + 1) / self.scale
+        self.table = np.clip(np.searchsorted(nodes, starts, side="right") - 1, 0, nodes.size - 2)
+
+    def __call__(self, x: np.ndarray):
+        nodes = self.nodes
+        b = ((x - self.lo) * self.scale).astype(np.int64)
+        np.clip(b, 0, self.table.size - 1, out=b)
+        i = self.table[b]
+        i += (x > nodes[i + 1]) & (i < nodes.size - 2)
+        t = (x - nodes[i]) / (nodes[i + 1] - nodes[i])
+        np.clip(t, 0.0, 1.0, out=t)
+        return i, t
+
+
+def _pad(a: np.ndarray, axis_value, wall_value) -> np.ndarray:
+    """Add boundary nodes: axis (r = 0), wall (r = R), inlet and outlet rows (copies)."""
+    left = np.zeros((a.shape[0], 1)) + (a[:, :1] if axis_value is None else axis_value)
+    right = np.zeros((a.shape[0], 1)) + (a[:, -1:] if wall_value is None else wall_value)
+    a = np.concatenate([left, a, right], axis=1)
+    return np.concatenate([a[:1], a, a[-1:]], axis=0)

@@ -1,0 +1,52 @@
+"""Pictures of a FlowField: speed map with streamlines, centreline velocity and pressure."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def plot_field(field, path: str | Path, title: str = "") -> Path:
+    """PNG: speed |u| in the r-z half plane with streamlines, and the centreline profiles."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    L, R = float(field.z_faces[-1]), float(field.r_faces[-1])
+    nz, nr = 400, 120
+    z = np.linspace(0, L, nz)
+    r = np.linspace(-R, R, 2 * nr)
+    Z, Rr = np.meshgrid(z, r)
+    pts = np.column_stack([Z.ravel(), Rr.ravel(), np.zeros(Z.size)])
+    u = field.velocity(pts)
+    speed = np.linalg.norm(u, axis=1).reshape(Z.shape)
+    fig = plt.figure(figsize=(11, 7.5))
+    ax = fig.add_subplot(2, 1, 1)
+    mesh = ax.pcolormesh(Z * 1e3, Rr * 1e3, speed, shading="auto", cmap="viridis")
+    fig.colorbar(mesh, ax=ax, label="speed (m/s)")
+    ux, uy = u[:, 0].reshape(Z.shape), u[:, 1].reshape(Z.shape)
+    ax.streamplot(z * 1e3, r * 1e3, ux, uy, color="w", density=1.2, linewidth=0.5, arrowsize=0.6)
+    wall = np.array([field.wall[np.clip(np.searchsorted(field.z, zz), 0, len(field.z) - 1)] for zz in z])
+    ax.plot(z * 1e3, wall * 1e3, "k", lw=1.5)
+    ax.plot(z * 1e3, -wall * 1e3, "k", lw=1.5)
+    ax.set_xlabel("x along the pipe (mm)")
+    ax.set_ylabel("r (mm)")
+    ax.set_aspect("equal")
+    ax.set_title(title or "flow field")
+    centre = np.column_stack([z, np.zeros(nz), np.zeros(nz)])
+    ax1 = fig.add_subplot(2, 2, 3)
+    ax1.plot(z * 1e3, field.velocity(centre)[:, 0])
+    ax1.set_xlabel("x (mm)")
+    ax1.set_ylabel("centreline velocity (m/s)")
+    ax2 = fig.add_subplot(2, 2, 4)
+    p_centre = np.interp(z, field.z, field.p[:, 0])
+    ax2.plot(z * 1e3, p_centre / 1e3)
+    ax2.set_xlabel("x (mm)")
+    ax2.set_ylabel("centreline pressure (kPa)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
