@@ -31,7 +31,7 @@ from .grid import GridSpec, graded_faces
 
 SOLVER_VERSION = "coupled-newton-1"
 DEFAULT_GRID = GridSpec().refine(2)
-STOKES_REYNOLDS = 1.0  # throat Re below which one Stokes solve is scaled (see README: measured)
+STOKES_REYNOLDS = 0.3  # throat Re below which one Stokes solve is scaled: inertia then changes dp by < 0.5 % (measured: +1.5 % per unit Re)
 LAMINAR_REYNOLDS = 2300.0  # throat Re above which steady laminar flow is not to be trusted
 
 
@@ -58,6 +58,16 @@ def reynolds_numbers(geometry, fluid, mass_flow_rate: float) -> dict[str, float]
     return out
 
 
+def check_regime(geometry, fluid, mass_flow_rate: float, stacklevel: int = 2) -> dict[str, float]:
+    """Reynolds numbers; a FlowRegimeWarning when the throat's exceeds LAMINAR_REYNOLDS."""
+    re = reynolds_numbers(geometry, fluid, mass_flow_rate)
+    if re["reynolds_throat"] > LAMINAR_REYNOLDS:
+        warnings.warn(f"throat Reynolds number {re['reynolds_throat']:.0f} exceeds {LAMINAR_REYNOLDS:.0f}: "
+                      "the steady laminar model is outside its trusted range (transition in pipe flow); "
+                      "treat the field as a laminar estimate", FlowRegimeWarning, stacklevel=stacklevel)
+    return re
+
+
 def _key(kind: str, geometry, spec: GridSpec, **values) -> str:
     text = json.dumps({"kind": kind, "geometry": asdict(geometry), "grid": asdict(spec),
                        "solver": SOLVER_VERSION, **values}, sort_keys=True)
@@ -69,6 +79,7 @@ def _metadata(geometry, fluid, mass_flow_rate, spec, raw, extra=None) -> dict:
         "geometry": asdict(geometry), "fluid": asdict(fluid), "mass_flow_rate": mass_flow_rate,
         "grid": asdict(spec), "cells": spec.cells, "solver_version": SOLVER_VERSION,
         "iterations": raw.iterations, "residuals": raw.residuals, "wall_time_s": raw.wall_time,
+        "convection_scheme": raw.scheme,
         "inflow_m3_s": raw.inflow, "outflow_m3_s": raw.outflow,
         **reynolds_numbers(geometry, fluid, mass_flow_rate),
     }
@@ -113,7 +124,7 @@ def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float |
     """
     from fiberdesign.errors import InputError
 
-    from .solver import solve_pipe_flow
+    from .solver import FlowSolveError, solve_pipe_flow
 
     if not (isinstance(mass_flow_rate, (int, float)) and math.isfinite(mass_flow_rate) and mass_flow_rate > 0):
         raise InputError("mass_flow_rate", "a finite number > 0 (kg/s)", mass_flow_rate)
@@ -121,11 +132,7 @@ def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float |
         raise NotImplementedError("two-way coupling (solid_fraction) arrives with the fully coupled runs")
     spec = DEFAULT_GRID if resolution is None else (resolution if isinstance(resolution, GridSpec)
                                                      else DEFAULT_GRID.refine(resolution))
-    re = reynolds_numbers(geometry, fluid, mass_flow_rate)
-    if re["reynolds_throat"] > LAMINAR_REYNOLDS:
-        warnings.warn(f"throat Reynolds number {re['reynolds_throat']:.0f} exceeds {LAMINAR_REYNOLDS:.0f}: "
-                      "the steady laminar model is outside its trusted range (transition in pipe flow); "
-                      "treat the field as a laminar estimate", FlowRegimeWarning, stacklevel=2)
+    re = check_regime(geometry, fluid, mass_flow_rate, stacklevel=3)
     r_faces, z_faces = graded_faces(geometry, spec)
     Q = mass_flow_rate / fluid.density
     stokes = re["reynolds_throat"] < STOKES_REYNOLDS and momentum_source is None
@@ -156,9 +163,22 @@ def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float |
             raw = solve_pipe_flow(r_faces, z_faces, geometry.radius_at, geometry.restriction_diameter / 2,
                                   1.0, fluid.density, 1.0, inertia=False, tolerance=tolerance)
         else:
-            raw = solve_pipe_flow(r_faces, z_faces, geometry.radius_at, geometry.restriction_diameter / 2,
-                                  fluid.viscosity, fluid.density, Q, inertia=True, initial=warm,
-                                  momentum_source=momentum_source, tolerance=tolerance)
+            args = (r_faces, z_faces, geometry.radius_at, geometry.restriction_diameter / 2,
+                    fluid.viscosity, fluid.density, Q)
+            try:  # central convection with Newton steps: fast and second order
+                raw = solve_pipe_flow(*args, inertia=True, initial=warm, momentum_source=momentum_source,
+                                      tolerance=tolerance)
+            except FlowSolveError as err:
+                # on a grid too coarse for central differences at this Reynolds number the Newton
+                # iterations wander; deferred correction (upwind + 0.9 central) is slower but robust
+                try:
+                    raw = solve_pipe_flow(*args, inertia=True, initial=warm, momentum_source=momentum_source,
+                                          tolerance=tolerance, central_weight=0.9, max_iterations=800)
+                except FlowSolveError as second:
+                    raise FlowSolveError("no convergence with central differences nor with deferred "
+                                         f"correction (first attempt: {err})", second.residuals) from None
+                raw.residuals = err.residuals + raw.residuals
+                raw.scheme = "deferred correction (0.9 central)"
         meta = _metadata(geometry, fluid, mass_flow_rate, spec, raw,
                          {"_r_faces": r_faces, "_z_faces": z_faces, "regime": "stokes" if stokes else "navier-stokes"})
         base = _field(raw, geometry, meta)

@@ -138,6 +138,7 @@ class RawSolution:
     wall_time: float = 0.0
     inflow: float = 0.0  # m³/s through the inlet
     outflow: float = 0.0  # m³/s through the outlet (discrete fluxes)
+    scheme: str = "central"  # convection scheme
 
 
 def _solid_fraction(r_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Callable,
@@ -396,4 +397,6 @@ def solve_pipe_flow(r_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Calla
     return RawSolution(r=rc[:nr].copy(), z=zc[::nr].copy(), ur=ur.value.reshape(shape).copy(),
                        uz=uz.value.reshape(shape).copy(), p=p.value.reshape(shape).copy(),
                        fluid=(1 - solid).reshape(shape), residuals=residuals, iterations=iteration,
-                       wall_time=time.perf_counter() - start, inflow=inflow, outflow=outflow)
+                       wall_time=time.perf_counter() - start, inflow=inflow, outflow=outflow,
+                       scheme="central" if central_weight == 1.0 or not inertia else
+                       f"deferred correction ({central_weight:g} central)")

@@ -1,26 +1,40 @@
-"""The FiPy flow core against Hagen-Poiseuille (REFERENCES.md).
+"""The FiPy flow solver against Hagen-Poiseuille (REFERENCES.md).
 
 Reference: fully developed laminar pipe flow, u_z = 2U(1 - r²/R²),
-dp/dz = -8 mu U / R². Tolerances: centreline 2U within 1 %, profile L2
-error <= 1 %, axial pressure gradient within 1 %, outflow = inflow within
-0.1 % (the flow-field issue's acceptance bounds). Stokes flow (no inertia).
+dp/dz = -8 mu U / R², vorticity 4 U r / R². Tolerances: centreline 2U
+within 1 %, profile L2 error <= 1 %, axial pressure gradient within 1 %,
+outflow = inflow within 0.1 % (the flow-field issue's acceptance bounds).
+Stokes flow in a straight pipe, 20 x 100 cells; and the same through the
+FlowField's 3D evaluation.
 """
 
 import numpy as np
 import pytest
 
+from flowfield.field import FlowField
 from flowfield.solver import solve_pipe_flow
 
 R, L, MU, RHO, Q = 0.0127, 0.1, 0.06, 923.0, 1.0 / 923.0
+U = Q / (np.pi * R * R)
 
 
 @pytest.fixture(scope="module")
 def pipe():
-    return solve_pipe_flow(L, R, lambda z: R, R, MU, RHO, Q, nr=20, nz=100, inertia=False, tolerance=1e-8)
+    return solve_pipe_flow(np.linspace(0, R, 21), np.linspace(0, L, 101), lambda z: R, R, MU, RHO, Q,
+                           inertia=False, tolerance=1e-8)
+
+
+@pytest.fixture(scope="module")
+def pipe_field(pipe):
+    return FlowField(r=pipe.r, z=pipe.z, r_faces=np.linspace(0, R, 21), z_faces=np.linspace(0, L, 101),
+                     ur=pipe.ur, uz=pipe.uz, p=pipe.p, fluid=pipe.fluid, wall=np.full(pipe.z.size, R))
+
+
+def test_stokes_is_one_linear_solve(pipe):
+    assert pipe.iterations <= 2 and pipe.residuals[-1] < 1e-10
 
 
 def test_developed_profile_is_poiseuille(pipe):
-    U = Q / (np.pi * R * R)
     row = int(0.8 * len(pipe.z))
     exact = 2 * U * (1 - (pipe.r / R) ** 2)
     assert pipe.uz[row, 0] / U == pytest.approx(2 * (1 - (pipe.r[0] / R) ** 2), rel=0.01)
@@ -30,7 +44,6 @@ def test_developed_profile_is_poiseuille(pipe):
 
 
 def test_pressure_gradient_is_hagen_poiseuille(pipe):
-    U = Q / (np.pi * R * R)
     i, j = int(0.75 * len(pipe.z)), int(0.85 * len(pipe.z))
     gradient = (pipe.p[j, 0] - pipe.p[i, 0]) / (pipe.z[j] - pipe.z[i])
     assert gradient == pytest.approx(-8 * MU * U / R**2, rel=0.01)
@@ -41,14 +54,31 @@ def test_mass_balance(pipe):
     assert pipe.outflow == pytest.approx(pipe.inflow, rel=1e-3)
 
 
+def test_field_in_3d_is_poiseuille(pipe_field):
+    """Velocity, pressure gradient and vorticity at Cartesian points, any azimuth."""
+    rng = np.random.default_rng(3)
+    r = rng.uniform(0, 0.9 * R, 200)
+    theta = rng.uniform(0, 2 * np.pi, 200)
+    x = rng.uniform(0.7 * L, 0.9 * L, 200)
+    pts = np.column_stack([x, r * np.cos(theta), r * np.sin(theta)])
+    u, g, w = pipe_field.evaluate(pts)
+    scale = 2 * U
+    assert np.abs(u[:, 0] - 2 * U * (1 - (r / R) ** 2)).max() <= 0.01 * scale
+    assert np.abs(u[:, 1:]).max() <= 1e-3 * scale
+    assert np.abs(g[:, 0] / (-8 * MU * U / R**2) - 1).max() <= 0.01
+    omega = 4 * U * r / R**2  # omega_theta = -du_x/dr
+    expected = np.column_stack([np.zeros_like(r), -omega * np.sin(theta), omega * np.cos(theta)])
+    assert np.abs(w - expected).max() <= 0.02 * 4 * U / R
+
+
 def test_penalised_cells_carry_no_flow():
     """A restriction by Brinkman penalty: the solid cells are at rest, mass still balances."""
     def wall(z):
         return R if z < 0.05 else R / 2
 
-    sol = solve_pipe_flow(L, R, wall, R / 2, MU, RHO, Q, nr=16, nz=60, inertia=False, tolerance=1e-8)
+    sol = solve_pipe_flow(np.linspace(0, R, 17), np.linspace(0, L, 61), wall, R / 2, MU, RHO, Q,
+                          inertia=False, tolerance=1e-8)
     solid = sol.fluid < 1e-9
-    U = Q / (np.pi * R * R)
     assert np.abs(sol.uz[solid]).max() <= 1e-4 * U  # Darcy leakage ~ K grad p / mu
     assert sol.outflow == pytest.approx(sol.inflow, rel=1e-3)
     assert sol.p[0, 0] > sol.p[-1, 0]

@@ -1,0 +1,155 @@
+"""flowfield.solve: cache, Stokes scaling, regime warning, failures, storage, CLI."""
+
+import json
+import warnings
+
+import numpy as np
+import pytest
+
+import flowfield
+from fiberdesign import Fluid, Geometry, InputError
+from fiberdesign.cli import main
+from flowfield.field import FlowField
+from flowfield.grid import GridSpec, graded_faces
+from flowfield.solver import FlowSolveError, solve_pipe_flow
+
+COARSE = GridSpec()  # 1920 cells: half the default in each direction
+GEOMETRY = Geometry()
+
+
+@pytest.fixture(autouse=True)
+def private_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("FIBERDESIGN_CACHE", str(tmp_path / "cache"))
+
+
+def _dp_over_mu_q(mu, rate, grid=COARSE):
+    fluid = Fluid(viscosity=mu)
+    field = flowfield.solve(GEOMETRY, fluid, rate, resolution=grid, cache=False)
+    return field, field.pressure_drop / (mu * rate / fluid.density)
+
+
+def test_stokes_scaling_of_navier_stokes_solves():
+    """Reference: Stokes flow, dp = mu Q k(geometry). Tolerance 0.5 % over a decade of mu and Q.
+
+    These are full Navier-Stokes solves (throat Re 0.02-0.2 is above the
+    reuse threshold only when forced); STOKES_REYNOLDS is set so that the
+    reused Stokes field stays within the same tolerance.
+    """
+    from flowfield import api
+
+    values = []
+    old = api.STOKES_REYNOLDS
+    api.STOKES_REYNOLDS = 0.0  # force real solves with inertia
+    try:
+        for mu, rate in [(1.0, 1e-4), (1.0, 1e-3), (0.1, 1e-5), (0.1, 1e-4)]:
+            field, k = _dp_over_mu_q(mu, rate)
+            assert field.metadata["regime"] == "navier-stokes"
+            values.append(k)
+    finally:
+        api.STOKES_REYNOLDS = old
+    values = np.array(values)
+    assert values.max() / values.min() - 1 <= 0.005
+
+
+def test_low_reynolds_reuses_one_scaled_stokes_solve():
+    slow, k1 = _dp_over_mu_q(1.0, 1e-4)
+    field = flowfield.solve(GEOMETRY, Fluid(viscosity=0.5), 3e-4, resolution=COARSE)
+    assert slow.metadata["regime"] == "stokes" and "scaled_from" in field.metadata
+    again = flowfield.solve(GEOMETRY, Fluid(viscosity=2.0), 2e-4, resolution=COARSE)
+    assert again.metadata["cache"]["hit"]  # one Stokes field serves every rate and viscosity
+    Q = 3e-4 / 923.0
+    assert field.pressure_drop == pytest.approx(k1 * 0.5 * Q, rel=1e-9)
+    assert field.metadata["reynolds_throat"] < flowfield.api.STOKES_REYNOLDS
+
+
+def test_cache_hit_and_damaged_entry(tmp_path):
+    fluid = Fluid(viscosity="60 cP")
+    first = flowfield.solve(GEOMETRY, fluid, 0.2, resolution=COARSE)
+    assert first.metadata["cache"]["hit"] is False
+    second = flowfield.solve(GEOMETRY, fluid, 0.2, resolution=COARSE)
+    assert second.metadata["cache"]["hit"] is True
+    assert np.array_equal(first.uz, second.uz) and second.pressure_drop == first.pressure_drop
+    path = second.metadata["cache"]["path"]
+    with open(path, "wb") as fh:
+        fh.write(b"not a field")
+    third = flowfield.solve(GEOMETRY, fluid, 0.2, resolution=COARSE)
+    assert third.metadata["cache"]["hit"] is False and third.pressure_drop == first.pressure_drop
+    other = flowfield.solve(GEOMETRY, Fluid(viscosity="61 cP"), 0.2, resolution=COARSE)
+    assert other.metadata["cache"]["path"] != path
+
+
+def test_mass_balance_and_reynolds_in_metadata():
+    field = flowfield.solve(GEOMETRY, Fluid(), 0.2, resolution=COARSE)
+    meta = field.metadata
+    assert meta["outflow_m3_s"] == pytest.approx(meta["inflow_m3_s"], rel=1e-3)
+    assert meta["inflow_m3_s"] == pytest.approx(0.2 / 923.0, rel=1e-12)
+    D, d = GEOMETRY.pipe_diameter, GEOMETRY.restriction_diameter
+    assert meta["reynolds_throat"] / meta["reynolds_pipe"] == pytest.approx(D / d)
+    assert field.pressure_drop > 0
+
+
+def test_table_4_throat_reynolds_warns():
+    from flowfield.api import check_regime
+
+    with pytest.warns(flowfield.FlowRegimeWarning, match="throat Reynolds number 3342 exceeds 2300"):
+        re = check_regime(GEOMETRY, Fluid(), 1.0)
+    assert re["reynolds_throat"] == pytest.approx(3342, abs=1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_regime(GEOMETRY, Fluid(), 0.5)  # throat Re 1671: no warning
+
+
+def test_warm_start_needs_fewer_iterations():
+    fluid = Fluid()
+    cold = flowfield.solve(GEOMETRY, fluid, 0.3, resolution=COARSE, cache=False)
+    warm = flowfield.solve(GEOMETRY, Fluid(viscosity=0.0606), 0.3, resolution=COARSE, initial=cold, cache=False)
+    assert warm.metadata["iterations"] < cold.metadata["iterations"]
+    assert warm.pressure_drop == pytest.approx(cold.pressure_drop, rel=0.05)
+
+
+def test_non_convergence_raises_with_residual_history():
+    r, z = graded_faces(GEOMETRY, COARSE)
+    with pytest.raises(FlowSolveError, match="residual history") as info:
+        solve_pipe_flow(r, z, GEOMETRY.radius_at, GEOMETRY.restriction_diameter / 2, 0.06, 923.0, 1e-3,
+                        inertia=True, max_iterations=2)
+    assert len(info.value.residuals) == 2
+
+
+def test_bad_rate_is_an_input_error():
+    with pytest.raises(InputError, match="mass_flow_rate must be a finite number > 0"):
+        flowfield.solve(GEOMETRY, Fluid(), -1.0)
+
+
+def test_save_load_and_refuse_foreign_files(tmp_path):
+    field = flowfield.solve(GEOMETRY, Fluid(), 0.2, resolution=COARSE)
+    back = FlowField.load(field.save(tmp_path / "f.npz"))
+    pts = np.array([[0.05, 0.001, 0.002], [0.135, 0.0, 0.001]])
+    for a, b in zip(field.evaluate(pts), back.evaluate(pts)):
+        assert np.array_equal(a, b)
+    assert back.metadata["mass_flow_rate"] == 0.2
+    (tmp_path / "junk.npz").write_bytes(b"junk")
+    with pytest.raises(InputError, match="a FlowField .npz"):
+        FlowField.load(tmp_path / "junk.npz")
+
+
+def test_zero_outside_the_fluid():
+    field = flowfield.solve(GEOMETRY, Fluid(), 0.2, resolution=COARSE)
+    outside = np.array([[-0.01, 0, 0], [0.2, 0, 0], [0.135, 0.005, 0], [0.05, 0.0, 0.013]])
+    for values in field.evaluate(outside):
+        assert np.all(values == 0.0)
+    inside = field.velocity(np.array([[0.135, 0.0, 0.0]]))
+    mean_throat_speed = 0.2 / 923.0 / (np.pi * GEOMETRY.restriction_diameter**2 / 4)
+    assert inside[0, 0] > mean_throat_speed
+
+
+def test_cli_flow_json_and_png(tmp_path, capsys):
+    scene = tmp_path / "scene.toml"
+    scene.write_text('[operation]\nmass_flow_rate = "0.2 kg/s"\n')
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        code = main(["flow", str(scene), "--out", str(tmp_path / "out"), "--resolution", "0.5", "--json"])
+    assert code == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["pressure_drop_Pa"] > 0 and summary["reynolds_throat"] > 0
+    assert (tmp_path / "out" / "flow.png").stat().st_size > 20_000
+    assert FlowField.load(tmp_path / "out" / "flow.npz").pressure_drop == pytest.approx(summary["pressure_drop_Pa"])
