@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 from pathlib import Path
 
@@ -125,15 +126,20 @@ def cmd_flow(args) -> int:
         warnings.simplefilter("always", flowfield.FlowRegimeWarning)
         field = flowfield.solve(scene.geometry, scene.fluid, scene.operation.mass_flow_rate,
                                 resolution=args.resolution, cache=not args.no_cache)
+    from . import __version__
+
     meta = field.metadata
-    field.save(out / "flow.npz")
-    png = plot_field(field, out / "flow.png", title=f"{args.scene}: {scene.operation.mass_flow_rate:g} kg/s, "
+    meta["made_by"] = {"command": "fiberdesign " + shlex.join(args.argv), "fiberdesign_version": __version__,
+                       "scene": scene.to_dict()}
+    name = args.name
+    field.save(out / f"{name}.npz")
+    png = plot_field(field, out / f"{name}.png", title=f"{args.scene}: {scene.operation.mass_flow_rate:g} kg/s, "
                      f"{scene.fluid.viscosity * 1e3:g} cP")
     summary = {"pressure_drop_Pa": field.pressure_drop, **field.reynolds, "cells": meta["cells"],
                "iterations": meta["iterations"], "solve_wall_time_s": meta["wall_time_s"],
                "cache": meta.get("cache"), "regime": meta.get("regime"),
                "scaled_from": meta.get("scaled_from"), "warnings": [str(w.message) for w in caught],
-               "files": [str(out / "flow.npz"), str(png)]}
+               "files": [str(out / f"{name}.npz"), str(png)]}
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
@@ -143,7 +149,7 @@ def cmd_flow(args) -> int:
         print(f"pressure drop {field.pressure_drop / 1e3:.4g} kPa; Re pipe {meta['reynolds_pipe']:.4g}, "
               f"throat {meta['reynolds_throat']:.4g}; {meta['regime']} solve on {meta['cells']} cells, "
               f"{meta['iterations']} iterations, {meta['wall_time_s']:.2f} s{cached}")
-        print(f"wrote {out / 'flow.npz'} and {png}")
+        print(f"wrote {out / (name + '.npz')} and {png}")
     return 0
 
 
@@ -170,6 +176,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="out/flow", help="output folder (default: out/flow)")
     p.add_argument("--resolution", type=float, default=None, help="grid refinement factor (default grid = 1)")
     p.add_argument("--no-cache", action="store_true", help="neither read nor fill the flow cache")
+    p.add_argument("--name", default="flow", help="file stem of the outputs (default: flow)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_flow)
 
@@ -183,7 +190,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
+    args.argv = argv
     try:
         return args.func(args)
     except InputError as err:

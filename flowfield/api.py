@@ -180,7 +180,8 @@ def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float |
                 raw.residuals = err.residuals + raw.residuals
                 raw.scheme = "deferred correction (0.9 central)"
         meta = _metadata(geometry, fluid, mass_flow_rate, spec, raw,
-                         {"_r_faces": r_faces, "_z_faces": z_faces, "regime": "stokes" if stokes else "navier-stokes"})
+                         {"_r_faces": r_faces, "_z_faces": z_faces, "regime": "stokes" if stokes else "navier-stokes",
+                          "cache_key": key})
         base = _field(raw, geometry, meta)
         base.metadata["cache"] = {"hit": False, "path": str(path) if use_cache else None}
         if use_cache:

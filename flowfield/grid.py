@@ -42,9 +42,9 @@ class GridSpec:
 
     throat_radial: int = 12  # cells from the axis to the throat wall
     outer_radial: int = 12  # cells from the throat radius to the pipe wall
-    upstream: int = 30  # cells along the straight pipe
-    taper: int = 30  # cells along the taper
-    throat: int = 20  # cells along the throat
+    upstream: int = 15  # cells along the straight pipe (slow, uniform flow: few suffice)
+    taper: int = 60  # cells along the taper (the pressure drop converges with these)
+    throat: int = 40  # cells along the throat
     wall_fraction: float = 0.25  # size of the cell at a wall relative to the uniform size
 
     def refine(self, k: float) -> "GridSpec":

@@ -1,0 +1,71 @@
+"""Grid convergence of the pressure drop: three grids, observed order, Richardson value.
+
+Usage::
+
+    python benchmarks/flow_grid.py [--rate KG_S] [--factors 2 2.8284 4] [--json FILE]
+
+The grids are the default grading refined by the given factors (the default
+grid is factor 2); with a constant ratio r between them the observed order is
+p = ln((f1 - f2) / (f2 - f3)) / ln r and the Richardson value
+f_R = f3 + (f3 - f2) / (r^p - 1) (Roache, "Verification and Validation in
+Computational Science and Engineering", 1998).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+import warnings
+from pathlib import Path
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--factors", type=float, nargs=3, default=[2.0, 2 * math.sqrt(2), 4.0])
+    parser.add_argument("--rate", type=float, default=None, help="mass flow rate, kg/s (default: Table 4, 1 kg/s)")
+    parser.add_argument("--json", help="also write the figures to this file")
+    args = parser.parse_args()
+    warnings.simplefilter("ignore")
+    import flowfield
+    from flowfield.grid import GridSpec
+
+    from fiberdesign import Scene
+
+    scene = Scene()
+    if args.rate is not None:
+        scene = scene.replace(operation__mass_flow_rate=args.rate)
+    re = flowfield.reynolds_numbers(scene.geometry, scene.fluid, scene.operation.mass_flow_rate)
+    print(f"{scene.operation.mass_flow_rate:g} kg/s, {scene.fluid.viscosity * 1e3:g} cP: "
+          f"throat Reynolds number {re['reynolds_throat']:.0f}")
+    rows = []
+    for k in args.factors:
+        spec = GridSpec().refine(k)
+        start = time.perf_counter()
+        field = flowfield.solve(scene.geometry, scene.fluid, scene.operation.mass_flow_rate, resolution=spec,
+                                cache=False)
+        rows.append({"factor": k, "cells": spec.cells, "pressure_drop_Pa": field.pressure_drop,
+                     "iterations": field.metadata["iterations"], "wall_s": time.perf_counter() - start})
+        print(f"factor {k:6.3f}: {spec.cells:6d} cells, dp = {field.pressure_drop / 1e3:9.3f} kPa, "
+              f"{rows[-1]['iterations']} iterations, {rows[-1]['wall_s']:.1f} s", flush=True)
+    f1, f2, f3 = (row["pressure_drop_Pa"] for row in rows)
+    ratio = args.factors[1] / args.factors[0]
+    result = {"grids": rows, "ratio": ratio, "mass_flow_rate": scene.operation.mass_flow_rate, **re}
+    if (f1 - f2) * (f2 - f3) > 0:
+        order = math.log((f1 - f2) / (f2 - f3)) / math.log(ratio)
+        richardson = f3 + (f3 - f2) / (ratio**order - 1)
+        default = next(row for row in rows if math.isclose(row["factor"], 2.0))["pressure_drop_Pa"]
+        result.update(observed_order=order, richardson_Pa=richardson, default_error=default / richardson - 1)
+        print(f"observed order {order:.2f}; Richardson dp = {richardson / 1e3:.3f} kPa; "
+              f"default grid (factor 2) off by {100 * (default / richardson - 1):+.2f} % (target within 2 %)")
+    else:
+        result.update(observed_order=None, richardson_Pa=None)
+        print("the three values are not monotone: no observed order (spread "
+              f"{100 * (max(f1, f2, f3) / min(f1, f2, f3) - 1):.2f} %)")
+    if args.json:
+        Path(args.json).write_text(json.dumps(result, indent=2))
+
+
+if __name__ == "__main__":
+    main()
