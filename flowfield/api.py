@@ -27,9 +27,9 @@ from pathlib import Path
 import numpy as np
 
 from .field import FlowField
-from .grid import GridSpec, graded_faces
+from .grid import GridSpec, grid_faces
 
-SOLVER_VERSION = "coupled-newton-1"
+SOLVER_VERSION = "body-fitted-coupled-newton-1"
 DEFAULT_GRID = GridSpec().refine(2)
 STOKES_REYNOLDS = 0.3  # throat Re below which one Stokes solve is scaled: inertia then changes dp by < 0.5 % (measured: +1.5 % per unit Re)
 LAMINAR_REYNOLDS = 2300.0  # throat Re above which steady laminar flow is not to be trusted
@@ -87,11 +87,9 @@ def _metadata(geometry, fluid, mass_flow_rate, spec, raw, extra=None) -> dict:
     return meta
 
 
-def _field(raw, geometry, meta) -> FlowField:
-    r_faces = np.concatenate([[0.0], 0.5 * (raw.r[1:] + raw.r[:-1]), [geometry.pipe_diameter / 2]])
-    return FlowField(r=raw.r, z=raw.z, r_faces=meta.pop("_r_faces", r_faces), z_faces=meta.pop("_z_faces"),
-                     ur=raw.ur, uz=raw.uz, p=raw.p, fluid=raw.fluid,
-                     wall=np.array([geometry.radius_at(z) for z in raw.z]), metadata=meta)
+def _field(raw, xi_faces, z_faces, meta) -> FlowField:
+    return FlowField(xi=raw.xi, z=raw.z, xi_faces=xi_faces, z_faces=z_faces, ur=raw.ur, uz=raw.uz, p=raw.p,
+                     wall=raw.radius, metadata=meta)
 
 
 def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float | None = None, *,
@@ -133,7 +131,7 @@ def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float |
     spec = DEFAULT_GRID if resolution is None else (resolution if isinstance(resolution, GridSpec)
                                                      else DEFAULT_GRID.refine(resolution))
     re = check_regime(geometry, fluid, mass_flow_rate, stacklevel=3)
-    r_faces, z_faces = graded_faces(geometry, spec)
+    xi_faces, z_faces = grid_faces(geometry, spec)
     Q = mass_flow_rate / fluid.density
     stokes = re["reynolds_throat"] < STOKES_REYNOLDS and momentum_source is None
     use_cache = cache and momentum_source is None and initial is None
@@ -157,14 +155,13 @@ def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float |
 
         warm = None
         if initial is not None:
-            warm = RawSolution(r=initial.r, z=initial.z, ur=initial.ur, uz=initial.uz, p=initial.p,
-                               fluid=initial.fluid)
+            warm = RawSolution(xi=initial.xi, z=initial.z, radius=initial.wall, ur=initial.ur, uz=initial.uz,
+                               p=initial.p)
         if stokes:  # unit viscosity and rate; scaled below
-            raw = solve_pipe_flow(r_faces, z_faces, geometry.radius_at, geometry.restriction_diameter / 2,
-                                  1.0, fluid.density, 1.0, inertia=False, tolerance=tolerance)
+            raw = solve_pipe_flow(xi_faces, z_faces, geometry.radius_at, 1.0, fluid.density, 1.0,
+                                  inertia=False, tolerance=tolerance)
         else:
-            args = (r_faces, z_faces, geometry.radius_at, geometry.restriction_diameter / 2,
-                    fluid.viscosity, fluid.density, Q)
+            args = (xi_faces, z_faces, geometry.radius_at, fluid.viscosity, fluid.density, Q)
             try:  # central convection with Newton steps: fast and second order
                 raw = solve_pipe_flow(*args, inertia=True, initial=warm, momentum_source=momentum_source,
                                       tolerance=tolerance)
@@ -180,9 +177,8 @@ def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float |
                 raw.residuals = err.residuals + raw.residuals
                 raw.scheme = "deferred correction (0.9 central)"
         meta = _metadata(geometry, fluid, mass_flow_rate, spec, raw,
-                         {"_r_faces": r_faces, "_z_faces": z_faces, "regime": "stokes" if stokes else "navier-stokes",
-                          "cache_key": key})
-        base = _field(raw, geometry, meta)
+                         {"regime": "stokes" if stokes else "navier-stokes", "cache_key": key})
+        base = _field(raw, xi_faces, z_faces, meta)
         base.metadata["cache"] = {"hit": False, "path": str(path) if use_cache else None}
         if use_cache:
             base.save(path)

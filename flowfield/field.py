@@ -7,10 +7,13 @@ r = sqrt(y² + z²) and axial position x. Axisymmetric fields map to 3D as
     omega = omega_theta (0, -z/r, y/r),   omega_theta = du_r/dz - du_z/dr,
 
 where (u_r, u_z) are the solver's radial and axial components (its z is the
-pipe axis). Values are bilinear in the cell centres, completed by the
-boundary values (axis: symmetry; wall: no slip); outside the fluid (beyond
-the wall profile, upstream of the inlet, downstream of the outlet) every
-field is zero.
+pipe axis). The fields live on a grid structured in (z, xi), xi = r / R(z)
+the fraction of the local wall radius; values are bilinear in (z, xi) between
+cell centres, completed by the boundary values (axis: symmetry; wall: no
+slip). Derivatives at fixed r follow from the chain rule,
+d/dr = (1/R) d/dxi and d/dz|_r = d/dz|_xi - xi (R'/R) d/dxi. Outside the fluid
+(beyond the wall, upstream of the inlet, downstream of the outlet) every field
+is zero.
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 
 
 @dataclass
@@ -33,24 +36,22 @@ class FlowField:
 
     Attributes
     ----------
-    r, z : (nr,), (nz,) cell centres, m (z along the pipe axis from the inlet)
-    r_faces, z_faces : cell faces, m
+    xi, z : (nr,), (nz,) cell centres: fraction of the wall radius, and m along the axis
+    xi_faces, z_faces : cell faces
     ur, uz, p : (nz, nr) radial and axial velocity (m/s), pressure (Pa, 0 at the outlet)
-    fluid : (nz, nr) fluid volume fraction of each cell
-    wall : (nz,) wall radius at each z centre, m
+    wall : (nz,) wall radius R at each z centre, m
     metadata : dict
         Inputs (geometry, fluid, rate), solver (iterations, residuals, wall
         time, resolution, version), Reynolds numbers, scaling.
     """
 
-    r: np.ndarray
+    xi: np.ndarray
     z: np.ndarray
-    r_faces: np.ndarray
+    xi_faces: np.ndarray
     z_faces: np.ndarray
     ur: np.ndarray
     uz: np.ndarray
     p: np.ndarray
-    fluid: np.ndarray
     wall: np.ndarray
     metadata: dict = field(default_factory=dict)
 
@@ -60,22 +61,28 @@ class FlowField:
     # ----------------------------------------------------------- tables
     def _build_tables(self) -> None:
         """Node grids (cell centres plus boundary nodes) and the fields on them."""
-        R, L = float(self.r_faces[-1]), float(self.z_faces[-1])
-        self._rn = np.concatenate([[0.0], self.r, [R]])
+        L = float(self.z_faces[-1])
+        self._xn = np.concatenate([[0.0], self.xi, [1.0]])
         self._zn = np.concatenate([[0.0], self.z, [L]])
         ur = _pad(self.ur, axis_value=0.0, wall_value=0.0)
         uz = _pad(self.uz, axis_value=None, wall_value=0.0)
         p = _pad(self.p, axis_value=None, wall_value=None)
-        # gradients on the node grid (second order on non-uniform nodes)
-        dp_dz, dp_dr = np.gradient(p, self._zn, self._rn)
-        dur_dz = np.gradient(ur, self._zn, axis=0)
-        duz_dr = np.gradient(uz, self._rn, axis=1)
-        self._table = np.stack([ur, uz, dp_dr, dp_dz, dur_dz - duz_dr], axis=-1)  # (nz+2, nr+2, 5)
-        self._wall_z = np.concatenate([[self.wall[0]], self.wall, [self.wall[-1]]])
-        self._columns = np.ascontiguousarray(self._table.reshape(-1, 5).T)
-        self._dwall_z = np.append(np.diff(self._wall_z), 0.0)
+        R = np.concatenate([[self.wall[0]], self.wall, [self.wall[-1]]])
+        dR = np.gradient(R, self._zn)
+        xi = self._xn[None, :]
+        scale = (xi * (dR / R)[:, None])  # xi R'/R
+        def d_dr(f):
+            return np.gradient(f, self._xn, axis=1) / R[:, None]
+
+        def d_dz(f):
+            return np.gradient(f, self._zn, axis=0) - scale * np.gradient(f, self._xn, axis=1)
+
+        table = np.stack([ur, uz, d_dr(p), d_dz(p), d_dz(ur) - d_dr(uz)], axis=-1)  # (nz+2, nr+2, 5)
+        self._columns = np.ascontiguousarray(table.reshape(-1, 5).T)
+        self._wall_z = R
+        self._dwall_z = np.append(np.diff(R), 0.0)
         self._lut_z = _Locator(self._zn)
-        self._lut_r = _Locator(self._rn)
+        self._lut_x = _Locator(self._xn)
 
     def _sample(self, points):
         """Bilinear values of the 5 tabulated fields at points (N, 3).
@@ -89,8 +96,9 @@ class FlowField:
         x, y, zc = np.ascontiguousarray(pts.T)
         r = np.sqrt(y * y + zc * zc)
         i, tz = self._lut_z(x)
-        j, tr = self._lut_r(r)
-        ncol = self._rn.size
+        wall = self._wall_z[i] + tz * self._dwall_z[i]
+        j, tr = self._lut_x(r / wall)
+        ncol = self._xn.size
         k = i * ncol
         k += j
         T = self._columns  # (5, n_nodes): one contiguous row per field
@@ -102,7 +110,6 @@ class FlowField:
         values += T[:, k + 1] * w01
         values += T[:, k + ncol] * w10
         values += T[:, k + ncol + 1] * w11
-        wall = self._wall_z[i] + tz * self._dwall_z[i]
         inside = r <= wall
         inside &= x >= self._zn[0]
         inside &= x <= self._zn[-1]
@@ -142,8 +149,8 @@ class FlowField:
 
     @property
     def pressure_drop(self) -> float:
-        """Inlet minus outlet pressure, Pa: area-weighted over the fluid of the first cell row."""
-        weights = self.r * np.diff(self.r_faces) * self.fluid[0]
+        """Inlet minus outlet pressure, Pa: area-weighted over the first cell row."""
+        weights = self.xi * np.diff(self.xi_faces)
         return float(np.sum(self.p[0] * weights) / np.sum(weights))
 
     @property
@@ -159,8 +166,8 @@ class FlowField:
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp.npz")
         os.close(fd)
         try:
-            np.savez_compressed(tmp, r=self.r, z=self.z, r_faces=self.r_faces, z_faces=self.z_faces,
-                                ur=self.ur, uz=self.uz, p=self.p, fluid=self.fluid, wall=self.wall,
+            np.savez_compressed(tmp, xi=self.xi, z=self.z, xi_faces=self.xi_faces, z_faces=self.z_faces,
+                                ur=self.ur, uz=self.uz, p=self.p, wall=self.wall,
                                 metadata=np.array(json.dumps(meta)))
             os.replace(tmp, path)
         finally:
@@ -177,7 +184,7 @@ class FlowField:
         try:
             with np.load(path, allow_pickle=False) as data:
                 meta = json.loads(str(data["metadata"]))
-                arrays = {k: data[k] for k in ("r", "z", "r_faces", "z_faces", "ur", "uz", "p", "fluid", "wall")}
+                arrays = {k: data[k] for k in ("xi", "z", "xi_faces", "z_faces", "ur", "uz", "p", "wall")}
         except FileNotFoundError:
             raise InputError("flow field file", "an existing file", str(path)) from None
         except Exception as err:
@@ -189,10 +196,9 @@ class FlowField:
 
     def scaled(self, rate_factor: float, viscosity_factor: float, metadata: dict) -> "FlowField":
         """Stokes scaling: velocity times the rate factor, pressure times viscosity x rate factors."""
-        return FlowField(r=self.r, z=self.z, r_faces=self.r_faces, z_faces=self.z_faces,
+        return FlowField(xi=self.xi, z=self.z, xi_faces=self.xi_faces, z_faces=self.z_faces,
                          ur=self.ur * rate_factor, uz=self.uz * rate_factor,
-                         p=self.p * rate_factor * viscosity_factor, fluid=self.fluid, wall=self.wall,
-                         metadata=metadata)
+                         p=self.p * rate_factor * viscosity_factor, wall=self.wall, metadata=metadata)
 
 
 class _Locator:

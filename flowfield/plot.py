@@ -15,7 +15,7 @@ def plot_field(field, path: str | Path, title: str = "") -> Path:
     import matplotlib.pyplot as plt
 
     path = Path(path)
-    L, R = float(field.z_faces[-1]), float(field.r_faces[-1])
+    L, R = float(field.z_faces[-1]), float(field.wall.max())
     nz, nr = 400, 120
     z = np.linspace(0, L, nz)
     r = np.linspace(-R, R, 2 * nr)

@@ -2,20 +2,19 @@
 
 The only module of the project that imports ``fipy``.
 
-Equations (r-z, velocity (u_r, u_z), pressure p, viscosity mu, density rho,
-fluid fraction eps = 1 - solid fraction; eps = 1 for a clear fluid):
+Equations (r-z, velocity (u_r, u_z), pressure p, viscosity mu, density rho):
 
-    rho div(u u_r) = -dp/dr + mu (lap u_r - u_r / r²) - a u_r + f_r
-    rho div(u u_z) = -dp/dz + mu lap u_z              - a u_z + f_z
+    rho div(u u_r) = -dp/dr + mu (lap u_r - u_r / r²) + f_r
+    rho div(u u_z) = -dp/dz + mu lap u_z              + f_z
     div(u) = 0
 
-with a = mu / K a Brinkman penalty that is large (K tiny) in the cells
-outside the wall profile R(z) (weighted by the cell's solid area fraction),
-so that the taper and throat need no body-fitted mesh; f a momentum source
-(two-way coupling). For the volume-averaged equations of the paper (eqs. 5-6)
+with f a momentum source (two-way coupling). For the volume-averaged equations of the paper (eqs. 5-6)
 the velocity is the superficial one and the drag is a momentum source.
 
-Discretisation: finite volumes on a FiPy ``CylindricalGrid2D`` (x = r, y = z),
+Discretisation: finite volumes on a body-fitted axisymmetric FiPy mesh (x = r,
+y = z): a structured (xi, z) grid with vertices at r = xi R(z), so the taper
+and the throat walls are mesh faces; face areas and cell volumes carry r as
+in FiPy's ``CylindricalGrid2D``;
 all three equations coupled in one sparse matrix and solved directly; inertia
 by Picard iterations (face mass fluxes from the previous iterate, upwind);
 collocated pressure-velocity coupling stabilised by a Rhie-Chow-type term
@@ -24,8 +23,8 @@ both halves are implicit (the wide one is assembled with scipy and added to
 FiPy's matrix), so Stokes flow is one linear solve.
 Boundary fluxes are imposed explicitly (FiPy's own constraint handling of
 convection terms averages cell and boundary values): uniform inflow at z = 0,
-p = 0 and zero-gradient outflow at the outlet z = L for r < R(L), no slip on
-the walls, symmetry on the axis (zero face area). The pressure gradient is
+p = 0 and zero-gradient outflow at the outlet z = L, no slip on the wall,
+symmetry on the axis (zero face area). The pressure gradient is
 built from face values and the hoop term -p/r, never from ``CellVariable.grad``
 (wrong on cylindrical grids, FiPy issue #547).
 
@@ -39,8 +38,37 @@ from typing import Callable
 
 import numpy as np
 
-PENALTY_PERMEABILITY = 1e-12  # m², K of a fully solid cell (a = mu / K)
-CUT_CELL_RESISTANCE = 2.0  # a = c mu / h² phi / (1 - phi) in a cell of solid fraction phi
+
+
+def _fitted_mesh(xi_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Callable):
+    """An axisymmetric FiPy mesh whose vertices sit at r = xi R(z) (body-fitted to the wall).
+
+    Built from a structured (xi, z) grid whose vertices are moved; face areas
+    and cell volumes carry the factor r as in FiPy's CylindricalGrid2D
+    (Pappus: a cell's volume per radian is its area times its centroid radius).
+    """
+    import fipy as fp
+    from fipy.meshes.mesh2D import Mesh2D
+
+    base = fp.Grid2D(dx=np.diff(xi_faces), dy=np.diff(z_faces))  # non-uniform when given arrays
+    xy = np.array(base.vertexCoords)
+    xy[0] = xy[0] * np.vectorize(wall_radius)(xy[1])
+
+    class AxisymmetricMesh2D(Mesh2D):
+        def __init__(self):
+            super().__init__(vertexCoords=xy, faceVertexIDs=base.faceVertexIDs, cellFaceIDs=base.cellFaceIDs)
+            self._faceAreas = self._faceAreas * np.asarray(self.faceCenters[0])
+            self._scaledFaceAreas = self._scale["area"] * self._faceAreas
+            self._areaProjections = self.faceNormals * self._faceAreas
+            self._orientedAreaProjections = self._calcOrientedAreaProjections()
+            self._faceAspectRatios = self._calcFaceAspectRatios()
+            self._cellAreas = self._calcCellAreas()
+            self._cellNormals = self._calcCellNormals()
+
+        def _calcCellVolumes(self):
+            return super()._calcCellVolumes() * self._calcCellCenters()[0]
+
+    return AxisymmetricMesh2D()
 
 
 def _direct_solver(extra):
@@ -127,12 +155,12 @@ class FlowSolveError(RuntimeError):
 class RawSolution:
     """Cell-centred fields on the (nz, nr) grid, SI, and how they were obtained."""
 
-    r: np.ndarray  # (nr,) cell centres, m
+    xi: np.ndarray  # (nr,) cell centres as fractions of the local wall radius
     z: np.ndarray  # (nz,) cell centres, m
+    radius: np.ndarray  # (nz,) wall radius R(z) at the cell centres, m
     ur: np.ndarray  # (nz, nr) m/s
     uz: np.ndarray  # (nz, nr) m/s
     p: np.ndarray  # (nz, nr) Pa
-    fluid: np.ndarray  # (nz, nr) fluid area fraction of each cell (1 = fluid)
     residuals: list[float] = field(default_factory=list)
     iterations: int = 0
     wall_time: float = 0.0
@@ -141,24 +169,8 @@ class RawSolution:
     scheme: str = "central"  # convection scheme
 
 
-def _solid_fraction(r_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Callable,
-                    samples: int = 16) -> np.ndarray:
-    """Volume fraction (weights r dr dz) of each cell beyond the wall radius R(z), (nz, nr).
-
-    R(z) is sampled at ``samples`` heights inside each cell, so that a tapered
-    wall cuts cells in proportion and the penalised region changes smoothly
-    with the grid.
-    """
-    z_sub = z_faces[:-1, None] + (np.arange(samples) + 0.5) / samples * np.diff(z_faces)[:, None]
-    R = np.vectorize(wall_radius)(z_sub)[:, :, None]  # (nz, samples, 1)
-    lo, hi = r_faces[None, None, :-1], r_faces[None, None, 1:]
-    cut = np.clip(R, lo, hi)
-    solid = (hi**2 - cut**2) / (hi**2 - lo**2)  # the part of the annulus beyond R
-    return solid.mean(axis=1)
-
-
-def solve_pipe_flow(r_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Callable[[float], float],
-                    outlet_radius: float, viscosity: float, density: float, flow_rate: float,
+def solve_pipe_flow(xi_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Callable[[float], float],
+                    viscosity: float, density: float, flow_rate: float,
                     *, inertia: bool = True, momentum_source=None,
                     initial: RawSolution | None = None, tolerance: float = 1e-9,
                     max_iterations: int = 300, relaxation: float = 0.7,
@@ -167,13 +179,13 @@ def solve_pipe_flow(r_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Calla
 
     Parameters
     ----------
-    r_faces, z_faces : array
-        Cell faces in r (from 0 to the pipe radius) and z (from the inlet, 0,
-        to the outlet), m; cells may be graded.
+    xi_faces : array
+        Cell faces across the pipe as fractions of the local wall radius,
+        from 0 (axis) to 1 (wall); cells may be graded.
+    z_faces : array
+        Cell faces along the pipe from the inlet (0) to the outlet, m.
     wall_radius : callable
-        R(z), m: the wall; cells beyond it are penalised (solid).
-    outlet_radius : float
-        Outlet faces at z = length with r < outlet_radius carry the outflow.
+        R(z), m.
     viscosity, density : float
         Pa s, kg/m³.
     flow_rate : float
@@ -208,17 +220,15 @@ def solve_pipe_flow(r_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Calla
     from fipy import UpwindConvectionTerm as Upwind
 
     start = time.perf_counter()
-    r_faces, z_faces = np.asarray(r_faces, float), np.asarray(z_faces, float)
-    dr, dz = np.diff(r_faces), np.diff(z_faces)
-    nr, nz = dr.size, dz.size
-    pipe_radius, length = r_faces[-1], z_faces[-1]
-    mesh = fp.CylindricalGrid2D(dx=dr, dy=dz)
+    xi_faces, z_faces = np.asarray(xi_faces, float), np.asarray(z_faces, float)
+    nr, nz = xi_faces.size - 1, z_faces.size - 1
+    length = z_faces[-1]
+    mesh = _fitted_mesh(xi_faces, z_faces, wall_radius)
     ids = np.asarray(mesh.faceCellIDs.filled(-1))
     rc = np.asarray(mesh.cellCenters[0])
     zc = np.asarray(mesh.cellCenters[1])
     volume = np.asarray(mesh.cellVolumes)
     ncell = nr * nz
-    solid = _solid_fraction(r_faces, z_faces, wall_radius).ravel()
     mu, rho = viscosity, density
 
     face_centres = np.asarray(mesh.faceCenters)
@@ -229,9 +239,9 @@ def solve_pipe_flow(r_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Calla
     face_cells = ids[0]  # the (only) cell of an exterior face
 
     inlet = exterior & np.isclose(face_centres[1], 0.0)
-    outlet_all = exterior & np.isclose(face_centres[1], length)
-    outlet = outlet_all & (face_centres[0] < outlet_radius)
-    wall = exterior & np.isclose(face_centres[0], pipe_radius)
+    outlet = exterior & np.isclose(face_centres[1], length)
+    axis = exterior & np.isclose(face_centres[0], 0.0)
+    wall = exterior & ~inlet & ~outlet & ~axis
 
     def per_cell(face_mask, values=1.0):
         """Sum over a cell's faces in face_mask of values * area / volume, (ncell,)."""
@@ -241,8 +251,9 @@ def solve_pipe_flow(r_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Calla
 
     inlet_area = per_cell(inlet)  # A/V of the inlet face of each cell, 1/m
     outlet_area = per_cell(outlet)
-    wall_area = per_cell(wall)
-    U_in = flow_rate / (np.pi * pipe_radius**2)
+    wall_r = per_cell(wall, normals[0])  # sum of n_r A / V over a cell's wall faces
+    wall_z = per_cell(wall, normals[1])
+    U_in = flow_rate / (np.pi * wall_radius(0.0) ** 2)
 
     ur = CellVariable(mesh=mesh, name="u_r")
     uz = CellVariable(mesh=mesh, name="u_z")
@@ -250,23 +261,14 @@ def solve_pipe_flow(r_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Calla
     if initial is not None:
         ur.value, uz.value, p.value = initial.ur.ravel(), initial.uz.ravel(), initial.p.ravel()
     else:
-        uz.value = U_in * (1 - solid)
+        uz.value = flow_rate / (np.pi * np.vectorize(wall_radius)(zc) ** 2)  # plug flow at the local area
     # no slip on the pipe wall r = R and on the inlet for u_r; inflow and outflow are imposed below
-    ur.constrain(0.0, wall | inlet | (outlet_all & ~outlet))
-    uz.constrain(0.0, wall | (outlet_all & ~outlet))
+    ur.constrain(0.0, wall | inlet)
+    uz.constrain(0.0, wall)
     uz.constrain(U_in, inlet)
 
     e_r = FaceVariable(mesh=mesh, rank=1, value=np.vstack([interior * 1.0, np.zeros_like(areas)]))
     e_z = FaceVariable(mesh=mesh, rank=1, value=np.vstack([np.zeros_like(areas), interior * 1.0]))
-    # Brinkman resistance a (Pa s/m²): a cut cell resists in proportion phi / (1 - phi) of its
-    # viscous scale mu / h², so the wall sits inside it where phi ~ 1/2 and moves smoothly with
-    # the grid; a fully solid cell gets mu / K with K tiny.
-    cell_h2 = (dr[None, :] * dz[:, None]).ravel()
-    with np.errstate(divide="ignore"):
-        penalty = np.minimum(CUT_CELL_RESISTANCE * mu / cell_h2 * solid / (1.0 - solid),
-                             mu / PENALTY_PERMEABILITY)
-    penalty = np.where(solid > 0, penalty, 0.0)
-
     source_r = CellVariable(mesh=mesh, value=0.0)
     source_z = CellVariable(mesh=mesh, value=0.0)
     if momentum_source is not None:
@@ -274,7 +276,7 @@ def solve_pipe_flow(r_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Calla
         source_z.value = np.asarray(momentum_source[1]).ravel()
 
     # squared length scale of each face: the mean cell area of its two cells
-    cell_area = (dr[None, :] * dz[:, None]).ravel()
+    cell_area = volume / rc  # planar (r-z) area of each cell
     h2 = 0.5 * (cell_area[ids[0]] + np.where(ids[1] >= 0, cell_area[ids[1]], cell_area[ids[0]]))
     mass_flux = FaceVariable(mesh=mesh, rank=1, value=0.0)  # rho u at faces (interior), for inertia
     tau_face = FaceVariable(mesh=mesh, value=0.25 * h2 / mu)
@@ -309,13 +311,12 @@ def solve_pipe_flow(r_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Calla
     I_r, I_z, I_p = 0, ncell, 2 * ncell  # unknowns (u_r, u_z, p); equations (r, z, continuity)
     cells = np.arange(ncell)
     static = {
-        # -mu u_r / r² (hoop) and the Brinkman penalty
-        (I_r, I_r): -(mu / rc**2 + penalty) * volume,
-        (I_z, I_z): -penalty * volume,
-        # -dp/dr: boundary faces (wall: p_f = p_P, n_r = +1) and the hoop term +p/r
-        (I_r, I_p): -(wall_area - 1.0 / rc) * volume,
-        # -dp/dz: inlet (p_f = p_P, n_z = -1) and solid part of the outlet plane (n_z = +1)
-        (I_z, I_p): -(per_cell(outlet_all & ~outlet) - inlet_area) * volume,
+        # -mu u_r / r² (hoop term of the vector Laplacian)
+        (I_r, I_r): -(mu / rc**2) * volume,
+        # -dp/dr: wall faces (p_f = p_P) and the hoop term +p/r
+        (I_r, I_p): -(wall_r - 1.0 / rc) * volume,
+        # -dp/dz: wall faces and inlet (p_f = p_P, n_z = -1)
+        (I_z, I_p): -(wall_z - inlet_area) * volume,
         # outflow u_z A through the outlet
         (I_p, I_z): outlet_area * volume,
     }
@@ -394,9 +395,11 @@ def solve_pipe_flow(r_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Calla
     shape = (nz, nr)
     outflow = float(np.sum((uz.value * outlet_area * volume)[outlet_area > 0])) * 2 * np.pi
     inflow = float(np.sum(U_in * inlet_area * volume)) * 2 * np.pi
-    return RawSolution(r=rc[:nr].copy(), z=zc[::nr].copy(), ur=ur.value.reshape(shape).copy(),
+    z_centres = 0.5 * (z_faces[1:] + z_faces[:-1])
+    return RawSolution(xi=0.5 * (xi_faces[1:] + xi_faces[:-1]), z=z_centres,
+                       radius=np.vectorize(wall_radius)(z_centres), ur=ur.value.reshape(shape).copy(),
                        uz=uz.value.reshape(shape).copy(), p=p.value.reshape(shape).copy(),
-                       fluid=(1 - solid).reshape(shape), residuals=residuals, iterations=iteration,
+                       residuals=residuals, iterations=iteration,
                        wall_time=time.perf_counter() - start, inflow=inflow, outflow=outflow,
                        scheme="central" if central_weight == 1.0 or not inertia else
                        f"deferred correction ({central_weight:g} central)")

@@ -10,10 +10,10 @@ import flowfield
 from fiberdesign import Fluid, Geometry, InputError
 from fiberdesign.cli import main
 from flowfield.field import FlowField
-from flowfield.grid import GridSpec, graded_faces
+from flowfield.grid import GridSpec, grid_faces
 from flowfield.solver import FlowSolveError, solve_pipe_flow
 
-COARSE = GridSpec()  # 1920 cells: half the default in each direction
+COARSE = GridSpec()  # 2760 cells: half the default in each direction
 GEOMETRY = Geometry()
 
 
@@ -108,10 +108,9 @@ def test_warm_start_needs_fewer_iterations():
 
 
 def test_non_convergence_raises_with_residual_history():
-    r, z = graded_faces(GEOMETRY, COARSE)
+    xi, z = grid_faces(GEOMETRY, COARSE)
     with pytest.raises(FlowSolveError, match="residual history") as info:
-        solve_pipe_flow(r, z, GEOMETRY.radius_at, GEOMETRY.restriction_diameter / 2, 0.06, 923.0, 1e-3,
-                        inertia=True, max_iterations=2)
+        solve_pipe_flow(xi, z, GEOMETRY.radius_at, 0.06, 923.0, 1e-3, inertia=True, max_iterations=2)
     assert len(info.value.residuals) == 2
 
 

@@ -18,16 +18,20 @@ R, L, MU, RHO, Q = 0.0127, 0.1, 0.06, 923.0, 1.0 / 923.0
 U = Q / (np.pi * R * R)
 
 
+XI, Z = np.linspace(0, 1, 21), np.linspace(0, L, 101)
+
+
 @pytest.fixture(scope="module")
 def pipe():
-    return solve_pipe_flow(np.linspace(0, R, 21), np.linspace(0, L, 101), lambda z: R, R, MU, RHO, Q,
-                           inertia=False, tolerance=1e-8)
+    sol = solve_pipe_flow(XI, Z, lambda z: R, MU, RHO, Q, inertia=False, tolerance=1e-8)
+    sol.r = sol.xi * R
+    return sol
 
 
 @pytest.fixture(scope="module")
 def pipe_field(pipe):
-    return FlowField(r=pipe.r, z=pipe.z, r_faces=np.linspace(0, R, 21), z_faces=np.linspace(0, L, 101),
-                     ur=pipe.ur, uz=pipe.uz, p=pipe.p, fluid=pipe.fluid, wall=np.full(pipe.z.size, R))
+    return FlowField(xi=pipe.xi, z=pipe.z, xi_faces=XI, z_faces=Z, ur=pipe.ur, uz=pipe.uz, p=pipe.p,
+                     wall=pipe.radius)
 
 
 def test_stokes_is_one_linear_solve(pipe):
@@ -71,14 +75,26 @@ def test_field_in_3d_is_poiseuille(pipe_field):
     assert np.abs(w - expected).max() <= 0.02 * 4 * U / R
 
 
-def test_penalised_cells_carry_no_flow():
-    """A restriction by Brinkman penalty: the solid cells are at rest, mass still balances."""
-    def wall(z):
-        return R if z < 0.05 else R / 2
+def test_stokes_pressure_drop_converges_at_second_order():
+    """The taper and throat of the Table 4 pipe, Stokes flow, body-fitted grids refined by 2.
 
-    sol = solve_pipe_flow(np.linspace(0, R, 17), np.linspace(0, L, 61), wall, R / 2, MU, RHO, Q,
-                          inertia=False, tolerance=1e-8)
-    solid = sol.fluid < 1e-9
-    assert np.abs(sol.uz[solid]).max() <= 1e-4 * U  # Darcy leakage ~ K grad p / mu
-    assert sol.outflow == pytest.approx(sol.inflow, rel=1e-3)
-    assert sol.p[0, 0] > sol.p[-1, 0]
+    Reference: the Richardson extrapolate of the three grids (Roache 1998);
+    tolerance: observed order within [1.5, 2.5] and the finest grid within
+    0.5 % of the extrapolate.
+    """
+    from fiberdesign import Geometry
+    from flowfield.grid import GridSpec, grid_faces
+
+    g = Geometry()
+    drops = []
+    for k in (0.5, 1.0, 2.0):
+        xi, z = grid_faces(g, GridSpec().refine(k))
+        sol = solve_pipe_flow(xi, z, g.radius_at, MU, RHO, Q, inertia=False)
+        assert sol.outflow == pytest.approx(sol.inflow, rel=1e-9)
+        w = sol.xi * np.diff(xi)
+        drops.append(np.sum(sol.p[0] * w) / np.sum(w))
+    f1, f2, f3 = drops
+    order = np.log((f1 - f2) / (f2 - f3)) / np.log(2)
+    richardson = f3 + (f3 - f2) / (2**order - 1)
+    assert 1.5 <= order <= 2.5
+    assert abs(f3 / richardson - 1) <= 0.005
