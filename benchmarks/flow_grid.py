@@ -46,23 +46,28 @@ def main() -> None:
         field = flowfield.solve(scene.geometry, scene.fluid, scene.operation.mass_flow_rate, resolution=spec,
                                 cache=False)
         rows.append({"factor": k, "cells": spec.cells, "pressure_drop_Pa": field.pressure_drop,
+                     "centreline_drop_Pa": float(field.p[0, 0]),
                      "iterations": field.metadata["iterations"], "wall_s": time.perf_counter() - start})
-        print(f"factor {k:6.3f}: {spec.cells:6d} cells, dp = {field.pressure_drop / 1e3:9.3f} kPa, "
+        print(f"factor {k:6.3f}: {spec.cells:6d} cells, dp = {field.pressure_drop / 1e3:9.3f} kPa "
+              f"(centreline {field.p[0, 0] / 1e3:9.3f} kPa), "
               f"{rows[-1]['iterations']} iterations, {rows[-1]['wall_s']:.1f} s", flush=True)
-    f1, f2, f3 = (row["pressure_drop_Pa"] for row in rows)
     ratio = args.factors[1] / args.factors[0]
     result = {"grids": rows, "ratio": ratio, "mass_flow_rate": scene.operation.mass_flow_rate, **re}
-    if (f1 - f2) * (f2 - f3) > 0:
-        order = math.log((f1 - f2) / (f2 - f3)) / math.log(ratio)
-        richardson = f3 + (f3 - f2) / (ratio**order - 1)
-        default = next(row for row in rows if math.isclose(row["factor"], 2.0))["pressure_drop_Pa"]
-        result.update(observed_order=order, richardson_Pa=richardson, default_error=default / richardson - 1)
-        print(f"observed order {order:.2f}; Richardson dp = {richardson / 1e3:.3f} kPa; "
-              f"default grid (factor 2) off by {100 * (default / richardson - 1):+.2f} % (target within 2 %)")
-    else:
-        result.update(observed_order=None, richardson_Pa=None)
-        print("the three values are not monotone: no observed order (spread "
-              f"{100 * (max(f1, f2, f3) / min(f1, f2, f3) - 1):.2f} %)")
+    for name, label in (("pressure_drop_Pa", "inlet-mean dp"), ("centreline_drop_Pa", "centreline dp")):
+        f1, f2, f3 = (row[name] for row in rows)
+        spread = max(f1, f2, f3) / min(f1, f2, f3) - 1
+        entry = {"spread": spread}
+        if (f1 - f2) * (f2 - f3) > 0 and abs(f1 - f2) > abs(f2 - f3):
+            order = math.log((f1 - f2) / (f2 - f3)) / math.log(ratio)
+            richardson = f3 + (f3 - f2) / (ratio**order - 1)
+            default = rows[0][name]
+            entry.update(observed_order=order, richardson_Pa=richardson, default_error=default / richardson - 1)
+            print(f"{label}: observed order {order:.2f}; Richardson {richardson / 1e3:.3f} kPa; default grid "
+                  f"(factor {args.factors[0]:g}) off by {100 * (default / richardson - 1):+.2f} % (target within 2 %)")
+        else:
+            print(f"{label}: increments do not shrink, no observed order; the three grids agree within "
+                  f"{100 * spread:.2f} %")
+        result[label.replace(" ", "_").replace("-", "_")] = entry
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=2))
 

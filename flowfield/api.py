@@ -94,7 +94,7 @@ def _field(raw, xi_faces, z_faces, meta) -> FlowField:
 
 def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float | None = None, *,
           solid_fraction=None, momentum_source=None, initial: FlowField | None = None,
-          cache: bool = True, tolerance: float = 1e-7) -> FlowField:
+          cache: bool = True, tolerance: float = 1e-5) -> FlowField:
     """The steady flow in ``geometry`` for ``fluid`` at ``mass_flow_rate`` (kg/s).
 
     Parameters
@@ -112,6 +112,10 @@ def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float |
         Warm start from a field on the same grid.
     cache : bool
         Read and fill the on-disk cache.
+    tolerance : float
+        Stop when the relative change of the velocity field between iterations
+        falls below it; the iterations converge linearly (factor ~0.3), so the
+        remaining iteration error is about half of it, far below the grid error.
 
     Raises
     ------

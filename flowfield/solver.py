@@ -370,7 +370,7 @@ def solve_pipe_flow(xi_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Call
                 np.add.at(net, a, excess)
                 np.add.at(net, b, -excess)
                 correction.value = -central_weight * net / volume  # -(div_central - div_upwind)
-            if residuals and residuals[-1] < newton_switch:
+            if (residuals and residuals[-1] < newton_switch) or initial is not None:  # a warm start is close
                 g_r, g_z = gradient(ur), gradient(uz)
                 inertial["newton"] = (g_r, g_z)
                 newton_r.value = rho * (ur.value * g_r[0] + uz.value * g_r[1])
