@@ -87,8 +87,8 @@ class FlowField:
     def _sample(self, points):
         """Bilinear values of the 5 tabulated fields at points (N, 3).
 
-        Returns (values (5, N): u_r, u_z, dp/dr, dp/dz, omega_theta; cos and
-        sin of the azimuth; inside mask).
+        Returns (values (5, N): u_r, u_z, dp/dr, dp/dz, omega_theta, in a work
+        array reused by the next call; cos and sin of the azimuth; inside mask).
         """
         pts = np.asarray(points, dtype=float)
         if pts.ndim != 2 or pts.shape[1] != 3:
@@ -96,7 +96,8 @@ class FlowField:
         x, y, zc = np.ascontiguousarray(pts.T)
         r = np.sqrt(y * y + zc * zc)
         i, tz = self._lut_z(x)
-        wall = self._wall_z[i] + tz * self._dwall_z[i]
+        wall = np.take(self._wall_z, i)
+        wall += tz * np.take(self._dwall_z, i)
         j, tr = self._lut_x(r / wall)
         ncol = self._xn.size
         k = i * ncol
@@ -106,16 +107,28 @@ class FlowField:
         w10 = tz - w11
         w01 = tr - w11
         w00 = 1.0 - tz - w01
-        values = T[:, k] * w00
-        values += T[:, k + 1] * w01
-        values += T[:, k + ncol] * w10
-        values += T[:, k + ncol + 1] * w11
+        # work arrays are kept between calls: fresh (5, N) temporaries would be mapped and
+        # unmapped by the allocator on every call, which costs more than the arithmetic
+        values, corner = self._buffers(k.size)
+        np.take(T, k, axis=1, out=values, mode="clip")  # mode "raise" would buffer the output
+        values *= w00
+        for step, weight in ((1, w01), (ncol - 1, w10), (1, w11)):  # corners (0,1), (1,0), (1,1)
+            k += step
+            np.take(T, k, axis=1, out=corner, mode="clip")
+            corner *= weight
+            values += corner
         inside = r <= wall
         inside &= x >= self._zn[0]
         inside &= x <= self._zn[-1]
         with np.errstate(invalid="ignore", divide="ignore"):
             inv = np.where(r > 0, 1.0 / r, 0.0)
         return values, y * inv, zc * inv, inside
+
+    def _buffers(self, n: int):
+        cached = getattr(self, "_work", None)
+        if cached is None or cached[0].shape[1] != n:
+            cached = self._work = (np.empty((5, n)), np.empty((5, n)))
+        return cached
 
     # -------------------------------------------------------- evaluation
     def velocity(self, points) -> np.ndarray:
@@ -217,14 +230,18 @@ class _Locator:
         self.scale = bins / span
         starts = self.lo + np.arange(bins + 1) / self.scale
         self.table = np.clip(np.searchsorted(nodes, starts, side="right") - 1, 0, nodes.size - 2)
+        self.upper = nodes[1:].copy()  # right end of interval i
+        self.left = nodes[:-1].copy()
+        self.inverse_width = 1.0 / np.diff(nodes)
+        self.last = nodes.size - 2
 
     def __call__(self, x: np.ndarray):
-        nodes = self.nodes
-        b = ((x - self.lo) * self.scale).astype(np.int64)
+        b = (x - self.lo) * self.scale
         np.clip(b, 0, self.table.size - 1, out=b)
-        i = self.table[b]
-        i += (x > nodes[i + 1]) & (i < nodes.size - 2)
-        t = (x - nodes[i]) / (nodes[i + 1] - nodes[i])
+        i = np.take(self.table, b.astype(np.int64))
+        i += (x > np.take(self.upper, i)) & (i < self.last)
+        t = x - np.take(self.left, i)
+        t *= np.take(self.inverse_width, i)
         np.clip(t, 0.0, 1.0, out=t)
         return i, t
 
