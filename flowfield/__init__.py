@@ -5,9 +5,9 @@
 at (N, 3) Cartesian points. Only :mod:`flowfield.solver` imports ``fipy``.
 """
 
-from .api import DEFAULT_GRID, FlowRegimeWarning, cache_dir, check_regime, reynolds_numbers, solve
+from .api import DEFAULT_GRID, FlowRegimeWarning, cache_dir, check_regime, default_field, reynolds_numbers, solve
 from .field import FlowField
 from .grid import GridSpec, grid_faces
 
 __all__ = ["solve", "FlowField", "GridSpec", "grid_faces", "cache_dir", "reynolds_numbers",
-           "FlowRegimeWarning", "DEFAULT_GRID", "check_regime"]
+           "FlowRegimeWarning", "DEFAULT_GRID", "check_regime", "default_field"]

@@ -68,6 +68,34 @@ def check_regime(geometry, fluid, mass_flow_rate: float, stacklevel: int = 2) ->
     return re
 
 
+DEFAULT_FIELD = "flow_table4.npz"  # made by: fiberdesign flow data/table4.toml --out data --name flow_table4
+
+
+def default_field() -> FlowField:
+    """The flow of the paper's Table 4 scene on the default grid, as shipped in ``data/``.
+
+    Its metadata (``made_by``) names the command and version that made it.
+    """
+    from importlib import resources
+
+    from fiberdesign.errors import InputError
+
+    with resources.as_file(resources.files("fiberdesign.data").joinpath(DEFAULT_FIELD)) as path:
+        if not path.exists():
+            raise InputError("shipped flow field", "present in the package data", str(path),
+                             hint="make it with `fiberdesign flow data/table4.toml --out data --name flow_table4`")
+        return FlowField.load(path)
+
+
+def _shipped(key: str) -> FlowField | None:
+    """The shipped field when it is the one asked for (same inputs, grid and solver version)."""
+    try:
+        field = default_field()
+    except Exception:
+        return None
+    return field if field.metadata.get("cache_key") == key else None
+
+
 def _key(kind: str, geometry, spec: GridSpec, **values) -> str:
     text = json.dumps({"kind": kind, "geometry": asdict(geometry), "grid": asdict(spec),
                        "solver": SOLVER_VERSION, **values}, sort_keys=True)
@@ -146,6 +174,10 @@ def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float |
                    mass_flow_rate=mass_flow_rate)
     path = cache_dir() / f"{key}.npz"
     start = time.perf_counter()
+    if use_cache and not path.exists():
+        shipped = _shipped(key)
+        if shipped is not None:  # the field that ships in data/ seeds the cache
+            shipped.save(path)
     if use_cache and path.exists():
         try:
             base = FlowField.load(path)

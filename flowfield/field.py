@@ -182,6 +182,7 @@ class FlowField:
             np.savez_compressed(tmp, xi=self.xi, z=self.z, xi_faces=self.xi_faces, z_faces=self.z_faces,
                                 ur=self.ur, uz=self.uz, p=self.p, wall=self.wall,
                                 metadata=np.array(json.dumps(meta)))
+            os.chmod(tmp, 0o644)  # mkstemp makes files private; a field is data to share
             os.replace(tmp, path)
         finally:
             if os.path.exists(tmp):

@@ -152,3 +152,25 @@ def test_cli_flow_json_and_png(tmp_path, capsys):
     assert summary["pressure_drop_Pa"] > 0 and summary["reynolds_throat"] > 0
     assert (tmp_path / "out" / "flow.png").stat().st_size > 20_000
     assert FlowField.load(tmp_path / "out" / "flow.npz").pressure_drop == pytest.approx(summary["pressure_drop_Pa"])
+
+
+def test_shipped_table_4_field_is_current_and_seeds_the_cache():
+    """data/flow_table4.npz was made by the project's command for today's solver and grid."""
+    from dataclasses import asdict
+
+    from fiberdesign import Scene
+    from flowfield.api import DEFAULT_GRID, _key
+
+    shipped = flowfield.default_field()
+    scene = Scene()
+    made = shipped.metadata["made_by"]
+    assert made["command"].startswith("fiberdesign flow data/table4.toml")
+    assert Scene.from_dict(made["scene"]) == scene
+    key = _key("navier-stokes", scene.geometry, DEFAULT_GRID, density=scene.fluid.density,
+               viscosity=scene.fluid.viscosity, mass_flow_rate=scene.operation.mass_flow_rate)
+    assert shipped.metadata["cache_key"] == key, "stale: rerun the command in data/README.md"
+    assert shipped.metadata["grid"] == asdict(DEFAULT_GRID)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        field = flowfield.solve(scene.geometry, scene.fluid, scene.operation.mass_flow_rate)
+    assert field.metadata["cache"]["hit"] and field.pressure_drop == shipped.pressure_drop
