@@ -30,7 +30,8 @@ def stretched(a: float, b: float, n: int, last: float) -> np.ndarray:
     def total(q):  # cells last, last q, last q^2, ... sum to span
         return last * (q**n - 1) / (q - 1) - span
 
-    q = brentq(total, 1 + 1e-12, 10.0) if last < uniform else brentq(total, 1e-3, 1 - 1e-12)
+    # the growth ratio q of the cells: last q^(n-1) <= span bounds it by span / last
+    q = brentq(total, 1 + 1e-12, span / last + 1) if last < uniform else brentq(total, 1e-6, 1 - 1e-12)
     sizes = last * q ** np.arange(n)[::-1]  # largest at a
     faces = a + np.concatenate([[0.0], np.cumsum(sizes)])
     faces[-1] = b

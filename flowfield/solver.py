@@ -8,26 +8,25 @@ Equations (r-z, velocity (u_r, u_z), pressure p, viscosity mu, density rho):
     rho div(u u_z) = -dp/dz + mu lap u_z              + f_z
     div(u) = 0
 
-with f a momentum source (two-way coupling). For the volume-averaged equations of the paper (eqs. 5-6)
-the velocity is the superficial one and the drag is a momentum source.
+with f a momentum source (two-way coupling).
 
 Discretisation: finite volumes on a body-fitted axisymmetric FiPy mesh (x = r,
 y = z): a structured (xi, z) grid with vertices at r = xi R(z), so the taper
-and the throat walls are mesh faces; face areas and cell volumes carry r as
-in FiPy's ``CylindricalGrid2D``;
-all three equations coupled in one sparse matrix and solved directly; inertia
-by Picard iterations (face mass fluxes from the previous iterate, upwind);
-collocated pressure-velocity coupling stabilised by a Rhie-Chow-type term
-tau (lap p - div(face average of grad p)), which vanishes as h² for smooth p;
-both halves are implicit (the wide one is assembled with scipy and added to
-FiPy's matrix), so Stokes flow is one linear solve.
+and the throat walls are mesh faces; face areas and cell volumes carry r as in
+FiPy's ``CylindricalGrid2D``. The three equations are coupled in one sparse
+matrix and solved directly. Convection by central differences (implicit) or,
+as a fallback, upwind plus a deferred central correction; Picard iterations
+(under-relaxed) until the change falls below ``newton_switch``, then Newton's
+linearisation. Collocated pressure-velocity coupling is stabilised by a
+Rhie-Chow-type term tau (lap p - div(face average of grad p)), which vanishes
+as h² for smooth p; both halves are implicit (the wide one is assembled with
+scipy and added to FiPy's matrix), so Stokes flow is one linear solve.
 Boundary fluxes are imposed explicitly (FiPy's own constraint handling of
 convection terms averages cell and boundary values): uniform inflow at z = 0,
 p = 0 and zero-gradient outflow at the outlet z = L, no slip on the wall,
-symmetry on the axis (zero face area). The pressure gradient is
-built from face values and the hoop term -p/r, never from ``CellVariable.grad``
-(wrong on cylindrical grids, FiPy issue #547).
-
+symmetry on the axis (zero face area). The pressure gradient is built from
+face values and the hoop term -p/r, never from ``CellVariable.grad`` (wrong on
+cylindrical grids, FiPy issue #547).
 """
 
 from __future__ import annotations
