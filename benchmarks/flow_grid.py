@@ -20,6 +20,8 @@ import time
 import warnings
 from pathlib import Path
 
+MIN_ORDER = 0.5  # below this the increments are not in an asymptotic (power-law) range
+
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -57,15 +59,18 @@ def main() -> None:
         f1, f2, f3 = (row[name] for row in rows)
         spread = max(f1, f2, f3) / min(f1, f2, f3) - 1
         entry = {"spread": spread}
-        if (f1 - f2) * (f2 - f3) > 0 and abs(f1 - f2) > abs(f2 - f3):
-            order = math.log((f1 - f2) / (f2 - f3)) / math.log(ratio)
+        order = (math.log((f1 - f2) / (f2 - f3)) / math.log(ratio)
+                 if (f1 - f2) * (f2 - f3) > 0 else float("nan"))
+        entry["increments_Pa"] = [f2 - f1, f3 - f2]
+        if order >= MIN_ORDER:
             richardson = f3 + (f3 - f2) / (ratio**order - 1)
             default = rows[0][name]
             entry.update(observed_order=order, richardson_Pa=richardson, default_error=default / richardson - 1)
             print(f"{label}: observed order {order:.2f}; Richardson {richardson / 1e3:.3f} kPa; default grid "
                   f"(factor {args.factors[0]:g}) off by {100 * (default / richardson - 1):+.2f} % (target within 2 %)")
         else:
-            print(f"{label}: increments do not shrink, no observed order; the three grids agree within "
+            print(f"{label}: increments {f2 - f1:+.4g}, {f3 - f2:+.4g} Pa do not shrink like a power of h "
+                  f"(order {order:.2f} < {MIN_ORDER}): no Richardson value; the three grids agree within "
                   f"{100 * spread:.2f} %")
         result[label.replace(" ", "_").replace("-", "_")] = entry
     if args.json:
