@@ -30,8 +30,11 @@ def stretched(a: float, b: float, n: int, last: float) -> np.ndarray:
     def total(q):  # cells last, last q, last q^2, ... sum to span
         return last * (q**n - 1) / (q - 1) - span
 
-    # the growth ratio q of the cells: last q^(n-1) <= span bounds it by span / last
-    q = brentq(total, 1 + 1e-12, span / last + 1) if last < uniform else brentq(total, 1e-6, 1 - 1e-12)
+    # the growth ratio q of the cells: last q^(n-1) <= span bounds it by (span / last)^(1/(n-1))
+    if last < uniform:
+        q = brentq(total, 1 + 1e-12, (span / last) ** (1 / (n - 1)) * (1 + 1e-9))
+    else:
+        q = brentq(total, 1e-6, 1 - 1e-12)
     sizes = last * q ** np.arange(n)[::-1]  # largest at a
     faces = a + np.concatenate([[0.0], np.cumsum(sizes)])
     faces[-1] = b

@@ -9,7 +9,7 @@ from fiberdesign import Geometry
 from flowfield.grid import GridSpec, grid_faces, stretched
 
 
-@given(n=st.integers(2, 80), frac=st.floats(0.05, 1.0))
+@given(n=st.integers(2, 400), frac=st.floats(0.05, 1.0))
 def test_stretched_faces_span_and_end_cell(n, frac):
     faces = stretched(0.2, 1.7, n, frac * 1.5 / n)
     assert faces[0] == 0.2 and faces[-1] == 1.7 and faces.size == n + 1
