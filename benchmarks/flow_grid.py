@@ -3,6 +3,7 @@
 Usage::
 
     python benchmarks/flow_grid.py [--rate KG_S] [--factors 2 2.8284 4] [--json FILE]
+    python benchmarks/flow_grid.py --radial --factors 1 2 4     # refine across the pipe only
 
 The grids are the default grading refined by the given factors (the default
 grid is factor 2); with a constant ratio r between them the observed order is
@@ -27,6 +28,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--factors", type=float, nargs=3, default=[2.0, 2 * math.sqrt(2), 4.0])
     parser.add_argument("--rate", type=float, default=None, help="mass flow rate, kg/s (default: Table 4, 1 kg/s)")
+    parser.add_argument("--radial", action="store_true",
+                        help="refine the cells across the pipe only (factors of the default grid's radial count)")
     parser.add_argument("--json", help="also write the figures to this file")
     args = parser.parse_args()
     warnings.simplefilter("ignore")
@@ -42,8 +45,13 @@ def main() -> None:
     print(f"{scene.operation.mass_flow_rate:g} kg/s, {scene.fluid.viscosity * 1e3:g} cP: "
           f"throat Reynolds number {re['reynolds_throat']:.0f}")
     rows = []
+    from dataclasses import replace
+
+    from flowfield.api import DEFAULT_GRID
+
     for k in args.factors:
-        spec = GridSpec().refine(k)
+        spec = (replace(DEFAULT_GRID, radial=int(round(DEFAULT_GRID.radial * k))) if args.radial
+                else GridSpec().refine(k))
         start = time.perf_counter()
         field = flowfield.solve(scene.geometry, scene.fluid, scene.operation.mass_flow_rate, resolution=spec,
                                 cache=False)
@@ -64,7 +72,7 @@ def main() -> None:
         entry["increments_Pa"] = [f2 - f1, f3 - f2]
         if order >= MIN_ORDER:
             richardson = f3 + (f3 - f2) / (ratio**order - 1)
-            default = rows[0][name]
+            default = rows[0][name]  # the first (coarsest) grid
             entry.update(observed_order=order, richardson_Pa=richardson, default_error=default / richardson - 1)
             print(f"{label}: observed order {order:.2f}; Richardson {richardson / 1e3:.3f} kPa; default grid "
                   f"(factor {args.factors[0]:g}) off by {100 * (default / richardson - 1):+.2f} % (target within 2 %)")

@@ -28,3 +28,30 @@ def test_table_4_pressure_drop_is_grid_independent():
             drops.append(field.pressure_drop)
     assert max(drops) / min(drops) - 1 <= 0.005
     assert 600e3 < drops[0] < 800e3  # Bernoulli 538 kPa plus throat friction
+
+
+def test_radial_refinement_has_an_order_and_the_default_grid_is_within_2_percent():
+    """Cells across the pipe refined by 2 and 4 (the axial ones fixed): Richardson extrapolation.
+
+    Reference: Roache (1998), f_R = f3 + (f3 - f2) / (2^p - 1). Tolerance: an
+    observed order p in [0.5, 2.5] (measured 0.87) and the default grid within
+    2 % of f_R (measured -0.36 %).
+    """
+    import math
+    from dataclasses import replace
+
+    from flowfield.api import DEFAULT_GRID
+
+    scene = Scene()
+    drops = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", flowfield.FlowRegimeWarning)
+        for k in (1, 2, 4):
+            spec = replace(DEFAULT_GRID, radial=DEFAULT_GRID.radial * k)
+            drops.append(flowfield.solve(scene.geometry, scene.fluid, scene.operation.mass_flow_rate,
+                                         resolution=spec, cache=False).pressure_drop)
+    f1, f2, f3 = drops
+    order = math.log((f1 - f2) / (f2 - f3)) / math.log(2)
+    richardson = f3 + (f3 - f2) / (2**order - 1)
+    assert 0.5 <= order <= 2.5
+    assert abs(f1 / richardson - 1) <= 0.02
