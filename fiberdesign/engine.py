@@ -79,6 +79,10 @@ class FiberSystem:
     fibers_added: int = 0
     bonds_expected: int = 0
 
+    def broken_bonds(self, bond_count: int) -> int:
+        """Bonds missing from ``bond_count`` against those created (0 for particles)."""
+        return 0 if self.bonds is None else max(0, self.bonds_expected - bond_count)
+
     def describe_timestep(self) -> str:
         """One sentence: the step, its ratio to the critical step, and what sets it."""
         critical = self.limits.critical
@@ -318,11 +322,11 @@ class Engine:
 
     def _broken_bonds(self) -> int:
         """Bonds missing against those created (0 when unknown)."""
-        if self.system is None or self.system.bonds is None:
+        if self.system is None:
             return 0
         try:
-            return max(0, self.system.bonds_expected - int(self._lmp.get_thermo("bonds")))
-        except Exception:
+            return self.system.broken_bonds(int(self._lmp.get_thermo("bonds")))
+        except Exception:  # the instance may be unusable after an error
             return 0
 
     def _require_system(self) -> FiberSystem:

@@ -64,8 +64,9 @@ class StabilityGuard:
         if d["max_speed"] > self.max_speed:
             raise unstable(f"runaway velocity: a sphere moves at {d['max_speed']:.3g} m/s, "
                            f"above the credible {self.max_speed:.3g} m/s")
-        if system is not None and system.bonds is not None and d["bonds"] < system.bonds_expected:
-            raise broken_bonds_error(d["step"], system.bonds_expected - d["bonds"], hint, engine.log_path)
+        broken = 0 if system is None else system.broken_bonds(d["bonds"])
+        if broken:
+            raise broken_bonds_error(d["step"], broken, hint, engine.log_path)
         if self.energy_ceiling is not None and energy > self.energy_ceiling:
             raise unstable(f"energy grew with no source: kinetic + rotational {energy:.3g} J "
                            f"exceeds {self.energy_ceiling:.3g} J")

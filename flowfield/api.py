@@ -24,8 +24,6 @@ import warnings
 from dataclasses import asdict
 from pathlib import Path
 
-import numpy as np
-
 from .field import FlowField
 from .grid import GridSpec, grid_faces
 

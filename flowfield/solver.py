@@ -196,23 +196,22 @@ def solve_pipe_flow(xi_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Call
     initial : RawSolution, optional
         Warm start (same grid).
     central_weight : float
-        Convection by deferred correction: implicit first-order upwind plus
-        ``central_weight`` times (central - upwind) from the previous iterate;
-        1 gives second-order central differencing at convergence, 0 pure upwind
-        (whose numerical viscosity U h / 2 far exceeds mu / rho in the throat).
+        1 (default): implicit central differences for convection. Below 1:
+        deferred correction, implicit first-order upwind plus ``central_weight``
+        times (central - upwind) from the previous iterate (0 is pure upwind,
+        whose numerical viscosity U h / 2 far exceeds mu / rho in the throat).
     newton_switch : float
         Picard iterations (under-relaxed by ``relaxation``) until the change
         falls below this, then Newton's linearisation of the convection.
     tolerance : float
         Converged when the relative change of the velocity field between
-        Picard iterations falls below it.
+        iterations (Picard or Newton) falls below it.
 
     Raises
     ------
     FlowSolveError
         When the iterations do not converge.
     """
-    import fipy as fp
     from fipy import CellVariable, FaceVariable
     from fipy import CentralDifferenceConvectionTerm as Central
     from fipy import DiffusionTerm
@@ -261,7 +260,7 @@ def solve_pipe_flow(xi_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Call
         ur.value, uz.value, p.value = initial.ur.ravel(), initial.uz.ravel(), initial.p.ravel()
     else:
         uz.value = flow_rate / (np.pi * np.vectorize(wall_radius)(zc) ** 2)  # plug flow at the local area
-    # no slip on the pipe wall r = R and on the inlet for u_r; inflow and outflow are imposed below
+    # no slip on the wall r = R(z), no radial inflow; inflow and outflow fluxes are imposed below
     ur.constrain(0.0, wall | inlet)
     uz.constrain(0.0, wall)
     uz.constrain(U_in, inlet)
