@@ -105,7 +105,8 @@ def _metadata(geometry, fluid, mass_flow_rate, spec, raw, extra=None) -> dict:
         "geometry": asdict(geometry), "fluid": asdict(fluid), "mass_flow_rate": mass_flow_rate,
         "grid": asdict(spec), "cells": spec.cells, "solver_version": SOLVER_VERSION,
         "iterations": raw.iterations, "residuals": raw.residuals, "wall_time_s": raw.wall_time,
-        "convection_scheme": raw.scheme,
+        "convection_scheme": raw.scheme, "lu_factorizations": raw.factorizations,
+        "preconditioned_gmres_solves": raw.krylov_solves,
         "inflow_m3_s": raw.inflow, "outflow_m3_s": raw.outflow,
         **reynolds_numbers(geometry, fluid, mass_flow_rate),
     }
@@ -132,10 +133,15 @@ def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float |
     resolution : GridSpec or float, optional
         The grid, or a refinement factor of the default (1 = default).
     solid_fraction, momentum_source : arrays, optional
-        Two-way coupling (not cached): solid volume fraction (nz, nr) and
-        momentum source (2, nz, nr), N/m³, on this grid.
+        Two-way coupling (not cached): solid volume fraction (nz, nr) in
+        [0, 1), which switches to the volume-averaged equations (paper eqs.
+        5-6, see ``solver.solve_pipe_flow``), and momentum source (2, nz, nr),
+        N/m³ (f_r, f_z), on this grid.
     initial : FlowField, optional
-        Warm start from a field on the same grid.
+        Warm start from a field on the same grid. The returned field keeps
+        the solve's LU factorisation in memory (``field.factorization``, never
+        saved), and a re-solve warm-started from it uses that factorisation to
+        precondition GMRES instead of factorising again.
     cache : bool
         Read and fill the on-disk cache.
     tolerance : float
@@ -156,15 +162,27 @@ def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float |
 
     if not (isinstance(mass_flow_rate, (int, float)) and math.isfinite(mass_flow_rate) and mass_flow_rate > 0):
         raise InputError("mass_flow_rate", "a finite number > 0 (kg/s)", mass_flow_rate)
-    if solid_fraction is not None:
-        raise NotImplementedError("two-way coupling (solid_fraction) arrives with the fully coupled runs")
     spec = DEFAULT_GRID if resolution is None else (resolution if isinstance(resolution, GridSpec)
                                                      else DEFAULT_GRID.refine(resolution))
+    fluid_fraction = None
+    if solid_fraction is not None:
+        import numpy as np
+
+        solid = np.asarray(solid_fraction, dtype=float)
+        xi_faces, z_faces = grid_faces(geometry, spec)
+        shape = (z_faces.size - 1, xi_faces.size - 1)
+        if solid.shape != shape:
+            raise InputError("solid_fraction", f"an array of shape (nz, nr) = {shape} on this grid", solid.shape)
+        if not np.all(np.isfinite(solid)) or solid.min() < 0 or solid.max() >= 1:
+            raise InputError("solid_fraction", "finite values in [0, 1)",
+                             f"range [{np.nanmin(solid):.3g}, {np.nanmax(solid):.3g}]")
+        fluid_fraction = 1.0 - solid
     re = check_regime(geometry, fluid, mass_flow_rate, stacklevel=3)
     xi_faces, z_faces = grid_faces(geometry, spec)
     Q = mass_flow_rate / fluid.density
-    stokes = re["reynolds_throat"] < STOKES_REYNOLDS and momentum_source is None
-    use_cache = cache and momentum_source is None and initial is None
+    coupled = momentum_source is not None or fluid_fraction is not None
+    stokes = re["reynolds_throat"] < STOKES_REYNOLDS and not coupled
+    use_cache = cache and not coupled and initial is None
     if stokes:
         key = _key("stokes", geometry, spec)
     else:
@@ -190,7 +208,7 @@ def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float |
         warm = None
         if initial is not None:
             warm = RawSolution(xi=initial.xi, z=initial.z, radius=initial.wall, ur=initial.ur, uz=initial.uz,
-                               p=initial.p)
+                               p=initial.p, factorization=getattr(initial, "factorization", None))
         if stokes:  # unit viscosity and rate; scaled below
             raw = solve_pipe_flow(xi_faces, z_faces, geometry.radius_at, 1.0, fluid.density, 1.0,
                                   inertia=False, tolerance=tolerance)
@@ -198,13 +216,14 @@ def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float |
             args = (xi_faces, z_faces, geometry.radius_at, fluid.viscosity, fluid.density, Q)
             try:  # central convection with Newton steps: fast and second order
                 raw = solve_pipe_flow(*args, inertia=True, initial=warm, momentum_source=momentum_source,
-                                      tolerance=tolerance)
+                                      fluid_fraction=fluid_fraction, tolerance=tolerance)
             except FlowSolveError as err:
                 # on a grid too coarse for central differences at this Reynolds number the Newton
                 # iterations wander; deferred correction (upwind + 0.9 central) is slower but robust
                 try:
                     raw = solve_pipe_flow(*args, inertia=True, initial=warm, momentum_source=momentum_source,
-                                          tolerance=tolerance, central_weight=0.9, max_iterations=800)
+                                          fluid_fraction=fluid_fraction, tolerance=tolerance,
+                                          central_weight=0.9, max_iterations=800)
                 except FlowSolveError as second:
                     raise FlowSolveError("no convergence with central differences nor with deferred "
                                          f"correction (first attempt: {err})", second.residuals) from None
@@ -214,6 +233,10 @@ def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float |
                          {"regime": "stokes" if stokes else "navier-stokes", "cache_key": key})
         base = _field(raw, xi_faces, z_faces, meta)
         base.metadata["cache"] = {"hit": False, "path": str(path) if use_cache else None}
+        if initial is not None or coupled:
+            # coupled use: the next re-solve preconditions with this LU (kept in memory only, ~100 MB
+            # on the default grid, so only for the warm-started fields of a coupled run)
+            base.factorization = raw.factorization
         if use_cache:
             base.save(path)
     if stokes:

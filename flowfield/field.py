@@ -27,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .sampling import lookup_tuple, sample
+
 FORMAT_VERSION = 2
 
 
@@ -54,6 +56,7 @@ class FlowField:
     p: np.ndarray
     wall: np.ndarray
     metadata: dict = field(default_factory=dict)
+    factorization: object = field(default=None, repr=False, compare=False)  # in-memory LU (warm starts)
 
     def __post_init__(self):
         self._build_tables()
@@ -77,58 +80,11 @@ class FlowField:
         def d_dz(f):
             return np.gradient(f, self._zn, axis=0) - scale * np.gradient(f, self._xn, axis=1)
 
-        table = np.stack([ur, uz, d_dr(p), d_dz(p), d_dz(ur) - d_dr(uz)], axis=-1)  # (nz+2, nr+2, 5)
-        self._columns = np.ascontiguousarray(table.reshape(-1, 5).T)
+        self._nodes = np.ascontiguousarray(np.stack([ur, uz, d_dr(p), d_dz(p), d_dz(ur) - d_dr(uz)], axis=-1))
         self._wall_z = R
         self._dwall_z = np.append(np.diff(R), 0.0)
-        self._lut_z = _Locator(self._zn)
-        self._lut_x = _Locator(self._xn)
-
-    def _sample(self, points):
-        """Bilinear values of the 5 tabulated fields at points (N, 3).
-
-        Returns (values (5, N): u_r, u_z, dp/dr, dp/dz, omega_theta, in a work
-        array reused by the next call; cos and sin of the azimuth; inside mask).
-        """
-        pts = np.asarray(points, dtype=float)
-        if pts.ndim != 2 or pts.shape[1] != 3:
-            raise ValueError(f"points must be an (N, 3) array, got shape {pts.shape}")
-        x, y, zc = np.ascontiguousarray(pts.T)
-        r = np.sqrt(y * y + zc * zc)
-        i, tz = self._lut_z(x)
-        wall = np.take(self._wall_z, i)
-        wall += tz * np.take(self._dwall_z, i)
-        j, tr = self._lut_x(r / wall)
-        ncol = self._xn.size
-        k = i * ncol
-        k += j
-        T = self._columns  # (5, n_nodes): one contiguous row per field
-        w11 = tz * tr
-        w10 = tz - w11
-        w01 = tr - w11
-        w00 = 1.0 - tz - w01
-        # work arrays are kept between calls: fresh (5, N) temporaries would be mapped and
-        # unmapped by the allocator on every call, which costs more than the arithmetic
-        values, corner = self._buffers(k.size)
-        np.take(T, k, axis=1, out=values, mode="clip")  # mode "raise" would buffer the output
-        values *= w00
-        for step, weight in ((1, w01), (ncol - 1, w10), (1, w11)):  # corners (0,1), (1,0), (1,1)
-            k += step
-            np.take(T, k, axis=1, out=corner, mode="clip")
-            corner *= weight
-            values += corner
-        inside = r <= wall
-        inside &= x >= self._zn[0]
-        inside &= x <= self._zn[-1]
-        with np.errstate(invalid="ignore", divide="ignore"):
-            inv = np.where(r > 0, 1.0 / r, 0.0)
-        return values, y * inv, zc * inv, inside
-
-    def _buffers(self, n: int):
-        cached = getattr(self, "_work", None)
-        if cached is None or cached[0].shape[1] != n:
-            cached = self._work = (np.empty((5, n)), np.empty((5, n)))
-        return cached
+        self._lut_z = lookup_tuple(_Locator(self._zn))
+        self._lut_x = lookup_tuple(_Locator(self._xn))
 
     # -------------------------------------------------------- evaluation
     def velocity(self, points) -> np.ndarray:
@@ -144,20 +100,16 @@ class FlowField:
         return self.evaluate(points)[2]
 
     def evaluate(self, points):
-        """(velocity, pressure gradient, vorticity), each (N, 3), from one table lookup."""
-        v, cy, cz, inside = self._sample(points)
-        v *= inside
-        n = v.shape[1]
-        u, g, w = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
-        u[:, 0] = v[1]
-        np.multiply(v[0], cy, out=u[:, 1])
-        np.multiply(v[0], cz, out=u[:, 2])
-        g[:, 0] = v[3]
-        np.multiply(v[2], cy, out=g[:, 1])
-        np.multiply(v[2], cz, out=g[:, 2])
-        w[:, 0] = 0.0
-        np.multiply(v[4], -cz, out=w[:, 1])
-        np.multiply(v[4], cy, out=w[:, 2])
+        """(velocity, pressure gradient, vorticity), each (N, 3), at Cartesian points (N, 3), m.
+
+        Bilinear in (z, xi) between the nodes, one compiled pass (``sampling.sample``).
+        """
+        pts = np.ascontiguousarray(points, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 3:
+            raise ValueError(f"points must be an (N, 3) array, got shape {pts.shape}")
+        u, g, w = np.empty(pts.shape), np.empty(pts.shape), np.empty(pts.shape)
+        sample(pts, self._nodes, self._lut_z, self._lut_x, self._wall_z, self._dwall_z,
+               float(self._zn[0]), float(self._zn[-1]), u, g, w)
         return u, g, w
 
     @property

@@ -2,11 +2,12 @@
 
 The only module of the project that imports ``fipy``.
 
-Equations (r-z, velocity (u_r, u_z), pressure p, viscosity mu, density rho):
+Equations (r-z, velocity (u_r, u_z), pressure p, viscosity mu, density rho,
+fluid fraction eps, 1 unless given; the paper's eqs. 5-6 volume averaged):
 
-    rho div(u u_r) = -dp/dr + mu (lap u_r - u_r / r²) + f_r
-    rho div(u u_z) = -dp/dz + mu lap u_z              + f_z
-    div(u) = 0
+    rho div(eps u u_r) = -eps dp/dr + div(eps mu grad u_r) - eps mu u_r / r² + f_r
+    rho div(eps u u_z) = -eps dp/dz + div(eps mu grad u_z)                 + f_z
+    div(eps u) = 0
 
 with f a momentum source (two-way coupling).
 
@@ -14,19 +15,27 @@ Discretisation: finite volumes on a body-fitted axisymmetric FiPy mesh (x = r,
 y = z): a structured (xi, z) grid with vertices at r = xi R(z), so the taper
 and the throat walls are mesh faces; face areas and cell volumes carry r as in
 FiPy's ``CylindricalGrid2D``. The three equations are coupled in one sparse
-matrix and solved directly. Convection by central differences (implicit) or,
-as a fallback, upwind plus a deferred central correction; Picard iterations
-(under-relaxed) until the change falls below ``newton_switch``, then Newton's
-linearisation. Collocated pressure-velocity coupling is stabilised by a
-Rhie-Chow-type term tau (lap p - div(face average of grad p)), which vanishes
-as h² for smooth p; both halves are implicit (the wide one is assembled with
-scipy and added to FiPy's matrix), so Stokes flow is one linear solve.
-Boundary fluxes are imposed explicitly (FiPy's own constraint handling of
-convection terms averages cell and boundary values): uniform inflow at z = 0,
-p = 0 and zero-gradient outflow at the outlet z = L, no slip on the wall,
-symmetry on the axis (zero face area). The pressure gradient is built from
-face values and the hoop term -p/r, never from ``CellVariable.grad`` (wrong on
-cylindrical grids, FiPy issue #547).
+matrix. FiPy assembles its constant part once per solve (diffusion, pressure
+gradient and divergence on interior faces, sources); the parts that change
+between iterations (central convection, the Rhie-Chow coefficient, Newton's
+terms) are sparse products on the interior faces in FiPy's conventions
+(checked against FiPy's own terms in tests/unit/test_flow_operators.py), which
+is 3-4x faster than letting FiPy rebuild everything each iteration.
+Convection by central differences (implicit) or, as a fallback, upwind plus a
+deferred central correction; Picard iterations (under-relaxed) until the
+change falls below ``newton_switch``, then Newton's linearisation. Linear
+solves: SuperLU, or, in Newton iterations and warm starts, GMRES
+preconditioned by a kept factorisation (accepted when the true residual is
+below 1e-9 of the right side, else factorised again). Collocated
+pressure-velocity coupling is stabilised by a Rhie-Chow-type term
+tau (lap p - div(face average of grad p)), which vanishes as h² for smooth p;
+both halves are implicit, so Stokes flow is one linear solve. Boundary fluxes
+are imposed explicitly (FiPy's own constraint handling of convection terms
+averages cell and boundary values): uniform inflow at z = 0, p = 0 and
+zero-gradient outflow at the outlet z = L, no slip on the wall, symmetry on the
+axis (zero face area). The pressure gradient is built from face values and the
+hoop term -p/r, never from ``CellVariable.grad`` (wrong on cylindrical grids,
+FiPy issue #547).
 """
 
 from __future__ import annotations
@@ -70,25 +79,87 @@ def _fitted_mesh(xi_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Callabl
     return AxisymmetricMesh2D()
 
 
-def _direct_solver(extra):
-    """A FiPy solver that adds ``extra()`` (a scipy sparse matrix) to the assembled
-    coupled matrix and solves it with SuperLU (default partial pivoting).
+def _assemble(system, variables):
+    """FiPy's matrix L and right side b of ``system`` (L x = b), variables left unchanged.
 
-    FiPy assembles the coupled matrix row by row in its own convention (each
-    row is the cell integral of the equation's terms); the Rhie-Chow operator
-    needs a wider stencil than FiPy's terms provide, so it is added here.
-    FiPy's ``LinearLUSolver`` would also fail on this matrix: it sets the
-    diagonal pivot threshold to the largest diagonal entry.
+    FiPy assembles a coupled system row by row in its own convention (each row
+    is the cell integral of the equation's left side; explicit sources move to
+    b with the opposite sign).
     """
     from fipy.solvers.scipy.linearLUSolver import LinearLUSolver
-    from scipy.sparse.linalg import splu
 
-    class DirectSolver(LinearLUSolver):
+    captured = {}
+
+    class Capture(LinearLUSolver):
         def _solve_(self, L, x, b):
-            x[:] = splu((L + extra()).tocsc(), permc_spec="COLAMD").solve(b)
-            return x
+            captured["L"], captured["b"] = L.tocsr(), np.array(b, dtype=float)
+            return x  # unchanged: the values are restored below anyway
 
-    return DirectSolver()
+    saved = [np.array(v.value) for v in variables]
+    system.sweep(solver=Capture())
+    for v, value in zip(variables, saved):
+        v.value = value
+    return captured["L"], captured["b"]
+
+
+def _face_operators(mesh, ncell):
+    """Sparse operators on the interior faces, in FiPy's conventions.
+
+    Returns (faces, incidence, average, interpolate, difference, geometry):
+    for the interior faces f with cells a (first) and b (second),
+    ``incidence`` (ncell x nf) is +1 at a and -1 at b, ``average`` (nf x
+    ncell) the mean (phi_a + phi_b) / 2 (FiPy's central scheme),
+    ``interpolate`` the distance-weighted face value (FiPy's
+    arithmeticFaceValue), ``difference`` phi_b - phi_a, and ``geometry``
+    A_f / d_ab, the two-point diffusion factor.
+    """
+    import scipy.sparse as sp
+
+    ids = np.asarray(mesh.faceCellIDs.filled(-1))
+    faces = np.nonzero(np.asarray(mesh.interiorFaces))[0]
+    a, b = ids[0, faces], ids[1, faces]
+    nf = faces.size
+    k = np.arange(nf)
+    incidence = sp.csr_matrix((np.r_[np.ones(nf), -np.ones(nf)], (np.r_[a, b], np.r_[k, k])), shape=(ncell, nf))
+    average = sp.csr_matrix((np.full(2 * nf, 0.5), (np.r_[k, k], np.r_[a, b])), shape=(nf, ncell))
+    alpha = np.asarray(mesh._faceToCellDistanceRatio)[faces]
+    interpolate = sp.csr_matrix((np.r_[1 - alpha, alpha], (np.r_[k, k], np.r_[a, b])), shape=(nf, ncell))
+    difference = sp.csr_matrix((np.r_[-np.ones(nf), np.ones(nf)], (np.r_[k, k], np.r_[a, b])), shape=(nf, ncell))
+    geometry = np.asarray(mesh._faceAspectRatios)[faces]  # A / d: FiPy's diffusion geometry
+    return faces, incidence, average, interpolate, difference, geometry
+
+
+class _LinearSolver:
+    """Direct solves of the coupled system (SuperLU), or GMRES preconditioned by a kept factorisation.
+
+    Newton iterations change the matrix little, so a factorisation from an
+    earlier iteration (or an earlier solve: warm starts) preconditions GMRES
+    to convergence in a few steps at a fraction of a new factorisation's
+    cost; when it does not, the matrix is factorised again.
+    """
+
+    residual_tolerance = 1e-9  # relative, ||A x - b|| / ||b||
+
+    def __init__(self, factorization=None):
+        self.factorization = factorization
+        self.factorizations = 0
+        self.krylov_solves = 0
+
+    def solve(self, A, b, x0, reuse: bool) -> np.ndarray:
+        from scipy.sparse.linalg import LinearOperator, gmres, splu
+
+        if reuse and self.factorization is not None and self.factorization.shape == A.shape:
+            lu = self.factorization
+            M = LinearOperator(A.shape, matvec=lu.solve, dtype=float)
+            x, _ = gmres(A, b, x0=x0, M=M, rtol=1e-12, atol=0.0, restart=20, maxiter=1)
+            # scipy judges convergence in the preconditioned norm, which the LU's round-off keeps
+            # above a tight tolerance; the true residual is what matters (a direct solve reaches ~1e-12)
+            if np.linalg.norm(A @ x - b) <= self.residual_tolerance * np.linalg.norm(b):
+                self.krylov_solves += 1
+                return x
+        self.factorization = splu(A.tocsc(), permc_spec="COLAMD")
+        self.factorizations += 1
+        return self.factorization.solve(b)
 
 
 def _rhie_chow_operator(mesh, rc, ncell, exterior, outlet):
@@ -166,11 +237,14 @@ class RawSolution:
     inflow: float = 0.0  # m³/s through the inlet
     outflow: float = 0.0  # m³/s through the outlet (discrete fluxes)
     scheme: str = "central"  # convection scheme
+    factorizations: int = 0  # LU factorisations made
+    krylov_solves: int = 0  # linear solves by GMRES preconditioned with a kept factorisation
+    factorization: object = field(default=None, repr=False, compare=False)  # kept LU, for warm starts
 
 
 def solve_pipe_flow(xi_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Callable[[float], float],
                     viscosity: float, density: float, flow_rate: float,
-                    *, inertia: bool = True, momentum_source=None,
+                    *, inertia: bool = True, momentum_source=None, fluid_fraction=None,
                     initial: RawSolution | None = None, tolerance: float = 1e-9,
                     max_iterations: int = 300, relaxation: float = 0.7,
                     central_weight: float = 1.0, newton_switch: float = 1e-2) -> RawSolution:
@@ -191,6 +265,13 @@ def solve_pipe_flow(xi_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Call
         Volumetric rate Q, m³/s, imposed as a uniform inflow.
     inertia : bool
         False solves Stokes flow (one linear solve).
+    fluid_fraction : (nz, nr) array, optional
+        Volume fraction eps of the fluid (1 - solid fraction) in each cell,
+        in (0, 1]; the volume-averaged equations (the paper's eqs. 5-6) are
+        then solved: div(eps u) = 0 and
+        rho div(eps u u) = -eps grad p + div(eps mu grad u) + f
+        (viscous stress averaged as eps tau, "model A" of CFD-DEM). The inflow
+        and outflow are superficial (eps = 1 expected at the ends).
     momentum_source : (2, nz, nr) array, optional
         f_r, f_z, N/m³.
     initial : RawSolution, optional
@@ -215,7 +296,6 @@ def solve_pipe_flow(xi_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Call
     from fipy import CellVariable, FaceVariable
     from fipy import CentralDifferenceConvectionTerm as Central
     from fipy import DiffusionTerm
-    from fipy import UpwindConvectionTerm as Upwind
 
     start = time.perf_counter()
     xi_faces, z_faces = np.asarray(xi_faces, float), np.asarray(z_faces, float)
@@ -265,60 +345,58 @@ def solve_pipe_flow(xi_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Call
     uz.constrain(0.0, wall)
     uz.constrain(U_in, inlet)
 
-    e_r = FaceVariable(mesh=mesh, rank=1, value=np.vstack([interior * 1.0, np.zeros_like(areas)]))
-    e_z = FaceVariable(mesh=mesh, rank=1, value=np.vstack([np.zeros_like(areas), interior * 1.0]))
+    eps = np.ones(ncell) if fluid_fraction is None else np.asarray(fluid_fraction, float).ravel()
+    eps_face = np.asarray(CellVariable(mesh=mesh, value=eps).arithmeticFaceValue)  # exterior faces: the cell's
+    e_r = FaceVariable(mesh=mesh, rank=1, value=np.vstack([interior * eps_face, np.zeros_like(areas)]))
+    e_z = FaceVariable(mesh=mesh, rank=1, value=np.vstack([np.zeros_like(areas), interior * eps_face]))
+    unit_r = FaceVariable(mesh=mesh, rank=1, value=np.vstack([interior * 1.0, np.zeros_like(areas)]))
+    unit_z = FaceVariable(mesh=mesh, rank=1, value=np.vstack([np.zeros_like(areas), interior * 1.0]))
     source_r = CellVariable(mesh=mesh, value=0.0)
     source_z = CellVariable(mesh=mesh, value=0.0)
     if momentum_source is not None:
         source_r.value = np.asarray(momentum_source[0]).ravel()
         source_z.value = np.asarray(momentum_source[1]).ravel()
 
-    # squared length scale of each face: the mean cell area of its two cells
-    cell_area = volume / rc  # planar (r-z) area of each cell
-    h2 = 0.5 * (cell_area[ids[0]] + np.where(ids[1] >= 0, cell_area[ids[1]], cell_area[ids[0]]))
-    mass_flux = FaceVariable(mesh=mesh, rank=1, value=0.0)  # rho u at faces (interior), for inertia
-    tau_face = FaceVariable(mesh=mesh, value=0.25 * h2 / mu)
+    # The part of the system that does not change between iterations is assembled by FiPy once:
+    # diffusion, the interior-face parts of the pressure gradient and of the divergence, constant
+    # sources. Pressure gradient dp/dx_k on a cell is (1/V) sum_f p_f n_k A_f (- p/r for k = r);
+    # FiPy's central term gives the interior faces. The parts that change (convection, the
+    # Rhie-Chow coefficient, Newton's terms) are sparse products on the interior faces below,
+    # in FiPy's row convention; tests/unit/test_flow_operators.py checks them against FiPy's terms.
+    mu_face = FaceVariable(mesh=mesh, value=mu * eps_face)
+    eq_r = DiffusionTerm(mu_face, var=ur) - Central(unit_r, var=p) + source_r
+    eq_z = DiffusionTerm(mu_face, var=uz) - Central(unit_z, var=p) + source_z
+    if inertia:  # inflow momentum rho U² A / V enters the z equation of inlet cells
+        eq_z = eq_z + CellVariable(mesh=mesh, value=rho * U_in**2 * inlet_area)
+    continuity = Central(e_r, var=ur) + Central(e_z, var=uz) - CellVariable(mesh=mesh, value=U_in * inlet_area)
+    L0, b0 = _assemble((eq_r == 0) & (eq_z == 0) & (continuity == 0), (ur, uz, p))
+    if fluid_fraction is not None:  # -eps grad p: the momentum rows' pressure columns times the cell's eps
+        import scipy.sparse as sp
 
-    # FiPy's terms: diffusion, the interior-face parts of the pressure gradient and of the
-    # divergence, upwind convection, constant sources. Pressure gradient dp/dx_k on a cell is
-    # (1/V) sum_f p_f n_k A_f (- p/r for k = r); FiPy's central term gives the interior faces.
-    eq_r = DiffusionTerm(mu, var=ur) - Central(e_r, var=p) + source_r
-    eq_z = DiffusionTerm(mu, var=uz) - Central(e_z, var=p) + source_z
-    newton_r = CellVariable(mesh=mesh, value=0.0)  # + rho (u* . grad) u*: Newton's right-hand side
-    newton_z = CellVariable(mesh=mesh, value=0.0)
-    correction_r = CellVariable(mesh=mesh, value=0.0)  # deferred correction, upwind -> central
-    correction_z = CellVariable(mesh=mesh, value=0.0)
-    if inertia:
-        convection = Central if central_weight == 1.0 else Upwind
-        eq_r = eq_r - convection(mass_flux, var=ur) + correction_r + newton_r
-        eq_z = eq_z + correction_z + newton_z
-        # inflow momentum rho U² A / V enters the z equation of inlet cells
-        eq_z = eq_z - convection(mass_flux, var=uz) + CellVariable(mesh=mesh, value=rho * U_in**2 * inlet_area)
-    inflow_source = CellVariable(mesh=mesh, value=U_in * inlet_area)
-    continuity = Central(e_r, var=ur) + Central(e_z, var=uz) - inflow_source - DiffusionTerm(tau_face, var=p)
-    system = (eq_r == 0) & (eq_z == 0) & (continuity == 0)
+        rows = sp.diags(np.r_[eps, eps, np.ones(ncell)])
+        p_columns = sp.diags(np.r_[np.zeros(2 * ncell), np.ones(ncell)])
+        L0 = (L0 @ (sp.identity(3 * ncell) - p_columns) + rows @ L0 @ p_columns).tocsr()
 
     # Terms linear in the unknowns with a cell-diagonal stencil are assembled here, not with
     # FiPy's ImplicitSourceTerm: FiPy makes that term explicit (lagged) whenever its sign does
     # not match the diagonal's, which would turn the coupled solve into an iteration.
-    # Row convention (FiPy's): each row is the cell integral of the equation's left side.
     import scipy.sparse as sp
 
     C, B, interior_faces = _rhie_chow_operator(mesh, rc, ncell, exterior, outlet)
+    faces, incidence, average, interpolate, difference, face_geometry = _face_operators(mesh, ncell)
     n3 = 3 * ncell
     I_r, I_z, I_p = 0, ncell, 2 * ncell  # unknowns (u_r, u_z, p); equations (r, z, continuity)
     cells = np.arange(ncell)
     static = {
         # -mu u_r / r² (hoop term of the vector Laplacian)
-        (I_r, I_r): -(mu / rc**2) * volume,
-        # -dp/dr: wall faces (p_f = p_P) and the hoop term +p/r
-        (I_r, I_p): -(wall_r - 1.0 / rc) * volume,
-        # -dp/dz: wall faces and inlet (p_f = p_P, n_z = -1)
-        (I_z, I_p): -(wall_z - inlet_area) * volume,
-        # outflow u_z A through the outlet
-        (I_p, I_z): outlet_area * volume,
+        (I_r, I_r): -(eps * mu / rc**2) * volume,
+        # -eps dp/dr: wall faces (p_f = p_P) and the hoop term +p/r
+        (I_r, I_p): -eps * (wall_r - 1.0 / rc) * volume,
+        # -eps dp/dz: wall faces and inlet (p_f = p_P, n_z = -1)
+        (I_z, I_p): -eps * (wall_z - inlet_area) * volume,
+        # outflow eps u_z A through the outlet
+        (I_p, I_z): eps * outlet_area * volume,
     }
-    inertial = {"outflow": np.zeros(ncell), "divergence": np.zeros(ncell), "newton": None}
 
     def gradient(var):
         """Cell gradient (d/dr, d/dz) by Gauss from FiPy face values (constraints honoured)."""
@@ -326,72 +404,83 @@ def solve_pipe_flow(xi_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Call
         return (np.asarray((face * [[1.0], [0.0]]).divergence) - var.value / rc,
                 np.asarray((face * [[0.0], [1.0]]).divergence))
 
-    def block(row, col, diagonal):
-        return sp.csr_matrix((diagonal, (cells + row, cells + col)), shape=(n3, n3))
+    def block(row, col, matrix):
+        m = sp.coo_matrix(matrix)
+        return sp.csr_matrix((m.data, (m.row + row, m.col + col)), shape=(n3, n3))
 
-    static_matrix = sum(block(r0, c0, d) for (r0, c0), d in static.items())
+    def diagonal(row, col, values):
+        return sp.csr_matrix((values, (cells + row, cells + col)), shape=(n3, n3))
 
-    def extra():
-        rhie_chow = (C @ sp.diags(np.asarray(tau_face)[interior_faces]) @ B).tocoo()
-        total = static_matrix + sp.csr_matrix((rhie_chow.data, (rhie_chow.row + I_p, rhie_chow.col + I_p)),
-                                              shape=(n3, n3))
-        if inertia:
-            # outflow of momentum -rho u_z u A / V, and + u div(rho u) (convective form: the
-            # face fluxes are not exactly solenoidal; removing their divergence keeps Picard stable)
-            d = (-inertial["outflow"] + inertial["divergence"]) * volume
-            total = total + block(I_r, I_r, d) + block(I_z, I_z, d)
-            if inertial["newton"] is not None:
-                # Newton part of the convection: -rho (u . grad) u*, u* the current iterate
-                (drr, drz), (dzr, dzz) = inertial["newton"]
-                total = (total + block(I_r, I_r, -rho * drr * volume) + block(I_r, I_z, -rho * drz * volume)
-                         + block(I_z, I_r, -rho * dzr * volume) + block(I_z, I_z, -rho * dzz * volume))
-        return total
+    base_matrix = (L0 + sum(diagonal(r0, c0, d) for (r0, c0), d in static.items())).tocsr()
 
-    solver = _direct_solver(extra)
+    # squared length scale of each face: the mean cell area of its two cells
+    cell_area = volume / rc  # planar (r-z) area of each cell
+    h2 = 0.5 * (cell_area[ids[0]] + np.where(ids[1] >= 0, cell_area[ids[1]], cell_area[ids[0]]))
+    h2_in = h2[faces]
+    normal_area = normals[:, faces] * areas[faces] * eps_face[faces]  # eps n A on the interior faces
 
+    def rhie_chow(tau):
+        """Continuity rows: -eps tau (lap p - div(face average of grad p)), both halves implicit."""
+        laplacian = incidence @ sp.diags(eps_face[faces] * tau * face_geometry) @ difference  # DiffusionTerm
+        wide = C @ sp.diags(eps_face[faces] * tau) @ B
+        return block(I_p, I_p, -laplacian + wide)
+
+    linear = _LinearSolver(factorization=getattr(initial, "factorization", None))
+    tau = 0.25 * h2_in / mu
     residuals: list[float] = []
+    newton = False
     for iteration in range(1, max_iterations + 1):
+        u_r, u_z = ur.value, uz.value
         if inertia:
-            u_face = np.vstack([ur.arithmeticFaceValue.value, uz.arithmeticFaceValue.value])
-            mass_flux.value = rho * u_face * interior
-            inertial["outflow"] = rho * np.maximum(uz.value, 0.0) * outlet_area
-            inertial["divergence"] = (np.asarray(mass_flux.divergence) + inertial["outflow"]
-                                      - rho * U_in * inlet_area)
-            flux = (mass_flux.value * normals).sum(axis=0) * areas  # kg/s through each face, first -> second
-            inner = np.nonzero(interior)[0]
-            a, b = ids[0, inner], ids[1, inner]
-            for var, correction in ((ur, correction_r), (uz, correction_z)) if 0 < central_weight < 1 else ():
-                values = var.value
-                upwind_value = np.where(flux[inner] >= 0, values[a], values[b])
-                excess = flux[inner] * (0.5 * (values[a] + values[b]) - upwind_value)
-                net = np.zeros(ncell)
-                np.add.at(net, a, excess)
-                np.add.at(net, b, -excess)
-                correction.value = -central_weight * net / volume  # -(div_central - div_upwind)
-            if (residuals and residuals[-1] < newton_switch) or initial is not None:  # a warm start is close
-                g_r, g_z = gradient(ur), gradient(uz)
-                inertial["newton"] = (g_r, g_z)
-                newton_r.value = rho * (ur.value * g_r[0] + uz.value * g_r[1])
-                newton_z.value = rho * (ur.value * g_z[0] + uz.value * g_z[1])
-            speed = np.sqrt(u_face[0] ** 2 + u_face[1] ** 2)
-            tau_face.value = 1.0 / (rho * speed / np.sqrt(h2) + 4 * mu / h2)
-        old = np.concatenate([ur.value, uz.value]).copy()
-        system.sweep(solver=solver)
-        new = np.concatenate([ur.value, uz.value])
+            face_r, face_z = interpolate @ u_r, interpolate @ u_z
+            tau = 1.0 / (rho * np.hypot(face_r, face_z) / np.sqrt(h2_in) + 4 * mu / h2_in)
+        A = base_matrix + rhie_chow(tau)
+        rhs = b0.copy()
+        if inertia:
+            flux = rho * (normal_area[0] * face_r + normal_area[1] * face_z)  # kg/s through each face, a -> b
+            convection = incidence @ sp.diags(flux) @ average  # int div(rho u phi) dV, central
+            outflow = rho * eps * np.maximum(u_z, 0.0) * outlet_area
+            # outflow of momentum -rho u_z u A / V, and + u div(rho u) (convective form: the face
+            # fluxes are not exactly solenoidal; removing their divergence keeps Picard stable)
+            divergence = (incidence @ flux) / volume + outflow - rho * U_in * inlet_area
+            d = (-outflow + divergence) * volume
+            A = A + block(I_r, I_r, -convection) + block(I_z, I_z, -convection)
+            A = A + diagonal(I_r, I_r, d) + diagonal(I_z, I_z, d)
+            if 0 < central_weight < 1:  # deferred correction: implicit upwind, explicit (central - upwind)
+                a_, b_ = ids[0, faces], ids[1, faces]
+                upwind = sp.csr_matrix((np.abs(flux) / 2, (np.arange(faces.size), a_)), shape=(faces.size, ncell)) \
+                    + sp.csr_matrix((-np.abs(flux) / 2, (np.arange(faces.size), b_)), shape=(faces.size, ncell))
+                # upwind face value = mean + sign(F)/2 (phi_a - phi_b); as an operator on phi times F:
+                dissipation = incidence @ upwind  # int div(rho u phi)_upwind - central
+                A = A - block(I_r, I_r, dissipation) - block(I_z, I_z, dissipation)
+                for row, values in ((I_r, u_r), (I_z, u_z)):
+                    rhs[row:row + ncell] -= central_weight * (dissipation @ values)
+            newton = newton or bool(residuals and residuals[-1] < newton_switch) or initial is not None
+            if newton:  # Newton part of the convection: -eps rho (u . grad) u* + eps rho (u* . grad) u*
+                (drr, drz), (dzr, dzz) = gradient(ur), gradient(uz)
+                w = eps * rho * volume
+                A = (A + diagonal(I_r, I_r, -w * drr) + diagonal(I_r, I_z, -w * drz)
+                     + diagonal(I_z, I_r, -w * dzr) + diagonal(I_z, I_z, -w * dzz))
+                rhs[I_r:I_r + ncell] -= w * (u_r * drr + u_z * drz)
+                rhs[I_z:I_z + ncell] -= w * (u_r * dzr + u_z * dzz)
+        old = np.concatenate([ur.value, uz.value])
+        x = linear.solve(A.tocsr(), rhs, np.concatenate([ur.value, uz.value, p.value]), reuse=newton)
+        ur.value, uz.value, p.value = x[:ncell], x[ncell:2 * ncell], x[2 * ncell:]
+        new = x[:2 * ncell]
         change = float(np.linalg.norm(new - old) / max(np.linalg.norm(new), 1e-300))
         residuals.append(change)
+        if not np.all(np.isfinite(x)):
+            raise FlowSolveError("the flow solve produced non-finite values", residuals)
         if change < tolerance:
             break
-        if inertia and relaxation < 1.0 and inertial["newton"] is None:
+        if inertia and relaxation < 1.0 and not newton:
             blend = relaxation * new + (1 - relaxation) * old
             ur.value, uz.value = blend[:ncell], blend[ncell:]
-        if not np.all(np.isfinite(new)):
-            raise FlowSolveError("the flow solve produced non-finite values", residuals)
     else:
         raise FlowSolveError(f"no convergence to {tolerance:g} in {max_iterations} iterations", residuals)
 
     shape = (nz, nr)
-    outflow = float(np.sum((uz.value * outlet_area * volume)[outlet_area > 0])) * 2 * np.pi
+    outflow = float(np.sum((eps * uz.value * outlet_area * volume)[outlet_area > 0])) * 2 * np.pi
     inflow = float(np.sum(U_in * inlet_area * volume)) * 2 * np.pi
     z_centres = 0.5 * (z_faces[1:] + z_faces[:-1])
     return RawSolution(xi=0.5 * (xi_faces[1:] + xi_faces[:-1]), z=z_centres,
@@ -400,4 +489,5 @@ def solve_pipe_flow(xi_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Call
                        residuals=residuals, iterations=iteration,
                        wall_time=time.perf_counter() - start, inflow=inflow, outflow=outflow,
                        scheme="central" if central_weight == 1.0 or not inertia else
-                       f"deferred correction ({central_weight:g} central)")
+                       f"deferred correction ({central_weight:g} central)", factorization=linear.factorization,
+                       factorizations=linear.factorizations, krylov_solves=linear.krylov_solves)

@@ -174,3 +174,32 @@ def test_shipped_table_4_field_is_current_and_seeds_the_cache():
         warnings.simplefilter("ignore")
         field = flowfield.solve(scene.geometry, scene.fluid, scene.operation.mass_flow_rate)
     assert field.metadata["cache"]["hit"] and field.pressure_drop == shipped.pressure_drop
+
+
+def test_warm_restart_from_a_coupled_field_reuses_its_factorization():
+    """A re-solve warm-started from a field that kept its LU factorises nothing (GMRES + old LU)
+    and agrees with a cold solve of the same problem within the iteration tolerance."""
+    first = flowfield.solve(GEOMETRY, Fluid(), 0.3, resolution=COARSE, cache=False)
+    warm = flowfield.solve(GEOMETRY, Fluid(viscosity=0.0606), 0.3, resolution=COARSE, initial=first, cache=False)
+    assert warm.factorization is not None
+    again = flowfield.solve(GEOMETRY, Fluid(viscosity=0.0612), 0.3, resolution=COARSE, initial=warm, cache=False)
+    assert again.metadata["lu_factorizations"] == 0 and again.metadata["preconditioned_gmres_solves"] >= 1
+    cold = flowfield.solve(GEOMETRY, Fluid(viscosity=0.0612), 0.3, resolution=COARSE, cache=False)
+    assert again.pressure_drop == pytest.approx(cold.pressure_drop, rel=1e-4)
+    assert cold.factorization is None  # only coupled or warm-started fields keep ~100 MB of LU
+
+
+def test_solid_fraction_is_checked_and_switches_to_volume_averaged_equations():
+    xi, z = grid_faces(GEOMETRY, COARSE)
+    shape = (z.size - 1, xi.size - 1)
+    with pytest.raises(InputError, match=r"solid_fraction must be an array of shape"):
+        flowfield.solve(GEOMETRY, Fluid(), 0.3, resolution=COARSE, solid_fraction=np.zeros((3, 3)))
+    with pytest.raises(InputError, match=r"solid_fraction must be finite values in \[0, 1\)"):
+        flowfield.solve(GEOMETRY, Fluid(), 0.3, resolution=COARSE, solid_fraction=np.ones(shape))
+    plain = flowfield.solve(GEOMETRY, Fluid(), 0.3, resolution=COARSE, cache=False)
+    solid = np.zeros(shape)
+    centres = 0.5 * (z[1:] + z[:-1])
+    solid[(centres > 0.06) & (centres < 0.08)] = 0.3  # a porous band upstream of the taper
+    packed = flowfield.solve(GEOMETRY, Fluid(), 0.3, resolution=COARSE, solid_fraction=solid, cache=False)
+    assert packed.metadata["outflow_m3_s"] == pytest.approx(packed.metadata["inflow_m3_s"], rel=1e-3)
+    assert packed.pressure_drop > plain.pressure_drop  # faster interstitial flow, more shear

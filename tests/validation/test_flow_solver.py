@@ -98,3 +98,34 @@ def test_stokes_pressure_drop_converges_at_second_order():
     richardson = f3 + (f3 - f2) / (2**order - 1)
     assert 1.5 <= order <= 2.5
     assert abs(f3 / richardson - 1) <= 0.005
+
+
+def test_volume_averaged_band_conserves_superficial_flux_and_scales_the_gradient():
+    """Volume-averaged equations (paper eqs. 5-6) in a straight pipe with a band of fluid fraction eps.
+
+    Reference: in the band, div(eps u) = 0 and eps(-grad p + mu lap u) = 0 with
+    eps uniform give Poiseuille flow at the interstitial speed U/eps, so
+    dp/dz = -8 mu U / (eps R²). Tolerances: the discrete outflow equals Q
+    within 0.1 %; the cell-centre estimate of the superficial flux eps u_z
+    through every cross section beyond the inlet within 0.5 % (it is O(h²)
+    off across the band's edges, which span 2 cells here); the band's
+    gradient within 1 %; eps = 1 reproduces the plain equations to round-off.
+    """
+    eps_band = 0.6
+    z = 0.5 * (Z[1:] + Z[:-1])
+    edge = 0.02 * L  # smooth edges, as a deposit through a smoothing kernel has
+    band = 0.5 * (np.tanh((z - 0.3 * L) / edge) - np.tanh((z - 0.9 * L) / edge))
+    fraction = np.repeat((1 - (1 - eps_band) * band)[:, None], XI.size - 1, axis=1)
+    sol = solve_pipe_flow(XI, Z, lambda z: R, MU, RHO, Q, inertia=False, fluid_fraction=fraction)
+    r = 0.5 * (XI[1:] + XI[:-1]) * R
+    area = np.pi * np.diff((XI * R) ** 2)
+    flux = (fraction * sol.uz * area).sum(axis=1)  # cell-centre estimate of the superficial flux
+    assert sol.outflow == pytest.approx(Q, rel=1e-3)
+    assert np.abs(flux[z > 0.05 * L] / Q - 1).max() <= 5e-3  # beyond the inlet's corner singularity
+    i, j, k = np.searchsorted(z, 0.5 * L), np.searchsorted(z, 0.7 * L), np.searchsorted(z, 0.6 * L)
+    gradient = (sol.p[j, 0] - sol.p[i, 0]) / (z[j] - z[i])  # > 1.5 R from the band's edges
+    assert gradient == pytest.approx(-8 * MU * U / (eps_band * R**2), rel=0.01)
+    assert np.abs(sol.uz[k] - 2 * U / eps_band * (1 - (r / R) ** 2)).max() <= 0.01 * 2 * U / eps_band
+    plain = solve_pipe_flow(XI, Z, lambda z: R, MU, RHO, Q, inertia=False)
+    ones = solve_pipe_flow(XI, Z, lambda z: R, MU, RHO, Q, inertia=False, fluid_fraction=np.ones_like(fraction))
+    assert np.abs(ones.p - plain.p).max() <= 1e-9 * np.abs(plain.p).max()

@@ -1,0 +1,88 @@
+"""Compiled point sampling of a tabulated axisymmetric field (numba).
+
+One pass per point: locate the (z, xi) interval in O(1), interpolate the five
+tabulated fields (u_r, u_z, dp/dr, dp/dz, omega_theta) bilinearly, rotate them
+to Cartesian components. Fused in one compiled loop because the numpy
+version (a gather per corner and field, and temporaries of size N) cost
+0.7-0.9 ms per 10⁴ points, a quarter of a LAMMPS step of that many spheres.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath=True)
+def _locate(x, lo, scale, table, upper, left, inverse_width, last):
+    """Interval index i and fraction t in [0, 1] of x on sorted nodes (see field._Locator)."""
+    b = (x - lo) * scale
+    if b < 0.0:
+        b = 0.0
+    top = table.size - 1
+    if b > top:
+        b = top
+    i = table[int(b)]
+    if x > upper[i] and i < last:
+        i += 1
+    t = (x - left[i]) * inverse_width[i]
+    if t < 0.0:
+        t = 0.0
+    elif t > 1.0:
+        t = 1.0
+    return i, t
+
+
+@njit(cache=True, error_model="numpy", fastmath=True)
+def sample(points, nodes, z_lut, xi_lut, wall, dwall, z_first, z_last, u, grad_p, vorticity):
+    """Fill u, grad_p, vorticity (N, 3) at Cartesian points (N, 3); zero outside the fluid.
+
+    nodes : (nz + 2, nr + 2, 5) the tabulated fields on the node grid.
+    z_lut, xi_lut : (lo, scale, table, upper, left, inverse_width, last) of each axis.
+    wall, dwall : (nz + 2,) wall radius at the z nodes and its increment to the next node.
+    """
+    zlo, zscale, ztable, zupper, zleft, zinv, zlast = z_lut
+    xlo, xscale, xtable, xupper, xleft, xinv, xlast = xi_lut
+    values = np.empty(5)
+    for n in range(points.shape[0]):
+        x = points[n, 0]
+        y = points[n, 1]
+        zc = points[n, 2]
+        r = np.sqrt(y * y + zc * zc)
+        i, tz = _locate(x, zlo, zscale, ztable, zupper, zleft, zinv, zlast)
+        radius = wall[i] + tz * dwall[i]
+        if r > radius or x < z_first or x > z_last:
+            for k in range(3):
+                u[n, k] = 0.0
+                grad_p[n, k] = 0.0
+                vorticity[n, k] = 0.0
+            continue
+        j, tr = _locate(r / radius, xlo, xscale, xtable, xupper, xleft, xinv, xlast)
+        w00 = (1.0 - tz) * (1.0 - tr)
+        w01 = (1.0 - tz) * tr
+        w10 = tz * (1.0 - tr)
+        w11 = tz * tr
+        for k in range(5):
+            values[k] = (w00 * nodes[i, j, k] + w01 * nodes[i, j + 1, k]
+                         + w10 * nodes[i + 1, j, k] + w11 * nodes[i + 1, j + 1, k])
+        if r > 0.0:
+            cy = y / r
+            cz = zc / r
+        else:
+            cy = 0.0
+            cz = 0.0
+        u[n, 0] = values[1]
+        u[n, 1] = values[0] * cy
+        u[n, 2] = values[0] * cz
+        grad_p[n, 0] = values[3]
+        grad_p[n, 1] = values[2] * cy
+        grad_p[n, 2] = values[2] * cz
+        vorticity[n, 0] = 0.0
+        vorticity[n, 1] = -values[4] * cz
+        vorticity[n, 2] = values[4] * cy
+
+
+def lookup_tuple(locator) -> tuple:
+    """The arrays of a field._Locator in the order :func:`sample` takes them."""
+    return (float(locator.lo), float(locator.scale), locator.table.astype(np.int64), locator.upper,
+            locator.left, locator.inverse_width, int(locator.last))
