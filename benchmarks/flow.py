@@ -45,7 +45,7 @@ def main() -> None:
     scene = Scene()
     g, fluid, rate = scene.geometry, scene.fluid, scene.operation.mass_flow_rate
     start = time.perf_counter()
-    cold = flowfield.solve(g, fluid, rate)
+    cold = flowfield.solve(g, fluid, rate, cache=False)  # the cache (and the shipped field) would answer
     cold_s = time.perf_counter() - start
     start = time.perf_counter()
     warm = flowfield.solve(g, replace(fluid, viscosity=fluid.viscosity * 1.01), rate, initial=cold, cache=False)
@@ -53,6 +53,7 @@ def main() -> None:
     start = time.perf_counter()  # the next exchange of a coupled run: warm.factorization is kept
     again = flowfield.solve(g, replace(fluid, viscosity=fluid.viscosity * 1.01**2), rate, initial=warm, cache=False)
     again_s = time.perf_counter() - start
+    flowfield.solve(g, fluid, rate)  # fills the cache (from the shipped field)
     start = time.perf_counter()
     cached = flowfield.solve(g, fluid, rate)
     cached_s = time.perf_counter() - start

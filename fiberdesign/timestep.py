@@ -9,8 +9,9 @@ Each limit is the largest stable step of one mechanism for velocity Verlet,
 * bond shear: omega² = 4 k_s / m;
 * bond bending and twist: omega² = (4 k_b + k_s L0²) / I_s and 4 k_t / I_s,
   I_s = (2/5) m a²;
-* hydrodynamic relaxation: explicit drag is stable for dt < 2 tau,
-  tau = m / (3 pi mu d);
+* hydrodynamic relaxation: explicit drag is stable for dt < 2 tau, with tau
+  the shorter of the translational m / (3 pi mu d) and the rotational
+  I_s / (8 pi mu a³) = m / (10 pi mu d) (0.3 of the translational);
 * travel: v_max dt <= d/2 (with the default safety 0.15, a sphere moves at most
   7.5 % of its diameter a step).
 
@@ -90,7 +91,7 @@ def timestep_limits(fiber: Fiber, viscosity: float | None, max_speed: float,
         rotation = 2 / math.sqrt(max(4 * k.bending + k.shear * k.rest_length**2, 4 * k.twist) / inertia)
     else:
         axial = shear = rotation = inf
-    hydro = 2 * m / (3 * math.pi * viscosity * fiber.diameter) if viscosity else inf
+    hydro = 2 * m / (10 * math.pi * viscosity * fiber.diameter) if viscosity else inf  # rotational relaxation
     travel = TRAVEL_FRACTION * fiber.diameter / max_speed if max_speed > 0 else inf
     return TimestepLimits(rayleigh, axial, shear, rotation, hydro, travel)
 

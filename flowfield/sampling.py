@@ -43,7 +43,6 @@ def sample(points, nodes, z_lut, xi_lut, wall, dwall, z_first, z_last, u, grad_p
     """
     zlo, zscale, ztable, zupper, zleft, zinv, zlast = z_lut
     xlo, xscale, xtable, xupper, xleft, xinv, xlast = xi_lut
-    values = np.empty(5)
     for n in range(points.shape[0]):
         x = points[n, 0]
         y = points[n, 1]
@@ -62,24 +61,24 @@ def sample(points, nodes, z_lut, xi_lut, wall, dwall, z_first, z_last, u, grad_p
         w01 = (1.0 - tz) * tr
         w10 = tz * (1.0 - tr)
         w11 = tz * tr
-        for k in range(5):
-            values[k] = (w00 * nodes[i, j, k] + w01 * nodes[i, j + 1, k]
-                         + w10 * nodes[i + 1, j, k] + w11 * nodes[i + 1, j + 1, k])
-        if r > 0.0:
-            cy = y / r
-            cz = zc / r
-        else:
-            cy = 0.0
-            cz = 0.0
-        u[n, 0] = values[1]
-        u[n, 1] = values[0] * cy
-        u[n, 2] = values[0] * cz
-        grad_p[n, 0] = values[3]
-        grad_p[n, 1] = values[2] * cy
-        grad_p[n, 2] = values[2] * cz
+        a, b, c, d = nodes[i, j], nodes[i, j + 1], nodes[i + 1, j], nodes[i + 1, j + 1]
+        ur = w00 * a[0] + w01 * b[0] + w10 * c[0] + w11 * d[0]
+        uz = w00 * a[1] + w01 * b[1] + w10 * c[1] + w11 * d[1]
+        dpdr = w00 * a[2] + w01 * b[2] + w10 * c[2] + w11 * d[2]
+        dpdz = w00 * a[3] + w01 * b[3] + w10 * c[3] + w11 * d[3]
+        omega = w00 * a[4] + w01 * b[4] + w10 * c[4] + w11 * d[4]
+        inverse = 1.0 / r if r > 0.0 else 0.0
+        cy = y * inverse
+        cz = zc * inverse
+        u[n, 0] = uz
+        u[n, 1] = ur * cy
+        u[n, 2] = ur * cz
+        grad_p[n, 0] = dpdz
+        grad_p[n, 1] = dpdr * cy
+        grad_p[n, 2] = dpdr * cz
         vorticity[n, 0] = 0.0
-        vorticity[n, 1] = -values[4] * cz
-        vorticity[n, 2] = values[4] * cy
+        vorticity[n, 1] = -omega * cz
+        vorticity[n, 2] = omega * cy
 
 
 def lookup_tuple(locator) -> tuple:

@@ -24,7 +24,8 @@ def test_limits_follow_their_formulas():
     lim = timestep_limits(f, viscosity=0.06, max_speed=10.0)
     assert lim.bond_axial == pytest.approx(2 / math.sqrt(4 * k.axial / m))
     assert lim.bond_shear == pytest.approx(2 / math.sqrt(4 * k.shear / m))
-    assert lim.hydrodynamic == pytest.approx(2 * m / (3 * math.pi * 0.06 * f.diameter))
+    a = f.diameter / 2
+    assert lim.hydrodynamic == pytest.approx(2 * (0.4 * m * a**2) / (8 * math.pi * 0.06 * a**3))  # 2 I / (8 pi mu a³)
     assert lim.travel == pytest.approx(0.5 * f.diameter / 10.0)
     assert lim.critical == min(lim.as_dict().values())
 

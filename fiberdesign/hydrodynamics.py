@@ -1,0 +1,170 @@
+"""Hydrodynamic forces and torques on the spheres of the fibers (one-way coupling).
+
+For a sphere of diameter d = 2a, volume V, velocity v and spin omega in a
+fluid of viscosity mu and density rho_f whose local velocity is u, pressure
+gradient grad p and vorticity Omega:
+
+    drag       F_d = 3 pi mu d (u - v) f(Re_p),  Re_p = rho_f |u - v| d / mu,
+               f = 1 + 0.15 Re_p^0.687 (Re_p <= 1000), 0.44 Re_p / 24 above
+               (Schiller & Naumann 1933; Clift, Grace & Weber 1978);
+    pressure   F_p = -V grad p   (the undisturbed flow's pressure gradient);
+    weight     F_g = (rho_p - rho_f) V g   (gravity and buoyancy);
+    torque     T = 8 pi mu a³ (Omega / 2 - omega)   (rotational Stokes drag).
+
+Each sphere is drag-free of its neighbours (no hydrodynamic interactions):
+for a rigid chain of N touching beads this gives Jeffery orbits with the
+equivalent aspect ratio r_e = sqrt((N² + 1) / 2) (tests/validation).
+
+Any object with ``evaluate(points) -> (u, grad_p, vorticity)``, each (N, 3),
+is a flow: a :class:`flowfield.FlowField`, or the analytic flows here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numba import njit
+
+from .errors import InputError
+
+GRAVITY = 9.80665  # m/s², standard
+
+
+class Flow(Protocol):
+    def evaluate(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+
+
+# ------------------------------------------------------------ analytic flows
+class Quiescent:
+    """Fluid at rest: u = 0, grad p = 0 (hydrostatics is in the weight), Omega = 0."""
+
+    def evaluate(self, points):
+        zero = np.zeros((len(points), 3))
+        return zero, zero.copy(), zero.copy()
+
+
+@dataclass(frozen=True)
+class SimpleShear:
+    """u = (shear_rate y, 0, 0); Omega = (0, 0, -shear_rate); grad p = 0."""
+
+    shear_rate: float  # 1/s
+
+    def evaluate(self, points):
+        points = np.asarray(points, dtype=float)
+        u = np.zeros_like(points)
+        u[:, 0] = self.shear_rate * points[:, 1]
+        vorticity = np.zeros_like(points)
+        vorticity[:, 2] = -self.shear_rate
+        return u, np.zeros_like(points), vorticity
+
+
+@dataclass(frozen=True)
+class Poiseuille:
+    """Developed laminar flow along x in a pipe of radius R: u_x = 2U(1 - r²/R²),
+    dp/dx = -8 mu U / R², Omega = (4U / R²)(0, -z, y); zero outside the pipe."""
+
+    radius: float  # m
+    mean_speed: float  # m/s
+    viscosity: float  # Pa s
+
+    def evaluate(self, points):
+        points = np.asarray(points, dtype=float)
+        y, z = points[:, 1], points[:, 2]
+        R, U = self.radius, self.mean_speed
+        inside = (y * y + z * z) <= R * R
+        u, grad_p, vorticity = np.zeros_like(points), np.zeros_like(points), np.zeros_like(points)
+        u[:, 0] = np.where(inside, 2 * U * (1 - (y * y + z * z) / R**2), 0.0)
+        grad_p[:, 0] = np.where(inside, -8 * self.viscosity * U / R**2, 0.0)
+        vorticity[:, 1] = np.where(inside, -4 * U * z / R**2, 0.0)
+        vorticity[:, 2] = np.where(inside, 4 * U * y / R**2, 0.0)
+        return u, grad_p, vorticity
+
+
+# ----------------------------------------------------------------- forces
+@njit(cache=True, error_model="numpy")
+def _forces(u, grad_p, vorticity, v, omega, radius, mu, rho_f, rho_p, displaced, g, force, torque):
+    """Fill force and torque (N, 3); return the largest particle Reynolds number.
+
+    ``displaced`` is the fluid volume each sphere stands for (m³), or 0 for its own volume.
+    """
+    pi = np.pi
+    largest = 0.0
+    for n in range(u.shape[0]):
+        a = radius[n]
+        d = 2.0 * a
+        volume = displaced if displaced > 0.0 else 4.0 / 3.0 * pi * a * a * a
+        wx, wy, wz = u[n, 0] - v[n, 0], u[n, 1] - v[n, 1], u[n, 2] - v[n, 2]
+        slip = np.sqrt(wx * wx + wy * wy + wz * wz)
+        re = rho_f * slip * d / mu
+        if re > largest:
+            largest = re
+        if re <= 1000.0:
+            f = 1.0 + 0.15 * re**0.687
+        else:
+            f = 0.44 * re / 24.0
+        c = 3.0 * pi * mu * d * f
+        b = (rho_p - rho_f) * volume
+        force[n, 0] = c * wx - volume * grad_p[n, 0] + b * g[0]
+        force[n, 1] = c * wy - volume * grad_p[n, 1] + b * g[1]
+        force[n, 2] = c * wz - volume * grad_p[n, 2] + b * g[2]
+        k = 8.0 * pi * mu * a * a * a
+        for i in range(3):
+            torque[n, i] = k * (0.5 * vorticity[n, i] - omega[n, i])
+    return largest
+
+
+class HydrodynamicForces:
+    """A force provider for :meth:`fiberdesign.engine.Engine.set_force_provider`.
+
+    Parameters
+    ----------
+    flow : Flow
+        The fluid's velocity, pressure gradient and vorticity at points.
+    viscosity, fluid_density : float
+        Pa s, kg/m³.
+    particle_density : float
+        kg/m³ (the fiber's).
+    gravity : (3,) array
+        m/s² (default none; a horizontal pipe along x is ``(0, 0, -9.81)``).
+    displaced_volume : float, optional
+        Fluid volume each sphere stands for, m³, in the pressure-gradient
+        force and the weight (default: the sphere's own; for a fiber whose
+        spheres overlap, the fiber's volume over its sphere count).
+    """
+
+    def __init__(self, flow: Flow, viscosity: float, fluid_density: float, particle_density: float,
+                 gravity=(0.0, 0.0, 0.0), displaced_volume: float | None = None):
+        for name, value in (("viscosity", viscosity), ("fluid_density", fluid_density),
+                            ("particle_density", particle_density)):
+            if not (np.isfinite(value) and value > 0):
+                raise InputError(f"HydrodynamicForces.{name}", "a finite number > 0", value)
+        g = np.asarray(gravity, dtype=float)
+        if g.shape != (3,) or not np.all(np.isfinite(g)):
+            raise InputError("HydrodynamicForces.gravity", "three finite numbers (m/s²)", gravity)
+        if not callable(getattr(flow, "evaluate", None)):
+            raise InputError("HydrodynamicForces.flow", "an object with evaluate(points) -> (u, grad p, vorticity)",
+                             type(flow).__name__)
+        self.flow, self.viscosity, self.fluid_density = flow, float(viscosity), float(fluid_density)
+        self.particle_density, self.gravity = float(particle_density), g
+        if displaced_volume is not None and not (np.isfinite(displaced_volume) and displaced_volume > 0):
+            raise InputError("HydrodynamicForces.displaced_volume", "a finite number > 0 (m³)", displaced_volume)
+        self.displaced_volume = float(displaced_volume or 0.0)
+        self.largest_reynolds = 0.0  # the largest particle Reynolds number of the last call
+
+    @classmethod
+    def for_scene(cls, scene, flow: Flow, gravity=(0.0, 0.0, 0.0)) -> "HydrodynamicForces":
+        fiber = scene.fiber
+        return cls(flow, scene.fluid.viscosity, scene.fluid.density, fiber.density, gravity,
+                   displaced_volume=fiber.volume / fiber.spheres)
+
+    def __call__(self, x, v, omega, radius):
+        u, grad_p, vorticity = self.flow.evaluate(np.ascontiguousarray(x))
+        n = len(radius)
+        force, torque = np.empty((n, 3)), np.empty((n, 3))
+        self.largest_reynolds = _forces(u, grad_p, vorticity, np.ascontiguousarray(v),
+                                        np.ascontiguousarray(omega), np.ascontiguousarray(radius),
+                                        self.viscosity, self.fluid_density, self.particle_density,
+                                        self.displaced_volume, self.gravity, force, torque)
+        return force, torque

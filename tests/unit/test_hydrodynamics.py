@@ -1,0 +1,77 @@
+"""Hydrodynamic forces on spheres against their formulas (REFERENCES: Stokes, Schiller-Naumann)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from fiberdesign import InputError, Scene
+from fiberdesign.hydrodynamics import HydrodynamicForces, Poiseuille, Quiescent, SimpleShear
+
+MU, RHO_F, RHO_P, A = 0.06, 923.0, 1400.0, 0.8e-3
+
+
+def _one(flow, v=(0, 0, 0), omega=(0, 0, 0), x=(0.0, 0.0, 0.0), **kw):
+    provider = HydrodynamicForces(flow, MU, RHO_F, RHO_P, **kw)
+    force, torque = provider(np.array([x], float), np.array([v], float), np.array([omega], float), np.array([A]))
+    return force[0], torque[0], provider
+
+
+def test_slow_sphere_feels_stokes_drag_and_rotational_drag():
+    v = np.array([1e-4, -2e-4, 0.5e-4])  # Re_p ~ 5e-3
+    omega = np.array([0.0, 3.0, -1.0])
+    force, torque, provider = _one(Quiescent(), v=v, omega=omega)
+    re = RHO_F * np.linalg.norm(v) * 2 * A / MU
+    assert force == pytest.approx(-6 * math.pi * MU * A * v * (1 + 0.15 * re**0.687), rel=1e-12)
+    assert torque == pytest.approx(-8 * math.pi * MU * A**3 * omega, rel=1e-12)
+    assert provider.largest_reynolds == pytest.approx(re)
+
+
+def test_schiller_naumann_correction_and_newton_regime():
+    for re in (10.0, 500.0, 5000.0):
+        speed = re * MU / (RHO_F * 2 * A)
+        force, _, _ = _one(Quiescent(), v=(speed, 0, 0))
+        f = 1 + 0.15 * re**0.687 if re <= 1000 else 0.44 * re / 24
+        assert -force[0] == pytest.approx(3 * math.pi * MU * 2 * A * speed * f, rel=1e-12)
+
+
+def test_pressure_gradient_force_weight_and_buoyancy():
+    flow = Poiseuille(radius=0.0127, mean_speed=0.5, viscosity=MU)
+    x = (0.0, 0.0, 0.0)
+    u, grad_p, _ = flow.evaluate(np.array([x]))
+    g = np.array([0.0, 0.0, -9.81])
+    force, _, _ = _one(flow, v=u[0], x=x, gravity=g)  # moving with the fluid: no drag
+    volume = 4 / 3 * math.pi * A**3
+    assert force == pytest.approx(-volume * grad_p[0] + (RHO_P - RHO_F) * volume * g, rel=1e-12)
+    scene = Scene()
+    provider = HydrodynamicForces.for_scene(scene, Quiescent(), gravity=g)
+    assert provider.displaced_volume == pytest.approx(scene.fiber.volume / scene.fiber.spheres)
+
+
+def test_sphere_spinning_with_the_fluid_feels_no_torque():
+    shear = SimpleShear(40.0)
+    _, torque, _ = _one(shear, omega=(0, 0, -20.0), x=(0, 0.001, 0), v=(0.04, 0, 0))
+    assert np.abs(torque).max() == 0.0
+
+
+def test_analytic_flows_are_consistent():
+    rng = np.random.default_rng(0)
+    R, U = 0.01, 0.3
+    pts = np.column_stack([rng.uniform(0, 1, 50), rng.uniform(-R, R, 50) / 1.5, rng.uniform(-R, R, 50) / 1.5])
+    u, grad_p, w = Poiseuille(R, U, MU).evaluate(pts)
+    h = 1e-7  # vorticity by central differences of the velocity
+    for k, (i, j) in {1: (2, 0), 2: (0, 1)}.items():  # w_y = du_x/dz, w_z = -du_x/dy
+        e = np.zeros(3)
+        e[i if k == 1 else 1] = h
+        du = (Poiseuille(R, U, MU).evaluate(pts + e)[0][:, 0] - Poiseuille(R, U, MU).evaluate(pts - e)[0][:, 0]) / (2 * h)
+        assert w[:, k] == pytest.approx(du if k == 1 else -du, rel=1e-6, abs=1e-9)
+    assert np.all(Poiseuille(R, U, MU).evaluate(np.array([[0, 2 * R, 0]]))[0] == 0)
+
+
+def test_bad_parameters_name_themselves():
+    with pytest.raises(InputError, match="HydrodynamicForces.viscosity must be a finite number > 0; got -1"):
+        HydrodynamicForces(Quiescent(), -1, RHO_F, RHO_P)
+    with pytest.raises(InputError, match="HydrodynamicForces.gravity"):
+        HydrodynamicForces(Quiescent(), MU, RHO_F, RHO_P, gravity=(0, 9.81))
+    with pytest.raises(InputError, match="HydrodynamicForces.flow"):
+        HydrodynamicForces(object(), MU, RHO_F, RHO_P)
