@@ -2,7 +2,7 @@
 #   make envelope   the main job (until the surrogate lands: the bending calibration)
 #   make test       the test suite (unit + tiny engine runs, < 10 min)
 #   make validate   long physics checks (pytest -m validation)
-#   make bench      throughput benchmark (atom-steps per second, hook overhead)
+#   make bench      benchmarks: engine throughput (hook overhead), flow solve and evaluation costs
 
 PYTHON ?= python3
 VENV   := .venv
@@ -34,6 +34,7 @@ validate: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) benchmarks/throughput.py
+	$(PY) benchmarks/flow.py
 
 clean:
 	rm -rf $(VENV) out .pytest_cache
