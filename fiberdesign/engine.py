@@ -23,6 +23,7 @@ Example
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 from importlib import resources
@@ -78,6 +79,8 @@ class FiberSystem:
     molecule_file: Path
     fibers_added: int = 0
     bonds_expected: int = 0
+    atoms_created: int = 0  # atom IDs run from 1 to this (deleted atoms' IDs are not reused)
+    fibers_removed: int = 0
 
     def broken_bonds(self, bond_count: int) -> int:
         """Bonds missing from ``bond_count`` against those created (0 for particles)."""
@@ -122,6 +125,7 @@ class Engine:
         except Exception as err:
             raise EngineError(f"LAMMPS could not start: {err}") from err
         self._provider: ForceProvider | None = None
+        self._sinks: dict[str, int] = {}
         self._provider_every = 1
         self._needs_setup = True
         self._closed = False
@@ -222,6 +226,8 @@ class Engine:
             self.command(f"run {n} pre {pre} post no")
             self._needs_setup = False
             done += n
+            if self._sinks:
+                self._count_sinks()
             if check is not None:
                 check(self)
 
@@ -275,14 +281,20 @@ class Engine:
         """(n_local,) view of the molecule (fiber) IDs."""
         return self._atom("molecule")
 
-    def gather(self, name: str, columns: int = 3) -> np.ndarray:
+    def gather(self, name: str, columns: int = 3, integer: bool = False) -> np.ndarray:
         """A per-atom property of the whole system on every rank, ordered by atom ID.
 
         Collective under MPI: every rank must call it. ``name`` is a LAMMPS
-        per-atom property (``"x"``, ``"v"``, ``"omega"``, ``"quat"``...).
+        per-atom property (``"x"``, ``"v"``, ``"omega"``, ``"quat"``; integer
+        ones such as ``"molecule"`` with ``integer=True``).
         """
-        data = self._lmp.gather_atoms(name, 1, columns)
-        return np.ctypeslib.as_array(data).reshape(-1, columns).copy()
+        n = self.natoms
+        if n == 0:
+            return np.zeros((0, columns), dtype=np.int64 if integer else float)
+        # gather_atoms needs consecutive IDs, which deleting fibers ends; concat + sort by ID does not
+        data = np.ctypeslib.as_array(self._lmp.gather_atoms_concat(name, 0 if integer else 1, columns))
+        ids = np.ctypeslib.as_array(self._lmp.gather_atoms_concat("id", 0, 1))
+        return data.reshape(-1, columns)[np.argsort(ids, kind="stable")].copy()
 
     def diagnostics(self) -> dict[str, float]:
         """Global kinetic energy (J), rotational energy (J), fastest speed (m/s), atom count."""
@@ -296,20 +308,58 @@ class Engine:
             "bonds": int(lmp.get_thermo("bonds")),
         }
 
-    def add_fibers(self, centres, directions) -> int:
-        """Create straight fibers with midpoints ``centres`` (m) along ``directions``; return how many."""
+    def add_fibers(self, centres, directions, velocities=None) -> int:
+        """Create straight fibers with midpoints ``centres`` (m) along ``directions``; return how many.
+
+        ``velocities`` (m/s, one per fiber) sets each new fiber moving (default at rest).
+        """
         system = self._require_system()
         centres = np.atleast_2d(np.asarray(centres, dtype=float))
         directions = np.atleast_2d(np.asarray(directions, dtype=float))
+        first_new = system.atoms_created + 1
         for centre, direction in zip(centres, directions):
             angle, axis = fiber_geometry.rotation_to(direction)
             system.fibers_added += 1
             system.bonds_expected += system.scene.fiber.spheres - 1
+            system.atoms_created += system.scene.fiber.spheres
             self.command(
                 f"create_atoms 0 single {centre[0]:.17g} {centre[1]:.17g} {centre[2]:.17g} "
                 f"mol fiber {system.scene.seed + system.fibers_added} "
                 f"rotate {angle:.17g} {axis[0]:.17g} {axis[1]:.17g} {axis[2]:.17g} units box")
+        if velocities is not None and len(centres):
+            # new atoms take consecutive IDs, fiber after fiber; set those held on this rank
+            v = np.atleast_2d(np.asarray(velocities, dtype=float))
+            ids = self.ids()
+            new = np.nonzero(ids >= first_new)[0]
+            self.velocities()[new] = v[(ids[new] - first_new) // system.scene.fiber.spheres]
         return len(centres)
+
+    def add_sink(self, name: str, x_min: float, x_max: float, every: int) -> None:
+        """Remove whole fibers with a sphere in x_min < x < x_max every ``every`` steps (LAMMPS
+        ``fix evaporate ... molecule yes``), so fibers leave before they reach the box edge."""
+        system = self._require_system()
+        lo = "INF" if math.isinf(x_min) else f"{x_min:.17g}"
+        hi = "INF" if math.isinf(x_max) else f"{x_max:.17g}"
+        self.command(f"region {name} block {lo} {hi} INF INF INF INF units box")
+        self.command(f"fix {name} all evaporate {every} 1000000 {name} {system.scene.seed + len(self._sinks) + 1} "
+                     "molecule yes")
+        self._sinks[name] = 0
+
+    def removed_fibers(self, name: str) -> int:
+        """Fibers removed by sink ``name`` so far."""
+        return self._sinks[name]
+
+    def _count_sinks(self) -> None:
+        """Update the sinks' counts and the bonds expected (after a run)."""
+        system = self.system
+        for name, before in self._sinks.items():
+            atoms = int(round(self._lmp.extract_fix(name, 0, 0)))  # cumulative atoms deleted
+            fibers = atoms // system.scene.fiber.spheres
+            new = fibers - before
+            if new:
+                system.bonds_expected -= new * (system.scene.fiber.spheres - 1)
+                system.fibers_removed += new
+                self._sinks[name] = fibers
 
     def balance(self, threshold: float = 1.05) -> None:
         """Even out the atoms per rank by shifting the cuts along the pipe (x); no-op on one rank.
@@ -376,25 +426,47 @@ def _zero_callback(caller, ntimestep, nlocal, tag, x, fext):
     fext[:nlocal] = 0.0
 
 
-def bond_variables(bonds: BondStiffness, strain_limit: float) -> dict[str, float]:
+def bond_variables(bonds: BondStiffness, strain_limit: float, mass: float | None = None,
+                   damping: float = 0.0) -> dict[str, float]:
     """Variables of ``fiber_bonds.lmp`` (no bond damping).
 
-    Critical values encode the stability guard's bond-strain limit eps: a bond
-    breaks when eps_r/eps + gamma_s/eps + theta_b/(2 eps) + psi_t/(2 eps)
-    reaches 1 (stretch, shear angle, bend and twist angles in rad).
+    A bond of bpm/rotational breaks when eps_r/e_r + gamma_s/e_s + theta_b/e_b
+    + psi_t/e_t reaches 1 (stretch, shear strain, bend and twist angles in
+    rad). Breaking here is the stability guard's signal, not fracture: the
+    stretch limit e_r is ``Numerics.bond_strain_limit`` (a chain stretched by
+    50 % has blown up), while bending, twist and shear are given room a
+    flexible fiber needs to fold (e_b = e_t = 10 rad, e_s = 2): with the
+    tighter limits of the stretch, fibers folding into the Table 4 throat
+    broke at once.
     """
     k, eps = bonds, strain_limit
     return {"kr": k.axial, "ks": k.shear, "kt": k.twist, "kb": k.bending,
-            "fr_c": k.axial * eps * k.rest_length, "fs_c": k.shear * eps * k.rest_length,
-            "tt_c": k.twist * 2 * eps, "tb_c": k.bending * 2 * eps,
-            "gn": 0.0, "gs": 0.0, "gr": 0.0, "gt": 0.0}
+            "fr_c": k.axial * eps * k.rest_length, "fs_c": k.shear * FOLD_SHEAR * k.rest_length,
+            "tt_c": k.twist * FOLD_ANGLE, "tb_c": k.bending * FOLD_ANGLE,
+            **_damping(bonds, mass, damping)}
+
+
+def _damping(k: BondStiffness, mass: float | None, ratio: float) -> dict[str, float]:
+    """Bond damping coefficients at ``ratio`` of critical for each mode of two spheres of ``mass``."""
+    if not ratio or mass is None:
+        return {"gn": 0.0, "gs": 0.0, "gr": 0.0, "gt": 0.0}
+    inertia = 0.4 * mass * (k.rest_length / 2) ** 2  # a sphere's moment of inertia (spacing ~ diameter)
+    reduced, reduced_inertia = mass / 2, inertia / 2
+    return {"gn": 2 * ratio * math.sqrt(k.axial * reduced), "gs": 2 * ratio * math.sqrt(k.shear * reduced),
+            "gr": 2 * ratio * math.sqrt(k.bending * reduced_inertia),
+            "gt": 2 * ratio * math.sqrt(k.twist * reduced_inertia)}
+
+
+FOLD_ANGLE = 10.0  # rad: bend and twist contribute theta / 10 to the breaking sum
+FOLD_SHEAR = 2.0  # shear strain contributing gamma / 2
 
 
 def build_fiber_system(engine: Engine, scene: Scene, *, walls: bool = True, hook: bool = True,
                        hook_every: int = 1,
                        max_speed: float | None = None, viscosity: float | None | str = "scene",
                        timestep: float | None = None, timestep_multiplier: float = 1.0,
-                       box_margin: float | None = None) -> FiberSystem:
+                       box_margin: float | None = None, radial_margin: float | None = None,
+                       domain_start: float = 0.0) -> FiberSystem:
     """Set up the fiber model of ``scene`` in ``engine`` (no fibers yet).
 
     Parameters
@@ -416,6 +488,11 @@ def build_fiber_system(engine: Engine, scene: Scene, *, walls: bool = True, hook
         Multiplies the automatic step (stability studies).
     box_margin : float, optional
         Space around the pipe inside the LAMMPS box, m (default: a fiber length).
+    radial_margin : float, optional
+        The same across the pipe (default: ``box_margin``); with walls,
+        nothing leaves the pipe sideways, and a slim box has fewer bins.
+    domain_start : float
+        x where the simulated pipe begins, m (the pipe upstream of it is not simulated).
     """
     fiber, geometry, numerics = scene.fiber, scene.geometry, scene.numerics
     limits = limits_for_scene(scene, viscosity=viscosity, max_speed=max_speed)
@@ -424,21 +501,23 @@ def build_fiber_system(engine: Engine, scene: Scene, *, walls: bool = True, hook
 
     R = geometry.pipe_diameter / 2
     margin = box_margin if box_margin is not None else max(fiber.length, 4 * fiber.diameter)
-    engine.include("system.lmp", xlo=-margin, xhi=geometry.length + margin, ylo=-R - margin, yhi=R + margin,
-                   zlo=-R - margin, zhi=R + margin, skin=0.3 * fiber.diameter,
+    side = margin if radial_margin is None else radial_margin
+    engine.include("system.lmp", xlo=domain_start - margin, xhi=geometry.length + margin, ylo=-R - side, yhi=R + side,
+                   zlo=-R - side, zhi=R + side, skin=0.3 * fiber.diameter,
                    bonds_per_atom=2, specials_per_atom=8,
                    comm_cutoff=2 * (max(fiber.diameter, fiber.bond_length) + 0.3 * fiber.diameter))
     bonds = None
     if fiber.spheres > 1:
         bonds = BondStiffness.for_fiber(fiber)
-        engine.include("fiber_bonds.lmp", **bond_variables(bonds, numerics.bond_strain_limit))
+        engine.include("fiber_bonds.lmp", **bond_variables(bonds, numerics.bond_strain_limit, fiber.sphere_mass,
+                                                           numerics.bond_damping))
     else:
         engine.command("bond_style zero")
         engine.command("bond_coeff *")
     engine.include("contacts.lmp", contact_modulus=fiber.contact_modulus * numerics.contact_softening,
                    restitution=fiber.restitution, poisson=fiber.poisson_ratio, friction=fiber.friction)
     if walls:
-        engine.include("pipe_walls.lmp", pipe_r=R, throat_r=geometry.restriction_diameter / 2,
+        engine.include("pipe_walls.lmp", pipe_r=R, throat_r=geometry.restriction_diameter / 2, pipe_x0=domain_start,
                        taper_x0=geometry.taper_start, throat_x0=geometry.throat_start, outlet_x=geometry.length,
                        wall_modulus=fiber.contact_modulus * numerics.contact_softening,
                        wall_restitution=fiber.wall_restitution, poisson=fiber.poisson_ratio,

@@ -4,13 +4,19 @@ For a round fiber of diameter d and Young's modulus E, cut into bonds of rest
 length L0 (sphere-centre spacing), with A = pi d²/4, I = pi d⁴/64,
 J = pi d⁴/32 and G = E / (2 (1 + nu)):
 
-    k_r = E A / L0       (N/m,     axial)
+    k_r = E_a A / L0     (N/m,     axial)
     k_s = 12 E I / L0³   (N/m,     shear, the end stiffness of a clamped beam)
     k_t = G J / L0       (N m/rad, twist)
     k_b = E I / L0       (N m/rad, bending)
 
 These are the coefficients of LAMMPS ``bond_style bpm/rotational`` (given in
-the order k_r, k_s, k_t, k_b).
+the order k_r, k_s, k_t, k_b). E is the fiber's bending modulus (what the
+bending calibration measures). The axial modulus follows the paper's bond
+(its Fig. 4 and 11): a bar of the particle material (E_c, the contact
+modulus, Table 1: 100 MPa) whose radius lambda a sets the flexibility,
+E = E_c lambda⁴, so that its axial stiffness is E_c lambda² = sqrt(E E_c):
+19 MPa for the Table 4 fibers. A chain as soft in tension as in bending
+(E_a = E = 3.7 MPa) tears at 50 % strain under the drag of the throat flow.
 """
 
 from __future__ import annotations
@@ -37,6 +43,7 @@ class BondStiffness:
     def for_fiber(cls, fiber: Fiber, youngs_modulus: float | None = None) -> "BondStiffness":
         """Stiffness of the bonds of ``fiber`` (optionally at another modulus, Pa)."""
         E = fiber.youngs_modulus if youngs_modulus is None else youngs_modulus
+        axial_modulus = math.sqrt(E * fiber.contact_modulus)
         L0 = fiber.bond_length
         if L0 <= 0:
             raise ValueError("a one-sphere particle has no bonds")
@@ -45,7 +52,7 @@ class BondStiffness:
         inertia = math.pi * d**4 / 64
         polar = math.pi * d**4 / 32
         shear_modulus = E / (2 * (1 + fiber.poisson_ratio))
-        return cls(axial=E * area / L0, shear=12 * E * inertia / L0**3,
+        return cls(axial=axial_modulus * area / L0, shear=12 * E * inertia / L0**3,
                    twist=shear_modulus * polar / L0, bending=E * inertia / L0, rest_length=L0)
 
 

@@ -37,6 +37,8 @@ RANDOM_PACKING_SPHERES = 0.64
 
 COUPLING_MODES = ("one-way", "two-way", "auto")
 INJECTION_MODES = ("dispersed", "flocs")
+GRAVITY_MODES = ("horizontal", "upward-flow", "downward-flow", "off")  # pipe placement; g along -z, -x, +x, none
+STANDARD_GRAVITY = 9.80665  # m/s²
 PRESETS = ("custom",)
 
 
@@ -232,10 +234,19 @@ class Operation:
     fiber_loading: float = quantity(17.0, "loading", doc="kg/m^3 = g/L of fiber in the fluid")
     injection_time: float = quantity(1.0, "time", doc="s of fiber injection")
     injection_mode: str = "dispersed"
+    gravity: str = "horizontal"
 
     def __post_init__(self):
         _convert_and_check(self)
         _check_choice(self, "injection_mode", INJECTION_MODES)
+        _check_choice(self, "gravity", GRAVITY_MODES)
+
+    @property
+    def gravity_vector(self) -> tuple[float, float, float]:
+        """g, m/s², in the pipe's frame (flow along +x): horizontal pipe -z, upward flow -x."""
+        g = STANDARD_GRAVITY
+        return {"horizontal": (0.0, 0.0, -g), "upward-flow": (-g, 0.0, 0.0), "downward-flow": (g, 0.0, 0.0),
+                "off": (0.0, 0.0, 0.0)}[self.gravity]
 
 
 @dataclass(frozen=True)
@@ -251,11 +262,17 @@ class Numerics:
     preset: str = "custom"
     bond_strain_limit: float = quantity(0.5, "dimensionless", "fraction",
                                         doc="stability guard: largest bond stretch (r - r0)/r0")
+    bond_damping: float = quantity(0.1, "dimensionless", "unit_interval",
+                                   doc="bond damping, fraction of critical for each bond mode (0: none)")
+    upstream_length: float = quantity(0.03, "length", doc="m of straight pipe simulated upstream of the taper")
+    drag_interval: int = 1  # steps between evaluations of the hydrodynamic forces
+    observe_interval: float = quantity(1e-3, "time", doc="s between observations of the run")
 
     def __post_init__(self):
         _convert_and_check(self)
         _check_choice(self, "coupling", COUPLING_MODES)
         _check_int(self, "coupling_interval", 1)
+        _check_int(self, "drag_interval", 1)
         _check_choice(self, "preset", PRESETS)
 
 
@@ -284,6 +301,12 @@ class Scene:
         if fiber.diameter >= geometry.restriction_diameter:
             raise InputError("Fiber.diameter", "< Geometry.restriction_diameter = "
                              f"{geometry.restriction_diameter:g} m (spheres must fit the throat)", fiber.diameter)
+        if self.numerics.upstream_length < fiber.length:
+            raise InputError("Numerics.upstream_length", f">= Fiber.length = {fiber.length:g} m (fibers enter there)",
+                             self.numerics.upstream_length)
+        if self.numerics.upstream_length > geometry.taper_start:
+            raise InputError("Numerics.upstream_length", f"<= the straight pipe's {geometry.taper_start:g} m",
+                             self.numerics.upstream_length)
         phi = self.fiber_volume_fraction
         phi_max = self.max_fiber_volume_fraction
         if phi >= phi_max:
@@ -300,6 +323,16 @@ class Scene:
     def max_fiber_volume_fraction(self) -> float:
         """Random close packing of the fibers: min(0.64, 5.4 d/L) (Philipse 1996)."""
         return min(RANDOM_PACKING_SPHERES, RANDOM_PACKING_ROD_CONSTANT / self.fiber.aspect_ratio)
+
+    @property
+    def domain_start(self) -> float:
+        """x where the simulated pipe begins (Numerics.upstream_length before the taper), m."""
+        return self.geometry.taper_start - self.numerics.upstream_length
+
+    @property
+    def fiber_injection_rate(self) -> float:
+        """Fibers per second entering with the fluid: loading x Q / fiber mass."""
+        return self.operation.fiber_loading * self.volumetric_flow_rate / self.fiber.mass
 
     @property
     def volumetric_flow_rate(self) -> float:

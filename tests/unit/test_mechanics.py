@@ -15,7 +15,7 @@ def test_bond_stiffness_is_euler_bernoulli():
     k = BondStiffness.for_fiber(f)
     d, L0, E = f.diameter, f.bond_length, 2e6
     A, I, J, G = math.pi * d**2 / 4, math.pi * d**4 / 64, math.pi * d**4 / 32, E / 2.6
-    assert k.axial == pytest.approx(E * A / L0)
+    assert k.axial == pytest.approx(math.sqrt(E * f.contact_modulus) * A / L0)  # the paper's bar: E_c lambda²
     assert k.shear == pytest.approx(12 * E * I / L0**3)
     assert k.twist == pytest.approx(G * J / L0)
     assert k.bending == pytest.approx(E * I / L0)

@@ -45,7 +45,7 @@ def _free_fiber(engine, scene, seed, multiplier=1.0):
 
 @pytest.mark.parametrize("spheres", [10, 25])
 def test_energy_is_conserved_at_the_automatic_step(tmp_path, spheres):
-    scene = Scene().replace(fiber__spheres=spheres)
+    scene = Scene().replace(fiber__spheres=spheres, numerics__bond_damping=0.0)  # conservative bonds
     with Engine(tmp_path) as engine:
         energy = _free_fiber(engine, scene, seed=spheres)
         e0 = energy()
@@ -76,7 +76,7 @@ def test_ten_times_the_step_is_stopped_and_named(tmp_path):
 
 
 def test_a_torn_fiber_is_reported_as_a_broken_bond(tmp_path):
-    """Ends pulled with 8 N stretch bonds far past the 50 % limit: named, not returned."""
+    """Ends pulled with 60 N stretch bonds far past the 50 % limit (reached at 19 N): named, not returned."""
     scene = Scene()
     with Engine(tmp_path) as engine:
         build_fiber_system(engine, scene, viscosity=None, max_speed=0.0)
@@ -86,7 +86,7 @@ def test_a_torn_fiber_is_reported_as_a_broken_bond(tmp_path):
         def pull(x, v, w, r):
             f = np.zeros_like(x)
             ids = engine.ids()
-            f[ids == 1, 0], f[ids == last, 0] = -8.0, 8.0
+            f[ids == 1, 0], f[ids == last, 0] = -60.0, 60.0
             return f, None
 
         engine.set_force_provider(pull)

@@ -1,0 +1,74 @@
+"""Fibers entering the simulated pipe with the fluid.
+
+Fibers arrive at the rate the loading implies, n_dot = loading x Q / m_fiber
+(fibers per second), for ``Operation.injection_time``. Each enters in a slab
+one fiber length long at the start of the simulated pipe, with a uniformly
+random orientation and position such that every sphere lies inside the pipe
+and clear of every other sphere (rejection sampling); it starts with the
+fluid's velocity at its centre. A fiber that finds no room waits for the next
+injection (the backlog is reported), so fibers never overlap.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+ATTEMPTS = 200  # placements tried per fiber before it waits for the next injection
+CLEARANCE = 1.02  # sphere centres at least this many diameters apart
+
+
+class Injector:
+    """Places the fibers due by each time; deterministic for a scene's seed."""
+
+    def __init__(self, scene, rng: np.random.Generator):
+        self.scene = scene
+        self.rng = rng
+        fiber = scene.fiber
+        self.rate = scene.fiber_injection_rate  # fibers/s
+        self.x0 = scene.domain_start
+        self.slab = fiber.length
+        self.inner_radius = scene.geometry.pipe_diameter / 2 - fiber.diameter / 2 * CLEARANCE
+        self.offsets = (np.arange(fiber.spheres) - (fiber.spheres - 1) / 2) * fiber.bond_length
+        self.injected = 0
+        self.backlog = 0
+
+    def due(self, time: float) -> int:
+        """Fibers that should have entered by ``time`` and have not yet."""
+        t = min(time, self.scene.operation.injection_time)
+        return max(0, int(math.floor(self.rate * t + 1e-9)) - self.injected)
+
+    def place(self, count: int, existing: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Centres and directions (m, unit) of up to ``count`` fibers clear of ``existing`` sphere centres."""
+        d = self.scene.fiber.diameter * CLEARANCE
+        near = existing[existing[:, 0] < self.x0 + self.slab + self.scene.fiber.length] if len(existing) else existing
+        placed_spheres: list[np.ndarray] = []
+        tree = cKDTree(near) if len(near) else None
+        centres, directions = [], []
+        for _ in range(count):
+            for _attempt in range(ATTEMPTS):
+                direction = self.rng.normal(size=3)
+                direction /= np.linalg.norm(direction)
+                r = self.inner_radius * math.sqrt(self.rng.uniform())
+                theta = self.rng.uniform(0, 2 * math.pi)
+                centre = np.array([self.x0 + self.rng.uniform(0, self.slab), r * math.cos(theta), r * math.sin(theta)])
+                spheres = centre + self.offsets[:, None] * direction
+                if np.any(np.hypot(spheres[:, 1], spheres[:, 2]) > self.inner_radius):
+                    continue
+                if np.any(spheres[:, 0] < self.x0):
+                    continue
+                if tree is not None and any(tree.query_ball_point(spheres, d, return_length=True)):
+                    continue
+                if placed_spheres and np.min(np.linalg.norm(
+                        np.concatenate(placed_spheres)[:, None, :] - spheres[None, :, :], axis=-1)) < d:
+                    continue
+                placed_spheres.append(spheres)
+                centres.append(centre)
+                directions.append(direction)
+                break
+        placed = len(centres)
+        self.injected += placed
+        self.backlog = count - placed
+        return np.array(centres).reshape(-1, 3), np.array(directions).reshape(-1, 3)

@@ -1,0 +1,63 @@
+"""What a run records on an interval: fiber counts, the plug zone, clusters, speeds, energy.
+
+From the gathered sphere positions, velocities and fiber (molecule) IDs:
+
+* a fiber's centre and speed are the means over its spheres;
+* a fiber is *held* when its centre is in the plug zone (the taper and the
+  throat, x >= Geometry.taper_start) and its speed is below
+  ``hold_speed_fraction`` of the mean fluid speed in the pipe;
+* two fibers touch when spheres of both are closer than CONTACT x d; the
+  largest cluster is the largest connected set of touching fibers
+  (scipy.sparse.csgraph.connected_components over a cKDTree's pairs).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+CONTACT = 1.05  # sphere centres within 1.05 d count as touching
+
+
+def fiber_state(x: np.ndarray, v: np.ndarray, mol: np.ndarray):
+    """(ids, centres (F, 3), speeds (F,), index of each sphere's fiber) of the fibers present."""
+    ids, index = np.unique(mol, return_inverse=True)
+    counts = np.bincount(index).astype(float)
+    centres = np.column_stack([np.bincount(index, weights=x[:, k]) for k in range(3)]) / counts[:, None]
+    velocity = np.column_stack([np.bincount(index, weights=v[:, k]) for k in range(3)]) / counts[:, None]
+    return ids, centres, np.linalg.norm(velocity, axis=1), index
+
+
+def clusters(x: np.ndarray, index: np.ndarray, nfibers: int, diameter: float) -> np.ndarray:
+    """Label of each fiber's cluster of touching fibers (F,)."""
+    if nfibers == 0:
+        return np.zeros(0, dtype=int)
+    pairs = cKDTree(x).query_pairs(CONTACT * diameter, output_type="ndarray").reshape(-1, 2)
+    a, b = index[pairs[:, 0]], index[pairs[:, 1]]
+    links = a != b
+    graph = coo_matrix((np.ones(links.sum()), (a[links], b[links])), shape=(nfibers, nfibers))
+    return connected_components(graph, directed=False)[1]
+
+
+def observe(scene, x, v, mol, hold_speed: float) -> dict:
+    """One row of the time series (counts, plug zone, largest cluster, speeds)."""
+    ids, centres, speeds, index = fiber_state(x, v, mol)
+    n = len(ids)
+    in_zone = centres[:, 0] >= scene.geometry.taper_start if n else np.zeros(0, bool)
+    held = in_zone & (speeds < hold_speed)
+    labels = clusters(x, index, n, scene.fiber.diameter)
+    largest = int(np.bincount(labels).max()) if n else 0
+    held_labels = labels[held]
+    plug_cluster = int(np.bincount(held_labels).max()) if held.any() else 0
+    return {
+        "fibers_present": n,
+        "fibers_in_zone": int(in_zone.sum()),
+        "fibers_held": int(held.sum()),
+        "largest_cluster": largest,
+        "largest_held_cluster": plug_cluster,
+        "mean_fiber_speed": float(speeds.mean()) if n else 0.0,
+        "max_fiber_speed": float(speeds.max()) if n else 0.0,
+        "front_x": float(centres[:, 0].max()) if n else float("nan"),
+    }

@@ -1,0 +1,85 @@
+"""Outcome of a bridging run: none, temporary or permanent, from the observed time series.
+
+Criteria (:class:`OutcomeCriteria`, recorded in every result):
+
+* a **plug** is present at an observation when at least ``plug_fibers``
+  fibers are held in the plug zone (centre in the taper or throat, speed
+  below ``hold_speed_fraction`` of the mean pipe speed; see observers);
+* the run **bridged** at the first time the plug had been present without a
+  break for ``hold_time`` (that time minus ``hold_time`` is the time to
+  bridge, counted from the start of injection);
+* a bridged plug **cleared** when it then stayed absent for ``clear_time``;
+* **permanent**: the plug is present at the end, or has held for
+  ``confirm_time`` while fibers were still being injected (the run may stop
+  there); **temporary**: it bridged and cleared and did not bridge again to
+  the end; **none**: it never bridged.
+
+A run's outcome is decided early (``decided``) when it is permanent as above,
+or when injection is over and no fiber is left in the pipe.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+
+@dataclass(frozen=True)
+class OutcomeCriteria:
+    hold_speed_fraction: float = 0.05  # of the mean fluid speed in the pipe
+    plug_fibers: int = 3
+    hold_time: float = 0.02  # s
+    clear_time: float = 0.02  # s
+    confirm_time: float = 0.1  # s
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+class OutcomeTracker:
+    """Feeds on (time, held fibers, injecting?, fibers present); knows the outcome so far."""
+
+    def __init__(self, criteria: OutcomeCriteria):
+        self.c = criteria
+        self.plug_since: float | None = None  # start of the current uninterrupted plug
+        self.absent_since: float | None = None
+        self.bridged_at: float | None = None  # time to bridge (start of the confirming plug)
+        self.cleared_at: float | None = None
+        self.bridged = False  # a plug is currently counted as bridged
+        self.events: list[tuple[str, float]] = []
+        self.fibers_in_plug = 0
+        self.decided = False
+        self.confirmed = False
+
+    def update(self, time: float, held: int, injecting: bool, present: int) -> None:
+        c = self.c
+        if held >= c.plug_fibers:
+            self.absent_since = None
+            if self.plug_since is None:
+                self.plug_since = time
+            if not self.bridged and time - self.plug_since >= c.hold_time:
+                self.bridged = True
+                if self.bridged_at is None:
+                    self.bridged_at = self.plug_since
+                self.events.append(("bridged", self.plug_since))
+            if self.bridged:
+                self.fibers_in_plug = max(self.fibers_in_plug, held)
+                if injecting and time - self.plug_since >= c.confirm_time:
+                    self.confirmed = self.decided = True
+        else:
+            self.plug_since = None
+            if self.absent_since is None:
+                self.absent_since = time
+            if self.bridged and time - self.absent_since >= c.clear_time:
+                self.bridged = False
+                self.cleared_at = self.absent_since
+                self.events.append(("cleared", self.absent_since))
+        if not injecting and present == 0:
+            self.decided = True
+
+    @property
+    def outcome(self) -> str:
+        if self.confirmed or self.bridged:
+            return "permanent"
+        if self.bridged_at is not None:
+            return "temporary"
+        return "none"

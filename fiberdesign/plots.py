@@ -1,0 +1,46 @@
+"""Figures of runs: the summary PNG of a bridging run (time series and the fibers in the pipe)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def plot_run(result, path: str | Path, positions: np.ndarray | None = None) -> Path:
+    """Time series (injected, passed, held, largest cluster) and the fibers at the end in the pipe."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    s, scene = result.series, result.scene
+    g = scene.geometry
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 7), gridspec_kw={"height_ratios": [1.2, 1]})
+    if len(s):
+        for column, label in (("fibers_injected", "injected"), ("fibers_passed", "passed the throat"),
+                              ("fibers_held", "held in the plug zone"), ("largest_cluster", "largest cluster")):
+            top.plot(s["time"], s[column], label=label)
+    if result.time_to_bridge is not None:
+        top.axvline(result.time_to_bridge, color="k", ls="--", lw=1, label="bridged")
+    top.set_xlabel("time (s)")
+    top.set_ylabel("fibers")
+    top.set_title(f"outcome: {result.outcome}  ({scene.operation.fiber_loading * 1:.3g} g/L, "
+                  f"{scene.operation.mass_flow_rate:.3g} kg/s, {scene.fluid.viscosity * 1e3:.3g} cP, "
+                  f"E {scene.fiber.youngs_modulus / 1e6:.3g} MPa)")
+    top.legend(loc="upper left", fontsize=8)
+    x = np.linspace(scene.domain_start, g.length, 200)
+    wall = np.array([g.radius_at(v) for v in x]) * 1e3
+    bottom.fill_between(x * 1e3, wall, wall.max() * 1.15, color="0.8")
+    bottom.fill_between(x * 1e3, -wall, -wall.max() * 1.15, color="0.8")
+    if positions is not None and len(positions):
+        bottom.scatter(positions[:, 0] * 1e3, positions[:, 1] * 1e3, s=4, c=positions[:, 2] * 1e3, cmap="viridis")
+    bottom.set_aspect("equal")
+    bottom.set_xlabel("x (mm)")
+    bottom.set_ylabel("y (mm)")
+    bottom.set_title("spheres at the end (side view, colour: z)")
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

@@ -1,0 +1,279 @@
+"""A bridging run: fibers carried by a precomputed flow through the restriction (one-way coupling).
+
+:func:`simulate` builds the fiber system in the simulated part of the pipe
+(``Numerics.upstream_length`` before the taper to the outlet), injects fibers
+(:mod:`fiberdesign.injection`), moves them with the hydrodynamic forces of the
+flow field (:mod:`fiberdesign.hydrodynamics`), removes whole fibers once they
+have left through the outlet (counted as passed), observes the run every
+``Numerics.observe_interval`` (:mod:`fiberdesign.observers`) and decides its
+outcome (:mod:`fiberdesign.outcome`), stopping early once it is decided.
+
+The run folder (written atomically: a hidden ``.NAME.partial`` folder renamed
+at the end) holds ``scene.toml``, ``result.json``, ``series.csv``, the LAMMPS
+log, ``summary.png`` and, on request, ``fibers.dump`` (LAMMPS dump, OVITO reads
+it).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .errors import InputError
+from .outcome import OutcomeCriteria, OutcomeTracker
+from .scene import Scene
+
+RESULT_VERSION = 1
+SINK_EVERY = 10  # steps between removals of the fibers that left
+
+
+class OutletJet:
+    """A flow continued past the outlet as a straight jet: a point beyond the outlet sees the flow
+    of the outlet section at its radius, clamped to the outlet's radius.
+
+    Fibers leaving the throat keep moving with the jet until they are removed,
+    instead of stopping where the solved field ends (a sphere of a fiber that
+    spreads beyond the throat's radius there would otherwise meet still fluid
+    while its neighbours move at the jet's speed, and tear the fiber).
+    """
+
+    def __init__(self, flow, outlet_x: float, outlet_radius: float):
+        self.flow, self.outlet_x, self.radius = flow, outlet_x * (1 - 1e-9), outlet_radius * (1 - 1e-6)
+
+    def evaluate(self, points):
+        points = np.asarray(points, dtype=float)
+        beyond = points[:, 0] > self.outlet_x
+        if beyond.any():
+            points = points.copy()
+            p = points[beyond]
+            p[:, 0] = self.outlet_x
+            r = np.hypot(p[:, 1], p[:, 2])
+            scale = np.where(r > self.radius, self.radius / np.maximum(r, 1e-300), 1.0)
+            p[:, 1:] *= scale[:, None]
+            points[beyond] = p
+        return self.flow.evaluate(points)
+
+
+@dataclass
+class RunResult:
+    """The outcome of one run, its time series, its scene and how it was obtained."""
+
+    outcome: str  # "none" | "temporary" | "permanent"
+    time_to_bridge: float | None  # s from the start of injection, None if it never bridged
+    fibers_in_plug: int  # most fibers held in the plug while bridged
+    series: "pandas.DataFrame"  # noqa: F821
+    scene: Scene
+    metadata: dict = field(default_factory=dict)
+
+    def summary(self) -> str:
+        ttb = "-" if self.time_to_bridge is None else f"{self.time_to_bridge:.3f} s"
+        m = self.metadata
+        return (f"outcome {self.outcome}; time to bridge {ttb}; fibers in plug {self.fibers_in_plug}; "
+                f"injected {m.get('fibers_injected')}, passed {m.get('fibers_passed')}; "
+                f"simulated {m.get('simulated_time_s', 0):.3f} s in {m.get('wall_time_s', 0):.1f} s")
+
+    def save(self, folder: str | Path) -> Path:
+        """Write scene.toml, result.json and series.csv into ``folder``."""
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        self.scene.to_toml(folder / "scene.toml")
+        record = {"result_version": RESULT_VERSION, "outcome": self.outcome,
+                  "time_to_bridge_s": self.time_to_bridge, "fibers_in_plug": self.fibers_in_plug,
+                  "metadata": self.metadata}
+        _write_atomic(folder / "result.json", json.dumps(record, indent=2, default=_json_default))
+        self.series.to_csv(folder / "series.csv", index=False)
+        return folder
+
+    @classmethod
+    def load(cls, folder: str | Path) -> "RunResult":
+        """Read a run folder written by :func:`simulate`; refuse anything else clearly."""
+        import pandas as pd
+
+        folder = Path(folder)
+        try:
+            record = json.loads((folder / "result.json").read_text())
+            series = pd.read_csv(folder / "series.csv")
+            scene = Scene.from_toml(folder / "scene.toml")
+        except FileNotFoundError as err:
+            raise InputError("run folder", "a folder written by fiberdesign run (scene.toml, result.json, "
+                             "series.csv)", str(folder), hint=f"missing {Path(err.filename).name}") from None
+        if record.get("result_version") != RESULT_VERSION:
+            raise InputError("run folder", f"result version {RESULT_VERSION}", record.get("result_version"))
+        return cls(outcome=record["outcome"], time_to_bridge=record["time_to_bridge_s"],
+                   fibers_in_plug=record["fibers_in_plug"], series=series, scene=scene,
+                   metadata=record["metadata"])
+
+
+def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
+             criteria: OutcomeCriteria = OutcomeCriteria(), early_stop: bool = True, dump: bool = False,
+             max_time: float | None = None, progress: Callable[[dict], None] | None = None,
+             plot: bool = True) -> RunResult:
+    """Run ``scene`` (one-way coupling) and return its :class:`RunResult`.
+
+    Parameters
+    ----------
+    out : path, optional
+        Run folder (default: a temporary one, removed afterwards).
+    flow : Flow, optional
+        The fluid's flow (default: ``flowfield.solve`` for the scene, cached).
+    criteria : OutcomeCriteria
+        How plugs are recognised (see :mod:`fiberdesign.outcome`).
+    early_stop : bool
+        Stop once the outcome is decided.
+    dump : bool
+        Write ``fibers.dump`` (positions every observation) for OVITO.
+    max_time : float, optional
+        Simulated time limit, s (default: the injection time plus three
+        transits of the simulated pipe at the mean pipe speed).
+    progress : callable, optional
+        Called after every observation with the latest row of the series.
+    """
+    import pandas as pd
+
+    from . import __version__
+    from .engine import Engine, build_fiber_system
+    from .hydrodynamics import HydrodynamicForces
+    from .injection import Injector
+    from .observers import observe
+    from .stability import StabilityGuard
+    from .timestep import peak_flow_speed
+
+    if not isinstance(scene, Scene):
+        raise InputError("scene", "a fiberdesign.Scene", type(scene).__name__)
+    g, fiber, numerics, op = scene.geometry, scene.fiber, scene.numerics, scene.operation
+    if op.injection_mode != "dispersed":
+        raise NotImplementedError("Operation.injection_mode 'flocs' is not implemented yet; use 'dispersed'")
+    if fiber.cohesion:
+        raise NotImplementedError("Fiber.cohesion > 0 is not implemented yet")
+    start = time.perf_counter()
+    if flow is None:
+        import flowfield
+
+        flow = flowfield.solve(g, scene.fluid, op.mass_flow_rate)
+    pipe_speed = scene.volumetric_flow_rate / (math.pi * g.pipe_diameter**2 / 4)
+    if max_time is None:
+        max_time = op.injection_time + 3 * (g.length - scene.domain_start) / pipe_speed
+    final = Path(out) if out is not None else None
+    if final is not None:
+        workdir = final.parent / f".{final.name}.partial"
+        shutil.rmtree(workdir, ignore_errors=True)
+    else:
+        import tempfile
+
+        workdir = Path(tempfile.mkdtemp(prefix="fiberdesign-run-"))
+    rng = np.random.default_rng(scene.seed)
+    tracker = OutcomeTracker(criteria)
+    rows: list[dict] = []
+    atom_steps = 0
+    provider = HydrodynamicForces.for_scene(scene, OutletJet(flow, g.length, g.restriction_diameter / 2),
+                                            gravity=op.gravity_vector)
+    with Engine(workdir) as engine:
+        # fibers are removed by sinks every SINK_EVERY steps: the box reaches past the removal
+        # line by what the fastest sphere travels in that time
+        every = numerics.drag_interval
+        sink_every = max(1, SINK_EVERY // every) * every
+        system = build_fiber_system(engine, scene, hook_every=numerics.drag_interval,
+                                    domain_start=scene.domain_start, box_margin=fiber.length,
+                                    radial_margin=2 * fiber.diameter)
+        reach = 2 * peak_flow_speed(scene) * sink_every * system.timestep + fiber.diameter
+        if reach > fiber.length / 2:
+            raise InputError("Numerics.timestep_safety", "small enough that a fiber moves less than half its "
+                             f"length between removals ({sink_every} steps)", numerics.timestep_safety)
+        engine.add_sink("passed", g.length + fiber.length / 2, math.inf, sink_every)
+        engine.add_sink("backflow", -math.inf, scene.domain_start - fiber.length / 2, sink_every)
+        engine.set_force_provider(provider)
+        guard = StabilityGuard(max_speed=3 * peak_flow_speed(scene) + 10.0)
+        steps = max(every, int(round(numerics.observe_interval / system.timestep / every)) * every)
+        interval = steps * system.timestep
+        if dump:
+            engine.command(f"dump fibers all custom {steps} {workdir / 'fibers.dump'} id mol x y z radius vx vy vz")
+        injector = Injector(scene, rng)
+        t = 0.0
+        while t < max_time - 1e-12:
+            due = injector.due(t)
+            if due:
+                existing = engine.gather("x") if engine.natoms else np.zeros((0, 3))
+                centres, directions = injector.place(due, existing)
+                if len(centres):
+                    velocities = flow.evaluate(centres)[0]
+                    engine.add_fibers(centres, directions, velocities)
+            atom_steps += engine.natoms * steps
+            engine.run(steps, chunk=steps, check=guard)
+            t += interval
+            passed, lost = engine.removed_fibers("passed"), engine.removed_fibers("backflow")
+            if engine.natoms:
+                x, v = engine.gather("x"), engine.gather("v")
+                mol = engine.gather("molecule", columns=1, integer=True)[:, 0]
+            else:
+                x = v = np.zeros((0, 3))
+                mol = np.zeros(0, dtype=int)
+            row = {"time": t, "fibers_injected": injector.injected, "fibers_passed": passed,
+                   "fibers_lost_upstream": lost, "injection_backlog": injector.backlog,
+                   **observe(scene, x, v, mol, criteria.hold_speed_fraction * pipe_speed)}
+            diag = engine.diagnostics()
+            row["kinetic_energy"] = diag["kinetic_energy"] + diag["rotational_energy"]
+            rows.append(row)
+            tracker.update(t, row["fibers_held"], injecting=t < op.injection_time, present=row["fibers_present"])
+            row["plug"] = bool(tracker.bridged)
+            if progress is not None:
+                progress(row)
+            if early_stop and tracker.decided:
+                break
+        system_meta = system.metadata()
+    wall = time.perf_counter() - start
+    series = pd.DataFrame(rows)
+    meta = {
+        "fiberdesign_version": __version__, "seed": scene.seed, "wall_time_s": wall,
+        "simulated_time_s": t, "max_time_s": max_time, "stopped_early": bool(early_stop and tracker.decided),
+        "atom_steps_per_s": atom_steps / wall if wall > 0 else None, "steps_per_observation": steps,
+        "fibers_injected": injector.injected, "fibers_passed": passed, "fibers_lost_upstream": lost,
+        "fiber_injection_rate_per_s": scene.fiber_injection_rate, "events": tracker.events,
+        "cleared_at_s": tracker.cleared_at, "criteria": criteria.as_dict(), "coupling": "one-way",
+        "domain_start_m": scene.domain_start, "flow": _flow_summary(flow), **system_meta,
+    }
+    result = RunResult(outcome=tracker.outcome, time_to_bridge=tracker.bridged_at,
+                       fibers_in_plug=tracker.fibers_in_plug, series=series, scene=scene, metadata=meta)
+    if final is None:
+        shutil.rmtree(workdir, ignore_errors=True)
+        return result
+    result.save(workdir)
+    if plot:
+        from .plots import plot_run
+
+        plot_run(result, workdir / "summary.png", x if rows else None)
+    if final.exists():
+        shutil.rmtree(final)
+    os.replace(workdir, final)
+    return result
+
+
+def _flow_summary(flow) -> dict:
+    meta = getattr(flow, "metadata", None)
+    if not meta:
+        return {"kind": type(flow).__name__}
+    keys = ("solver_version", "cache_key", "cells", "reynolds_pipe", "reynolds_throat", "regime")
+    return {"kind": type(flow).__name__, **{k: meta.get(k) for k in keys}}
+
+
+def _json_default(value):
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (np.floating,)):
+        return float(value)
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
