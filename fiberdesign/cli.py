@@ -153,6 +153,60 @@ def cmd_flow(args) -> int:
     return 0
 
 
+def cmd_run(args) -> int:
+    import os
+    import subprocess
+
+    from .scene import Scene
+
+    scene = Scene.from_toml(args.scene)  # bad input fails here, before any engine starts
+    if args.np < 1:
+        raise InputError("--np", "a whole number >= 1", args.np)
+    if args.np > 1:  # the same command under the mpich wheel's mpiexec, one rank per process
+        from .runtime import mpiexec
+
+        argv = [a for i, a in enumerate(args.argv) if a != "--np" and (i == 0 or args.argv[i - 1] != "--np")
+                and not a.startswith("--np=")]
+        return subprocess.call([mpiexec(), "-n", str(args.np), sys.executable, "-m", "fiberdesign", *argv])
+    from .run import simulate
+
+    rank = int(os.environ.get("PMI_RANK", "0"))
+    bar = None
+    if rank == 0 and not args.json:
+        from tqdm import tqdm
+
+        bar = tqdm(total=1.0, unit="s", desc="simulated", bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s "
+                   "[{elapsed}<{remaining}] {postfix}", file=sys.stderr)
+
+    def progress(row):
+        if bar is None:
+            return
+        if bar.total != row["max_time"]:
+            bar.total = row["max_time"]
+        bar.n = row["time"]
+        bar.set_postfix_str(f"injected {row['fibers_injected']}, passed {row['fibers_passed']}, "
+                            f"held {row['fibers_held']}")
+
+    result = simulate(scene, args.out, dump=args.dump, early_stop=not args.no_early_stop,
+                      max_time=args.max_time, progress=progress)
+    if bar is not None:
+        bar.close()
+    if rank != 0:
+        return 0
+    m = result.metadata
+    summary = {"outcome": result.outcome, "time_to_bridge_s": result.time_to_bridge,
+               "fibers_in_plug": result.fibers_in_plug, "fibers_injected": m["fibers_injected"],
+               "fibers_passed": m["fibers_passed"], "simulated_time_s": m["simulated_time_s"],
+               "wall_time_s": m["wall_time_s"], "atom_steps_per_s": m["atom_steps_per_s"], "folder": str(args.out)}
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(result.summary())
+        print(f"wrote {args.out}/ (scene.toml, result.json, series.csv, summary.png, log.lammps"
+              f"{', fibers.dump' if args.dump else ''})")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
 
@@ -179,6 +233,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--name", default="flow", help="file stem of the outputs (default: flow)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_flow)
+
+    p = sub.add_parser("run", help="simulate a scene (one-way coupling): bridging outcome, time series, PNG")
+    p.add_argument("scene", help="scene TOML")
+    p.add_argument("--out", default="out/run", help="run folder (default: out/run)")
+    p.add_argument("--dump", action="store_true", help="also write fibers.dump (LAMMPS dump; OVITO reads it)")
+    p.add_argument("--np", type=int, default=1, help="MPI ranks (LAMMPS domain decomposition; default 1)")
+    p.add_argument("--max-time", type=float, default=None, help="simulated time limit, s")
+    p.add_argument("--no-early-stop", action="store_true", help="run to the end even once the outcome is decided")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("scene", help="write a default scene, or check one and show its time step")
     p.add_argument("action", choices=["new", "check"])

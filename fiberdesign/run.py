@@ -164,11 +164,13 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
     final = Path(out) if out is not None else None
     if final is not None:
         workdir = final.parent / f".{final.name}.partial"
-        shutil.rmtree(workdir, ignore_errors=True)
+        if int(os.environ.get("PMI_RANK", "0")) == 0:
+            shutil.rmtree(workdir, ignore_errors=True)
     else:
         import tempfile
 
         workdir = Path(tempfile.mkdtemp(prefix="fiberdesign-run-"))
+    rank = int(os.environ.get("PMI_RANK", "0"))  # under mpiexec every rank runs this; rank 0 writes the folder
     rng = np.random.default_rng(scene.seed)
     tracker = OutcomeTracker(criteria)
     rows: list[dict] = []
@@ -224,6 +226,7 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
             tracker.update(t, row["fibers_held"], injecting=t < op.injection_time, present=row["fibers_present"])
             row["plug"] = bool(tracker.bridged)
             if progress is not None:
+                row["max_time"] = max_time
                 progress(row)
             if early_stop and tracker.decided:
                 break
@@ -242,7 +245,10 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
     result = RunResult(outcome=tracker.outcome, time_to_bridge=tracker.bridged_at,
                        fibers_in_plug=tracker.fibers_in_plug, series=series, scene=scene, metadata=meta)
     if final is None:
-        shutil.rmtree(workdir, ignore_errors=True)
+        if rank == 0:
+            shutil.rmtree(workdir, ignore_errors=True)
+        return result
+    if rank != 0:
         return result
     result.save(workdir)
     if plot:

@@ -1,0 +1,77 @@
+"""Bridging runs end to end: folder, result, determinism, outcome detection, CLI."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import flowfield
+from fiberdesign import InputError, Scene
+from fiberdesign.cli import main
+from fiberdesign.run import RunResult, simulate
+
+pytestmark = pytest.mark.engine
+
+SHORT = Scene().replace(operation__injection_time=0.02)  # Table 4, 9 fibers; the shipped flow field serves it
+
+
+@pytest.fixture(autouse=True)
+def private_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("FIBERDESIGN_CACHE", str(tmp_path / "cache"))
+
+
+def test_short_run_folder_result_and_reload(tmp_path):
+    result = simulate(SHORT, tmp_path / "run")
+    folder = tmp_path / "run"
+    for name in ("scene.toml", "result.json", "series.csv", "summary.png", "log.lammps"):
+        assert (folder / name).is_file(), name
+    assert not (tmp_path / ".run.partial").exists()
+    assert result.outcome == "none" and result.time_to_bridge is None
+    m = result.metadata
+    assert m["fibers_injected"] == int(SHORT.fiber_injection_rate * 0.02)
+    assert m["fibers_passed"] == m["fibers_injected"] and m["stopped_early"]  # all left: decided
+    assert m["timestep_s"] > 0 and m["atom_steps_per_s"] > 0 and m["criteria"]["plug_fibers"] == 3
+    back = RunResult.load(folder)
+    assert back.outcome == result.outcome and back.scene == SHORT
+    pd.testing.assert_frame_equal(back.series, result.series, check_dtype=False)
+    with pytest.raises(InputError, match="run folder must be a folder written by fiberdesign run"):
+        RunResult.load(tmp_path)
+
+
+def test_same_scene_and_seed_give_the_same_run(tmp_path):
+    a = simulate(SHORT, tmp_path / "a", plot=False)
+    b = simulate(SHORT, tmp_path / "b", plot=False)
+    pd.testing.assert_frame_equal(a.series, b.series)
+    c = simulate(SHORT.replace(seed=7), tmp_path / "c", plot=False)
+    assert not np.array_equal(a.series["front_x"].to_numpy(), c.series["front_x"].to_numpy())
+
+
+def test_fibers_wider_than_the_hole_plug_it_permanently(tmp_path):
+    """A 2.5 mm restriction at 0.1 kg/s: 1.5 cm fibers lodge in the taper and the plug holds."""
+    scene = Scene().replace(geometry__restriction_diameter="2.5 mm", operation__mass_flow_rate=0.1,
+                            operation__fiber_loading=40, operation__injection_time=0.6,
+                            numerics__upstream_length=0.016)
+    flow = flowfield.solve(scene.geometry, scene.fluid, 0.1, resolution=0.5)
+    result = simulate(scene, tmp_path / "plug", flow=flow)
+    assert result.outcome == "permanent"
+    assert 0.05 < result.time_to_bridge < 0.5
+    assert result.fibers_in_plug >= 3
+    assert result.metadata["stopped_early"]
+    assert result.metadata["fibers_passed"] < result.metadata["fibers_injected"] / 2
+
+
+def test_cli_run_json(tmp_path, capsys):
+    path = SHORT.to_toml(tmp_path / "scene.toml")
+    assert main(["run", str(path), "--out", str(tmp_path / "cli"), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["outcome"] == "none" and summary["fibers_passed"] == summary["fibers_injected"]
+    assert (tmp_path / "cli" / "result.json").is_file()
+
+
+def test_cli_run_rejects_bad_scene_before_the_engine(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[numerics]\nupstream_length = '1 mm'\n")
+    assert main(["run", str(bad), "--out", str(tmp_path / "x")]) == 2
+    assert "Numerics.upstream_length must be >= Fiber.length" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()

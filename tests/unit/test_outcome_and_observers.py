@@ -1,0 +1,101 @@
+"""Outcome criteria on synthetic time series; observers and injection on synthetic fibers."""
+
+import numpy as np
+import pytest
+
+from fiberdesign import Scene
+from fiberdesign.injection import CLEARANCE, Injector
+from fiberdesign.observers import clusters, fiber_state, observe
+from fiberdesign.outcome import OutcomeCriteria, OutcomeTracker
+
+C = OutcomeCriteria(plug_fibers=3, hold_time=0.02, clear_time=0.02, confirm_time=0.1)
+DT = 0.001
+
+
+def _feed(held_of_t, t_end, injection_time=1.0, present=lambda t: 5):
+    tracker = OutcomeTracker(C)
+    t = 0.0
+    while t < t_end - 1e-12:
+        t += DT
+        tracker.update(t, held_of_t(t), injecting=t < injection_time, present=present(t))
+        if tracker.decided:
+            break
+    return tracker, t
+
+
+def test_never_held_is_none():
+    tracker, _ = _feed(lambda t: 2, 0.5)  # two held fibers are not a plug
+    assert tracker.outcome == "none" and tracker.bridged_at is None
+
+
+def test_a_plug_that_holds_while_fibers_arrive_is_permanent_and_stops_early():
+    tracker, t = _feed(lambda t: 0 if t < 0.2 else 5, 1.0)
+    assert tracker.outcome == "permanent" and tracker.decided
+    assert tracker.bridged_at == pytest.approx(0.2, abs=DT)
+    assert t == pytest.approx(0.2 + C.confirm_time, abs=2 * DT)
+    assert tracker.fibers_in_plug == 5
+
+
+def test_a_plug_that_clears_is_temporary():
+    tracker, _ = _feed(lambda t: 4 if 0.1 <= t < 0.15 else 0, 0.6)
+    assert tracker.outcome == "temporary"
+    assert tracker.bridged_at == pytest.approx(0.1, abs=DT) and tracker.cleared_at == pytest.approx(0.15, abs=DT)
+
+
+def test_a_blip_shorter_than_the_hold_time_is_no_plug():
+    tracker, _ = _feed(lambda t: 4 if 0.1 <= t < 0.11 else 0, 0.4)
+    assert tracker.outcome == "none"
+
+
+def test_empty_pipe_after_injection_decides_none():
+    tracker, t = _feed(lambda t: 0, 2.0, injection_time=0.3, present=lambda t: 0 if t > 0.35 else 3)
+    assert tracker.decided and tracker.outcome == "none" and t == pytest.approx(0.351, abs=DT)
+
+
+def _chain(start, direction, n=5, spacing=1.0):
+    return np.asarray(start) + np.arange(n)[:, None] * spacing * np.asarray(direction, float)
+
+
+def test_clusters_join_touching_fibers_only():
+    a = _chain([0, 0, 0], [1, 0, 0])
+    b = _chain([4.0, 1.02, 0], [0, 1, 0])  # its first sphere touches a's last (1.02 d apart, within 1.05 d)
+    c = _chain([20, 0, 0], [1, 0, 0])
+    x = np.vstack([a, b, c])
+    mol = np.repeat([7, 3, 9], 5)
+    ids, centres, speeds, index = fiber_state(x, np.zeros_like(x), mol)
+    labels = clusters(x, index, len(ids), diameter=1.0)
+    by_id = dict(zip(ids, labels))
+    assert by_id[7] == by_id[3] != by_id[9]
+    assert centres[list(ids).index(9)] == pytest.approx([22, 0, 0])
+
+
+def test_observe_counts_held_fibers_in_the_plug_zone():
+    scene = Scene()
+    x0 = scene.geometry.taper_start
+    d = scene.fiber.diameter
+    still = _chain([x0 + 0.002, 0, 0], [0, 1, 0], spacing=d)
+    moving = _chain([x0 + 0.004, 0, 0.004], [0, 1, 0], spacing=d)
+    upstream = _chain([x0 - 0.02, 0, 0], [0, 1, 0], spacing=d)
+    x = np.vstack([still, moving, upstream])
+    v = np.zeros_like(x)
+    v[5:10, 0] = 3.0
+    row = observe(scene, x, v, np.repeat([1, 2, 3], 5), hold_speed=0.1)
+    assert row["fibers_present"] == 3 and row["fibers_in_zone"] == 2 and row["fibers_held"] == 2 - 1
+
+
+def test_injector_places_fibers_inside_the_pipe_without_overlap():
+    scene = Scene()
+    injector = Injector(scene, np.random.default_rng(0))
+    assert injector.due(0.01) == int(scene.fiber_injection_rate * 0.01)
+    centres, directions = injector.place(8, np.zeros((0, 3)))
+    assert len(centres) == 8
+    spheres = np.concatenate([c + injector.offsets[:, None] * u for c, u in zip(centres, directions)])
+    R = scene.geometry.pipe_diameter / 2
+    assert np.hypot(spheres[:, 1], spheres[:, 2]).max() <= R - scene.fiber.diameter / 2
+    assert spheres[:, 0].min() >= scene.domain_start
+    n = scene.fiber.spheres
+    gaps = np.linalg.norm(spheres[:, None] - spheres[None], axis=-1)
+    other = np.repeat(np.arange(8), n)[:, None] != np.repeat(np.arange(8), n)[None]
+    assert gaps[other].min() >= CLEARANCE * scene.fiber.diameter
+    assert injector.due(0.01) == 0  # 8 placed, fewer were due
+    assert injector.due(5.0) == int(scene.fiber_injection_rate * scene.operation.injection_time) - 8
