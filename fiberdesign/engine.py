@@ -296,6 +296,11 @@ class Engine:
         ids = np.ctypeslib.as_array(self._lmp.gather_atoms_concat("id", 0, 1))
         return data.reshape(-1, columns)[np.argsort(ids, kind="stable")].copy()
 
+    def barrier(self) -> None:
+        """Wait until every rank gets here (count(all) is an MPI_Allreduce in LAMMPS on every call)."""
+        self._lmp.command("variable fd_barrier equal count(all)")
+        self._lmp.extract_variable("fd_barrier", None, 0)
+
     def diagnostics(self) -> dict[str, float]:
         """Global kinetic energy (J), rotational energy (J), fastest speed (m/s), atom count."""
         lmp = self._lmp

@@ -231,33 +231,33 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
             if early_stop and tracker.decided:
                 break
         system_meta = system.metadata()
-    wall = time.perf_counter() - start
-    series = pd.DataFrame(rows)
-    meta = {
-        "fiberdesign_version": __version__, "seed": scene.seed, "wall_time_s": wall,
-        "simulated_time_s": t, "max_time_s": max_time, "stopped_early": bool(early_stop and tracker.decided),
-        "atom_steps_per_s": atom_steps / wall if wall > 0 else None, "steps_per_observation": steps,
-        "fibers_injected": injector.injected, "fibers_passed": passed, "fibers_lost_upstream": lost,
-        "fiber_injection_rate_per_s": scene.fiber_injection_rate, "events": tracker.events,
-        "cleared_at_s": tracker.cleared_at, "criteria": criteria.as_dict(), "coupling": "one-way",
-        "domain_start_m": scene.domain_start, "flow": _flow_summary(flow), **system_meta,
-    }
-    result = RunResult(outcome=tracker.outcome, time_to_bridge=tracker.bridged_at,
-                       fibers_in_plug=tracker.fibers_in_plug, series=series, scene=scene, metadata=meta)
-    if final is None:
-        if rank == 0:
-            shutil.rmtree(workdir, ignore_errors=True)
-        return result
-    if rank != 0:
-        return result
-    result.save(workdir)
-    if plot:
-        from .plots import plot_run
+        wall = time.perf_counter() - start
+        meta = {
+            "fiberdesign_version": __version__, "seed": scene.seed, "wall_time_s": wall, "ranks": engine.nranks,
+            "simulated_time_s": t, "max_time_s": max_time, "stopped_early": bool(early_stop and tracker.decided),
+            "atom_steps_per_s": atom_steps / wall if wall > 0 else None, "steps_per_observation": steps,
+            "fibers_injected": injector.injected, "fibers_passed": passed, "fibers_lost_upstream": lost,
+            "fiber_injection_rate_per_s": scene.fiber_injection_rate, "events": tracker.events,
+            "cleared_at_s": tracker.cleared_at, "criteria": criteria.as_dict(), "coupling": "one-way",
+            "domain_start_m": scene.domain_start, "flow": _flow_summary(flow), **system_meta,
+        }
+        result = RunResult(outcome=tracker.outcome, time_to_bridge=tracker.bridged_at,
+                           fibers_in_plug=tracker.fibers_in_plug, series=pd.DataFrame(rows), scene=scene,
+                           metadata=meta)
+        # rank 0 writes the folder while LAMMPS is still open: under mpiexec, a rank that has closed
+        # its instance and exits takes the others down, so every rank waits at a collective call
+        if rank == 0 and final is not None:
+            result.save(workdir)
+            if plot:
+                from .plots import plot_run
 
-        plot_run(result, workdir / "summary.png", x if rows else None)
-    if final.exists():
-        shutil.rmtree(final)
-    os.replace(workdir, final)
+                plot_run(result, workdir / "summary.png", x if rows else None)
+            if final.exists():
+                shutil.rmtree(final)
+            os.replace(workdir, final)
+        engine.barrier()  # no rank leaves before rank 0 has written
+    if final is None and rank == 0:
+        shutil.rmtree(workdir, ignore_errors=True)
     return result
 
 

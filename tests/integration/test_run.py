@@ -75,3 +75,14 @@ def test_cli_run_rejects_bad_scene_before_the_engine(tmp_path, capsys):
     assert main(["run", str(bad), "--out", str(tmp_path / "x")]) == 2
     assert "Numerics.upstream_length must be >= Fiber.length" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_two_ranks_give_the_same_counts_as_one(tmp_path, capfd):
+    path = SHORT.to_toml(tmp_path / "scene.toml")
+    one = simulate(SHORT, tmp_path / "one", plot=False)
+    assert main(["run", str(path), "--out", str(tmp_path / "two"), "--np", "2", "--json"]) == 0
+    summary = json.loads(capfd.readouterr().out)
+    two = RunResult.load(tmp_path / "two")
+    assert summary["outcome"] == one.outcome and two.metadata["ranks"] == 2
+    counts = ["fibers_injected", "fibers_passed", "fibers_present", "fibers_in_zone", "fibers_held"]
+    pd.testing.assert_frame_equal(one.series[counts], two.series[counts], check_dtype=False)
