@@ -34,13 +34,14 @@ import numpy as np
 
 from . import fibers as fiber_geometry
 from .errors import EngineError, SimulationUnstable
-from .mechanics import BondStiffness
+from .mechanics import BondStiffness, viscoelastic_damping
 from .runtime import lammps_module
 from .scene import Scene
 from .stability import REDUCE_STEP, broken_bonds_error
 from .timestep import TimestepLimits, automatic_timestep, limits_for_scene
 
 TEMPLATE_PACKAGE = "fiberdesign.lammps_inputs"
+COLLISION_SPEED = 1.0  # m/s: relative speed at which cohesive contacts have the scene's restitution
 _VARIABLE = re.compile(r"\$\{(\w+)\}")
 
 
@@ -519,8 +520,16 @@ def build_fiber_system(engine: Engine, scene: Scene, *, walls: bool = True, hook
     else:
         engine.command("bond_style zero")
         engine.command("bond_coeff *")
-    engine.include("contacts.lmp", contact_modulus=fiber.contact_modulus * numerics.contact_softening,
-                   restitution=fiber.restitution, poisson=fiber.poisson_ratio, friction=fiber.friction)
+    contact_modulus = fiber.contact_modulus * numerics.contact_softening
+    if fiber.cohesion > 0:  # JKR: adhesion; the damping gives the scene's restitution at COLLISION_SPEED
+        damping = viscoelastic_damping(fiber.restitution, contact_modulus, fiber.poisson_ratio, fiber.diameter,
+                                       fiber.sphere_mass, COLLISION_SPEED)
+        engine.include("contacts_cohesive.lmp", contact_modulus=contact_modulus, damping=damping,
+                       poisson=fiber.poisson_ratio, surface_energy=fiber.cohesion / 2,  # LAMMPS: gamma = w / 2
+                       friction=fiber.friction)
+    else:  # skip what a scene does not need: no adhesion terms without cohesion
+        engine.include("contacts.lmp", contact_modulus=contact_modulus, restitution=fiber.restitution,
+                       poisson=fiber.poisson_ratio, friction=fiber.friction)
     if walls:
         engine.include("pipe_walls.lmp", pipe_r=R, throat_r=geometry.restriction_diameter / 2, pipe_x0=domain_start,
                        taper_x0=geometry.taper_start, throat_x0=geometry.throat_start, outlet_x=geometry.length,

@@ -155,3 +155,43 @@ def bond_energy(x: np.ndarray, quat: np.ndarray, pairs: np.ndarray, r0: np.ndarr
     stretch = np.linalg.norm(r, axis=1) - np.linalg.norm(r0, axis=1)
     return float(0.5 * np.sum(k.axial * stretch**2 + k.shear * np.sum(u_s**2, axis=1)
                               + k.bending * theta**2 + k.twist * psi**2))
+
+
+def viscoelastic_damping(restitution: float, modulus: float, poisson: float, diameter: float, mass: float,
+                         speed: float = 1.0) -> float:
+    """LAMMPS's ``damping viscoelastic`` coefficient eta_n0 (1/(m s)) giving ``restitution`` at ``speed``.
+
+    Two equal spheres (R* = d/4, m* = m/2, E* = E / (2 (1 - nu²))) with the
+    Hertz force k delta^(3/2), k = 4/3 E* sqrt(R*), and the damping
+    eta_n0 a m* d(delta)/dt, a = sqrt(R* delta). Scaled by delta_0 =
+    (m* v² / k)^(2/5) and t_0 = delta_0 / v the collision depends on one group,
+    beta = eta_n0 sqrt(R* delta_0) t_0; beta(e) is found by integrating the
+    scaled collision (scipy solve_ivp) and inverting (brentq). Cohesive (JKR)
+    contacts in LAMMPS cannot use ``coeff_restitution`` damping; this gives the
+    same restitution at ``speed`` (it varies slowly with speed, as v^(-1/5) in beta).
+    """
+    from scipy.integrate import solve_ivp
+    from scipy.optimize import brentq
+
+    r_eff, m_eff = diameter / 4, mass / 2
+    e_eff = modulus / (2 * (1 - poisson**2))
+    k = 4 / 3 * e_eff * math.sqrt(r_eff)
+    delta0 = (m_eff * speed**2 / k) ** 0.4
+    t0 = delta0 / speed
+
+    def rebound(beta: float) -> float:
+        def rhs(_, y):
+            x, v = y
+            x = max(x, 0.0)
+            return [v, -x**1.5 - beta * math.sqrt(x) * v]
+
+        def separated(_, y):
+            return y[0]
+
+        separated.terminal, separated.direction = True, -1
+        sol = solve_ivp(rhs, (0, 50), [1e-12, 1.0], events=separated, rtol=1e-10, atol=1e-12, max_step=0.01)
+        events = sol.y_events[0]
+        return -events[0][1] if len(events) else 0.0  # overdamped: no rebound
+
+    beta = brentq(lambda b: rebound(b) - restitution, 1e-6, 50.0, xtol=1e-10)
+    return beta / (math.sqrt(r_eff * delta0) * t0)

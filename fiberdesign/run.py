@@ -151,8 +151,6 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
     g, fiber, numerics, op = scene.geometry, scene.fiber, scene.numerics, scene.operation
     if op.injection_mode != "dispersed":
         raise NotImplementedError("Operation.injection_mode 'flocs' is not implemented yet; use 'dispersed'")
-    if fiber.cohesion:
-        raise NotImplementedError("Fiber.cohesion > 0 is not implemented yet")
     start = time.perf_counter()
     if flow is None:
         import flowfield
