@@ -511,6 +511,8 @@ def build_fiber_system(engine: Engine, scene: Scene, *, walls: bool = True, hook
     engine.include("system.lmp", xlo=domain_start - margin, xhi=geometry.length + margin, ylo=-R - side, yhi=R + side,
                    zlo=-R - side, zhi=R + side, skin=0.3 * fiber.diameter,
                    bonds_per_atom=2, specials_per_atom=8,
+                   intra_neighbors=("one 2000" if fiber.spheres > 1 and 2 * fiber.bond_length >= fiber.diameter * 1.02
+                                    else "exclude molecule/intra all"),
                    comm_cutoff=2 * (max(fiber.diameter, fiber.bond_length) + 0.3 * fiber.diameter))
     bonds = None
     if fiber.spheres > 1:

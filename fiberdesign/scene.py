@@ -262,7 +262,7 @@ class Numerics:
     preset: str = "custom"
     bond_strain_limit: float = quantity(0.5, "dimensionless", "fraction",
                                         doc="stability guard: largest bond stretch (r - r0)/r0")
-    bond_damping: float = quantity(0.1, "dimensionless", "unit_interval",
+    bond_damping: float = quantity(0.3, "dimensionless", "unit_interval",
                                    doc="bond damping, fraction of critical for each bond mode (0: none)")
     upstream_length: float = quantity(0.03, "length", doc="m of straight pipe simulated upstream of the taper")
     drag_interval: int = 1  # steps between evaluations of the hydrodynamic forces

@@ -63,10 +63,13 @@ def test_fibers_wider_than_the_hole_plug_it_permanently(tmp_path):
 
 def test_cli_run_json(tmp_path, capsys):
     path = SHORT.to_toml(tmp_path / "scene.toml")
-    assert main(["run", str(path), "--out", str(tmp_path / "cli"), "--json"]) == 0
+    assert main(["run", str(path), "--out", str(tmp_path / "cli"), "--json", "--dump"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["outcome"] == "none" and summary["fibers_passed"] == summary["fibers_injected"]
     assert (tmp_path / "cli" / "result.json").is_file()
+    dump = (tmp_path / "cli" / "fibers.dump").read_text()  # LAMMPS text dump, which OVITO reads
+    assert dump.count("ITEM: TIMESTEP") == len(pd.read_csv(tmp_path / "cli" / "series.csv")) + 1
+    assert "ITEM: ATOMS id mol x y z radius vx vy vz" in dump
 
 
 def test_cli_run_rejects_bad_scene_before_the_engine(tmp_path, capsys):

@@ -1,0 +1,139 @@
+"""The paper's Table 3 trends from one-way bridging runs: a sweep one factor at a time.
+
+Usage::
+
+    python studies/table3.py --base base.toml --out out/table3 [--seeds 4] [--workers 2]
+
+From a base scene, each factor is moved down and up by the given ratios
+(fiber loading, Young's modulus, cohesion, mass flow rate, viscosity) and each
+scene runs with several seeds; the bridging tendency of a level is the
+fraction of its seeds whose outcome is temporary or permanent. The paper
+(Table 3): bridging rises with loading, stiffness and cohesion and falls with
+rate and viscosity. Writes ``runs.csv`` (one row per run), ``trends.csv`` (one
+row per factor: fractions low / base / high, and whether the trend has the
+paper's sign) and ``trends.png``. Resumable: a run whose folder holds a
+result is not run again; a run that fails is recorded with its reason.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+# factor: (scene field, low multiplier, high multiplier, paper's sign of d(bridging)/d(factor))
+FACTORS = {
+    "fiber loading": ("operation__fiber_loading", 0.5, 2.0, +1),
+    "fiber stiffness": ("fiber__youngs_modulus", 0.2, 5.0, +1),
+    "cohesion": ("fiber__cohesion", None, None, +1),  # off (base) against COHESION J/m² (high)
+    "flow rate": ("operation__mass_flow_rate", 0.5, 2.0, -1),
+    "viscosity": ("fluid__viscosity", 0.2, 5.0, -1),
+}
+COHESION = 5.0  # J/m², work of adhesion of the "sticky" level
+
+
+def run_one(base_toml: str, field: str | None, value: float | None, seed: int, folder: str) -> dict:
+    import warnings
+
+    warnings.simplefilter("ignore")
+    from fiberdesign import Scene
+    from fiberdesign.run import RunResult, simulate
+
+    folder_path = Path(folder)
+    if (folder_path / "result.json").exists():
+        result = RunResult.load(folder_path)
+    else:
+        scene = Scene.from_toml(base_toml).replace(seed=seed, **({field: value} if field else {}))
+        try:
+            result = simulate(scene, folder_path, plot=False)
+        except Exception as err:  # recorded, never dropped
+            return {"folder": folder, "seed": seed, "outcome": "failed", "reason": f"{type(err).__name__}: {err}"}
+    return {"folder": folder, "seed": seed, "outcome": result.outcome, "time_to_bridge_s": result.time_to_bridge,
+            "fibers_in_plug": result.fibers_in_plug, "wall_time_s": result.metadata["wall_time_s"]}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--base", required=True, help="base scene TOML")
+    parser.add_argument("--out", default="out/table3")
+    parser.add_argument("--seeds", type=int, default=4)
+    parser.add_argument("--workers", type=int, default=2)
+    args = parser.parse_args()
+    import pandas as pd
+
+    from fiberdesign import Scene
+
+    base = Scene.from_toml(args.base)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = []
+    levels = [("base", "base", None, None)]
+    for factor, (field, low, high, _) in FACTORS.items():
+        part, name = field.split("__")
+        current = getattr(getattr(base, part), name)
+        if factor == "cohesion":
+            levels.append((factor, "high", field, COHESION))
+        else:
+            levels += [(factor, "low", field, current * low), (factor, "high", field, current * high)]
+    for factor, level, field, value in levels:
+        for seed in range(1, args.seeds + 1):
+            tag = f"{factor.replace(' ', '_')}-{level}-s{seed}"
+            jobs.append((factor, level, field, value, seed, str(out / tag)))
+    rows = []
+    with ProcessPoolExecutor(max_workers=args.workers) as pool:
+        futures = {pool.submit(run_one, args.base, f, v, s, folder): (factor, level, f, v)
+                   for factor, level, f, v, s, folder in jobs}
+        for done, future in enumerate(as_completed(futures), 1):
+            factor, level, field, value = futures[future]
+            row = {"factor": factor, "level": level, "field": field, "value": value, **future.result()}
+            rows.append(row)
+            print(f"[{done}/{len(jobs)}] {factor} {level} seed {row['seed']}: {row['outcome']}", file=sys.stderr,
+                  flush=True)
+    runs = pd.DataFrame(rows).sort_values(["factor", "level", "seed"])
+    runs.to_csv(out / "runs.csv", index=False)
+    ok = runs[runs.outcome != "failed"]
+    bridged = ok.assign(bridged=ok.outcome.isin(["temporary", "permanent"]))
+    fraction = bridged.groupby(["factor", "level"]).bridged.mean()
+    base_fraction = fraction.get(("base", "base"), float("nan"))
+    trends = []
+    for factor, (_, low, high, sign) in FACTORS.items():
+        lo = fraction.get((factor, "low"), base_fraction)
+        hi = fraction.get((factor, "high"), float("nan"))
+        slope = hi - lo
+        trends.append({"factor": factor, "low": lo, "base": base_fraction, "high": hi, "paper_sign": sign,
+                       "agrees": bool(slope * sign > 0), "flat": bool(slope == 0)})
+    table = pd.DataFrame(trends)
+    table.to_csv(out / "trends.csv", index=False)
+    print(table.to_string(index=False))
+    failed = runs[runs.outcome == "failed"]
+    if len(failed):
+        print(f"{len(failed)} run(s) failed; reasons in runs.csv")
+    _plot(table, out / "trends.png")
+    (out / "sweep.json").write_text(json.dumps({"base": base.to_dict(), "seeds": args.seeds,
+                                                "factors": {k: list(v) for k, v in FACTORS.items()},
+                                                "cohesion_high": COHESION}, indent=2))
+
+
+def _plot(table, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4))
+    x = range(len(table))
+    ax.bar([i - 0.2 for i in x], table["low"], width=0.2, label="low")
+    ax.bar(list(x), table["base"], width=0.2, label="base")
+    ax.bar([i + 0.2 for i in x], table["high"], width=0.2, label="high")
+    ax.set_xticks(list(x), [f"{f}\\n(paper: {'+' if s > 0 else '-'})" for f, s in zip(table.factor, table.paper_sign)])
+    ax.set_ylabel("fraction of seeds that bridge")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()
