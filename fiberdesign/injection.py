@@ -7,6 +7,13 @@ random orientation and position such that every sphere lies inside the pipe
 and clear of every other sphere (rejection sampling); it starts with the
 fluid's velocity at its centre. A fiber that finds no room waits for the next
 injection (the backlog is reported), so fibers never overlap.
+
+With ``Operation.injection_mode = "flocs"`` the fibers arrive as pre-formed
+flocs: the fibers whose centres lie in a sphere of the paper's floc diameter
+D_floc = L/2 (1 + N/c) (eq. 8, Switzer 2002), randomly oriented and packed
+until no further fiber fits (``ATTEMPTS`` tries), all moving with the fluid at
+the floc's centre. A floc enters once as many fibers are due as a floc holds,
+so the loading is kept on average.
 """
 
 from __future__ import annotations
@@ -34,11 +41,56 @@ class Injector:
         self.offsets = (np.arange(fiber.spheres) - (fiber.spheres - 1) / 2) * fiber.bond_length
         self.injected = 0
         self.backlog = 0
+        self.floc_size = 0  # fibers in a typical floc (flocs mode), from trial flocs in an empty pipe
+        if scene.operation.injection_mode == "flocs":
+            trial = Injector.__new__(Injector)
+            trial.__dict__.update(self.__dict__, rng=np.random.default_rng(rng.integers(2**32)))
+            sizes = [len(trial.place_floc(np.zeros((0, 3)))[0]) for _ in range(8)]
+            self.floc_size = max(1, int(round(np.mean(sizes))))
+
+    def flocs_due(self, time: float) -> bool:
+        """A floc enters once as many fibers are due as a floc holds (or injection ends with some due)."""
+        due = self.due(time)
+        ended = time >= self.scene.operation.injection_time
+        return due >= self.floc_size or (ended and due > 0)
 
     def due(self, time: float) -> int:
         """Fibers that should have entered by ``time`` and have not yet."""
         t = min(time, self.scene.operation.injection_time)
         return max(0, int(math.floor(self.rate * t + 1e-9)) - self.injected)
+
+    def place_floc(self, existing: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One floc (centres, directions) of fibers packed in a sphere of D_floc, clear of ``existing``."""
+        d = self.scene.fiber.diameter * CLEARANCE
+        radius = self.scene.floc_diameter / 2
+        reach = radius + self.scene.fiber.length / 2
+        centre = np.array([self.x0 + reach, 0.0, 0.0])
+        near = existing[existing[:, 0] < centre[0] + 2 * reach] if len(existing) else existing
+        tree = cKDTree(near) if len(near) else None
+        spheres_placed: list[np.ndarray] = []
+        centres, directions = [], []
+        while True:
+            for _attempt in range(ATTEMPTS):
+                direction = self.rng.normal(size=3)
+                direction /= np.linalg.norm(direction)
+                offset = self.rng.normal(size=3)
+                offset *= radius * self.rng.uniform() ** (1 / 3) / np.linalg.norm(offset)
+                spheres = centre + offset + self.offsets[:, None] * direction
+                if np.any(np.hypot(spheres[:, 1], spheres[:, 2]) > self.inner_radius) or np.any(spheres[:, 0] < self.x0):
+                    continue
+                if tree is not None and any(tree.query_ball_point(spheres, d, return_length=True)):
+                    continue
+                if spheres_placed and np.min(np.linalg.norm(
+                        np.concatenate(spheres_placed)[:, None, :] - spheres[None, :, :], axis=-1)) < d:
+                    continue
+                spheres_placed.append(spheres)
+                centres.append(centre + offset)
+                directions.append(direction)
+                break
+            else:
+                break
+        self.injected += len(centres)
+        return np.array(centres).reshape(-1, 3), np.array(directions).reshape(-1, 3)
 
     def place(self, count: int, existing: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Centres and directions (m, unit) of up to ``count`` fibers clear of ``existing`` sphere centres."""

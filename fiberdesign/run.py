@@ -149,8 +149,6 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
     if not isinstance(scene, Scene):
         raise InputError("scene", "a fiberdesign.Scene", type(scene).__name__)
     g, fiber, numerics, op = scene.geometry, scene.fiber, scene.numerics, scene.operation
-    if op.injection_mode != "dispersed":
-        raise NotImplementedError("Operation.injection_mode 'flocs' is not implemented yet; use 'dispersed'")
     start = time.perf_counter()
     if flow is None:
         import flowfield
@@ -198,13 +196,21 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
         injector = Injector(scene, rng)
         t = 0.0
         while t < max_time - 1e-12:
-            due = injector.due(t)
-            if due:
-                existing = engine.gather("x") if engine.natoms else np.zeros((0, 3))
-                centres, directions = injector.place(due, existing)
-                if len(centres):
-                    velocities = flow.evaluate(centres)[0]
-                    engine.add_fibers(centres, directions, velocities)
+            if op.injection_mode == "flocs":
+                if injector.flocs_due(t):
+                    existing = engine.gather("x") if engine.natoms else np.zeros((0, 3))
+                    centres, directions = injector.place_floc(existing)
+                    if len(centres):  # the floc moves as one with the fluid at its centre
+                        velocity = flow.evaluate(centres.mean(axis=0, keepdims=True))[0]
+                        engine.add_fibers(centres, directions, np.repeat(velocity, len(centres), axis=0))
+            else:
+                due = injector.due(t)
+                if due:
+                    existing = engine.gather("x") if engine.natoms else np.zeros((0, 3))
+                    centres, directions = injector.place(due, existing)
+                    if len(centres):
+                        velocities = flow.evaluate(centres)[0]
+                        engine.add_fibers(centres, directions, velocities)
             atom_steps += engine.natoms * steps
             engine.run(steps, chunk=steps, check=guard)
             t += interval
@@ -238,6 +244,8 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
             "fiber_injection_rate_per_s": scene.fiber_injection_rate, "events": tracker.events,
             "cleared_at_s": tracker.cleared_at, "criteria": criteria.as_dict(), "coupling": "one-way",
             "domain_start_m": scene.domain_start, "flow": _flow_summary(flow), **system_meta,
+            "injection_mode": op.injection_mode, "floc_size": injector.floc_size,
+            "floc_diameter_m": scene.floc_diameter, "crowding_number": scene.crowding_number,
         }
         result = RunResult(outcome=tracker.outcome, time_to_bridge=tracker.bridged_at,
                            fibers_in_plug=tracker.fibers_in_plug, series=pd.DataFrame(rows), scene=scene,

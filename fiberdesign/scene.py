@@ -325,6 +325,16 @@ class Scene:
         return min(RANDOM_PACKING_SPHERES, RANDOM_PACKING_ROD_CONSTANT / self.fiber.aspect_ratio)
 
     @property
+    def crowding_number(self) -> float:
+        """N = 2/3 phi c² (Kerekes; the paper's eq. 8)."""
+        return 2 / 3 * self.fiber_volume_fraction * self.fiber.aspect_ratio**2
+
+    @property
+    def floc_diameter(self) -> float:
+        """Mean floc diameter D_floc = L/2 (1 + N/c), m (Switzer 2002; the paper's eq. 8)."""
+        return self.fiber.length / 2 * (1 + self.crowding_number / self.fiber.aspect_ratio)
+
+    @property
     def domain_start(self) -> float:
         """x where the simulated pipe begins (Numerics.upstream_length before the taper), m."""
         return self.geometry.taper_start - self.numerics.upstream_length

@@ -89,3 +89,13 @@ def test_two_ranks_give_the_same_counts_as_one(tmp_path, capfd):
     assert summary["outcome"] == one.outcome and two.metadata["ranks"] == 2
     counts = ["fibers_injected", "fibers_passed", "fibers_present", "fibers_in_zone", "fibers_held"]
     pd.testing.assert_frame_equal(one.series[counts], two.series[counts], check_dtype=False)
+
+
+def test_flocs_enter_whole(tmp_path):
+    scene = SHORT.replace(operation__injection_mode="flocs", operation__injection_time=0.05)
+    result = simulate(scene, tmp_path / "flocs", plot=False)
+    m = result.metadata
+    assert m["injection_mode"] == "flocs" and m["floc_size"] >= 3
+    assert m["fibers_injected"] >= m["floc_size"]
+    first = result.series[result.series.fibers_injected > 0].iloc[0]
+    assert first.fibers_injected >= 3 and first.largest_cluster >= 2  # a floc arrives as touching fibers

@@ -99,3 +99,22 @@ def test_injector_places_fibers_inside_the_pipe_without_overlap():
     assert gaps[other].min() >= CLEARANCE * scene.fiber.diameter
     assert injector.due(0.01) == 0  # 8 placed, fewer were due
     assert injector.due(5.0) == int(scene.fiber_injection_rate * scene.operation.injection_time) - 8
+
+
+def test_flocs_pack_fibers_in_the_paper_floc_diameter_without_overlap():
+    """Eq. 8 (Switzer): D_floc = L/2 (1 + N/c), N = 2/3 phi c²; fibers' centres inside it, no overlaps."""
+    scene = Scene().replace(operation__injection_mode="flocs")
+    c = scene.fiber.length / scene.fiber.diameter
+    N = 2 / 3 * (scene.operation.fiber_loading / scene.fiber.density) * c**2
+    assert scene.floc_diameter == pytest.approx(scene.fiber.length / 2 * (1 + N / c))
+    injector = Injector(scene, np.random.default_rng(3))
+    assert injector.floc_size >= 3
+    centres, directions = injector.place_floc(np.zeros((0, 3)))
+    middle = np.array([scene.domain_start + scene.floc_diameter / 2 + scene.fiber.length / 2, 0, 0])
+    assert np.linalg.norm(centres - middle, axis=1).max() <= scene.floc_diameter / 2
+    spheres = np.concatenate([p + injector.offsets[:, None] * u for p, u in zip(centres, directions)])
+    n = scene.fiber.spheres
+    owner = np.repeat(np.arange(len(centres)), n)
+    gaps = np.linalg.norm(spheres[:, None] - spheres[None], axis=-1)
+    assert gaps[owner[:, None] != owner[None]].min() >= CLEARANCE * scene.fiber.diameter
+    assert not injector.flocs_due(0.0) and injector.flocs_due(injector.floc_size / injector.rate + len(centres) / injector.rate)
