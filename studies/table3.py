@@ -26,7 +26,7 @@ from pathlib import Path
 # factor: (scene field, low multiplier, high multiplier, paper's sign of d(bridging)/d(factor))
 FACTORS = {
     "fiber loading": ("operation__fiber_loading", 0.5, 2.0, +1),
-    "fiber stiffness": ("fiber__youngs_modulus", 0.2, 5.0, +1),
+    "fiber stiffness": ("fiber__youngs_modulus", 0.25, 2.0, +1),  # stiffer costs time: dt ~ E^(-1/2)
     "cohesion": ("fiber__cohesion", None, None, +1),  # off (base) against COHESION J/m² (high)
     "flow rate": ("operation__mass_flow_rate", 0.5, 2.0, -1),
     "viscosity": ("fluid__viscosity", 0.2, 5.0, -1),
@@ -111,7 +111,11 @@ def main() -> None:
     if len(failed):
         print(f"{len(failed)} run(s) failed; reasons in runs.csv")
     _plot(table, out / "trends.png")
-    (out / "sweep.json").write_text(json.dumps({"base": base.to_dict(), "seeds": args.seeds,
+    from fiberdesign import __version__
+
+    (out / "sweep.json").write_text(json.dumps({"command": " ".join(["python", *sys.argv]),
+                                                "fiberdesign_version": __version__,
+                                                "base": base.to_dict(), "seeds": args.seeds,
                                                 "factors": {k: list(v) for k, v in FACTORS.items()},
                                                 "cohesion_high": COHESION}, indent=2))
 
