@@ -14,7 +14,7 @@ __version__ = "0.1.0"
 __all__ = [
     "Fiber", "Fluid", "Geometry", "Numerics", "Operation", "Scene",
     "FiberDesignError", "InputError", "EngineError", "SimulationUnstable",
-    "calibrate_bending", "__version__",
+    "calibrate_bending", "simulate", "__version__",
 ]
 
 
@@ -23,3 +23,10 @@ def calibrate_bending(*args, **kwargs):
     from .calibration import calibrate_bending as _calibrate
 
     return _calibrate(*args, **kwargs)
+
+
+def simulate(*args, **kwargs):
+    """A bridging run of a scene; see :func:`fiberdesign.run.simulate` (returns a RunResult)."""
+    from .run import simulate as _simulate
+
+    return _simulate(*args, **kwargs)

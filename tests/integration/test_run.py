@@ -22,7 +22,9 @@ def private_cache(tmp_path, monkeypatch):
 
 
 def test_short_run_folder_result_and_reload(tmp_path):
-    result = simulate(SHORT, tmp_path / "run")
+    import fiberdesign
+
+    result = fiberdesign.simulate(SHORT, tmp_path / "run")
     folder = tmp_path / "run"
     for name in ("scene.toml", "result.json", "series.csv", "summary.png", "log.lammps"):
         assert (folder / name).is_file(), name
