@@ -61,66 +61,57 @@ class Injector:
 
     def place_floc(self, existing: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """One floc (centres, directions) of fibers packed in a sphere of D_floc, clear of ``existing``."""
-        d = self.scene.fiber.diameter * CLEARANCE
         radius = self.scene.floc_diameter / 2
         reach = radius + self.scene.fiber.length / 2
-        centre = np.array([self.x0 + reach, 0.0, 0.0])
-        near = existing[existing[:, 0] < centre[0] + 2 * reach] if len(existing) else existing
+        middle = np.array([self.x0 + reach, 0.0, 0.0])
+
+        def draw():
+            offset = self.rng.normal(size=3)
+            return middle + offset * (radius * self.rng.uniform() ** (1 / 3) / np.linalg.norm(offset))
+
+        centres, directions = self._fill(draw, None, existing, middle[0] + 2 * reach)
+        self.injected += len(centres)
+        return centres, directions
+
+    def place(self, count: int, existing: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Centres and directions (m, unit) of up to ``count`` fibers clear of ``existing`` sphere centres."""
+        def draw():
+            r = self.inner_radius * math.sqrt(self.rng.uniform())
+            theta = self.rng.uniform(0, 2 * math.pi)
+            return np.array([self.x0 + self.rng.uniform(0, self.slab), r * math.cos(theta), r * math.sin(theta)])
+
+        centres, directions = self._fill(draw, count, existing, self.x0 + self.slab + self.scene.fiber.length)
+        self.injected += len(centres)
+        self.backlog = count - len(centres)
+        return centres, directions
+
+    def _fill(self, draw_centre, count: int | None, existing: np.ndarray, x_near: float):
+        """Fibers at random orientations and centres from ``draw_centre``, each tried ATTEMPTS times:
+        every sphere inside the pipe, downstream of the entrance and clear of ``existing`` (sphere
+        centres closer than x_near matter) and of the fibers placed here. ``count`` None: until one fails."""
+        d = self.scene.fiber.diameter * CLEARANCE
+        near = existing[existing[:, 0] < x_near] if len(existing) else existing
         tree = cKDTree(near) if len(near) else None
-        spheres_placed: list[np.ndarray] = []
+        placed: list[np.ndarray] = []
         centres, directions = [], []
-        while True:
+        while count is None or len(centres) < count:
             for _attempt in range(ATTEMPTS):
                 direction = self.rng.normal(size=3)
                 direction /= np.linalg.norm(direction)
-                offset = self.rng.normal(size=3)
-                offset *= radius * self.rng.uniform() ** (1 / 3) / np.linalg.norm(offset)
-                spheres = centre + offset + self.offsets[:, None] * direction
+                centre = draw_centre()
+                spheres = centre + self.offsets[:, None] * direction
                 if np.any(np.hypot(spheres[:, 1], spheres[:, 2]) > self.inner_radius) or np.any(spheres[:, 0] < self.x0):
                     continue
                 if tree is not None and any(tree.query_ball_point(spheres, d, return_length=True)):
                     continue
-                if spheres_placed and np.min(np.linalg.norm(
-                        np.concatenate(spheres_placed)[:, None, :] - spheres[None, :, :], axis=-1)) < d:
+                if placed and np.min(np.linalg.norm(np.concatenate(placed)[:, None, :] - spheres[None], axis=-1)) < d:
                     continue
-                spheres_placed.append(spheres)
-                centres.append(centre + offset)
-                directions.append(direction)
-                break
-            else:
-                break
-        self.injected += len(centres)
-        return np.array(centres).reshape(-1, 3), np.array(directions).reshape(-1, 3)
-
-    def place(self, count: int, existing: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Centres and directions (m, unit) of up to ``count`` fibers clear of ``existing`` sphere centres."""
-        d = self.scene.fiber.diameter * CLEARANCE
-        near = existing[existing[:, 0] < self.x0 + self.slab + self.scene.fiber.length] if len(existing) else existing
-        placed_spheres: list[np.ndarray] = []
-        tree = cKDTree(near) if len(near) else None
-        centres, directions = [], []
-        for _ in range(count):
-            for _attempt in range(ATTEMPTS):
-                direction = self.rng.normal(size=3)
-                direction /= np.linalg.norm(direction)
-                r = self.inner_radius * math.sqrt(self.rng.uniform())
-                theta = self.rng.uniform(0, 2 * math.pi)
-                centre = np.array([self.x0 + self.rng.uniform(0, self.slab), r * math.cos(theta), r * math.sin(theta)])
-                spheres = centre + self.offsets[:, None] * direction
-                if np.any(np.hypot(spheres[:, 1], spheres[:, 2]) > self.inner_radius):
-                    continue
-                if np.any(spheres[:, 0] < self.x0):
-                    continue
-                if tree is not None and any(tree.query_ball_point(spheres, d, return_length=True)):
-                    continue
-                if placed_spheres and np.min(np.linalg.norm(
-                        np.concatenate(placed_spheres)[:, None, :] - spheres[None, :, :], axis=-1)) < d:
-                    continue
-                placed_spheres.append(spheres)
+                placed.append(spheres)
                 centres.append(centre)
                 directions.append(direction)
                 break
-        placed = len(centres)
-        self.injected += placed
-        self.backlog = count - placed
+            else:
+                if count is None:
+                    break
+                count -= 1  # this fiber found no room: it waits for the next injection
         return np.array(centres).reshape(-1, 3), np.array(directions).reshape(-1, 3)
