@@ -7,7 +7,10 @@ Usage::
 From a base scene, each factor is moved down and up by the given ratios
 (fiber loading, Young's modulus, cohesion, mass flow rate, viscosity) and each
 scene runs with several seeds; the bridging tendency of a level is the
-fraction of its seeds whose outcome is temporary or permanent. The paper
+fraction of its seeds whose outcome is temporary or permanent. The flow
+rate moves at a fixed pumped volume (the injection time scales as 1/rate), so
+that every rate level receives the same fibers; the other factors keep the
+injection time. The paper
 (Table 3): bridging rises with loading, stiffness and cohesion and falls with
 rate and viscosity. Writes ``runs.csv`` (one row per run), ``trends.csv`` (one
 row per factor: fractions low / base / high, and whether the trend has the
@@ -45,7 +48,12 @@ def run_one(base_toml: str, field: str | None, value: float | None, seed: int, f
     if (folder_path / "result.json").exists():
         result = RunResult.load(folder_path)
     else:
-        scene = Scene.from_toml(base_toml).replace(seed=seed, **({field: value} if field else {}))
+        base = Scene.from_toml(base_toml)
+        changes = {field: value} if field else {}
+        if field == "operation__mass_flow_rate":  # same pumped volume, hence the same fibers
+            changes["operation__injection_time"] = (base.operation.injection_time
+                                                    * base.operation.mass_flow_rate / value)
+        scene = base.replace(seed=seed, **changes)
         try:
             result = simulate(scene, folder_path, plot=False)
         except Exception as err:  # recorded, never dropped
