@@ -139,7 +139,7 @@ def _plot(table, path):
     ax.bar([i - 0.2 for i in x], table["low"], width=0.2, label="low")
     ax.bar(list(x), table["base"], width=0.2, label="base")
     ax.bar([i + 0.2 for i in x], table["high"], width=0.2, label="high")
-    ax.set_xticks(list(x), [f"{f}\\n(paper: {'+' if s > 0 else '-'})" for f, s in zip(table.factor, table.paper_sign)])
+    ax.set_xticks(list(x), [f"{f}\n(paper: {'+' if s > 0 else '-'})" for f, s in zip(table.factor, table.paper_sign)])
     ax.set_ylabel("fraction of seeds that bridge")
     ax.legend()
     fig.tight_layout()
