@@ -81,7 +81,6 @@ class FiberSystem:
     fibers_added: int = 0
     bonds_expected: int = 0
     atoms_created: int = 0  # atom IDs run from 1 to this (deleted atoms' IDs are not reused)
-    fibers_removed: int = 0
 
     def broken_bonds(self, bond_count: int) -> int:
         """Bonds missing from ``bond_count`` against those created (0 for particles)."""
@@ -364,7 +363,6 @@ class Engine:
             new = fibers - before
             if new:
                 system.bonds_expected -= new * (system.scene.fiber.spheres - 1)
-                system.fibers_removed += new
                 self._sinks[name] = fibers
 
     def balance(self, threshold: float = 1.05) -> None:

@@ -28,8 +28,7 @@ import numpy as np
 from numba import njit
 
 from .errors import InputError
-
-GRAVITY = 9.80665  # m/s², standard
+from .scene import STANDARD_GRAVITY as GRAVITY  # m/s²
 
 
 class Flow(Protocol):

@@ -41,8 +41,9 @@ class Injector:
         self.offsets = (np.arange(fiber.spheres) - (fiber.spheres - 1) / 2) * fiber.bond_length
         self.injected = 0
         self.backlog = 0
+        self.flocs = scene.operation.injection_mode == "flocs"
         self.floc_size = 0  # fibers in a typical floc (flocs mode), from trial flocs in an empty pipe
-        if scene.operation.injection_mode == "flocs":
+        if self.flocs:
             trial = Injector.__new__(Injector)
             trial.__dict__.update(self.__dict__, rng=np.random.default_rng(rng.integers(2**32)))
             sizes = [len(trial.place_floc(np.zeros((0, 3)))[0]) for _ in range(8)]
@@ -53,6 +54,25 @@ class Injector:
         due = self.due(time)
         ended = time >= self.scene.operation.injection_time
         return due >= self.floc_size or (ended and due > 0)
+
+    def ready(self, time: float) -> bool:
+        """Whether fibers (or a floc) enter at ``time``."""
+        return self.flocs_due(time) if self.flocs else self.due(time) > 0
+
+    def inject(self, time: float, existing: np.ndarray, flow) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(centres, directions, velocities) of the fibers that enter at ``time`` (when :meth:`ready`).
+
+        Dispersed fibers move with the fluid at their centres; a floc moves as one
+        with the fluid at its own centre.
+        """
+        if self.flocs:
+            centres, directions = self.place_floc(existing)
+            if not len(centres):
+                return centres, directions, centres
+            velocity = flow.evaluate(centres.mean(axis=0, keepdims=True))[0]
+            return centres, directions, np.repeat(velocity, len(centres), axis=0)
+        centres, directions = self.place(self.due(time), existing)
+        return centres, directions, flow.evaluate(centres)[0] if len(centres) else centres
 
     def due(self, time: float) -> int:
         """Fibers that should have entered by ``time`` and have not yet."""

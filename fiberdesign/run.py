@@ -157,16 +157,16 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
     pipe_speed = scene.volumetric_flow_rate / (math.pi * g.pipe_diameter**2 / 4)
     if max_time is None:
         max_time = op.injection_time + 3 * (g.length - scene.domain_start) / pipe_speed
+    rank = int(os.environ.get("PMI_RANK", "0"))  # under mpiexec every rank runs this; rank 0 writes the folder
     final = Path(out) if out is not None else None
     if final is not None:
         workdir = final.parent / f".{final.name}.partial"
-        if int(os.environ.get("PMI_RANK", "0")) == 0:
+        if rank == 0:
             shutil.rmtree(workdir, ignore_errors=True)
     else:
         import tempfile
 
         workdir = Path(tempfile.mkdtemp(prefix="fiberdesign-run-"))
-    rank = int(os.environ.get("PMI_RANK", "0"))  # under mpiexec every rank runs this; rank 0 writes the folder
     rng = np.random.default_rng(scene.seed)
     tracker = OutcomeTracker(criteria)
     rows: list[dict] = []
@@ -178,7 +178,7 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
         # line by what the fastest sphere travels in that time
         every = numerics.drag_interval
         sink_every = max(1, SINK_EVERY // every) * every
-        system = build_fiber_system(engine, scene, hook_every=numerics.drag_interval,
+        system = build_fiber_system(engine, scene, hook_every=every,
                                     domain_start=scene.domain_start, box_margin=fiber.length,
                                     radial_margin=2 * fiber.diameter)
         reach = 2 * peak_flow_speed(scene) * sink_every * system.timestep + fiber.diameter
@@ -196,31 +196,16 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
         injector = Injector(scene, rng)
         t = 0.0
         while t < max_time - 1e-12:
-            if op.injection_mode == "flocs":
-                if injector.flocs_due(t):
-                    existing = engine.gather("x") if engine.natoms else np.zeros((0, 3))
-                    centres, directions = injector.place_floc(existing)
-                    if len(centres):  # the floc moves as one with the fluid at its centre
-                        velocity = flow.evaluate(centres.mean(axis=0, keepdims=True))[0]
-                        engine.add_fibers(centres, directions, np.repeat(velocity, len(centres), axis=0))
-            else:
-                due = injector.due(t)
-                if due:
-                    existing = engine.gather("x") if engine.natoms else np.zeros((0, 3))
-                    centres, directions = injector.place(due, existing)
-                    if len(centres):
-                        velocities = flow.evaluate(centres)[0]
-                        engine.add_fibers(centres, directions, velocities)
+            if injector.ready(t):
+                centres, directions, velocities = injector.inject(t, engine.gather("x"), flow)
+                if len(centres):
+                    engine.add_fibers(centres, directions, velocities)
             atom_steps += engine.natoms * steps
             engine.run(steps, chunk=steps, check=guard)
             t += interval
             passed, lost = engine.removed_fibers("passed"), engine.removed_fibers("backflow")
-            if engine.natoms:
-                x, v = engine.gather("x"), engine.gather("v")
-                mol = engine.gather("molecule", columns=1, integer=True)[:, 0]
-            else:
-                x = v = np.zeros((0, 3))
-                mol = np.zeros(0, dtype=int)
+            x, v = engine.gather("x"), engine.gather("v")
+            mol = engine.gather("molecule", columns=1, integer=True)[:, 0]
             row = {"time": t, "fibers_injected": injector.injected, "fibers_passed": passed,
                    "fibers_lost_upstream": lost, "injection_backlog": injector.backlog,
                    **observe(scene, x, v, mol, criteria.hold_speed_fraction * pipe_speed)}

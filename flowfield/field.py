@@ -19,7 +19,6 @@ is zero.
 from __future__ import annotations
 
 import json
-import math
 import os
 import tempfile
 from dataclasses import dataclass, field
@@ -27,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .sampling import lookup_tuple, sample
+from .sampling import lookup_table, sample
 
 FORMAT_VERSION = 2
 
@@ -83,8 +82,8 @@ class FlowField:
         self._nodes = np.ascontiguousarray(np.stack([ur, uz, d_dr(p), d_dz(p), d_dz(ur) - d_dr(uz)], axis=-1))
         self._wall_z = R
         self._dwall_z = np.append(np.diff(R), 0.0)
-        self._lut_z = lookup_tuple(_Locator(self._zn))
-        self._lut_x = lookup_tuple(_Locator(self._xn))
+        self._lut_z = lookup_table(self._zn)
+        self._lut_x = lookup_table(self._xn)
 
     # -------------------------------------------------------- evaluation
     def velocity(self, points) -> np.ndarray:
@@ -165,38 +164,6 @@ class FlowField:
         return FlowField(xi=self.xi, z=self.z, xi_faces=self.xi_faces, z_faces=self.z_faces,
                          ur=self.ur * rate_factor, uz=self.uz * rate_factor,
                          p=self.p * rate_factor * viscosity_factor, wall=self.wall, metadata=metadata)
-
-
-class _Locator:
-    """Interval index and fraction of points on sorted non-uniform nodes, in O(1) per point.
-
-    A uniform lookup table with bins no wider than the narrowest interval maps
-    a coordinate to the interval where its bin starts; one comparison fixes a
-    bin that straddles a node. Points beyond the ends clamp to the end intervals.
-    """
-
-    def __init__(self, nodes: np.ndarray):
-        self.nodes = nodes
-        self.lo = float(nodes[0])
-        span = float(nodes[-1] - nodes[0])
-        bins = int(min(2_000_000, math.ceil(span / np.diff(nodes).min()) + 1))
-        self.scale = bins / span
-        starts = self.lo + np.arange(bins + 1) / self.scale
-        self.table = np.clip(np.searchsorted(nodes, starts, side="right") - 1, 0, nodes.size - 2)
-        self.upper = nodes[1:].copy()  # right end of interval i
-        self.left = nodes[:-1].copy()
-        self.inverse_width = 1.0 / np.diff(nodes)
-        self.last = nodes.size - 2
-
-    def __call__(self, x: np.ndarray):
-        b = (x - self.lo) * self.scale
-        np.clip(b, 0, self.table.size - 1, out=b)
-        i = np.take(self.table, b.astype(np.int64))
-        i += (x > np.take(self.upper, i)) & (i < self.last)
-        t = x - np.take(self.left, i)
-        t *= np.take(self.inverse_width, i)
-        np.clip(t, 0.0, 1.0, out=t)
-        return i, t
 
 
 def _pad(a: np.ndarray, axis_value, wall_value) -> np.ndarray:

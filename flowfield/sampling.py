@@ -9,13 +9,15 @@ version (a gather per corner and field, and temporaries of size N) cost
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=True)
 def _locate(x, lo, scale, table, upper, left, inverse_width, last):
-    """Interval index i and fraction t in [0, 1] of x on sorted nodes (see field._Locator)."""
+    """Interval index i and fraction t in [0, 1] of x on sorted nodes (see :func:`lookup_table`)."""
     b = (x - lo) * scale
     if b < 0.0:
         b = 0.0
@@ -81,7 +83,20 @@ def sample(points, nodes, z_lut, xi_lut, wall, dwall, z_first, z_last, u, grad_p
         vorticity[n, 2] = omega * cy
 
 
-def lookup_tuple(locator) -> tuple:
-    """The arrays of a field._Locator in the order :func:`sample` takes them."""
-    return (float(locator.lo), float(locator.scale), locator.table.astype(np.int64), locator.upper,
-            locator.left, locator.inverse_width, int(locator.last))
+def lookup_table(nodes: np.ndarray) -> tuple:
+    """The O(1) interval lookup of sorted non-uniform ``nodes``, in the order :func:`sample` takes it.
+
+    A uniform table with bins no wider than the narrowest interval maps a
+    coordinate to the interval where its bin starts; one comparison in
+    :func:`_locate` fixes a bin that straddles a node. Points beyond the ends
+    clamp to the end intervals. Returns (lo, scale, table, upper, left,
+    inverse_width, last).
+    """
+    nodes = np.asarray(nodes, dtype=float)
+    lo = float(nodes[0])
+    span = float(nodes[-1] - nodes[0])
+    bins = int(min(2_000_000, math.ceil(span / np.diff(nodes).min()) + 1))
+    scale = bins / span
+    starts = lo + np.arange(bins + 1) / scale
+    table = np.clip(np.searchsorted(nodes, starts, side="right") - 1, 0, nodes.size - 2).astype(np.int64)
+    return lo, scale, table, nodes[1:].copy(), nodes[:-1].copy(), 1.0 / np.diff(nodes), nodes.size - 2

@@ -162,15 +162,15 @@ class _LinearSolver:
         return self.factorization.solve(b)
 
 
-def _rhie_chow_operator(mesh, rc, ncell, exterior, outlet):
-    """Sparse pieces of V tau div(face average of grad p) on interior faces.
+def _rhie_chow_gradient(mesh, rc, ncell, exterior, outlet, faces, average):
+    """B, the face-normal component of the face-averaged cell pressure gradient times the area,
+    on the interior ``faces`` (nf x ncell): the wide half of the Rhie-Chow term is
+    incidence diag(tau_f) B p.
 
-    Returns (C, B, interior_faces): the term is C diag(tau_f) B p, with B p
-    the face-normal component of the face-averaged cell gradient times the
-    face area, and C the +1/-1 incidence of faces on their two cells. The
-    cell gradient is Gauss's: (1/V) sum_f p_f n_f A_f, with p_f the face mean
+    The cell gradient is Gauss's: (1/V) sum_f p_f n_f A_f, with p_f the face mean
     on interior faces, the cell value on walls and inlet (zero normal
-    gradient), 0 on the outlet, and the hoop term -p/r in the radial part.
+    gradient), 0 on the outlet, and the hoop term -p/r in the radial part;
+    ``average`` is the face mean of :func:`_face_operators`.
     """
     import scipy.sparse as sp
 
@@ -180,37 +180,25 @@ def _rhie_chow_operator(mesh, rc, ncell, exterior, outlet):
     volume = np.asarray(mesh.cellVolumes)
     nface = areas.size
     first, second = ids[0], ids[1]
-    interior = ~exterior
     # face value operator P (nface x ncell)
-    rows, cols, vals = [], [], []
-    f_in = np.nonzero(interior)[0]
-    rows += [f_in, f_in]
-    cols += [first[f_in], second[f_in]]
-    vals += [np.full(f_in.size, 0.5), np.full(f_in.size, 0.5)]
     f_zero_gradient = np.nonzero(exterior & ~outlet)[0]
-    rows.append(f_zero_gradient)
-    cols.append(first[f_zero_gradient])
-    vals.append(np.ones(f_zero_gradient.size))
-    P = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(nface, ncell))
-    # Gauss sums: S_k (ncell x nface) with entries n_k A / V for the cell on each side
-    def gauss(k):
-        r1 = first
-        v1 = normals[k] * areas / volume[first]
+    rows = np.concatenate([faces, faces, f_zero_gradient])
+    cols = np.concatenate([first[faces], second[faces], first[f_zero_gradient]])
+    vals = np.concatenate([np.full(2 * faces.size, 0.5), np.ones(f_zero_gradient.size)])
+    P = sp.csr_matrix((vals, (rows, cols)), shape=(nface, ncell))
+
+    def gauss(k):  # S_k (ncell x nface): n_k A / V for the cell on each side
         f2 = np.nonzero(second >= 0)[0]
+        v1 = normals[k] * areas / volume[first]
         v2 = -normals[k, f2] * areas[f2] / volume[second[f2]]
-        return sp.csr_matrix((np.concatenate([v1, v2]), (np.concatenate([r1, second[f2]]),
+        return sp.csr_matrix((np.concatenate([v1, v2]), (np.concatenate([first, second[f2]]),
                               np.concatenate([np.arange(nface), f2]))), shape=(ncell, nface))
+
     G_r = gauss(0) @ P - sp.diags(1.0 / rc)
     G_z = gauss(1) @ P
-    # face average of the cell gradient, normal component, times area, on interior faces
-    avg = sp.csr_matrix((np.full(2 * f_in.size, 0.5), (np.tile(np.arange(f_in.size), 2),
-                         np.concatenate([first[f_in], second[f_in]]))), shape=(f_in.size, ncell))
-    B = (sp.diags(normals[0, f_in] * areas[f_in]) @ avg @ G_r
-         + sp.diags(normals[1, f_in] * areas[f_in]) @ avg @ G_z)
-    C = sp.csr_matrix((np.concatenate([np.ones(f_in.size), -np.ones(f_in.size)]),
-                       (np.concatenate([first[f_in], second[f_in]]), np.tile(np.arange(f_in.size), 2))),
-                      shape=(ncell, f_in.size))
-    return C.tocsr(), B.tocsr(), f_in
+    B = (sp.diags(normals[0, faces] * areas[faces]) @ average @ G_r
+         + sp.diags(normals[1, faces] * areas[faces]) @ average @ G_z)
+    return B.tocsr()
 
 
 class FlowSolveError(RuntimeError):
@@ -293,6 +281,7 @@ def solve_pipe_flow(xi_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Call
     FlowSolveError
         When the iterations do not converge.
     """
+    import scipy.sparse as sp
     from fipy import CellVariable, FaceVariable
     from fipy import CentralDifferenceConvectionTerm as Central
     from fipy import DiffusionTerm
@@ -371,8 +360,6 @@ def solve_pipe_flow(xi_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Call
     continuity = Central(e_r, var=ur) + Central(e_z, var=uz) - CellVariable(mesh=mesh, value=U_in * inlet_area)
     L0, b0 = _assemble((eq_r == 0) & (eq_z == 0) & (continuity == 0), (ur, uz, p))
     if fluid_fraction is not None:  # -eps grad p: the momentum rows' pressure columns times the cell's eps
-        import scipy.sparse as sp
-
         rows = sp.diags(np.r_[eps, eps, np.ones(ncell)])
         p_columns = sp.diags(np.r_[np.zeros(2 * ncell), np.ones(ncell)])
         L0 = (L0 @ (sp.identity(3 * ncell) - p_columns) + rows @ L0 @ p_columns).tocsr()
@@ -380,10 +367,8 @@ def solve_pipe_flow(xi_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Call
     # Terms linear in the unknowns with a cell-diagonal stencil are assembled here, not with
     # FiPy's ImplicitSourceTerm: FiPy makes that term explicit (lagged) whenever its sign does
     # not match the diagonal's, which would turn the coupled solve into an iteration.
-    import scipy.sparse as sp
-
-    C, B, interior_faces = _rhie_chow_operator(mesh, rc, ncell, exterior, outlet)
     faces, incidence, average, interpolate, difference, face_geometry = _face_operators(mesh, ncell)
+    B = _rhie_chow_gradient(mesh, rc, ncell, exterior, outlet, faces, average)
     n3 = 3 * ncell
     I_r, I_z, I_p = 0, ncell, 2 * ncell  # unknowns (u_r, u_z, p); equations (r, z, continuity)
     cells = np.arange(ncell)
@@ -422,7 +407,7 @@ def solve_pipe_flow(xi_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Call
     def rhie_chow(tau):
         """Continuity rows: -eps tau (lap p - div(face average of grad p)), both halves implicit."""
         laplacian = incidence @ sp.diags(eps_face[faces] * tau * face_geometry) @ difference  # DiffusionTerm
-        wide = C @ sp.diags(eps_face[faces] * tau) @ B
+        wide = incidence @ sp.diags(eps_face[faces] * tau) @ B
         return block(I_p, I_p, -laplacian + wide)
 
     linear = _LinearSolver(factorization=getattr(initial, "factorization", None))
@@ -447,11 +432,8 @@ def solve_pipe_flow(xi_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Call
             A = A + block(I_r, I_r, -convection) + block(I_z, I_z, -convection)
             A = A + diagonal(I_r, I_r, d) + diagonal(I_z, I_z, d)
             if 0 < central_weight < 1:  # deferred correction: implicit upwind, explicit (central - upwind)
-                a_, b_ = ids[0, faces], ids[1, faces]
-                upwind = sp.csr_matrix((np.abs(flux) / 2, (np.arange(faces.size), a_)), shape=(faces.size, ncell)) \
-                    + sp.csr_matrix((-np.abs(flux) / 2, (np.arange(faces.size), b_)), shape=(faces.size, ncell))
-                # upwind face value = mean + sign(F)/2 (phi_a - phi_b); as an operator on phi times F:
-                dissipation = incidence @ upwind  # int div(rho u phi)_upwind - central
+                # upwind face value = mean + sign(F)/2 (phi_a - phi_b), so F phi_f gains |F|/2 (phi_a - phi_b)
+                dissipation = incidence @ sp.diags(-np.abs(flux) / 2) @ difference  # int div(rho u phi): upwind - central
                 A = A - block(I_r, I_r, dissipation) - block(I_z, I_z, dissipation)
                 for row, values in ((I_r, u_r), (I_z, u_z)):
                     rhs[row:row + ncell] -= central_weight * (dissipation @ values)
