@@ -10,8 +10,9 @@ Criteria (:class:`OutcomeCriteria`, recorded in every result):
   bridge, counted from the start of injection);
 * a bridged plug **cleared** when it then stayed absent for ``clear_time``;
 * **permanent**: the plug is present at the end, or has held for
-  ``confirm_time`` while fibers were still being injected (the run may stop
-  there); **temporary**: it bridged and cleared and did not bridge again to
+  ``confirm_time`` while fibers were still being injected, or (after
+  injection) while every fiber left in the pipe is held in it (the run may
+  stop there); **temporary**: it bridged and cleared and did not bridge again to
   the end; **none**: it never bridged.
 
 A run's outcome is decided early (``decided``) when it is permanent as above,
@@ -63,7 +64,8 @@ class OutcomeTracker:
                 self.events.append(("bridged", self.plug_since))
             if self.bridged:
                 self.fibers_in_plug = max(self.fibers_in_plug, held)
-                if injecting and time - self.plug_since >= c.confirm_time:
+                settled = injecting or held >= present  # nothing left that could still move
+                if settled and time - self.plug_since >= c.confirm_time:
                     self.confirmed = self.decided = True
         else:
             self.plug_since = None

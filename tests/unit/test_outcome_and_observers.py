@@ -52,6 +52,19 @@ def test_empty_pipe_after_injection_decides_none():
     assert tracker.decided and tracker.outcome == "none" and t == pytest.approx(0.351, abs=DT)
 
 
+def test_a_plug_holding_every_fiber_left_after_injection_decides_permanent():
+    # injection ends at 0.3 s with 5 fibers held and 2 still moving; they join the plug at 0.5 s
+    tracker, t = _feed(lambda t: 0 if t < 0.25 else (5 if t < 0.5 else 7), 3.0, injection_time=0.3,
+                       present=lambda t: 7)
+    assert tracker.decided and tracker.outcome == "permanent"
+    assert t == pytest.approx(0.5, abs=2 * DT)  # not before the stragglers are held
+
+
+def test_a_plug_with_fibers_still_moving_after_injection_waits_for_the_end():
+    tracker, t = _feed(lambda t: 0 if t < 0.25 else 5, 1.0, injection_time=0.3, present=lambda t: 7)
+    assert not tracker.decided and tracker.outcome == "permanent" and t == pytest.approx(1.0, abs=DT)
+
+
 def _chain(start, direction, n=5, spacing=1.0):
     return np.asarray(start) + np.arange(n)[:, None] * spacing * np.asarray(direction, float)
 
