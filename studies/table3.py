@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 # factor: (scene field, low multiplier, high multiplier, paper's sign of d(bridging)/d(factor))
@@ -37,31 +36,6 @@ FACTORS = {
 COHESION = 5.0  # J/m², work of adhesion of the "sticky" level
 
 
-def run_one(base_toml: str, field: str | None, value: float | None, seed: int, folder: str) -> dict:
-    import warnings
-
-    warnings.simplefilter("ignore")
-    from fiberdesign import Scene
-    from fiberdesign.run import RunResult, simulate
-
-    folder_path = Path(folder)
-    if (folder_path / "result.json").exists():
-        result = RunResult.load(folder_path)
-    else:
-        base = Scene.from_toml(base_toml)
-        changes = {field: value} if field else {}
-        if field == "operation__mass_flow_rate":  # same pumped volume, hence the same fibers
-            changes["operation__injection_time"] = (base.operation.injection_time
-                                                    * base.operation.mass_flow_rate / value)
-        scene = base.replace(seed=seed, **changes)
-        try:
-            result = simulate(scene, folder_path, plot=False)
-        except Exception as err:  # recorded, never dropped
-            return {"folder": folder, "seed": seed, "outcome": "failed", "reason": f"{type(err).__name__}: {err}"}
-    return {"folder": folder, "seed": seed, "outcome": result.outcome, "time_to_bridge_s": result.time_to_bridge,
-            "fibers_in_plug": result.fibers_in_plug, "wall_time_s": result.metadata["wall_time_s"]}
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--base", required=True, help="base scene TOML")
@@ -72,11 +46,11 @@ def main() -> None:
     import pandas as pd
 
     from fiberdesign import Scene
+    from fiberdesign.batch import run_all
 
     base = Scene.from_toml(args.base)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    jobs = []
     levels = [("base", "base", None, None)]
     for factor, (field, low, high, _) in FACTORS.items():
         part, name = field.split("__")
@@ -85,20 +59,18 @@ def main() -> None:
             levels.append((factor, "high", field, COHESION))
         else:
             levels += [(factor, "low", field, current * low), (factor, "high", field, current * high)]
+    jobs, labels = [], []
     for factor, level, field, value in levels:
+        changes = {field: value} if field else {}
+        if field == "operation__mass_flow_rate":  # same pumped volume, hence the same fibers
+            changes["operation__injection_time"] = (base.operation.injection_time
+                                                    * base.operation.mass_flow_rate / value)
         for seed in range(1, args.seeds + 1):
             tag = f"{factor.replace(' ', '_')}-{level}-s{seed}"
-            jobs.append((factor, level, field, value, seed, str(out / tag)))
-    rows = []
-    with ProcessPoolExecutor(max_workers=args.workers) as pool:
-        futures = {pool.submit(run_one, args.base, f, v, s, folder): (factor, level, f, v)
-                   for factor, level, f, v, s, folder in jobs}
-        for done, future in enumerate(as_completed(futures), 1):
-            factor, level, field, value = futures[future]
-            row = {"factor": factor, "level": level, "field": field, "value": value, **future.result()}
-            rows.append(row)
-            print(f"[{done}/{len(jobs)}] {factor} {level} seed {row['seed']}: {row['outcome']}", file=sys.stderr,
-                  flush=True)
+            jobs.append((out / tag, base.replace(seed=seed, **changes)))
+            labels.append({"factor": factor, "level": level, "field": field, "value": value})
+    done = run_all(jobs, workers=args.workers, label="Table 3 sweep")
+    rows = [{**label, **row} for label, row in zip(labels, done.to_dict("records"))]
     runs = pd.DataFrame(rows).sort_values(["factor", "level", "seed"])
     runs.to_csv(out / "runs.csv", index=False)
     ok = runs[runs.outcome != "failed"]

@@ -1,0 +1,109 @@
+"""Cheapest numerical setting whose bridging outcomes agree with the default on >= 90 % of 20 scenes.
+
+Usage::
+
+    python benchmarks/cheapest_setting.py --base studies/fig14_base.toml --out out/cheapest [--scenes 20]
+
+Scenes: a scrambled Sobol sample (scipy.stats.qmc, fixed seed) around the
+base scene: fiber loading 5-30 g/L, mass flow rate 0.5-2 kg/s (log),
+Young's modulus x0.5-x2 of the base (log), viscosity 20-200 cP (log), a
+fixed pumped volume (injection time x 1 kg/s / rate x base time). Each scene
+runs at the default numerics and at each candidate setting (cheaper ones:
+larger time-step safety factor, drag evaluated every few steps). For each
+setting the script prints the mean wall time per run, its ratio to the
+default (measured side by side in this one invocation on this machine), the
+outcome agreement with the default (none / temporary / permanent, and
+bridged or not) and the failures, and names the cheapest setting with
+outcome agreement >= 90 %. Writes ``runs.csv``, ``settings.csv``,
+``summary.json``. Resumable (run folders).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+# name: numerics overrides (the default is the scene's own numerics)
+SETTINGS = {
+    "default": {},
+    "drag every 5 steps": {"numerics__drag_interval": 5},
+    "safety 0.3": {"numerics__timestep_safety": 0.3},
+    "safety 0.3, drag every 5": {"numerics__timestep_safety": 0.3, "numerics__drag_interval": 5},
+}
+AGREEMENT_TARGET = 0.9
+
+
+def scenes(base, count: int):
+    """``count`` Sobol scenes around ``base``."""
+    import numpy as np
+    from scipy.stats import qmc
+
+    unit = qmc.Sobol(d=4, scramble=True, seed=20261213).random(count)
+    loading = 5 + 25 * unit[:, 0]
+    rate = np.exp(np.log(0.5) + unit[:, 1] * np.log(4))
+    stiffness = base.fiber.youngs_modulus * np.exp(np.log(0.5) + unit[:, 2] * np.log(4))
+    viscosity = np.exp(np.log(0.02) + unit[:, 3] * np.log(10))
+    volume_time = base.operation.injection_time * base.operation.mass_flow_rate
+    return [base.replace(seed=i + 1, operation__fiber_loading=float(c), operation__mass_flow_rate=float(q),
+                         operation__injection_time=float(volume_time / q), fiber__youngs_modulus=float(e),
+                         fluid__viscosity=float(mu))
+            for i, (c, q, e, mu) in enumerate(zip(loading, rate, stiffness, viscosity))]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--base", required=True)
+    parser.add_argument("--out", default="out/cheapest")
+    parser.add_argument("--scenes", type=int, default=20)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--settings", nargs="+", default=list(SETTINGS), choices=list(SETTINGS))
+    args = parser.parse_args()
+    import pandas as pd
+
+    from fiberdesign import Scene, __version__
+    from fiberdesign.batch import run_all
+
+    base = Scene.from_toml(args.base)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    sample = scenes(base, args.scenes)
+    jobs, labels = [], []
+    for name in args.settings:
+        for i, scene in enumerate(sample):
+            jobs.append((out / f"{name.replace(' ', '_').replace(',', '')}-scene{i:02d}",
+                         scene.replace(**SETTINGS[name])))
+            labels.append({"setting": name, "scene": i, "loading": scene.operation.fiber_loading,
+                           "rate": scene.operation.mass_flow_rate, "youngs_modulus": scene.fiber.youngs_modulus,
+                           "viscosity": scene.fluid.viscosity})
+    runs = run_all(jobs, workers=args.workers, label="settings x scenes")
+    runs = pd.concat([pd.DataFrame(labels), runs], axis=1)
+    runs.to_csv(out / "runs.csv", index=False)
+    reference = runs[runs.setting == "default"].set_index("scene")
+    rows = []
+    for name in args.settings:
+        mine = runs[runs.setting == name].set_index("scene")
+        same = mine.outcome == reference.outcome.reindex(mine.index)
+        bridged = mine.outcome.isin(["temporary", "permanent"])
+        ref_bridged = reference.outcome.reindex(mine.index).isin(["temporary", "permanent"])
+        rows.append({"setting": name, "mean_wall_time_s": mine.wall_time_s.mean(),
+                     "outcome_agreement": same.mean(), "bridged_agreement": (bridged == ref_bridged).mean(),
+                     "failed": int((mine.outcome == "failed").sum()), "bridged_share": bridged.mean()})
+    table = pd.DataFrame(rows)
+    table["cost_ratio"] = table.mean_wall_time_s / table.mean_wall_time_s[table.setting == "default"].iloc[0]
+    table.to_csv(out / "settings.csv", index=False)
+    print(table.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
+    good = table[(table.outcome_agreement >= AGREEMENT_TARGET) & (table.failed == 0)]
+    cheapest = good.sort_values("mean_wall_time_s").iloc[0]
+    print(f"cheapest setting with outcome agreement >= {AGREEMENT_TARGET:.0%}: {cheapest.setting!r}, "
+          f"{cheapest.mean_wall_time_s:.1f} s per run ({cheapest.cost_ratio:.2f} x default), "
+          f"agreement {cheapest.outcome_agreement:.0%}")
+    (out / "summary.json").write_text(json.dumps({
+        "command": " ".join(["python", *sys.argv]), "fiberdesign_version": __version__, "base": base.to_dict(),
+        "settings": {k: SETTINGS[k] for k in args.settings}, "table": table.to_dict("records"),
+        "cheapest": cheapest.setting}, indent=2, default=float))
+
+
+if __name__ == "__main__":
+    main()

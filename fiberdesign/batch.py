@@ -1,0 +1,100 @@
+"""Many bridging runs, one folder each: resumable, failures recorded, local worker processes.
+
+``run_all([(folder, scene), ...], workers=2)`` runs every scene whose folder
+holds no result yet and returns one summary row per scene (a pandas
+DataFrame). A run folder is complete only once ``result.json`` is in it (the
+run writes its folder atomically); a run that raises is recorded as
+``outcome = "failed"`` with its reason in ``failed.json`` and is not retried
+on a rerun unless ``retry_failed``. Studies and benchmarks build on this;
+distributed campaigns (Dask) come with the surrogate.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import tempfile
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Iterable
+
+FAILED = "failed.json"
+
+
+def summary_row(folder: Path) -> dict | None:
+    """The summary of a finished (or failed) run folder, or None when it holds neither."""
+    from .run import RunResult
+
+    folder = Path(folder)
+    if (folder / "result.json").exists():
+        result = RunResult.load(folder)
+        meta = result.metadata
+        return {"folder": str(folder), "seed": result.scene.seed, "outcome": result.outcome,
+                "time_to_bridge_s": result.time_to_bridge, "fibers_in_plug": result.fibers_in_plug,
+                "wall_time_s": meta["wall_time_s"], "simulated_time_s": meta["simulated_time_s"],
+                "fibers_injected": meta["fibers_injected"], "reason": ""}
+    if (folder / FAILED).exists():
+        return json.loads((folder / FAILED).read_text())
+    return None
+
+
+def run_one(folder: str, scene_dict: dict, retry_failed: bool = False) -> dict:
+    """Run one scene into ``folder`` unless it is done; never raises for a failed run."""
+    import warnings
+
+    warnings.simplefilter("ignore")
+    from .run import simulate
+    from .scene import Scene
+
+    folder_path = Path(folder)
+    done = summary_row(folder_path)
+    if done is not None and not (retry_failed and done["outcome"] == "failed"):
+        return done
+    scene = Scene.from_dict(scene_dict)
+    try:
+        simulate(scene, folder_path, plot=False)
+    except Exception as err:  # recorded, never dropped
+        row = {"folder": folder, "seed": scene.seed, "outcome": "failed", "time_to_bridge_s": None,
+               "fibers_in_plug": 0, "wall_time_s": None, "simulated_time_s": None, "fibers_injected": None,
+               "reason": f"{type(err).__name__}: {err}"}
+        folder_path.mkdir(parents=True, exist_ok=True)
+        _write_atomic(folder_path / FAILED, json.dumps(row, indent=2))
+        return row
+    return summary_row(folder_path)
+
+
+def run_all(jobs: Iterable[tuple[str | Path, "Scene"]], workers: int = 2, retry_failed: bool = False,
+            label: str = "runs"):
+    """Run ``(folder, scene)`` jobs on ``workers`` local processes; one summary row per job, in job order."""
+    import pandas as pd
+    from tqdm import tqdm
+
+    jobs = [(str(folder), scene.to_dict()) for folder, scene in jobs]
+    rows: dict[str, dict] = {}
+    todo = []
+    for folder, scene in jobs:
+        done = summary_row(Path(folder))
+        if done is not None and not (retry_failed and done["outcome"] == "failed"):
+            rows[folder] = done
+        else:
+            todo.append((folder, scene))
+    bar = tqdm(total=len(jobs), initial=len(rows), desc=label, unit="run", file=sys.stderr,
+               disable=not todo)
+    if todo:
+        with ProcessPoolExecutor(max_workers=max(1, workers)) as pool:
+            futures = {pool.submit(run_one, folder, scene, retry_failed): folder for folder, scene in todo}
+            for future in as_completed(futures):
+                row = future.result()
+                rows[futures[future]] = row
+                bar.set_postfix_str(f"{Path(row['folder']).name}: {row['outcome']}")
+                bar.update()
+    bar.close()
+    return pd.DataFrame([rows[folder] for folder, _ in jobs])
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    with os.fdopen(fd, "w") as handle:
+        handle.write(text)
+    os.replace(tmp, path)

@@ -1,0 +1,113 @@
+"""The paper's Fig. 14: least fiber loading that bridges, against the flow rate, at Table 4 conditions.
+
+Usage::
+
+    python studies/fig14.py --base studies/fig14_base.toml --out out/fig14 \\
+        [--loadings 5 10 15 20 30] [--rates 0.5 1 2] [--seeds 3] [--workers 2]
+
+Every (rate, loading) cell runs with several seeds; a cell bridges when at
+least half of its seeds end ``temporary`` or ``permanent``. The least loading
+that bridges at a rate is the lowest loading of that rate from which every
+higher loading bridges too. The flow rate moves at a fixed pumped volume (the
+injection time scales as 1/rate, so every rate sees the same fibers for a
+given loading). Reference (paper, Fig. 14 and text): at 1 kg/s the least
+loading is 15 g/L in the flow-loop experiment and 17 g/L in the paper's
+simulations, and it rises with the rate. Writes ``runs.csv``, ``cells.csv``,
+``least_loading.csv``, ``fig14.png`` and ``study.json``. Resumable.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+EXPERIMENT_LEAST_LOADING = 15.0  # g/L at 1 kg/s (paper, Fig. 14, dashed line)
+PAPER_SIMULATION_LEAST_LOADING = 17.0  # g/L at 1 kg/s (paper, Table 4)
+
+
+def least_loading(cells, rate: float) -> float:
+    """Lowest loading at ``rate`` from which every higher loading bridges (NaN if none does)."""
+    at_rate = cells[cells.rate == rate].sort_values("loading")
+    least = float("nan")
+    for loading, bridges in zip(at_rate.loading[::-1], at_rate.bridges[::-1]):
+        if not bridges:
+            break
+        least = loading
+    return least
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--base", required=True, help="base scene TOML (Table 4 conditions)")
+    parser.add_argument("--out", default="out/fig14")
+    parser.add_argument("--loadings", type=float, nargs="+", default=[5, 10, 15, 20, 30], help="g/L")
+    parser.add_argument("--rates", type=float, nargs="+", default=[0.5, 1.0, 2.0], help="kg/s")
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--workers", type=int, default=2)
+    args = parser.parse_args()
+    import pandas as pd
+
+    from fiberdesign import Scene, __version__
+    from fiberdesign.batch import run_all
+
+    base = Scene.from_toml(args.base)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    jobs, labels = [], []
+    volume_time = base.operation.injection_time * base.operation.mass_flow_rate  # kg pumped
+    for rate in args.rates:
+        for loading in args.loadings:
+            for seed in range(1, args.seeds + 1):
+                scene = base.replace(seed=seed, operation__mass_flow_rate=rate, operation__fiber_loading=loading,
+                                     operation__injection_time=volume_time / rate)
+                jobs.append((out / f"q{rate:g}-c{loading:g}-s{seed}", scene))
+                labels.append({"rate": rate, "loading": loading})
+    done = run_all(jobs, workers=args.workers, label="Fig. 14 grid")
+    runs = pd.DataFrame([{**label, **row} for label, row in zip(labels, done.to_dict("records"))])
+    runs.to_csv(out / "runs.csv", index=False)
+    ok = runs[runs.outcome != "failed"].assign(bridged=lambda r: r.outcome.isin(["temporary", "permanent"]))
+    cells = (ok.groupby(["rate", "loading"]).agg(fraction=("bridged", "mean"), runs=("bridged", "size"))
+             .reset_index())
+    cells["bridges"] = cells.fraction >= 0.5
+    cells.to_csv(out / "cells.csv", index=False)
+    least = pd.DataFrame({"rate": args.rates, "least_loading": [least_loading(cells, r) for r in args.rates]})
+    least.to_csv(out / "least_loading.csv", index=False)
+    print(cells.pivot(index="loading", columns="rate", values="fraction").to_string())
+    print(least.to_string(index=False))
+    failed = runs[runs.outcome == "failed"]
+    if len(failed):
+        print(f"{len(failed)} run(s) failed; reasons in runs.csv")
+    _plot(cells, least, out / "fig14.png")
+    (out / "study.json").write_text(json.dumps({"command": " ".join(["python", *sys.argv]),
+                                                "fiberdesign_version": __version__, "base": base.to_dict(),
+                                                "seeds": args.seeds, "loadings": args.loadings,
+                                                "rates": args.rates}, indent=2))
+
+
+def _plot(cells, least, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    points = ax.scatter(cells.rate, cells.loading, c=cells.fraction, cmap="RdYlGn", vmin=0, vmax=1, s=120,
+                        edgecolors="k")
+    fig.colorbar(points, ax=ax, label="fraction of seeds that bridge")
+    finite = least.dropna()
+    ax.plot(finite.rate, finite.least_loading, "k-", label="least loading that bridges (model)")
+    ax.axhline(EXPERIMENT_LEAST_LOADING, color="k", ls="--", lw=1, label="experiment, 1 kg/s (15 g/L)")
+    ax.plot([1.0], [PAPER_SIMULATION_LEAST_LOADING], "bs", label="paper's simulation (17 g/L)")
+    ax.set_xlabel("mass flow rate, kg/s")
+    ax.set_ylabel("fiber loading, g/L")
+    ax.set_title("Bridging against flow rate (paper Fig. 14)")
+    ax.legend(fontsize=8, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,33 @@
+"""Many runs into folders: resumable, failures recorded with their reason and not retried."""
+
+import json
+
+import pytest
+
+from fiberdesign import Scene
+from fiberdesign.batch import FAILED, run_all
+
+pytestmark = pytest.mark.engine
+
+SHORT = Scene().replace(operation__injection_time=0.02)  # Table 4, 9 fibers
+# 3.2 mm spheres move more than half a fiber between removals at 1 kg/s: refused before the engine starts
+REFUSED = Scene().replace(fiber__diameter="3.2 mm", fiber__spheres=5)
+
+
+@pytest.fixture(autouse=True)
+def private_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("FIBERDESIGN_CACHE", str(tmp_path / "cache"))
+
+
+def test_run_all_records_failures_and_a_rerun_runs_nothing_again(tmp_path):
+    jobs = [(tmp_path / "ok", SHORT), (tmp_path / "bad", REFUSED)]
+    first = run_all(jobs, workers=1)
+    assert list(first.outcome) == ["none", "failed"]
+    assert "timestep_safety" in first.reason[1] and first.reason[0] == ""
+    recorded = json.loads((tmp_path / "bad" / FAILED).read_text())
+    assert recorded["outcome"] == "failed" and "InputError" in recorded["reason"]
+    stamp = (tmp_path / "ok" / "result.json").stat().st_mtime_ns
+    again = run_all(jobs, workers=1)
+    assert (tmp_path / "ok" / "result.json").stat().st_mtime_ns == stamp  # not run again
+    assert again.drop(columns="wall_time_s").equals(first.drop(columns="wall_time_s"))
+    assert again.wall_time_s[0] == first.wall_time_s[0]
