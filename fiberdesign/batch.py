@@ -1,7 +1,8 @@
 """Many bridging runs, one folder each: resumable, failures recorded, local worker processes.
 
 ``run_all([(folder, scene), ...], workers=2)`` runs every scene whose folder
-holds no result yet and returns one summary row per scene (a pandas
+holds no result yet (studies name folders by :func:`scene_key`, so that two
+studies asking for the same scene share one run) and returns one summary row per scene (a pandas
 DataFrame). A run folder is complete only once ``result.json`` is in it (the
 run writes its folder atomically); a run that raises is recorded as
 ``outcome = "failed"`` with its reason in ``failed.json`` and is not retried
@@ -11,15 +12,33 @@ distributed campaigns (Dask) come with the surrogate.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import sys
 import tempfile
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
-from typing import Iterable
+from typing import TYPE_CHECKING, Iterable
+
+if TYPE_CHECKING:
+    from .scene import Scene
 
 FAILED = "failed.json"
+
+
+def scene_key(scene: "Scene") -> str:
+    """12 hex digits naming a scene (seed included); floats to 10 significant digits, so that
+    0.5 x 20 g/L and 10 g/L name the same run."""
+    def canonical(value):
+        if isinstance(value, float):
+            return float(f"{value:.10g}")
+        if isinstance(value, dict):
+            return {k: canonical(v) for k, v in sorted(value.items())}
+        return value
+
+    text = json.dumps(canonical(scene.to_dict()), sort_keys=True)
+    return hashlib.sha1(text.encode()).hexdigest()[:12]
 
 
 def summary_row(folder: Path) -> dict | None:
@@ -30,10 +49,17 @@ def summary_row(folder: Path) -> dict | None:
     if (folder / "result.json").exists():
         result = RunResult.load(folder)
         meta = result.metadata
+        series = result.series
+        if result.time_to_bridge is None or series.empty:
+            before = meta["fibers_injected"]
+        else:  # fibers that had entered when the plug formed
+            before = int(series.fibers_injected[series.time <= result.time_to_bridge + 1e-12].max()
+                         if (series.time <= result.time_to_bridge + 1e-12).any() else 0)
         return {"folder": str(folder), "seed": result.scene.seed, "outcome": result.outcome,
                 "time_to_bridge_s": result.time_to_bridge, "fibers_in_plug": result.fibers_in_plug,
                 "wall_time_s": meta["wall_time_s"], "simulated_time_s": meta["simulated_time_s"],
-                "fibers_injected": meta["fibers_injected"], "reason": ""}
+                "fibers_injected": meta["fibers_injected"],
+                "fibers_before_bridging": before, "reason": ""}
     if (folder / FAILED).exists():
         return json.loads((folder / FAILED).read_text())
     return None
@@ -57,6 +83,7 @@ def run_one(folder: str, scene_dict: dict, retry_failed: bool = False) -> dict:
     except Exception as err:  # recorded, never dropped
         row = {"folder": folder, "seed": scene.seed, "outcome": "failed", "time_to_bridge_s": None,
                "fibers_in_plug": 0, "wall_time_s": None, "simulated_time_s": None, "fibers_injected": None,
+               "fibers_before_bridging": None,
                "reason": f"{type(err).__name__}: {err}"}
         folder_path.mkdir(parents=True, exist_ok=True)
         _write_atomic(folder_path / FAILED, json.dumps(row, indent=2))

@@ -28,7 +28,6 @@ import numpy as np
 from numba import njit
 
 from .errors import InputError
-from .scene import STANDARD_GRAVITY as GRAVITY  # m/s²
 
 
 class Flow(Protocol):

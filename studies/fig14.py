@@ -46,15 +46,18 @@ def main() -> None:
     parser.add_argument("--rates", type=float, nargs="+", default=[0.5, 1.0, 2.0], help="kg/s")
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--runs", help="folder of run folders, named by scene (default OUT/runs); studies that "
+                        "share it share the runs they have in common")
     args = parser.parse_args()
     import pandas as pd
 
     from fiberdesign import Scene, __version__
-    from fiberdesign.batch import run_all
+    from fiberdesign.batch import run_all, scene_key
 
     base = Scene.from_toml(args.base)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    runs_dir = Path(args.runs) if args.runs else out / "runs"
     jobs, labels = [], []
     volume_time = base.operation.injection_time * base.operation.mass_flow_rate  # kg pumped
     for rate in args.rates:
@@ -62,7 +65,7 @@ def main() -> None:
             for seed in range(1, args.seeds + 1):
                 scene = base.replace(seed=seed, operation__mass_flow_rate=rate, operation__fiber_loading=loading,
                                      operation__injection_time=volume_time / rate)
-                jobs.append((out / f"q{rate:g}-c{loading:g}-s{seed}", scene))
+                jobs.append((runs_dir / scene_key(scene), scene))
                 labels.append({"rate": rate, "loading": loading})
     done = run_all(jobs, workers=args.workers, label="Fig. 14 grid")
     runs = pd.DataFrame([{**label, **row} for label, row in zip(labels, done.to_dict("records"))])

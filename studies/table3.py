@@ -7,7 +7,9 @@ Usage::
 From a base scene, each factor is moved down and up by the given ratios
 (fiber loading, Young's modulus, cohesion, mass flow rate, viscosity) and each
 scene runs with several seeds; the bridging tendency of a level is the
-fraction of its seeds whose outcome is temporary or permanent. The flow
+fraction of its seeds whose outcome is temporary or permanent; a tie is broken by
+the plugs per 1000 injected fibers (bridged runs over the fibers injected until
+each run bridged or ended). The flow
 rate moves at a fixed pumped volume (the injection time scales as 1/rate), so
 that every rate level receives the same fibers; the other factors keep the
 injection time. The paper
@@ -29,11 +31,10 @@ from pathlib import Path
 FACTORS = {
     "fiber loading": ("operation__fiber_loading", 0.5, 2.0, +1),
     "fiber stiffness": ("fiber__youngs_modulus", 0.25, 2.0, +1),  # stiffer costs time: dt ~ E^(-1/2)
-    "cohesion": ("fiber__cohesion", None, None, +1),  # off (base) against COHESION J/m² (high)
+    "cohesion": ("fiber__cohesion", None, None, +1),  # off (base) against --cohesion J/m² (high)
     "flow rate": ("operation__mass_flow_rate", 0.5, 2.0, -1),
     "viscosity": ("fluid__viscosity", 0.2, 5.0, -1),
 }
-COHESION = 5.0  # J/m², work of adhesion of the "sticky" level
 
 
 def main() -> None:
@@ -42,21 +43,25 @@ def main() -> None:
     parser.add_argument("--out", default="out/table3")
     parser.add_argument("--seeds", type=int, default=4)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--cohesion", type=float, default=20.0, help="J/m², work of adhesion of the sticky level")
+    parser.add_argument("--runs", help="folder of run folders, named by scene (default OUT/runs); studies that "
+                        "share it share the runs they have in common")
     args = parser.parse_args()
     import pandas as pd
 
     from fiberdesign import Scene
-    from fiberdesign.batch import run_all
+    from fiberdesign.batch import run_all, scene_key
 
     base = Scene.from_toml(args.base)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    runs_dir = Path(args.runs) if args.runs else out / "runs"
     levels = [("base", "base", None, None)]
     for factor, (field, low, high, _) in FACTORS.items():
         part, name = field.split("__")
         current = getattr(getattr(base, part), name)
         if factor == "cohesion":
-            levels.append((factor, "high", field, COHESION))
+            levels.append((factor, "high", field, args.cohesion))
         else:
             levels += [(factor, "low", field, current * low), (factor, "high", field, current * high)]
     jobs, labels = [], []
@@ -66,8 +71,8 @@ def main() -> None:
             changes["operation__injection_time"] = (base.operation.injection_time
                                                     * base.operation.mass_flow_rate / value)
         for seed in range(1, args.seeds + 1):
-            tag = f"{factor.replace(' ', '_')}-{level}-s{seed}"
-            jobs.append((out / tag, base.replace(seed=seed, **changes)))
+            scene = base.replace(seed=seed, **changes)
+            jobs.append((runs_dir / scene_key(scene), scene))
             labels.append({"factor": factor, "level": level, "field": field, "value": value})
     done = run_all(jobs, workers=args.workers, label="Table 3 sweep")
     rows = [{**label, **row} for label, row in zip(labels, done.to_dict("records"))]
@@ -75,14 +80,23 @@ def main() -> None:
     runs.to_csv(out / "runs.csv", index=False)
     ok = runs[runs.outcome != "failed"]
     bridged = ok.assign(bridged=ok.outcome.isin(["temporary", "permanent"]))
-    fraction = bridged.groupby(["factor", "level"]).bridged.mean()
-    base_fraction = fraction.get(("base", "base"), float("nan"))
+    groups = bridged.groupby(["factor", "level"])
+    fraction = groups.bridged.mean()
+    # plugs per 1000 injected fibers: bridged runs over the fibers that had entered until each run
+    # bridged or ended (maximum-likelihood rate of a constant per-fiber chance; uses the time to bridge)
+    hazard = 1000 * groups.bridged.sum() / groups.fibers_before_bridging.sum()
     trends = []
     for factor, (_, low, high, sign) in FACTORS.items():
-        lo = fraction.get((factor, "low"), base_fraction)
-        hi = fraction.get((factor, "high"), float("nan"))
-        slope = hi - lo
-        trends.append({"factor": factor, "low": lo, "base": base_fraction, "high": hi, "paper_sign": sign,
+        def level(series, name):
+            key = (factor, name) if (factor, name) in series.index else ("base", "base")
+            return float(series.get(key, float("nan")))
+
+        lo, base_value, hi = level(fraction, "low"), level(fraction, "base"), level(fraction, "high")
+        h_lo, h_base, h_hi = level(hazard, "low"), level(hazard, "base"), level(hazard, "high")
+        slope = hi - lo if hi != lo else h_hi - h_lo  # the fraction decides; the hazard breaks a tie
+        trends.append({"factor": factor, "low": lo, "base": base_value, "high": hi,
+                       "plugs_per_1000_fibers_low": h_lo, "plugs_per_1000_fibers_base": h_base,
+                       "plugs_per_1000_fibers_high": h_hi, "paper_sign": sign,
                        "agrees": bool(slope * sign > 0), "flat": bool(slope == 0)})
     table = pd.DataFrame(trends)
     table.to_csv(out / "trends.csv", index=False)
@@ -97,7 +111,7 @@ def main() -> None:
                                                 "fiberdesign_version": __version__,
                                                 "base": base.to_dict(), "seeds": args.seeds,
                                                 "factors": {k: list(v) for k, v in FACTORS.items()},
-                                                "cohesion_high": COHESION}, indent=2))
+                                                "cohesion_high": args.cohesion}, indent=2))
 
 
 def _plot(table, path):

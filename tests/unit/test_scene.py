@@ -166,3 +166,15 @@ def test_geometry_profile():
     expected = math.pi * R * R * g.taper_start + math.pi * g.taper_length * (R * R + R * r + r * r) / 3 \
         + math.pi * r * r * g.throat_length
     assert g.volume == pytest.approx(expected)
+
+
+def test_scene_key_names_equal_scenes_alike_and_different_ones_apart():
+    from fiberdesign.batch import scene_key
+
+    base = Scene().replace(operation__fiber_loading=20.0)
+    assert scene_key(base.replace(operation__fiber_loading=20.0 * 0.5)) == scene_key(
+        Scene().replace(operation__fiber_loading=10.0))
+    assert scene_key(Scene().replace(operation__fiber_loading=2 / 3 * 15)) == scene_key(
+        Scene().replace(operation__fiber_loading=10.0))  # 10.000000000000002: same run
+    assert scene_key(base) != scene_key(base.replace(seed=base.seed + 1))
+    assert scene_key(base) != scene_key(base.replace(fluid__viscosity="61 cP"))

@@ -18,7 +18,8 @@ from scipy.optimize import brentq
 
 from fiberdesign import Fiber, Fluid, Scene
 from fiberdesign.engine import Engine, build_fiber_system
-from fiberdesign.hydrodynamics import GRAVITY, HydrodynamicForces, Quiescent, SimpleShear
+from fiberdesign.hydrodynamics import HydrodynamicForces, Quiescent, SimpleShear
+from fiberdesign.scene import STANDARD_GRAVITY as GRAVITY
 
 pytestmark = pytest.mark.engine
 
