@@ -3,11 +3,12 @@
 Usage::
 
     python benchmarks/cheapest_setting.py --base studies/fig14_base.toml --out out/cheapest [--scenes 20]
+        [--settings default "safety 0.3, drag every 5"] [--injection-time 0.5]
 
 Scenes: a scrambled Sobol sample (scipy.stats.qmc, fixed seed) around the
 base scene: fiber loading 5-30 g/L, mass flow rate 0.5-2 kg/s (log),
 Young's modulus x0.5-x2 of the base (log), viscosity 20-200 cP (log), a
-fixed pumped volume (injection time x 1 kg/s / rate x base time). Each scene
+fixed pumped volume (``--injection-time`` at the base rate, 0.5 s by default). Each scene
 runs at the default numerics and at each candidate setting (cheaper ones:
 larger time-step safety factor, drag evaluated every few steps). For each
 setting the script prints the mean wall time per run, its ratio to the
@@ -35,7 +36,7 @@ SETTINGS = {
 AGREEMENT_TARGET = 0.9
 
 
-def scenes(base, count: int):
+def scenes(base, count: int, injection_time: float):
     """``count`` Sobol scenes around ``base``."""
     import numpy as np
     from scipy.stats import qmc
@@ -45,7 +46,7 @@ def scenes(base, count: int):
     rate = np.exp(np.log(0.5) + unit[:, 1] * np.log(4))
     stiffness = base.fiber.youngs_modulus * np.exp(np.log(0.5) + unit[:, 2] * np.log(4))
     viscosity = np.exp(np.log(0.02) + unit[:, 3] * np.log(10))
-    volume_time = base.operation.injection_time * base.operation.mass_flow_rate
+    volume_time = injection_time * base.operation.mass_flow_rate  # kg pumped
     return [base.replace(seed=i + 1, operation__fiber_loading=float(c), operation__mass_flow_rate=float(q),
                          operation__injection_time=float(volume_time / q), fiber__youngs_modulus=float(e),
                          fluid__viscosity=float(mu))
@@ -58,6 +59,8 @@ def main() -> None:
     parser.add_argument("--out", default="out/cheapest")
     parser.add_argument("--scenes", type=int, default=20)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--injection-time", type=float, default=0.5,
+                        help="s of injection at the base rate (the pumped volume is kept at other rates)")
     parser.add_argument("--settings", nargs="+", default=list(SETTINGS), choices=list(SETTINGS))
     args = parser.parse_args()
     import pandas as pd
@@ -68,7 +71,7 @@ def main() -> None:
     base = Scene.from_toml(args.base)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    sample = scenes(base, args.scenes)
+    sample = scenes(base, args.scenes, args.injection_time)
     jobs, labels = [], []
     for name in args.settings:
         for i, scene in enumerate(sample):
