@@ -7,8 +7,12 @@ from pathlib import Path
 import numpy as np
 
 
-def plot_run(result, path: str | Path, positions: np.ndarray | None = None) -> Path:
-    """Time series (injected, passed, held, largest cluster) and the fibers at the end in the pipe."""
+def plot_run(result, path: str | Path, positions: np.ndarray | None = None,
+             molecules: np.ndarray | None = None) -> Path:
+    """Time series (injected, passed, held, largest cluster) and the fibers at the end in the pipe.
+
+    ``positions`` (N, 3) m, in atom-ID order; with ``molecules`` (N,) each fiber is drawn as its chain.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -34,11 +38,20 @@ def plot_run(result, path: str | Path, positions: np.ndarray | None = None) -> P
     bottom.fill_between(x * 1e3, wall, wall.max() * 1.15, color="0.8")
     bottom.fill_between(x * 1e3, -wall, -wall.max() * 1.15, color="0.8")
     if positions is not None and len(positions):
-        bottom.scatter(positions[:, 0] * 1e3, positions[:, 1] * 1e3, s=4, c=positions[:, 2] * 1e3, cmap="viridis")
+        if molecules is None:
+            bottom.scatter(positions[:, 0] * 1e3, positions[:, 1] * 1e3, s=4, c=positions[:, 2] * 1e3,
+                           cmap="viridis")
+        else:  # a fiber's spheres have consecutive IDs, in chain order
+            cmap = plt.get_cmap("viridis")
+            r = g.pipe_diameter / 2
+            for mol in np.unique(molecules):
+                chain = positions[molecules == mol] * 1e3
+                shade = 0.5 + 0.5 * np.clip(chain[:, 2].mean() / (r * 1e3), -1, 1)
+                bottom.plot(chain[:, 0], chain[:, 1], "-", color=cmap(shade), lw=1.5, solid_capstyle="round")
     bottom.set_aspect("equal")
     bottom.set_xlabel("x (mm)")
     bottom.set_ylabel("y (mm)")
-    bottom.set_title("spheres at the end (side view, colour: z)")
+    bottom.set_title("fibers at the end (side view, colour: depth z)")
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=120)

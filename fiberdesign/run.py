@@ -242,7 +242,7 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
             if plot:
                 from .plots import plot_run
 
-                plot_run(result, workdir / "summary.png", x if rows else None)
+                plot_run(result, workdir / "summary.png", x if rows else None, mol if rows else None)
             if final.exists():
                 shutil.rmtree(final)
             os.replace(workdir, final)

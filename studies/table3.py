@@ -88,8 +88,9 @@ def main() -> None:
     trends = []
     for factor, (_, low, high, sign) in FACTORS.items():
         def level(series, name):
-            key = (factor, name) if (factor, name) in series.index else ("base", "base")
-            return float(series.get(key, float("nan")))
+            no_low = factor == "cohesion" and name == "low"  # off is the base
+            key = ("base", "base") if name == "base" or no_low else (factor, name)
+            return float(series.get(key, float("nan")))  # NaN: every run of the level failed
 
         lo, base_value, hi = level(fraction, "low"), level(fraction, "base"), level(fraction, "high")
         h_lo, h_base, h_hi = level(hazard, "low"), level(hazard, "base"), level(hazard, "high")
