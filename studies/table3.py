@@ -37,6 +37,35 @@ FACTORS = {
 }
 
 
+def trend_table(runs):
+    """One row per factor from one row per run (columns factor, level, outcome, fibers_before_bridging):
+    fraction of seeds that bridge and plugs per 1000 fibers at low / base / high, and the sign check."""
+    import pandas as pd
+
+    ok = runs[runs.outcome != "failed"]
+    bridged = ok.assign(bridged=ok.outcome.isin(["temporary", "permanent"]))
+    groups = bridged.groupby(["factor", "level"])
+    fraction = groups.bridged.mean()
+    # plugs per 1000 injected fibers: bridged runs over the fibers that had entered until each run
+    # bridged or ended (maximum-likelihood rate of a constant per-fiber chance; uses the time to bridge)
+    hazard = 1000 * groups.bridged.sum() / groups.fibers_before_bridging.sum()
+    trends = []
+    for factor, (_, low, high, sign) in FACTORS.items():
+        def level(series, name):
+            no_low = factor == "cohesion" and name == "low"  # off is the base
+            key = ("base", "base") if name == "base" or no_low else (factor, name)
+            return float(series.get(key, float("nan")))  # NaN: every run of the level failed
+
+        lo, base_value, hi = level(fraction, "low"), level(fraction, "base"), level(fraction, "high")
+        h_lo, h_base, h_hi = level(hazard, "low"), level(hazard, "base"), level(hazard, "high")
+        slope = hi - lo if hi != lo else h_hi - h_lo  # the fraction decides; the hazard breaks a tie
+        trends.append({"factor": factor, "low": lo, "base": base_value, "high": hi,
+                       "plugs_per_1000_fibers_low": h_lo, "plugs_per_1000_fibers_base": h_base,
+                       "plugs_per_1000_fibers_high": h_hi, "paper_sign": sign,
+                       "agrees": bool(slope * sign > 0), "flat": bool(slope == 0)})
+    return pd.DataFrame(trends)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--base", required=True, help="base scene TOML")
@@ -78,28 +107,7 @@ def main() -> None:
     rows = [{**label, **row} for label, row in zip(labels, done.to_dict("records"))]
     runs = pd.DataFrame(rows).sort_values(["factor", "level", "seed"])
     runs.to_csv(out / "runs.csv", index=False)
-    ok = runs[runs.outcome != "failed"]
-    bridged = ok.assign(bridged=ok.outcome.isin(["temporary", "permanent"]))
-    groups = bridged.groupby(["factor", "level"])
-    fraction = groups.bridged.mean()
-    # plugs per 1000 injected fibers: bridged runs over the fibers that had entered until each run
-    # bridged or ended (maximum-likelihood rate of a constant per-fiber chance; uses the time to bridge)
-    hazard = 1000 * groups.bridged.sum() / groups.fibers_before_bridging.sum()
-    trends = []
-    for factor, (_, low, high, sign) in FACTORS.items():
-        def level(series, name):
-            no_low = factor == "cohesion" and name == "low"  # off is the base
-            key = ("base", "base") if name == "base" or no_low else (factor, name)
-            return float(series.get(key, float("nan")))  # NaN: every run of the level failed
-
-        lo, base_value, hi = level(fraction, "low"), level(fraction, "base"), level(fraction, "high")
-        h_lo, h_base, h_hi = level(hazard, "low"), level(hazard, "base"), level(hazard, "high")
-        slope = hi - lo if hi != lo else h_hi - h_lo  # the fraction decides; the hazard breaks a tie
-        trends.append({"factor": factor, "low": lo, "base": base_value, "high": hi,
-                       "plugs_per_1000_fibers_low": h_lo, "plugs_per_1000_fibers_base": h_base,
-                       "plugs_per_1000_fibers_high": h_hi, "paper_sign": sign,
-                       "agrees": bool(slope * sign > 0), "flat": bool(slope == 0)})
-    table = pd.DataFrame(trends)
+    table = trend_table(runs)
     table.to_csv(out / "trends.csv", index=False)
     print(table.to_string(index=False))
     failed = runs[runs.outcome == "failed"]
