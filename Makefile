@@ -2,7 +2,11 @@
 #   make envelope   the main job (until the surrogate lands: the bending calibration)
 #   make test       the test suite (unit + tiny engine runs, < 10 min)
 #   make validate   long physics checks (pytest -m validation)
-#   make bench      benchmarks: engine throughput (hook overhead), flow solve and evaluation costs
+#   make bench      benchmarks: engine throughput (hook overhead), flow solve and evaluation costs,
+#                   the paper's scene size (one bridging run)
+#   make fig14      the paper's Fig. 14 study (least bridging loading against rate; about 40 min)
+#   make table3     the paper's Table 3 sweep at the calibrated base (shares runs with fig14)
+#   make settings   cheapest numerical setting agreeing with the default on >= 90 % of 20 scenes
 
 PYTHON ?= python3
 VENV   := .venv
@@ -10,7 +14,7 @@ PY     := $(VENV)/bin/python
 # The stamp names a hash of pyproject.toml: editing the dependencies rebuilds the venv.
 STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | sha1sum | cut -c1-12)
 
-.PHONY: envelope test validate bench calibrate clean
+.PHONY: envelope test validate bench fig14 table3 settings calibrate clean
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "fiberdesign needs Python >= 3.11")'
@@ -35,6 +39,18 @@ validate: $(STAMP)
 bench: $(STAMP)
 	$(PY) benchmarks/throughput.py
 	$(PY) benchmarks/flow.py
+	$(PY) benchmarks/bridging.py
+	$(PY) benchmarks/bridging.py --scene studies/fig14_base.toml --no-early-stop
+
+fig14: $(STAMP)
+	$(PY) studies/fig14.py --base studies/fig14_base.toml --out out/fig14 --runs out/runs --rates 1 2 --seeds 3
+
+table3: $(STAMP)
+	$(PY) studies/table3.py --base studies/table3_calibrated_base.toml --out out/table3 --runs out/runs --seeds 3
+
+settings: $(STAMP)
+	$(PY) benchmarks/cheapest_setting.py --base studies/fig14_base.toml --out out/settings \
+		--settings default "safety 0.3, drag every 5"
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

@@ -8,7 +8,10 @@ Usage::
 Every (rate, loading) cell runs with several seeds; a cell bridges when at
 least half of its seeds end ``temporary`` or ``permanent``. The least loading
 that bridges at a rate is the lowest loading of that rate from which every
-higher loading bridges too. The flow rate moves at a fixed pumped volume (the
+higher loading bridges too. A second estimate pools all runs of a rate: the
+per-fiber bridging hazard (plugs over fibers injected until each run bridged
+or ended) and the loading at which the pumped fibers have an even chance to
+bridge (:func:`half_chance_loading`). The flow rate moves at a fixed pumped volume (the
 injection time scales as 1/rate, so every rate sees the same fibers for a
 given loading). Reference (paper, Fig. 14 and text): at 1 kg/s the least
 loading is 15 g/L in the flow-loop experiment and 17 g/L in the paper's
@@ -20,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -36,6 +40,20 @@ def least_loading(cells, rate: float) -> float:
             break
         least = loading
     return least
+
+
+def half_chance_loading(plugs: int, exposure: float, fibers_per_loading: float) -> tuple[float, float]:
+    """Per-fiber bridging hazard and the loading with an even chance to bridge within the pumped volume.
+
+    With a constant chance per injected fiber, P(bridge) = 1 - exp(-lambda n), n the fibers pumped;
+    lambda = plugs / exposure (maximum likelihood over runs censored at bridging; exposure = fibers
+    injected until each run bridged or ended), and n = fibers_per_loading x loading, so P = 1/2 at
+    loading = ln 2 / (lambda x fibers_per_loading). NaN when no run bridged.
+    """
+    if plugs == 0 or exposure <= 0:
+        return 0.0, float("nan")
+    hazard = plugs / exposure
+    return hazard, math.log(2) / (hazard * fibers_per_loading)
 
 
 def main() -> None:
@@ -76,6 +94,15 @@ def main() -> None:
     cells["bridges"] = cells.fraction >= 0.5
     cells.to_csv(out / "cells.csv", index=False)
     least = pd.DataFrame({"rate": args.rates, "least_loading": [least_loading(cells, r) for r in args.rates]})
+    hazards = []
+    for rate in args.rates:
+        at = ok[ok.rate == rate]
+        one = base.replace(operation__mass_flow_rate=rate, operation__fiber_loading=1.0,
+                           operation__injection_time=volume_time / rate)
+        hazards.append(half_chance_loading(int(at.bridged.sum()), float(at.fibers_before_bridging.sum()),
+                                           one.fiber_injection_rate * one.operation.injection_time))
+    least["plugs_per_1000_fibers"] = [1000 * h[0] for h in hazards]
+    least["least_loading_hazard"] = [h[1] for h in hazards]
     least.to_csv(out / "least_loading.csv", index=False)
     print(cells.pivot(index="loading", columns="rate", values="fraction").to_string())
     print(least.to_string(index=False))
@@ -100,7 +127,9 @@ def _plot(cells, least, path):
                         edgecolors="k")
     fig.colorbar(points, ax=ax, label="fraction of seeds that bridge")
     finite = least.dropna()
-    ax.plot(finite.rate, finite.least_loading, "k-", label="least loading that bridges (model)")
+    ax.plot(finite.rate, finite.least_loading, "k-", label="least loading that bridges (model, >= 2 of 3 seeds)")
+    hazard = least.dropna(subset=["least_loading_hazard"])
+    ax.plot(hazard.rate, hazard.least_loading_hazard, "k:", label="even chance from the per-fiber hazard")
     ax.axhline(EXPERIMENT_LEAST_LOADING, color="k", ls="--", lw=1, label="experiment, 1 kg/s (15 g/L)")
     ax.plot([1.0], [PAPER_SIMULATION_LEAST_LOADING], "bs", label="paper's simulation (17 g/L)")
     ax.set_xlabel("mass flow rate, kg/s")

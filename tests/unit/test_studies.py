@@ -5,6 +5,7 @@ import math
 from pathlib import Path
 
 import pandas as pd
+import pytest
 
 STUDIES = Path(__file__).resolve().parents[2] / "studies"
 
@@ -48,3 +49,10 @@ def test_least_loading_is_where_every_higher_loading_bridges():
                           "bridges": [True, False, True, True, True, False, False, False]})
     assert fig14.least_loading(cells, 1.0) == 15  # the lone plug at 5 g/L does not count
     assert math.isnan(fig14.least_loading(cells, 2.0))
+
+
+def test_half_chance_loading_inverts_the_constant_hazard_model():
+    hazard, loading = fig14.half_chance_loading(plugs=2, exposure=400.0, fibers_per_loading=26.6)
+    assert hazard == 2 / 400
+    assert 1 - math.exp(-hazard * 26.6 * loading) == pytest.approx(0.5)
+    assert math.isnan(fig14.half_chance_loading(0, 500.0, 26.6)[1])
