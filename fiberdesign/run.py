@@ -222,7 +222,8 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
         system_meta = system.metadata()
         wall = time.perf_counter() - start
         meta = {
-            "fiberdesign_version": __version__, "seed": scene.seed, "wall_time_s": wall, "ranks": engine.nranks,
+            "fiberdesign_version": __version__, "versions": _versions(), "seed": scene.seed,
+            "wall_time_s": wall, "ranks": engine.nranks,
             "simulated_time_s": t, "max_time_s": max_time, "stopped_early": bool(early_stop and tracker.decided),
             "atom_steps_per_s": atom_steps / wall if wall > 0 else None, "steps_per_observation": steps,
             "fibers_injected": injector.injected, "fibers_passed": passed, "fibers_lost_upstream": lost,
@@ -250,6 +251,20 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
     if final is None and rank == 0:
         shutil.rmtree(workdir, ignore_errors=True)
     return result
+
+
+def _versions() -> dict[str, str]:
+    """Versions of the packages a run's numbers depend on."""
+    import platform
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {"python": platform.python_version()}
+    for package in ("lammps", "numpy", "scipy", "numba", "fipy"):
+        try:
+            out[package] = version(package)
+        except PackageNotFoundError:
+            out[package] = "not installed"
+    return out
 
 
 def _flow_summary(flow) -> dict:

@@ -34,6 +34,7 @@ def test_short_run_folder_result_and_reload(tmp_path):
     assert m["fibers_injected"] == int(SHORT.fiber_injection_rate * 0.02)
     assert m["fibers_passed"] == m["fibers_injected"] and m["stopped_early"]  # all left: decided
     assert m["timestep_s"] > 0 and m["atom_steps_per_s"] > 0 and m["criteria"]["plug_fibers"] == 3
+    assert m["versions"]["lammps"].startswith("2025.") and m["fiberdesign_version"] == fiberdesign.__version__
     back = RunResult.load(folder)
     assert back.outcome == result.outcome and back.scene == SHORT
     pd.testing.assert_frame_equal(back.series, result.series, check_dtype=False)
