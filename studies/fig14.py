@@ -11,7 +11,8 @@ that bridges at a rate is the lowest loading of that rate from which every
 higher loading bridges too. A second estimate pools all runs of a rate: the
 per-fiber bridging hazard (plugs over fibers injected until each run bridged
 or ended) and the loading at which the pumped fibers have an even chance to
-bridge (:func:`half_chance_loading`). The flow rate moves at a fixed pumped volume (the
+bridge (:func:`half_chance_loading`), with its 95 % interval from the exact
+Poisson interval of the plug count (:func:`hazard_interval`). The flow rate moves at a fixed pumped volume (the
 injection time scales as 1/rate, so every rate sees the same fibers for a
 given loading). Reference (paper, Fig. 14 and text): at 1 kg/s the least
 loading is 15 g/L in the flow-loop experiment and 17 g/L in the paper's
@@ -54,6 +55,16 @@ def half_chance_loading(plugs: int, exposure: float, fibers_per_loading: float) 
         return 0.0, float("nan")
     hazard = plugs / exposure
     return hazard, math.log(2) / (hazard * fibers_per_loading)
+
+
+def hazard_interval(plugs: int, exposure: float, level: float = 0.95) -> tuple[float, float]:
+    """Exact (Garwood) confidence interval of a Poisson rate: plugs over exposure (fibers)."""
+    from scipy.stats import chi2
+
+    tail = (1 - level) / 2
+    low = chi2.ppf(tail, 2 * plugs) / 2 if plugs > 0 else 0.0
+    high = chi2.ppf(1 - tail, 2 * plugs + 2) / 2
+    return low / exposure, high / exposure
 
 
 def main() -> None:
@@ -99,10 +110,17 @@ def main() -> None:
         at = ok[ok.rate == rate]
         one = base.replace(operation__mass_flow_rate=rate, operation__fiber_loading=1.0,
                            operation__injection_time=volume_time / rate)
-        hazards.append(half_chance_loading(int(at.bridged.sum()), float(at.fibers_before_bridging.sum()),
-                                           one.fiber_injection_rate * one.operation.injection_time))
-    least["plugs_per_1000_fibers"] = [1000 * h[0] for h in hazards]
-    least["least_loading_hazard"] = [h[1] for h in hazards]
+        plugs, exposure = int(at.bridged.sum()), float(at.fibers_before_bridging.sum())
+        per_loading = one.fiber_injection_rate * one.operation.injection_time  # fibers pumped per g/L
+        low, high = hazard_interval(plugs, exposure)
+        hazards.append((plugs, exposure, *half_chance_loading(plugs, exposure, per_loading),
+                        math.log(2) / (high * per_loading), math.log(2) / (low * per_loading) if low else math.inf))
+    least["plugs"] = [h[0] for h in hazards]
+    least["fibers_exposed"] = [h[1] for h in hazards]
+    least["plugs_per_1000_fibers"] = [1000 * h[2] for h in hazards]
+    least["least_loading_hazard"] = [h[3] for h in hazards]
+    least["least_loading_hazard_95_low"] = [h[4] for h in hazards]
+    least["least_loading_hazard_95_high"] = [h[5] for h in hazards]
     least.to_csv(out / "least_loading.csv", index=False)
     print(cells.pivot(index="loading", columns="rate", values="fraction").to_string())
     print(least.to_string(index=False))
@@ -122,20 +140,30 @@ def _plot(cells, least, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 4.5))
+    fig, ax = plt.subplots(figsize=(7.5, 5))
     points = ax.scatter(cells.rate, cells.loading, c=cells.fraction, cmap="RdYlGn", vmin=0, vmax=1, s=120,
-                        edgecolors="k")
+                        edgecolors="k", zorder=3)
     fig.colorbar(points, ax=ax, label="fraction of seeds that bridge")
-    finite = least.dropna()
-    ax.plot(finite.rate, finite.least_loading, "k-", label="least loading that bridges (model, >= 2 of 3 seeds)")
+    finite = least.dropna(subset=["least_loading"])
+    ax.plot(finite.rate, finite.least_loading, "ks-", mfc="none", ms=14, label="least loading, >= half the seeds")
+    shift = 0.03 * (cells.rate.max() - cells.rate.min() or 1)
     hazard = least.dropna(subset=["least_loading_hazard"])
-    ax.plot(hazard.rate, hazard.least_loading_hazard, "k:", label="even chance from the per-fiber hazard")
-    ax.axhline(EXPERIMENT_LEAST_LOADING, color="k", ls="--", lw=1, label="experiment, 1 kg/s (15 g/L)")
-    ax.plot([1.0], [PAPER_SIMULATION_LEAST_LOADING], "bs", label="paper's simulation (17 g/L)")
+    ax.errorbar(hazard.rate + shift, hazard.least_loading_hazard,
+                yerr=[hazard.least_loading_hazard - hazard.least_loading_hazard_95_low,
+                      hazard.least_loading_hazard_95_high - hazard.least_loading_hazard],
+                fmt="ko", capsize=4, label="even chance from the per-fiber hazard (95 %)")
+    top = cells.loading.max() * 1.1
+    for row in least[least.plugs == 0].itertuples():  # nothing bridged: only a lower bound
+        ax.annotate(f"none bridged:\n> {row.least_loading_hazard_95_low:.0f} g/L (95 %)",
+                    (row.rate + shift, top), xytext=(row.rate + shift, top * 0.8), ha="center", fontsize=8,
+                    arrowprops={"arrowstyle": "->"})
+    ax.axhline(EXPERIMENT_LEAST_LOADING, color="k", ls="--", lw=1, label="experiment at 1 kg/s (15 g/L)")
+    ax.plot([1.0 - shift], [PAPER_SIMULATION_LEAST_LOADING], "bD", label="paper's simulation (17 g/L)")
+    ax.set_ylim(0, top * 1.05)
     ax.set_xlabel("mass flow rate, kg/s")
     ax.set_ylabel("fiber loading, g/L")
     ax.set_title("Bridging against flow rate (paper Fig. 14)")
-    ax.legend(fontsize=8, loc="upper left")
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

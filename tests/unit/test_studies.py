@@ -56,3 +56,9 @@ def test_half_chance_loading_inverts_the_constant_hazard_model():
     assert hazard == 2 / 400
     assert 1 - math.exp(-hazard * 26.6 * loading) == pytest.approx(0.5)
     assert math.isnan(fig14.half_chance_loading(0, 500.0, 26.6)[1])
+
+
+def test_hazard_interval_is_the_exact_poisson_interval():
+    low, high = fig14.hazard_interval(8, 4000.0)
+    assert low * 4000 == pytest.approx(3.454, abs=1e-3) and high * 4000 == pytest.approx(15.763, abs=1e-3)
+    assert fig14.hazard_interval(0, 100.0)[0] == 0.0
