@@ -7,9 +7,9 @@ Usage::
 From a base scene, each factor is moved down and up by the given ratios
 (fiber loading, Young's modulus, cohesion, mass flow rate, viscosity) and each
 scene runs with several seeds; the bridging tendency of a level is the
-fraction of its seeds whose outcome is temporary or permanent; a tie is broken by
-the plugs per 1000 injected fibers (bridged runs over the fibers injected until
-each run bridged or ended). The flow
+fraction of its seeds whose outcome is temporary or permanent, and the plugs
+per 1000 injected fibers; a trend counts as shown only when an exact test of
+low against high is significant (:func:`trend_table`). The flow
 rate moves at a fixed pumped volume (the injection time scales as 1/rate), so
 that every rate level receives the same fibers; the other factors keep the
 injection time. The paper
@@ -37,32 +37,57 @@ FACTORS = {
 }
 
 
+SIGNIFICANCE = 0.05  # two-sided test level for a trend to count as shown
+
+
 def trend_table(runs):
-    """One row per factor from one row per run (columns factor, level, outcome, fibers_before_bridging):
-    fraction of seeds that bridge and plugs per 1000 fibers at low / base / high, and the sign check."""
+    """One row per factor from one row per run (columns factor, level, outcome, fibers_before_bridging).
+
+    Per level: the fraction of seeds that bridge and the plugs per 1000 injected fibers. The test of
+    low against high: for the loading (more fibers per run by design) Fisher's exact test on the runs
+    that bridged; for the other factors, which pump the same fibers, the exact conditional test of two
+    Poisson rates (plugs given the fibers exposed), which also uses the time to bridge. ``verdict``:
+    "agrees" or "opposes" the paper's sign at p < SIGNIFICANCE, else "not resolved".
+    """
     import pandas as pd
+    from scipy.stats import binomtest, fisher_exact
 
     ok = runs[runs.outcome != "failed"]
     bridged = ok.assign(bridged=ok.outcome.isin(["temporary", "permanent"]))
     groups = bridged.groupby(["factor", "level"])
-    fraction = groups.bridged.mean()
-    # plugs per 1000 injected fibers: bridged runs over the fibers that had entered until each run
-    # bridged or ended (maximum-likelihood rate of a constant per-fiber chance; uses the time to bridge)
-    hazard = 1000 * groups.bridged.sum() / groups.fibers_before_bridging.sum()
+    plugs, runs_n, exposure = groups.bridged.sum(), groups.bridged.size(), groups.fibers_before_bridging.sum()
     trends = []
     for factor, (_, low, high, sign) in FACTORS.items():
-        def level(series, name):
-            no_low = factor == "cohesion" and name == "low"  # off is the base
-            key = ("base", "base") if name == "base" or no_low else (factor, name)
-            return float(series.get(key, float("nan")))  # NaN: every run of the level failed
+        if (factor, "high") not in runs_n.index:
+            continue  # not swept
 
-        lo, base_value, hi = level(fraction, "low"), level(fraction, "base"), level(fraction, "high")
-        h_lo, h_base, h_hi = level(hazard, "low"), level(hazard, "base"), level(hazard, "high")
-        slope = hi - lo if hi != lo else h_hi - h_lo  # the fraction decides; the hazard breaks a tie
-        trends.append({"factor": factor, "low": lo, "base": base_value, "high": hi,
-                       "plugs_per_1000_fibers_low": h_lo, "plugs_per_1000_fibers_base": h_base,
-                       "plugs_per_1000_fibers_high": h_hi, "paper_sign": sign,
-                       "agrees": bool(slope * sign > 0), "flat": bool(slope == 0)})
+        def key(name):
+            no_low = factor == "cohesion" and name == "low"  # off is the base
+            return ("base", "base") if name == "base" or no_low else (factor, name)
+
+        row = {"factor": factor, "paper_sign": sign}
+        for name in ("low", "base", "high"):
+            k = key(name)
+            n = int(runs_n.get(k, 0))  # 0: every run of the level failed
+            row[name] = plugs[k] / n if n else float("nan")
+            row[f"runs_{name}"] = n
+            row[f"plugs_per_1000_fibers_{name}"] = 1000 * plugs[k] / exposure[k] if n else float("nan")
+        lo, hi = key("low"), key("high")
+        if not (row["runs_low"] and row["runs_high"]):
+            slope, p_value = float("nan"), float("nan")
+        elif factor == "fiber loading":
+            slope = row["high"] - row["low"]
+            table = [[plugs[hi], runs_n[hi] - plugs[hi]], [plugs[lo], runs_n[lo] - plugs[lo]]]
+            p_value = fisher_exact(table).pvalue
+        else:
+            slope = row["plugs_per_1000_fibers_high"] - row["plugs_per_1000_fibers_low"]
+            total = int(plugs[lo] + plugs[hi])
+            share = exposure[hi] / (exposure[lo] + exposure[hi])
+            p_value = binomtest(int(plugs[hi]), total, share).pvalue if total else 1.0
+        row["p_value"] = p_value
+        row["verdict"] = ("not resolved" if not p_value < SIGNIFICANCE
+                          else "agrees" if slope * sign > 0 else "opposes")
+        trends.append(row)
     return pd.DataFrame(trends)
 
 
@@ -72,6 +97,8 @@ def main() -> None:
     parser.add_argument("--out", default="out/table3")
     parser.add_argument("--seeds", type=int, default=4)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--factors", nargs="+", choices=list(FACTORS), default=list(FACTORS),
+                        help="factors to move (default: all five)")
     parser.add_argument("--cohesion", type=float, default=20.0, help="J/m², work of adhesion of the sticky level")
     parser.add_argument("--runs", help="folder of run folders, named by scene (default OUT/runs); studies that "
                         "share it share the runs they have in common")
@@ -86,7 +113,8 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     runs_dir = Path(args.runs) if args.runs else out / "runs"
     levels = [("base", "base", None, None)]
-    for factor, (field, low, high, _) in FACTORS.items():
+    for factor in args.factors:
+        field, low, high, _ = FACTORS[factor]
         part, name = field.split("__")
         current = getattr(getattr(base, part), name)
         if factor == "cohesion":
@@ -134,7 +162,8 @@ def _plot(table, path):
     ax.bar([i - 0.2 for i in x], table["low"], width=0.2, label="low")
     ax.bar(list(x), table["base"], width=0.2, label="base")
     ax.bar([i + 0.2 for i in x], table["high"], width=0.2, label="high")
-    ax.set_xticks(list(x), [f"{f}\n(paper: {'+' if s > 0 else '-'})" for f, s in zip(table.factor, table.paper_sign)])
+    ax.set_xticks(list(x), [f"{f}\n(paper: {'+' if s > 0 else '-'})\n{v}, p = {p:.2g}"
+                            for f, s, v, p in zip(table.factor, table.paper_sign, table.verdict, table.p_value)])
     ax.set_ylabel("fraction of seeds that bridge")
     ax.legend()
     fig.tight_layout()

@@ -27,21 +27,25 @@ def _runs(levels):
                          for (f, lv), runs in levels.items() for o, n in runs])
 
 
-def test_trend_signs_from_fractions_with_the_hazard_breaking_ties():
-    none, perm = ("none", 400), ("permanent", 100)
-    runs = _runs({("base", "base"): [none, perm], ("fiber loading", "low"): [none, none],
-                  ("fiber loading", "high"): [perm, perm],  # rises: the paper's sign
-                  ("flow rate", "low"): [none, none], ("flow rate", "high"): [perm, perm],  # rises: wrong sign
-                  ("viscosity", "low"): [perm, none], ("viscosity", "high"): [("permanent", 300), none],
-                  ("fiber stiffness", "low"): [("failed", None)], ("fiber stiffness", "high"): [perm],
+def test_trend_verdicts_need_a_significant_exact_test():
+    none, perm = ("none", 400), ("permanent", 20)
+    runs = _runs({("base", "base"): [none, perm],
+                  # stiffness: 6 plugs in 120 fibers against none in 2400: a clear rise, agrees
+                  ("fiber stiffness", "low"): [none] * 6, ("fiber stiffness", "high"): [perm] * 6,
+                  # rate: the same numbers the wrong way round: opposes
+                  ("flow rate", "low"): [none] * 6, ("flow rate", "high"): [perm] * 6,
+                  # loading (Fisher on runs): 0/3 against 3/3 cannot be significant (p = 0.1)
+                  ("fiber loading", "low"): [none] * 3, ("fiber loading", "high"): [perm] * 3,
+                  ("viscosity", "low"): [("failed", None)], ("viscosity", "high"): [perm],
                   ("cohesion", "high"): [perm, perm]})
     table = table3.trend_table(runs).set_index("factor")
-    assert table.loc["fiber loading", "agrees"] and table.loc["fiber loading", "low"] == 0.0
-    assert not table.loc["flow rate", "agrees"]
-    # viscosity: 1/2 at both levels; plugs per 1000 fibers 1000/500 = 2 low, 1000/700 high: falls, agrees
-    assert table.loc["viscosity", "plugs_per_1000_fibers_low"] == 2.0 and table.loc["viscosity", "agrees"]
-    assert math.isnan(table.loc["fiber stiffness", "low"]) and not table.loc["fiber stiffness", "agrees"]
-    assert table.loc["cohesion", "low"] == 0.5 and table.loc["cohesion", "agrees"]  # off is the base level
+    assert table.loc["fiber stiffness", "verdict"] == "agrees" and table.loc["fiber stiffness", "p_value"] < 1e-6
+    assert table.loc["fiber stiffness", "plugs_per_1000_fibers_high"] == 50.0
+    assert table.loc["flow rate", "verdict"] == "opposes"
+    assert table.loc["fiber loading", "verdict"] == "not resolved"
+    assert table.loc["fiber loading", "p_value"] == pytest.approx(0.1)
+    assert table.loc["viscosity", "runs_low"] == 0 and table.loc["viscosity", "verdict"] == "not resolved"
+    assert table.loc["cohesion", "low"] == 0.5  # off is the base level
 
 
 def test_least_loading_is_where_every_higher_loading_bridges():
