@@ -157,7 +157,7 @@ def _plot(table, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(8, 4))
+    fig, ax = plt.subplots(figsize=(10.5, 4.5))
     x = range(len(table))
     ax.bar([i - 0.2 for i in x], table["low"], width=0.2, label="low")
     ax.bar(list(x), table["base"], width=0.2, label="base")
