@@ -120,6 +120,25 @@ def run_all(jobs: Iterable[tuple[str | Path, "Scene"]], workers: int = 2, retry_
     return pd.DataFrame([rows[folder] for folder, _ in jobs])
 
 
+def add_study_arguments(parser, out: str, seeds: int = 3) -> None:
+    """The options every study script shares: --base, --out, --seeds, --workers, --runs."""
+    parser.add_argument("--base", required=True, help="base scene TOML")
+    parser.add_argument("--out", default=out, help=f"output folder (default {out})")
+    parser.add_argument("--seeds", type=int, default=seeds, help=f"seeds per scene (default {seeds})")
+    parser.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
+    parser.add_argument("--runs", help="folder of run folders, named by scene (default OUT/runs); studies that "
+                        "share it share the runs they have in common")
+
+
+def open_study(args) -> tuple["Scene", Path, Path]:
+    """Base scene, output folder (created) and run-folder root from the shared study options."""
+    from .scene import Scene
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    return Scene.from_toml(args.base), out, Path(args.runs) if args.runs else out / "runs"
+
+
 def _write_atomic(path: Path, text: str) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
     with os.fdopen(fd, "w") as handle:

@@ -26,7 +26,6 @@ import argparse
 import json
 import math
 import sys
-from pathlib import Path
 
 EXPERIMENT_LEAST_LOADING = 15.0  # g/L at 1 kg/s (paper, Fig. 14, dashed line)
 PAPER_SIMULATION_LEAST_LOADING = 17.0  # g/L at 1 kg/s (paper, Table 4)
@@ -68,25 +67,18 @@ def hazard_interval(plugs: int, exposure: float, level: float = 0.95) -> tuple[f
 
 
 def main() -> None:
+    from fiberdesign.batch import add_study_arguments, open_study, run_all, scene_key
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--base", required=True, help="base scene TOML (Table 4 conditions)")
-    parser.add_argument("--out", default="out/fig14")
+    add_study_arguments(parser, "out/fig14", seeds=3)
     parser.add_argument("--loadings", type=float, nargs="+", default=[5, 10, 15, 20, 30], help="g/L")
     parser.add_argument("--rates", type=float, nargs="+", default=[0.5, 1.0, 2.0], help="kg/s")
-    parser.add_argument("--seeds", type=int, default=3)
-    parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--runs", help="folder of run folders, named by scene (default OUT/runs); studies that "
-                        "share it share the runs they have in common")
     args = parser.parse_args()
     import pandas as pd
 
-    from fiberdesign import Scene, __version__
-    from fiberdesign.batch import run_all, scene_key
+    from fiberdesign import __version__
 
-    base = Scene.from_toml(args.base)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    runs_dir = Path(args.runs) if args.runs else out / "runs"
+    base, out, runs_dir = open_study(args)
     jobs, labels = [], []
     volume_time = base.operation.injection_time * base.operation.mass_flow_rate  # kg pumped
     for rate in args.rates:

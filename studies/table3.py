@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 
 # factor: (scene field, low multiplier, high multiplier, paper's sign of d(bridging)/d(factor))
 FACTORS = {
@@ -92,26 +91,17 @@ def trend_table(runs):
 
 
 def main() -> None:
+    from fiberdesign.batch import add_study_arguments, open_study, run_all, scene_key
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--base", required=True, help="base scene TOML")
-    parser.add_argument("--out", default="out/table3")
-    parser.add_argument("--seeds", type=int, default=4)
-    parser.add_argument("--workers", type=int, default=2)
+    add_study_arguments(parser, "out/table3", seeds=4)
     parser.add_argument("--factors", nargs="+", choices=list(FACTORS), default=list(FACTORS),
                         help="factors to move (default: all five)")
     parser.add_argument("--cohesion", type=float, default=20.0, help="J/m², work of adhesion of the sticky level")
-    parser.add_argument("--runs", help="folder of run folders, named by scene (default OUT/runs); studies that "
-                        "share it share the runs they have in common")
     args = parser.parse_args()
     import pandas as pd
 
-    from fiberdesign import Scene
-    from fiberdesign.batch import run_all, scene_key
-
-    base = Scene.from_toml(args.base)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    runs_dir = Path(args.runs) if args.runs else out / "runs"
+    base, out, runs_dir = open_study(args)
     levels = [("base", "base", None, None)]
     for factor in args.factors:
         field, low, high, _ = FACTORS[factor]
