@@ -52,9 +52,10 @@ def trend_table(runs):
     from scipy.stats import binomtest, fisher_exact
 
     ok = runs[runs.outcome != "failed"]
-    bridged = ok.assign(bridged=ok.outcome.isin(["temporary", "permanent"]))
+    bridged = ok.assign(bridged=ok.outcome.isin(["temporary", "permanent"]), permanent=ok.outcome == "permanent")
     groups = bridged.groupby(["factor", "level"])
     plugs, runs_n, exposure = groups.bridged.sum(), groups.bridged.size(), groups.fibers_before_bridging.sum()
+    permanent = groups.permanent.sum()
     trends = []
     for factor, (_, low, high, sign) in FACTORS.items():
         if (factor, "high") not in runs_n.index:
@@ -70,6 +71,7 @@ def trend_table(runs):
             n = int(runs_n.get(k, 0))  # 0: every run of the level failed
             row[name] = plugs[k] / n if n else float("nan")
             row[f"runs_{name}"] = n
+            row[f"permanent_{name}"] = permanent[k] / n if n else float("nan")
             row[f"plugs_per_1000_fibers_{name}"] = 1000 * plugs[k] / exposure[k] if n else float("nan")
         lo, hi = key("low"), key("high")
         if not (row["runs_low"] and row["runs_high"]):
