@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import warnings
 from pathlib import Path
 
 # name: numerics overrides (the default is the scene's own numerics)
@@ -41,7 +42,9 @@ def scenes(base, count: int, injection_time: float):
     import numpy as np
     from scipy.stats import qmc
 
-    unit = qmc.Sobol(d=4, scramble=True, seed=20261213).random(count)
+    with warnings.catch_warnings():  # 20 is not a power of 2: the balance warning is expected
+        warnings.simplefilter("ignore", UserWarning)
+        unit = qmc.Sobol(d=4, scramble=True, seed=20261213).random(count)
     loading = 5 + 25 * unit[:, 0]
     rate = np.exp(np.log(0.5) + unit[:, 1] * np.log(4))
     stiffness = base.fiber.youngs_modulus * np.exp(np.log(0.5) + unit[:, 2] * np.log(4))
