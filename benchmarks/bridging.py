@@ -52,8 +52,9 @@ def main() -> None:
                "timestep_controlling_limit": m["timestep_controlling_limit"],
                "atom_steps_per_s": m["atom_steps_per_s"], "steps": round(m["simulated_time_s"] / m["timestep_s"])}
     name = args.scene or "Table 4 scene"
-    print(f"{name}, E = {scene.fiber.youngs_modulus / 1e6:g} MPa, one-way, {args.np} rank(s): {m['fibers_injected']} fibers injected over "
-          f"{args.injection_time:g} s, {m['fibers_passed']} passed, outcome {result.outcome}")
+    print(f"{name}, E = {scene.fiber.youngs_modulus / 1e6:g} MPa, one-way, {args.np} rank(s): "
+          f"{m['fibers_injected']} fibers injected over {args.injection_time:g} s, {m['fibers_passed']} passed, "
+          f"outcome {result.outcome}")
     print(f"  simulated {m['simulated_time_s']:.3f} s in {wall:.1f} s wall ({m['wall_time_s']:.1f} s in the run; "
           f"paper: ~2 h; target <= 10 min)")
     print(f"  {figures['steps']} steps of {m['timestep_s']:.3g} s (set by {m['timestep_controlling_limit']}), "

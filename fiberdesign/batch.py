@@ -14,9 +14,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import sys
-import tempfile
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import TYPE_CHECKING, Iterable
@@ -53,8 +51,8 @@ def summary_row(folder: Path) -> dict | None:
         if result.time_to_bridge is None or series.empty:
             before = meta["fibers_injected"]
         else:  # fibers that had entered when the plug formed
-            before = int(series.fibers_injected[series.time <= result.time_to_bridge + 1e-12].max()
-                         if (series.time <= result.time_to_bridge + 1e-12).any() else 0)
+            entered = series.fibers_injected[series.time <= result.time_to_bridge + 1e-12]
+            before = int(entered.max()) if len(entered) else 0
         return {"folder": str(folder), "seed": result.scene.seed, "outcome": result.outcome,
                 "time_to_bridge_s": result.time_to_bridge, "fibers_in_plug": result.fibers_in_plug,
                 "wall_time_s": meta["wall_time_s"], "simulated_time_s": meta["simulated_time_s"],
@@ -65,18 +63,15 @@ def summary_row(folder: Path) -> dict | None:
     return None
 
 
-def run_one(folder: str, scene_dict: dict, retry_failed: bool = False) -> dict:
-    """Run one scene into ``folder`` unless it is done; never raises for a failed run."""
+def run_one(folder: str, scene_dict: dict) -> dict:
+    """Run one scene into ``folder`` (run_all skips finished ones); never raises for a failed run."""
     import warnings
 
     warnings.simplefilter("ignore")
-    from .run import simulate
+    from .run import _write_atomic, simulate
     from .scene import Scene
 
     folder_path = Path(folder)
-    done = summary_row(folder_path)
-    if done is not None and not (retry_failed and done["outcome"] == "failed"):
-        return done
     scene = Scene.from_dict(scene_dict)
     try:
         simulate(scene, folder_path, plot=False)
@@ -110,7 +105,7 @@ def run_all(jobs: Iterable[tuple[str | Path, "Scene"]], workers: int = 2, retry_
                disable=not todo)
     if todo:
         with ProcessPoolExecutor(max_workers=max(1, workers)) as pool:
-            futures = {pool.submit(run_one, folder, scene, retry_failed): folder for folder, scene in todo}
+            futures = {pool.submit(run_one, folder, scene): folder for folder, scene in todo}
             for future in as_completed(futures):
                 row = future.result()
                 rows[futures[future]] = row
@@ -137,10 +132,3 @@ def open_study(args) -> tuple["Scene", Path, Path]:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     return Scene.from_toml(args.base), out, Path(args.runs) if args.runs else out / "runs"
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    with os.fdopen(fd, "w") as handle:
-        handle.write(text)
-    os.replace(tmp, path)

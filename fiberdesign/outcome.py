@@ -24,6 +24,9 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 
+BRIDGED = ("temporary", "permanent")  # outcomes in which the run bridged
+
+
 @dataclass(frozen=True)
 class OutcomeCriteria:
     hold_speed_fraction: float = 0.05  # of the mean fluid speed in the pipe

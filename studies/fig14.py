@@ -77,6 +77,7 @@ def main() -> None:
     import pandas as pd
 
     from fiberdesign import __version__
+    from fiberdesign.outcome import BRIDGED
 
     base, out, runs_dir = open_study(args)
     jobs, labels = [], []
@@ -91,28 +92,26 @@ def main() -> None:
     done = run_all(jobs, workers=args.workers, label="Fig. 14 grid")
     runs = pd.DataFrame([{**label, **row} for label, row in zip(labels, done.to_dict("records"))])
     runs.to_csv(out / "runs.csv", index=False)
-    ok = runs[runs.outcome != "failed"].assign(bridged=lambda r: r.outcome.isin(["temporary", "permanent"]))
+    ok = runs[runs.outcome != "failed"].assign(bridged=lambda r: r.outcome.isin(BRIDGED))
     cells = (ok.groupby(["rate", "loading"]).agg(fraction=("bridged", "mean"), runs=("bridged", "size"))
              .reset_index())
     cells["bridges"] = cells.fraction >= 0.5
     cells.to_csv(out / "cells.csv", index=False)
-    least = pd.DataFrame({"rate": args.rates, "least_loading": [least_loading(cells, r) for r in args.rates]})
-    hazards = []
+    rows = []
     for rate in args.rates:
         at = ok[ok.rate == rate]
         one = base.replace(operation__mass_flow_rate=rate, operation__fiber_loading=1.0,
                            operation__injection_time=volume_time / rate)
-        plugs, exposure = int(at.bridged.sum()), float(at.fibers_before_bridging.sum())
         per_loading = one.fiber_injection_rate * one.operation.injection_time  # fibers pumped per g/L
+        plugs, exposure = int(at.bridged.sum()), float(at.fibers_before_bridging.sum())
+        hazard, even_chance = half_chance_loading(plugs, exposure, per_loading)
         low, high = hazard_interval(plugs, exposure)
-        hazards.append((plugs, exposure, *half_chance_loading(plugs, exposure, per_loading),
-                        math.log(2) / (high * per_loading), math.log(2) / (low * per_loading) if low else math.inf))
-    least["plugs"] = [h[0] for h in hazards]
-    least["fibers_exposed"] = [h[1] for h in hazards]
-    least["plugs_per_1000_fibers"] = [1000 * h[2] for h in hazards]
-    least["least_loading_hazard"] = [h[3] for h in hazards]
-    least["least_loading_hazard_95_low"] = [h[4] for h in hazards]
-    least["least_loading_hazard_95_high"] = [h[5] for h in hazards]
+        rows.append({"rate": rate, "least_loading": least_loading(cells, rate), "plugs": plugs,
+                     "fibers_exposed": exposure, "plugs_per_1000_fibers": 1000 * hazard,
+                     "least_loading_hazard": even_chance,
+                     "least_loading_hazard_95_low": math.log(2) / (high * per_loading),
+                     "least_loading_hazard_95_high": math.log(2) / (low * per_loading) if low else math.inf})
+    least = pd.DataFrame(rows)
     least.to_csv(out / "least_loading.csv", index=False)
     print(cells.pivot(index="loading", columns="rate", values="fraction").to_string())
     print(least.to_string(index=False))

@@ -51,8 +51,10 @@ def trend_table(runs):
     import pandas as pd
     from scipy.stats import binomtest, fisher_exact
 
+    from fiberdesign.outcome import BRIDGED
+
     ok = runs[runs.outcome != "failed"]
-    bridged = ok.assign(bridged=ok.outcome.isin(["temporary", "permanent"]), permanent=ok.outcome == "permanent")
+    bridged = ok.assign(bridged=ok.outcome.isin(BRIDGED), permanent=ok.outcome == "permanent")
     groups = bridged.groupby(["factor", "level"])
     plugs, runs_n, exposure = groups.bridged.sum(), groups.bridged.size(), groups.fibers_before_bridging.sum()
     permanent = groups.permanent.sum()
