@@ -102,14 +102,18 @@ def main() -> None:
     table.to_csv(out / "settings.csv", index=False)
     print(table.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
     good = table[(table.outcome_agreement >= AGREEMENT_TARGET) & (table.failed == 0)]
-    cheapest = good.sort_values("mean_wall_time_s").iloc[0]
-    print(f"cheapest setting with outcome agreement >= {AGREEMENT_TARGET:.0%}: {cheapest.setting!r}, "
-          f"{cheapest.mean_wall_time_s:.1f} s per run ({cheapest.cost_ratio:.2f} x default), "
-          f"agreement {cheapest.outcome_agreement:.0%}")
+    if good.empty:  # the default itself failed somewhere: no setting can be judged against it
+        cheapest = None
+        print(f"no setting reaches outcome agreement >= {AGREEMENT_TARGET:.0%} without failures")
+    else:
+        cheapest = good.sort_values("mean_wall_time_s").iloc[0]
+        print(f"cheapest setting with outcome agreement >= {AGREEMENT_TARGET:.0%}: {cheapest.setting!r}, "
+              f"{cheapest.mean_wall_time_s:.1f} s per run ({cheapest.cost_ratio:.2f} x default), "
+              f"agreement {cheapest.outcome_agreement:.0%}")
     (out / "summary.json").write_text(json.dumps({
         "command": " ".join(["python", *sys.argv]), "fiberdesign_version": __version__, "base": base.to_dict(),
         "settings": {k: SETTINGS[k] for k in args.settings}, "table": table.to_dict("records"),
-        "cheapest": cheapest.setting}, indent=2, default=float))
+        "cheapest": None if cheapest is None else cheapest.setting}, indent=2, default=float))
 
 
 if __name__ == "__main__":

@@ -48,16 +48,20 @@ def summary_row(folder: Path) -> dict | None:
         result = RunResult.load(folder)
         meta = result.metadata
         series = result.series
-        if result.time_to_bridge is None or series.empty:
-            before = meta["fibers_injected"]
-        else:  # fibers that had entered when the plug formed
-            entered = series.fibers_injected[series.time <= result.time_to_bridge + 1e-12]
-            before = int(entered.max()) if len(entered) else 0
+        def entered_by(time):  # fibers that had entered at ``time`` (all of them for None)
+            if time is None or series.empty:
+                return meta["fibers_injected"]
+            entered = series.fibers_injected[series.time <= time + 1e-12]
+            return int(entered.max()) if len(entered) else 0
+
+        starts = [t for kind, t in meta.get("events", []) if kind == "bridged"]
+        holding = starts[-1] if result.outcome == "permanent" and starts else None  # start of the plug that held
         return {"folder": str(folder), "seed": result.scene.seed, "outcome": result.outcome,
                 "time_to_bridge_s": result.time_to_bridge, "fibers_in_plug": result.fibers_in_plug,
                 "wall_time_s": meta["wall_time_s"], "simulated_time_s": meta["simulated_time_s"],
                 "fibers_injected": meta["fibers_injected"],
-                "fibers_before_bridging": before, "reason": ""}
+                "fibers_before_bridging": entered_by(result.time_to_bridge),
+                "fibers_before_permanent": entered_by(holding), "reason": ""}
     if (folder / FAILED).exists():
         return json.loads((folder / FAILED).read_text())
     return None
@@ -116,10 +120,12 @@ def run_all(jobs: Iterable[tuple[str | Path, "Scene"]], workers: int = 2, retry_
 
 
 def add_study_arguments(parser, out: str, seeds: int = 3) -> None:
-    """The options every study script shares: --base, --out, --seeds, --workers, --runs."""
+    """The options every study script shares: --base, --out, --seeds, --first-seed, --workers, --runs."""
     parser.add_argument("--base", required=True, help="base scene TOML")
     parser.add_argument("--out", default=out, help=f"output folder (default {out})")
     parser.add_argument("--seeds", type=int, default=seeds, help=f"seeds per scene (default {seeds})")
+    parser.add_argument("--first-seed", type=int, default=1,
+                        help="seeds run from this one on (default 1); fresh seeds give an independent repeat")
     parser.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
     parser.add_argument("--runs", help="folder of run folders, named by scene (default OUT/runs); studies that "
                         "share it share the runs they have in common")

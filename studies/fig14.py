@@ -6,11 +6,12 @@ Usage::
         [--loadings 5 10 15 20 30] [--rates 0.5 1 2] [--seeds 3] [--workers 2]
 
 Every (rate, loading) cell runs with several seeds; a cell bridges when at
-least half of its seeds end ``temporary`` or ``permanent``. The least loading
+least half of its seeds end with a ``permanent`` plug (the plug that holds and
+diverts; plugs that clear do not count, as in :mod:`table3`). The least loading
 that bridges at a rate is the lowest loading of that rate from which every
 higher loading bridges too. A second estimate pools all runs of a rate: the
-per-fiber bridging hazard (plugs over fibers injected until each run bridged
-or ended) and the loading at which the pumped fibers have an even chance to
+per-fiber bridging hazard (permanent plugs over fibers injected until each
+run's plug formed or the run ended) and the loading at which the pumped fibers have an even chance to
 bridge (:func:`half_chance_loading`), with its 95 % interval from the exact
 Poisson interval of the plug count (:func:`hazard_interval`). The flow rate moves at a fixed pumped volume (the
 injection time scales as 1/rate, so every rate sees the same fibers for a
@@ -47,7 +48,7 @@ def half_chance_loading(plugs: int, exposure: float, fibers_per_loading: float) 
 
     With a constant chance per injected fiber, P(bridge) = 1 - exp(-lambda n), n the fibers pumped;
     lambda = plugs / exposure (maximum likelihood over runs censored at bridging; exposure = fibers
-    injected until each run bridged or ended), and n = fibers_per_loading x loading, so P = 1/2 at
+    injected until each run's plug formed or the run ended), and n = fibers_per_loading x loading, so P = 1/2 at
     loading = ln 2 / (lambda x fibers_per_loading). NaN when no run bridged.
     """
     if plugs == 0 or exposure <= 0:
@@ -77,14 +78,13 @@ def main() -> None:
     import pandas as pd
 
     from fiberdesign import __version__
-    from fiberdesign.outcome import BRIDGED
 
     base, out, runs_dir = open_study(args)
     jobs, labels = [], []
     volume_time = base.operation.injection_time * base.operation.mass_flow_rate  # kg pumped
     for rate in args.rates:
         for loading in args.loadings:
-            for seed in range(1, args.seeds + 1):
+            for seed in range(args.first_seed, args.first_seed + args.seeds):
                 scene = base.replace(seed=seed, operation__mass_flow_rate=rate, operation__fiber_loading=loading,
                                      operation__injection_time=volume_time / rate)
                 jobs.append((runs_dir / scene_key(scene), scene))
@@ -92,7 +92,7 @@ def main() -> None:
     done = run_all(jobs, workers=args.workers, label="Fig. 14 grid")
     runs = pd.DataFrame([{**label, **row} for label, row in zip(labels, done.to_dict("records"))])
     runs.to_csv(out / "runs.csv", index=False)
-    ok = runs[runs.outcome != "failed"].assign(bridged=lambda r: r.outcome.isin(BRIDGED))
+    ok = runs[runs.outcome != "failed"].assign(bridged=lambda r: r.outcome == "permanent")
     cells = (ok.groupby(["rate", "loading"]).agg(fraction=("bridged", "mean"), runs=("bridged", "size"))
              .reset_index())
     cells["bridges"] = cells.fraction >= 0.5
@@ -103,7 +103,7 @@ def main() -> None:
         one = base.replace(operation__mass_flow_rate=rate, operation__fiber_loading=1.0,
                            operation__injection_time=volume_time / rate)
         per_loading = one.fiber_injection_rate * one.operation.injection_time  # fibers pumped per g/L
-        plugs, exposure = int(at.bridged.sum()), float(at.fibers_before_bridging.sum())
+        plugs, exposure = int(at.bridged.sum()), float(at.fibers_before_permanent.sum())
         hazard, even_chance = half_chance_loading(plugs, exposure, per_loading)
         low, high = hazard_interval(plugs, exposure)
         rows.append({"rate": rate, "least_loading": least_loading(cells, rate), "plugs": plugs,
@@ -121,7 +121,8 @@ def main() -> None:
     _plot(cells, least, out / "fig14.png")
     (out / "study.json").write_text(json.dumps({"command": " ".join(["python", *sys.argv]),
                                                 "fiberdesign_version": __version__, "base": base.to_dict(),
-                                                "seeds": args.seeds, "loadings": args.loadings,
+                                                "seeds": args.seeds, "first_seed": args.first_seed,
+                                                "loadings": args.loadings,
                                                 "rates": args.rates}, indent=2))
 
 
@@ -134,7 +135,7 @@ def _plot(cells, least, path):
     fig, ax = plt.subplots(figsize=(7.5, 5))
     points = ax.scatter(cells.rate, cells.loading, c=cells.fraction, cmap="RdYlGn", vmin=0, vmax=1, s=120,
                         edgecolors="k", zorder=3)
-    fig.colorbar(points, ax=ax, label="fraction of seeds that bridge")
+    fig.colorbar(points, ax=ax, label="fraction of seeds with a permanent plug")
     finite = least.dropna(subset=["least_loading"])
     ax.plot(finite.rate, finite.least_loading, "ks-", mfc="none", ms=14, label="least loading, >= half the seeds")
     shift = 0.03 * (cells.rate.max() - cells.rate.min() or 1)

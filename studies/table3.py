@@ -7,9 +7,9 @@ Usage::
 From a base scene, each factor is moved down and up by the given ratios
 (fiber loading, Young's modulus, cohesion, mass flow rate, viscosity) and each
 scene runs with several seeds; the bridging tendency of a level is the
-fraction of its seeds whose outcome is temporary or permanent, and the plugs
-per 1000 injected fibers; a trend counts as shown only when an exact test of
-low against high is significant (:func:`trend_table`). The flow
+fraction of its seeds that end with a permanent plug; a trend counts as shown
+only when Fisher's exact test of low against high is significant
+(:func:`trend_table`). The flow
 rate moves at a fixed pumped volume (the injection time scales as 1/rate), so
 that every rate level receives the same fibers; the other factors keep the
 injection time. The paper
@@ -42,21 +42,22 @@ SIGNIFICANCE = 0.05  # two-sided test level for a trend to count as shown
 def trend_table(runs):
     """One row per factor from one row per run (columns factor, level, outcome, fibers_before_bridging).
 
-    Per level: the fraction of seeds that bridge and the plugs per 1000 injected fibers. The test of
-    low against high: for the loading (more fibers per run by design) Fisher's exact test on the runs
-    that bridged; for the other factors, which pump the same fibers, the exact conditional test of two
-    Poisson rates (plugs given the fibers exposed), which also uses the time to bridge. ``verdict``:
-    "agrees" or "opposes" the paper's sign at p < SIGNIFICANCE, else "not resolved".
+    The bridging tendency of a level is the fraction of its seeds that end with a permanent plug, the
+    plug that holds while fibers keep arriving and so diverts the acid (the paper's "bridging" in
+    Fig. 14). The test of low against high is Fisher's exact test (two-sided) on those runs, one rule
+    for every factor. ``verdict``: "agrees" or "opposes" the paper's sign at p < SIGNIFICANCE, else
+    "not resolved". Also given per level, for information: the fraction with any plug (temporary or
+    permanent) and the plugs per 1000 fibers injected before the first plug.
     """
     import pandas as pd
-    from scipy.stats import binomtest, fisher_exact
+    from scipy.stats import fisher_exact
 
     from fiberdesign.outcome import BRIDGED
 
     ok = runs[runs.outcome != "failed"]
-    bridged = ok.assign(bridged=ok.outcome.isin(BRIDGED), permanent=ok.outcome == "permanent")
-    groups = bridged.groupby(["factor", "level"])
-    plugs, runs_n, exposure = groups.bridged.sum(), groups.bridged.size(), groups.fibers_before_bridging.sum()
+    flagged = ok.assign(plugged=ok.outcome.isin(BRIDGED), permanent=ok.outcome == "permanent")
+    groups = flagged.groupby(["factor", "level"])
+    plugged, runs_n, exposure = groups.plugged.sum(), groups.plugged.size(), groups.fibers_before_bridging.sum()
     permanent = groups.permanent.sum()
     trends = []
     for factor, (_, low, high, sign) in FACTORS.items():
@@ -71,22 +72,17 @@ def trend_table(runs):
         for name in ("low", "base", "high"):
             k = key(name)
             n = int(runs_n.get(k, 0))  # 0: every run of the level failed
-            row[name] = plugs[k] / n if n else float("nan")
+            row[name] = permanent[k] / n if n else float("nan")
             row[f"runs_{name}"] = n
-            row[f"permanent_{name}"] = permanent[k] / n if n else float("nan")
-            row[f"plugs_per_1000_fibers_{name}"] = 1000 * plugs[k] / exposure[k] if n else float("nan")
-        lo, hi = key("low"), key("high")
-        if not (row["runs_low"] and row["runs_high"]):
-            slope, p_value = float("nan"), float("nan")
-        elif factor == "fiber loading":
+            row[f"permanent_runs_{name}"] = int(permanent[k]) if n else 0
+            row[f"any_plug_{name}"] = plugged[k] / n if n else float("nan")
+            row[f"plugs_per_1000_fibers_{name}"] = 1000 * plugged[k] / exposure[k] if n else float("nan")
+        if row["runs_low"] and row["runs_high"]:
+            hi, lo = (row["permanent_runs_high"], row["runs_high"]), (row["permanent_runs_low"], row["runs_low"])
+            p_value = fisher_exact([[hi[0], hi[1] - hi[0]], [lo[0], lo[1] - lo[0]]]).pvalue
             slope = row["high"] - row["low"]
-            table = [[plugs[hi], runs_n[hi] - plugs[hi]], [plugs[lo], runs_n[lo] - plugs[lo]]]
-            p_value = fisher_exact(table).pvalue
         else:
-            slope = row["plugs_per_1000_fibers_high"] - row["plugs_per_1000_fibers_low"]
-            total = int(plugs[lo] + plugs[hi])
-            share = exposure[hi] / (exposure[lo] + exposure[hi])
-            p_value = binomtest(int(plugs[hi]), total, share).pvalue if total else 1.0
+            slope, p_value = float("nan"), float("nan")
         row["p_value"] = p_value
         row["verdict"] = ("not resolved" if not p_value < SIGNIFICANCE
                           else "agrees" if slope * sign > 0 else "opposes")
@@ -121,7 +117,7 @@ def main() -> None:
         if field == "operation__mass_flow_rate":  # same pumped volume, hence the same fibers
             changes["operation__injection_time"] = (base.operation.injection_time
                                                     * base.operation.mass_flow_rate / value)
-        for seed in range(1, args.seeds + 1):
+        for seed in range(args.first_seed, args.first_seed + args.seeds):
             scene = base.replace(seed=seed, **changes)
             jobs.append((runs_dir / scene_key(scene), scene))
             labels.append({"factor": factor, "level": level, "field": field, "value": value})
@@ -141,6 +137,7 @@ def main() -> None:
     (out / "sweep.json").write_text(json.dumps({"command": " ".join(["python", *sys.argv]),
                                                 "fiberdesign_version": __version__,
                                                 "base": base.to_dict(), "seeds": args.seeds,
+                                                "first_seed": args.first_seed,
                                                 "factors": {k: list(v) for k, v in FACTORS.items()},
                                                 "cohesion_high": args.cohesion}, indent=2))
 
@@ -158,7 +155,7 @@ def _plot(table, path):
     ax.bar([i + 0.2 for i in x], table["high"], width=0.2, label="high")
     ax.set_xticks(list(x), [f"{f}\n(paper: {'+' if s > 0 else '-'})\n{v}, p = {p:.2g}"
                             for f, s, v, p in zip(table.factor, table.paper_sign, table.verdict, table.p_value)])
-    ax.set_ylabel("fraction of seeds that bridge")
+    ax.set_ylabel("fraction of seeds with a permanent plug")
     ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=120)

@@ -28,24 +28,27 @@ def _runs(levels):
 
 
 def test_trend_verdicts_need_a_significant_exact_test():
-    none, perm = ("none", 400), ("permanent", 20)
+    none, perm, temp = ("none", 400), ("permanent", 20), ("temporary", 30)
     runs = _runs({("base", "base"): [none, perm],
-                  # stiffness: 6 plugs in 120 fibers against none in 2400: a clear rise, agrees
+                  # stiffness: 0/6 against 6/6 permanent (Fisher p = 0.0022): a clear rise, agrees
                   ("fiber stiffness", "low"): [none] * 6, ("fiber stiffness", "high"): [perm] * 6,
                   # rate: the same numbers the wrong way round: opposes
                   ("flow rate", "low"): [none] * 6, ("flow rate", "high"): [perm] * 6,
-                  # loading (Fisher on runs): 0/3 against 3/3 cannot be significant (p = 0.1)
+                  # loading: 0/3 against 3/3 cannot be significant (p = 0.1)
                   ("fiber loading", "low"): [none] * 3, ("fiber loading", "high"): [perm] * 3,
                   ("viscosity", "low"): [("failed", None)], ("viscosity", "high"): [perm],
-                  ("cohesion", "high"): [perm, perm]})
+                  # plugs that clear are counted apart, not as the tendency
+                  ("cohesion", "high"): [temp, temp]})
     table = table3.trend_table(runs).set_index("factor")
-    assert table.loc["fiber stiffness", "verdict"] == "agrees" and table.loc["fiber stiffness", "p_value"] < 1e-6
+    assert table.loc["fiber stiffness", "verdict"] == "agrees"
+    assert table.loc["fiber stiffness", "p_value"] == pytest.approx(2 / 924)  # 2 of C(12, 6) tables
     assert table.loc["fiber stiffness", "plugs_per_1000_fibers_high"] == 50.0
     assert table.loc["flow rate", "verdict"] == "opposes"
     assert table.loc["fiber loading", "verdict"] == "not resolved"
     assert table.loc["fiber loading", "p_value"] == pytest.approx(0.1)
     assert table.loc["viscosity", "runs_low"] == 0 and table.loc["viscosity", "verdict"] == "not resolved"
     assert table.loc["cohesion", "low"] == 0.5  # off is the base level
+    assert table.loc["cohesion", "high"] == 0.0 and table.loc["cohesion", "any_plug_high"] == 1.0
 
 
 def test_least_loading_is_where_every_higher_loading_bridges():
@@ -66,3 +69,20 @@ def test_hazard_interval_is_the_exact_poisson_interval():
     low, high = fig14.hazard_interval(8, 4000.0)
     assert low * 4000 == pytest.approx(3.454, abs=1e-3) and high * 4000 == pytest.approx(15.763, abs=1e-3)
     assert fig14.hazard_interval(0, 100.0)[0] == 0.0
+
+
+def test_exposure_runs_to_the_plug_that_held(tmp_path):
+    """A run that plugged at 0.2 s, cleared, and plugged for good at 0.5 s: the permanent plug's
+    exposure counts the fibers that had entered by 0.5 s, the first plug's by 0.2 s."""
+    from fiberdesign import Scene
+    from fiberdesign.batch import summary_row
+    from fiberdesign.run import RunResult
+
+    series = pd.DataFrame({"time": [0.1 * i for i in range(7)], "fibers_injected": [10 * i for i in range(7)]})
+    meta = {"wall_time_s": 1.0, "simulated_time_s": 0.6, "fibers_injected": 60,
+            "events": [("bridged", 0.2), ("cleared", 0.3), ("bridged", 0.5)]}
+    RunResult("permanent", 0.2, 12, series, Scene(), meta).save(tmp_path / "run")
+    row = summary_row(tmp_path / "run")
+    assert (row["fibers_before_bridging"], row["fibers_before_permanent"]) == (20, 50)
+    RunResult("temporary", 0.2, 12, series, Scene(), meta).save(tmp_path / "cleared")
+    assert summary_row(tmp_path / "cleared")["fibers_before_permanent"] == 60  # never held: every fiber
