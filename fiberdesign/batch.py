@@ -25,6 +25,11 @@ if TYPE_CHECKING:
 FAILED = "failed.json"
 
 
+# fields added after the first campaigns: left out of a scene's name while they hold their default,
+# so that the runs of older scenes keep their names
+LATER_FIELDS = (("operation", "flocculation_time"),)
+
+
 def scene_key(scene: "Scene") -> str:
     """12 hex digits naming a scene (seed included); floats to 10 significant digits, so that
     0.5 x 20 g/L and 10 g/L name the same run."""
@@ -35,7 +40,13 @@ def scene_key(scene: "Scene") -> str:
             return {k: canonical(v) for k, v in sorted(value.items())}
         return value
 
-    text = json.dumps(canonical(scene.to_dict()), sort_keys=True)
+    from .scene import Scene
+
+    data, defaults = scene.to_dict(), Scene().to_dict()
+    for part, name in LATER_FIELDS:
+        if data[part].get(name) == defaults[part][name]:
+            del data[part][name]
+    text = json.dumps(canonical(data), sort_keys=True)
     return hashlib.sha1(text.encode()).hexdigest()[:12]
 
 

@@ -158,6 +158,10 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
     if max_time is None:
         max_time = op.injection_time + 3 * (g.length - scene.domain_start) / pipe_speed
     rank = int(os.environ.get("PMI_RANK", "0"))  # under mpiexec every rank runs this; rank 0 writes the folder
+    zone = op.injection_mode == "flocculation-zone"
+    if zone and int(os.environ.get("PMI_SIZE", "1")) > 1:
+        raise InputError("Operation.injection_mode", "'dispersed' or 'flocs' on several MPI ranks (the "
+                         "flocculation zone gathers the spheres of one rank)", op.injection_mode)
     final = Path(out) if out is not None else None
     if final is not None:
         workdir = final.parent / f".{final.name}.partial"
@@ -173,6 +177,10 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
     atom_steps = 0
     provider = HydrodynamicForces.for_scene(scene, OutletJet(flow, g.length, g.restriction_diameter / 2),
                                             gravity=op.gravity_vector)
+    if zone:
+        from .flocculation import FlocculationZone
+
+        provider = FlocculationZone.for_scene(scene, provider)
     with Engine(workdir) as engine:
         # fibers are removed by sinks every SINK_EVERY steps: the box reaches past the removal
         # line by what the fastest sphere travels in that time

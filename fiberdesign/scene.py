@@ -36,7 +36,7 @@ RANDOM_PACKING_ROD_CONSTANT = 5.4
 RANDOM_PACKING_SPHERES = 0.64
 
 COUPLING_MODES = ("one-way", "two-way", "auto")
-INJECTION_MODES = ("dispersed", "flocs")
+INJECTION_MODES = ("dispersed", "flocs", "flocculation-zone")
 GRAVITY_MODES = ("horizontal", "upward-flow", "downward-flow", "off")  # pipe placement; g along -z, -x, +x, none
 STANDARD_GRAVITY = 9.80665  # m/s²
 PRESETS = ("custom",)
@@ -234,6 +234,8 @@ class Operation:
     fiber_loading: float = quantity(17.0, "loading", doc="kg/m^3 = g/L of fiber in the fluid")
     injection_time: float = quantity(1.0, "time", doc="s of fiber injection")
     injection_mode: str = "dispersed"
+    flocculation_time: float = quantity(2e-3, "time", doc="s, e-folding time of the flocculation zone's pull "
+                                        "(injection_mode 'flocculation-zone')")
     gravity: str = "horizontal"
 
     def __post_init__(self):
@@ -303,6 +305,11 @@ class Scene:
                              f"{geometry.restriction_diameter:g} m (spheres must fit the throat)", fiber.diameter)
         if self.numerics.upstream_length < fiber.length:
             raise InputError("Numerics.upstream_length", f">= Fiber.length = {fiber.length:g} m (fibers enter there)",
+                             self.numerics.upstream_length)
+        zone = self.operation.injection_mode == "flocculation-zone"
+        if zone and self.numerics.upstream_length < geometry.pipe_diameter:
+            raise InputError("Numerics.upstream_length", f">= Geometry.pipe_diameter = {geometry.pipe_diameter:g} m "
+                             "(the flocculation zone, a sphere inscribed in the pipe, lies in the simulated pipe)",
                              self.numerics.upstream_length)
         if self.numerics.upstream_length > geometry.taper_start:
             raise InputError("Numerics.upstream_length", f"<= the straight pipe's {geometry.taper_start:g} m",

@@ -178,3 +178,22 @@ def test_scene_key_names_equal_scenes_alike_and_different_ones_apart():
         Scene().replace(operation__fiber_loading=10.0))  # 10.000000000000002: same run
     assert scene_key(base) != scene_key(base.replace(seed=base.seed + 1))
     assert scene_key(base) != scene_key(base.replace(fluid__viscosity="61 cP"))
+
+
+def test_fields_added_later_keep_older_scene_names_at_their_default():
+    import hashlib
+    import json
+
+    from fiberdesign.batch import scene_key
+
+    data = Scene().to_dict()
+    del data["operation"]["flocculation_time"]  # a scene written before the field existed
+    text = json.dumps({k: v for k, v in sorted(data.items())}, sort_keys=True)
+    assert scene_key(Scene()) == hashlib.sha1(text.encode()).hexdigest()[:12]
+    assert scene_key(Scene().replace(operation__flocculation_time="3 ms")) != scene_key(Scene())
+
+
+def test_flocculation_zone_must_fit_in_the_simulated_pipe():
+    with pytest.raises(InputError, match="Numerics.upstream_length.*pipe_diameter.*0.02"):
+        Scene().replace(operation__injection_mode="flocculation-zone", numerics__upstream_length="20 mm")
+    Scene().replace(operation__injection_mode="flocculation-zone")  # 30 mm >= 25.4 mm
