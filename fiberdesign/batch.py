@@ -72,10 +72,19 @@ def summary_row(folder: Path) -> dict | None:
                 "wall_time_s": meta["wall_time_s"], "simulated_time_s": meta["simulated_time_s"],
                 "fibers_injected": meta["fibers_injected"],
                 "fibers_before_bridging": entered_by(result.time_to_bridge),
-                "fibers_before_permanent": entered_by(holding), "reason": ""}
+                "fibers_before_permanent": entered_by(holding),
+                "mean_largest_cluster": _mean_before(series, "largest_cluster", result.time_to_bridge), "reason": ""}
     if (folder / FAILED).exists():
         return json.loads((folder / FAILED).read_text())
     return None
+
+
+def _mean_before(series, column: str, time) -> float:
+    """Mean of ``column`` over the observations before ``time`` (all of them for None); NaN if none."""
+    if series.empty or column not in series:
+        return float("nan")
+    before = series[column] if time is None else series[column][series.time < time]
+    return float(before.mean()) if len(before) else float("nan")
 
 
 def run_one(folder: str, scene_dict: dict) -> dict:

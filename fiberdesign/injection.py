@@ -13,7 +13,9 @@ flocs: the fibers whose centres lie in a sphere of the paper's floc diameter
 D_floc = L/2 (1 + N/c) (eq. 8, Switzer 2002), randomly oriented and packed
 until no further fiber fits (``ATTEMPTS`` tries), all moving with the fluid at
 the floc's centre. A floc enters once as many fibers are due as a floc holds,
-so the loading is kept on average.
+so the loading is kept on average. With ``"flocculation-zone"`` fibers enter
+dispersed and the paper's flocculation zone gathers them into flocs
+(:mod:`fiberdesign.flocculation`).
 """
 
 from __future__ import annotations

@@ -241,6 +241,9 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
             "injection_mode": op.injection_mode, "floc_size": injector.floc_size,
             "floc_diameter_m": scene.floc_diameter, "crowding_number": scene.crowding_number,
         }
+        if zone:
+            meta["flocculation_zone"] = {"centre_x_m": float(provider.centre[0]), "radius_m": provider.zone_radius,
+                                         "time_s": provider.time}
         result = RunResult(outcome=tracker.outcome, time_to_bridge=tracker.bridged_at,
                            fibers_in_plug=tracker.fibers_in_plug, series=pd.DataFrame(rows), scene=scene,
                            metadata=meta)
