@@ -4,8 +4,8 @@
 #   make validate   long physics checks (pytest -m validation)
 #   make bench      benchmarks: engine throughput (hook overhead), flow solve and evaluation costs,
 #                   the paper's scene size (one bridging run)
-#   make fig14      the paper's Fig. 14 study (least bridging loading against rate; about 40 min)
-#   make table3     the paper's Table 3 sweep at the calibrated base (shares runs with fig14)
+#   make fig14      the paper's Fig. 14 study (least bridging loading against rate; about 50 min on 2 cores)
+#   make table3     the paper's Table 3 sweep (about 45 min; fig14 then reuses its shared runs)
 #   make settings   cheapest numerical setting agreeing with the default on >= 90 % of 20 scenes
 
 PYTHON ?= python3
@@ -43,10 +43,11 @@ bench: $(STAMP)
 	$(PY) benchmarks/bridging.py --scene studies/fig14_base.toml --no-early-stop
 
 fig14: $(STAMP)
-	$(PY) studies/fig14.py --base studies/fig14_base.toml --out out/fig14 --runs out/runs --rates 1 2 --seeds 3
+	$(PY) studies/fig14.py --base studies/zone_base.toml --out out/fig14 --runs out/runs --rates 1 2 \
+		--loadings 5 7.5 10 15 20 30 --seeds 12
 
 table3: $(STAMP)
-	$(PY) studies/table3.py --base studies/table3_calibrated_base.toml --out out/table3 --runs out/runs --seeds 3
+	$(PY) studies/table3.py --base studies/zone_base.toml --out out/table3 --runs out/runs --seeds 12 --cohesion 100
 
 settings: $(STAMP)
 	$(PY) benchmarks/cheapest_setting.py --base studies/fig14_base.toml --out out/settings \

@@ -13,7 +13,10 @@ higher loading bridges too. A second estimate pools all runs of a rate: the
 per-fiber bridging hazard (permanent plugs over fibers injected until each
 run's plug formed or the run ended) and the loading at which the pumped fibers have an even chance to
 bridge (:func:`half_chance_loading`), with its 95 % interval from the exact
-Poisson interval of the plug count (:func:`hazard_interval`). The flow rate moves at a fixed pumped volume (the
+Poisson interval of the plug count (:func:`hazard_interval`). A third, which
+does not assume a constant chance per fiber: the loading at which half the
+runs bridge from a logistic fit in ln(loading) (:func:`logistic_half_loading`,
+bootstrap interval). The flow rate moves at a fixed pumped volume (the
 injection time scales as 1/rate, so every rate sees the same fibers for a
 given loading). Reference (paper, Fig. 14 and text): at 1 kg/s the least
 loading is 15 g/L in the flow-loop experiment and 17 g/L in the paper's
@@ -55,6 +58,39 @@ def half_chance_loading(plugs: int, exposure: float, fibers_per_loading: float) 
         return 0.0, float("nan")
     hazard = plugs / exposure
     return hazard, math.log(2) / (hazard * fibers_per_loading)
+
+
+def logistic_half_loading(loadings, bridged, resamples: int = 2000, seed: int = 0) -> dict:
+    """Loading at which half the runs bridge, from a logistic fit of bridged against ln(loading).
+
+    P(bridge) = 1 / (1 + exp(-(a + b ln c))), maximum likelihood (scikit-learn, no penalty); the
+    half-chance loading is exp(-a/b). 95 % interval: percentiles over ``resamples`` bootstrap
+    resamples of the runs within each loading. NaN when the fit does not rise with the loading
+    (b <= 0) or every run has the same outcome. Keys: loading, low, high, slope.
+    """
+    import numpy as np
+    from sklearn.linear_model import LogisticRegression
+
+    c, y = np.log(np.asarray(loadings, dtype=float)), np.asarray(bridged, dtype=bool)
+
+    def fit(c, y):
+        if y.all() or not y.any():
+            return float("nan"), float("nan")
+        model = LogisticRegression(C=math.inf, max_iter=1000).fit(c[:, None], y)
+        a, b = float(model.intercept_[0]), float(model.coef_[0, 0])
+        return (math.exp(-a / b) if b > 0 else float("nan")), b
+
+    half, slope = fit(c, y)
+    rng = np.random.default_rng(seed)
+    groups = [np.flatnonzero(c == level) for level in np.unique(c)]
+    draws = []
+    for _ in range(resamples):
+        pick = np.concatenate([rng.choice(g, size=len(g)) for g in groups])
+        draws.append(fit(c[pick], y[pick])[0])
+    draws = np.asarray(draws)
+    finite = draws[np.isfinite(draws)]
+    low, high = (np.percentile(finite, [2.5, 97.5]) if len(finite) > resamples / 2 else (float("nan"),) * 2)
+    return {"loading": half, "low": float(low), "high": float(high), "slope": slope}
 
 
 def hazard_interval(plugs: int, exposure: float, level: float = 0.95) -> tuple[float, float]:
@@ -106,7 +142,10 @@ def main() -> None:
         plugs, exposure = int(at.bridged.sum()), float(at.fibers_before_permanent.sum())
         hazard, even_chance = half_chance_loading(plugs, exposure, per_loading)
         low, high = hazard_interval(plugs, exposure)
+        logistic = logistic_half_loading(at.loading, at.bridged)
         rows.append({"rate": rate, "least_loading": least_loading(cells, rate), "plugs": plugs,
+                     "least_loading_logistic": logistic["loading"], "least_loading_logistic_95_low": logistic["low"],
+                     "least_loading_logistic_95_high": logistic["high"], "logistic_slope": logistic["slope"],
                      "fibers_exposed": exposure, "plugs_per_1000_fibers": 1000 * hazard,
                      "least_loading_hazard": even_chance,
                      "least_loading_hazard_95_low": math.log(2) / (high * per_loading),
@@ -139,11 +178,11 @@ def _plot(cells, least, path):
     finite = least.dropna(subset=["least_loading"])
     ax.plot(finite.rate, finite.least_loading, "ks-", mfc="none", ms=14, label="least loading, >= half the seeds")
     shift = 0.03 * (cells.rate.max() - cells.rate.min() or 1)
-    hazard = least.dropna(subset=["least_loading_hazard"])
-    ax.errorbar(hazard.rate + shift, hazard.least_loading_hazard,
-                yerr=[hazard.least_loading_hazard - hazard.least_loading_hazard_95_low,
-                      hazard.least_loading_hazard_95_high - hazard.least_loading_hazard],
-                fmt="ko", capsize=4, label="even chance from the per-fiber hazard (95 %)")
+    fitted = least.dropna(subset=["least_loading_logistic"])
+    ax.errorbar(fitted.rate + shift, fitted.least_loading_logistic,
+                yerr=[fitted.least_loading_logistic - fitted.least_loading_logistic_95_low,
+                      fitted.least_loading_logistic_95_high - fitted.least_loading_logistic],
+                fmt="ko", capsize=4, label="half the runs bridge, logistic fit (95 %)")
     top = cells.loading.max() * 1.1
     for row in least[least.plugs == 0].itertuples():  # nothing bridged: only a lower bound
         ax.annotate(f"none bridged:\n> {row.least_loading_hazard_95_low:.0f} g/L (95 %)",

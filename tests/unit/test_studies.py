@@ -86,3 +86,16 @@ def test_exposure_runs_to_the_plug_that_held(tmp_path):
     assert (row["fibers_before_bridging"], row["fibers_before_permanent"]) == (20, 50)
     RunResult("temporary", 0.2, 12, series, Scene(), meta).save(tmp_path / "cleared")
     assert summary_row(tmp_path / "cleared")["fibers_before_permanent"] == 60  # never held: every fiber
+
+
+def test_logistic_half_loading_recovers_the_loading_where_half_bridge():
+    """Runs drawn exactly from P = 1 / (1 + (15 / c)^3): the fit returns 15 g/L within 5 %."""
+    loadings, bridged = [], []
+    for c in (5.0, 10.0, 20.0, 40.0):
+        n = round(200 / (1 + (15 / c) ** 3))
+        loadings += [c] * 200
+        bridged += [True] * n + [False] * (200 - n)
+    fit = fig14.logistic_half_loading(loadings, bridged, resamples=100)
+    assert fit["loading"] == pytest.approx(15.0, rel=0.05) and fit["slope"] == pytest.approx(3.0, rel=0.1)
+    assert fit["low"] < fit["loading"] < fit["high"]
+    assert math.isnan(fig14.logistic_half_loading([5, 10], [True, True], resamples=10)["loading"])
