@@ -112,12 +112,12 @@ def main() -> None:
         else:
             levels += [(factor, "low", field, current * low), (factor, "high", field, current * high)]
     jobs, labels = [], []
-    for factor, level, field, value in levels:
-        changes = {field: value} if field else {}
-        if field == "operation__mass_flow_rate":  # same pumped volume, hence the same fibers
-            changes["operation__injection_time"] = (base.operation.injection_time
-                                                    * base.operation.mass_flow_rate / value)
-        for seed in range(args.first_seed, args.first_seed + args.seeds):
+    for seed in range(args.first_seed, args.first_seed + args.seeds):  # seed by seed: a sweep stopped
+        for factor, level, field, value in levels:                     # early has every level alike
+            changes = {field: value} if field else {}
+            if field == "operation__mass_flow_rate":  # same pumped volume, hence the same fibers
+                changes["operation__injection_time"] = (base.operation.injection_time
+                                                        * base.operation.mass_flow_rate / value)
             scene = base.replace(seed=seed, **changes)
             jobs.append((runs_dir / scene_key(scene), scene))
             labels.append({"factor": factor, "level": level, "field": field, "value": value})
