@@ -102,3 +102,21 @@ def test_flocs_enter_whole(tmp_path):
     assert m["fibers_injected"] >= m["floc_size"]
     first = result.series[result.series.fibers_injected > 0].iloc[0]
     assert first.fibers_injected >= 3 and first.largest_cluster >= 2  # a floc arrives as touching fibers
+
+
+def test_flocculation_zone_gathers_dispersed_fibers_into_flocs(tmp_path):
+    """Same fibers, same places (one seed): through the zone they touch in clusters; without it they do not."""
+    scene = SHORT.replace(operation__fiber_loading=30.0, operation__injection_time=0.08, numerics__timestep_safety=0.3)
+    zone = simulate(scene.replace(operation__injection_mode="flocculation-zone"), tmp_path / "zone", plot=False)
+    dispersed = simulate(scene, tmp_path / "dispersed", plot=False)
+    assert zone.metadata["flocculation_zone"]["radius_m"] == pytest.approx(0.0127)
+    assert zone.metadata["fibers_injected"] == dispersed.metadata["fibers_injected"] >= 60
+    # measured: largest cluster 2.04 on average (at most 5) against 1.33 (3) dispersed
+    assert zone.series.largest_cluster.mean() >= 1.3 * dispersed.series.largest_cluster.mean()
+    assert zone.series.largest_cluster.max() > dispersed.series.largest_cluster.max()
+
+
+def test_flocculation_zone_is_refused_on_several_ranks(tmp_path, monkeypatch):
+    monkeypatch.setenv("PMI_SIZE", "2")
+    with pytest.raises(InputError, match="Operation.injection_mode.*several MPI ranks"):
+        simulate(SHORT.replace(operation__injection_mode="flocculation-zone"), tmp_path / "x", plot=False)
