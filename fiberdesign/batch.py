@@ -102,7 +102,7 @@ def run_one(folder: str, scene_dict: dict) -> dict:
     except Exception as err:  # recorded, never dropped
         row = {"folder": folder, "seed": scene.seed, "outcome": "failed", "time_to_bridge_s": None,
                "fibers_in_plug": 0, "wall_time_s": None, "simulated_time_s": None, "fibers_injected": None,
-               "fibers_before_bridging": None,
+               "fibers_before_bridging": None, "fibers_before_permanent": None, "mean_largest_cluster": None,
                "reason": f"{type(err).__name__}: {err}"}
         folder_path.mkdir(parents=True, exist_ok=True)
         _write_atomic(folder_path / FAILED, json.dumps(row, indent=2))
