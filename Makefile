@@ -5,7 +5,7 @@
 #   make bench      benchmarks: engine throughput (hook overhead), flow solve and evaluation costs,
 #                   the paper's scene size (one bridging run)
 #   make fig14      the paper's Fig. 14 study (least bridging loading against rate; about 50 min on 2 cores)
-#   make table3     the paper's Table 3 sweep (about 45 min; fig14 then reuses its shared runs)
+#   make table3     the paper's Table 3 sweep (about 1 h on 2 cores; fig14 then reuses its shared runs)
 #   make settings   cheapest numerical setting agreeing with the default on >= 90 % of 20 scenes
 
 PYTHON ?= python3
@@ -47,7 +47,7 @@ fig14: $(STAMP)
 		--loadings 5 7.5 10 15 20 30 --seeds 12
 
 table3: $(STAMP)
-	$(PY) studies/table3.py --base studies/zone_base.toml --out out/table3 --runs out/runs --seeds 12 --cohesion 100
+	$(PY) studies/table3.py --base studies/zone_base.toml --out out/table3 --runs out/runs --seeds 30 --cohesion 100
 
 settings: $(STAMP)
 	$(PY) benchmarks/cheapest_setting.py --base studies/fig14_base.toml --out out/settings \
