@@ -43,7 +43,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/bridging.py --scene studies/fig14_base.toml --no-early-stop
 
 fig14: $(STAMP)
-	$(PY) studies/fig14.py --base studies/zone_base.toml --out out/fig14 --runs out/runs --rates 1 2 \
+	$(PY) studies/fig14.py --base studies/zone_e220_base.toml --out out/fig14 --runs out/runs --rates 1 2 \
 		--loadings 5 7.5 10 15 20 30 --seeds 12
 
 table3: $(STAMP)
