@@ -46,7 +46,8 @@ class FlocculationZone:
 
     def __call__(self, x, v, omega, radius):
         force, torque = self.provider(x, v, omega, radius)
-        inside = np.einsum("ij,ij->i", x - self.centre, x - self.centre) < self.zone_radius**2
+        offset = x - self.centre
+        inside = np.einsum("ij,ij->i", offset, offset) < self.zone_radius**2
         self.inside_last = int(inside.sum())
         if self.inside_last >= 2:
             pulled = x[inside]
