@@ -21,7 +21,8 @@ import argparse
 import json
 import sys
 
-from fig14 import EXPERIMENT_LEAST_LOADING, logistic_half_loading
+from bridging_statistics import logistic_half_point, proportion_error_bars
+from fig14 import EXPERIMENT_LEAST_LOADING
 
 
 def main() -> None:
@@ -49,14 +50,14 @@ def main() -> None:
     runs.to_csv(out / "runs.csv", index=False)
     ok = runs[runs.outcome != "failed"].assign(bridged=lambda r: r.outcome == "permanent")
     levels = ok.groupby("youngs_modulus_MPa").bridged.agg(["sum", "size"]).reset_index()
-    fit = logistic_half_loading(ok.youngs_modulus_MPa, ok.bridged)  # the same fit, in ln(E)
+    fit = logistic_half_point(ok.youngs_modulus_MPa, ok.bridged)  # the same fit as Fig. 14, in ln(E)
     print(levels.to_string(index=False))
-    print(f"half the runs bridge at {args.target_loading:g} g/L for E = {fit['loading']:.0f} MPa "
+    print(f"half the runs bridge at {args.target_loading:g} g/L for E = {fit['value']:.0f} MPa "
           f"(95 %: {fit['low']:.0f}-{fit['high']:.0f}; slope d logit / d ln E = {fit['slope']:.2f})")
     (out / "calibration.json").write_text(json.dumps({
         "command": " ".join(["python", *sys.argv]), "fiberdesign_version": __version__, "base": base.to_dict(),
         "target_loading_g_per_L": args.target_loading, "seeds": args.seeds, "first_seed": args.first_seed,
-        "levels": levels.to_dict("records"), "youngs_modulus_MPa": fit["loading"],
+        "levels": levels.to_dict("records"), "youngs_modulus_MPa": fit["value"],
         "youngs_modulus_95_MPa": [fit["low"], fit["high"]], "logit_slope_per_ln_E": fit["slope"],
         "failed": int((runs.outcome == "failed").sum())}, indent=2, default=float))
     _plot(levels, fit, args.target_loading, out / "calibration.png")
@@ -70,16 +71,13 @@ def _plot(levels, fit, loading, path):
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from scipy.stats import binomtest
-
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     frac = levels["sum"] / levels["size"]
-    ci = [binomtest(int(k), int(n)).proportion_ci() for k, n in zip(levels["sum"], levels["size"])]
-    ax.errorbar(levels.youngs_modulus_MPa, frac, yerr=[frac - [c.low for c in ci], [c.high for c in ci] - frac],
+    ax.errorbar(levels.youngs_modulus_MPa, frac, yerr=proportion_error_bars(levels["sum"], levels["size"]),
                 fmt="ko", capsize=4, label="runs with a permanent plug (95 %)")
-    if math.isfinite(fit["loading"]):
+    if math.isfinite(fit["value"]):
         e = np.geomspace(levels.youngs_modulus_MPa.min() * 0.7, levels.youngs_modulus_MPa.max() * 1.3, 100)
-        ax.plot(e, 1 / (1 + (fit["loading"] / e) ** fit["slope"]), "b-", label="logistic fit in ln E")
+        ax.plot(e, 1 / (1 + (fit["value"] / e) ** fit["slope"]), "b-", label="logistic fit in ln E")
         ax.axvspan(fit["low"], fit["high"], color="b", alpha=0.1, label="E at half chance (95 %)")
     ax.axhline(0.5, color="k", lw=0.8, ls=":")
     ax.set_xscale("log")

@@ -15,7 +15,7 @@ run's plug formed or the run ended) and the loading at which the pumped fibers h
 bridge (:func:`half_chance_loading`), with its 95 % interval from the exact
 Poisson interval of the plug count (:func:`hazard_interval`). A third, which
 does not assume a constant chance per fiber: the loading at which half the
-runs bridge from a logistic fit in ln(loading) (:func:`logistic_half_loading`,
+runs bridge from a logistic fit in ln(loading) (:func:`logistic_half_point`,
 bootstrap interval). The flow rate moves at a fixed pumped volume (the
 injection time scales as 1/rate, so every rate sees the same fibers for a
 given loading). Reference (paper, Fig. 14 and text): at 1 kg/s the least
@@ -31,6 +31,8 @@ import json
 import math
 import sys
 
+from bridging_statistics import half_chance_loading, hazard_interval, logistic_half_point
+
 EXPERIMENT_LEAST_LOADING = 15.0  # g/L at 1 kg/s (paper, Fig. 14, dashed line)
 PAPER_SIMULATION_LEAST_LOADING = 17.0  # g/L at 1 kg/s (paper, Table 4)
 
@@ -44,63 +46,6 @@ def least_loading(cells, rate: float) -> float:
             break
         least = loading
     return least
-
-
-def half_chance_loading(plugs: int, exposure: float, fibers_per_loading: float) -> tuple[float, float]:
-    """Per-fiber bridging hazard and the loading with an even chance to bridge within the pumped volume.
-
-    With a constant chance per injected fiber, P(bridge) = 1 - exp(-lambda n), n the fibers pumped;
-    lambda = plugs / exposure (maximum likelihood over runs censored at bridging; exposure = fibers
-    injected until each run's plug formed or the run ended), and n = fibers_per_loading x loading, so P = 1/2 at
-    loading = ln 2 / (lambda x fibers_per_loading). NaN when no run bridged.
-    """
-    if plugs == 0 or exposure <= 0:
-        return 0.0, float("nan")
-    hazard = plugs / exposure
-    return hazard, math.log(2) / (hazard * fibers_per_loading)
-
-
-def logistic_half_loading(loadings, bridged, resamples: int = 2000, seed: int = 0) -> dict:
-    """Loading at which half the runs bridge, from a logistic fit of bridged against ln(loading).
-
-    P(bridge) = 1 / (1 + exp(-(a + b ln c))), maximum likelihood (scikit-learn, no penalty); the
-    half-chance loading is exp(-a/b). 95 % interval: percentiles over ``resamples`` bootstrap
-    resamples of the runs within each loading. NaN when the fit does not rise with the loading
-    (b <= 0) or every run has the same outcome. Keys: loading, low, high, slope.
-    """
-    import numpy as np
-    from sklearn.linear_model import LogisticRegression
-
-    c, y = np.log(np.asarray(loadings, dtype=float)), np.asarray(bridged, dtype=bool)
-
-    def fit(c, y):
-        if y.all() or not y.any():
-            return float("nan"), float("nan")
-        model = LogisticRegression(C=math.inf, max_iter=1000).fit(c[:, None], y)
-        a, b = float(model.intercept_[0]), float(model.coef_[0, 0])
-        return (math.exp(-a / b) if b > 0 else float("nan")), b
-
-    half, slope = fit(c, y)
-    rng = np.random.default_rng(seed)
-    groups = [np.flatnonzero(c == level) for level in np.unique(c)]
-    draws = []
-    for _ in range(resamples):
-        pick = np.concatenate([rng.choice(g, size=len(g)) for g in groups])
-        draws.append(fit(c[pick], y[pick])[0])
-    draws = np.asarray(draws)
-    finite = draws[np.isfinite(draws)]
-    low, high = (np.percentile(finite, [2.5, 97.5]) if len(finite) > resamples / 2 else (float("nan"),) * 2)
-    return {"loading": half, "low": float(low), "high": float(high), "slope": slope}
-
-
-def hazard_interval(plugs: int, exposure: float, level: float = 0.95) -> tuple[float, float]:
-    """Exact (Garwood) confidence interval of a Poisson rate: plugs over exposure (fibers)."""
-    from scipy.stats import chi2
-
-    tail = (1 - level) / 2
-    low = chi2.ppf(tail, 2 * plugs) / 2 if plugs > 0 else 0.0
-    high = chi2.ppf(1 - tail, 2 * plugs + 2) / 2
-    return low / exposure, high / exposure
 
 
 def main() -> None:
@@ -142,9 +87,9 @@ def main() -> None:
         plugs, exposure = int(at.bridged.sum()), float(at.fibers_before_permanent.sum())
         hazard, even_chance = half_chance_loading(plugs, exposure, per_loading)
         low, high = hazard_interval(plugs, exposure)
-        logistic = logistic_half_loading(at.loading, at.bridged)
+        logistic = logistic_half_point(at.loading, at.bridged)
         rows.append({"rate": rate, "least_loading": least_loading(cells, rate), "plugs": plugs,
-                     "least_loading_logistic": logistic["loading"], "least_loading_logistic_95_low": logistic["low"],
+                     "least_loading_logistic": logistic["value"], "least_loading_logistic_95_low": logistic["low"],
                      "least_loading_logistic_95_high": logistic["high"], "logistic_slope": logistic["slope"],
                      "fibers_exposed": exposure, "plugs_per_1000_fibers": 1000 * hazard,
                      "least_loading_hazard": even_chance,

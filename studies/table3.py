@@ -148,16 +148,14 @@ def _plot(table, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from scipy.stats import binomtest
+    from bridging_statistics import proportion_error_bars
 
     fig, ax = plt.subplots(figsize=(10.5, 4.5))
     x = range(len(table))
     for shift, name in ((-0.2, "low"), (0.0, "base"), (0.2, "high")):
         k, n = table[f"permanent_runs_{name}"], table[f"runs_{name}"]
-        ci = [binomtest(int(a), int(b)).proportion_ci() if b else None for a, b in zip(k, n)]
-        err = [[f - c.low if c else 0 for f, c in zip(table[name], ci)],
-               [c.high - f if c else 0 for f, c in zip(table[name], ci)]]
-        ax.bar([i + shift for i in x], table[name], width=0.2, yerr=err, capsize=3, label=name)
+        ax.bar([i + shift for i in x], table[name], width=0.2, yerr=proportion_error_bars(k, n), capsize=3,
+               label=name)
     ax.set_xticks(list(x), [f"{f}\n(paper: {'+' if s > 0 else '-'})\n{v}, p = {p:.2g}"
                             for f, s, v, p in zip(table.factor, table.paper_sign, table.verdict, table.p_value)])
     ax.set_ylabel("fraction of seeds with a permanent plug\n(95 % Clopper-Pearson)")

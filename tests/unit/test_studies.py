@@ -2,12 +2,14 @@
 
 import importlib.util
 import math
+import sys
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
 STUDIES = Path(__file__).resolve().parents[2] / "studies"
+sys.path.insert(0, str(STUDIES))  # the scripts import their shared helpers as the scripts do
 
 
 def _load(name):
@@ -19,6 +21,7 @@ def _load(name):
 
 table3 = _load("table3")
 fig14 = _load("fig14")
+statistics = _load("bridging_statistics")
 
 
 def _runs(levels):
@@ -59,16 +62,16 @@ def test_least_loading_is_where_every_higher_loading_bridges():
 
 
 def test_half_chance_loading_inverts_the_constant_hazard_model():
-    hazard, loading = fig14.half_chance_loading(plugs=2, exposure=400.0, fibers_per_loading=26.6)
+    hazard, loading = statistics.half_chance_loading(plugs=2, exposure=400.0, fibers_per_loading=26.6)
     assert hazard == 2 / 400
     assert 1 - math.exp(-hazard * 26.6 * loading) == pytest.approx(0.5)
-    assert math.isnan(fig14.half_chance_loading(0, 500.0, 26.6)[1])
+    assert math.isnan(statistics.half_chance_loading(0, 500.0, 26.6)[1])
 
 
 def test_hazard_interval_is_the_exact_poisson_interval():
-    low, high = fig14.hazard_interval(8, 4000.0)
+    low, high = statistics.hazard_interval(8, 4000.0)
     assert low * 4000 == pytest.approx(3.454, abs=1e-3) and high * 4000 == pytest.approx(15.763, abs=1e-3)
-    assert fig14.hazard_interval(0, 100.0)[0] == 0.0
+    assert statistics.hazard_interval(0, 100.0)[0] == 0.0
 
 
 def test_exposure_runs_to_the_plug_that_held(tmp_path):
@@ -88,14 +91,22 @@ def test_exposure_runs_to_the_plug_that_held(tmp_path):
     assert summary_row(tmp_path / "cleared")["fibers_before_permanent"] == 60  # never held: every fiber
 
 
-def test_logistic_half_loading_recovers_the_loading_where_half_bridge():
+def test_logistic_half_point_recovers_the_loading_where_half_bridge():
     """Runs drawn exactly from P = 1 / (1 + (15 / c)^3): the fit returns 15 g/L within 5 %."""
     loadings, bridged = [], []
     for c in (5.0, 10.0, 20.0, 40.0):
         n = round(200 / (1 + (15 / c) ** 3))
         loadings += [c] * 200
         bridged += [True] * n + [False] * (200 - n)
-    fit = fig14.logistic_half_loading(loadings, bridged, resamples=100)
-    assert fit["loading"] == pytest.approx(15.0, rel=0.05) and fit["slope"] == pytest.approx(3.0, rel=0.1)
-    assert fit["low"] < fit["loading"] < fit["high"]
-    assert math.isnan(fig14.logistic_half_loading([5, 10], [True, True], resamples=10)["loading"])
+    fit = statistics.logistic_half_point(loadings, bridged, resamples=100)
+    assert fit["value"] == pytest.approx(15.0, rel=0.05) and fit["slope"] == pytest.approx(3.0, rel=0.1)
+    assert fit["low"] < fit["value"] < fit["high"]
+    assert math.isnan(statistics.logistic_half_point([5, 10], [True, True], resamples=10)["value"])
+
+
+def test_proportion_error_bars_are_the_exact_interval():
+    """Clopper-Pearson for 0/10: [0, 0.308] (standard table value); 5/10: [0.187, 0.813]; n = 0 gives no bar."""
+    lower, upper = statistics.proportion_error_bars([0, 5, 0], [10, 10, 0])
+    assert lower[0] == 0.0 and upper[0] == pytest.approx(0.308, abs=1e-3)
+    assert 0.5 - lower[1] == pytest.approx(0.187, abs=1e-3) and 0.5 + upper[1] == pytest.approx(0.813, abs=1e-3)
+    assert lower[2] == upper[2] == 0.0
