@@ -131,7 +131,7 @@ def _plot(cells, least, path):
     top = cells.loading.max() * 1.1
     for row in least[least.plugs == 0].itertuples():  # nothing bridged: only a lower bound
         ax.annotate(f"none bridged:\n> {row.least_loading_hazard_95_low:.0f} g/L (95 %)",
-                    (row.rate + shift, top), xytext=(row.rate + shift, top * 0.8), ha="center", fontsize=8,
+                    (row.rate, top), xytext=(row.rate - shift, top * 0.8), ha="right", fontsize=8,
                     arrowprops={"arrowstyle": "->"})
     ax.axhline(EXPERIMENT_LEAST_LOADING, color="k", ls="--", lw=1, label="experiment at 1 kg/s (15 g/L)")
     ax.plot([1.0 - shift], [PAPER_SIMULATION_LEAST_LOADING], "bD", label="paper's simulation (17 g/L)")
