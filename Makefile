@@ -7,6 +7,8 @@
 #   make fig14      the paper's Fig. 14 study (least bridging loading against rate; about 50 min on 2 cores)
 #   make table3     the paper's Table 3 sweep (about 1 h on 2 cores; fig14 then reuses its shared runs)
 #   make settings   cheapest numerical setting agreeing with the default on >= 90 % of 20 scenes
+#   make campaign   the shipped campaign (data/campaign/plan.toml; resumable; hours on 2 cores)
+#   make model      train the shipped model on it (data/bridging_model.skops + card, dataset, plots)
 
 PYTHON ?= python3
 VENV   := .venv
@@ -14,7 +16,7 @@ PY     := $(VENV)/bin/python
 # The stamp names a hash of pyproject.toml: editing the dependencies rebuilds the venv.
 STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | sha1sum | cut -c1-12)
 
-.PHONY: envelope test validate bench fig14 table3 settings calibrate clean
+.PHONY: envelope test validate bench fig14 table3 settings calibrate campaign model clean
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "fiberdesign needs Python >= 3.11")'
@@ -52,6 +54,12 @@ table3: $(STAMP)
 settings: $(STAMP)
 	$(PY) benchmarks/cheapest_setting.py --base studies/fig14_base.toml --out out/settings \
 		--settings default "safety 0.3, drag every 5"
+
+campaign: $(STAMP)
+	$(VENV)/bin/fiberdesign sample data/campaign/plan.toml --out data/campaign
+
+model: $(STAMP)
+	$(VENV)/bin/fiberdesign train data/campaign --out data/bridging_model
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

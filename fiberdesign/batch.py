@@ -27,7 +27,7 @@ FAILED = "failed.json"
 
 # fields added after the first campaigns: left out of a scene's name while they hold their default,
 # so that the runs of older scenes keep their names
-LATER_FIELDS = (("operation", "flocculation_time"),)
+LATER_FIELDS = (("operation", "flocculation_time"), ("fiber", "stiffness_calibration"))
 
 
 def scene_key(scene: "Scene") -> str:
@@ -105,6 +105,7 @@ def run_one(folder: str, scene_dict: dict) -> dict:
                "fibers_before_bridging": None, "fibers_before_permanent": None, "mean_largest_cluster": None,
                "reason": f"{type(err).__name__}: {err}"}
         folder_path.mkdir(parents=True, exist_ok=True)
+        scene.to_toml(folder_path / "scene.toml")  # the failed scene, for datasets that list failures
         _write_atomic(folder_path / FAILED, json.dumps(row, indent=2))
         return row
     return summary_row(folder_path)

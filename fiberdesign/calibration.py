@@ -167,7 +167,7 @@ def bend_once(fiber: Fiber, folder: str | Path, *, scene: Scene | None = None,
     L0 = fiber.bond_length
     span = (n - 1) * L0
     inertia = second_moment(fiber.diameter)
-    E = fiber.youngs_modulus
+    E = fiber.bond_modulus
     load = 48 * E * inertia * DEFLECTION_FRACTION * span / span**3
     if n % 2:
         loaded = [n // 2 + 1]
@@ -241,7 +241,7 @@ def calibrate_bending(fiber: Fiber | None = None, moduli=None, *, spheres=(25,),
     with tempfile.TemporaryDirectory(prefix="fiberdesign-bending-") as tmp:
         root = Path(folder) if folder is not None else Path(tmp)
         for k, (n, E, lam) in enumerate(jobs):
-            trial = dataclasses.replace(fiber, spheres=n, youngs_modulus=E)
+            trial = dataclasses.replace(fiber, spheres=n, youngs_modulus=E, stiffness_calibration=1.0)
             point = bend_once(trial, root / f"bend_n{n}_E{E:.4g}")
             point = dataclasses.replace(point, bond_radius_multiplier=lam)
             points.append(point)

@@ -249,6 +249,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("path")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_scene)
+
+    from surrogate.cli import add_commands
+
+    add_commands(sub)
     return parser
 
 

@@ -41,8 +41,8 @@ class BondStiffness:
 
     @classmethod
     def for_fiber(cls, fiber: Fiber, youngs_modulus: float | None = None) -> "BondStiffness":
-        """Stiffness of the bonds of ``fiber`` (optionally at another modulus, Pa)."""
-        E = fiber.youngs_modulus if youngs_modulus is None else youngs_modulus
+        """Stiffness of the bonds of ``fiber`` at its bond modulus (optionally at another modulus, Pa)."""
+        E = fiber.bond_modulus if youngs_modulus is None else youngs_modulus
         axial_modulus = math.sqrt(E * fiber.contact_modulus)
         L0 = fiber.bond_length
         if L0 <= 0:

@@ -31,7 +31,9 @@ def plot_run(result, path: str | Path, positions: np.ndarray | None = None,
     top.set_ylabel("fibers")
     top.set_title(f"outcome: {result.outcome}  ({scene.operation.fiber_loading * 1:.3g} g/L, "
                   f"{scene.operation.mass_flow_rate:.3g} kg/s, {scene.fluid.viscosity * 1e3:.3g} cP, "
-                  f"E {scene.fiber.youngs_modulus / 1e6:.3g} MPa)")
+                  f"E {scene.fiber.youngs_modulus / 1e6:.3g} MPa"
+                  + (f" x {scene.fiber.stiffness_calibration:g}" if scene.fiber.stiffness_calibration != 1 else "")
+                  + ")")
     top.legend(loc="upper left", fontsize=8)
     x = np.linspace(scene.domain_start, g.length, 200)
     wall = np.array([g.radius_at(v) for v in x]) * 1e3

@@ -102,7 +102,8 @@ class Fiber:
     (``length == diameter``) is a particle, a particulate diverter. Its mass is
     that of a spherocylinder, ``density * (pi d^2/4 (L - d) + pi d^3/6)``,
     shared equally by its spheres. Bending and stretching stiffness come from
-    ``youngs_modulus`` (Euler-Bernoulli, see :mod:`fiberdesign.mechanics`);
+    :attr:`bond_modulus` = ``youngs_modulus`` x ``stiffness_calibration`` (Euler-Bernoulli, see
+    :mod:`fiberdesign.mechanics`);
     contacts use ``contact_modulus`` (Hertz).
     """
 
@@ -118,6 +119,8 @@ class Fiber:
     wall_friction: float = quantity(0.35, "dimensionless", "nonnegative")
     wall_restitution: float = quantity(0.01, "dimensionless", "fraction")
     cohesion: float = quantity(0.0, "surface_energy", "nonnegative", doc="J/m^2, work of cohesion; 0 = off")
+    stiffness_calibration: float = quantity(1.0, "dimensionless", doc="the bonds use youngs_modulus x this "
+                                            "(1 = none; see bond_modulus)")
 
     def __post_init__(self):
         _convert_and_check(self)
@@ -136,6 +139,17 @@ class Fiber:
                               f"(> 2): another fiber's sphere can pass between them; use spheres >= "
                               f"{math.ceil((self.length - self.diameter) / (2 * self.diameter)) + 1} for contacts "
                               "to hold", FiberModelWarning, stacklevel=3)
+
+    @property
+    def bond_modulus(self) -> float:
+        """Modulus the chain's bonds are built with, Pa: ``youngs_modulus * stiffness_calibration``.
+
+        The calibration stands for what a coarse chain cannot have: one model fiber of ten 1.6 mm spheres
+        stands for many real fibers, and the network stiffness of their floc has to come from the chain's
+        bending stiffness. 1 keeps the given modulus; the flocculation-zone model reproduces the paper's
+        Fig. 14 with 59.5 on Table 4's 3.7 MPa (220 MPa; studies/results/zone_calibration).
+        """
+        return self.youngs_modulus * self.stiffness_calibration
 
     @property
     def bond_length(self) -> float:
@@ -409,14 +423,18 @@ class Scene:
     @classmethod
     def from_toml(cls, path: str | Path) -> "Scene":
         """Read a scene from a TOML file (unknown keys are refused)."""
-        path = Path(path)
-        try:
-            data = tomllib.loads(path.read_text())
-        except FileNotFoundError:
-            raise InputError("scene file", "an existing file", str(path)) from None
-        except tomllib.TOMLDecodeError as err:
-            raise InputError(f"scene file {path}", "valid TOML", str(err)) from None
-        return cls.from_dict(data)
+        return cls.from_dict(read_toml(path, "scene file"))
+
+
+def read_toml(path: str | Path, what: str) -> dict[str, Any]:
+    """The tables of a TOML file; an InputError naming ``what`` when it is missing or not TOML."""
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise InputError(what, "an existing file", str(path)) from None
+    except tomllib.TOMLDecodeError as err:
+        raise InputError(f"{what} {path}", "valid TOML", str(err)) from None
 
 
 def _checked_keys(cls, values: dict[str, Any]) -> dict[str, Any]:

@@ -187,10 +187,24 @@ def test_fields_added_later_keep_older_scene_names_at_their_default():
     from fiberdesign.batch import scene_key
 
     data = Scene().to_dict()
-    del data["operation"]["flocculation_time"]  # a scene written before the field existed
+    del data["operation"]["flocculation_time"]  # a scene written before the fields existed
+    del data["fiber"]["stiffness_calibration"]
     text = json.dumps({k: v for k, v in sorted(data.items())}, sort_keys=True)
     assert scene_key(Scene()) == hashlib.sha1(text.encode()).hexdigest()[:12]
     assert scene_key(Scene().replace(operation__flocculation_time="3 ms")) != scene_key(Scene())
+    assert scene_key(Scene().replace(fiber__stiffness_calibration=2.0)) != scene_key(Scene())
+
+
+def test_stiffness_calibration_scales_the_bonds_and_the_time_step():
+    """The bonds see E x calibration: the same stiffness as a fiber of that modulus, and its time step."""
+    from fiberdesign.mechanics import BondStiffness
+
+    calibrated = Fiber(youngs_modulus="3.7 MPa", stiffness_calibration=59.5)
+    plain = Fiber(youngs_modulus=3.7e6 * 59.5)
+    assert calibrated.bond_modulus == pytest.approx(220.15e6)
+    assert BondStiffness.for_fiber(calibrated) == BondStiffness.for_fiber(plain)
+    with pytest.raises(InputError, match="Fiber.stiffness_calibration"):
+        Fiber(stiffness_calibration=0)
 
 
 def test_flocculation_zone_must_fit_in_the_simulated_pipe():

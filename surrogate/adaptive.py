@@ -1,0 +1,77 @@
+"""Adaptive sampling: new runs where the model is least certain, then retraining.
+
+:func:`propose` draws a large Sobol pool over the plan's ranges (its
+constraints applied), scores each point by |P - 0.5| under the model and
+picks the N most uncertain greedily, skipping points closer than
+``min_spacing`` (in the unit cube of the plan) to one already picked, so the
+new runs spread along the boundary instead of piling up at one spot.
+:func:`sample_adaptive` runs them into the campaign folder (seeds after every
+seed the plan uses) and retrains on every run there.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from fiberdesign.errors import InputError
+
+
+def propose(plan, model, count: int, pool: int = 4096, min_spacing: float = 0.08, seed: int = 0):
+    """The ``count`` most uncertain admissible points of a Sobol pool; a DataFrame of SI values + p."""
+    import pandas as pd
+    from scipy.stats import qmc
+
+    if count < 1:
+        raise InputError("--adaptive", "a whole number >= 1", count)
+    unit = qmc.Sobol(len(plan.ranges), seed=plan.sampler_seed + 7919 + seed).random(pool)
+    table = pd.DataFrame({r.name: r.from_unit(unit[:, j]) for j, r in enumerate(plan.ranges)})
+    keep = plan.admissible(table)
+    table, unit = table[keep].reset_index(drop=True), unit[keep]
+    p = model.probability(table)
+    chosen: list[int] = []
+    for i in np.argsort(np.abs(p - 0.5)):
+        if all(np.linalg.norm(unit[i] - unit[j]) >= min_spacing for j in chosen):
+            chosen.append(int(i))
+        if len(chosen) == count:
+            break
+    return table.iloc[chosen].assign(probability=p[chosen]).reset_index(drop=True)
+
+
+def sample_adaptive(plan, out, count: int, model_path, *, workers: int = 2, scheduler=None, command: str = "",
+                    model_out=None) -> dict:
+    """Propose ``count`` runs with the model, run them into ``out``, retrain on all runs there."""
+    from .campaign import _record, run_scenes
+    from .dataset import build_dataset
+    from .model import load_model
+    from .training import train
+
+    if model_path is None:
+        raise InputError("--model", "a model file to propose from (with --adaptive)", None)
+    model = load_model(model_path)
+    out = Path(out)
+    used = plan.first_seed + plan.points * plan.seeds_per_point
+    record = out / "campaign.json"
+    batches = 0
+    if record.exists():
+        import json
+
+        batches = len(json.loads(record.read_text())["batches"])
+    points = propose(plan, model, count, seed=batches)
+    first = used + 100000 * batches  # seeds never used by the plan or an earlier batch
+    scenes = [plan.scene_at({k: row[k] for k in plan.names}, first + i)
+              for i, row in enumerate(points.to_dict("records"))]
+    from fiberdesign.batch import scene_key
+
+    _record(out, dataclasses.replace(plan, source={**plan.source, "adaptive": {"count": count,
+                                                                           "model": str(model_path)}}),
+            command, [scene_key(s) for s in scenes])
+    run_scenes(scenes, out, workers=workers, scheduler=scheduler, label="adaptive runs")
+    table = build_dataset([out])
+    retrained, comparison, curve = train(table, model.base, command=command)
+    path = retrained.save(model_out or model_path)
+    return {"runs": len(table), "outcomes": table.outcome.value_counts().to_dict(), "failures":
+            table.reason[table.outcome == "failed"].tolist(), "proposed": points.to_dict("records"),
+            "model": str(path), "cv": retrained.card["cv"]}

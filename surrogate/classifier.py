@@ -1,0 +1,205 @@
+"""The bridging classifier: a scikit-learn estimator with Table 3 as monotone constraints.
+
+``BridgingClassifier(family, monotone, calibration)`` fits P(bridge | x) on
+numeric features. ``monotone`` gives, per feature, +1 (probability may only
+rise with it), -1 (only fall) or 0 (free); a dict keys them by column name
+when ``X`` is a DataFrame. Families:
+
+* ``"logistic"``: logistic regression on standardised features whose weights
+  are bounded to the constraint's sign (L-BFGS-B; :class:`SignConstrainedLogisticRegression`),
+  monotone by construction;
+* ``"boosting"``: ``HistGradientBoostingClassifier`` with ``monotonic_cst``,
+  monotone by construction;
+* ``"gp"``: ``GaussianProcessClassifier`` (anisotropic RBF) - **not**
+  constrained; kept as a flexible reference for the model comparison and
+  shipped only if a grid check finds it monotone.
+
+``calibration`` (``"sigmoid"``, ``"isotonic"`` or None) wraps the family in
+``CalibratedClassifierCV``; both calibrators are non-decreasing maps of the
+family's score, so they keep the constraints. Binary targets only.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from sklearn.base import BaseEstimator, ClassifierMixin, clone
+from sklearn.utils.multiclass import type_of_target
+from sklearn.utils.validation import check_is_fitted, validate_data
+
+FAMILIES = ("logistic", "boosting", "gp")
+CALIBRATIONS = ("sigmoid", "isotonic", None)
+
+
+def _binary(estimator, y):
+    y_type = type_of_target(y, input_name="y", raise_unknown=True)
+    if y_type != "binary":
+        raise ValueError(f"Only binary classification is supported. The type of the target is {y_type}.")
+    if len(np.unique(y)) < 2:
+        raise ValueError(f"{type(estimator).__name__} needs runs of both outcomes; only one class is present.")
+
+
+class SignConstrainedLogisticRegression(ClassifierMixin, BaseEstimator):
+    """Logistic regression whose weights keep given signs: P = 1 / (1 + exp(-(b + w.z))).
+
+    z are the standardised features; w_j >= 0 where ``signs[j] = +1``, <= 0 where -1, free where 0.
+    Fitted by minimising the mean log-loss + alpha/2 |w|² with L-BFGS-B and bounds.
+    """
+
+    def __init__(self, signs=None, alpha: float = 1e-3):
+        self.signs = signs
+        self.alpha = alpha
+
+    def fit(self, X, y):
+        from scipy.optimize import minimize
+
+        X, y = validate_data(self, X, y)
+        _binary(self, y)
+        self.classes_, target = np.unique(y, return_inverse=True)
+        signs = np.zeros(X.shape[1]) if self.signs is None else np.asarray(self.signs, dtype=float)
+        if signs.shape != (X.shape[1],):
+            raise ValueError(f"signs has {signs.size} entries for {X.shape[1]} features")
+        self.mean_ = X.mean(axis=0)
+        self.scale_ = X.std(axis=0)
+        self.scale_[self.scale_ == 0] = 1.0
+        Z = (X - self.mean_) / self.scale_
+        n = len(target)
+
+        def loss(theta):
+            z = theta[0] + Z @ theta[1:]
+            p = 1 / (1 + np.exp(-z))
+            value = np.mean(np.logaddexp(0, z) - target * z) + self.alpha / 2 * theta[1:] @ theta[1:]
+            grad = np.concatenate([[np.mean(p - target)], Z.T @ (p - target) / n + self.alpha * theta[1:]])
+            return value, grad
+
+        bounds = [(None, None)] + [(0, None) if s > 0 else (None, 0) if s < 0 else (None, None) for s in signs]
+        result = minimize(loss, np.zeros(X.shape[1] + 1), jac=True, method="L-BFGS-B", bounds=bounds)
+        self.intercept_, self.coef_ = float(result.x[0]), result.x[1:]
+        self.n_iter_ = int(result.nit)
+        return self
+
+    def decision_function(self, X):
+        check_is_fitted(self)
+        X = validate_data(self, X, reset=False)
+        return self.intercept_ + ((X - self.mean_) / self.scale_) @ self.coef_
+
+    def predict_proba(self, X):
+        p = 1 / (1 + np.exp(-self.decision_function(X)))
+        return np.column_stack([1 - p, p])
+
+    def predict(self, X):
+        check_is_fitted(self)
+        return self.classes_[(self.decision_function(X) > 0).astype(int)]
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.classifier_tags.multi_class = False
+        return tags
+
+
+class BridgingClassifier(ClassifierMixin, BaseEstimator):
+    """P(bridge) with monotone constraints; see the module docstring.
+
+    Parameters
+    ----------
+    family : "logistic", "boosting" or "gp"
+    monotone : sequence of -1/0/+1 per feature, a dict by column name, or None (no constraint)
+    calibration : "sigmoid", "isotonic" or None; cross-validated with ``cv`` folds
+    max_iter, learning_rate, max_leaf_nodes, min_samples_leaf, l2_regularization : boosting settings
+    alpha : L2 penalty of the logistic family
+    """
+
+    def __init__(self, family: str = "boosting", monotone=None, calibration: str | None = "sigmoid", cv: int = 5,
+                 max_iter: int = 200, learning_rate: float = 0.05, max_leaf_nodes: int = 8,
+                 min_samples_leaf: int = 10, l2_regularization: float = 1.0, alpha: float = 1e-3,
+                 random_state=0):
+        self.family = family
+        self.monotone = monotone
+        self.calibration = calibration
+        self.cv = cv
+        self.max_iter = max_iter
+        self.learning_rate = learning_rate
+        self.max_leaf_nodes = max_leaf_nodes
+        self.min_samples_leaf = min_samples_leaf
+        self.l2_regularization = l2_regularization
+        self.alpha = alpha
+        self.random_state = random_state
+
+    def _signs(self, n_features: int) -> np.ndarray:
+        if self.monotone is None:
+            return np.zeros(n_features, dtype=int)
+        if isinstance(self.monotone, dict):
+            names = getattr(self, "feature_names_in_", None)
+            if names is None:
+                raise ValueError("monotone given by name needs X as a DataFrame with those columns")
+            unknown = set(self.monotone) - set(names)
+            if unknown:
+                raise ValueError(f"monotone names unknown features: {', '.join(sorted(unknown))}")
+            return np.array([int(self.monotone.get(name, 0)) for name in names])
+        signs = np.asarray(self.monotone, dtype=int)
+        if signs.shape != (n_features,) or not np.isin(signs, (-1, 0, 1)).all():
+            raise ValueError(f"monotone must hold -1, 0 or 1 for each of the {n_features} features; got {self.monotone}")
+        return signs
+
+    def _family(self, signs):
+        if self.family == "logistic":
+            return SignConstrainedLogisticRegression(signs=signs, alpha=self.alpha)
+        if self.family == "boosting":
+            from sklearn.ensemble import HistGradientBoostingClassifier
+
+            return HistGradientBoostingClassifier(
+                monotonic_cst=list(signs), max_iter=self.max_iter, learning_rate=self.learning_rate,
+                max_leaf_nodes=self.max_leaf_nodes, min_samples_leaf=self.min_samples_leaf,
+                l2_regularization=self.l2_regularization, early_stopping=False, random_state=self.random_state)
+        if self.family == "gp":
+            from sklearn.gaussian_process import GaussianProcessClassifier
+            from sklearn.gaussian_process.kernels import RBF, ConstantKernel
+            from sklearn.pipeline import make_pipeline
+            from sklearn.preprocessing import StandardScaler
+
+            kernel = ConstantKernel(1.0) * RBF(length_scale=np.ones(len(signs)))
+            return make_pipeline(StandardScaler(), GaussianProcessClassifier(kernel, random_state=self.random_state))
+        raise ValueError(f"family must be one of {', '.join(FAMILIES)}; got {self.family!r}")
+
+    def fit(self, X, y):
+        from sklearn.calibration import CalibratedClassifierCV
+
+        if self.calibration not in CALIBRATIONS:
+            raise ValueError(f"calibration must be one of {CALIBRATIONS}; got {self.calibration!r}")
+        X, y = validate_data(self, X, y)
+        _binary(self, y)
+        self.classes_, target = np.unique(y, return_inverse=True)
+        self.monotone_ = self._signs(X.shape[1])
+        family = self._family(self.monotone_)
+        folds = min(int(self.cv), int(np.bincount(target).min()))
+        if self.calibration is not None and folds >= 2:
+            self.model_ = CalibratedClassifierCV(family, method=self.calibration, cv=folds).fit(X, target)
+            self.n_iter_ = self._iterations()
+            return self
+        else:
+            self.model_ = clone(family).fit(X, target)
+        self.n_iter_ = self._iterations()
+        return self
+
+    def _iterations(self) -> int:
+        """Iterations of the fitted family (largest over calibration folds): boosting rounds, L-BFGS or Laplace steps."""
+        models = [c.estimator for c in getattr(self.model_, "calibrated_classifiers_", [])] or [self.model_]
+        counts = []
+        for model in models:
+            last = model[-1] if hasattr(model, "steps") else model
+            counts.append(int(getattr(last, "n_iter_", 0) or getattr(getattr(last, "base_estimator_", None),
+                                                                      "n_iter_", 0) or 0))
+        return max(counts) if counts else 0
+
+    def predict_proba(self, X):
+        check_is_fitted(self)
+        X = validate_data(self, X, reset=False)
+        return self.model_.predict_proba(X)
+
+    def predict(self, X):
+        check_is_fitted(self)
+        return self.classes_[(self.predict_proba(X)[:, 1] > 0.5).astype(int)]
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.classifier_tags.multi_class = False
+        return tags

@@ -1,0 +1,220 @@
+"""The surrogate's commands of the ``fiberdesign`` CLI: sample, train, envelope, check.
+
+Registered by :func:`fiberdesign.cli.build_parser`; heavy imports happen inside each command.
+"""
+
+from __future__ import annotations
+
+import json
+import shlex
+import sys
+from pathlib import Path
+
+from fiberdesign.errors import InputError
+
+from .variables import VARIABLES
+
+
+def cmd_sample(args) -> int:
+    from .campaign import run_campaign
+    from .plan import SamplingPlan
+
+    if args.workers < 1:
+        raise InputError("--workers", "a whole number >= 1", args.workers)
+    plan = SamplingPlan.from_toml(args.plan)  # bad input fails here, before any run starts
+    command = "fiberdesign " + shlex.join(args.argv)
+    if args.adaptive is not None:
+        from .adaptive import sample_adaptive
+
+        summary = sample_adaptive(plan, args.out, args.adaptive, args.model, workers=args.workers,
+                                  scheduler=args.scheduler, command=command, model_out=args.model_out)
+    else:
+        folders = run_campaign(plan, args.out, workers=args.workers, scheduler=args.scheduler,
+                               retry_failed=args.retry_failed, command=command)
+        summary = _campaign_summary(folders)
+    if args.json:
+        print(json.dumps(summary, indent=2, default=str))
+    else:
+        counts = ", ".join(f"{k} {v}" for k, v in summary["outcomes"].items())
+        print(f"{summary['runs']} runs in {args.out}: {counts}")
+        for reason in summary["failures"][:5]:
+            print(f"  failed: {reason}")
+    return 0
+
+
+def cmd_train(args) -> int:
+    from .dataset import build_dataset, save_dataset
+    from .model import Surrogate  # noqa: F401  (fails early if skops is missing)
+    from .training import plot_learning_curve, train
+
+    out = Path(args.out)
+    table = build_dataset(args.runs)
+    bases = {json.dumps(_base_of(table, i), sort_keys=True) for i in range(len(table))}
+    if len(bases) > 1:
+        raise InputError("run folders", "runs of one base scene (they differ only in the design variables)",
+                         f"{len(bases)} different base scenes")
+    from fiberdesign import Scene
+
+    base = Scene.from_dict(json.loads(bases.pop()))
+    command = "fiberdesign " + shlex.join(args.argv)
+    print(f"{len(table)} runs: {table.outcome.value_counts().to_dict()}; comparing candidates "
+          f"({args.repeats} x 5-fold cross-validation)...", file=sys.stderr, flush=True)
+    model, comparison, curve = train(table, base, repeats=args.repeats, command=command)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    path = model.save(out)
+    stem = path.with_suffix("")
+    save_dataset(table, f"{stem}.dataset.csv")
+    comparison.to_csv(f"{stem}.comparison.csv", index=False)
+    curve.to_csv(f"{stem}.learning_curve.csv", index=False)
+    plot_learning_curve(curve, f"{stem}.learning_curve.png",
+                        title=f"Learning curve: {model.card['candidate']} ({len(table)} runs)")
+    if args.json:
+        print(json.dumps(model.card, indent=2))
+    else:
+        print(comparison.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
+        cv = model.card["cv"]
+        print(f"\nchosen: {model.card['candidate']}: balanced accuracy {cv['balanced_accuracy']:.3f}, "
+              f"Brier {cv['brier']:.3f} (baseline {model.card['baseline']['rule']}: "
+              f"{model.card['baseline']['balanced_accuracy']:.3f}, {model.card['baseline']['brier']:.3f})")
+        print(f"wrote {path}, {stem}.card.json, .dataset.csv, .comparison.csv, .learning_curve.csv/.png")
+    return 0
+
+
+def _base_of(table, i) -> dict:
+    """The scene of run i with its design variables blanked: what runs of one campaign share."""
+    from fiberdesign import Scene
+
+    scene = Scene.from_toml(Path(table.folder.iloc[i]) / "scene.toml")
+    data = scene.to_dict()
+    data["seed"] = 0
+    default = Scene()
+    pumped = scene.operation.injection_time * scene.operation.mass_flow_rate  # kg of fluid (fixed pumped mass)
+    data["operation"]["injection_time"] = float(f"{pumped / default.operation.mass_flow_rate:.10g}")
+    for var in VARIABLES.values():
+        data[var.part][var.field] = var.of(default)
+    return data
+
+
+def cmd_envelope(args) -> int:
+    from .envelope import envelope, parse_fixed, plot_envelope
+    from .model import resolve_model
+
+    fixed = parse_fixed(args.fix)
+    if args.n < 2:
+        raise InputError("--n", "a whole number >= 2", args.n)
+    model = resolve_model(args.model)
+    env = envelope(model, args.x, args.y, fixed, n=args.n)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    table = env.boundary_table()
+    table.to_csv(out / "boundary.csv", index=False)
+    runs = model.runs_table
+    plot_envelope(env, out / "envelope.png", runs=runs if len(runs) else None)
+    summary = {"x": env.x, "y": env.y, "fixed": {k: v for k, v in fixed.items()}, "grid": args.n,
+               "boundary_points": len(table), "files": [str(out / "envelope.png"), str(out / "boundary.csv")],
+               "model": model.card.get("candidate"), "model_runs": model.card.get("runs")}
+    if args.json:
+        summary["boundary"] = table.to_dict("records")
+        print(json.dumps(summary, indent=2))
+    else:
+        print(f"bridging envelope over {env.x} x {env.y} ({args.n} x {args.n}; model {summary['model']}, "
+              f"{summary['model_runs']} runs): {len(table)} points on the p = 0.5 boundary")
+        print(f"wrote {out / 'envelope.png'} and {out / 'boundary.csv'}")
+    return 0
+
+
+def cmd_check(args) -> int:
+    from .envelope import check_design
+    from .model import resolve_model
+
+    values = {}
+    if args.scene:
+        from fiberdesign import Scene
+
+        scene = Scene.from_toml(args.scene)
+        values = {name: var.of(scene) for name, var in VARIABLES.items()}
+    for name, var in VARIABLES.items():
+        given = getattr(args, name)
+        if given is not None:
+            values[name] = var.to_si(given, f"--{name.replace('_', '-')}")
+    if not values:
+        raise InputError("check", "a scene TOML or at least one of --loading, --rate, --viscosity, ...", "nothing")
+    model = resolve_model(args.model)
+    result = check_design(model, values, runs=model.runs_table)
+    if args.json:
+        print(json.dumps(result.as_dict(), indent=2))
+        return 0
+    shown = ", ".join(f"{k} {VARIABLES[k].format(v)}" for k, v in result.values.items() if k in model.ranges)
+    print(f"at {shown}:")
+    print(f"  P(bridge) = {result.probability:.2f}: {result.verdict}")
+    least = result.least_loading_p90
+    print("  least loading for P >= 0.9 here: " + (f"{least:.3g} g/L" if least is not None else
+                                                   "not reached within the training range"))
+    for run in result.nearest_runs:
+        print(f"  nearest run {run['run']}: {run['outcome']} (distance {run['distance']:.2f})")
+    for warning in result.warnings:
+        print(f"  warning: {warning}")
+    return 0
+
+
+def _campaign_summary(folders) -> dict:
+    from collections import Counter
+
+    outcomes, failures = Counter(), []
+    for folder in folders:
+        if (folder / "result.json").exists():
+            outcomes[json.loads((folder / "result.json").read_text())["outcome"]] += 1
+        elif (folder / "failed.json").exists():
+            outcomes["failed"] += 1
+            failures.append(f"{folder.name}: {json.loads((folder / 'failed.json').read_text()).get('reason', '')}")
+        else:
+            outcomes["not run"] += 1
+    return {"runs": len(folders), "outcomes": dict(outcomes), "failures": failures}
+
+
+def add_commands(sub) -> None:
+    """Add the surrogate's subcommands to the ``fiberdesign`` parser."""
+    p = sub.add_parser("sample", help="run a campaign from a sampling plan (resumable; local processes or Dask)")
+    p.add_argument("plan", help="sampling plan TOML")
+    p.add_argument("--out", required=True, help="campaign folder (runs go to OUT/runs/)")
+    p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
+    p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786): run on that cluster instead")
+    p.add_argument("--retry-failed", action="store_true", help="run again the runs recorded as failed")
+    p.add_argument("--adaptive", type=int, metavar="N",
+                   help="propose N new scenes where --model is least certain, run them and retrain")
+    p.add_argument("--model", help="model file for --adaptive")
+    p.add_argument("--model-out", help="where --adaptive writes the retrained model (default: --model)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_sample)
+
+    p = sub.add_parser("train", help="train the bridging surrogate from run folders (compares candidates by CV)")
+    p.add_argument("runs", nargs="+", help="campaign folders, folders of runs, or run folders")
+    p.add_argument("--out", required=True, help="model file to write (.skops; card, dataset and plots beside it)")
+    p.add_argument("--repeats", type=int, default=3, help="repeats of the 5-fold cross-validation (default 3)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_train)
+
+    p = sub.add_parser("envelope", help="draw a bridging envelope (probability map, p = 0.5 boundary) from a model")
+    p.add_argument("--x", default="loading", help="variable on the x axis (default loading)")
+    p.add_argument("--y", default="rate", help="variable on the y axis (default rate)")
+    p.add_argument("--fix", nargs="*", default=[], metavar="NAME=VALUE",
+                   help="other variables, with units (viscosity=60cP stiffness=3.7MPa); others: the base scene")
+    p.add_argument("--n", type=int, default=100, help="grid points per axis (default 100)")
+    p.add_argument("--model", help="model file (default: the shipped data/bridging_model.skops)")
+    p.add_argument("--out", default="out/envelope", help="output folder (default out/envelope)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_envelope)
+
+    p = sub.add_parser("check", help="will this design bridge? probability, verdict, least loading for P >= 0.9")
+    p.add_argument("scene", nargs="?", help="scene TOML (its design variables; options below override)")
+    for name, var in VARIABLES.items():
+        p.add_argument(f"--{name.replace('_', '-')}", dest=name, metavar="VALUE",
+                       help=f"{var.label} with a unit (e.g. {EXAMPLES.get(name, var.unit)})")
+    p.add_argument("--model", help="model file (default: the shipped data/bridging_model.skops)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_check)
+
+
+EXAMPLES = {"loading": "12g/L", "stiffness": "3.7MPa", "rate": "0.8kg/s", "viscosity": "60cP",
+            "cohesion": "50J/m**2", "fiber_length": "15mm", "restriction_diameter": "0.25in"}
+

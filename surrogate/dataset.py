@@ -1,0 +1,109 @@
+"""A tidy table from run folders: inputs, dimensionless features, outcome, metadata.
+
+``build_dataset(["runs/"])`` accepts campaign folders (holding ``runs/``),
+folders of run folders, or run folders, and returns one row per run: the
+design variables in SI (``loading``, ``stiffness`` ...) and in field units
+(``loading_g_per_L`` ...), the physics groups of :mod:`surrogate.features`,
+the outcome (``bridged`` = ended with a permanent plug, the rule of the
+Table 3 and Fig. 14 studies), time to bridge, fibers in the plug, cost and
+provenance. Failed runs stay in the table (``outcome = "failed"``, with the
+reason) and are left out of training. Reads ``scene.toml`` and
+``result.json`` only, so a folder pruned of its time series and LAMMPS log
+still counts.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+from fiberdesign.batch import FAILED
+from fiberdesign.errors import InputError
+
+from .features import physics_features
+from .variables import VARIABLES
+
+
+def run_folders(roots) -> list[Path]:
+    """Every run folder (holding result.json or failed.json) under the given roots, sorted, no duplicates."""
+    found: dict[str, Path] = {}
+    for root in roots:
+        root = Path(root)
+        if not root.exists():
+            raise InputError("run folder", "an existing folder", str(root))
+        candidates = [root] if _is_run(root) else sorted(root.glob("*")) + sorted(root.glob("runs/*"))
+        for folder in candidates:
+            if folder.is_dir() and not folder.name.startswith(".") and _is_run(folder):
+                found.setdefault(str(folder.resolve()), folder)
+    return [found[k] for k in sorted(found)]
+
+
+def _is_run(folder: Path) -> bool:
+    return (folder / "result.json").exists() or (folder / FAILED).exists()
+
+
+def _row(folder: Path) -> dict:
+    from fiberdesign import Scene
+
+    scene = Scene.from_toml(folder / "scene.toml") if (folder / "scene.toml").exists() else None
+    row: dict = {"run": folder.name, "folder": str(folder)}
+    if (folder / "result.json").exists():
+        record = json.loads((folder / "result.json").read_text())
+        meta = record["metadata"]
+        row.update(outcome=record["outcome"], time_to_bridge_s=record["time_to_bridge_s"],
+                   fibers_in_plug=record["fibers_in_plug"], fibers_injected=meta.get("fibers_injected"),
+                   wall_time_s=meta.get("wall_time_s"), simulated_time_s=meta.get("simulated_time_s"),
+                   timestep_s=meta.get("timestep_s"), fiberdesign_version=meta.get("fiberdesign_version"),
+                   reason="")
+    else:
+        failed = json.loads((folder / FAILED).read_text())
+        row.update(outcome="failed", reason=failed.get("reason", ""))
+    if scene is None:
+        raise InputError("run folder", "a scene.toml next to its result", str(folder))
+    row["seed"] = scene.seed
+    row["injection_mode"] = scene.operation.injection_mode
+    row["stiffness_calibration"] = scene.fiber.stiffness_calibration
+    for var in VARIABLES.values():
+        row[var.column] = var.of(scene)
+        row[var.field_column] = var.in_unit(var.of(scene))
+    row.update(physics_features({name: [row[name]] for name in VARIABLES}, scene).iloc[0].to_dict())
+    return row
+
+
+def build_dataset(roots) -> "pandas.DataFrame":  # noqa: F821
+    """One row per run folder under ``roots`` (see the module docstring)."""
+    import pandas as pd
+
+    folders = run_folders(roots)
+    if not folders:
+        raise InputError("run folders", "at least one finished run", ", ".join(map(str, roots)))
+    table = pd.DataFrame([_row(folder) for folder in folders])
+    table["bridged"] = table.outcome == "permanent"
+    return table
+
+
+def training_rows(table):
+    """The rows a model learns from: runs that finished (failed runs are left out)."""
+    return table[table.outcome != "failed"].reset_index(drop=True)
+
+
+def dataset_hash(table) -> str:
+    """SHA-256 of what a model learns: the runs' names, design values and outcomes (order-free)."""
+    columns = ["run", *VARIABLES, "outcome"]
+    text = training_rows(table)[columns].sort_values("run").to_csv(index=False, float_format="%.10g")
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def save_dataset(table, path: str | Path) -> Path:
+    """CSV, or parquet when the name ends in .parquet (needs pyarrow)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.suffix == ".parquet":
+        try:
+            table.to_parquet(path, index=False)
+        except ImportError:
+            raise InputError("dataset file", "a .csv name, or pyarrow installed for .parquet", str(path)) from None
+    else:
+        table.to_csv(path, index=False)
+    return path

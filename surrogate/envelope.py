@@ -1,0 +1,196 @@
+"""Bridging envelopes and design checks from a trained surrogate.
+
+:func:`envelope` evaluates P(bridge) on an n x n grid over two design
+variables (log-spaced where the training range is positive), the others
+fixed; it returns the grid, the p = 0.5 boundary (matplotlib's contour
+generator) and writes a PNG with the 0.1-0.9 band and the training runs.
+:func:`check_design` gives the probability at one point, a verdict, the least
+loading with P >= 0.9 at those conditions (bisection: the model is monotone
+in the loading), the nearest simulated runs, and warnings for points outside
+the training ranges or beyond the laminar flow model.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fiberdesign.errors import InputError
+
+from .variables import VARIABLES, variable
+
+LAMINAR_THROAT_REYNOLDS = 15000.0  # the shipped campaign's limit (plan: max_throat_reynolds)
+
+
+@dataclass
+class Envelope:
+    x: str
+    y: str
+    x_values: np.ndarray  # SI
+    y_values: np.ndarray
+    probability: np.ndarray  # (len(y), len(x))
+    boundary: list  # [(x, y) arrays] of the p = 0.5 contour, SI
+    fixed: dict
+
+    def boundary_table(self):
+        import pandas as pd
+
+        vx, vy = VARIABLES[self.x], VARIABLES[self.y]
+        rows = []
+        for k, segment in enumerate(self.boundary):
+            for xs, ys in segment:
+                rows.append({"segment": k, vx.field_column: vx.in_unit(xs), vy.field_column: vy.in_unit(ys)})
+        return pd.DataFrame(rows, columns=["segment", vx.field_column, vy.field_column])
+
+
+def _axis(model, name: str, n: int, span=None) -> np.ndarray:
+    low, high = span or model.ranges.get(name, (None, None))
+    if low is None:
+        raise InputError(f"--{name}", "a variable the model was trained over", name,
+                         hint=f"trained over: {', '.join(model.ranges)}")
+    if low > 0 and VARIABLES[name].log_axis:
+        return np.geomspace(low, high, n)
+    return np.linspace(low, high, n)
+
+
+def parse_fixed(items) -> dict[str, float]:
+    """``["viscosity=60cP", "stiffness=3.7MPa"]`` -> SI values by variable name."""
+    fixed = {}
+    for item in items or []:
+        if "=" not in item:
+            raise InputError("--fix", "name=value with a unit, e.g. viscosity=60cP", item)
+        name, value = item.split("=", 1)
+        var = variable(name.strip(), "--fix")
+        fixed[var.name] = var.to_si(value.strip(), f"--fix {var.name}")
+    return fixed
+
+
+def envelope(model, x: str = "loading", y: str = "rate", fixed: dict | None = None, n: int = 100) -> Envelope:
+    """P(bridge) over an n x n grid of ``x`` and ``y`` (training ranges), the other variables at ``fixed``."""
+    import contourpy
+
+    vx, vy = variable(x, "--x"), variable(y, "--y")
+    if vx.name == vy.name:
+        raise InputError("--y", f"a variable other than --x = {x}", y)
+    fixed = dict(fixed or {})
+    for name in (vx.name, vy.name):
+        if name in fixed:
+            raise InputError("--fix", f"variables other than the axes {x} and {y}", name)
+    xs, ys = _axis(model, vx.name, n), _axis(model, vy.name, n)
+    X, Y = np.meshgrid(xs, ys)
+    values = {vx.name: X.ravel(), vy.name: Y.ravel(), **{k: np.full(X.size, v) for k, v in fixed.items()}}
+    p = model.probability(values).reshape(X.shape)
+    lines = contourpy.contour_generator(X, Y, p).lines(0.5)
+    boundary = [list(zip(line[:, 0], line[:, 1])) for line in lines]
+    return Envelope(vx.name, vy.name, xs, ys, p, boundary, fixed)
+
+
+def plot_envelope(env: Envelope, path, runs=None, title: str | None = None) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    vx, vy = VARIABLES[env.x], VARIABLES[env.y]
+    X, Y = np.meshgrid(vx.in_unit(env.x_values), vy.in_unit(env.y_values))
+    fig, ax = plt.subplots(figsize=(7, 5.2))
+    mesh = ax.pcolormesh(X, Y, env.probability, cmap="RdYlGn", vmin=0, vmax=1, shading="auto")
+    fig.colorbar(mesh, ax=ax, label="P(bridge)")
+    ax.contourf(X, Y, env.probability, levels=[0.1, 0.9], colors="none", hatches=["//"], alpha=0)
+    band = ax.contour(X, Y, env.probability, levels=[0.1, 0.9], colors="k", linestyles=":", linewidths=1)
+    ax.clabel(band, fmt="%.1f", fontsize=8)
+    ax.contour(X, Y, env.probability, levels=[0.5], colors="k", linewidths=2)
+    if runs is not None and len(runs):
+        for bridged, marker, label in ((True, "o", "training run bridged (any other values)"),
+                                       (False, "x", "training run did not bridge")):
+            sel = runs[runs.bridged == bridged]
+            ax.scatter(vx.in_unit(sel[env.x].to_numpy()), vy.in_unit(sel[env.y].to_numpy()), marker=marker,
+                       c="k", s=18, label=label, alpha=0.6)
+        ax.legend(loc="upper left", fontsize=8)
+    from matplotlib.ticker import FuncFormatter, NullFormatter
+
+    for axis, values, var in ((ax.xaxis, env.x_values, vx), (ax.yaxis, env.y_values, vy)):
+        if values[0] > 0 and var.log_axis:
+            (ax.set_xscale if axis is ax.xaxis else ax.set_yscale)("log")
+            axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+            axis.set_minor_formatter(NullFormatter())
+    ax.set_xlabel(f"{vx.label}, {vx.unit}")
+    ax.set_ylabel(f"{vy.label}, {vy.unit}")
+    fixed = ", ".join(f"{k} {VARIABLES[k].format(v)}" for k, v in env.fixed.items()) or "others at the base scene"
+    ax.set_title(title or f"Bridging envelope (p = 0.5 bold, 0.1 and 0.9 dotted)\n{fixed}", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+@dataclass
+class DesignCheck:
+    probability: float
+    verdict: str
+    least_loading_p90: float | None  # kg/m³ = g/L; None if not reached within the training range
+    values: dict  # SI, every variable
+    nearest_runs: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)
+
+    def as_dict(self) -> dict:
+        return {"probability": self.probability, "verdict": self.verdict,
+                "least_loading_p90_g_per_L": self.least_loading_p90,
+                "values": {k: VARIABLES[k].format(v) for k, v in self.values.items()},
+                "nearest_runs": self.nearest_runs, "warnings": self.warnings}
+
+
+def verdict(p: float) -> str:
+    if p >= 0.9:
+        return "bridges (P >= 0.9)"
+    if p <= 0.1:
+        return "does not bridge (P <= 0.1)"
+    return "uncertain: near the bridging boundary (0.1 < P < 0.9)"
+
+
+def check_design(model, values: dict, runs=None, nearest: int = 3) -> DesignCheck:
+    """Probability, verdict, least loading for P >= 0.9, nearest runs and warnings at one design point."""
+    from .features import design_values, physics_features
+
+    full = {k: float(v[0]) for k, v in design_values({k: [v] for k, v in values.items()}, model.base).items()}
+    p = float(model.probability({k: [v] for k, v in full.items()})[0])
+    warnings = []
+    for name, (low, high) in model.ranges.items():
+        v = full[name]
+        if v < low * (1 - 1e-9) or v > high * (1 + 1e-9):
+            var = VARIABLES[name]
+            warnings.append(f"{name} = {var.format(v)} lies outside the training range "
+                            f"{var.format(low)} - {var.format(high)}: the model extrapolates")
+    re = float(physics_features({k: [v] for k, v in full.items()}, model.base).reynolds_throat[0])
+    if re > LAMINAR_THROAT_REYNOLDS:
+        warnings.append(f"throat Reynolds number {re:.3g} > {LAMINAR_THROAT_REYNOLDS:.3g}: the flow is a turbulent "
+                        "jet there, beyond the laminar flow model the runs used")
+    low, high = model.ranges.get("loading", (None, None))
+    least = None
+    if low is not None:
+        def p_at(loading):
+            return float(model.probability({**{k: [v] for k, v in full.items()}, "loading": [loading]})[0])
+
+        if p_at(high) >= 0.9:
+            a, b = low, high
+            if p_at(a) >= 0.9:
+                least = a
+            else:
+                for _ in range(40):
+                    mid = math.sqrt(a * b)
+                    a, b = (mid, b) if p_at(mid) < 0.9 else (a, mid)
+                least = b
+    near = []
+    if runs is not None and len(runs):
+        scale = {}
+        for name, (lo, hi) in model.ranges.items():
+            log = VARIABLES[name].log_axis and lo > 0 and full[name] > 0
+            scale[name] = (np.log(runs[name]), math.log(full[name]), math.log(hi / lo)) if log else \
+                (runs[name], full[name], hi - lo)
+        distance = sum(((col - at) / span) ** 2 for col, at, span in scale.values()) ** 0.5
+        for i in np.argsort(distance.to_numpy())[:nearest]:
+            row = runs.iloc[i]
+            near.append({"run": row["run"], "outcome": row["outcome"], "distance": float(distance.iloc[i]),
+                         **{k: VARIABLES[k].format(row[k]) for k in model.ranges}})
+    return DesignCheck(p, verdict(p), least, full, near, warnings)

@@ -1,0 +1,85 @@
+"""Dimensionless groups of a design point: the paper's physics, vectorised.
+
+For design values (SI columns named as in :data:`surrogate.variables.VARIABLES`;
+a missing variable takes the base scene's value) and the base scene's
+constants (fiber diameter and density, fluid density, pipe diameter, pumped
+fluid mass):
+
+* aspect ratio c = L/d; fiber volume fraction phi = loading / rho_fiber;
+* crowding number N = 2/3 phi c² and floc diameter D_floc = L/2 (1 + N/c)
+  (the paper's eq. 8, Kerekes; Switzer 2002); beta = D_floc / D_restriction;
+* mean pipe speed U = m_dot / (rho pi D²/4); Reynolds numbers of the pipe,
+  rho U D / mu, and of the throat, 4 m_dot / (pi D_t mu);
+* elastoviscous stiffness S = E_b I / (mu U L³), I = pi d⁴/64, with
+  E_b the bonds' modulus (Young's modulus x ``Fiber.stiffness_calibration``);
+* cohesion number Co = w / (mu U) (work of cohesion against viscous stress
+  times length);
+* fibers pumped n = loading x pumped volume / fiber mass.
+
+The monotone model inputs (:data:`MODEL_FEATURES`) carry a Table 3 sign each
+that agrees with every variable they contain: S rises with E and falls with mu
+and U; Co rises with w and falls with mu and U; beta and n rise with the
+loading. The Reynolds numbers (rate up, viscosity down) would break that and
+are kept for the record only.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .variables import VARIABLES
+
+# model inputs: name -> (transform, sign); "log" features are natural logs
+MODEL_FEATURES = {
+    "raw": {"log_loading": +1, "log_stiffness": +1, "log_rate": -1, "log_viscosity": -1, "cohesion": +1},
+    "physics": {"log_elastoviscous": +1, "log_beta": +1, "log_fibers_pumped": +1, "cohesion_number": +1},
+}
+MODEL_FEATURES["combined"] = {**MODEL_FEATURES["physics"], "log_rate": -1, "log_viscosity": -1}
+
+
+def design_values(values, base) -> dict[str, np.ndarray]:
+    """Every variable as an SI array: from ``values`` (mapping or DataFrame) or the base scene."""
+    n = len(next(iter(values.values()))) if isinstance(values, dict) and values else len(values)
+    out = {}
+    for name, var in VARIABLES.items():
+        if name in values:
+            out[name] = np.asarray(values[name], dtype=float).reshape(-1)
+        else:
+            out[name] = np.full(n, var.of(base))
+    return out
+
+
+def physics_features(values, base) -> "pandas.DataFrame":  # noqa: F821
+    """The dimensionless groups (module docstring) and the model inputs, one row per design point."""
+    import pandas as pd
+
+    v = design_values(values, base)
+    fiber, fluid, geometry = base.fiber, base.fluid, base.geometry
+    d, rho_p, rho = fiber.diameter, fiber.density, fluid.density
+    L, D_t, mu, mdot = v["fiber_length"], v["restriction_diameter"], v["viscosity"], v["rate"]
+    D = geometry.pipe_diameter
+    c = L / d
+    phi = v["loading"] / rho_p
+    crowding = 2 / 3 * phi * c**2
+    floc = L / 2 * (1 + crowding / c)
+    U = mdot / (rho * math.pi * D**2 / 4)
+    bond_modulus = v["stiffness"] * fiber.stiffness_calibration
+    S = bond_modulus * (math.pi * d**4 / 64) / (mu * U * L**3)
+    cohesion_number = v["cohesion"] / (mu * U)
+    pumped_volume = base.operation.injection_time * base.operation.mass_flow_rate / rho  # m³ (fixed pumped mass)
+    fiber_mass = rho_p * (math.pi * d**2 / 4 * (L - d) + math.pi * d**3 / 6)
+    table = pd.DataFrame({
+        "aspect_ratio": c, "volume_fraction": phi, "crowding_number": crowding, "floc_diameter_m": floc,
+        "beta": floc / D_t, "pipe_speed_m_per_s": U, "reynolds_pipe": rho * U * D / mu,
+        "reynolds_throat": 4 * mdot / (math.pi * D_t * mu), "elastoviscous": S, "cohesion_number": cohesion_number,
+        "fibers_pumped": v["loading"] * pumped_volume / fiber_mass,
+    })
+    table["log_elastoviscous"] = np.log(S)
+    table["log_beta"] = np.log(table.beta)
+    table["log_fibers_pumped"] = np.log(table.fibers_pumped)
+    for name in ("loading", "stiffness", "rate", "viscosity"):
+        table[f"log_{name}"] = np.log(v[name])
+    table["cohesion"] = v["cohesion"]
+    return table

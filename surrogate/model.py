@@ -1,0 +1,173 @@
+"""A trained surrogate: classifier, its feature set, base scene and card, in one safe file.
+
+:class:`Surrogate` maps design values (SI, by variable name; missing ones take
+the base scene's value) to P(bridge). Saved with skops (``.skops``: a zip of
+JSON and arrays; loading never runs code from the file): :func:`load_model`
+accepts only the types of :data:`ALLOWED_TYPES` beyond what skops trusts by
+itself, and refuses, with an :class:`~fiberdesign.errors.InputError` naming the
+file, anything corrupt, of another format version, or written by another
+scikit-learn minor version (retrain then: ``fiberdesign train``). The card
+(training-data hash, runs, cross-validated scores, feature ranges, versions)
+is inside the file and also written next to it as ``<name>.card.json``.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from fiberdesign.errors import InputError
+
+from .features import MODEL_FEATURES, physics_features
+from .variables import VARIABLES
+
+FORMAT_VERSION = 1
+# types outside skops' default trust that a fiberdesign model holds
+ALLOWED_TYPES = {
+    "surrogate.classifier.BridgingClassifier",
+    "surrogate.classifier.SignConstrainedLogisticRegression",
+    "sklearn.calibration._CalibratedClassifier",
+    "sklearn.calibration._SigmoidCalibration",
+    "sklearn._loss.link.Interval",
+    "sklearn._loss.link.LogitLink",
+    "sklearn._loss.loss.HalfBinomialLoss",
+    "sklearn.ensemble._hist_gradient_boosting.binning._BinMapper",
+    "sklearn.ensemble._hist_gradient_boosting.predictor.TreePredictor",
+    "sklearn.gaussian_process._gpc._BinaryGaussianProcessClassifierLaplace",
+    "sklearn.gaussian_process.kernels.ConstantKernel",
+    "sklearn.gaussian_process.kernels.Product",
+    "sklearn.gaussian_process.kernels.RBF",
+    "sklearn.gaussian_process.kernels.Hyperparameter",
+    "sklearn.isotonic.IsotonicRegression",
+    "sklearn.utils._tags.Tags",
+    "builtins.slice",
+    "numpy.random._mt19937.MT19937",
+    "numpy.random.mtrand.RandomState",
+    "numpy.float64",
+    "numpy.int64",
+    "numpy.dtype",
+}
+
+
+@dataclass
+class Surrogate:
+    classifier: object  # a fitted BridgingClassifier
+    feature_set: str  # key of features.MODEL_FEATURES
+    base: object  # fiberdesign.Scene: constants of every prediction
+    card: dict = field(default_factory=dict)
+    runs: list = field(default_factory=list)  # the training runs: name, outcome, design values (SI)
+
+    @property
+    def runs_table(self):
+        """The training runs as a DataFrame (run, outcome, bridged, one SI column per variable)."""
+        import pandas as pd
+
+        return pd.DataFrame(self.runs)
+
+    @property
+    def features(self) -> list[str]:
+        return list(MODEL_FEATURES[self.feature_set])
+
+    def feature_table(self, values):
+        return physics_features(values, self.base)[self.features]
+
+    def probability(self, values) -> np.ndarray:
+        """P(bridge) at each design point (``values``: mapping or DataFrame of SI arrays by variable name)."""
+        return self.classifier.predict_proba(self.feature_table(values))[:, 1]
+
+    @property
+    def ranges(self) -> dict[str, tuple[float, float]]:
+        """Training range of each design variable, SI (from the card)."""
+        return {k: tuple(v) for k, v in self.card.get("variable_ranges", {}).items()}
+
+    def save(self, path: str | Path) -> Path:
+        import skops.io as sio
+
+        path = Path(path)
+        if path.suffix != ".skops":
+            path = path.with_suffix(".skops")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        payload = {"format": "fiberdesign-surrogate", "format_version": FORMAT_VERSION,
+                   "classifier": self.classifier, "feature_set": self.feature_set,
+                   "base_scene": json.dumps(self.base.to_dict()), "card": json.dumps(self.card),
+                   "runs": json.dumps(self.runs)}
+        tmp = path.with_name(path.name + ".tmp")
+        sio.dump(payload, tmp)
+        tmp.replace(path)
+        card_path = path.with_name(path.stem + ".card.json")
+        card_path.write_text(json.dumps(self.card, indent=2))
+        return path
+
+
+def load_model(path: str | Path) -> Surrogate:
+    """Read a model file written by :meth:`Surrogate.save`; refuse anything else clearly."""
+    import sklearn
+    import skops.io as sio
+
+    from fiberdesign import Scene
+
+    path = Path(path)
+    where = f"model file {path}"
+    if not path.is_file():
+        raise InputError("--model", "an existing .skops model file", str(path))
+    try:
+        untrusted = set(sio.get_untrusted_types(file=path))
+    except Exception as err:  # a zip that is not one, truncated, not skops
+        raise InputError(where, "a fiberdesign model (.skops)", "unreadable", hint=f"{type(err).__name__}: {err}") from None
+    foreign = sorted(untrusted - ALLOWED_TYPES)
+    if foreign:
+        raise InputError(where, "only the types a fiberdesign model holds", ", ".join(foreign),
+                         hint="the file was not written by fiberdesign train; it is not loaded")
+    try:
+        payload = sio.load(path, trusted=sorted(untrusted))
+    except Exception as err:
+        raise InputError(where, "a fiberdesign model (.skops)", "corrupt", hint=f"{type(err).__name__}: {err}") from None
+    if not isinstance(payload, dict) or payload.get("format") != "fiberdesign-surrogate":
+        raise InputError(where, "a fiberdesign model (.skops)", "another kind of file")
+    if payload.get("format_version") != FORMAT_VERSION:
+        raise InputError(where, f"model format version {FORMAT_VERSION}", payload.get("format_version"),
+                         hint="retrain it with `fiberdesign train`")
+    card = json.loads(payload["card"])
+    trained_with = card.get("versions", {}).get("scikit-learn", "")
+    if trained_with.split(".")[:2] != sklearn.__version__.split(".")[:2]:
+        raise InputError(where, f"a model trained with scikit-learn {'.'.join(sklearn.__version__.split('.')[:2])}",
+                         trained_with or "unknown", hint="retrain it with `fiberdesign train`")
+    if payload.get("feature_set") not in MODEL_FEATURES:
+        raise InputError(where, f"feature set among {', '.join(MODEL_FEATURES)}", payload.get("feature_set"))
+    return Surrogate(classifier=payload["classifier"], feature_set=payload["feature_set"],
+                     base=Scene.from_dict(json.loads(payload["base_scene"])), card=card,
+                     runs=json.loads(payload.get("runs", "[]")))
+
+
+SHIPPED = "bridging_model.skops"
+
+
+def default_model_path() -> Path:
+    """The model shipped in data/ (installed as fiberdesign.data)."""
+    from importlib.resources import files
+
+    return Path(str(files("fiberdesign.data") / SHIPPED))
+
+
+def resolve_model(path: str | Path | None) -> Surrogate:
+    """``path``, or the shipped model; a clear error when neither exists."""
+    if path is None:
+        shipped = default_model_path()
+        if not shipped.is_file():
+            raise InputError("--model", "a trained model; none is shipped in data/ yet", str(shipped),
+                             hint="train one: fiberdesign train RUNS... --out data/bridging_model")
+        path = shipped
+    return load_model(path)
+
+
+def design_frame(values: dict) -> "pandas.DataFrame":  # noqa: F821
+    """A one-or-more-row table of SI design values, checking the names."""
+    import pandas as pd
+
+    for name in values:
+        if name not in VARIABLES:
+            raise InputError(name, f"a design variable among {', '.join(VARIABLES)}", values[name])
+    return pd.DataFrame({k: np.atleast_1d(np.asarray(v, dtype=float)) for k, v in values.items()})

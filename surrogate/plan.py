@@ -1,0 +1,216 @@
+"""Sampling plans: which scenes a campaign runs, read from TOML.
+
+A plan names a base scene, the ranges of the design variables (required:
+loading, stiffness, rate, viscosity; optional: cohesion, fiber_length,
+restriction_diameter), a sampler (Sobol or Latin hypercube, both from
+``scipy.stats.qmc``), the number of design points and the seeds per point::
+
+    [plan]
+    base = "campaign_base.toml"    # scene TOML, relative to the plan file
+    points = 256
+    method = "sobol"               # or "lhs"
+    sampler_seed = 1
+    seeds_per_point = 1            # replicate runs of a point with different seeds
+    first_seed = 1
+    fixed_pumped_mass = true       # injection time = base time x base rate / rate
+    max_throat_reynolds = 15000    # optional: leave out points beyond the flow model's range
+
+    [variables.loading]
+    low = "2 g/L"
+    high = "30 g/L"
+    scale = "log"                  # or "linear"; low = high fixes the variable
+
+With ``fixed_pumped_mass`` (the default) every rate pumps the same fluid mass
+as the base scene, so a loading pumps the same fibers at every rate, as in the
+Table 3 and Fig. 14 studies: the rate then acts through the flow alone.
+Point i with replicate r runs with seed ``first_seed + i * seeds_per_point + r``.
+
+``max_throat_reynolds`` keeps only design points whose throat Reynolds number
+4 m_dot / (pi D_t mu) is at most that value: the sampler's sequence is drawn
+further and the first ``points`` that qualify are kept (rejection on the
+low-discrepancy sequence). The steady laminar flow field is no model of the
+turbulent jet of thin fluid at high rate, and there one-way runs blow up
+(the shipped campaign's first runs at throat Re 3.6e4-3e5 did).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from fiberdesign.errors import InputError
+
+from .variables import REQUIRED, VARIABLES, variable
+
+METHODS = ("sobol", "lhs")
+SCALES = ("log", "linear")
+
+
+@dataclass(frozen=True)
+class Range:
+    """Range of one design variable, SI."""
+
+    name: str
+    low: float
+    high: float
+    scale: str = "log"
+
+    def __post_init__(self):
+        where = f"variables.{self.name}"
+        if self.scale not in SCALES:
+            raise InputError(f"{where}.scale", f"one of {', '.join(SCALES)}", self.scale)
+        if not (math.isfinite(self.low) and math.isfinite(self.high) and self.high >= self.low):
+            raise InputError(f"{where}.high", f">= low = {self.low:g} (equal fixes the variable)", self.high)
+        if self.scale == "log" and self.low <= 0:
+            raise InputError(f"{where}.low", "> 0 on a log scale", self.low)
+        if self.low < 0:
+            raise InputError(f"{where}.low", ">= 0", self.low)
+
+    def from_unit(self, u):
+        """Map u in [0, 1] onto the range (geometric on a log scale)."""
+        import numpy as np
+
+        u = np.asarray(u, dtype=float)
+        if self.high == self.low:
+            return np.full_like(u, self.low)
+        if self.scale == "log":
+            return np.exp(np.log(self.low) + u * (np.log(self.high) - np.log(self.low)))
+        return self.low + u * (self.high - self.low)
+
+    def to_unit(self, x):
+        """Inverse of :meth:`from_unit`."""
+        import numpy as np
+
+        x = np.asarray(x, dtype=float)
+        if self.high == self.low:
+            return np.zeros_like(x)
+        if self.scale == "log":
+            return (np.log(x) - np.log(self.low)) / (np.log(self.high) - np.log(self.low))
+        return (x - self.low) / (self.high - self.low)
+
+
+@dataclass(frozen=True)
+class SamplingPlan:
+    base: "object"  # fiberdesign.Scene
+    ranges: tuple[Range, ...]
+    points: int = 256
+    method: str = "sobol"
+    sampler_seed: int = 1
+    seeds_per_point: int = 1
+    first_seed: int = 1
+    fixed_pumped_mass: bool = True
+    max_throat_reynolds: float | None = None
+    source: dict = field(default_factory=dict, compare=False)  # the TOML as read, for the campaign record
+
+    def __post_init__(self):
+        if self.method not in METHODS:
+            raise InputError("plan.method", f"one of {', '.join(METHODS)}", self.method)
+        for name, value, low in (("points", self.points, 1), ("seeds_per_point", self.seeds_per_point, 1),
+                                 ("first_seed", self.first_seed, 0), ("sampler_seed", self.sampler_seed, 0)):
+            if isinstance(value, bool) or not isinstance(value, int) or value < low:
+                raise InputError(f"plan.{name}", f"an integer >= {low}", value)
+        if self.max_throat_reynolds is not None and not (isinstance(self.max_throat_reynolds, (int, float))
+                                                         and self.max_throat_reynolds > 0):
+            raise InputError("plan.max_throat_reynolds", "a number > 0", self.max_throat_reynolds)
+        names = [r.name for r in self.ranges]
+        missing = [n for n in REQUIRED if n not in names]
+        if missing:
+            raise InputError("variables", f"ranges for {', '.join(REQUIRED)}", f"missing {', '.join(missing)}")
+
+    @property
+    def names(self) -> list[str]:
+        return [r.name for r in self.ranges]
+
+    def unit_points(self, count: int | None = None):
+        """count (default: points) x variables in [0, 1): the sampler's sequence, before any constraint."""
+        import warnings
+
+        from scipy.stats import qmc
+
+        d, count = len(self.ranges), count or self.points
+        if self.method == "sobol":
+            sampler = qmc.Sobol(d, scramble=True, seed=self.sampler_seed)
+            with warnings.catch_warnings():  # a count that is not a power of 2 loses Sobol's balance, not its use
+                warnings.simplefilter("ignore", UserWarning)
+                return sampler.random(count)
+        return qmc.LatinHypercube(d, seed=self.sampler_seed).random(count)
+
+    def admissible(self, table):
+        """Boolean mask of the design points (SI table by variable) that the plan's constraints allow."""
+        import numpy as np
+
+        if self.max_throat_reynolds is None:
+            return np.ones(len(table), dtype=bool)
+        from .features import physics_features
+
+        return (physics_features(table, self.base).reynolds_throat <= self.max_throat_reynolds).to_numpy()
+
+    def design(self):
+        """The design points as a table of SI values (one column per variable)."""
+        import pandas as pd
+
+        count = self.points
+        for _ in range(12):
+            unit = self.unit_points(count)
+            table = pd.DataFrame({r.name: r.from_unit(unit[:, j]) for j, r in enumerate(self.ranges)})
+            keep = self.admissible(table)
+            if keep.sum() >= self.points:
+                return table[keep].head(self.points).reset_index(drop=True)
+            count *= 2
+        raise InputError("plan.max_throat_reynolds", "a limit that some of the ranges' points meet",
+                         self.max_throat_reynolds)
+
+    def scene_at(self, values: dict, seed: int):
+        """The base scene with ``values`` (SI, by variable name) and ``seed``."""
+        base = self.base
+        changes = {VARIABLES[name].replace_key: float(v) for name, v in values.items()}
+        if self.fixed_pumped_mass and "rate" in values:
+            pumped = base.operation.injection_time * base.operation.mass_flow_rate  # kg of fluid
+            changes["operation__injection_time"] = pumped / float(values["rate"])
+        return base.replace(seed=int(seed), **changes)
+
+    def scenes(self) -> list[tuple[int, int, object]]:
+        """(point, replicate, scene) for every run of the plan, in order."""
+        out = []
+        for i, row in enumerate(self.design().to_dict("records")):
+            for r in range(self.seeds_per_point):
+                out.append((i, r, self.scene_at(row, self.first_seed + i * self.seeds_per_point + r)))
+        return out
+
+    def bounds(self) -> dict[str, tuple[float, float]]:
+        return {r.name: (r.low, r.high) for r in self.ranges}
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> "SamplingPlan":
+        from fiberdesign.scene import read_toml
+
+        return cls.from_dict(read_toml(path, "plan file"), root=Path(path).parent)
+
+    @classmethod
+    def from_dict(cls, data: dict, root: Path | None = None) -> "SamplingPlan":
+        from fiberdesign import Scene
+
+        unknown = set(data) - {"plan", "variables"}
+        if unknown:
+            raise InputError("plan file", "tables [plan] and [variables.*] only", ", ".join(sorted(unknown)))
+        plan = dict(data.get("plan", {}))
+        known = {"base", "points", "method", "sampler_seed", "seeds_per_point", "first_seed", "fixed_pumped_mass",
+                 "max_throat_reynolds"}
+        extra = set(plan) - known
+        if extra:
+            raise InputError("plan", f"keys among {', '.join(sorted(known))}", ", ".join(sorted(extra)))
+        base = plan.pop("base", None)
+        if base is None:
+            scene = Scene()
+        else:
+            base_path = Path(base) if root is None or Path(base).is_absolute() else Path(root) / base
+            scene = Scene.from_toml(base_path)
+        ranges = []
+        for name, spec in data.get("variables", {}).items():
+            var = variable(name, "variables")
+            if not isinstance(spec, dict) or not {"low", "high"} <= set(spec) or set(spec) - {"low", "high", "scale"}:
+                raise InputError(f"variables.{name}", "a table with low, high and optionally scale", spec)
+            ranges.append(Range(name, var.to_si(spec["low"], f"variables.{name}.low"),
+                                var.to_si(spec["high"], f"variables.{name}.high"), spec.get("scale", "log")))
+        return cls(base=scene, ranges=tuple(ranges), source=data, **plan)

@@ -1,0 +1,194 @@
+"""Training: compare candidate models by cross-validation, fit the best, write its card and plots.
+
+Candidates (:data:`CANDIDATES`) cross three families of
+:class:`~surrogate.classifier.BridgingClassifier` with the feature sets of
+:data:`surrogate.features.MODEL_FEATURES`. Each is scored by repeated
+stratified 5-fold cross-validation (balanced accuracy, Brier score, log loss)
+on the runs that finished; the baseline is the best single rule of thumb, a
+threshold on one feature (a depth-1 tree, the feature chosen by the same
+cross-validation). The shipped model is the candidate with the lowest Brier
+score among those monotone in all five Table 3 variables (by construction,
+or, for the unconstrained Gaussian process, checked on a grid).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .classifier import BridgingClassifier
+from .features import MODEL_FEATURES
+from .variables import VARIABLES
+
+CANDIDATES = {
+    "logistic/physics": dict(family="logistic", calibration=None, features="physics"),
+    "logistic/combined": dict(family="logistic", calibration=None, features="combined"),
+    "logistic/raw": dict(family="logistic", calibration=None, features="raw"),
+    "boosting/physics": dict(family="boosting", calibration="sigmoid", features="physics"),
+    "boosting/combined": dict(family="boosting", calibration="sigmoid", features="combined"),
+    "boosting/raw": dict(family="boosting", calibration="sigmoid", features="raw"),
+    "gp/combined": dict(family="gp", calibration=None, features="combined"),
+}
+RULE_FEATURES = ("beta", "elastoviscous", "fibers_pumped", "reynolds_throat", "cohesion_number", "loading",
+                 "stiffness", "rate", "viscosity")
+
+
+def make_classifier(spec: dict) -> BridgingClassifier:
+    params = {k: v for k, v in spec.items() if k != "features"}
+    return BridgingClassifier(monotone=MODEL_FEATURES[spec["features"]], **params)
+
+
+def _cv(repeats: int, seed: int):
+    from sklearn.model_selection import RepeatedStratifiedKFold
+
+    return RepeatedStratifiedKFold(n_splits=5, n_repeats=repeats, random_state=seed)
+
+
+def compare_candidates(table, candidates=CANDIDATES, repeats: int = 3, seed: int = 0):
+    """Cross-validated scores of each candidate and of the best one-feature threshold; a DataFrame."""
+    import pandas as pd
+    from sklearn.model_selection import cross_validate
+    from sklearn.tree import DecisionTreeClassifier
+
+    y = table.bridged.astype(int).to_numpy()
+    scoring = {"balanced_accuracy": "balanced_accuracy", "brier": "neg_brier_score", "log_loss": "neg_log_loss"}
+    rows = []
+    for name, spec in candidates.items():
+        start = time.perf_counter()
+        X = table[list(MODEL_FEATURES[spec["features"]])]
+        scores = cross_validate(make_classifier(spec), X, y, cv=_cv(repeats, seed), scoring=scoring)
+        rows.append({"candidate": name, "family": spec["family"], "features": spec["features"],
+                     "balanced_accuracy": scores["test_balanced_accuracy"].mean(),
+                     "balanced_accuracy_sd": scores["test_balanced_accuracy"].std(),
+                     "brier": -scores["test_brier"].mean(), "brier_sd": scores["test_brier"].std(),
+                     "log_loss": -scores["test_log_loss"].mean(), "cv_seconds": time.perf_counter() - start,
+                     "monotone_by_construction": spec["family"] != "gp"})
+    best_rule = None
+    for feature in RULE_FEATURES:
+        X = np.log(table[[feature]].clip(lower=1e-300)) if feature != "cohesion_number" else table[[feature]]
+        scores = cross_validate(DecisionTreeClassifier(max_depth=1), X, y, cv=_cv(repeats, seed), scoring=scoring)
+        row = {"candidate": f"rule: threshold on {feature}", "family": "threshold", "features": feature,
+               "balanced_accuracy": scores["test_balanced_accuracy"].mean(),
+               "balanced_accuracy_sd": scores["test_balanced_accuracy"].std(),
+               "brier": -scores["test_brier"].mean(), "brier_sd": scores["test_brier"].std(),
+               "log_loss": float("nan"), "cv_seconds": 0.0, "monotone_by_construction": True}
+        if best_rule is None or row["balanced_accuracy"] > best_rule["balanced_accuracy"]:
+            best_rule = row
+    rows.append(best_rule)
+    return pd.DataFrame(rows)
+
+
+def monotone_violations(surrogate, ranges: dict, points: int = 256, seed: int = 0) -> dict[str, float]:
+    """Largest drop of P(bridge) against each Table 3 sign over a Sobol grid of the ranges (0 = monotone)."""
+    from scipy.stats import qmc
+
+    names = [n for n in ranges]
+    unit = qmc.Sobol(len(names), seed=seed).random(points)
+    base = {n: ranges[n][0] + unit[:, j] * (ranges[n][1] - ranges[n][0]) for j, n in enumerate(names)}
+    p0 = surrogate.probability(base)
+    worst = {}
+    for n in names:
+        sign = VARIABLES[n].sign
+        if sign == 0:
+            continue
+        step = dict(base)
+        step[n] = base[n] + 0.05 * (ranges[n][1] - ranges[n][0])
+        worst[n] = float(max(0.0, np.max(-sign * (surrogate.probability(step) - p0))))
+    return worst
+
+
+def feature_table(table, feature_set: str):
+    return table[list(MODEL_FEATURES[feature_set])]
+
+
+def learning_curve_table(table, spec: dict, sizes=(0.2, 0.35, 0.5, 0.65, 0.8, 1.0), repeats: int = 3, seed: int = 0):
+    """Balanced accuracy against the number of training runs (cross-validated); a DataFrame."""
+    import pandas as pd
+    from sklearn.model_selection import learning_curve
+
+    y = table.bridged.astype(int).to_numpy()
+    n, train, test = learning_curve(make_classifier(spec), feature_table(table, spec["features"]), y,
+                                    train_sizes=list(sizes), cv=_cv(repeats, seed), scoring="balanced_accuracy",
+                                    shuffle=True, random_state=seed)
+    return pd.DataFrame({"runs": n, "train_balanced_accuracy": train.mean(axis=1),
+                         "cv_balanced_accuracy": test.mean(axis=1), "cv_balanced_accuracy_sd": test.std(axis=1)})
+
+
+def plot_learning_curve(curve, path, title: str = "Learning curve") -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.errorbar(curve.runs, curve.cv_balanced_accuracy, yerr=curve.cv_balanced_accuracy_sd, fmt="o-",
+                capsize=3, label="cross-validated")
+    ax.plot(curve.runs, curve.train_balanced_accuracy, "s--", label="training")
+    ax.axhline(0.9, color="k", ls=":", lw=1, label="target 0.90")
+    ax.set_xlabel("training runs")
+    ax.set_ylabel("balanced accuracy")
+    ax.set_ylim(0.4, 1.02)
+    ax.set_title(title)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def train(table, base, *, candidates=CANDIDATES, repeats: int = 3, seed: int = 0, command: str = "") -> tuple:
+    """Compare, pick and fit; returns (Surrogate, comparison DataFrame, learning-curve DataFrame)."""
+    import platform
+
+    import pandas as pd
+    import sklearn
+
+    from fiberdesign import __version__
+    from fiberdesign.errors import InputError
+
+    from .dataset import dataset_hash, training_rows
+    from .model import Surrogate
+
+    data = training_rows(table)
+    counts = data.bridged.value_counts()
+    if len(counts) < 2 or counts.min() < 10:
+        raise InputError("training runs", "at least 10 runs of each outcome (bridged and not)",
+                         f"{int(counts.get(True, 0))} bridged, {int(counts.get(False, 0))} not")
+    comparison = compare_candidates(data, candidates, repeats=repeats, seed=seed)
+    ranges = {name: (float(data[name].min()), float(data[name].max())) for name in VARIABLES
+              if data[name].max() > data[name].min()}
+    eligible = []
+    for row in comparison[comparison.family != "threshold"].sort_values("brier").itertuples():
+        spec = candidates[row.candidate]
+        fitted = Surrogate(make_classifier(spec).fit(feature_table(data, spec["features"]),
+                                                     data.bridged.astype(int)), spec["features"], base)
+        violations = monotone_violations(fitted, {k: v for k, v in ranges.items() if VARIABLES[k].sign})
+        comparison.loc[comparison.candidate == row.candidate, "largest_monotone_violation"] = max(
+            violations.values(), default=0.0)
+        if max(violations.values(), default=0.0) <= 1e-9:
+            eligible.append((row.candidate, fitted))
+            break
+    if not eligible:
+        raise InputError("candidates", "at least one model monotone in the Table 3 variables", "none")
+    name, model = eligible[0]
+    spec = candidates[name]
+    curve = learning_curve_table(data, spec, repeats=repeats, seed=seed)
+    chosen = comparison[comparison.candidate == name].iloc[0]
+    rule = comparison[comparison.family == "threshold"].iloc[0]
+    model.card = {
+        "made_by": command, "fiberdesign_version": __version__, "trained_at": time.strftime("%Y-%m-%d %H:%M:%S"),
+        "candidate": name, "family": spec["family"], "calibration": spec["calibration"],
+        "features": list(MODEL_FEATURES[spec["features"]]), "monotone": MODEL_FEATURES[spec["features"]],
+        "training_data_sha256": dataset_hash(table), "runs": int(len(data)),
+        "runs_failed": int((table.outcome == "failed").sum()), "bridged_share": float(data.bridged.mean()),
+        "cv": {"scheme": f"repeated stratified 5-fold x {repeats}", "balanced_accuracy": chosen.balanced_accuracy,
+               "brier": chosen.brier, "log_loss": chosen.log_loss},
+        "baseline": {"rule": rule.candidate, "balanced_accuracy": rule.balanced_accuracy, "brier": rule.brier},
+        "variable_ranges": {k: list(v) for k, v in ranges.items()},
+        "versions": {"scikit-learn": sklearn.__version__, "numpy": np.__version__, "pandas": pd.__version__,
+                     "python": platform.python_version()},
+    }
+    model.runs = [{"run": r["run"], "outcome": r["outcome"], "bridged": bool(r["bridged"]),
+                   **{k: float(r[k]) for k in VARIABLES}} for r in data.to_dict("records")]
+    return model, comparison, curve
+

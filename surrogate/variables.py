@@ -1,0 +1,82 @@
+"""The design variables the surrogate knows: scene field, unit, and the paper's Table 3 sign.
+
+One table (:data:`VARIABLES`) shared by sampling plans, datasets, the
+classifier's monotone constraints, envelopes and design checks. ``sign`` is
+the direction in which bridging moves when the variable grows (paper,
+Table 3): +1 loading, stiffness, cohesion; -1 rate, viscosity; 0 where the
+paper gives none.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from fiberdesign.errors import InputError
+from fiberdesign.units import format_si, to_si
+
+
+@dataclass(frozen=True)
+class Variable:
+    name: str  # as the CLI and the API spell it
+    part: str  # Scene part
+    field: str  # field of that part
+    kind: str  # fiberdesign.units kind
+    si_unit: str
+    unit: str  # field unit for tables and plots
+    sign: int  # paper's Table 3: +1 bridging rises with it, -1 falls, 0 none given
+    label: str
+    log_axis: bool = True  # plotted and compared on a log scale (False: may be zero)
+
+    @property
+    def column(self) -> str:
+        """Column of a dataset holding the SI value."""
+        return self.name
+
+    @property
+    def field_column(self) -> str:
+        """Column holding the value in the field unit."""
+        return f"{self.name}_{self.unit.replace('/', '_per_').replace('**', '')}"
+
+    def to_si(self, value, where: str | None = None) -> float:
+        return to_si(value, self.kind, where or self.name)
+
+    def in_unit(self, si_value):
+        """The SI value (a number or an array) in the field unit (all units here are proportional to SI)."""
+        from fiberdesign.units import registry
+
+        factor = float(registry().Quantity(1.0, self.si_unit).to(self.unit).magnitude)
+        return si_value * factor if not isinstance(si_value, (int, float)) else float(si_value) * factor
+
+    def format(self, si_value: float) -> str:
+        return format_si(si_value, self.si_unit, self.unit)
+
+    def of(self, scene) -> float:
+        """This variable's SI value in ``scene``."""
+        return float(getattr(getattr(scene, self.part), self.field))
+
+    @property
+    def replace_key(self) -> str:
+        """Keyword for :meth:`fiberdesign.Scene.replace`."""
+        return f"{self.part}__{self.field}"
+
+
+VARIABLES: dict[str, Variable] = {v.name: v for v in (
+    Variable("loading", "operation", "fiber_loading", "loading", "kg/m**3", "g/L", +1, "fiber loading"),
+    Variable("stiffness", "fiber", "youngs_modulus", "pressure", "Pa", "MPa", +1, "fiber Young's modulus"),
+    Variable("rate", "operation", "mass_flow_rate", "mass_flow_rate", "kg/s", "kg/s", -1, "mass flow rate"),
+    Variable("viscosity", "fluid", "viscosity", "viscosity", "Pa*s", "cP", -1, "viscosity"),
+    Variable("cohesion", "fiber", "cohesion", "surface_energy", "J/m**2", "J/m**2", +1, "work of cohesion",
+             log_axis=False),
+    Variable("fiber_length", "fiber", "length", "length", "m", "mm", 0, "fiber length"),
+    Variable("restriction_diameter", "geometry", "restriction_diameter", "length", "m", "in", 0,
+             "restriction diameter"),
+)}
+REQUIRED = ("loading", "stiffness", "rate", "viscosity")
+
+
+def variable(name: str, where: str = "variable") -> Variable:
+    """The variable called ``name``, or an InputError listing the known ones."""
+    try:
+        return VARIABLES[name]
+    except KeyError:
+        raise InputError(where, f"one of {', '.join(VARIABLES)}", name) from None

@@ -1,0 +1,104 @@
+"""The bridging classifier: a scikit-learn estimator, monotone where told; the model file refuses bad files."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+from sklearn.utils.estimator_checks import parametrize_with_checks
+
+from fiberdesign import InputError, Scene
+from surrogate.classifier import BridgingClassifier, SignConstrainedLogisticRegression
+from surrogate.model import Surrogate, load_model
+
+
+@parametrize_with_checks([BridgingClassifier(), BridgingClassifier(family="logistic", calibration=None),
+                          SignConstrainedLogisticRegression()])
+def test_scikit_learn_estimator_checks(estimator, check):
+    check(estimator)
+
+
+def _noisy(n=300, seed=0):
+    """P(y) rises with x0, falls with x1, and wiggles (non-monotone) in both, plus a free x2."""
+    rng = np.random.default_rng(seed)
+    X = rng.uniform(-2, 2, size=(n, 3))
+    logit = 2 * X[:, 0] - 2 * X[:, 1] + 1.5 * np.sin(4 * X[:, 0]) + 1.5 * np.sin(4 * X[:, 1]) + X[:, 2] ** 2
+    return X, (rng.uniform(size=n) < 1 / (1 + np.exp(-logit))).astype(int)
+
+
+@pytest.mark.parametrize("family, calibration", [("logistic", None), ("boosting", "sigmoid"),
+                                                 ("boosting", "isotonic")])
+def test_constrained_families_are_monotone_on_a_dense_line(family, calibration):
+    X, y = _noisy()
+    model = BridgingClassifier(family=family, monotone=[1, -1, 0], calibration=calibration).fit(X, y)
+    grid = np.linspace(-2, 2, 201)
+    for feature, sign in ((0, 1), (1, -1)):
+        for start in np.random.default_rng(1).uniform(-2, 2, size=(5, 3)):
+            points = np.repeat(start[None, :], grid.size, axis=0)
+            points[:, feature] = grid
+            p = model.predict_proba(points)[:, 1]
+            assert np.all(sign * np.diff(p) >= -1e-12), (family, feature)
+    free = BridgingClassifier(family="boosting", calibration=None).fit(X, y)  # unconstrained: it does wiggle
+    points = np.zeros((201, 3))
+    points[:, 0] = grid
+    assert np.any(np.diff(free.predict_proba(points)[:, 1]) < -1e-3)
+
+
+def test_monotone_by_column_name_and_clear_errors():
+    X, y = _noisy()
+    frame = pd.DataFrame(X, columns=["log_loading", "log_rate", "other"])
+    model = BridgingClassifier(monotone={"log_loading": 1, "log_rate": -1}).fit(frame, y)
+    assert list(model.monotone_) == [1, -1, 0]
+    with pytest.raises(ValueError, match="unknown features: colour"):
+        BridgingClassifier(monotone={"colour": 1}).fit(frame, y)
+    with pytest.raises(ValueError, match="-1, 0 or 1 for each of the 3 features"):
+        BridgingClassifier(monotone=[1, 2, 0]).fit(X, y)
+    with pytest.raises(ValueError, match="Only binary classification"):
+        BridgingClassifier().fit(X, np.arange(len(y)) % 3)
+
+
+class Foreign:
+    """A type no fiberdesign model holds: its file must not be loaded."""
+
+    def __init__(self):
+        self.payload = [1, 2, 3]
+
+
+def _surrogate():
+    X, y = _noisy()
+    names = ["log_elastoviscous", "log_beta", "log_fibers_pumped", "cohesion_number"]
+    frame = pd.DataFrame(np.column_stack([X, X[:, 0]]), columns=names)
+    clf = BridgingClassifier(monotone=dict.fromkeys(names, 1)).fit(frame, y)
+    import sklearn
+
+    return Surrogate(clf, "physics", Scene(), card={"runs": 300, "versions": {"scikit-learn": sklearn.__version__}})
+
+
+def test_model_file_round_trip_and_refusals(tmp_path):
+    model = _surrogate()
+    path = model.save(tmp_path / "model.skops")
+    assert (tmp_path / "model.card.json").is_file()
+    back = load_model(path)
+    values = {"loading": [5.0, 20.0], "rate": [0.5, 1.5]}
+    assert np.allclose(back.probability(values), model.probability(values))
+    assert back.base == Scene() and back.card["runs"] == 300
+
+    broken = tmp_path / "broken.skops"
+    broken.write_bytes(path.read_bytes()[:500])
+    with pytest.raises(InputError, match="model file .*broken.skops must be a fiberdesign model"):
+        load_model(broken)
+    with pytest.raises(InputError, match="--model must be an existing .skops model file"):
+        load_model(tmp_path / "missing.skops")
+
+    import skops.io as sio
+
+    foreign = tmp_path / "foreign.skops"  # a file holding a type fiberdesign never writes
+    sio.dump({"format": "fiberdesign-surrogate", "thing": Foreign()}, foreign)
+    with pytest.raises(InputError, match="only the types a fiberdesign model holds.*Foreign"):
+        load_model(foreign)
+
+    model.card["versions"]["scikit-learn"] = "0.1.0"
+    old = model.save(tmp_path / "old.skops")
+    with pytest.raises(InputError, match="trained with scikit-learn.*0.1.0.*retrain"):
+        load_model(old)
+    assert json.loads((tmp_path / "old.card.json").read_text())["versions"]["scikit-learn"] == "0.1.0"

@@ -1,0 +1,98 @@
+"""Sampling plans (ranges, samplers, fixed pumped mass, Reynolds limit) and the physics features."""
+
+import math
+
+import numpy as np
+import pytest
+
+from fiberdesign import InputError, Scene
+from surrogate.features import MODEL_FEATURES, physics_features
+from surrogate.plan import SamplingPlan
+from surrogate.variables import VARIABLES
+
+RANGES = {"loading": {"low": "2 g/L", "high": "30 g/L"}, "stiffness": {"low": "0.5 MPa", "high": "50 MPa"},
+          "rate": {"low": "0.1 kg/s", "high": "2 kg/s"}, "viscosity": {"low": "1 cP", "high": "200 cP"},
+          "cohesion": {"low": 0, "high": 100, "scale": "linear"}}
+
+
+def _plan(**plan):
+    return SamplingPlan.from_dict({"plan": {"points": 64, **plan}, "variables": RANGES})
+
+
+@pytest.mark.parametrize("method", ["sobol", "lhs"])
+def test_design_fills_the_ranges_on_their_scales(method):
+    design = _plan(method=method).design()
+    assert len(design) == 64
+    for name, spec in RANGES.items():
+        low, high = (VARIABLES[name].to_si(spec[k]) for k in ("low", "high"))
+        assert low <= design[name].min() and design[name].max() <= high
+    # log scale: the geometric middle splits the points in about half; linear: the arithmetic middle
+    assert abs((design.loading < math.sqrt(2 * 30)).mean() - 0.5) < 0.1
+    assert abs((design.cohesion < 50).mean() - 0.5) < 0.1
+
+
+def test_fixed_pumped_mass_and_distinct_seeds():
+    plan = _plan(seeds_per_point=2, first_seed=10)
+    runs = plan.scenes()
+    assert len(runs) == 128
+    base = plan.base.operation
+    for _, _, scene in runs:
+        op = scene.operation
+        assert op.mass_flow_rate * op.injection_time == pytest.approx(base.mass_flow_rate * base.injection_time)
+    seeds = [scene.seed for _, _, scene in runs]
+    assert sorted(seeds) == list(range(10, 138))
+    assert runs[0][2].replace(seed=0) == runs[1][2].replace(seed=0)  # replicates differ by the seed only
+
+
+def test_reynolds_limit_keeps_only_admissible_points():
+    plan = _plan(max_throat_reynolds=15000)
+    design = plan.design()
+    re = physics_features(design, plan.base).reynolds_throat
+    assert len(design) == 64 and re.max() <= 15000
+    assert (physics_features(_plan().design(), plan.base).reynolds_throat > 15000).any()
+
+
+def test_fixed_variable_and_bad_plans_name_the_parameter():
+    fixed = SamplingPlan.from_dict({"plan": {"points": 4}, "variables": {**RANGES, "rate": {"low": 1, "high": 1}}})
+    assert (fixed.design().rate == 1.0).all()
+    with pytest.raises(InputError, match="variables.*ranges for loading, stiffness, rate, viscosity.*missing rate"):
+        SamplingPlan.from_dict({"variables": {k: v for k, v in RANGES.items() if k != "rate"}})
+    with pytest.raises(InputError, match="variables.cohesion.low.*> 0 on a log scale"):
+        SamplingPlan.from_dict({"variables": {**RANGES, "cohesion": {"low": 0, "high": 100}}})
+    with pytest.raises(InputError, match="variables.loading.high.*>= low"):
+        SamplingPlan.from_dict({"variables": {**RANGES, "loading": {"low": "30 g/L", "high": "2 g/L"}}})
+    with pytest.raises(InputError, match="variable.*one of loading"):
+        SamplingPlan.from_dict({"variables": {**RANGES, "colour": {"low": 1, "high": 2}}})
+    with pytest.raises(InputError, match="plan.method.*sobol, lhs"):
+        _plan(method="grid")
+    with pytest.raises(InputError, match="plan.points.*integer >= 1"):
+        _plan(points=0)
+
+
+def test_physics_features_at_table4_match_the_scene_and_the_readme():
+    """Table 4 (17 g/L, 1 kg/s, 60 cP, E 3.7 MPa): the scene's eq. 8 numbers, throat Re 3342, S = 2.7."""
+    scene = Scene()
+    f = physics_features({"loading": [17.0]}, scene).iloc[0]
+    assert f.crowding_number == pytest.approx(scene.crowding_number, rel=1e-12)
+    assert f.floc_diameter_m == pytest.approx(scene.floc_diameter, rel=1e-12)
+    assert f.beta == pytest.approx(scene.floc_diameter / 0.25 / 0.0254, rel=1e-12)
+    assert f.reynolds_throat == pytest.approx(4 * 1.0 / (math.pi * 0.00635 * 0.06), rel=1e-12)
+    assert f.elastoviscous == pytest.approx(2.7, abs=0.05)  # README, "Calibration": S = 2.7 at Table 4
+    assert f.fibers_pumped == pytest.approx(scene.fiber_injection_rate * 1.0, rel=1e-12)
+    calibrated = physics_features({"loading": [17.0]}, scene.replace(fiber__stiffness_calibration=10.0))
+    assert calibrated.elastoviscous[0] == pytest.approx(10 * f.elastoviscous)
+
+
+def test_model_features_move_the_way_table3_says():
+    """Each model feature, as each design variable grows, moves with the sign it is constrained to."""
+    scene = Scene().replace(fiber__cohesion=50.0)
+    base = {"loading": 10.0, "stiffness": 5e6, "rate": 0.5, "viscosity": 0.02, "cohesion": 50.0}
+    at = physics_features({k: [v] for k, v in base.items()}, scene).iloc[0]
+    for name, var in VARIABLES.items():
+        if var.sign == 0:
+            continue
+        moved = physics_features({k: [v * 1.5 if k == name else v] for k, v in base.items()}, scene).iloc[0]
+        for feature_set in MODEL_FEATURES.values():
+            for feature, sign in feature_set.items():
+                change = np.sign(moved[feature] - at[feature])
+                assert change in (0, sign * var.sign), (name, feature)

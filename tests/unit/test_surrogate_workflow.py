@@ -1,0 +1,128 @@
+"""train -> model file -> envelope and check, on synthetic run folders with a known bridging rule."""
+
+import json
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from fiberdesign import InputError, Scene
+from fiberdesign.cli import main
+from fiberdesign.run import RunResult
+from surrogate.dataset import build_dataset, dataset_hash
+from surrogate.envelope import check_design, envelope
+from surrogate.features import physics_features
+from surrogate.model import load_model
+from surrogate.plan import SamplingPlan
+from surrogate.training import monotone_violations
+
+BASE = Scene().replace(fiber__stiffness_calibration=59.5, operation__fiber_loading=15.0)
+RANGES = {"loading": {"low": "2 g/L", "high": "30 g/L"}, "stiffness": {"low": "0.5 MPa", "high": "50 MPa"},
+          "rate": {"low": "0.1 kg/s", "high": "2 kg/s"}, "viscosity": {"low": "1 cP", "high": "200 cP"},
+          "cohesion": {"low": 0, "high": 100, "scale": "linear"}}
+
+
+def _truth(features):
+    """A monotone rule: logit = 2.5 ln(S / 300) + 2 ln(loading / 8) + cohesion / 100."""
+    return 1 / (1 + np.exp(-(2.5 * np.log(features.elastoviscous / 300) + 2 * np.log(features.volume_fraction
+                                                                                      * 1400 / 8)
+                             + features.cohesion / 100)))
+
+
+@pytest.fixture(scope="module")
+def campaign(tmp_path_factory):
+    """160 synthetic run folders (scene.toml + result.json) drawn from the rule, one failed."""
+    root = tmp_path_factory.mktemp("campaign") / "runs"
+    plan = SamplingPlan.from_dict({"plan": {"points": 160, "sampler_seed": 3}, "variables": RANGES})
+    plan = SamplingPlan(base=BASE, ranges=plan.ranges, points=160, sampler_seed=3)
+    rng = np.random.default_rng(0)
+    for i, _, scene in plan.scenes():
+        values = {k: [v] for k, v in plan.design().iloc[i].items()}
+        p = float(_truth(physics_features(values, BASE).assign(cohesion=scene.fiber.cohesion)).iloc[0])
+        outcome = "permanent" if rng.uniform() < p else "none"
+        meta = {"fibers_injected": 100, "wall_time_s": 1.0, "simulated_time_s": 0.5, "timestep_s": 1e-7,
+                "fiberdesign_version": "test"}
+        if i == 7:
+            (root / f"run{i:03d}").mkdir(parents=True)
+            scene.to_toml(root / f"run{i:03d}" / "scene.toml")
+            (root / f"run{i:03d}" / "failed.json").write_text(json.dumps({"reason": "SimulationUnstable: test"}))
+            continue
+        RunResult(outcome, 0.1 if outcome == "permanent" else None, 5, pd.DataFrame(), scene, meta).save(
+            root / f"run{i:03d}")
+    return root
+
+
+def test_dataset_lists_every_run_with_features_and_a_stable_hash(campaign):
+    table = build_dataset([campaign])
+    assert len(table) == 160 and (table.outcome == "failed").sum() == 1
+    assert "SimulationUnstable" in table.reason[table.outcome == "failed"].iloc[0]
+    assert {"loading_g_per_L", "viscosity_cP", "beta", "elastoviscous", "reynolds_throat"} <= set(table.columns)
+    assert table.loading_g_per_L.between(2, 30).all()
+    assert dataset_hash(table) == dataset_hash(table.sample(frac=1, random_state=1))
+    assert dataset_hash(table) != dataset_hash(table.assign(outcome=table.outcome[::-1].to_numpy()))
+
+
+@pytest.fixture(scope="module")
+def trained(campaign, tmp_path_factory):
+    """`fiberdesign train` on the synthetic campaign, once for the tests below."""
+    model_path = tmp_path_factory.mktemp("model") / "model.skops"
+    assert main(["train", str(campaign), "--out", str(model_path), "--repeats", "1"]) == 0
+    return model_path
+
+
+def test_train_then_envelope_and_check_from_the_cli(trained, tmp_path, capsys):
+    model_path = trained
+    card = json.loads((model_path.parent / "model.card.json").read_text())
+    assert card["runs"] == 159 and card["runs_failed"] == 1 and len(card["training_data_sha256"]) == 64
+    assert card["cv"]["balanced_accuracy"] > 0.75 and card["cv"]["brier"] < 0.2  # the rule has noise
+    comparison = pd.read_csv(model_path.parent / "model.comparison.csv")
+    assert {"logistic", "boosting", "gp", "threshold"} <= set(comparison.family)
+    assert (model_path.parent / "model.learning_curve.png").is_file()
+    assert (model_path.parent / "model.dataset.csv").is_file()
+
+    out = tmp_path / "env"
+    assert main(["envelope", "--x", "loading", "--y", "rate", "--fix", "viscosity=60cP", "stiffness=3.7MPa",
+                 "--model", str(model_path), "--out", str(out), "--n", "40"]) == 0
+    boundary = pd.read_csv(out / "boundary.csv")
+    assert (out / "envelope.png").is_file() and len(boundary) > 5
+    capsys.readouterr()
+    assert main(["check", "--loading", "12g/L", "--rate", "0.8kg/s", "--viscosity", "60cP", "--model",
+                 str(model_path), "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert 0 <= result["probability"] <= 1 and len(result["nearest_runs"]) == 3
+    assert main(["check", "--loading", "12 furlongs", "--model", str(model_path)]) == 2
+    assert "--loading" in capsys.readouterr().err
+
+
+def test_the_fitted_model_keeps_table3_on_a_grid_and_checks_a_design(trained):
+    model = load_model(trained)
+    assert max(monotone_violations(model, {k: v for k, v in model.ranges.items()}).values()) == 0.0
+    env = envelope(model, "loading", "rate", {"viscosity": 0.06}, n=30)
+    p = env.probability
+    assert np.all(np.diff(p, axis=1) >= -1e-12) and np.all(np.diff(p, axis=0) <= 1e-12)  # up with loading, down with rate
+    check = check_design(model, {"loading": 12.0, "rate": 0.8, "viscosity": 0.06}, runs=model.runs_table)
+    if check.least_loading_p90 is not None:
+        at = model.probability({**{k: [v] for k, v in check.values.items()}, "loading": [check.least_loading_p90]})
+        assert at[0] >= 0.9 - 1e-6
+    far = check_design(model, {"loading": 60.0, "rate": 5.0, "viscosity": 0.001})
+    assert any("outside the training range" in w for w in far.warnings)
+    assert any("turbulent" in w for w in far.warnings)
+    with pytest.raises(InputError, match="--y must be a variable other than --x"):
+        envelope(model, "loading", "loading")
+
+
+def test_adaptive_proposals_sit_near_the_boundary_and_spread_out(trained):
+    from surrogate.adaptive import propose
+
+    model = load_model(trained)
+    plan = SamplingPlan(base=BASE, ranges=SamplingPlan.from_dict({"variables": RANGES}).ranges,
+                        max_throat_reynolds=15000)
+    points = propose(plan, model, 12)
+    assert len(points) == 12 and (abs(points.probability - 0.5) < 0.25).all()
+    pool = model.probability(plan.design())
+    assert abs(points.probability - 0.5).mean() < abs(pool - 0.5).mean()  # nearer p = 0.5 than the plan's points
+    unit = np.column_stack([r.to_unit(points[r.name]) for r in plan.ranges])
+    gaps = [np.linalg.norm(a - b) for i, a in enumerate(unit) for b in unit[i + 1:]]
+    assert min(gaps) >= 0.08
+    assert (physics_features(points, BASE).reynolds_throat <= 15000).all()
