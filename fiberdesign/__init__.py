@@ -14,7 +14,7 @@ __version__ = "0.1.0"
 __all__ = [
     "Fiber", "Fluid", "Geometry", "Numerics", "Operation", "Scene",
     "FiberDesignError", "InputError", "EngineError", "SimulationUnstable",
-    "calibrate_bending", "simulate", "__version__",
+    "calibrate_bending", "simulate", "envelope", "check_design", "__version__",
 ]
 
 
@@ -30,3 +30,45 @@ def simulate(*args, **kwargs):
     from .run import simulate as _simulate
 
     return _simulate(*args, **kwargs)
+
+
+def check_design(model=None, **values):
+    """Will this design bridge? ``check_design(loading="12 g/L", rate="0.8 kg/s", viscosity="60 cP")``.
+
+    Values by design variable (``surrogate.variables.VARIABLES``), with units or SI; the others take the
+    model's base scene. ``model``: a model file (default: the shipped one) or a loaded Surrogate. Returns a
+    :class:`surrogate.envelope.DesignCheck` (probability, verdict, least loading for P >= 0.9, nearest
+    runs, warnings).
+    """
+    from surrogate.envelope import check_design as _check
+    from surrogate.model import Surrogate, resolve_model
+    from surrogate.variables import variable
+
+    surrogate = model if isinstance(model, Surrogate) else resolve_model(model)
+    si = {variable(k, "check_design").name: variable(k).to_si(v, k) for k, v in values.items()}
+    return _check(surrogate, si, runs=surrogate.runs_table)
+
+
+def envelope(x: str = "loading", y: str = "rate", model=None, n: int = 100, out=None, **fixed):
+    """Bridging envelope over ``x`` and ``y``: ``envelope("loading", "rate", viscosity="60 cP")``.
+
+    Returns a :class:`surrogate.envelope.Envelope` (grid, probabilities, the p = 0.5 boundary); with
+    ``out`` also writes ``envelope.png`` and ``boundary.csv`` there.
+    """
+    from pathlib import Path
+
+    from surrogate.envelope import envelope as _envelope
+    from surrogate.envelope import plot_envelope
+    from surrogate.model import Surrogate, resolve_model
+    from surrogate.variables import variable
+
+    surrogate = model if isinstance(model, Surrogate) else resolve_model(model)
+    si = {variable(k, "envelope").name: variable(k).to_si(v, k) for k, v in fixed.items()}
+    env = _envelope(surrogate, x, y, si, n=n)
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        env.boundary_table().to_csv(out / "boundary.csv", index=False)
+        runs = surrogate.runs_table
+        plot_envelope(env, out / "envelope.png", runs=runs if len(runs) else None)
+    return env

@@ -41,8 +41,9 @@ def propose(plan, model, count: int, pool: int = 4096, min_spacing: float = 0.08
 
 
 def sample_adaptive(plan, out, count: int, model_path, *, workers: int = 2, scheduler=None, command: str = "",
-                    model_out=None) -> dict:
-    """Propose ``count`` runs with the model, run them into ``out``, retrain on all runs there."""
+                    model_out=None, replicates: int = 1) -> dict:
+    """Propose ``count`` points with the model, run each with ``replicates`` seeds into ``out``, retrain on all
+    runs there (replicates measure how far seeds disagree near the boundary)."""
     from .campaign import _record, run_scenes
     from .dataset import build_dataset
     from .model import load_model
@@ -61,8 +62,10 @@ def sample_adaptive(plan, out, count: int, model_path, *, workers: int = 2, sche
         batches = len(json.loads(record.read_text())["batches"])
     points = propose(plan, model, count, seed=batches)
     first = used + 100000 * batches  # seeds never used by the plan or an earlier batch
-    scenes = [plan.scene_at({k: row[k] for k in plan.names}, first + i)
-              for i, row in enumerate(points.to_dict("records"))]
+    if replicates < 1:
+        raise InputError("--replicates", "a whole number >= 1", replicates)
+    scenes = [plan.scene_at({k: row[k] for k in plan.names}, first + i * replicates + r)
+              for i, row in enumerate(points.to_dict("records")) for r in range(replicates)]
     from fiberdesign.batch import scene_key
 
     _record(out, dataclasses.replace(plan, source={**plan.source, "adaptive": {"count": count,

@@ -27,7 +27,8 @@ def cmd_sample(args) -> int:
         from .adaptive import sample_adaptive
 
         summary = sample_adaptive(plan, args.out, args.adaptive, args.model, workers=args.workers,
-                                  scheduler=args.scheduler, command=command, model_out=args.model_out)
+                                  scheduler=args.scheduler, command=command, model_out=args.model_out,
+                                  replicates=args.replicates)
     else:
         folders = run_campaign(plan, args.out, workers=args.workers, scheduler=args.scheduler,
                                retry_failed=args.retry_failed, command=command)
@@ -184,6 +185,8 @@ def add_commands(sub) -> None:
                    help="propose N new scenes where --model is least certain, run them and retrain")
     p.add_argument("--model", help="model file for --adaptive")
     p.add_argument("--model-out", help="where --adaptive writes the retrained model (default: --model)")
+    p.add_argument("--replicates", type=int, default=1,
+                   help="seeds per proposed point with --adaptive (5 measures how far seeds disagree)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_sample)
 

@@ -12,7 +12,8 @@ from surrogate.classifier import BridgingClassifier, SignConstrainedLogisticRegr
 from surrogate.model import Surrogate, load_model
 
 
-@parametrize_with_checks([BridgingClassifier(), BridgingClassifier(family="logistic", calibration=None),
+# boosting with fewer rounds than the default: the checks test the estimator's contract, not its accuracy
+@parametrize_with_checks([BridgingClassifier(max_iter=30), BridgingClassifier(family="logistic", calibration=None),
                           SignConstrainedLogisticRegression()])
 def test_scikit_learn_estimator_checks(estimator, check):
     check(estimator)
@@ -68,7 +69,7 @@ def _surrogate():
     X, y = _noisy()
     names = ["log_elastoviscous", "log_beta", "log_fibers_pumped", "cohesion_number"]
     frame = pd.DataFrame(np.column_stack([X, X[:, 0]]), columns=names)
-    clf = BridgingClassifier(monotone=dict.fromkeys(names, 1)).fit(frame, y)
+    clf = BridgingClassifier(monotone=dict.fromkeys(names, 1), max_iter=50).fit(frame, y)
     import sklearn
 
     return Surrogate(clf, "physics", Scene(), card={"runs": 300, "versions": {"scikit-learn": sklearn.__version__}})

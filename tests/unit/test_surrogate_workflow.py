@@ -126,3 +126,14 @@ def test_adaptive_proposals_sit_near_the_boundary_and_spread_out(trained):
     gaps = [np.linalg.norm(a - b) for i, a in enumerate(unit) for b in unit[i + 1:]]
     assert min(gaps) >= 0.08
     assert (physics_features(points, BASE).reynolds_throat <= 15000).all()
+
+
+def test_python_api_check_and_envelope_take_units(trained, tmp_path):
+    import fiberdesign
+
+    result = fiberdesign.check_design(loading="12 g/L", rate="0.8 kg/s", viscosity="60 cP", model=trained)
+    assert 0 <= result.probability <= 1 and result.values["loading"] == pytest.approx(12.0)
+    env = fiberdesign.envelope("loading", "viscosity", model=trained, n=20, out=tmp_path, rate="1 kg/s")
+    assert env.probability.shape == (20, 20) and (tmp_path / "envelope.png").is_file()
+    with pytest.raises(InputError, match="check_design must be one of loading"):
+        fiberdesign.check_design(model=trained, colour="red")
