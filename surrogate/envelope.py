@@ -109,11 +109,12 @@ def plot_envelope(env: Envelope, path, runs=None, title: str | None = None) -> N
             ax.scatter(vx.in_unit(sel[env.x].to_numpy()), vy.in_unit(sel[env.y].to_numpy()), marker=marker,
                        c="k", s=18, label=label, alpha=0.6)
         ax.legend(loc="upper left", fontsize=8)
-    from matplotlib.ticker import FuncFormatter, NullFormatter
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
     for axis, values, var in ((ax.xaxis, env.x_values, vx), (ax.yaxis, env.y_values, vy)):
         if values[0] > 0 and var.log_axis:
             (ax.set_xscale if axis is ax.xaxis else ax.set_yscale)("log")
+            axis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
             axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
             axis.set_minor_formatter(NullFormatter())
     ax.set_xlabel(f"{vx.label}, {vx.unit}")
@@ -158,7 +159,14 @@ def check_design(model, values: dict, runs=None, nearest: int = 3) -> DesignChec
     warnings = []
     for name, (low, high) in model.ranges.items():
         v = full[name]
-        if v < low * (1 - 1e-9) or v > high * (1 + 1e-9):
+        # a point within 2 % of the range's span (on its axis scale) of the sampled runs counts as inside
+        if VARIABLES[name].log_axis and low > 0 and v > 0:
+            slack = 0.02 * math.log(high / low)
+            outside = math.log(v) < math.log(low) - slack or math.log(v) > math.log(high) + slack
+        else:
+            slack = 0.02 * (high - low)
+            outside = v < low - slack or v > high + slack
+        if outside:
             var = VARIABLES[name]
             warnings.append(f"{name} = {var.format(v)} lies outside the training range "
                             f"{var.format(low)} - {var.format(high)}: the model extrapolates")

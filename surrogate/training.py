@@ -107,12 +107,21 @@ def learning_curve_table(table, spec: dict, sizes=(0.2, 0.35, 0.5, 0.65, 0.8, 1.
     import pandas as pd
     from sklearn.model_selection import learning_curve
 
+    import warnings
+
+    from sklearn.exceptions import FitFailedWarning
+
     y = table.bridged.astype(int).to_numpy()
-    n, train, test = learning_curve(make_classifier(spec), feature_table(table, spec["features"]), y,
-                                    train_sizes=list(sizes), cv=_cv(repeats, seed), scoring="balanced_accuracy",
-                                    shuffle=True, random_state=seed)
-    return pd.DataFrame({"runs": n, "train_balanced_accuracy": train.mean(axis=1),
-                         "cv_balanced_accuracy": test.mean(axis=1), "cv_balanced_accuracy_sd": test.std(axis=1)})
+    smallest = min(30, int(0.8 * len(y)))  # a smaller draw may hold one outcome only
+    sizes = sorted({max(smallest, int(f * 0.8 * len(y))) for f in sizes})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FitFailedWarning)  # a draw with one outcome scores NaN, dropped below
+        n, train, test = learning_curve(make_classifier(spec), feature_table(table, spec["features"]), y,
+                                        train_sizes=sizes, cv=_cv(repeats, seed), scoring="balanced_accuracy",
+                                        shuffle=True, random_state=seed, error_score=np.nan)
+    return pd.DataFrame({"runs": n, "train_balanced_accuracy": np.nanmean(train, axis=1),
+                         "cv_balanced_accuracy": np.nanmean(test, axis=1),
+                         "cv_balanced_accuracy_sd": np.nanstd(test, axis=1)})
 
 
 def plot_learning_curve(curve, path, title: str = "Learning curve") -> None:
