@@ -103,3 +103,22 @@ def test_model_file_round_trip_and_refusals(tmp_path):
     with pytest.raises(InputError, match="trained with scikit-learn.*0.1.0.*retrain"):
         load_model(old)
     assert json.loads((tmp_path / "old.card.json").read_text())["versions"]["scikit-learn"] == "0.1.0"
+
+
+@pytest.mark.parametrize("family, calibration", [("gp", None), ("logistic", None), ("boosting", "isotonic")])
+def test_every_family_survives_the_model_file(tmp_path, family, calibration):
+    """The allowlist covers what each candidate family holds: saved and loaded, the same probabilities."""
+    import sklearn
+
+    from surrogate.features import MODEL_FEATURES
+
+    rng = np.random.default_rng(0)
+    names = list(MODEL_FEATURES["combined"])
+    X = pd.DataFrame(rng.normal(size=(80, len(names))), columns=names)
+    y = (X.iloc[:, 0] + rng.normal(size=80) > 0).astype(int)
+    clf = BridgingClassifier(family=family, calibration=calibration, monotone=MODEL_FEATURES["combined"],
+                             max_iter=30).fit(X, y)
+    model = Surrogate(clf, "combined", Scene(), card={"versions": {"scikit-learn": sklearn.__version__}})
+    back = load_model(model.save(tmp_path / f"{family}.skops"))
+    values = {"loading": [5.0, 20.0], "viscosity": [0.01, 0.1]}
+    assert np.allclose(back.probability(values), model.probability(values))
