@@ -42,11 +42,10 @@ def check_design(model=None, **values):
     """
     from surrogate.envelope import check_design as _check
     from surrogate.model import Surrogate, resolve_model
-    from surrogate.variables import variable
+    from surrogate.variables import si_values
 
     surrogate = model if isinstance(model, Surrogate) else resolve_model(model)
-    si = {variable(k, "check_design").name: variable(k).to_si(v, k) for k, v in values.items()}
-    return _check(surrogate, si, runs=surrogate.runs_table)
+    return _check(surrogate, si_values(values, "check_design"), runs=surrogate.runs_table)
 
 
 def envelope(x: str = "loading", y: str = "rate", model=None, n: int = 100, out=None, **fixed):
@@ -55,20 +54,13 @@ def envelope(x: str = "loading", y: str = "rate", model=None, n: int = 100, out=
     Returns a :class:`surrogate.envelope.Envelope` (grid, probabilities, the p = 0.5 boundary); with
     ``out`` also writes ``envelope.png`` and ``boundary.csv`` there.
     """
-    from pathlib import Path
-
     from surrogate.envelope import envelope as _envelope
-    from surrogate.envelope import plot_envelope
+    from surrogate.envelope import write_envelope
     from surrogate.model import Surrogate, resolve_model
-    from surrogate.variables import variable
+    from surrogate.variables import si_values
 
     surrogate = model if isinstance(model, Surrogate) else resolve_model(model)
-    si = {variable(k, "envelope").name: variable(k).to_si(v, k) for k, v in fixed.items()}
-    env = _envelope(surrogate, x, y, si, n=n)
+    env = _envelope(surrogate, x, y, si_values(fixed, "envelope"), n=n)
     if out is not None:
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
-        env.boundary_table().to_csv(out / "boundary.csv", index=False)
-        runs = surrogate.runs_table
-        plot_envelope(env, out / "envelope.png", runs=runs if len(runs) else None)
+        write_envelope(env, out, runs=surrogate.runs_table)
     return env

@@ -26,11 +26,6 @@ from fiberdesign.errors import InputError
 RECORD = "campaign.json"
 
 
-def finished(folder: Path) -> bool:
-    """A run folder that holds a result or a recorded failure."""
-    return (folder / "result.json").exists() or (folder / FAILED).exists()
-
-
 def _run(folder: str, scene_dict: dict) -> dict:
     """One run (in a worker); a short row for the progress bar. Never raises for a failed run."""
     from fiberdesign.batch import run_one

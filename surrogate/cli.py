@@ -97,7 +97,7 @@ def _base_of(table, i) -> dict:
 
 
 def cmd_envelope(args) -> int:
-    from .envelope import envelope, parse_fixed, plot_envelope
+    from .envelope import envelope, parse_fixed, write_envelope
     from .model import resolve_model
 
     fixed = parse_fixed(args.fix)
@@ -106,11 +106,7 @@ def cmd_envelope(args) -> int:
     model = resolve_model(args.model)
     env = envelope(model, args.x, args.y, fixed, n=args.n)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    table = env.boundary_table()
-    table.to_csv(out / "boundary.csv", index=False)
-    runs = model.runs_table
-    plot_envelope(env, out / "envelope.png", runs=runs if len(runs) else None)
+    _, table = write_envelope(env, out, runs=model.runs_table)
     summary = {"x": env.x, "y": env.y, "fixed": {k: v for k, v in fixed.items()}, "grid": args.n,
                "boundary_points": len(table), "files": [str(out / "envelope.png"), str(out / "boundary.csv")],
                "model": model.card.get("candidate"), "model_runs": model.card.get("runs")}

@@ -45,8 +45,8 @@ class Envelope:
         return pd.DataFrame(rows, columns=["segment", vx.field_column, vy.field_column])
 
 
-def _axis(model, name: str, n: int, span=None) -> np.ndarray:
-    low, high = span or model.ranges.get(name, (None, None))
+def _axis(model, name: str, n: int) -> np.ndarray:
+    low, high = model.ranges.get(name, (None, None))
     if low is None:
         raise InputError(f"--{name}", "a variable the model was trained over", name,
                          hint=f"trained over: {', '.join(model.ranges)}")
@@ -85,6 +85,19 @@ def envelope(model, x: str = "loading", y: str = "rate", fixed: dict | None = No
     lines = contourpy.contour_generator(X, Y, p).lines(0.5)
     boundary = [list(zip(line[:, 0], line[:, 1])) for line in lines]
     return Envelope(vx.name, vy.name, xs, ys, p, boundary, fixed)
+
+
+def write_envelope(env: Envelope, out, runs=None) -> tuple:
+    """``out/envelope.png`` (with ``runs`` overlaid when there are any) and ``out/boundary.csv``;
+    returns (png path, boundary table)."""
+    from pathlib import Path
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    table = env.boundary_table()
+    table.to_csv(out / "boundary.csv", index=False)
+    plot_envelope(env, out / "envelope.png", runs=runs if runs is not None and len(runs) else None)
+    return out / "envelope.png", table
 
 
 def plot_envelope(env: Envelope, path, runs=None, title: str | None = None) -> None:

@@ -22,7 +22,6 @@ import numpy as np
 from fiberdesign.errors import InputError
 
 from .features import MODEL_FEATURES, physics_features
-from .variables import VARIABLES
 
 FORMAT_VERSION = 1
 # types outside skops' default trust that a fiberdesign model holds
@@ -162,12 +161,3 @@ def resolve_model(path: str | Path | None) -> Surrogate:
         path = shipped
     return load_model(path)
 
-
-def design_frame(values: dict) -> "pandas.DataFrame":  # noqa: F821
-    """A one-or-more-row table of SI design values, checking the names."""
-    import pandas as pd
-
-    for name in values:
-        if name not in VARIABLES:
-            raise InputError(name, f"a design variable among {', '.join(VARIABLES)}", values[name])
-    return pd.DataFrame({k: np.atleast_1d(np.asarray(v, dtype=float)) for k, v in values.items()})

@@ -74,6 +74,11 @@ VARIABLES: dict[str, Variable] = {v.name: v for v in (
 REQUIRED = ("loading", "stiffness", "rate", "viscosity")
 
 
+def si_values(values: dict, where: str) -> dict[str, float]:
+    """``{"loading": "12 g/L", ...}`` -> SI floats by variable name; an InputError names a bad key or value."""
+    return {variable(name, where).name: VARIABLES[name].to_si(value, name) for name, value in values.items()}
+
+
 def variable(name: str, where: str = "variable") -> Variable:
     """The variable called ``name``, or an InputError listing the known ones."""
     try:
