@@ -45,7 +45,7 @@ def check_design(model=None, **values):
     from surrogate.variables import si_values
 
     surrogate = model if isinstance(model, Surrogate) else resolve_model(model)
-    return _check(surrogate, si_values(values, "check_design"), runs=surrogate.runs_table)
+    return _check(surrogate, si_values(values, "check_design"), runs=surrogate.run_columns)
 
 
 def envelope(x: str = "loading", y: str = "rate", model=None, n: int = 100, out=None, **fixed):

@@ -47,7 +47,7 @@ def sample_adaptive(plan, out, count: int, model_path, *, workers: int = 2, sche
     from .campaign import _record, run_scenes
     from .dataset import build_dataset
     from .model import load_model
-    from .training import train
+    from .training import save_trained, train
 
     if model_path is None:
         raise InputError("--model", "a model file to propose from (with --adaptive)", None)
@@ -74,7 +74,7 @@ def sample_adaptive(plan, out, count: int, model_path, *, workers: int = 2, sche
     run_scenes(scenes, out, workers=workers, scheduler=scheduler, label="adaptive runs")
     table = build_dataset([out])
     retrained, comparison, curve = train(table, model.base, command=command)
-    path = retrained.save(model_out or model_path)
+    path, _ = save_trained(retrained, table, comparison, curve, Path(model_out or model_path).with_suffix(""))
     return {"runs": len(table), "outcomes": table.outcome.value_counts().to_dict(), "failures":
             table.reason[table.outcome == "failed"].tolist(), "proposed": points.to_dict("records"),
             "model": str(path), "cv": retrained.card["cv"]}

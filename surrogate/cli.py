@@ -44,9 +44,9 @@ def cmd_sample(args) -> int:
 
 
 def cmd_train(args) -> int:
-    from .dataset import build_dataset, save_dataset
+    from .dataset import build_dataset
     from .model import Surrogate  # noqa: F401  (fails early if skops is missing)
-    from .training import plot_learning_curve, train
+    from .training import save_trained, train
 
     out = Path(args.out)
     table = build_dataset(args.runs)
@@ -61,14 +61,8 @@ def cmd_train(args) -> int:
     print(f"{len(table)} runs: {table.outcome.value_counts().to_dict()}; comparing candidates "
           f"({args.repeats} x 5-fold cross-validation)...", file=sys.stderr, flush=True)
     model, comparison, curve = train(table, base, repeats=args.repeats, command=command)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    path = model.save(out)
+    path, table_error = save_trained(model, table, comparison, curve, out)
     stem = path.with_suffix("")
-    save_dataset(table, f"{stem}.dataset.csv")
-    comparison.to_csv(f"{stem}.comparison.csv", index=False)
-    curve.to_csv(f"{stem}.learning_curve.csv", index=False)
-    plot_learning_curve(curve, f"{stem}.learning_curve.png",
-                        title=f"Learning curve: {model.card['candidate']} ({len(table)} runs)")
     if args.json:
         print(json.dumps(model.card, indent=2))
     else:
@@ -77,7 +71,9 @@ def cmd_train(args) -> int:
         print(f"\nchosen: {model.card['candidate']}: balanced accuracy {cv['balanced_accuracy']:.3f}, "
               f"Brier {cv['brier']:.3f} (baseline {model.card['baseline']['rule']}: "
               f"{model.card['baseline']['balanced_accuracy']:.3f}, {model.card['baseline']['brier']:.3f})")
-        print(f"wrote {path}, {stem}.card.json, .dataset.csv, .comparison.csv, .learning_curve.csv/.png")
+        print(f"fast table for check/envelope: {table_error['nodes_per_axis']} nodes per axis, largest |dP| from "
+              f"the model {table_error['max_abs']:.3g} over {table_error['probes']} points")
+        print(f"wrote {path}, {stem}.table.npz, .card.json, .dataset.csv, .comparison.csv, .learning_curve.csv/.png")
     return 0
 
 
@@ -98,12 +94,12 @@ def _base_of(table, i) -> dict:
 
 def cmd_envelope(args) -> int:
     from .envelope import envelope, parse_fixed, write_envelope
-    from .model import resolve_model
+    from .model import resolve_fast
 
     fixed = parse_fixed(args.fix)
     if args.n < 2:
         raise InputError("--n", "a whole number >= 2", args.n)
-    model = resolve_model(args.model)
+    model = resolve_fast(args.model, fixed, exact=args.exact)
     env = envelope(model, args.x, args.y, fixed, n=args.n)
     out = Path(args.out)
     _, table = write_envelope(env, out, runs=model.runs_table)
@@ -122,7 +118,7 @@ def cmd_envelope(args) -> int:
 
 def cmd_check(args) -> int:
     from .envelope import check_design
-    from .model import resolve_model
+    from .model import resolve_fast
 
     values = {}
     if args.scene:
@@ -136,8 +132,8 @@ def cmd_check(args) -> int:
             values[name] = var.to_si(given, f"--{name.replace('_', '-')}")
     if not values:
         raise InputError("check", "a scene TOML or at least one of --loading, --rate, --viscosity, ...", "nothing")
-    model = resolve_model(args.model)
-    result = check_design(model, values, runs=model.runs_table)
+    model = resolve_fast(args.model, values, exact=args.exact)
+    result = check_design(model, values, runs=model.run_columns)
     if args.json:
         print(json.dumps(result.as_dict(), indent=2))
         return 0
@@ -201,6 +197,7 @@ def add_commands(sub) -> None:
     p.add_argument("--n", type=int, default=100, help="grid points per axis (default 100)")
     p.add_argument("--model", help="model file (default: the shipped data/bridging_model.skops)")
     p.add_argument("--out", default="out/envelope", help="output folder (default out/envelope)")
+    p.add_argument("--exact", action="store_true", help=EXACT_HELP)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_envelope)
 
@@ -210,10 +207,13 @@ def add_commands(sub) -> None:
         p.add_argument(f"--{name.replace('_', '-')}", dest=name, metavar="VALUE",
                        help=f"{var.label} with a unit (e.g. {EXAMPLES.get(name, var.unit)})")
     p.add_argument("--model", help="model file (default: the shipped data/bridging_model.skops)")
+    p.add_argument("--exact", action="store_true", help=EXACT_HELP)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_check)
 
 
+EXACT_HELP = ("use the scikit-learn model itself, not its fast table (same answer within the table's measured "
+              "error, printed by train; about 1.5 s more start-up)")
 EXAMPLES = {"loading": "12g/L", "stiffness": "3.7MPa", "rate": "0.8kg/s", "viscosity": "60cP",
             "cohesion": "50J/m**2", "fiber_length": "15mm", "restriction_diameter": "0.25in"}
 

@@ -164,10 +164,14 @@ def verdict(p: float) -> str:
 
 
 def check_design(model, values: dict, runs=None, nearest: int = 3) -> DesignCheck:
-    """Probability, verdict, least loading for P >= 0.9, nearest runs and warnings at one design point."""
-    from .features import design_values, physics_features
+    """Probability, verdict, least loading for P >= 0.9, nearest runs and warnings at one design point.
 
-    full = {k: float(v[0]) for k, v in design_values({k: [v] for k, v in values.items()}, model.base).items()}
+    ``model``: a :class:`~surrogate.model.Surrogate` or its :class:`~surrogate.table.ProbabilityTable`;
+    ``runs``: the training runs (DataFrame or mapping of columns: run, outcome, one SI column per variable).
+    """
+    from .features import throat_reynolds
+
+    full = {name: float(values.get(name, model.defaults[name])) for name in VARIABLES}
     p = float(model.probability({k: [v] for k, v in full.items()})[0])
     warnings = []
     for name, (low, high) in model.ranges.items():
@@ -183,7 +187,11 @@ def check_design(model, values: dict, runs=None, nearest: int = 3) -> DesignChec
             var = VARIABLES[name]
             warnings.append(f"{name} = {var.format(v)} lies outside the training range "
                             f"{var.format(low)} - {var.format(high)}: the model extrapolates")
-    re = float(physics_features({k: [v] for k, v in full.items()}, model.base).reynolds_throat[0])
+    for name, var in VARIABLES.items():
+        if name not in model.ranges and not math.isclose(full[name], model.defaults[name], rel_tol=1e-9):
+            warnings.append(f"{name} = {var.format(full[name])}: every training run had {var.format(model.defaults[name])}"
+                            " (the model was not trained over it)")
+    re = float(throat_reynolds(full["rate"], full["viscosity"], full["restriction_diameter"]))
     if re > LAMINAR_THROAT_REYNOLDS:
         warnings.append(f"throat Reynolds number {re:.3g} > {LAMINAR_THROAT_REYNOLDS:.3g}: the flow is a turbulent "
                         "jet there, beyond the laminar flow model the runs used")
@@ -203,15 +211,16 @@ def check_design(model, values: dict, runs=None, nearest: int = 3) -> DesignChec
                     a, b = (mid, b) if p_at(mid) < 0.9 else (a, mid)
                 least = b
     near = []
-    if runs is not None and len(runs):
-        scale = {}
+    if runs is not None and len(runs["run"]):
+        distance = np.zeros(len(runs["run"]))
         for name, (lo, hi) in model.ranges.items():
-            log = VARIABLES[name].log_axis and lo > 0 and full[name] > 0
-            scale[name] = (np.log(runs[name]), math.log(full[name]), math.log(hi / lo)) if log else \
-                (runs[name], full[name], hi - lo)
-        distance = sum(((col - at) / span) ** 2 for col, at, span in scale.values()) ** 0.5
-        for i in np.argsort(distance.to_numpy())[:nearest]:
-            row = runs.iloc[i]
-            near.append({"run": row["run"], "outcome": row["outcome"], "distance": float(distance.iloc[i]),
-                         **{k: VARIABLES[k].format(row[k]) for k in model.ranges}})
+            column = np.asarray(runs[name], dtype=float)
+            if VARIABLES[name].log_axis and lo > 0 and full[name] > 0:
+                distance += ((np.log(column) - math.log(full[name])) / math.log(hi / lo)) ** 2
+            else:
+                distance += ((column - full[name]) / (hi - lo)) ** 2
+        distance = np.sqrt(distance)
+        for i in np.argsort(distance)[:nearest]:
+            near.append({"run": str(runs["run"][i]), "outcome": str(runs["outcome"][i]), "distance": float(distance[i]),
+                         **{k: VARIABLES[k].format(float(runs[k][i])) for k in model.ranges}})
     return DesignCheck(p, verdict(p), least, full, near, warnings)

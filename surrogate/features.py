@@ -51,6 +51,11 @@ def design_values(values, base) -> dict[str, np.ndarray]:
     return out
 
 
+def throat_reynolds(rate, viscosity, restriction_diameter):
+    """Re_t = 4 m_dot / (pi D_t mu) = rho U_t D_t / mu (SI inputs, numbers or arrays)."""
+    return 4 * rate / (math.pi * restriction_diameter * viscosity)
+
+
 def physics_features(values, base) -> "pandas.DataFrame":  # noqa: F821
     """The dimensionless groups (module docstring) and the model inputs, one row per design point."""
     import pandas as pd
@@ -73,7 +78,7 @@ def physics_features(values, base) -> "pandas.DataFrame":  # noqa: F821
     table = pd.DataFrame({
         "aspect_ratio": c, "volume_fraction": phi, "crowding_number": crowding, "floc_diameter_m": floc,
         "beta": floc / D_t, "pipe_speed_m_per_s": U, "reynolds_pipe": rho * U * D / mu,
-        "reynolds_throat": 4 * mdot / (math.pi * D_t * mu), "elastoviscous": S, "cohesion_number": cohesion_number,
+        "reynolds_throat": throat_reynolds(mdot, mu, D_t), "elastoviscous": S, "cohesion_number": cohesion_number,
         "fibers_pumped": v["loading"] * pumped_volume / fiber_mass,
     })
     table["log_elastoviscous"] = np.log(S)

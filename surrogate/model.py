@@ -67,6 +67,19 @@ class Surrogate:
         return pd.DataFrame(self.runs)
 
     @property
+    def run_columns(self) -> dict:
+        """The training runs as columns of numpy arrays (run, outcome, bridged, SI per variable)."""
+        keys = self.runs[0].keys() if self.runs else ()
+        return {k: np.asarray([r[k] for r in self.runs]) for k in keys}
+
+    @property
+    def defaults(self) -> dict[str, float]:
+        """SI value of every design variable in the base scene (what a missing value takes)."""
+        from .variables import VARIABLES
+
+        return {name: var.of(self.base) for name, var in VARIABLES.items()}
+
+    @property
     def features(self) -> list[str]:
         return list(MODEL_FEATURES[self.feature_set])
 
@@ -151,13 +164,43 @@ def default_model_path() -> Path:
     return Path(str(files("fiberdesign.data") / SHIPPED))
 
 
-def resolve_model(path: str | Path | None) -> Surrogate:
-    """``path``, or the shipped model; a clear error when neither exists."""
+def _model_path(path) -> Path:
     if path is None:
         shipped = default_model_path()
         if not shipped.is_file():
             raise InputError("--model", "a trained model; none is shipped in data/ yet", str(shipped),
                              hint="train one: fiberdesign train RUNS... --out data/bridging_model")
-        path = shipped
+        return shipped
+    return Path(path)
+
+
+def resolve_model(path: str | Path | None) -> Surrogate:
+    """``path``, or the shipped model; a clear error when neither exists."""
+    return load_model(_model_path(path))
+
+
+def resolve_fast(path: str | Path | None, values: dict | None = None, exact: bool = False):
+    """The model's fast table (:mod:`surrogate.table`) when it exists, belongs to this model file and can
+    answer for ``values``; else the exact model (with a note on stderr saying why)."""
+    import sys
+
+    from .table import file_sha256, load_table, table_path
+
+    path = _model_path(path)
+    if not exact:
+        if not path.is_file():
+            raise InputError("--model", "an existing .skops model file", str(path))
+        tpath = table_path(path)
+        if not tpath.is_file():
+            print(f"note: no fast table {tpath.name} beside the model; using the exact model", file=sys.stderr)
+        else:
+            try:
+                table = load_table(tpath, file_sha256(path))
+            except InputError as err:
+                print(f"note: {err}; using the exact model", file=sys.stderr)
+            else:
+                if table.covers(values or {}):
+                    return table
+                print("note: a variable the runs did not vary is set; using the exact model", file=sys.stderr)
     return load_model(path)
 

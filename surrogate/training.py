@@ -146,7 +146,19 @@ def plot_learning_curve(curve, path, title: str = "Learning curve") -> None:
 
 
 def train(table, base, *, candidates=CANDIDATES, repeats: int = 3, seed: int = 0, command: str = "") -> tuple:
-    """Compare, pick and fit; returns (Surrogate, comparison DataFrame, learning-curve DataFrame)."""
+    """Compare, pick and fit; returns (Surrogate, comparison DataFrame, learning-curve DataFrame).
+
+    BLAS and OpenMP run on one thread: the problems here are small (runs x runs matrices, shallow trees), and
+    with the cores busy (a campaign running) two threads each made the synthetic 160-run training of the
+    tests take > 300 s instead of 12 s.
+    """
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        return _train(table, base, candidates=candidates, repeats=repeats, seed=seed, command=command)
+
+
+def _train(table, base, *, candidates, repeats, seed, command) -> tuple:
     import platform
 
     import pandas as pd
@@ -201,3 +213,25 @@ def train(table, base, *, candidates=CANDIDATES, repeats: int = 3, seed: int = 0
                    **{k: float(r[k]) for k in VARIABLES}} for r in data.to_dict("records")]
     return model, comparison, curve
 
+
+
+def save_trained(model, table, comparison, curve, out) -> tuple:
+    """Write the model (``out.skops``), its fast table (``.table.npz``), card, dataset, comparison and
+    learning curve (CSV + PNG) side by side; returns (model path, the table's measured error)."""
+    from pathlib import Path
+
+    from .dataset import save_dataset
+    from .table import build_table, file_sha256, table_path
+
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    path = model.save(out)
+    stem = path.with_suffix("")
+    fast = build_table(model, model_sha256=file_sha256(path))
+    fast.save(table_path(path))
+    save_dataset(table, f"{stem}.dataset.csv")
+    comparison.to_csv(f"{stem}.comparison.csv", index=False)
+    curve.to_csv(f"{stem}.learning_curve.csv", index=False)
+    plot_learning_curve(curve, f"{stem}.learning_curve.png",
+                        title=f"Learning curve: {model.card['candidate']} ({model.card['runs']} runs)")
+    return path, fast.error

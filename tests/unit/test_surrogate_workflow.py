@@ -101,7 +101,7 @@ def test_the_fitted_model_keeps_table3_on_a_grid_and_checks_a_design(trained):
     env = envelope(model, "loading", "rate", {"viscosity": 0.06}, n=30)
     p = env.probability
     assert np.all(np.diff(p, axis=1) >= -1e-12) and np.all(np.diff(p, axis=0) <= 1e-12)  # up with loading, down with rate
-    check = check_design(model, {"loading": 12.0, "rate": 0.8, "viscosity": 0.06}, runs=model.runs_table)
+    check = check_design(model, {"loading": 12.0, "rate": 0.8, "viscosity": 0.06}, runs=model.run_columns)
     if check.least_loading_p90 is not None:
         at = model.probability({**{k: [v] for k, v in check.values.items()}, "loading": [check.least_loading_p90]})
         assert at[0] >= 0.9 - 1e-6
@@ -137,3 +137,67 @@ def test_python_api_check_and_envelope_take_units(trained, tmp_path):
     assert env.probability.shape == (20, 20) and (tmp_path / "envelope.png").is_file()
     with pytest.raises(InputError, match="check_design must be one of loading"):
         fiberdesign.check_design(model=trained, colour="red")
+
+
+def test_multilinear_interpolation_matches_scipy():
+    """Reference: scipy.interpolate.RegularGridInterpolator (method "linear"), to round-off."""
+    from scipy.interpolate import RegularGridInterpolator
+
+    from surrogate.table import multilinear
+
+    rng = np.random.default_rng(4)
+    grid = rng.uniform(size=(5, 4, 6))
+    axes = [np.arange(n, dtype=float) for n in grid.shape]
+    points = rng.uniform(0, 1, size=(500, 3)) * (np.array(grid.shape) - 1)
+    points[:3] = [[0, 0, 0], [4, 3, 5], [4, 0, 2.5]]  # corners and faces
+    assert np.allclose(multilinear(grid, points), RegularGridInterpolator(axes, grid)(points), rtol=0, atol=1e-12)
+    assert multilinear(grid, np.array([[-1.0, 9.0, 2.0]]))[0] == pytest.approx(grid[0, 3, 2])  # held at the edge
+
+
+def test_fast_table_answers_like_the_model_within_its_measured_error(trained, capsys):
+    from scipy.stats import qmc
+
+    from surrogate.table import file_sha256, load_table, table_path
+
+    model = load_model(trained)
+    table = load_table(table_path(trained), file_sha256(trained))
+    assert table.error["max_abs"] <= table.error["tolerance"] and table.error["verdict_agreement"] >= 0.99
+    names = list(model.ranges)
+    unit = qmc.Sobol(len(names), seed=99).random(512)  # points the table was not measured on
+    values = {}
+    for j, n in enumerate(names):
+        low, high = model.ranges[n]
+        values[n] = np.exp(np.log(low) + unit[:, j] * np.log(high / low)) if low > 0 else low + unit[:, j] * (high - low)
+    assert np.max(np.abs(table.probability(values) - model.probability(values))) <= 2 * table.error["tolerance"]
+
+    args = ["check", "--loading", "12g/L", "--rate", "0.8kg/s", "--viscosity", "60cP", "--model", str(trained), "--json"]
+    capsys.readouterr()
+    assert main(args) == 0
+    fast = json.loads(capsys.readouterr().out)
+    assert main(args + ["--exact"]) == 0
+    exact = json.loads(capsys.readouterr().out)
+    assert abs(fast["probability"] - exact["probability"]) <= table.error["max_abs"] + 1e-6
+    assert fast["nearest_runs"] == exact["nearest_runs"]
+
+
+def test_a_stale_table_or_an_unvaried_variable_falls_back_to_the_exact_model(trained, tmp_path, capsys):
+    import shutil
+
+    from surrogate.model import Surrogate, resolve_fast
+    from surrogate.table import ProbabilityTable, load_table, table_path
+
+    copy = tmp_path / "model.skops"
+    shutil.copy(trained, copy)
+    shutil.copy(table_path(trained), table_path(copy))
+    assert isinstance(resolve_fast(copy), ProbabilityTable)
+    stale = load_table(table_path(copy))
+    stale.model_sha256 = "0" * 64  # a table made from another model file
+    stale.save(table_path(copy))
+    capsys.readouterr()
+    assert isinstance(resolve_fast(copy), Surrogate)
+    assert "table of another model" in capsys.readouterr().err
+    assert isinstance(resolve_fast(copy, exact=True), Surrogate)
+    model = resolve_fast(trained, {"fiber_length": 0.02})
+    assert not isinstance(model, ProbabilityTable)
+    check = check_design(model, {"loading": 12.0, "fiber_length": 0.02})
+    assert any("fiber_length" in w and "not trained over it" in w for w in check.warnings)

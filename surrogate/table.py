@@ -1,0 +1,191 @@
+"""The fast table of a trained surrogate: P(bridge) on a regular grid, read with numpy alone.
+
+``fiberdesign check`` and ``envelope`` answer from this table instead of the
+scikit-learn model, because importing scikit-learn and skops alone takes
+about 1.5 s on a 2-core machine (measured; ``benchmarks/surrogate.py``), three
+times the 0.5 s a design check may take. ``fiberdesign train`` writes it next
+to the model (``<model>.table.npz``) with the model file's SHA-256, so a
+table is only used with the model it was made from.
+
+The grid spans the training range of every variable the runs varied, with
+``nodes`` points per axis, log-spaced where the variable is
+(:attr:`~surrogate.variables.Variable.log_axis`). Between nodes P is
+multilinear in the axis coordinates (log value or value); outside the ranges
+it is held at the edge (``check`` warns there). Multilinear interpolation is
+written here (twenty lines, tested against
+:class:`scipy.interpolate.RegularGridInterpolator`) because importing
+``scipy.interpolate`` costs 0.35 s. :func:`build_table` refines the grid
+until the largest difference from the exact model over 4096 Sobol points is
+at most ``tolerance`` and records that error; a variable the runs did not
+vary cannot be changed in the table (the CLI falls back to the exact model).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from fiberdesign.errors import InputError
+
+from .variables import VARIABLES
+
+TABLE_FORMAT = 1
+
+
+def file_sha256(path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def table_path(model_path) -> Path:
+    path = Path(model_path)
+    return path.with_name(path.stem + ".table.npz")
+
+
+@dataclass
+class ProbabilityTable:
+    names: list  # the varied variables, one grid axis each
+    nodes: list  # SI node values per axis
+    grid: np.ndarray  # P(bridge) at the nodes, shape (len(nodes[0]), len(nodes[1]), ...)
+    defaults: dict  # SI value of every variable in the base scene (what a missing value takes)
+    card: dict = field(default_factory=dict)  # the model's card
+    runs: dict = field(default_factory=dict)  # training runs as columns: run, outcome, bridged, SI per variable
+    error: dict = field(default_factory=dict)  # measured against the exact model (build_table)
+    model_sha256: str = ""
+
+    @property
+    def ranges(self) -> dict:
+        return {k: tuple(v) for k, v in self.card.get("variable_ranges", {}).items()}
+
+    @property
+    def run_columns(self) -> dict:
+        return self.runs
+
+    @property
+    def runs_table(self):
+        import pandas as pd
+
+        return pd.DataFrame(self.runs)
+
+    def covers(self, values: dict) -> bool:
+        """True when every value in ``values`` is on an axis or equals the base scene's (the table can answer)."""
+        return all(name in self.names or np.allclose(np.asarray(v, float), self.defaults[name], rtol=1e-9, atol=0)
+                   for name, v in values.items())
+
+    def probability(self, values) -> np.ndarray:
+        """P(bridge) at each design point (mapping of SI arrays by variable name; missing: base scene)."""
+        if not self.covers(values):
+            off = [k for k in values if k not in self.names and
+                   not np.allclose(np.asarray(values[k], float), self.defaults[k], rtol=1e-9, atol=0)]
+            raise InputError(", ".join(off), "variables the training runs varied (the table has no axis for "
+                             "the others)", "changed", hint="use the exact model (fiberdesign check --exact)")
+        n = len(np.asarray(next(iter(values.values())), float).reshape(-1)) if values else 1
+        coordinates = []
+        for name, nodes in zip(self.names, self.nodes):
+            x = np.asarray(values.get(name, self.defaults[name]), float).reshape(-1)
+            x = np.broadcast_to(x, (n,))
+            log = VARIABLES[name].log_axis and nodes[0] > 0
+            axis = np.log(nodes) if log else nodes
+            coordinates.append(((np.log(x) if log else x) - axis[0]) / (axis[-1] - axis[0]) * (len(axis) - 1))
+        return multilinear(self.grid, np.stack(coordinates, axis=1))
+
+    def save(self, path) -> Path:
+        path = Path(path)
+        tmp = path.with_name(path.name + ".tmp.npz")
+        arrays = {f"nodes_{i}": np.asarray(v) for i, v in enumerate(self.nodes)}
+        meta = {"format": "fiberdesign-table", "format_version": TABLE_FORMAT, "names": self.names,
+                "defaults": self.defaults, "card": self.card, "error": self.error, "model_sha256": self.model_sha256,
+                "runs": {k: list(map(str, v)) if k in ("run", "outcome") else np.asarray(v).tolist()
+                         for k, v in self.runs.items()}}
+        np.savez_compressed(tmp, grid=self.grid.astype(np.float32), meta=json.dumps(meta), **arrays)
+        tmp.replace(path)
+        return path
+
+
+def load_table(path, model_sha256: str | None = None) -> ProbabilityTable:
+    """Read a table written by :meth:`ProbabilityTable.save` (no pickles); refuse a stale or foreign one."""
+    where = f"table file {path}"
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            meta = json.loads(str(data["meta"]))
+            nodes = [data[f"nodes_{i}"] for i in range(len(meta["names"]))]
+            grid = data["grid"].astype(float)
+    except Exception as err:
+        raise InputError(where, "a fiberdesign probability table (.npz)", "unreadable",
+                         hint=f"{type(err).__name__}: {err}") from None
+    if meta.get("format") != "fiberdesign-table" or meta.get("format_version") != TABLE_FORMAT:
+        raise InputError(where, f"table format {TABLE_FORMAT}", meta.get("format_version"),
+                         hint="retrain: fiberdesign train")
+    if model_sha256 is not None and meta["model_sha256"] != model_sha256:
+        raise InputError(where, "the table of this model file", "a table of another model",
+                         hint="retrain, or use the exact model (--exact)")
+    runs = {k: np.asarray(v) for k, v in meta["runs"].items()}
+    return ProbabilityTable(meta["names"], nodes, grid, meta["defaults"], meta["card"], runs,
+                            meta["error"], meta["model_sha256"])
+
+
+def multilinear(grid: np.ndarray, coordinates: np.ndarray) -> np.ndarray:
+    """Multilinear interpolation of ``grid`` at fractional indices ``coordinates`` (points x axes),
+    clamped to the grid: the sum over the 2^d corners of the cell of grid value x prod(weights)."""
+    shape = np.array(grid.shape)
+    t = np.clip(coordinates, 0, shape - 1)
+    low = np.minimum(np.floor(t).astype(int), shape - 2)
+    frac = t - low
+    result = np.zeros(len(t))
+    d = grid.ndim
+    for corner in range(2**d):
+        bits = [(corner >> j) & 1 for j in range(d)]
+        weight = np.ones(len(t))
+        index = []
+        for j, b in enumerate(bits):
+            weight *= frac[:, j] if b else 1 - frac[:, j]
+            index.append(low[:, j] + b)
+        result += weight * grid[tuple(index)]
+    return result
+
+
+def _nodes(name: str, low: float, high: float, n: int) -> np.ndarray:
+    if VARIABLES[name].log_axis and low > 0:
+        return np.geomspace(low, high, n)
+    return np.linspace(low, high, n)
+
+
+def build_table(model, model_sha256: str = "", tolerance: float = 0.02, start: int = 9, max_cells: int = 2_000_000,
+                probes: int = 4096, seed: int = 0) -> ProbabilityTable:
+    """Tabulate ``model`` (a :class:`~surrogate.model.Surrogate`) on a grid fine enough that P differs from
+    the exact model by at most ``tolerance`` at ``probes`` Sobol points of the training box (nodes per axis
+    9, 17, 33 ... while the grid stays under ``max_cells``); the measured error goes into ``table.error``."""
+    from scipy.stats import qmc
+
+    names = list(model.ranges)
+    defaults = {name: var.of(model.base) for name, var in VARIABLES.items()}
+    runs = model.run_columns
+    unit = qmc.Sobol(len(names), seed=seed).random(probes)
+    probe = {}
+    for j, name in enumerate(names):
+        low, high = model.ranges[name]
+        axis = _nodes(name, low, high, 2)
+        if VARIABLES[name].log_axis and low > 0:
+            probe[name] = np.exp(np.log(low) + unit[:, j] * np.log(high / low))
+        else:
+            probe[name] = axis[0] + unit[:, j] * (axis[1] - axis[0])
+    exact = model.probability(probe)
+    n = start
+    while True:
+        nodes = [_nodes(name, *model.ranges[name], n) for name in names]
+        mesh = np.meshgrid(*nodes, indexing="ij")
+        flat = {name: m.ravel() for name, m in zip(names, mesh)}
+        probability = model.probability(flat).reshape(mesh[0].shape) if names else np.asarray(model.probability({}))
+        table = ProbabilityTable(names, nodes, probability.astype(np.float32).astype(float), defaults, model.card,
+                                 runs, model_sha256=model_sha256)
+        approx = table.probability(probe)
+        diff = np.abs(approx - exact)
+        table.error = {"nodes_per_axis": n, "probes": probes, "max_abs": float(diff.max()),
+                       "rms": float(np.sqrt(np.mean(diff**2))),
+                       "verdict_agreement": float(np.mean((approx >= 0.5) == (exact >= 0.5))), "tolerance": tolerance}
+        if diff.max() <= tolerance or (2 * n - 1) ** len(names) > max_cells:
+            return table
+        n = 2 * n - 1
