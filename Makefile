@@ -1,9 +1,9 @@
 # fiberdesign: every target builds or refreshes its own virtual environment.
-#   make envelope   the main job (until the surrogate lands: the bending calibration)
+#   make envelope   the main job: a bridging envelope (loading x rate, 60 cP) from the shipped model
 #   make test       the test suite (unit + tiny engine runs, < 10 min)
 #   make validate   long physics checks (pytest -m validation)
 #   make bench      benchmarks: engine throughput (hook overhead), flow solve and evaluation costs,
-#                   the paper's scene size (one bridging run)
+#                   the paper's scene size (one bridging run), check/envelope against one run
 #   make fig14      the paper's Fig. 14 study (least bridging loading against rate; about 50 min on 2 cores)
 #   make table3     the paper's Table 3 sweep (about 1 h on 2 cores; fig14 then reuses its shared runs)
 #   make settings   cheapest numerical setting agreeing with the default on >= 90 % of 20 scenes
@@ -27,10 +27,10 @@ $(STAMP): pyproject.toml
 	@touch $@
 
 envelope: $(STAMP)
-	@echo "fiberdesign: the bridging surrogate has not landed yet; running the bending calibration instead."
-	$(VENV)/bin/fiberdesign calibrate --spheres 5 10 25 --out out/calibration
+	$(VENV)/bin/fiberdesign envelope --x loading --y rate --fix viscosity=60cP --out out/envelope
 
-calibrate: envelope
+calibrate: $(STAMP)
+	$(VENV)/bin/fiberdesign calibrate --spheres 5 10 25 --out out/calibration
 
 test: $(STAMP)
 	$(PY) -m pytest
@@ -43,6 +43,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/flow.py
 	$(PY) benchmarks/bridging.py
 	$(PY) benchmarks/bridging.py --scene studies/fig14_base.toml --no-early-stop
+	$(PY) benchmarks/answer_speed.py
 
 fig14: $(STAMP)
 	$(PY) studies/fig14.py --base studies/zone_e220_base.toml --out out/fig14 --runs out/runs --rates 1 2 \

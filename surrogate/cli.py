@@ -71,6 +71,12 @@ def cmd_train(args) -> int:
         print(f"\nchosen: {model.card['candidate']}: balanced accuracy {cv['balanced_accuracy']:.3f}, "
               f"Brier {cv['brier']:.3f} (baseline {model.card['baseline']['rule']}: "
               f"{model.card['baseline']['balanced_accuracy']:.3f}, {model.card['baseline']['brier']:.3f})")
+        spread = model.card.get("seed_spread")
+        if spread:
+            print(f"seed spread at {spread['points']} replicated points ({spread['runs']} runs): Brier floor "
+                  f"{spread['noise_brier']:.3f} (seeds alone), model {spread['model_brier']:.3f}; "
+                  f"{spread['disagree_with_majority']:.0%} of runs disagree with their point's majority; model P "
+                  f"inside the 95 % interval at {spread['points_with_model_p_in_interval']}/{spread['points']}")
         print(f"fast table for check/envelope: {table_error['nodes_per_axis']} nodes per axis, largest |dP| from "
               f"the model {table_error['max_abs']:.3g} over {table_error['probes']} points")
         print(f"wrote {path}, {stem}.table.npz, .card.json, .dataset.csv, .comparison.csv, .learning_curve.csv/.png")

@@ -80,7 +80,16 @@ def build_dataset(roots) -> "pandas.DataFrame":  # noqa: F821
         raise InputError("run folders", "at least one finished run", ", ".join(map(str, roots)))
     table = pd.DataFrame([_row(folder) for folder in folders])
     table["bridged"] = table.outcome == "permanent"
+    table["design_point"] = design_points(table)
     return table
+
+
+def design_points(table) -> "pandas.Series":  # noqa: F821
+    """An id per design point: runs with the same design values (to 8 significant digits) and different
+    seeds share it, so cross-validation can hold out all seeds of a point together."""
+    columns = [var.column for var in VARIABLES.values()]
+    keys = table[columns].apply(lambda row: "|".join(f"{v:.8g}" for v in row), axis=1)
+    return keys.map(lambda k: hashlib.sha256(k.encode()).hexdigest()[:12])
 
 
 def training_rows(table):

@@ -39,10 +39,15 @@ def make_classifier(spec: dict) -> BridgingClassifier:
     return BridgingClassifier(monotone=MODEL_FEATURES[spec["features"]], **params)
 
 
-def _cv(repeats: int, seed: int):
-    from sklearn.model_selection import RepeatedStratifiedKFold
+def _cv(table, repeats: int, seed: int) -> list:
+    """Repeated stratified 5-fold splits that keep every seed of a design point in one fold (replicates
+    of a point in both training and test folds would flatter the score)."""
+    from sklearn.model_selection import StratifiedGroupKFold
 
-    return RepeatedStratifiedKFold(n_splits=5, n_repeats=repeats, random_state=seed)
+    y = table.bridged.astype(int).to_numpy()
+    groups = table.design_point.to_numpy() if "design_point" in table else np.arange(len(y))
+    return [split for r in range(repeats) for split in
+            StratifiedGroupKFold(n_splits=5, shuffle=True, random_state=seed + r).split(np.zeros(len(y)), y, groups)]
 
 
 def compare_candidates(table, candidates=CANDIDATES, repeats: int = 3, seed: int = 0):
@@ -57,7 +62,7 @@ def compare_candidates(table, candidates=CANDIDATES, repeats: int = 3, seed: int
     for name, spec in candidates.items():
         start = time.perf_counter()
         X = table[list(MODEL_FEATURES[spec["features"]])]
-        scores = cross_validate(make_classifier(spec), X, y, cv=_cv(repeats, seed), scoring=scoring)
+        scores = cross_validate(make_classifier(spec), X, y, cv=_cv(table, repeats, seed), scoring=scoring)
         rows.append({"candidate": name, "family": spec["family"], "features": spec["features"],
                      "balanced_accuracy": scores["test_balanced_accuracy"].mean(),
                      "balanced_accuracy_sd": scores["test_balanced_accuracy"].std(),
@@ -67,7 +72,8 @@ def compare_candidates(table, candidates=CANDIDATES, repeats: int = 3, seed: int
     best_rule = None
     for feature in RULE_FEATURES:
         X = np.log(table[[feature]].clip(lower=1e-300)) if feature != "cohesion_number" else table[[feature]]
-        scores = cross_validate(DecisionTreeClassifier(max_depth=1), X, y, cv=_cv(repeats, seed), scoring=scoring)
+        scores = cross_validate(DecisionTreeClassifier(max_depth=1), X, y, cv=_cv(table, repeats, seed),
+                                scoring=scoring)
         row = {"candidate": f"rule: threshold on {feature}", "family": "threshold", "features": feature,
                "balanced_accuracy": scores["test_balanced_accuracy"].mean(),
                "balanced_accuracy_sd": scores["test_balanced_accuracy"].std(),
@@ -98,6 +104,49 @@ def monotone_violations(surrogate, ranges: dict, points: int = 256, seed: int = 
     return worst
 
 
+def seed_spread(table, spec: dict, seed: int = 0, min_seeds: int = 5):
+    """How far seeds disagree at replicated design points, and the model's error there, cross-validated.
+
+    For each design point with >= ``min_seeds`` runs: k bridged of n, the Wilson 95 % interval of k/n, and
+    the out-of-fold P (all seeds of the point held out together). Summary: the seed-noise floor of the Brier
+    score, mean k(n-k)/(n(n-1)) (unbiased for p(1-p), what a model that knew each point's true p would
+    score), against the model's Brier on those runs; the share of runs that disagree with their point's
+    majority; and how many points' intervals contain the model's P. Returns (per-point DataFrame, summary)
+    or (None, None) when no point is replicated enough.
+    """
+    from scipy.stats import binomtest
+    from sklearn.model_selection import StratifiedGroupKFold, cross_val_predict
+
+    counts = table.groupby("design_point").size()
+    replicated = counts[counts >= min_seeds].index
+    if len(replicated) == 0:
+        return None, None
+    y = table.bridged.astype(int).to_numpy()
+    cv = StratifiedGroupKFold(n_splits=5, shuffle=True, random_state=seed)
+    p = cross_val_predict(make_classifier(spec), feature_table(table, spec["features"]), y, cv=cv,
+                          groups=table.design_point.to_numpy(), method="predict_proba")[:, 1]
+    rows = []
+    for point in replicated:
+        at = (table.design_point == point).to_numpy()
+        k, n = int(y[at].sum()), int(at.sum())
+        interval = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
+        rows.append({"design_point": point, "runs": n, "bridged": k, "share": k / n, "wilson_low": interval.low,
+                     "wilson_high": interval.high, "cv_probability": float(p[at].mean()),
+                     "model_brier": float(np.mean((p[at] - y[at]) ** 2)),
+                     "noise_brier": k * (n - k) / (n * (n - 1)),
+                     **{name: float(table.loc[at, name].iloc[0]) for name in VARIABLES}})
+    points = __import__("pandas").DataFrame(rows)
+    weights = points.runs / points.runs.sum()
+    majority = np.minimum(points.bridged, points.runs - points.bridged).sum() / points.runs.sum()
+    summary = {"points": int(len(points)), "runs": int(points.runs.sum()), "min_seeds": min_seeds,
+               "noise_brier": float((weights * points.noise_brier).sum()),
+               "model_brier": float((weights * points.model_brier).sum()),
+               "disagree_with_majority": float(majority),
+               "points_with_model_p_in_interval": int(((points.cv_probability >= points.wilson_low)
+                                                       & (points.cv_probability <= points.wilson_high)).sum())}
+    return points, summary
+
+
 def feature_table(table, feature_set: str):
     return table[list(MODEL_FEATURES[feature_set])]
 
@@ -117,7 +166,7 @@ def learning_curve_table(table, spec: dict, sizes=(0.2, 0.35, 0.5, 0.65, 0.8, 1.
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", FitFailedWarning)  # a draw with one outcome scores NaN, dropped below
         n, train, test = learning_curve(make_classifier(spec), feature_table(table, spec["features"]), y,
-                                        train_sizes=sizes, cv=_cv(repeats, seed), scoring="balanced_accuracy",
+                                        train_sizes=sizes, cv=_cv(table, repeats, seed), scoring="balanced_accuracy",
                                         shuffle=True, random_state=seed, error_score=np.nan)
     return pd.DataFrame({"runs": n, "train_balanced_accuracy": np.nanmean(train, axis=1),
                          "cv_balanced_accuracy": np.nanmean(test, axis=1),
@@ -194,6 +243,9 @@ def _train(table, base, *, candidates, repeats, seed, command) -> tuple:
     name, model = eligible[0]
     spec = candidates[name]
     curve = learning_curve_table(data, spec, repeats=repeats, seed=seed)
+    points, spread = seed_spread(data, spec, seed=seed)
+    if spread is not None:
+        spread["per_point"] = points.to_dict("records")
     chosen = comparison[comparison.candidate == name].iloc[0]
     rule = comparison[comparison.family == "threshold"].iloc[0]
     model.card = {
@@ -202,9 +254,10 @@ def _train(table, base, *, candidates, repeats, seed, command) -> tuple:
         "features": list(MODEL_FEATURES[spec["features"]]), "monotone": MODEL_FEATURES[spec["features"]],
         "training_data_sha256": dataset_hash(table), "runs": int(len(data)),
         "runs_failed": int((table.outcome == "failed").sum()), "bridged_share": float(data.bridged.mean()),
-        "cv": {"scheme": f"repeated stratified 5-fold x {repeats}", "balanced_accuracy": chosen.balanced_accuracy,
+        "cv": {"scheme": f"repeated stratified 5-fold x {repeats}, seeds of a design point in one fold", "balanced_accuracy": chosen.balanced_accuracy,
                "brier": chosen.brier, "log_loss": chosen.log_loss},
         "baseline": {"rule": rule.candidate, "balanced_accuracy": rule.balanced_accuracy, "brier": rule.brier},
+        "seed_spread": spread,
         "variable_ranges": {k: list(v) for k, v in ranges.items()},
         "versions": {"scikit-learn": sklearn.__version__, "numpy": np.__version__, "pandas": pd.__version__,
                      "python": platform.python_version()},
@@ -234,4 +287,37 @@ def save_trained(model, table, comparison, curve, out) -> tuple:
     curve.to_csv(f"{stem}.learning_curve.csv", index=False)
     plot_learning_curve(curve, f"{stem}.learning_curve.png",
                         title=f"Learning curve: {model.card['candidate']} ({model.card['runs']} runs)")
+    spread = model.card.get("seed_spread")
+    if spread:
+        import pandas as pd
+
+        points = pd.DataFrame(spread["per_point"])
+        points.to_csv(f"{stem}.seed_spread.csv", index=False)
+        plot_seed_spread(points, spread, f"{stem}.seed_spread.png")
     return path, fast.error
+
+
+def plot_seed_spread(points, summary: dict, path) -> None:
+    """Share of seeds that bridged at each replicated point (Wilson 95 % bars) against the model's
+    cross-validated P there."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    order = points.sort_values("cv_probability").reset_index(drop=True)
+    x = np.arange(len(order))
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.errorbar(x, order.share, yerr=[order.share - order.wilson_low, order.wilson_high - order.share], fmt="o",
+                capsize=3, label="share of seeds bridged (Wilson 95 %)")
+    ax.plot(x, order.cv_probability, "rs", label="model P (cross-validated, point held out)")
+    ax.set_xticks(x, [f"{v:.3g}" for v in order.loading], fontsize=7)  # kg/m³ = g/L
+    ax.set_xlabel("replicated design point (loading, g/L)")
+    ax.set_ylabel("P(bridge)")
+    ax.set_ylim(-0.03, 1.03)
+    ax.set_title(f"Seed spread at {summary['points']} points x >= {summary['min_seeds']} seeds: Brier floor "
+                 f"{summary['noise_brier']:.3f}, model {summary['model_brier']:.3f}", fontsize=10)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

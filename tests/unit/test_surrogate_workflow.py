@@ -201,3 +201,29 @@ def test_a_stale_table_or_an_unvaried_variable_falls_back_to_the_exact_model(tra
     assert not isinstance(model, ProbabilityTable)
     check = check_design(model, {"loading": 12.0, "fiber_length": 0.02})
     assert any("fiber_length" in w and "not trained over it" in w for w in check.warnings)
+
+
+def test_seed_spread_counts_replicates_and_holds_a_point_out_whole(campaign):
+    """Replicates: 10 design points x 5 seeds drawn from the known rule. The noise floor is the unbiased
+    k(n-k)/(n(n-1)) per point (exact arithmetic), and grouped CV keeps a point's seeds in one fold."""
+    from surrogate.training import CANDIDATES, _cv, seed_spread
+
+    table = build_dataset([campaign])
+    table = table[table.outcome != "failed"].reset_index(drop=True)
+    rng = np.random.default_rng(5)
+    extra = []
+    for i in range(10):
+        row = table.iloc[i]
+        p = float(_truth(pd.DataFrame([row])).iloc[0])
+        for r in range(4):
+            extra.append(row.to_dict() | {"run": f"rep{i}_{r}", "bridged": bool(rng.uniform() < p)})
+    table = pd.concat([table, pd.DataFrame(extra)], ignore_index=True)
+    points, summary = seed_spread(table, CANDIDATES["logistic/physics"])
+    assert summary["points"] == 10 and summary["runs"] == 50 and len(points) == 10
+    for r in points.itertuples():
+        k, n = r.bridged, r.runs
+        assert r.noise_brier == pytest.approx(k * (n - k) / (n * (n - 1)))
+        assert r.wilson_low <= k / n <= r.wilson_high
+    assert 0 <= summary["noise_brier"] <= 0.25 and 0 <= summary["model_brier"] <= 1
+    for train, test in _cv(table, 2, 0):
+        assert not set(table.design_point.iloc[train]) & set(table.design_point.iloc[test])

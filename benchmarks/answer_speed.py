@@ -1,0 +1,82 @@
+"""Cost of the surrogate's answers against one simulation, measured side by side in one run.
+
+Usage::
+
+    python benchmarks/answer_speed.py [--model data/bridging_model.skops] [--repeats 5]
+
+Each command runs as a user runs it, in a fresh process (interpreter start-up,
+imports, model load, answer, files): ``fiberdesign check`` (target 0.5 s) and
+``fiberdesign envelope`` on a 100 x 100 grid with its PNG and CSV (target
+3 s), each from the model's fast table (the default) and with ``--exact``
+(the scikit-learn model). Prints medians, the table's measured error against
+the model, and the ratio of each answer to the median wall time of one
+simulation of the model's training runs (from the dataset beside the model).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+
+def _median_wall(command: list[str], repeats: int) -> float:
+    subprocess.run(command, check=True, capture_output=True)  # warm the file cache (and pint's) once
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        subprocess.run(command, check=True, capture_output=True)
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--model", help="model file (default: the shipped one)")
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args()
+    import numpy as np
+
+    from surrogate.model import default_model_path
+    from surrogate.table import load_table, table_path
+
+    model_path = Path(args.model) if args.model else default_model_path()
+    table = load_table(table_path(model_path))
+    fiberdesign = [sys.executable, "-m", "fiberdesign"]
+    check = fiberdesign + ["check", "--loading", "12g/L", "--rate", "0.8kg/s", "--viscosity", "60cP",
+                           "--model", str(model_path)]
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        env = fiberdesign + ["envelope", "--x", "loading", "--y", "rate", "--fix", "viscosity=60cP", "--n", "100",
+                             "--model", str(model_path), "--out", tmp]
+        for label, command, target in (("check", check, 0.5), ("check --exact", check + ["--exact"], 0.5),
+                                       ("envelope 100x100", env, 3.0), ("envelope 100x100 --exact",
+                                                                        env + ["--exact"], 3.0)):
+            rows.append((label, _median_wall(command, args.repeats), target))
+    dataset = model_path.with_name(model_path.stem + ".dataset.csv")
+    simulation = float("nan")
+    if dataset.exists():
+        import pandas as pd
+
+        simulation = float(pd.read_csv(dataset).wall_time_s.dropna().median())
+    print(f"model {model_path} ({table.card.get('candidate')}, {table.card.get('runs')} runs); fast table "
+          f"{table.error['nodes_per_axis']} nodes per axis, largest |dP| from the model {table.error['max_abs']:.3g} "
+          f"(rms {table.error['rms']:.2g}, same verdict at p = 0.5 on {100 * table.error['verdict_agreement']:.1f} % "
+          f"of {table.error['probes']} points)")
+    print(f"{'command (fresh process)':28s} {'median s':>9s} {'target s':>9s} {'vs one run':>11s}")
+    for label, seconds, target in rows:
+        print(f"{label:28s} {seconds:9.3f} {target:9.1f} {simulation / seconds:10.3g}x")
+    print(f"one simulation (median wall time of the {table.card.get('runs')} training runs): {simulation:.1f} s")
+    print(json.dumps({"check_s": rows[0][1], "check_exact_s": rows[1][1], "envelope_s": rows[2][1],
+                      "envelope_exact_s": rows[3][1], "simulation_s": simulation,
+                      "table_max_abs_error": table.error["max_abs"], "repeats": args.repeats,
+                      "model": str(model_path), "numpy": np.__version__}))
+
+
+if __name__ == "__main__":
+    main()

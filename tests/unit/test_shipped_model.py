@@ -1,0 +1,55 @@
+"""The shipped model (data/bridging_model.skops): made from the shipped campaign, Table 3 everywhere.
+
+Reference for the trends: the paper's Table 3 (loading, fiber stiffness and cohesion up => bridging up;
+rate and viscosity up => bridging down). Tolerance: none -- P may not move against a sign by more than
+round-off (1e-12) between neighbouring nodes of a 6-point-per-axis grid over the training ranges.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from surrogate.dataset import build_dataset, dataset_hash, training_rows
+from surrogate.model import default_model_path, load_model
+from surrogate.table import file_sha256, load_table, table_path
+from surrogate.variables import VARIABLES
+
+CAMPAIGN = Path(__file__).parents[2] / "data" / "campaign"
+
+
+@pytest.fixture(scope="module")
+def shipped():
+    path = default_model_path()
+    assert path.is_file(), f"no shipped model at {path}: make model"
+    return path, load_model(path)
+
+
+def _grid(ranges, n=6):
+    axes = [np.geomspace(lo, hi, n) if VARIABLES[k].log_axis and lo > 0 else np.linspace(lo, hi, n)
+            for k, (lo, hi) in ranges.items()]
+    return list(ranges), np.meshgrid(*axes, indexing="ij")
+
+
+@pytest.mark.parametrize("source", ["model", "table"])
+def test_all_five_table3_trends_hold_at_every_grid_point(shipped, source):
+    path, model = shipped
+    answer = model if source == "model" else load_table(table_path(path), file_sha256(path))
+    assert {"loading", "stiffness", "rate", "viscosity", "cohesion"} <= set(model.ranges)
+    names, mesh = _grid(model.ranges)
+    p = answer.probability({k: m.ravel() for k, m in zip(names, mesh)}).reshape(mesh[0].shape)
+    for axis, name in enumerate(names):
+        step = VARIABLES[name].sign * np.diff(p, axis=axis)
+        assert step.min() >= -1e-12, f"{source}: P falls against Table 3 along {name} by {-step.min():.3g}"
+        assert step.max() > 0, f"{source}: P does not respond to {name} anywhere on the grid"
+
+
+def test_shipped_model_is_made_from_the_shipped_campaign(shipped):
+    path, model = shipped
+    table = build_dataset([CAMPAIGN])
+    assert model.card["training_data_sha256"] == dataset_hash(table), "data/ model is stale: make model"
+    runs = training_rows(table)
+    assert model.card["runs"] == len(runs) and "fiberdesign train" in model.card["made_by"]
+    share = model.card["bridged_share"]
+    assert 0.25 <= share <= 0.75, f"bridged share {share:.2f}: each outcome must be at least a quarter"
+    assert load_table(table_path(path), file_sha256(path)).error["max_abs"] <= 0.02
