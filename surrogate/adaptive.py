@@ -40,6 +40,21 @@ def propose(plan, model, count: int, pool: int = 4096, min_spacing: float = 0.08
     return table.iloc[chosen].assign(probability=p[chosen]).reset_index(drop=True)
 
 
+def complete_batches(out) -> int:
+    """Batches of ``out/campaign.json`` whose runs all finished or failed. An adaptive batch killed midway
+    is not counted, so a rerun with the same model proposes the same points and resumes it."""
+    import json
+
+    from fiberdesign.batch import FAILED
+
+    record = Path(out) / "campaign.json"
+    if not record.exists():
+        return 0
+    runs = Path(out) / "runs"
+    return sum(all((runs / key / "result.json").exists() or (runs / key / FAILED).exists() for key in batch["runs"])
+               for batch in json.loads(record.read_text())["batches"])
+
+
 def sample_adaptive(plan, out, count: int, model_path, *, workers: int = 2, scheduler=None, command: str = "",
                     model_out=None, replicates: int = 1) -> dict:
     """Propose ``count`` points with the model, run each with ``replicates`` seeds into ``out``, retrain on all
@@ -51,19 +66,14 @@ def sample_adaptive(plan, out, count: int, model_path, *, workers: int = 2, sche
 
     if model_path is None:
         raise InputError("--model", "a model file to propose from (with --adaptive)", None)
+    if replicates < 1:
+        raise InputError("--replicates", "a whole number >= 1", replicates)
     model = load_model(model_path)
     out = Path(out)
     used = plan.first_seed + plan.points * plan.seeds_per_point
-    record = out / "campaign.json"
-    batches = 0
-    if record.exists():
-        import json
-
-        batches = len(json.loads(record.read_text())["batches"])
+    batches = complete_batches(out)
     points = propose(plan, model, count, seed=batches)
-    first = used + 100000 * batches  # seeds never used by the plan or an earlier batch
-    if replicates < 1:
-        raise InputError("--replicates", "a whole number >= 1", replicates)
+    first = used + 100000 * batches  # seeds never used by the plan or an earlier batch (resumed: the same)
     scenes = [plan.scene_at({k: row[k] for k in plan.names}, first + i * replicates + r)
               for i, row in enumerate(points.to_dict("records")) for r in range(replicates)]
     from fiberdesign.batch import scene_key

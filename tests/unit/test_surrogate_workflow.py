@@ -227,3 +227,54 @@ def test_seed_spread_counts_replicates_and_holds_a_point_out_whole(campaign):
     assert 0 <= summary["noise_brier"] <= 0.25 and 0 <= summary["model_brier"] <= 1
     for train, test in _cv(table, 2, 0):
         assert not set(table.design_point.iloc[train]) & set(table.design_point.iloc[test])
+
+
+def _fake_runs(scenes, out, **_):
+    """Stands in for the engine (tested in tests/integration/test_campaign.py): outcomes from the rule."""
+    from fiberdesign.batch import scene_key
+
+    folders = []
+    for scene in scenes:
+        values = {name: [var.of(scene)] for name, var in __import__("surrogate").VARIABLES.items()}
+        p = float(_truth(physics_features(values, BASE).assign(cohesion=scene.fiber.cohesion)).iloc[0])
+        outcome = "permanent" if np.random.default_rng(scene.seed).uniform() < p else "none"
+        meta = {"fibers_injected": 100, "wall_time_s": 1.0, "simulated_time_s": 0.5, "timestep_s": 1e-7,
+                "fiberdesign_version": "test"}
+        folder = out / "runs" / scene_key(scene)
+        if not folder.exists():
+            RunResult(outcome, None, 0, pd.DataFrame(), scene, meta).save(folder)
+        folders.append(folder)
+    return folders
+
+
+def test_adaptive_batch_runs_replicates_with_new_seeds_resumes_and_retrains(campaign, trained, tmp_path,
+                                                                          monkeypatch):
+    import shutil
+
+    from surrogate.adaptive import complete_batches, sample_adaptive
+    from surrogate.table import file_sha256, load_table, table_path
+
+    out = tmp_path / "campaign"
+    shutil.copytree(campaign, out / "runs")
+    plan = SamplingPlan(base=BASE, ranges=SamplingPlan.from_dict({"variables": RANGES}).ranges, points=160,
+                        sampler_seed=3, first_seed=1)
+    monkeypatch.setattr("surrogate.campaign.run_scenes", _fake_runs)
+    model_out = tmp_path / "retrained.skops"
+    summary = sample_adaptive(plan, out, 4, trained, model_out=model_out, replicates=3)
+    assert summary["runs"] == 160 + 12 and complete_batches(out) == 1
+    table = build_dataset([out])
+    new = table[~table.run.str.startswith("run")]
+    assert len(new) == 12 and new.seed.min() > 160 and new.seed.is_unique
+    assert (new.groupby("design_point").size() == 3).all()
+    assert load_model(model_out).card["runs"] == 171  # one of the copied runs failed
+    assert load_table(table_path(model_out), file_sha256(model_out)).card["runs"] == 171
+    assert load_model(model_out).card["seed_spread"] is None  # 3 seeds per point: below the 5 it needs
+
+    # a batch killed midway is proposed again (same model, same points) and resumed, not drawn anew
+    record = json.loads((out / "campaign.json").read_text())
+    last = record["batches"][-1]["runs"]
+    shutil.rmtree(out / "runs" / last[0])
+    assert complete_batches(out) == 0
+    sample_adaptive(plan, out, 4, trained, model_out=model_out, replicates=3)
+    assert len(json.loads((out / "campaign.json").read_text())["batches"]) == len(record["batches"])
+    assert len(build_dataset([out])) == 172
