@@ -140,8 +140,9 @@ def cmd_check(args) -> int:
         raise InputError("check", "a scene TOML or at least one of --loading, --rate, --viscosity, ...", "nothing")
     model = resolve_fast(args.model, values, exact=args.exact)
     result = check_design(model, values, runs=model.run_columns)
+    source = _answered_by(model)
     if args.json:
-        print(json.dumps(result.as_dict(), indent=2))
+        print(json.dumps({**result.as_dict(), "answered_by": source}, indent=2))
         return 0
     shown = ", ".join(f"{k} {VARIABLES[k].format(v)}" for k, v in result.values.items() if k in model.ranges)
     print(f"at {shown}:")
@@ -153,7 +154,17 @@ def cmd_check(args) -> int:
         print(f"  nearest run {run['run']}: {run['outcome']} (distance {run['distance']:.2f})")
     for warning in result.warnings:
         print(f"  warning: {warning}")
+    print(f"  ({source})")
     return 0
+
+
+def _answered_by(model) -> str:
+    card = model.card
+    what = f"model {card.get('candidate')} on {card.get('runs')} runs, CV balanced accuracy " \
+           f"{card.get('cv', {}).get('balanced_accuracy', float('nan')):.2f}"
+    if hasattr(model, "error"):
+        return f"{what}; fast table, within {model.error['max_abs']:.3f} of the model (--exact: the model itself)"
+    return what
 
 
 def _campaign_summary(folders) -> dict:
