@@ -2,7 +2,11 @@
 
 Reference for the trends: the paper's Table 3 (loading, fiber stiffness and cohesion up => bridging up;
 rate and viscosity up => bridging down). Tolerance: none -- P may not move against a sign by more than
-round-off (1e-12) between neighbouring nodes of a 6-point-per-axis grid over the training ranges.
+round-off (1e-12) between neighbouring nodes of a 6-point-per-axis grid over the training ranges. P must
+also rise (fall) somewhere along each variable that one-way runs resolve (loading, stiffness, rate,
+viscosity: the "Bridging run" Table 3 sweeps). Cohesion was not resolved there (p = 0.18 and 0.23) nor in
+the campaign (unconstrained logistic weight -0.19 per s.d., bootstrap 95 % -0.98 to 0.54), so the model
+may be flat in it -- not fall.
 """
 
 from pathlib import Path
@@ -15,6 +19,7 @@ from surrogate.model import default_model_path, load_model
 from surrogate.table import file_sha256, load_table, table_path
 from surrogate.variables import VARIABLES
 
+RESOLVED_IN_ONE_WAY_RUNS = ("loading", "stiffness", "rate", "viscosity")
 CAMPAIGN = Path(__file__).parents[2] / "data" / "campaign"
 
 
@@ -41,7 +46,8 @@ def test_all_five_table3_trends_hold_at_every_grid_point(shipped, source):
     for axis, name in enumerate(names):
         step = VARIABLES[name].sign * np.diff(p, axis=axis)
         assert step.min() >= -1e-12, f"{source}: P falls against Table 3 along {name} by {-step.min():.3g}"
-        assert step.max() > 0, f"{source}: P does not respond to {name} anywhere on the grid"
+        if name in RESOLVED_IN_ONE_WAY_RUNS:
+            assert step.max() > 0, f"{source}: P does not respond to {name} anywhere on the grid"
 
 
 def test_shipped_model_is_made_from_the_shipped_campaign(shipped):
@@ -49,7 +55,9 @@ def test_shipped_model_is_made_from_the_shipped_campaign(shipped):
     table = build_dataset([CAMPAIGN])
     assert model.card["training_data_sha256"] == dataset_hash(table), "data/ model is stale: make model"
     runs = training_rows(table)
-    assert model.card["runs"] == len(runs) and "fiberdesign train" in model.card["made_by"]
+    made_by = model.card["made_by"]
+    assert model.card["runs"] == len(runs)
+    assert made_by.startswith("fiberdesign train") or (made_by.startswith("fiberdesign sample") and "--adaptive" in made_by)
     share = model.card["bridged_share"]
     assert 0.25 <= share <= 0.75, f"bridged share {share:.2f}: each outcome must be at least a quarter"
     assert load_table(table_path(path), file_sha256(path)).error["max_abs"] <= 0.02
