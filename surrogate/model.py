@@ -199,8 +199,12 @@ def resolve_fast(path: str | Path | None, values: dict | None = None, exact: boo
             except InputError as err:
                 print(f"note: {err}; using the exact model", file=sys.stderr)
             else:
-                if table.covers(values or {}):
+                if not table.error.get("within_tolerance", False):
+                    print(f"note: the fast table differs from the model by up to {table.error['max_abs']:.3g} "
+                          f"(> {table.error['tolerance']}); using the exact model", file=sys.stderr)
+                elif table.covers(values or {}):
                     return table
-                print("note: a variable the runs did not vary is set; using the exact model", file=sys.stderr)
+                else:
+                    print("note: a variable the runs did not vary is set; using the exact model", file=sys.stderr)
     return load_model(path)
 

@@ -16,7 +16,9 @@ written here (twenty lines, tested against
 :class:`scipy.interpolate.RegularGridInterpolator`) because importing
 ``scipy.interpolate`` costs 0.35 s. :func:`build_table` refines the grid
 until the largest difference from the exact model over 4096 Sobol points is
-at most ``tolerance`` and records that error; a variable the runs did not
+at most ``tolerance`` and records that error; a table that cannot get there
+(a step-wise model such as boosted trees) is kept with ``within_tolerance``
+false and the CLI uses the exact model instead. A variable the runs did not
 vary cannot be changed in the table (the CLI falls back to the exact model).
 """
 
@@ -185,7 +187,8 @@ def build_table(model, model_sha256: str = "", tolerance: float = 0.02, start: i
         diff = np.abs(approx - exact)
         table.error = {"nodes_per_axis": n, "probes": probes, "max_abs": float(diff.max()),
                        "rms": float(np.sqrt(np.mean(diff**2))),
-                       "verdict_agreement": float(np.mean((approx >= 0.5) == (exact >= 0.5))), "tolerance": tolerance}
+                       "verdict_agreement": float(np.mean((approx >= 0.5) == (exact >= 0.5))), "tolerance": tolerance,
+                       "within_tolerance": bool(diff.max() <= tolerance)}
         if diff.max() <= tolerance or (2 * n - 1) ** len(names) > max_cells:
             return table
         n = 2 * n - 1

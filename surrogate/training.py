@@ -6,9 +6,11 @@ Candidates (:data:`CANDIDATES`) cross three families of
 stratified 5-fold cross-validation (balanced accuracy, Brier score, log loss)
 on the runs that finished; the baseline is the best single rule of thumb, a
 threshold on one feature (a depth-1 tree, the feature chosen by the same
-cross-validation). The shipped model is the candidate with the lowest Brier
-score among those monotone in all five Table 3 variables (by construction,
-or, for the unconstrained Gaussian process, checked on a grid).
+cross-validation). The shipped model is chosen among the candidates monotone
+in all five Table 3 variables (by construction, or, for the unconstrained
+Gaussian process, checked on a grid) by the one-standard-error rule: the
+simplest family (logistic, then boosting, then GP) whose CV Brier score is
+within one standard error of the best one's.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ CANDIDATES = {
     "boosting/raw": dict(family="boosting", calibration="sigmoid", features="raw"),
     "gp/combined": dict(family="gp", calibration=None, features="combined"),
 }
+SIMPLICITY = ("logistic", "boosting", "gp")  # the one-standard-error rule's order, simplest first
 RULE_FEATURES = ("beta", "elastoviscous", "fibers_pumped", "reynolds_throat", "cohesion_number", "loading",
                  "stiffness", "rate", "viscosity")
 
@@ -227,19 +230,28 @@ def _train(table, base, *, candidates, repeats, seed, command) -> tuple:
     comparison = compare_candidates(data, candidates, repeats=repeats, seed=seed)
     ranges = {name: (float(data[name].min()), float(data[name].max())) for name in VARIABLES
               if data[name].max() > data[name].min()}
-    eligible = []
+    # monotone candidates (by construction, or checked on a grid), then the one-standard-error rule: the
+    # simplest family whose CV Brier score is within one standard error of the best monotone one
+    fitted_models, monotone = {}, []
     for row in comparison[comparison.family != "threshold"].sort_values("brier").itertuples():
         spec = candidates[row.candidate]
         fitted = Surrogate(make_classifier(spec).fit(feature_table(data, spec["features"]),
                                                      data.bridged.astype(int)), spec["features"], base)
-        violations = monotone_violations(fitted, {k: v for k, v in ranges.items() if VARIABLES[k].sign})
-        comparison.loc[comparison.candidate == row.candidate, "largest_monotone_violation"] = max(
-            violations.values(), default=0.0)
-        if max(violations.values(), default=0.0) <= 1e-9:
-            eligible.append((row.candidate, fitted))
-            break
-    if not eligible:
+        violation = max(monotone_violations(fitted, {k: v for k, v in ranges.items() if VARIABLES[k].sign})
+                        .values(), default=0.0)
+        comparison.loc[comparison.candidate == row.candidate, "largest_monotone_violation"] = violation
+        if violation <= 1e-9:
+            fitted_models[row.candidate] = fitted
+            monotone.append(row)
+    if not monotone:
         raise InputError("candidates", "at least one model monotone in the Table 3 variables", "none")
+    folds = 5 * repeats
+    best = monotone[0]
+    limit = best.brier + best.brier_sd / np.sqrt(folds)
+    within = [r for r in monotone if r.brier <= limit]
+    chosen_row = min(within, key=lambda r: (SIMPLICITY.index(r.family), r.brier))
+    comparison["chosen"] = comparison.candidate == chosen_row.candidate
+    eligible = [(chosen_row.candidate, fitted_models[chosen_row.candidate])]
     name, model = eligible[0]
     spec = candidates[name]
     curve = learning_curve_table(data, spec, repeats=repeats, seed=seed)
@@ -251,6 +263,8 @@ def _train(table, base, *, candidates, repeats, seed, command) -> tuple:
     model.card = {
         "made_by": command, "fiberdesign_version": __version__, "trained_at": time.strftime("%Y-%m-%d %H:%M:%S"),
         "candidate": name, "family": spec["family"], "calibration": spec["calibration"],
+        "selection": "lowest CV Brier among monotone candidates, then the simplest family within one standard "
+                     f"error of it ({limit:.4f})",
         "features": list(MODEL_FEATURES[spec["features"]]), "monotone": MODEL_FEATURES[spec["features"]],
         "training_data_sha256": dataset_hash(table), "runs": int(len(data)),
         "runs_failed": int((table.outcome == "failed").sum()), "bridged_share": float(data.bridged.mean()),
