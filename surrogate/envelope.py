@@ -50,9 +50,7 @@ def _axis(model, name: str, n: int) -> np.ndarray:
     if low is None:
         raise InputError(f"--{name}", "a variable the model was trained over", name,
                          hint=f"trained over: {', '.join(model.ranges)}")
-    if low > 0 and VARIABLES[name].log_axis:
-        return np.geomspace(low, high, n)
-    return np.linspace(low, high, n)
+    return VARIABLES[name].axis(low, high, n)
 
 
 def parse_fixed(items) -> dict[str, float]:

@@ -72,16 +72,19 @@ class ProbabilityTable:
 
         return pd.DataFrame(self.runs)
 
+    def off_axis(self, values: dict) -> list[str]:
+        """Variables in ``values`` without an axis here whose value differs from the base scene's."""
+        return [name for name, v in values.items() if name not in self.names and
+                not np.allclose(np.asarray(v, float), self.defaults[name], rtol=1e-9, atol=0)]
+
     def covers(self, values: dict) -> bool:
         """True when every value in ``values`` is on an axis or equals the base scene's (the table can answer)."""
-        return all(name in self.names or np.allclose(np.asarray(v, float), self.defaults[name], rtol=1e-9, atol=0)
-                   for name, v in values.items())
+        return not self.off_axis(values)
 
     def probability(self, values) -> np.ndarray:
         """P(bridge) at each design point (mapping of SI arrays by variable name; missing: base scene)."""
-        if not self.covers(values):
-            off = [k for k in values if k not in self.names and
-                   not np.allclose(np.asarray(values[k], float), self.defaults[k], rtol=1e-9, atol=0)]
+        off = self.off_axis(values)
+        if off:
             raise InputError(", ".join(off), "variables the training runs varied (the table has no axis for "
                              "the others)", "changed", hint="use the exact model (fiberdesign check --exact)")
         n = len(np.asarray(next(iter(values.values())), float).reshape(-1)) if values else 1
@@ -89,7 +92,7 @@ class ProbabilityTable:
         for name, nodes in zip(self.names, self.nodes):
             x = np.asarray(values.get(name, self.defaults[name]), float).reshape(-1)
             x = np.broadcast_to(x, (n,))
-            log = VARIABLES[name].log_axis and nodes[0] > 0
+            log = VARIABLES[name].log_scaled(nodes[0])
             axis = np.log(nodes) if log else nodes
             coordinates.append(((np.log(x) if log else x) - axis[0]) / (axis[-1] - axis[0]) * (len(axis) - 1))
         return multilinear(self.grid, np.stack(coordinates, axis=1))
@@ -149,12 +152,6 @@ def multilinear(grid: np.ndarray, coordinates: np.ndarray) -> np.ndarray:
     return result
 
 
-def _nodes(name: str, low: float, high: float, n: int) -> np.ndarray:
-    if VARIABLES[name].log_axis and low > 0:
-        return np.geomspace(low, high, n)
-    return np.linspace(low, high, n)
-
-
 def build_table(model, model_sha256: str = "", tolerance: float = 0.02, start: int = 9, max_cells: int = 2_000_000,
                 probes: int = 4096, seed: int = 0) -> ProbabilityTable:
     """Tabulate ``model`` (a :class:`~surrogate.model.Surrogate`) on a grid fine enough that P differs from
@@ -163,21 +160,13 @@ def build_table(model, model_sha256: str = "", tolerance: float = 0.02, start: i
     from scipy.stats import qmc
 
     names = list(model.ranges)
-    defaults = {name: var.of(model.base) for name, var in VARIABLES.items()}
-    runs = model.run_columns
+    defaults, runs = model.defaults, model.run_columns
     unit = qmc.Sobol(len(names), seed=seed).random(probes)
-    probe = {}
-    for j, name in enumerate(names):
-        low, high = model.ranges[name]
-        axis = _nodes(name, low, high, 2)
-        if VARIABLES[name].log_axis and low > 0:
-            probe[name] = np.exp(np.log(low) + unit[:, j] * np.log(high / low))
-        else:
-            probe[name] = axis[0] + unit[:, j] * (axis[1] - axis[0])
+    probe = {name: VARIABLES[name].from_unit(*model.ranges[name], unit[:, j]) for j, name in enumerate(names)}
     exact = model.probability(probe)
     n = start
     while True:
-        nodes = [_nodes(name, *model.ranges[name], n) for name in names]
+        nodes = [VARIABLES[name].axis(*model.ranges[name], n) for name in names]
         mesh = np.meshgrid(*nodes, indexing="ij")
         flat = {name: m.ravel() for name, m in zip(names, mesh)}
         probability = model.probability(flat).reshape(mesh[0].shape) if names else np.asarray(model.probability({}))

@@ -251,8 +251,7 @@ def _train(table, base, *, candidates, repeats, seed, command) -> tuple:
     within = [r for r in monotone if r.brier <= limit]
     chosen_row = min(within, key=lambda r: (SIMPLICITY.index(r.family), r.brier))
     comparison["chosen"] = comparison.candidate == chosen_row.candidate
-    eligible = [(chosen_row.candidate, fitted_models[chosen_row.candidate])]
-    name, model = eligible[0]
+    name, model = chosen_row.candidate, fitted_models[chosen_row.candidate]
     spec = candidates[name]
     curve = learning_curve_table(data, spec, repeats=repeats, seed=seed)
     points, spread = seed_spread(data, spec, seed=seed)

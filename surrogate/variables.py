@@ -54,6 +54,22 @@ class Variable:
         """This variable's SI value in ``scene``."""
         return float(getattr(getattr(scene, self.part), self.field))
 
+    def log_scaled(self, low: float) -> bool:
+        """True when a range starting at ``low`` is spaced and compared in log values."""
+        return self.log_axis and low > 0
+
+    def axis(self, low: float, high: float, n: int):
+        """``n`` values from ``low`` to ``high``: log-spaced when :meth:`log_scaled`, else even."""
+        import numpy as np
+
+        return np.geomspace(low, high, n) if self.log_scaled(low) else np.linspace(low, high, n)
+
+    def from_unit(self, low: float, high: float, u):
+        """The point a fraction ``u`` (0-1) of the way from ``low`` to ``high`` on this variable's scale."""
+        import numpy as np
+
+        return np.exp(np.log(low) + u * np.log(high / low)) if self.log_scaled(low) else low + u * (high - low)
+
     @property
     def replace_key(self) -> str:
         """Keyword for :meth:`fiberdesign.Scene.replace`."""
