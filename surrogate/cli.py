@@ -44,19 +44,18 @@ def cmd_sample(args) -> int:
 
 
 def cmd_train(args) -> int:
-    from .dataset import build_dataset
+    from .dataset import base_scene, build_dataset
     from .model import Surrogate  # noqa: F401  (fails early if skops is missing)
     from .training import save_trained, train
 
     out = Path(args.out)
     table = build_dataset(args.runs)
-    bases = {json.dumps(_base_of(table, i), sort_keys=True) for i in range(len(table))}
-    if len(bases) > 1:
+    if table.base_scene.nunique() > 1:
         raise InputError("run folders", "runs of one base scene (they differ only in the design variables)",
-                         f"{len(bases)} different base scenes")
+                         f"{table.base_scene.nunique()} different base scenes")
     from fiberdesign import Scene
 
-    base = Scene.from_dict(json.loads(bases.pop()))
+    base = Scene.from_dict(base_scene(Scene.from_toml(Path(table.folder.iloc[0]) / "scene.toml")))
     command = "fiberdesign " + shlex.join(args.argv)
     print(f"{len(table)} runs: {table.outcome.value_counts().to_dict()}; comparing candidates "
           f"({args.repeats} x 5-fold cross-validation)...", file=sys.stderr, flush=True)
@@ -73,29 +72,18 @@ def cmd_train(args) -> int:
               f"{model.card['baseline']['balanced_accuracy']:.3f}, {model.card['baseline']['brier']:.3f})")
         spread = model.card.get("seed_spread")
         if spread:
+            low, high = spread["excess_brier_ci"]
             print(f"seed spread at {spread['points']} replicated points ({spread['runs']} runs): Brier floor "
-                  f"{spread['noise_brier']:.3f} (seeds alone), model {spread['model_brier']:.3f}; "
-                  f"{spread['disagree_with_majority']:.0%} of runs disagree with their point's majority; model P "
-                  f"inside the 95 % interval at {spread['points_with_model_p_in_interval']}/{spread['points']}")
+                  f"{spread['noise_brier']:.3f} (seeds alone), model {spread['model_brier']:.3f} (excess "
+                  f"{spread['excess_brier']:+.3f}, 95 % {low:+.3f}..{high:+.3f}); seed counts against the model's "
+                  f"P: chi² p = {spread['calibration_p_value']:.2g}; balanced accuracy of the other seeds' "
+                  f"majority {spread['seed_balanced_accuracy']:.3f}, model {spread['model_balanced_accuracy']:.3f}; "
+                  f"model P inside the 95 % interval at {spread['points_with_model_p_in_interval']}/"
+                  f"{spread['points']}: {'within' if spread['within_noise'] else 'NOT within'} the seed noise")
         print(f"fast table for check/envelope: {table_error['nodes_per_axis']} nodes per axis, largest |dP| from "
               f"the model {table_error['max_abs']:.3g} over {table_error['probes']} points")
         print(f"wrote {path}, {stem}.table.npz, .card.json, .dataset.csv, .comparison.csv, .learning_curve.csv/.png")
     return 0
-
-
-def _base_of(table, i) -> dict:
-    """The scene of run i with its design variables blanked: what runs of one campaign share."""
-    from fiberdesign import Scene
-
-    scene = Scene.from_toml(Path(table.folder.iloc[i]) / "scene.toml")
-    data = scene.to_dict()
-    data["seed"] = 0
-    default = Scene()
-    pumped = scene.operation.injection_time * scene.operation.mass_flow_rate  # kg of fluid (fixed pumped mass)
-    data["operation"]["injection_time"] = float(f"{pumped / default.operation.mass_flow_rate:.10g}")
-    for var in VARIABLES.values():
-        data[var.part][var.field] = var.of(default)
-    return data
 
 
 def cmd_envelope(args) -> int:

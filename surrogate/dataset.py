@@ -4,7 +4,8 @@
 folders of run folders, or run folders, and returns one row per run: the
 design variables in SI (``loading``, ``stiffness`` ...) and in field units
 (``loading_g_per_L`` ...), the physics groups of :mod:`surrogate.features`,
-the outcome (``bridged`` = ended with a permanent plug, the rule of the
+an id of the base scene (``base_scene``: the scene less its design variables
+and seed), the outcome (``bridged`` = ended with a permanent plug, the rule of the
 Table 3 and Fig. 14 studies), time to bridge, fibers in the plug, cost and
 provenance. Failed runs stay in the table (``outcome = "failed"``, with the
 reason) and are left out of training. Reads ``scene.toml`` and
@@ -62,6 +63,7 @@ def _row(folder: Path) -> dict:
     if scene is None:
         raise InputError("run folder", "a scene.toml next to its result", str(folder))
     row["seed"] = scene.seed
+    row["base_scene"] = hashlib.sha256(json.dumps(base_scene(scene), sort_keys=True).encode()).hexdigest()[:12]
     row["injection_mode"] = scene.operation.injection_mode
     row["stiffness_calibration"] = scene.fiber.stiffness_calibration
     for var in VARIABLES.values():
@@ -69,6 +71,21 @@ def _row(folder: Path) -> dict:
         row[var.field_column] = var.in_unit(var.of(scene))
     row.update(physics_features({name: [row[name]] for name in VARIABLES}, scene).iloc[0].to_dict())
     return row
+
+
+def base_scene(scene) -> dict:
+    """The scene with its design variables and seed blanked (the pumped mass kept): what the runs of one
+    campaign share, as a dict for :meth:`fiberdesign.Scene.from_dict`."""
+    from fiberdesign import Scene
+
+    data = scene.to_dict()
+    data["seed"] = 0
+    default = Scene()
+    pumped = scene.operation.injection_time * scene.operation.mass_flow_rate  # kg of fluid (fixed pumped mass)
+    data["operation"]["injection_time"] = float(f"{pumped / default.operation.mass_flow_rate:.10g}")
+    for var in VARIABLES.values():
+        data[var.part][var.field] = var.of(default)
+    return data
 
 
 def build_dataset(roots) -> "pandas.DataFrame":  # noqa: F821

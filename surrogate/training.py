@@ -107,17 +107,27 @@ def monotone_violations(surrogate, ranges: dict, points: int = 256, seed: int = 
     return worst
 
 
-def seed_spread(table, spec: dict, seed: int = 0, min_seeds: int = 5):
-    """How far seeds disagree at replicated design points, and the model's error there, cross-validated.
+def seed_spread(table, spec: dict, seed: int = 0, min_seeds: int = 5, resamples: int = 2000):
+    """How far seeds disagree at replicated design points, and whether the model's error there is within it.
 
     For each design point with >= ``min_seeds`` runs: k bridged of n, the Wilson 95 % interval of k/n, and
-    the out-of-fold P (all seeds of the point held out together). Summary: the seed-noise floor of the Brier
-    score, mean k(n-k)/(n(n-1)) (unbiased for p(1-p), what a model that knew each point's true p would
-    score), against the model's Brier on those runs; the share of runs that disagree with their point's
-    majority; and how many points' intervals contain the model's P. Returns (per-point DataFrame, summary)
-    or (None, None) when no point is replicated enough.
+    the out-of-fold P (all seeds of the point held out together). Summary:
+
+    * ``noise_brier``: the seed-noise floor of the Brier score, mean k(n-k)/(n(n-1)) (unbiased for p(1-p):
+      what a model that knew each point's true p would score), against ``model_brier`` on those runs, and
+      ``excess_brier`` = model - floor with a bootstrap 95 % interval over the points;
+    * ``calibration_chi2`` = sum (k - nP)² / (nP(1-P)) over the m points and its p-value against chi²(m): the
+      chance of seed counts at least this far from the model's P if P were each point's true probability;
+    * ``seed_balanced_accuracy``: the balanced accuracy of predicting each run by the majority of the other
+      seeds of its point (a tie scores 1/2), what knowing the point's p from its neighbours' seeds reaches,
+      against the model's ``model_balanced_accuracy`` (P > 0.5) on the same runs;
+    * the share of runs that disagree with their point's majority, and how many points' intervals hold P.
+
+    ``within_noise``: the excess's interval reaches 0 and the calibration p-value is >= 0.05. Returns
+    (per-point DataFrame, summary) or (None, None) when no point is replicated enough.
     """
-    from scipy.stats import binomtest
+    import pandas as pd
+    from scipy.stats import binomtest, chi2
     from sklearn.model_selection import StratifiedGroupKFold, cross_val_predict
 
     counts = table.groupby("design_point").size()
@@ -128,26 +138,50 @@ def seed_spread(table, spec: dict, seed: int = 0, min_seeds: int = 5):
     cv = StratifiedGroupKFold(n_splits=5, shuffle=True, random_state=seed)
     p = cross_val_predict(make_classifier(spec), feature_table(table, spec["features"]), y, cv=cv,
                           groups=table.design_point.to_numpy(), method="predict_proba")[:, 1]
-    rows = []
+    rows, votes = [], []  # votes: (outcome, credit of the other seeds' majority) per run
     for point in replicated:
         at = (table.design_point == point).to_numpy()
         k, n = int(y[at].sum()), int(at.sum())
         interval = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
+        for outcome in y[at]:
+            others = (k - outcome) / (n - 1)
+            votes.append((outcome, 0.5 if others == 0.5 else float((others > 0.5) == outcome)))
         rows.append({"design_point": point, "runs": n, "bridged": k, "share": k / n, "wilson_low": interval.low,
                      "wilson_high": interval.high, "cv_probability": float(p[at].mean()),
                      "model_brier": float(np.mean((p[at] - y[at]) ** 2)),
                      "noise_brier": k * (n - k) / (n * (n - 1)),
                      **{name: float(table.loc[at, name].iloc[0]) for name in VARIABLES}})
-    points = __import__("pandas").DataFrame(rows)
-    weights = points.runs / points.runs.sum()
-    majority = np.minimum(points.bridged, points.runs - points.bridged).sum() / points.runs.sum()
-    summary = {"points": int(len(points)), "runs": int(points.runs.sum()), "min_seeds": min_seeds,
+    points = pd.DataFrame(rows)
+    runs = points.runs.to_numpy()
+    excess = (points.model_brier - points.noise_brier).to_numpy()
+    draws = np.random.default_rng(seed).integers(0, len(points), size=(resamples, len(points)))
+    boot = (excess[draws] * runs[draws]).sum(axis=1) / runs[draws].sum(axis=1)
+    P = points.cv_probability.clip(1e-6, 1 - 1e-6)
+    statistic = float(((points.bridged - points.runs * P) ** 2 / (points.runs * P * (1 - P))).sum())
+    votes = np.array(votes)
+    held = np.concatenate([p[(table.design_point == point).to_numpy()] for point in replicated])
+    outcomes = votes[:, 0].astype(bool)
+    weights = runs / runs.sum()
+    summary = {"points": int(len(points)), "runs": int(runs.sum()), "min_seeds": min_seeds,
                "noise_brier": float((weights * points.noise_brier).sum()),
                "model_brier": float((weights * points.model_brier).sum()),
-               "disagree_with_majority": float(majority),
+               "excess_brier": float((weights * excess).sum()),
+               "excess_brier_ci": [float(np.quantile(boot, 0.025)), float(np.quantile(boot, 0.975))],
+               "calibration_chi2": statistic, "calibration_p_value": float(chi2.sf(statistic, len(points))),
+               "seed_balanced_accuracy": _balanced(outcomes, votes[:, 1]),
+               "model_balanced_accuracy": _balanced(outcomes, ((held > 0.5) == outcomes).astype(float)),
+               "disagree_with_majority": float(np.minimum(points.bridged, points.runs - points.bridged).sum()
+                                               / runs.sum()),
                "points_with_model_p_in_interval": int(((points.cv_probability >= points.wilson_low)
                                                        & (points.cv_probability <= points.wilson_high)).sum())}
+    summary["within_noise"] = bool(summary["excess_brier_ci"][0] <= 0 and summary["calibration_p_value"] >= 0.05)
     return points, summary
+
+
+def _balanced(outcomes, credit) -> float:
+    """Mean of the per-class mean credit (1 right, 0 wrong, 1/2 a tie): balanced accuracy with ties."""
+    classes = [credit[outcomes == c].mean() for c in (True, False) if (outcomes == c).any()]
+    return float(np.mean(classes))
 
 
 def feature_table(table, feature_set: str):
@@ -320,7 +354,7 @@ def plot_seed_spread(points, summary: dict, path) -> None:
 
     order = points.sort_values("cv_probability").reset_index(drop=True)
     x = np.arange(len(order))
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = plt.subplots(figsize=(8, 4.5))
     ax.errorbar(x, order.share, yerr=[order.share - order.wilson_low, order.wilson_high - order.share], fmt="o",
                 capsize=3, label="share of seeds bridged (Wilson 95 %)")
     ax.plot(x, order.cv_probability, "rs", label="model P (cross-validated, point held out)")
@@ -328,8 +362,10 @@ def plot_seed_spread(points, summary: dict, path) -> None:
     ax.set_xlabel("replicated design point (loading, g/L)")
     ax.set_ylabel("P(bridge)")
     ax.set_ylim(-0.03, 1.03)
+    verdict = "within" if summary.get("within_noise") else "not within"
     ax.set_title(f"Seed spread at {summary['points']} points x >= {summary['min_seeds']} seeds: Brier floor "
-                 f"{summary['noise_brier']:.3f}, model {summary['model_brier']:.3f}", fontsize=10)
+                 f"{summary['noise_brier']:.3f}, model {summary['model_brier']:.3f}\n(chi² p = "
+                 f"{summary.get('calibration_p_value', float('nan')):.2g}: {verdict} the seed noise)", fontsize=10)
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)

@@ -227,6 +227,37 @@ def test_seed_spread_counts_replicates_and_holds_a_point_out_whole(campaign):
     assert 0 <= summary["noise_brier"] <= 0.25 and 0 <= summary["model_brier"] <= 1
     for train, test in _cv(table, 2, 0):
         assert not set(table.design_point.iloc[train]) & set(table.design_point.iloc[test])
+    # the test of "within the seed noise": excess = model - floor, its bootstrap interval, chi² of the counts
+    assert summary["excess_brier"] == pytest.approx(summary["model_brier"] - summary["noise_brier"])
+    low, high = summary["excess_brier_ci"]
+    assert low <= summary["excess_brier"] <= high
+    P = points.cv_probability.clip(1e-6, 1 - 1e-6)  # as the summary: a P of 0 or 1 would divide by 0
+    chi2 = ((points.bridged - points.runs * P) ** 2 / (points.runs * P * (1 - P))).sum()
+    assert summary["calibration_chi2"] == pytest.approx(chi2)
+    from scipy.stats import chi2 as chi2_dist
+
+    assert summary["calibration_p_value"] == pytest.approx(chi2_dist.sf(chi2, 10))
+    assert summary["within_noise"] == (low <= 0 and summary["calibration_p_value"] >= 0.05)
+    # outcomes drawn from the rule: the model learnt from the other points is within their noise
+    assert summary["within_noise"], summary
+    # the same points with outcomes against the rule (each seed bridges with 1 - p): no longer within it
+    flipped = table.copy()
+    replicated = flipped.run.str.startswith("rep") | flipped.design_point.isin(points.design_point)
+    truth = _truth(flipped[replicated])
+    flipped.loc[replicated, "bridged"] = rng.uniform(size=int(replicated.sum())) < 1 - truth.to_numpy()
+    _, against = seed_spread(flipped, CANDIDATES["logistic/physics"])
+    assert not against["within_noise"] and against["calibration_p_value"] < 0.05, against
+
+
+def test_seed_vote_scores_each_run_by_the_other_seeds_majority():
+    """Balanced accuracy of 'the other seeds' majority': k = 4 of 5 bridged: the 4 bridged runs see 3/4
+    (right), the other sees 4/4 (wrong); k = 3 of 5: bridged runs see 2/4 (a tie, 1/2), the others 3/4 (wrong);
+    k = 0 of 5: all right. Bridged recall (4 + 3/2) / 7, not-bridged recall 5 / 7."""
+    from surrogate.training import _balanced
+
+    outcomes = np.array([1, 1, 1, 1, 0, 1, 1, 1, 0, 0, 0, 0, 0, 0, 0], dtype=bool)
+    credit = np.array([1, 1, 1, 1, 0, 0.5, 0.5, 0.5, 0, 0, 1, 1, 1, 1, 1])
+    assert _balanced(outcomes, credit) == pytest.approx(((4 + 1.5) / 7 + 5 / 8) / 2)
 
 
 def _fake_runs(scenes, out, **_):
