@@ -175,13 +175,7 @@ def check_design(model, values: dict, runs=None, nearest: int = 3) -> DesignChec
     for name, (low, high) in model.ranges.items():
         v = full[name]
         # a point within 2 % of the range's span (on its axis scale) of the sampled runs counts as inside
-        if VARIABLES[name].log_axis and low > 0 and v > 0:
-            slack = 0.02 * math.log(high / low)
-            outside = math.log(v) < math.log(low) - slack or math.log(v) > math.log(high) + slack
-        else:
-            slack = 0.02 * (high - low)
-            outside = v < low - slack or v > high + slack
-        if outside:
+        if not -0.02 <= float(VARIABLES[name].to_unit(low, high, v)) <= 1.02:
             var = VARIABLES[name]
             warnings.append(f"{name} = {var.format(v)} lies outside the training range "
                             f"{var.format(low)} - {var.format(high)}: the model extrapolates")
@@ -212,11 +206,8 @@ def check_design(model, values: dict, runs=None, nearest: int = 3) -> DesignChec
     if runs is not None and len(runs["run"]):
         distance = np.zeros(len(runs["run"]))
         for name, (lo, hi) in model.ranges.items():
-            column = np.asarray(runs[name], dtype=float)
-            if VARIABLES[name].log_axis and lo > 0 and full[name] > 0:
-                distance += ((np.log(column) - math.log(full[name])) / math.log(hi / lo)) ** 2
-            else:
-                distance += ((column - full[name]) / (hi - lo)) ** 2
+            var = VARIABLES[name]
+            distance += (var.to_unit(lo, hi, runs[name]) - var.to_unit(lo, hi, full[name])) ** 2
         distance = np.sqrt(distance)
         for i in np.argsort(distance)[:nearest]:
             near.append({"run": str(runs["run"][i]), "outcome": str(runs["outcome"][i]), "distance": float(distance[i]),

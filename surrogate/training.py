@@ -127,7 +127,7 @@ def seed_spread(table, spec: dict, seed: int = 0, min_seeds: int = 5, resamples:
     (per-point DataFrame, summary) or (None, None) when no point is replicated enough.
     """
     import pandas as pd
-    from scipy.stats import binomtest, chi2
+    from scipy.stats import binomtest
     from sklearn.model_selection import StratifiedGroupKFold, cross_val_predict
 
     counts = table.groupby("design_point").size()
@@ -138,50 +138,58 @@ def seed_spread(table, spec: dict, seed: int = 0, min_seeds: int = 5, resamples:
     cv = StratifiedGroupKFold(n_splits=5, shuffle=True, random_state=seed)
     p = cross_val_predict(make_classifier(spec), feature_table(table, spec["features"]), y, cv=cv,
                           groups=table.design_point.to_numpy(), method="predict_proba")[:, 1]
-    rows, votes = [], []  # votes: (outcome, credit of the other seeds' majority) per run
+    rows = []
     for point in replicated:
         at = (table.design_point == point).to_numpy()
         k, n = int(y[at].sum()), int(at.sum())
         interval = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
-        for outcome in y[at]:
-            others = (k - outcome) / (n - 1)
-            votes.append((outcome, 0.5 if others == 0.5 else float((others > 0.5) == outcome)))
         rows.append({"design_point": point, "runs": n, "bridged": k, "share": k / n, "wilson_low": interval.low,
                      "wilson_high": interval.high, "cv_probability": float(p[at].mean()),
                      "model_brier": float(np.mean((p[at] - y[at]) ** 2)),
                      "noise_brier": k * (n - k) / (n * (n - 1)),
                      **{name: float(table.loc[at, name].iloc[0]) for name in VARIABLES}})
     points = pd.DataFrame(rows)
-    runs = points.runs.to_numpy()
+    return points, spread_summary(points, min_seeds=min_seeds, seed=seed, resamples=resamples)
+
+
+def spread_summary(points, min_seeds: int = 5, seed: int = 0, resamples: int = 2000) -> dict:
+    """The summary of :func:`seed_spread` from its per-point rows (k = ``bridged`` of n = ``runs``, the
+    point's held-out ``cv_probability`` P, ``model_brier``, ``noise_brier``), for all points or a subset."""
+    from scipy.stats import chi2
+
+    k, n = points.bridged.to_numpy(), points.runs.to_numpy()
+    P = points.cv_probability.clip(1e-6, 1 - 1e-6).to_numpy()
     excess = (points.model_brier - points.noise_brier).to_numpy()
     draws = np.random.default_rng(seed).integers(0, len(points), size=(resamples, len(points)))
-    boot = (excess[draws] * runs[draws]).sum(axis=1) / runs[draws].sum(axis=1)
-    P = points.cv_probability.clip(1e-6, 1 - 1e-6)
-    statistic = float(((points.bridged - points.runs * P) ** 2 / (points.runs * P * (1 - P))).sum())
-    votes = np.array(votes)
-    held = np.concatenate([p[(table.design_point == point).to_numpy()] for point in replicated])
-    outcomes = votes[:, 0].astype(bool)
-    weights = runs / runs.sum()
-    summary = {"points": int(len(points)), "runs": int(runs.sum()), "min_seeds": min_seeds,
+    boot = (excess[draws] * n[draws]).sum(axis=1) / n[draws].sum(axis=1)
+    statistic = float(((k - n * P) ** 2 / (n * P * (1 - P))).sum())
+    # a bridged run of its point sees (k-1)/(n-1) of the other seeds bridge, a run that did not k/(n-1)
+    def vote(others):
+        return np.where(others == 0.5, 0.5, (others > 0.5).astype(float))
+
+    seeds_recall = ((k * vote((k - 1) / (n - 1))).sum() / k.sum(),
+                    ((n - k) * (1 - vote(k / (n - 1)))).sum() / (n - k).sum())
+    model_recall = ((k * (P > 0.5)).sum() / k.sum(), ((n - k) * (P <= 0.5)).sum() / (n - k).sum())
+    weights = n / n.sum()
+    summary = {"points": int(len(points)), "runs": int(n.sum()), "min_seeds": min_seeds,
                "noise_brier": float((weights * points.noise_brier).sum()),
                "model_brier": float((weights * points.model_brier).sum()),
                "excess_brier": float((weights * excess).sum()),
                "excess_brier_ci": [float(np.quantile(boot, 0.025)), float(np.quantile(boot, 0.975))],
                "calibration_chi2": statistic, "calibration_p_value": float(chi2.sf(statistic, len(points))),
-               "seed_balanced_accuracy": _balanced(outcomes, votes[:, 1]),
-               "model_balanced_accuracy": _balanced(outcomes, ((held > 0.5) == outcomes).astype(float)),
-               "disagree_with_majority": float(np.minimum(points.bridged, points.runs - points.bridged).sum()
-                                               / runs.sum()),
+               "seed_balanced_accuracy": _mean_of_classes(seeds_recall, k, n),
+               "model_balanced_accuracy": _mean_of_classes(model_recall, k, n),
+               "disagree_with_majority": float(np.minimum(k, n - k).sum() / n.sum()),
                "points_with_model_p_in_interval": int(((points.cv_probability >= points.wilson_low)
                                                        & (points.cv_probability <= points.wilson_high)).sum())}
     summary["within_noise"] = bool(summary["excess_brier_ci"][0] <= 0 and summary["calibration_p_value"] >= 0.05)
-    return points, summary
+    return summary
 
 
-def _balanced(outcomes, credit) -> float:
-    """Mean of the per-class mean credit (1 right, 0 wrong, 1/2 a tie): balanced accuracy with ties."""
-    classes = [credit[outcomes == c].mean() for c in (True, False) if (outcomes == c).any()]
-    return float(np.mean(classes))
+def _mean_of_classes(recalls, k, n) -> float:
+    """Balanced accuracy: the mean recall over the classes present (a class with no run is left out)."""
+    present = [r for r, count in zip(recalls, (k.sum(), (n - k).sum())) if count > 0]
+    return float(np.mean(present))
 
 
 def feature_table(table, feature_set: str):

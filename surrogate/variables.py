@@ -70,6 +70,16 @@ class Variable:
 
         return np.exp(np.log(low) + u * np.log(high / low)) if self.log_scaled(low) else low + u * (high - low)
 
+    def to_unit(self, low: float, high: float, x):
+        """Inverse of :meth:`from_unit`: how far ``x`` lies from ``low`` (0) to ``high`` (1) on this variable's
+        scale (outside 0-1 beyond the range); linear when a value is not positive."""
+        import numpy as np
+
+        x = np.asarray(x, dtype=float)
+        if self.log_scaled(low) and np.all(x > 0):
+            return np.log(x / low) / np.log(high / low)
+        return (x - low) / (high - low)
+
     @property
     def replace_key(self) -> str:
         """Keyword for :meth:`fiberdesign.Scene.replace`."""

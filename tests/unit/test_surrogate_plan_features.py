@@ -96,3 +96,15 @@ def test_model_features_move_the_way_table3_says():
             for feature, sign in feature_set.items():
                 change = np.sign(moved[feature] - at[feature])
                 assert change in (0, sign * var.sign), (name, feature)
+
+
+def test_unit_scale_round_trips_on_each_variables_axis():
+    """Variable.to_unit inverts from_unit: log-spaced for the loading (2-30 g/L: 7.746 g/L, the geometric
+    mean, is halfway), linear for the cohesion (0-100 J/m²: 25 is a quarter); beyond the range it leaves 0-1."""
+    u = np.array([0.0, 0.25, 0.5, 1.0])
+    for name, (low, high) in {"loading": (2.0, 30.0), "cohesion": (0.0, 100.0)}.items():
+        var = VARIABLES[name]
+        assert var.to_unit(low, high, var.from_unit(low, high, u)) == pytest.approx(u)
+    assert VARIABLES["loading"].to_unit(2.0, 30.0, math.sqrt(60.0)) == pytest.approx(0.5)
+    assert VARIABLES["cohesion"].to_unit(0.0, 100.0, 25.0) == pytest.approx(0.25)
+    assert VARIABLES["loading"].to_unit(2.0, 30.0, 60.0) > 1 and VARIABLES["cohesion"].to_unit(0.0, 100.0, -5) < 0

@@ -250,14 +250,21 @@ def test_seed_spread_counts_replicates_and_holds_a_point_out_whole(campaign):
 
 
 def test_seed_vote_scores_each_run_by_the_other_seeds_majority():
-    """Balanced accuracy of 'the other seeds' majority': k = 4 of 5 bridged: the 4 bridged runs see 3/4
-    (right), the other sees 4/4 (wrong); k = 3 of 5: bridged runs see 2/4 (a tie, 1/2), the others 3/4 (wrong);
-    k = 0 of 5: all right. Bridged recall (4 + 3/2) / 7, not-bridged recall 5 / 7."""
-    from surrogate.training import _balanced
+    """Balanced accuracy of 'the other seeds' majority' from counts: k = 4 of 5 bridged: the 4 bridged runs
+    see 3/4 (right), the other sees 4/4 (wrong); k = 3 of 5: bridged runs see 2/4 (a tie, 1/2), the others 3/4
+    (wrong); k = 0 of 5: all right. Bridged recall (4 + 3/2) / 7, not-bridged recall 5 / 8. The model's P
+    (0.7, 0.4, 0.2): bridged recall 4/7, not-bridged (2 + 5) / 8."""
+    from surrogate.training import spread_summary
 
-    outcomes = np.array([1, 1, 1, 1, 0, 1, 1, 1, 0, 0, 0, 0, 0, 0, 0], dtype=bool)
-    credit = np.array([1, 1, 1, 1, 0, 0.5, 0.5, 0.5, 0, 0, 1, 1, 1, 1, 1])
-    assert _balanced(outcomes, credit) == pytest.approx(((4 + 1.5) / 7 + 5 / 8) / 2)
+    points = pd.DataFrame({"bridged": [4, 3, 0], "runs": [5, 5, 5], "cv_probability": [0.7, 0.4, 0.2],
+                           "model_brier": [0.1, 0.2, 0.05], "noise_brier": [0.2, 0.3, 0.0],
+                           "wilson_low": [0.3, 0.2, 0.0], "wilson_high": [0.9, 0.9, 0.4]})
+    summary = spread_summary(points)
+    assert summary["seed_balanced_accuracy"] == pytest.approx(((4 + 1.5) / 7 + 5 / 8) / 2)
+    assert summary["model_balanced_accuracy"] == pytest.approx((4 / 7 + 7 / 8) / 2)
+    assert summary["disagree_with_majority"] == pytest.approx((1 + 2 + 0) / 15)
+    assert summary["excess_brier"] == pytest.approx((-0.1 - 0.1 + 0.05) / 3)
+    assert summary["points_with_model_p_in_interval"] == 3
 
 
 def _fake_runs(scenes, out, **_):
