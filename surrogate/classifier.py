@@ -8,6 +8,11 @@ when ``X`` is a DataFrame. Families:
 * ``"logistic"``: logistic regression on standardised features whose weights
   are bounded to the constraint's sign (L-BFGS-B; :class:`SignConstrainedLogisticRegression`),
   monotone by construction;
+* ``"additive"``: a logistic additive model (GAM), logit = b + sum_j f_j(x_j), each f_j a
+  piecewise-linear curve with knots at the training quartiles that only rises
+  or falls as its sign says (:class:`MonotoneAdditiveLogistic`), monotone by
+  construction; it bends where a straight logit cannot (a rate effect that
+  saturates, a loading that stops helping);
 * ``"boosting"``: ``HistGradientBoostingClassifier`` with ``monotonic_cst``,
   monotone by construction;
 * ``"gp"``: ``GaussianProcessClassifier`` (anisotropic RBF) - **not**
@@ -26,7 +31,7 @@ from sklearn.base import BaseEstimator, ClassifierMixin, clone
 from sklearn.utils.multiclass import type_of_target
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-FAMILIES = ("logistic", "boosting", "gp")
+FAMILIES = ("logistic", "additive", "boosting", "gp")
 CALIBRATIONS = ("sigmoid", "isotonic", None)
 
 
@@ -96,22 +101,83 @@ class SignConstrainedLogisticRegression(ClassifierMixin, BaseEstimator):
         return tags
 
 
+class MonotoneAdditiveLogistic(ClassifierMixin, BaseEstimator):
+    """Logistic GAM, monotone per feature: logit = b + sum_j f_j(x_j), f_j piecewise linear,
+
+        f_j(x) = sum_k w_jk clip(x, t_jk, t_j,k+1),   t_j0 = -inf < t_j1 < ... < t_jK < t_j,K+1 = +inf,
+
+    with the K = ``knots`` inner knots at quantiles of the training x_j: w_jk is f_j's slope between two
+    knots (each ramp rises with x on its segment only). All of feature j's slopes >= 0 (``signs[j] = +1``)
+    or <= 0 (-1) make f_j monotone, and any monotone piecewise-linear curve on those knots is one of them;
+    sign 0 leaves them free. Fitted by :class:`SignConstrainedLogisticRegression` on the ramps with L2
+    penalty ``alpha``.
+    """
+
+    def __init__(self, signs=None, knots: int = 3, alpha: float = 0.03):
+        self.signs = signs
+        self.knots = knots
+        self.alpha = alpha
+
+    def _expand(self, X):
+        columns = []
+        for j, knots in enumerate(self.knots_):
+            edges = np.concatenate([[-np.inf], knots, [np.inf]])
+            columns.append(np.clip(X[:, [j]], edges[:-1], edges[1:]))  # one ramp per segment
+        ramps = np.hstack(columns)
+        return np.where(np.isfinite(ramps), ramps, 0.0)
+
+    def fit(self, X, y):
+        X, y = validate_data(self, X, y)
+        _binary(self, y)
+        if isinstance(self.knots, bool) or not isinstance(self.knots, int) or self.knots < 0:
+            raise ValueError(f"knots must be a whole number >= 0; got {self.knots!r}")
+        signs = np.zeros(X.shape[1]) if self.signs is None else np.asarray(self.signs, dtype=float)
+        if signs.shape != (X.shape[1],):
+            raise ValueError(f"signs has {signs.size} entries for {X.shape[1]} features")
+        inner = np.linspace(0, 1, self.knots + 2)[1:-1]
+        self.knots_ = [np.unique(np.quantile(X[:, j], inner)) for j in range(X.shape[1])]
+        expanded = np.concatenate([np.full(len(k) + 1, sign) for k, sign in zip(self.knots_, signs)])
+        self.model_ = SignConstrainedLogisticRegression(signs=expanded, alpha=self.alpha).fit(self._expand(X), y)
+        self.classes_ = self.model_.classes_
+        self.n_iter_ = self.model_.n_iter_
+        return self
+
+    def decision_function(self, X):
+        check_is_fitted(self)
+        X = validate_data(self, X, reset=False)
+        return self.model_.decision_function(self._expand(X))
+
+    def predict_proba(self, X):
+        p = 1 / (1 + np.exp(-self.decision_function(X)))
+        return np.column_stack([1 - p, p])
+
+    def predict(self, X):
+        check_is_fitted(self)
+        return self.classes_[(self.decision_function(X) > 0).astype(int)]
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.classifier_tags.multi_class = False
+        return tags
+
+
 class BridgingClassifier(ClassifierMixin, BaseEstimator):
     """P(bridge) with monotone constraints; see the module docstring.
 
     Parameters
     ----------
-    family : "logistic", "boosting" or "gp"
+    family : "logistic", "additive", "boosting" or "gp"
     monotone : sequence of -1/0/+1 per feature, a dict by column name, or None (no constraint)
     calibration : "sigmoid", "isotonic" or None; cross-validated with ``cv`` folds
     max_iter, learning_rate, max_leaf_nodes, min_samples_leaf, l2_regularization : boosting settings
-    alpha : L2 penalty of the logistic family
+    alpha : L2 penalty of the logistic and additive families
+    knots : inner knots per feature of the additive family (at the training quantiles)
     """
 
     def __init__(self, family: str = "boosting", monotone=None, calibration: str | None = "sigmoid", cv: int = 5,
                  max_iter: int = 200, learning_rate: float = 0.05, max_leaf_nodes: int = 8,
                  min_samples_leaf: int = 10, l2_regularization: float = 1.0, alpha: float = 1e-3,
-                 random_state=0):
+                 knots: int = 3, random_state=0):
         self.family = family
         self.monotone = monotone
         self.calibration = calibration
@@ -122,6 +188,7 @@ class BridgingClassifier(ClassifierMixin, BaseEstimator):
         self.min_samples_leaf = min_samples_leaf
         self.l2_regularization = l2_regularization
         self.alpha = alpha
+        self.knots = knots
         self.random_state = random_state
 
     def _signs(self, n_features: int) -> np.ndarray:
@@ -143,6 +210,8 @@ class BridgingClassifier(ClassifierMixin, BaseEstimator):
     def _family(self, signs):
         if self.family == "logistic":
             return SignConstrainedLogisticRegression(signs=signs, alpha=self.alpha)
+        if self.family == "additive":
+            return MonotoneAdditiveLogistic(signs=signs, knots=self.knots, alpha=self.alpha)
         if self.family == "boosting":
             from sklearn.ensemble import HistGradientBoostingClassifier
 

@@ -28,6 +28,7 @@ FORMAT_VERSION = 1
 ALLOWED_TYPES = {
     "surrogate.classifier.BridgingClassifier",
     "surrogate.classifier.SignConstrainedLogisticRegression",
+    "surrogate.classifier.MonotoneAdditiveLogistic",
     "sklearn.calibration._CalibratedClassifier",
     "sklearn.calibration._SigmoidCalibration",
     "sklearn._loss.link.Interval",

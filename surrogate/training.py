@@ -1,6 +1,6 @@
 """Training: compare candidate models by cross-validation, fit the best, write its card and plots.
 
-Candidates (:data:`CANDIDATES`) cross three families of
+Candidates (:data:`CANDIDATES`) cross four families of
 :class:`~surrogate.classifier.BridgingClassifier` with the feature sets of
 :data:`surrogate.features.MODEL_FEATURES`. Each is scored by repeated
 stratified 5-fold cross-validation (balanced accuracy, Brier score, log loss)
@@ -9,7 +9,7 @@ threshold on one feature (a depth-1 tree, the feature chosen by the same
 cross-validation). The shipped model is chosen among the candidates monotone
 in all five Table 3 variables (by construction, or, for the unconstrained
 Gaussian process, checked on a grid) by the one-standard-error rule: the
-simplest family (logistic, then boosting, then GP) whose CV Brier score is
+simplest family (logistic, then additive, then boosting, then GP) whose CV Brier score is
 within one standard error of the best one's.
 """
 
@@ -27,12 +27,13 @@ CANDIDATES = {
     "logistic/physics": dict(family="logistic", calibration=None, features="physics"),
     "logistic/combined": dict(family="logistic", calibration=None, features="combined"),
     "logistic/raw": dict(family="logistic", calibration=None, features="raw"),
+    "additive/raw": dict(family="additive", calibration=None, features="raw", alpha=0.03, knots=3),
     "boosting/physics": dict(family="boosting", calibration="sigmoid", features="physics"),
     "boosting/combined": dict(family="boosting", calibration="sigmoid", features="combined"),
     "boosting/raw": dict(family="boosting", calibration="sigmoid", features="raw"),
     "gp/combined": dict(family="gp", calibration=None, features="combined"),
 }
-SIMPLICITY = ("logistic", "boosting", "gp")  # the one-standard-error rule's order, simplest first
+SIMPLICITY = ("logistic", "additive", "boosting", "gp")  # the one-standard-error rule's order, simplest first
 RULE_FEATURES = ("beta", "elastoviscous", "fibers_pumped", "reynolds_throat", "cohesion_number", "loading",
                  "stiffness", "rate", "viscosity")
 

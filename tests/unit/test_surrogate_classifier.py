@@ -8,13 +8,14 @@ import pytest
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
 from fiberdesign import InputError, Scene
-from surrogate.classifier import BridgingClassifier, SignConstrainedLogisticRegression
+from surrogate.classifier import BridgingClassifier, MonotoneAdditiveLogistic, SignConstrainedLogisticRegression
 from surrogate.model import Surrogate, load_model
 
 
 # boosting with fewer rounds than the default: the checks test the estimator's contract, not its accuracy
 @parametrize_with_checks([BridgingClassifier(max_iter=30), BridgingClassifier(family="logistic", calibration=None),
-                          SignConstrainedLogisticRegression()])
+                          BridgingClassifier(family="additive", calibration=None), SignConstrainedLogisticRegression(),
+                          MonotoneAdditiveLogistic()])
 def test_scikit_learn_estimator_checks(estimator, check):
     check(estimator)
 
@@ -27,7 +28,7 @@ def _noisy(n=300, seed=0):
     return X, (rng.uniform(size=n) < 1 / (1 + np.exp(-logit))).astype(int)
 
 
-@pytest.mark.parametrize("family, calibration", [("logistic", None), ("boosting", "sigmoid"),
+@pytest.mark.parametrize("family, calibration", [("logistic", None), ("additive", None), ("boosting", "sigmoid"),
                                                  ("boosting", "isotonic")])
 def test_constrained_families_are_monotone_on_a_dense_line(family, calibration):
     X, y = _noisy()
@@ -43,6 +44,27 @@ def test_constrained_families_are_monotone_on_a_dense_line(family, calibration):
     points = np.zeros((201, 3))
     points[:, 0] = grid
     assert np.any(np.diff(free.predict_proba(points)[:, 1]) < -1e-3)
+
+
+def test_additive_family_follows_a_saturating_trend_a_straight_logit_cannot():
+    """Truth: logit = 4 tanh(3 x0) - x1 (monotone in both, flat beyond |x0| ~ 0.7). On fresh draws the additive
+    model's log-loss is lower than the straight logistic's, and within 0.05 of the truth's own."""
+    from sklearn.metrics import log_loss
+
+    def draw(n, seed):
+        rng = np.random.default_rng(seed)
+        X = rng.uniform(-2, 2, size=(n, 2))
+        p = 1 / (1 + np.exp(-(4 * np.tanh(3 * X[:, 0]) - X[:, 1])))
+        return X, (rng.uniform(size=n) < p).astype(int), p
+
+    X, y, _ = draw(2000, 0)
+    Xt, yt, pt = draw(4000, 1)
+    straight, additive = (BridgingClassifier(family=f, monotone=[1, -1], calibration=None).fit(X, y)
+                          for f in ("logistic", "additive"))
+    loss = {name: log_loss(yt, m.predict_proba(Xt)[:, 1]) for name, m in (("straight", straight),
+                                                                           ("additive", additive))}
+    assert loss["additive"] < loss["straight"] - 0.01, loss
+    assert loss["additive"] < log_loss(yt, pt) + 0.05, loss
 
 
 def test_monotone_by_column_name_and_clear_errors():
@@ -105,7 +127,8 @@ def test_model_file_round_trip_and_refusals(tmp_path):
     assert json.loads((tmp_path / "old.card.json").read_text())["versions"]["scikit-learn"] == "0.1.0"
 
 
-@pytest.mark.parametrize("family, calibration", [("gp", None), ("logistic", None), ("boosting", "isotonic")])
+@pytest.mark.parametrize("family, calibration", [("gp", None), ("logistic", None), ("additive", None),
+                                                 ("boosting", "isotonic")])
 def test_every_family_survives_the_model_file(tmp_path, family, calibration):
     """The allowlist covers what each candidate family holds: saved and loaded, the same probabilities."""
     import sklearn
