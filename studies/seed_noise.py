@@ -59,7 +59,8 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     table.to_csv(out / "summary.csv", index=False)
     columns = ["group", "points", "runs", "noise_brier", "model_brier", "excess_brier", "excess_brier_low",
-               "excess_brier_high", "calibration_p_value", "seed_balanced_accuracy", "model_balanced_accuracy",
+               "excess_brier_high", "calibration_p_value", "seed_balanced_accuracy", "own_majority_balanced_accuracy",
+               "model_balanced_accuracy",
                "disagree_with_majority", "within_noise"]
     cells = [[f"{v:.3g}" if isinstance(v, float) else str(v) for v in row] for row in table[columns].to_numpy()]
     text = "\n".join("| " + " | ".join(r) + " |" for r in [columns, ["---"] * len(columns), *cells])
@@ -70,7 +71,8 @@ def main() -> None:
         "noise_brier: the seeds' Brier floor, mean k(n-k)/(n(n-1)); model_brier: the model's, P cross-validated "
         "with the point held out; excess with its bootstrap 95 % interval over the points; calibration_p_value: "
         "chi² of the counts against P; seed_balanced_accuracy: each run predicted by the majority of the other "
-        "seeds of its point (ties 1/2).\n")
+        "seeds of its point (ties 1/2); own_majority_balanced_accuracy: by the majority of all its point's seeds, "
+        "itself included.\n")
     print(text)
     print(f"wrote {out / 'summary.csv'} and {out / 'README.md'}")
 

@@ -121,7 +121,9 @@ def seed_spread(table, spec: dict, seed: int = 0, min_seeds: int = 5, resamples:
       chance of seed counts at least this far from the model's P if P were each point's true probability;
     * ``seed_balanced_accuracy``: the balanced accuracy of predicting each run by the majority of the other
       seeds of its point (a tie scores 1/2), what knowing the point's p from its neighbours' seeds reaches,
-      against the model's ``model_balanced_accuracy`` (P > 0.5) on the same runs;
+      against the model's ``model_balanced_accuracy`` (P > 0.5) on the same runs, and
+      ``own_majority_balanced_accuracy``, each run predicted by the majority of all its point's seeds
+      (itself included: more than any model of the inputs can expect);
     * the share of runs that disagree with their point's majority, and how many points' intervals hold P.
 
     ``within_noise``: the excess's interval reaches 0 and the calibration p-value is >= 0.05. Returns
@@ -171,6 +173,8 @@ def spread_summary(points, min_seeds: int = 5, seed: int = 0, resamples: int = 2
     seeds_recall = ((k * vote((k - 1) / (n - 1))).sum() / k.sum(),
                     ((n - k) * (1 - vote(k / (n - 1)))).sum() / (n - k).sum())
     model_recall = ((k * (P > 0.5)).sum() / k.sum(), ((n - k) * (P <= 0.5)).sum() / (n - k).sum())
+    own = k / n > 0.5  # the point's own majority, the run included: an optimistic reference
+    own_recall = ((k * own).sum() / k.sum(), ((n - k) * ~own).sum() / (n - k).sum())
     weights = n / n.sum()
     summary = {"points": int(len(points)), "runs": int(n.sum()), "min_seeds": min_seeds,
                "noise_brier": float((weights * points.noise_brier).sum()),
@@ -180,6 +184,7 @@ def spread_summary(points, min_seeds: int = 5, seed: int = 0, resamples: int = 2
                "calibration_chi2": statistic, "calibration_p_value": float(chi2.sf(statistic, len(points))),
                "seed_balanced_accuracy": _mean_of_classes(seeds_recall, k, n),
                "model_balanced_accuracy": _mean_of_classes(model_recall, k, n),
+               "own_majority_balanced_accuracy": _mean_of_classes(own_recall, k, n),
                "disagree_with_majority": float(np.minimum(k, n - k).sum() / n.sum()),
                "points_with_model_p_in_interval": int(((points.cv_probability >= points.wilson_low)
                                                        & (points.cv_probability <= points.wilson_high)).sum())}

@@ -262,6 +262,7 @@ def test_seed_vote_scores_each_run_by_the_other_seeds_majority():
     summary = spread_summary(points)
     assert summary["seed_balanced_accuracy"] == pytest.approx(((4 + 1.5) / 7 + 5 / 8) / 2)
     assert summary["model_balanced_accuracy"] == pytest.approx((4 / 7 + 7 / 8) / 2)
+    assert summary["own_majority_balanced_accuracy"] == pytest.approx((7 / 7 + 5 / 8) / 2)  # k = 4, 3: "bridges"
     assert summary["disagree_with_majority"] == pytest.approx((1 + 2 + 0) / 15)
     assert summary["excess_brier"] == pytest.approx((-0.1 - 0.1 + 0.05) / 3)
     assert summary["points_with_model_p_in_interval"] == 3
