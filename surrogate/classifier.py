@@ -13,6 +13,10 @@ when ``X`` is a DataFrame. Families:
   or falls as its sign says (:class:`MonotoneAdditiveLogistic`), monotone by
   construction; it bends where a straight logit cannot (a rate effect that
   saturates, a loading that stops helping);
+* ``"pairwise"``: logistic regression on the standardised features and all their pairwise products
+  (:class:`MonotonePairwiseLogistic`), whose gradient is kept to the signs at every corner of the
+  training box, so monotone there by construction (outside the box it may not be); it lets one input
+  change another's effect (stiffness matters more at a high rate);
 * ``"boosting"``: ``HistGradientBoostingClassifier`` with ``monotonic_cst``,
   monotone by construction;
 * ``"gp"``: ``GaussianProcessClassifier`` (anisotropic RBF) - **not**
@@ -31,7 +35,7 @@ from sklearn.base import BaseEstimator, ClassifierMixin, clone
 from sklearn.utils.multiclass import type_of_target
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-FAMILIES = ("logistic", "additive", "boosting", "gp")
+FAMILIES = ("logistic", "additive", "pairwise", "boosting", "gp")
 CALIBRATIONS = ("sigmoid", "isotonic", None)
 
 
@@ -161,23 +165,115 @@ class MonotoneAdditiveLogistic(ClassifierMixin, BaseEstimator):
         return tags
 
 
+class MonotonePairwiseLogistic(ClassifierMixin, BaseEstimator):
+    """Logistic regression with pairwise interactions, monotone over the training box:
+
+        logit = b + sum_j w_j z_j + sum_{j<k} w_jk z_j z_k,   z = standardised features.
+
+    d logit / d z_j = w_j + sum_k w_jk z_k is linear in z, so its extremes over the box of the training
+    data are at the box's corners: requiring s_j (w_j + sum_k w_jk c_k) >= 0 at every corner c makes P
+    rise (s_j = +1) or fall (-1) along feature j everywhere inside it (s_j = 0: free). Fitted by
+    minimising the mean log-loss + alpha/2 |w|² + pair_alpha/2 |w_jk|² under those linear constraints
+    (SLSQP). For up to 10 features (2^d corners).
+    """
+
+    MAX_FEATURES = 10
+
+    def __init__(self, signs=None, alpha: float = 1e-3, pair_alpha: float = 0.03):
+        self.signs = signs
+        self.alpha = alpha
+        self.pair_alpha = pair_alpha
+
+    def _design(self, X):
+        Z = (X - self.mean_) / self.scale_
+        return np.hstack([Z] + [Z[:, [a]] * Z[:, [b]] for a, b in self.pairs_])
+
+    def fit(self, X, y):
+        import itertools
+
+        from scipy.optimize import minimize
+
+        X, y = validate_data(self, X, y)
+        _binary(self, y)
+        self.classes_, target = np.unique(y, return_inverse=True)
+        d = X.shape[1]
+        if d > self.MAX_FEATURES:
+            raise ValueError(f"MonotonePairwiseLogistic takes at most {self.MAX_FEATURES} features; got {d}")
+        signs = np.zeros(d) if self.signs is None else np.asarray(self.signs, dtype=float)
+        if signs.shape != (d,):
+            raise ValueError(f"signs has {signs.size} entries for {d} features")
+        self.mean_ = X.mean(axis=0)
+        self.scale_ = X.std(axis=0)
+        self.scale_[self.scale_ == 0] = 1.0
+        self.pairs_ = list(itertools.combinations(range(d), 2))
+        A = self._design(X)
+        Z = A[:, :d]
+        rows = []  # s_j * d logit / d z_j at each corner of the training box, as a row acting on theta
+        for corner in itertools.product(*zip(Z.min(axis=0), Z.max(axis=0))):
+            for j in np.flatnonzero(signs):
+                row = np.zeros(1 + A.shape[1])
+                row[1 + j] = signs[j]
+                for i, (a, b) in enumerate(self.pairs_):
+                    if j in (a, b):
+                        row[1 + d + i] = signs[j] * corner[b if a == j else a]
+                rows.append(row)
+        constraints = []
+        if rows:
+            C = np.unique(np.array(rows), axis=0)
+            constraints = [{"type": "ineq", "fun": lambda theta: C @ theta, "jac": lambda theta: C}]
+        penalty = np.concatenate([[0.0], np.full(d, self.alpha), np.full(len(self.pairs_), self.pair_alpha)])
+        n = len(target)
+
+        def loss(theta):
+            z = theta[0] + A @ theta[1:]
+            p = 1 / (1 + np.exp(-z))
+            value = np.mean(np.logaddexp(0, z) - target * z) + 0.5 * penalty @ theta**2
+            return value, np.concatenate([[np.mean(p - target)], A.T @ (p - target) / n]) + penalty * theta
+
+        start = np.zeros(1 + A.shape[1])
+        result = minimize(loss, start, jac=True, method="SLSQP", constraints=constraints, options={"maxiter": 1000})
+        self.intercept_, self.coef_ = float(result.x[0]), result.x[1:1 + d]
+        self.pair_coef_ = result.x[1 + d:]
+        self.n_iter_ = int(result.nit)
+        return self
+
+    def decision_function(self, X):
+        check_is_fitted(self)
+        X = validate_data(self, X, reset=False)
+        return self.intercept_ + self._design(X) @ np.concatenate([self.coef_, self.pair_coef_])
+
+    def predict_proba(self, X):
+        p = 1 / (1 + np.exp(-self.decision_function(X)))
+        return np.column_stack([1 - p, p])
+
+    def predict(self, X):
+        check_is_fitted(self)
+        return self.classes_[(self.decision_function(X) > 0).astype(int)]
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.classifier_tags.multi_class = False
+        return tags
+
+
 class BridgingClassifier(ClassifierMixin, BaseEstimator):
     """P(bridge) with monotone constraints; see the module docstring.
 
     Parameters
     ----------
-    family : "logistic", "additive", "boosting" or "gp"
+    family : "logistic", "additive", "pairwise", "boosting" or "gp"
     monotone : sequence of -1/0/+1 per feature, a dict by column name, or None (no constraint)
     calibration : "sigmoid", "isotonic" or None; cross-validated with ``cv`` folds
     max_iter, learning_rate, max_leaf_nodes, min_samples_leaf, l2_regularization : boosting settings
     alpha : L2 penalty of the logistic and additive families
     knots : inner knots per feature of the additive family (at the training quantiles)
+    pair_alpha : L2 penalty on the pairwise family's interaction weights
     """
 
     def __init__(self, family: str = "boosting", monotone=None, calibration: str | None = "sigmoid", cv: int = 5,
                  max_iter: int = 200, learning_rate: float = 0.05, max_leaf_nodes: int = 8,
                  min_samples_leaf: int = 10, l2_regularization: float = 1.0, alpha: float = 1e-3,
-                 knots: int = 3, random_state=0):
+                 knots: int = 3, pair_alpha: float = 0.03, random_state=0):
         self.family = family
         self.monotone = monotone
         self.calibration = calibration
@@ -189,6 +285,7 @@ class BridgingClassifier(ClassifierMixin, BaseEstimator):
         self.l2_regularization = l2_regularization
         self.alpha = alpha
         self.knots = knots
+        self.pair_alpha = pair_alpha
         self.random_state = random_state
 
     def _signs(self, n_features: int) -> np.ndarray:
@@ -212,6 +309,8 @@ class BridgingClassifier(ClassifierMixin, BaseEstimator):
             return SignConstrainedLogisticRegression(signs=signs, alpha=self.alpha)
         if self.family == "additive":
             return MonotoneAdditiveLogistic(signs=signs, knots=self.knots, alpha=self.alpha)
+        if self.family == "pairwise":
+            return MonotonePairwiseLogistic(signs=signs, alpha=self.alpha, pair_alpha=self.pair_alpha)
         if self.family == "boosting":
             from sklearn.ensemble import HistGradientBoostingClassifier
 

@@ -29,6 +29,7 @@ ALLOWED_TYPES = {
     "surrogate.classifier.BridgingClassifier",
     "surrogate.classifier.SignConstrainedLogisticRegression",
     "surrogate.classifier.MonotoneAdditiveLogistic",
+    "surrogate.classifier.MonotonePairwiseLogistic",
     "sklearn.calibration._CalibratedClassifier",
     "sklearn.calibration._SigmoidCalibration",
     "sklearn._loss.link.Interval",

@@ -156,7 +156,8 @@ def build_table(model, model_sha256: str = "", tolerance: float = 0.02, start: i
                 probes: int = 4096, seed: int = 0) -> ProbabilityTable:
     """Tabulate ``model`` (a :class:`~surrogate.model.Surrogate`) on a grid fine enough that P differs from
     the exact model by at most ``tolerance`` at ``probes`` Sobol points of the training box (nodes per axis
-    9, 17, 33 ... while the grid stays under ``max_cells``); the measured error goes into ``table.error``."""
+    9, 11, 13 ... while the grid stays under ``max_cells``: the smallest such table, as it is shipped and
+    read at every ``check``); the measured error goes into ``table.error``."""
     from scipy.stats import qmc
 
     names = list(model.ranges)
@@ -178,6 +179,6 @@ def build_table(model, model_sha256: str = "", tolerance: float = 0.02, start: i
                        "rms": float(np.sqrt(np.mean(diff**2))),
                        "verdict_agreement": float(np.mean((approx >= 0.5) == (exact >= 0.5))), "tolerance": tolerance,
                        "within_tolerance": bool(diff.max() <= tolerance)}
-        if diff.max() <= tolerance or (2 * n - 1) ** len(names) > max_cells:
+        if diff.max() <= tolerance or (n + 2) ** len(names) > max_cells:
             return table
-        n = 2 * n - 1
+        n += 2

@@ -1,6 +1,6 @@
 """Training: compare candidate models by cross-validation, fit the best, write its card and plots.
 
-Candidates (:data:`CANDIDATES`) cross four families of
+Candidates (:data:`CANDIDATES`) cross five families of
 :class:`~surrogate.classifier.BridgingClassifier` with the feature sets of
 :data:`surrogate.features.MODEL_FEATURES`. Each is scored by repeated
 stratified 5-fold cross-validation (balanced accuracy, Brier score, log loss)
@@ -9,7 +9,7 @@ threshold on one feature (a depth-1 tree, the feature chosen by the same
 cross-validation). The shipped model is chosen among the candidates monotone
 in all five Table 3 variables (by construction, or, for the unconstrained
 Gaussian process, checked on a grid) by the one-standard-error rule: the
-simplest family (logistic, then additive, then boosting, then GP) whose CV Brier score is
+simplest family (logistic, additive, pairwise, boosting, then GP) whose CV Brier score is
 within one standard error of the best one's.
 """
 
@@ -28,12 +28,13 @@ CANDIDATES = {
     "logistic/combined": dict(family="logistic", calibration=None, features="combined"),
     "logistic/raw": dict(family="logistic", calibration=None, features="raw"),
     "additive/raw": dict(family="additive", calibration=None, features="raw", alpha=0.03, knots=3),
+    "pairwise/raw": dict(family="pairwise", calibration=None, features="raw", alpha=1e-3, pair_alpha=0.03),
     "boosting/physics": dict(family="boosting", calibration="sigmoid", features="physics"),
     "boosting/combined": dict(family="boosting", calibration="sigmoid", features="combined"),
     "boosting/raw": dict(family="boosting", calibration="sigmoid", features="raw"),
     "gp/combined": dict(family="gp", calibration=None, features="combined"),
 }
-SIMPLICITY = ("logistic", "additive", "boosting", "gp")  # the one-standard-error rule's order, simplest first
+SIMPLICITY = ("logistic", "additive", "pairwise", "boosting", "gp")  # the one-standard-error rule's order, simplest first
 RULE_FEATURES = ("beta", "elastoviscous", "fibers_pumped", "reynolds_throat", "cohesion_number", "loading",
                  "stiffness", "rate", "viscosity")
 
@@ -90,7 +91,8 @@ def compare_candidates(table, candidates=CANDIDATES, repeats: int = 3, seed: int
 
 
 def monotone_violations(surrogate, ranges: dict, points: int = 256, seed: int = 0) -> dict[str, float]:
-    """Largest drop of P(bridge) against each Table 3 sign over a Sobol grid of the ranges (0 = monotone)."""
+    """Largest drop of P(bridge) against each Table 3 sign over a Sobol grid of the ranges (0 = monotone),
+    each point against one 5 % of the range further along each variable (kept inside the ranges)."""
     from scipy.stats import qmc
 
     names = [n for n in ranges]
@@ -103,7 +105,7 @@ def monotone_violations(surrogate, ranges: dict, points: int = 256, seed: int = 
         if sign == 0:
             continue
         step = dict(base)
-        step[n] = base[n] + 0.05 * (ranges[n][1] - ranges[n][0])
+        step[n] = np.minimum(base[n] + 0.05 * (ranges[n][1] - ranges[n][0]), ranges[n][1])  # inside the ranges
         worst[n] = float(max(0.0, np.max(-sign * (surrogate.probability(step) - p0))))
     return worst
 

@@ -8,14 +8,16 @@ import pytest
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
 from fiberdesign import InputError, Scene
-from surrogate.classifier import BridgingClassifier, MonotoneAdditiveLogistic, SignConstrainedLogisticRegression
+from surrogate.classifier import (BridgingClassifier, MonotoneAdditiveLogistic, MonotonePairwiseLogistic,
+                                  SignConstrainedLogisticRegression)
 from surrogate.model import Surrogate, load_model
 
 
 # boosting with fewer rounds than the default: the checks test the estimator's contract, not its accuracy
 @parametrize_with_checks([BridgingClassifier(max_iter=30), BridgingClassifier(family="logistic", calibration=None),
-                          BridgingClassifier(family="additive", calibration=None), SignConstrainedLogisticRegression(),
-                          MonotoneAdditiveLogistic()])
+                          BridgingClassifier(family="additive", calibration=None),
+                          BridgingClassifier(family="pairwise", calibration=None), SignConstrainedLogisticRegression(),
+                          MonotoneAdditiveLogistic(), MonotonePairwiseLogistic()])
 def test_scikit_learn_estimator_checks(estimator, check):
     check(estimator)
 
@@ -28,8 +30,8 @@ def _noisy(n=300, seed=0):
     return X, (rng.uniform(size=n) < 1 / (1 + np.exp(-logit))).astype(int)
 
 
-@pytest.mark.parametrize("family, calibration", [("logistic", None), ("additive", None), ("boosting", "sigmoid"),
-                                                 ("boosting", "isotonic")])
+@pytest.mark.parametrize("family, calibration", [("logistic", None), ("additive", None), ("pairwise", None),
+                                                 ("boosting", "sigmoid"), ("boosting", "isotonic")])
 def test_constrained_families_are_monotone_on_a_dense_line(family, calibration):
     X, y = _noisy()
     model = BridgingClassifier(family=family, monotone=[1, -1, 0], calibration=calibration).fit(X, y)
@@ -65,6 +67,34 @@ def test_additive_family_follows_a_saturating_trend_a_straight_logit_cannot():
                                                                            ("additive", additive))}
     assert loss["additive"] < loss["straight"] - 0.01, loss
     assert loss["additive"] < log_loss(yt, pt) + 0.05, loss
+
+
+def test_pairwise_family_lets_one_input_change_anothers_effect_and_stays_monotone_in_the_box():
+    """Truth: logit = 1.5 x0 - 1.5 x1 + x0 x1 on [-1, 1]² (x0 matters more where x1 is high; monotone there:
+    d/dx0 = 1.5 + x1 > 0, d/dx1 = -1.5 + x0 < 0). On fresh draws the pairwise model's log-loss beats the
+    straight logistic's by > 0.01 and is within 0.02 of the truth's own; at every corner of the box its
+    gradient keeps the signs (the constraints it is fitted under)."""
+    from sklearn.metrics import log_loss
+
+    def draw(n, seed):
+        rng = np.random.default_rng(seed)
+        X = rng.uniform(-1, 1, size=(n, 2))
+        p = 1 / (1 + np.exp(-(1.5 * X[:, 0] - 1.5 * X[:, 1] + 3 * X[:, 0] * X[:, 1])))
+        return X, (rng.uniform(size=n) < p).astype(int), p
+
+    X, y, _ = draw(3000, 0)
+    Xt, yt, pt = draw(6000, 1)
+    straight, pairwise = (BridgingClassifier(family=f, monotone=[1, -1], calibration=None).fit(X, y)
+                          for f in ("logistic", "pairwise"))
+    loss = {name: log_loss(yt, m.predict_proba(Xt)[:, 1]) for name, m in (("straight", straight),
+                                                                           ("pairwise", pairwise))}
+    assert loss["pairwise"] < loss["straight"] - 0.01, loss
+    assert loss["pairwise"] < log_loss(yt, pt) + 0.02, loss
+    inner = pairwise.model_
+    for corner in ((-1, -1), (-1, 1), (1, -1), (1, 1)):
+        z = (np.array(corner) * np.abs(X).max(axis=0) - inner.mean_) / inner.scale_
+        grad = inner.coef_ + inner.pair_coef_[0] * z[::-1]  # d logit / d z_j = w_j + w_01 z_k
+        assert grad[0] >= -1e-8 and grad[1] <= 1e-8, (corner, grad)
 
 
 def test_monotone_by_column_name_and_clear_errors():
@@ -128,7 +158,7 @@ def test_model_file_round_trip_and_refusals(tmp_path):
 
 
 @pytest.mark.parametrize("family, calibration", [("gp", None), ("logistic", None), ("additive", None),
-                                                 ("boosting", "isotonic")])
+                                                 ("pairwise", None), ("boosting", "isotonic")])
 def test_every_family_survives_the_model_file(tmp_path, family, calibration):
     """The allowlist covers what each candidate family holds: saved and loaded, the same probabilities."""
     import sklearn
