@@ -47,7 +47,24 @@ def _binary(estimator, y):
         raise ValueError(f"{type(estimator).__name__} needs runs of both outcomes; only one class is present.")
 
 
-class SignConstrainedLogisticRegression(ClassifierMixin, BaseEstimator):
+class _Logit:
+    """P = 1 / (1 + exp(-decision_function(X))) and its verdict, binary only: shared by the logistic families."""
+
+    def predict_proba(self, X):
+        p = 1 / (1 + np.exp(-self.decision_function(X)))
+        return np.column_stack([1 - p, p])
+
+    def predict(self, X):
+        check_is_fitted(self)
+        return self.classes_[(self.decision_function(X) > 0).astype(int)]
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.classifier_tags.multi_class = False
+        return tags
+
+
+class SignConstrainedLogisticRegression(_Logit, ClassifierMixin, BaseEstimator):
     """Logistic regression whose weights keep given signs: P = 1 / (1 + exp(-(b + w.z))).
 
     z are the standardised features; w_j >= 0 where ``signs[j] = +1``, <= 0 where -1, free where 0.
@@ -91,21 +108,8 @@ class SignConstrainedLogisticRegression(ClassifierMixin, BaseEstimator):
         X = validate_data(self, X, reset=False)
         return self.intercept_ + ((X - self.mean_) / self.scale_) @ self.coef_
 
-    def predict_proba(self, X):
-        p = 1 / (1 + np.exp(-self.decision_function(X)))
-        return np.column_stack([1 - p, p])
 
-    def predict(self, X):
-        check_is_fitted(self)
-        return self.classes_[(self.decision_function(X) > 0).astype(int)]
-
-    def __sklearn_tags__(self):
-        tags = super().__sklearn_tags__()
-        tags.classifier_tags.multi_class = False
-        return tags
-
-
-class MonotoneAdditiveLogistic(ClassifierMixin, BaseEstimator):
+class MonotoneAdditiveLogistic(_Logit, ClassifierMixin, BaseEstimator):
     """Logistic GAM, monotone per feature: logit = b + sum_j f_j(x_j), f_j piecewise linear,
 
         f_j(x) = sum_k w_jk clip(x, t_jk, t_j,k+1),   t_j0 = -inf < t_j1 < ... < t_jK < t_j,K+1 = +inf,
@@ -151,21 +155,8 @@ class MonotoneAdditiveLogistic(ClassifierMixin, BaseEstimator):
         X = validate_data(self, X, reset=False)
         return self.model_.decision_function(self._expand(X))
 
-    def predict_proba(self, X):
-        p = 1 / (1 + np.exp(-self.decision_function(X)))
-        return np.column_stack([1 - p, p])
 
-    def predict(self, X):
-        check_is_fitted(self)
-        return self.classes_[(self.decision_function(X) > 0).astype(int)]
-
-    def __sklearn_tags__(self):
-        tags = super().__sklearn_tags__()
-        tags.classifier_tags.multi_class = False
-        return tags
-
-
-class MonotonePairwiseLogistic(ClassifierMixin, BaseEstimator):
+class MonotonePairwiseLogistic(_Logit, ClassifierMixin, BaseEstimator):
     """Logistic regression with pairwise interactions, monotone over the training box:
 
         logit = b + sum_j w_j z_j + sum_{j<k} w_jk z_j z_k,   z = standardised features.
@@ -241,19 +232,6 @@ class MonotonePairwiseLogistic(ClassifierMixin, BaseEstimator):
         check_is_fitted(self)
         X = validate_data(self, X, reset=False)
         return self.intercept_ + self._design(X) @ np.concatenate([self.coef_, self.pair_coef_])
-
-    def predict_proba(self, X):
-        p = 1 / (1 + np.exp(-self.decision_function(X)))
-        return np.column_stack([1 - p, p])
-
-    def predict(self, X):
-        check_is_fitted(self)
-        return self.classes_[(self.decision_function(X) > 0).astype(int)]
-
-    def __sklearn_tags__(self):
-        tags = super().__sklearn_tags__()
-        tags.classifier_tags.multi_class = False
-        return tags
 
 
 class BridgingClassifier(ClassifierMixin, BaseEstimator):
