@@ -24,8 +24,6 @@ import argparse
 import json
 from pathlib import Path
 
-import numpy as np
-
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -35,16 +33,18 @@ def main() -> None:
     args = parser.parse_args()
     import pandas as pd
 
+    from surrogate.dataset import design_points
     from surrogate.plan import SamplingPlan
     from surrogate.training import spread_summary
+    from surrogate.variables import VARIABLES
 
     stem = Path(args.model).with_suffix("")
     points = pd.read_csv(f"{stem}.seed_spread.csv")
     card = json.loads(Path(f"{stem}.card.json").read_text())
-    design = SamplingPlan.from_toml(args.plan).design()
-    names = list(design.columns)
-    in_design = np.array([np.isclose(design[names].to_numpy(), row, rtol=1e-7).all(axis=1).any()
-                          for row in points[names].to_numpy()])
+    plan = SamplingPlan.from_toml(args.plan)
+    design = plan.design()
+    design = design.assign(**{name: var.of(plan.base) for name, var in VARIABLES.items() if name not in design})
+    in_design = points.design_point.isin(set(design_points(design))).to_numpy()
     groups = {"box (Sobol points of the plan)": points[in_design],
               "boundary (adaptive points, near p = 0.5)": points[~in_design], "all": points}
     rows = []

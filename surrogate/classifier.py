@@ -47,6 +47,36 @@ def _binary(estimator, y):
         raise ValueError(f"{type(estimator).__name__} needs runs of both outcomes; only one class is present.")
 
 
+def _signs_for(signs, n_features: int) -> np.ndarray:
+    """The constraint signs as floats, one per feature (None: all free)."""
+    signs = np.zeros(n_features) if signs is None else np.asarray(signs, dtype=float)
+    if signs.shape != (n_features,):
+        raise ValueError(f"signs has {signs.size} entries for {n_features} features")
+    return signs
+
+
+def _standardise(estimator, X) -> np.ndarray:
+    """Set ``estimator.mean_`` and ``scale_`` (a constant column keeps scale 1) and return the z-scores."""
+    estimator.mean_ = X.mean(axis=0)
+    estimator.scale_ = X.std(axis=0)
+    estimator.scale_[estimator.scale_ == 0] = 1.0
+    return (X - estimator.mean_) / estimator.scale_
+
+
+def _penalised_log_loss(A, target, penalty):
+    """theta -> (mean log-loss of P = 1/(1 + exp(-(theta_0 + A theta_1..))) + sum penalty/2 theta_1..², its
+    gradient); the intercept theta_0 is not penalised."""
+    n = len(target)
+
+    def loss(theta):
+        z = theta[0] + A @ theta[1:]
+        p = 1 / (1 + np.exp(-z))
+        value = np.mean(np.logaddexp(0, z) - target * z) + 0.5 * penalty @ theta[1:] ** 2
+        return value, np.concatenate([[np.mean(p - target)], A.T @ (p - target) / n + penalty * theta[1:]])
+
+    return loss
+
+
 class _Logit:
     """P = 1 / (1 + exp(-decision_function(X))) and its verdict, binary only: shared by the logistic families."""
 
@@ -81,22 +111,9 @@ class SignConstrainedLogisticRegression(_Logit, ClassifierMixin, BaseEstimator):
         X, y = validate_data(self, X, y)
         _binary(self, y)
         self.classes_, target = np.unique(y, return_inverse=True)
-        signs = np.zeros(X.shape[1]) if self.signs is None else np.asarray(self.signs, dtype=float)
-        if signs.shape != (X.shape[1],):
-            raise ValueError(f"signs has {signs.size} entries for {X.shape[1]} features")
-        self.mean_ = X.mean(axis=0)
-        self.scale_ = X.std(axis=0)
-        self.scale_[self.scale_ == 0] = 1.0
-        Z = (X - self.mean_) / self.scale_
-        n = len(target)
-
-        def loss(theta):
-            z = theta[0] + Z @ theta[1:]
-            p = 1 / (1 + np.exp(-z))
-            value = np.mean(np.logaddexp(0, z) - target * z) + self.alpha / 2 * theta[1:] @ theta[1:]
-            grad = np.concatenate([[np.mean(p - target)], Z.T @ (p - target) / n + self.alpha * theta[1:]])
-            return value, grad
-
+        signs = _signs_for(self.signs, X.shape[1])
+        Z = _standardise(self, X)
+        loss = _penalised_log_loss(Z, target, np.full(X.shape[1], self.alpha))
         bounds = [(None, None)] + [(0, None) if s > 0 else (None, 0) if s < 0 else (None, None) for s in signs]
         result = minimize(loss, np.zeros(X.shape[1] + 1), jac=True, method="L-BFGS-B", bounds=bounds)
         self.intercept_, self.coef_ = float(result.x[0]), result.x[1:]
@@ -139,9 +156,7 @@ class MonotoneAdditiveLogistic(_Logit, ClassifierMixin, BaseEstimator):
         _binary(self, y)
         if isinstance(self.knots, bool) or not isinstance(self.knots, int) or self.knots < 0:
             raise ValueError(f"knots must be a whole number >= 0; got {self.knots!r}")
-        signs = np.zeros(X.shape[1]) if self.signs is None else np.asarray(self.signs, dtype=float)
-        if signs.shape != (X.shape[1],):
-            raise ValueError(f"signs has {signs.size} entries for {X.shape[1]} features")
+        signs = _signs_for(self.signs, X.shape[1])
         inner = np.linspace(0, 1, self.knots + 2)[1:-1]
         self.knots_ = [np.unique(np.quantile(X[:, j], inner)) for j in range(X.shape[1])]
         expanded = np.concatenate([np.full(len(k) + 1, sign) for k, sign in zip(self.knots_, signs)])
@@ -190,15 +205,10 @@ class MonotonePairwiseLogistic(_Logit, ClassifierMixin, BaseEstimator):
         d = X.shape[1]
         if d > self.MAX_FEATURES:
             raise ValueError(f"MonotonePairwiseLogistic takes at most {self.MAX_FEATURES} features; got {d}")
-        signs = np.zeros(d) if self.signs is None else np.asarray(self.signs, dtype=float)
-        if signs.shape != (d,):
-            raise ValueError(f"signs has {signs.size} entries for {d} features")
-        self.mean_ = X.mean(axis=0)
-        self.scale_ = X.std(axis=0)
-        self.scale_[self.scale_ == 0] = 1.0
+        signs = _signs_for(self.signs, d)
+        Z = _standardise(self, X)
         self.pairs_ = list(itertools.combinations(range(d), 2))
         A = self._design(X)
-        Z = A[:, :d]
         rows = []  # s_j * d logit / d z_j at each corner of the training box, as a row acting on theta
         for corner in itertools.product(*zip(Z.min(axis=0), Z.max(axis=0))):
             for j in np.flatnonzero(signs):
@@ -212,17 +222,9 @@ class MonotonePairwiseLogistic(_Logit, ClassifierMixin, BaseEstimator):
         if rows:
             C = np.unique(np.array(rows), axis=0)
             constraints = [{"type": "ineq", "fun": lambda theta: C @ theta, "jac": lambda theta: C}]
-        penalty = np.concatenate([[0.0], np.full(d, self.alpha), np.full(len(self.pairs_), self.pair_alpha)])
-        n = len(target)
-
-        def loss(theta):
-            z = theta[0] + A @ theta[1:]
-            p = 1 / (1 + np.exp(-z))
-            value = np.mean(np.logaddexp(0, z) - target * z) + 0.5 * penalty @ theta**2
-            return value, np.concatenate([[np.mean(p - target)], A.T @ (p - target) / n]) + penalty * theta
-
-        start = np.zeros(1 + A.shape[1])
-        result = minimize(loss, start, jac=True, method="SLSQP", constraints=constraints, options={"maxiter": 1000})
+        loss = _penalised_log_loss(A, target, np.concatenate([np.full(d, self.alpha),
+                                                              np.full(len(self.pairs_), self.pair_alpha)]))
+        result = minimize(loss, np.zeros(1 + A.shape[1]), jac=True, method="SLSQP", constraints=constraints, options={"maxiter": 1000})
         self.intercept_, self.coef_ = float(result.x[0]), result.x[1:1 + d]
         self.pair_coef_ = result.x[1 + d:]
         self.n_iter_ = int(result.nit)

@@ -133,16 +133,15 @@ def seed_spread(table, spec: dict, seed: int = 0, min_seeds: int = 5, resamples:
     """
     import pandas as pd
     from scipy.stats import binomtest
-    from sklearn.model_selection import StratifiedGroupKFold, cross_val_predict
+    from sklearn.model_selection import cross_val_predict
 
     counts = table.groupby("design_point").size()
     replicated = counts[counts >= min_seeds].index
     if len(replicated) == 0:
         return None, None
     y = table.bridged.astype(int).to_numpy()
-    cv = StratifiedGroupKFold(n_splits=5, shuffle=True, random_state=seed)
-    p = cross_val_predict(make_classifier(spec), feature_table(table, spec["features"]), y, cv=cv,
-                          groups=table.design_point.to_numpy(), method="predict_proba")[:, 1]
+    p = cross_val_predict(make_classifier(spec), feature_table(table, spec["features"]), y, cv=_cv(table, 1, seed),
+                          method="predict_proba")[:, 1]
     rows = []
     for point in replicated:
         at = (table.design_point == point).to_numpy()

@@ -48,48 +48,42 @@ def test_constrained_families_are_monotone_on_a_dense_line(family, calibration):
     assert np.any(np.diff(free.predict_proba(points)[:, 1]) < -1e-3)
 
 
+def _fresh_log_losses(logit, half_width: float, n: int, family: str):
+    """Fit the straight logistic and ``family`` (signs +1, -1) to n draws of P = 1/(1 + exp(-logit(X))), X
+    uniform on [-half_width, half_width]², and score both and the truth by log-loss on 2n fresh draws."""
+    from sklearn.metrics import log_loss
+
+    def draw(count, seed):
+        rng = np.random.default_rng(seed)
+        X = rng.uniform(-half_width, half_width, size=(count, 2))
+        p = 1 / (1 + np.exp(-logit(X)))
+        return X, (rng.uniform(size=count) < p).astype(int), p
+
+    X, y, _ = draw(n, 0)
+    Xt, yt, pt = draw(2 * n, 1)
+    models = {f: BridgingClassifier(family=f, monotone=[1, -1], calibration=None).fit(X, y)
+              for f in ("logistic", family)}
+    loss = {f: log_loss(yt, m.predict_proba(Xt)[:, 1]) for f, m in models.items()}
+    return {**loss, "truth": log_loss(yt, pt)}, models[family], X
+
+
 def test_additive_family_follows_a_saturating_trend_a_straight_logit_cannot():
     """Truth: logit = 4 tanh(3 x0) - x1 (monotone in both, flat beyond |x0| ~ 0.7). On fresh draws the additive
     model's log-loss is lower than the straight logistic's, and within 0.05 of the truth's own."""
-    from sklearn.metrics import log_loss
-
-    def draw(n, seed):
-        rng = np.random.default_rng(seed)
-        X = rng.uniform(-2, 2, size=(n, 2))
-        p = 1 / (1 + np.exp(-(4 * np.tanh(3 * X[:, 0]) - X[:, 1])))
-        return X, (rng.uniform(size=n) < p).astype(int), p
-
-    X, y, _ = draw(2000, 0)
-    Xt, yt, pt = draw(4000, 1)
-    straight, additive = (BridgingClassifier(family=f, monotone=[1, -1], calibration=None).fit(X, y)
-                          for f in ("logistic", "additive"))
-    loss = {name: log_loss(yt, m.predict_proba(Xt)[:, 1]) for name, m in (("straight", straight),
-                                                                           ("additive", additive))}
-    assert loss["additive"] < loss["straight"] - 0.01, loss
-    assert loss["additive"] < log_loss(yt, pt) + 0.05, loss
+    loss, _, _ = _fresh_log_losses(lambda X: 4 * np.tanh(3 * X[:, 0]) - X[:, 1], 2.0, 2000, "additive")
+    assert loss["additive"] < loss["logistic"] - 0.01, loss
+    assert loss["additive"] < loss["truth"] + 0.05, loss
 
 
 def test_pairwise_family_lets_one_input_change_anothers_effect_and_stays_monotone_in_the_box():
-    """Truth: logit = 1.5 x0 - 1.5 x1 + x0 x1 on [-1, 1]² (x0 matters more where x1 is high; monotone there:
-    d/dx0 = 1.5 + x1 > 0, d/dx1 = -1.5 + x0 < 0). On fresh draws the pairwise model's log-loss beats the
+    """Truth: logit = 3 x0 - 3 x1 + 2.5 x0 x1 on [-1, 1]² (x0 matters more where x1 is high; monotone there:
+    d/dx0 = 3 + 2.5 x1 > 0, d/dx1 = -3 + 2.5 x0 < 0). On fresh draws the pairwise model's log-loss beats the
     straight logistic's by > 0.01 and is within 0.02 of the truth's own; at every corner of the box its
     gradient keeps the signs (the constraints it is fitted under)."""
-    from sklearn.metrics import log_loss
-
-    def draw(n, seed):
-        rng = np.random.default_rng(seed)
-        X = rng.uniform(-1, 1, size=(n, 2))
-        p = 1 / (1 + np.exp(-(1.5 * X[:, 0] - 1.5 * X[:, 1] + 3 * X[:, 0] * X[:, 1])))
-        return X, (rng.uniform(size=n) < p).astype(int), p
-
-    X, y, _ = draw(3000, 0)
-    Xt, yt, pt = draw(6000, 1)
-    straight, pairwise = (BridgingClassifier(family=f, monotone=[1, -1], calibration=None).fit(X, y)
-                          for f in ("logistic", "pairwise"))
-    loss = {name: log_loss(yt, m.predict_proba(Xt)[:, 1]) for name, m in (("straight", straight),
-                                                                           ("pairwise", pairwise))}
-    assert loss["pairwise"] < loss["straight"] - 0.01, loss
-    assert loss["pairwise"] < log_loss(yt, pt) + 0.02, loss
+    loss, pairwise, X = _fresh_log_losses(lambda X: 3 * X[:, 0] - 3 * X[:, 1] + 2.5 * X[:, 0] * X[:, 1], 1.0,
+                                          3000, "pairwise")
+    assert loss["pairwise"] < loss["logistic"] - 0.01, loss
+    assert loss["pairwise"] < loss["truth"] + 0.02, loss
     inner = pairwise.model_
     for corner in ((-1, -1), (-1, 1), (1, -1), (1, 1)):
         z = (np.array(corner) * np.abs(X).max(axis=0) - inner.mean_) / inner.scale_
