@@ -7,7 +7,7 @@
 #   make fig14      the paper's Fig. 14 study (least bridging loading against rate; about 50 min on 2 cores)
 #   make table3     the paper's Table 3 sweep (about 1 h on 2 cores; fig14 then reuses its shared runs)
 #   make settings   cheapest numerical setting agreeing with the default on >= 90 % of 20 scenes
-#   make campaign   the shipped campaign (data/campaign/plan.toml, then replicates.toml: 16 of its points
+#   make campaign   the shipped campaign (data/campaign/plan.toml, then replicates.toml: 32 of its points
 #                   with 4 more seeds; resumable; hours on 2 cores; the adaptive batches: README)
 #   make model      train the shipped model on it (data/bridging_model.skops + card, dataset, plots)
 

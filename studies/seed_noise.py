@@ -3,25 +3,30 @@
 Usage::
 
     python studies/seed_noise.py [--model data/bridging_model.skops] [--plan data/campaign/plan.toml]
-                                 [--out studies/results/seed_noise]
+                                 [--draws 1000] [--out studies/results/seed_noise]
 
-Reads the per-point seed spread the training wrote beside the model
-(``<model>.seed_spread.csv``: every design point with >= 5 seeds, its counts and
-the model's cross-validated P with the point held out) and splits the points
-into those of the campaign's space-filling design (``--plan``: the Sobol
-points, a fair sample of the box) and the rest (proposed by ``sample
---adaptive`` near p = 0.5). For each group and for all: the Brier floor of the
-seeds, the model's Brier and excess over it, the chi² test of the counts
-against the model's P, and the balanced accuracy of the other seeds' majority
-(:func:`surrogate.training.spread_summary`). The box group's floor and seed
-accuracy bound what any model of these inputs can score on single-seed runs
-drawn over the box. Writes ``summary.csv`` and ``README.md`` into ``--out``.
+Reads the runs the model was trained on (``<model>.dataset.csv``) and the
+model's family (its card), finds every design point with >= 5 seeds, and
+splits them into those of the campaign's space-filling design (``--plan``:
+the Sobol points, a fair sample of the box) and the rest (proposed by
+``sample --adaptive`` near p = 0.5). For each group and for all: the Brier
+floor of the seeds, the model's held-out Brier and its excess over the floor,
+the chi² of the counts against the model's P and the balanced accuracy of the
+other seeds' majority (:func:`surrogate.training.spread_summary`), and the
+parametric bootstrap (:func:`surrogate.training.noise_bootstrap`, ``--draws``
+draws): outcomes drawn from the model fitted on all runs, the same held-out
+prediction repeated, so that the p-values say whether the observed excess and
+chi² are larger than the seed noise makes them for a model of the right form.
+The box group's floor and seed accuracy bound what any model of these inputs
+can score on single-seed runs drawn over the box. Writes ``summary.csv`` and
+``README.md`` into ``--out``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import time
 from pathlib import Path
 
 
@@ -29,18 +34,27 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--model", default="data/bridging_model.skops")
     parser.add_argument("--plan", default="data/campaign/plan.toml")
+    parser.add_argument("--draws", type=int, default=1000, help="parametric-bootstrap draws")
     parser.add_argument("--out", default="studies/results/seed_noise")
     args = parser.parse_args()
     import pandas as pd
 
-    from surrogate.dataset import design_points
+    from threadpoolctl import threadpool_limits
+
+    from surrogate.dataset import design_points, training_rows
     from surrogate.plan import SamplingPlan
-    from surrogate.training import spread_summary
+    from surrogate.training import CANDIDATES, bootstrap_verdict, noise_bootstrap, seed_spread, spread_summary
     from surrogate.variables import VARIABLES
 
     stem = Path(args.model).with_suffix("")
-    points = pd.read_csv(f"{stem}.seed_spread.csv")
     card = json.loads(Path(f"{stem}.card.json").read_text())
+    data = training_rows(pd.read_csv(f"{stem}.dataset.csv"))
+    spec = CANDIDATES[card["candidate"]]
+    start = time.perf_counter()
+    with threadpool_limits(limits=1):  # small problems: one thread each is fastest
+        points, _ = seed_spread(data, spec)
+        null = noise_bootstrap(data, spec, points.design_point, draws=args.draws)
+    seconds = time.perf_counter() - start
     plan = SamplingPlan.from_toml(args.plan)
     design = plan.design()
     design = design.assign(**{name: var.of(plan.base) for name, var in VARIABLES.items() if name not in design})
@@ -52,6 +66,7 @@ def main() -> None:
         if len(subset) == 0:
             continue
         summary = spread_summary(subset)
+        summary |= bootstrap_verdict(summary, null, subset=set(subset.design_point))
         low, high = summary.pop("excess_brier_ci")
         rows.append({"group": label, **summary, "excess_brier_low": low, "excess_brier_high": high})
     table = pd.DataFrame(rows)
@@ -59,18 +74,25 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     table.to_csv(out / "summary.csv", index=False)
     columns = ["group", "points", "runs", "noise_brier", "model_brier", "excess_brier", "excess_brier_low",
-               "excess_brier_high", "calibration_p_value", "seed_balanced_accuracy", "own_majority_balanced_accuracy",
-               "model_balanced_accuracy",
-               "disagree_with_majority", "within_noise"]
+               "excess_brier_high", "calibration_p_value", "within_floor", "bootstrap_excess_brier_mean",
+               "bootstrap_excess_p_value", "bootstrap_chi2_mean", "bootstrap_chi2_p_value", "within_noise",
+               "seed_balanced_accuracy", "own_majority_balanced_accuracy", "model_balanced_accuracy",
+               "disagree_with_majority"]
     cells = [[f"{v:.3g}" if isinstance(v, float) else str(v) for v in row] for row in table[columns].to_numpy()]
     text = "\n".join("| " + " | ".join(r) + " |" for r in [columns, ["---"] * len(columns), *cells])
     (out / "README.md").write_text(
         f"# Seed noise of the shipped model ({card['candidate']}, {card['runs']} runs)\n\n"
-        f"Made by `python studies/seed_noise.py --model {args.model} --plan {args.plan} --out {args.out}` from "
-        f"`{stem}.seed_spread.csv` (training: {card['made_by']}, {card['trained_at']}).\n\n{text}\n\n"
+        f"Made by `python studies/seed_noise.py --model {args.model} --plan {args.plan} --draws {args.draws} "
+        f"--out {args.out}` from `{stem}.dataset.csv` (training: {card['made_by']}, {card['trained_at']}); "
+        f"{len(null)} bootstrap draws in {seconds:.0f} s.\n\n{text}\n\n"
         "noise_brier: the seeds' Brier floor, mean k(n-k)/(n(n-1)); model_brier: the model's, P cross-validated "
         "with the point held out; excess with its bootstrap 95 % interval over the points; calibration_p_value: "
-        "chi² of the counts against P; seed_balanced_accuracy: each run predicted by the majority of the other "
+        "chi² of the counts against P, against chi²(points); within_floor: the excess interval reaches 0 and that "
+        "p >= 0.05 (the model as good as each point's true p). bootstrap_*: the parametric bootstrap, outcomes of "
+        "all runs drawn from the model fitted on all of them and the held-out prediction repeated: the null's mean "
+        "excess and chi², and the share of draws at least as far as observed; within_noise: both p-values >= 0.05 "
+        "(the model's error no larger than the seed noise makes it for a model of the right form). "
+        "seed_balanced_accuracy: each run predicted by the majority of the other "
         "seeds of its point (ties 1/2); own_majority_balanced_accuracy: by the majority of all its point's seeds, "
         "itself included.\n")
     print(text)

@@ -79,7 +79,12 @@ def cmd_train(args) -> int:
                   f"P: chi² p = {spread['calibration_p_value']:.2g}; balanced accuracy of the other seeds' "
                   f"majority {spread['seed_balanced_accuracy']:.3f}, model {spread['model_balanced_accuracy']:.3f}; "
                   f"model P inside the 95 % interval at {spread['points_with_model_p_in_interval']}/"
-                  f"{spread['points']}: {'within' if spread['within_noise'] else 'NOT within'} the seed noise")
+                  f"{spread['points']}: {'as good as' if spread['within_floor'] else 'short of'} the seeds' true p")
+            if "within_noise" in spread:
+                print(f"parametric bootstrap ({spread['bootstrap_draws']} draws, outcomes drawn from the model): "
+                      f"excess p = {spread['bootstrap_excess_p_value']:.2g}, chi² p = "
+                      f"{spread['bootstrap_chi2_p_value']:.2g}: the model's error is "
+                      f"{'within' if spread['within_noise'] else 'NOT within'} what the seed noise makes")
         print(f"fast table for check/envelope: {table_error['nodes_per_axis']} nodes per axis, largest |dP| from "
               f"the model {table_error['max_abs']:.3g} over {table_error['probes']} points")
         print(f"wrote {path}, {stem}.table.npz, .card.json, .dataset.csv, .comparison.csv, .learning_curve.csv/.png")

@@ -35,6 +35,7 @@ CANDIDATES = {
     "gp/combined": dict(family="gp", calibration=None, features="combined"),
 }
 SIMPLICITY = ("logistic", "additive", "pairwise", "boosting", "gp")  # the one-standard-error rule's order, simplest first
+NOISE_DRAWS = 200  # parametric-bootstrap draws of the seed-spread test in training (studies/seed_noise.py: more)
 RULE_FEATURES = ("beta", "elastoviscous", "fibers_pumped", "reynolds_throat", "cohesion_number", "loading",
                  "stiffness", "rate", "viscosity")
 
@@ -110,11 +111,11 @@ def monotone_violations(surrogate, ranges: dict, points: int = 256, seed: int = 
     return worst
 
 
-def seed_spread(table, spec: dict, seed: int = 0, min_seeds: int = 5, resamples: int = 2000):
+def seed_spread(table, spec: dict, seed: int = 0, min_seeds: int = 5, resamples: int = 2000, draws: int = 0):
     """How far seeds disagree at replicated design points, and whether the model's error there is within it.
 
     For each design point with >= ``min_seeds`` runs: k bridged of n, the Wilson 95 % interval of k/n, and
-    the out-of-fold P (all seeds of the point held out together). Summary:
+    the out-of-fold P (all seeds of the point held out together). Summary (:func:`spread_summary`):
 
     * ``noise_brier``: the seed-noise floor of the Brier score, mean k(n-k)/(n(n-1)) (unbiased for p(1-p):
       what a model that knew each point's true p would score), against ``model_brier`` on those runs, and
@@ -128,11 +129,12 @@ def seed_spread(table, spec: dict, seed: int = 0, min_seeds: int = 5, resamples:
       (itself included: more than any model of the inputs can expect);
     * the share of runs that disagree with their point's majority, and how many points' intervals hold P.
 
-    ``within_noise``: the excess's interval reaches 0 and the calibration p-value is >= 0.05. Returns
-    (per-point DataFrame, summary) or (None, None) when no point is replicated enough.
+    ``within_floor``: the excess's interval reaches 0 and the chi²(m) p-value is >= 0.05, i.e. the model is
+    as good as each point's true p. That asks for a model with no estimation error: a right model trained on
+    finite single-seed runs fails it once enough points are replicated. With ``draws`` > 0 the summary adds
+    the parametric bootstrap of :func:`noise_bootstrap` and ``within_noise``: both its p-values >= 0.05.
+    Returns (per-point DataFrame, summary) or (None, None) when no point is replicated enough.
     """
-    import pandas as pd
-    from scipy.stats import binomtest
     from sklearn.model_selection import cross_val_predict
 
     counts = table.groupby("design_point").size()
@@ -140,20 +142,81 @@ def seed_spread(table, spec: dict, seed: int = 0, min_seeds: int = 5, resamples:
     if len(replicated) == 0:
         return None, None
     y = table.bridged.astype(int).to_numpy()
-    p = cross_val_predict(make_classifier(spec), feature_table(table, spec["features"]), y, cv=_cv(table, 1, seed),
-                          method="predict_proba")[:, 1]
+    X = feature_table(table, spec["features"])
+    p = cross_val_predict(make_classifier(spec), X, y, cv=_cv(table, 1, seed), method="predict_proba")[:, 1]
+    points = _point_rows(table, y, p, replicated)
+    summary = spread_summary(points, min_seeds=min_seeds, seed=seed, resamples=resamples)
+    if draws:
+        null = noise_bootstrap(table, spec, replicated, draws=draws, seed=seed)
+        summary.update(bootstrap_verdict(summary, null))
+    return points, summary
+
+
+def _point_rows(table, y, p, replicated, wilson: bool = True):
+    """Per replicated point: k of n bridged, Wilson interval, mean held-out P, model Brier, the seeds' floor."""
+    import pandas as pd
+    from scipy.stats import binomtest
+
     rows = []
     for point in replicated:
         at = (table.design_point == point).to_numpy()
         k, n = int(y[at].sum()), int(at.sum())
-        interval = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
-        rows.append({"design_point": point, "runs": n, "bridged": k, "share": k / n, "wilson_low": interval.low,
-                     "wilson_high": interval.high, "cv_probability": float(p[at].mean()),
-                     "model_brier": float(np.mean((p[at] - y[at]) ** 2)),
-                     "noise_brier": k * (n - k) / (n * (n - 1)),
-                     **{name: float(table.loc[at, name].iloc[0]) for name in VARIABLES}})
-    points = pd.DataFrame(rows)
-    return points, spread_summary(points, min_seeds=min_seeds, seed=seed, resamples=resamples)
+        row = {"design_point": point, "runs": n, "bridged": k, "share": k / n}
+        if wilson:
+            interval = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
+            row |= {"wilson_low": interval.low, "wilson_high": interval.high}
+        row |= {"cv_probability": float(p[at].mean()), "model_brier": float(np.mean((p[at] - y[at]) ** 2)),
+                "noise_brier": k * (n - k) / (n * (n - 1))}
+        if wilson:
+            row |= {name: float(table.loc[at, name].iloc[0]) for name in VARIABLES}
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def noise_bootstrap(table, spec: dict, replicated, draws: int = 200, seed: int = 0) -> list:
+    """Parametric bootstrap of the seed-spread test: what the model's error at the replicated points is when
+    the seeds alone make the data.
+
+    The model fitted on all runs gives each run a P; each draw replaces every outcome (all runs, so the
+    training sets too) by a Bernoulli(P) draw and repeats the held-out prediction on the same grouped folds.
+    A model of the right form then still misses each point's p by its estimation error, which the seed noise
+    of its training runs causes. Returns one per-point DataFrame (``_point_rows``, no Wilson interval) per draw.
+    """
+    from sklearn.model_selection import cross_val_predict
+
+    X = feature_table(table, spec["features"])
+    y = table.bridged.astype(int).to_numpy()
+    truth = make_classifier(spec).fit(X, y).predict_proba(X)[:, 1]
+    rng, folds, out = np.random.default_rng(seed), _cv(table, 1, seed), []
+    for _ in range(draws):
+        drawn = (rng.random(len(y)) < truth).astype(int)
+        if any(drawn[train].min() == drawn[train].max() for train, _ in folds):
+            continue  # a training fold with one outcome: no classifier to fit (never at the shipped share)
+        p = cross_val_predict(make_classifier(spec), X, drawn, cv=folds, method="predict_proba")[:, 1]
+        out.append(_point_rows(table, drawn, p, replicated, wilson=False))
+    return out
+
+
+def bootstrap_verdict(observed: dict, null: list, subset=None) -> dict:
+    """p-values of the observed excess Brier and calibration chi² against their parametric-bootstrap null
+    (:func:`noise_bootstrap`), over the design points ``subset`` (default all): (1 + #{null >= observed}) /
+    (1 + draws). ``within_noise``: both >= 0.05."""
+    stats = [_excess_and_chi2(d if subset is None else d[d.design_point.isin(subset)]) for d in null]
+    excess, chi2 = np.array([s[0] for s in stats]), np.array([s[1] for s in stats])
+    p_excess = float((1 + (excess >= observed["excess_brier"]).sum()) / (1 + len(stats)))
+    p_chi2 = float((1 + (chi2 >= observed["calibration_chi2"]).sum()) / (1 + len(stats)))
+    return {"bootstrap_draws": len(stats), "bootstrap_excess_brier_mean": float(excess.mean()),
+            "bootstrap_excess_brier_95": float(np.quantile(excess, 0.95)), "bootstrap_excess_p_value": p_excess,
+            "bootstrap_chi2_mean": float(chi2.mean()), "bootstrap_chi2_95": float(np.quantile(chi2, 0.95)),
+            "bootstrap_chi2_p_value": p_chi2, "within_noise": bool(p_excess >= 0.05 and p_chi2 >= 0.05)}
+
+
+def _excess_and_chi2(points) -> tuple[float, float]:
+    """Run-weighted excess Brier (model - seeds' floor) and the chi² of the counts against the held-out P."""
+    k, n = points.bridged.to_numpy(), points.runs.to_numpy()
+    P = points.cv_probability.clip(1e-6, 1 - 1e-6).to_numpy()
+    excess = float(((points.model_brier - points.noise_brier).to_numpy() * n).sum() / n.sum())
+    return excess, float(((k - n * P) ** 2 / (n * P * (1 - P))).sum())
 
 
 def spread_summary(points, min_seeds: int = 5, seed: int = 0, resamples: int = 2000) -> dict:
@@ -166,7 +229,8 @@ def spread_summary(points, min_seeds: int = 5, seed: int = 0, resamples: int = 2
     excess = (points.model_brier - points.noise_brier).to_numpy()
     draws = np.random.default_rng(seed).integers(0, len(points), size=(resamples, len(points)))
     boot = (excess[draws] * n[draws]).sum(axis=1) / n[draws].sum(axis=1)
-    statistic = float(((k - n * P) ** 2 / (n * P * (1 - P))).sum())
+    excess_mean, statistic = _excess_and_chi2(points)
+
     # a bridged run of its point sees (k-1)/(n-1) of the other seeds bridge, a run that did not k/(n-1)
     def vote(others):
         return np.where(others == 0.5, 0.5, (others > 0.5).astype(float))
@@ -180,7 +244,7 @@ def spread_summary(points, min_seeds: int = 5, seed: int = 0, resamples: int = 2
     summary = {"points": int(len(points)), "runs": int(n.sum()), "min_seeds": min_seeds,
                "noise_brier": float((weights * points.noise_brier).sum()),
                "model_brier": float((weights * points.model_brier).sum()),
-               "excess_brier": float((weights * excess).sum()),
+               "excess_brier": excess_mean,
                "excess_brier_ci": [float(np.quantile(boot, 0.025)), float(np.quantile(boot, 0.975))],
                "calibration_chi2": statistic, "calibration_p_value": float(chi2.sf(statistic, len(points))),
                "seed_balanced_accuracy": _mean_of_classes(seeds_recall, k, n),
@@ -189,7 +253,7 @@ def spread_summary(points, min_seeds: int = 5, seed: int = 0, resamples: int = 2
                "disagree_with_majority": float(np.minimum(k, n - k).sum() / n.sum()),
                "points_with_model_p_in_interval": int(((points.cv_probability >= points.wilson_low)
                                                        & (points.cv_probability <= points.wilson_high)).sum())}
-    summary["within_noise"] = bool(summary["excess_brier_ci"][0] <= 0 and summary["calibration_p_value"] >= 0.05)
+    summary["within_floor"] = bool(summary["excess_brier_ci"][0] <= 0 and summary["calibration_p_value"] >= 0.05)
     return summary
 
 
@@ -246,7 +310,8 @@ def plot_learning_curve(curve, path, title: str = "Learning curve") -> None:
     plt.close(fig)
 
 
-def train(table, base, *, candidates=CANDIDATES, repeats: int = 3, seed: int = 0, command: str = "") -> tuple:
+def train(table, base, *, candidates=CANDIDATES, repeats: int = 3, seed: int = 0, command: str = "",
+          noise_draws: int = NOISE_DRAWS) -> tuple:
     """Compare, pick and fit; returns (Surrogate, comparison DataFrame, learning-curve DataFrame).
 
     BLAS and OpenMP run on one thread: the problems here are small (runs x runs matrices, shallow trees), and
@@ -256,10 +321,11 @@ def train(table, base, *, candidates=CANDIDATES, repeats: int = 3, seed: int = 0
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(limits=1):
-        return _train(table, base, candidates=candidates, repeats=repeats, seed=seed, command=command)
+        return _train(table, base, candidates=candidates, repeats=repeats, seed=seed, command=command,
+                      noise_draws=noise_draws)
 
 
-def _train(table, base, *, candidates, repeats, seed, command) -> tuple:
+def _train(table, base, *, candidates, repeats, seed, command, noise_draws) -> tuple:
     import platform
 
     import pandas as pd
@@ -303,7 +369,7 @@ def _train(table, base, *, candidates, repeats, seed, command) -> tuple:
     name, model = chosen_row.candidate, fitted_models[chosen_row.candidate]
     spec = candidates[name]
     curve = learning_curve_table(data, spec, repeats=repeats, seed=seed)
-    points, spread = seed_spread(data, spec, seed=seed)
+    points, spread = seed_spread(data, spec, seed=seed, draws=noise_draws)
     if spread is not None:
         spread["per_point"] = points.to_dict("records")
     chosen = comparison[comparison.candidate == name].iloc[0]
@@ -377,10 +443,14 @@ def plot_seed_spread(points, summary: dict, path) -> None:
     ax.set_xlabel("replicated design point (loading, g/L)")
     ax.set_ylabel("P(bridge)")
     ax.set_ylim(-0.03, 1.03)
-    verdict = "within" if summary.get("within_noise") else "not within"
+    if "within_noise" in summary:
+        verdict = (f"bootstrap p: excess {summary['bootstrap_excess_p_value']:.2g}, chi² "
+                   f"{summary['bootstrap_chi2_p_value']:.2g}: {'within' if summary['within_noise'] else 'not within'}"
+                   " the seed noise")
+    else:
+        verdict = f"chi² p = {summary['calibration_p_value']:.2g} against the points' own counts"
     ax.set_title(f"Seed spread at {summary['points']} points x >= {summary['min_seeds']} seeds: Brier floor "
-                 f"{summary['noise_brier']:.3f}, model {summary['model_brier']:.3f}\n(chi² p = "
-                 f"{summary.get('calibration_p_value', float('nan')):.2g}: {verdict} the seed noise)", fontsize=10)
+                 f"{summary['noise_brier']:.3f}, model {summary['model_brier']:.3f}\n({verdict})", fontsize=10)
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)

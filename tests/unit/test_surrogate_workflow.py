@@ -218,7 +218,7 @@ def test_seed_spread_counts_replicates_and_holds_a_point_out_whole(campaign):
         for r in range(4):
             extra.append(row.to_dict() | {"run": f"rep{i}_{r}", "bridged": bool(rng.uniform() < p)})
     table = pd.concat([table, pd.DataFrame(extra)], ignore_index=True)
-    points, summary = seed_spread(table, CANDIDATES["logistic/physics"])
+    points, summary = seed_spread(table, CANDIDATES["logistic/physics"], draws=100)
     assert summary["points"] == 10 and summary["runs"] == 50 and len(points) == 10
     for r in points.itertuples():
         k, n = r.bridged, r.runs
@@ -227,7 +227,7 @@ def test_seed_spread_counts_replicates_and_holds_a_point_out_whole(campaign):
     assert 0 <= summary["noise_brier"] <= 0.25 and 0 <= summary["model_brier"] <= 1
     for train, test in _cv(table, 2, 0):
         assert not set(table.design_point.iloc[train]) & set(table.design_point.iloc[test])
-    # the test of "within the seed noise": excess = model - floor, its bootstrap interval, chi² of the counts
+    # the strict test, "as good as each point's true p": excess = model - floor, its interval, chi² of the counts
     assert summary["excess_brier"] == pytest.approx(summary["model_brier"] - summary["noise_brier"])
     low, high = summary["excess_brier_ci"]
     assert low <= summary["excess_brier"] <= high
@@ -237,16 +237,46 @@ def test_seed_spread_counts_replicates_and_holds_a_point_out_whole(campaign):
     from scipy.stats import chi2 as chi2_dist
 
     assert summary["calibration_p_value"] == pytest.approx(chi2_dist.sf(chi2, 10))
-    assert summary["within_noise"] == (low <= 0 and summary["calibration_p_value"] >= 0.05)
-    # outcomes drawn from the rule: the model learnt from the other points is within their noise
-    assert summary["within_noise"], summary
-    # the same points with outcomes against the rule (each seed bridges with 1 - p): no longer within it
+    assert summary["within_floor"] == (low <= 0 and summary["calibration_p_value"] >= 0.05)
+    # the parametric bootstrap: 100 draws, each p-value (1 + #{null >= observed}) / 101
+    assert summary["bootstrap_draws"] == 100
+    assert summary["within_noise"] == (summary["bootstrap_excess_p_value"] >= 0.05
+                                       and summary["bootstrap_chi2_p_value"] >= 0.05)
+    # outcomes drawn from the rule: the model learnt from the other points is within their noise, both ways
+    assert summary["within_floor"] and summary["within_noise"], summary
+    # the same points with outcomes against the rule (each seed bridges with 1 - p): within neither
     flipped = table.copy()
     replicated = flipped.run.str.startswith("rep") | flipped.design_point.isin(points.design_point)
     truth = _truth(flipped[replicated])
     flipped.loc[replicated, "bridged"] = rng.uniform(size=int(replicated.sum())) < 1 - truth.to_numpy()
-    _, against = seed_spread(flipped, CANDIDATES["logistic/physics"])
-    assert not against["within_noise"] and against["calibration_p_value"] < 0.05, against
+    _, against = seed_spread(flipped, CANDIDATES["logistic/physics"], draws=100)
+    assert not against["within_floor"] and against["calibration_p_value"] < 0.05, against
+    assert not against["within_noise"] and against["bootstrap_chi2_p_value"] < 0.05, against
+
+
+def test_bootstrap_verdict_counts_the_draws_at_least_as_far_as_observed():
+    """Null draws with excess Brier 0, 0.01, 0.03, 0.05 and chi² 5, 9, 12, 30 (one point each, k of 5):
+    observed excess 0.02 -> (1 + 2) / 5 = 0.6; observed chi² 20 -> (1 + 1) / 5 = 0.4; within the noise.
+    Observed chi² 31: (1 + 0) / 5 = 0.2; with 40 draws at chi² 5 and one observed at 31, 1 / 41 < 0.05."""
+    from surrogate.training import bootstrap_verdict
+
+    def draw(excess, chi2):  # one point, n = 5, P = 0.5, k chosen so (k - 2.5)² / 1.25 = chi2
+        k = 2.5 + np.sqrt(chi2 * 1.25)
+        return pd.DataFrame({"design_point": ["a"], "bridged": [k], "runs": [5], "cv_probability": [0.5],
+                             "model_brier": [0.2 + excess], "noise_brier": [0.2]})
+
+    null = [draw(e, c) for e, c in zip((0, 0.01, 0.03, 0.05), (5, 9, 12, 30))]
+    verdict = bootstrap_verdict({"excess_brier": 0.02, "calibration_chi2": 20}, null)
+    assert verdict["bootstrap_excess_p_value"] == pytest.approx(0.6)
+    assert verdict["bootstrap_chi2_p_value"] == pytest.approx(0.4)
+    assert verdict["bootstrap_excess_brier_mean"] == pytest.approx(0.0225)
+    assert verdict["within_noise"]
+    assert bootstrap_verdict({"excess_brier": 0.0, "calibration_chi2": 31}, null)["bootstrap_chi2_p_value"] == 0.2
+    far = bootstrap_verdict({"excess_brier": 0.0, "calibration_chi2": 31}, [draw(0, 5)] * 40)
+    assert far["bootstrap_chi2_p_value"] == pytest.approx(1 / 41) and not far["within_noise"]
+    # a subset of the points: only its rows count
+    two = [pd.concat([d, draw(0, 100).assign(design_point="b")]) for d in null]
+    assert bootstrap_verdict({"excess_brier": 0.02, "calibration_chi2": 20}, two, subset={"a"}) == verdict
 
 
 def test_seed_vote_scores_each_run_by_the_other_seeds_majority():
