@@ -10,7 +10,9 @@ cross-validation). The shipped model is chosen among the candidates monotone
 in all five Table 3 variables (by construction, or, for the unconstrained
 Gaussian process, checked on a grid) by the one-standard-error rule: the
 simplest family (logistic, additive, pairwise, boosting, then GP) whose CV Brier score is
-within one standard error of the best one's.
+within one standard error of the best one's. Where design points carry >= 5 seeds,
+:func:`seed_spread` measures how far the seeds disagree and whether the model's
+held-out error there is within that noise (a parametric bootstrap).
 """
 
 from __future__ import annotations
@@ -152,8 +154,9 @@ def seed_spread(table, spec: dict, seed: int = 0, min_seeds: int = 5, resamples:
     return points, summary
 
 
-def _point_rows(table, y, p, replicated, wilson: bool = True):
-    """Per replicated point: k of n bridged, Wilson interval, mean held-out P, model Brier, the seeds' floor."""
+def _point_rows(table, y, p, replicated, details: bool = True):
+    """Per replicated point: k of n bridged, mean held-out P, model Brier, the seeds' floor; with ``details``
+    also the Wilson 95 % interval of k/n and the point's design values."""
     import pandas as pd
     from scipy.stats import binomtest
 
@@ -162,12 +165,12 @@ def _point_rows(table, y, p, replicated, wilson: bool = True):
         at = (table.design_point == point).to_numpy()
         k, n = int(y[at].sum()), int(at.sum())
         row = {"design_point": point, "runs": n, "bridged": k, "share": k / n}
-        if wilson:
+        if details:
             interval = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
             row |= {"wilson_low": interval.low, "wilson_high": interval.high}
         row |= {"cv_probability": float(p[at].mean()), "model_brier": float(np.mean((p[at] - y[at]) ** 2)),
                 "noise_brier": k * (n - k) / (n * (n - 1))}
-        if wilson:
+        if details:
             row |= {name: float(table.loc[at, name].iloc[0]) for name in VARIABLES}
         rows.append(row)
     return pd.DataFrame(rows)
@@ -180,7 +183,7 @@ def noise_bootstrap(table, spec: dict, replicated, draws: int = 200, seed: int =
     The model fitted on all runs gives each run a P; each draw replaces every outcome (all runs, so the
     training sets too) by a Bernoulli(P) draw and repeats the held-out prediction on the same grouped folds.
     A model of the right form then still misses each point's p by its estimation error, which the seed noise
-    of its training runs causes. Returns one per-point DataFrame (``_point_rows``, no Wilson interval) per draw.
+    of its training runs causes. Returns one per-point DataFrame (``_point_rows`` without details) per draw.
     """
     from sklearn.model_selection import cross_val_predict
 
@@ -193,7 +196,7 @@ def noise_bootstrap(table, spec: dict, replicated, draws: int = 200, seed: int =
         if any(drawn[train].min() == drawn[train].max() for train, _ in folds):
             continue  # a training fold with one outcome: no classifier to fit (never at the shipped share)
         p = cross_val_predict(make_classifier(spec), X, drawn, cv=folds, method="predict_proba")[:, 1]
-        out.append(_point_rows(table, drawn, p, replicated, wilson=False))
+        out.append(_point_rows(table, drawn, p, replicated, details=False))
     return out
 
 
@@ -439,7 +442,7 @@ def plot_seed_spread(points, summary: dict, path) -> None:
     ax.errorbar(x, order.share, yerr=[order.share - order.wilson_low, order.wilson_high - order.share], fmt="o",
                 capsize=3, label="share of seeds bridged (Wilson 95 %)")
     ax.plot(x, order.cv_probability, "rs", label="model P (cross-validated, point held out)")
-    ax.set_xticks(x, [f"{v:.3g}" for v in order.loading], fontsize=7)  # kg/m³ = g/L
+    ax.set_xticks(x, [f"{v:.3g}" for v in order.loading], fontsize=7, rotation=90)  # kg/m³ = g/L
     ax.set_xlabel("replicated design point (loading, g/L)")
     ax.set_ylabel("P(bridge)")
     ax.set_ylim(-0.03, 1.03)
