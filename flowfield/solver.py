@@ -79,6 +79,17 @@ def _fitted_mesh(xi_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Callabl
     return AxisymmetricMesh2D()
 
 
+def cell_geometry(xi_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Callable[[float], float]):
+    """(r, z, volume) of each cell of the body-fitted mesh, each (nz, nr): the cell centres (m) and the
+    full ring volumes (m³, 2 pi times FiPy's volume per radian), exactly those the solver integrates a
+    momentum source over, so that sum(f * volume) is the force the fluid receives."""
+    mesh = _fitted_mesh(np.asarray(xi_faces, float), np.asarray(z_faces, float), wall_radius)
+    shape = (len(z_faces) - 1, len(xi_faces) - 1)
+    centres = np.asarray(mesh.cellCenters)
+    return (centres[0].reshape(shape), centres[1].reshape(shape),
+            2 * np.pi * np.asarray(mesh.cellVolumes).reshape(shape))
+
+
 def _assemble(system, variables):
     """FiPy's matrix L and right side b of ``system`` (L x = b), variables left unchanged.
 

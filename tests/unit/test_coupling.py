@@ -1,0 +1,94 @@
+"""Deposition onto the flow grid, gathering from it, and the hindered (Di Felice) drag."""
+
+import numpy as np
+import pytest
+
+from fiberdesign import InputError, Scene
+from fiberdesign.coupling import (CouplingGrid, axial_radial, deposit, di_felice_exponent, gather, hindered_drag,
+                                  kernel_weights)
+from flowfield import DEFAULT_GRID, grid_faces
+
+
+@pytest.fixture(scope="module")
+def grid():
+    geometry = Scene().geometry
+    xi, z = grid_faces(geometry, DEFAULT_GRID)
+    return geometry, CouplingGrid.build(xi, z, geometry.radius_at)
+
+
+def _spheres(geometry, n, rng):
+    """n points inside the pipe (through the taper and throat), random directions around the axis."""
+    x = rng.uniform(0.0, geometry.length, n)
+    r = np.array([geometry.radius_at(v) for v in x]) * np.sqrt(rng.uniform(0, 0.95, n))
+    angle = rng.uniform(0, 2 * np.pi, n)
+    return np.column_stack([x, r * np.cos(angle), r * np.sin(angle)])
+
+
+def test_deposition_conserves_solid_volume_and_momentum_to_round_off(grid):
+    """Reference: the kernel is normalised on the grid, so sum phi V = sum V_p and sum f V = -sum F (axial,
+    and radial components along each sphere's own radial direction) to round-off (1e-12 relative)."""
+    geometry, g = grid
+    rng = np.random.default_rng(1)
+    points = _spheres(geometry, 2000, rng)
+    d = 1e-3
+    volumes = np.full(len(points), np.pi * d**3 / 6)
+    forces = rng.normal(size=(len(points), 3)) * 1e-4
+    weights = kernel_weights(g, points, width=1.5 * d, diameter=d)
+    assert np.allclose(np.asarray(weights.sum(axis=1)).ravel(), 1.0, rtol=0, atol=1e-13)
+    phi, source = deposit(g, weights, points, volumes, forces)
+    assert (phi * g.volume).sum() == pytest.approx(volumes.sum(), rel=1e-12)
+    axial, radial = axial_radial(points, forces).T
+    assert (source[1] * g.volume).sum() == pytest.approx(-axial.sum(), rel=1e-12, abs=1e-18)
+    assert (source[0] * g.volume).sum() == pytest.approx(-radial.sum(), rel=1e-12, abs=1e-18)
+    assert phi.min() >= 0
+
+
+def test_kernel_is_at_least_a_sphere_wide_and_spreads_over_that_width(grid):
+    """A kernel narrower than the sphere is refused, naming the parameter. One sphere on the axis in the
+    throat (uniform 0.125 mm cells): the deposit's axial second moment is sigma² (Gaussian, sigma = width /
+    2) within 10 % when the kernel spans several cells (the grid's spacing adds dz²/12 to it)."""
+    geometry, g = grid
+    with pytest.raises(InputError, match="kernel_width"):
+        kernel_weights(g, np.zeros((1, 3)), width=0.5e-3, diameter=1e-3)
+    x0 = 0.5 * (geometry.throat_start + geometry.length)
+    width = 8 * np.diff(g.z_faces)[np.searchsorted(g.z_faces, x0)]
+    weights = kernel_weights(g, np.array([[x0, 0.0, 0.0]]), width=width, diameter=0.5e-3)
+    phi, _ = deposit(g, weights, np.array([[x0, 0.0, 0.0]]), [1.0], np.zeros((1, 3)))
+    mass = phi * g.volume
+    second = (mass * (g.z - x0) ** 2).sum() / mass.sum()
+    assert np.sqrt(second) == pytest.approx(width / 2, rel=0.1)
+
+
+def test_gather_is_the_adjoint_of_deposit(grid):
+    """sum_p F_p u_p = -sum_c f_c V_c u_c for any cell field u (the same weights both ways), and a uniform
+    field gathers to itself."""
+    geometry, g = grid
+    rng = np.random.default_rng(2)
+    points = _spheres(geometry, 300, rng)
+    weights = kernel_weights(g, points, width=2e-3, diameter=1e-3)
+    field = rng.normal(size=g.shape)
+    forces = np.zeros((300, 3))
+    forces[:, 0] = rng.normal(size=300)
+    _, source = deposit(g, weights, points, np.zeros(300), forces)
+    assert (forces[:, 0] * gather(weights, field)).sum() == pytest.approx(-(source[1] * g.volume * field).sum())
+    assert np.allclose(gather(weights, np.full(g.shape, 3.0)), 3.0)
+    assert gather(weights, np.stack([field, 2 * field])).shape == (300, 2)
+
+
+def test_di_felice_drag_is_the_single_sphere_drag_at_eps_1_and_hinders_below():
+    """Reference: Di Felice (1994). eps = 1: 3 pi mu d (u - v) f(Re), f = 1 + 0.15 Re^0.687. chi(Re) at
+    Re = 10^1.5 is 3.7 - 0.65 = 3.05, and tends to 3.7 far from it. At eps = 0.4 the drag on the superficial
+    slip is eps^-chi times the single sphere's on that slip."""
+    mu, rho, d = 0.06, 1000.0, 1e-3
+    slip = np.array([[0.01, 0.0, 0.0], [0.0, 0.002, -0.001]])
+    single = hindered_drag(slip, np.ones(2), d, mu, rho)
+    re = rho * d * np.linalg.norm(slip, axis=1) / mu
+    assert np.allclose(single, 3 * np.pi * mu * d * (1 + 0.15 * re**0.687)[:, None] * slip, rtol=1e-12)
+    assert di_felice_exponent(10**1.5) == pytest.approx(3.05)
+    assert di_felice_exponent(1e-6) == pytest.approx(3.7, abs=1e-6)
+    eps = 0.4
+    hindered = hindered_drag(slip, np.full(2, eps), d, mu, rho)
+    re_s = eps * re
+    expected = 3 * np.pi * mu * d * (1 + 0.15 * re_s**0.687)[:, None] * eps * slip * eps ** (
+        -di_felice_exponent(re_s))[:, None]
+    assert np.allclose(hindered, expected, rtol=1e-12)
