@@ -2,13 +2,16 @@
 
 The flow is axisymmetric on a body-fitted (z, r) grid (``flowfield``), the
 spheres are Cartesian with the pipe axis along x (r = sqrt(y² + z²)). Each
-sphere p is spread over the cells c near it with weights
+sphere p is spread over the cells c near it by a 3-D Gaussian of standard
+deviation sigma = ``width`` / 2 (``width`` at least one sphere diameter)
+averaged over the azimuth:
 
-    w_pc = V_c exp(-|s_c - s_p|² / (2 sigma²)) / sum_c' (same),   s = (x, r),
+    w_pc = V_c exp(-((x_c - x_p)² + (r_c - r_p)²) / (2 sigma²)) i0e(r_c r_p / sigma²) / sum_c' (same),
 
-a Gaussian in the (axial, radial) half-plane, i.e. a ring around the axis once
-averaged over the azimuth, normalised on the grid so that sum_c w_pc = 1
-exactly (sigma = ``width`` / 2, ``width`` at least one sphere diameter). Then
+i0e(q) = exp(-q) I0(q) (I0 the modified Bessel function), normalised on the
+grid so that sum_c w_pc = 1 exactly. Far from the axis it is a Gaussian ring;
+near it the Bessel factor keeps a uniform cloud of spheres a uniform solid
+fraction (a plain ring Gaussian in r leaves the axis cells short). Then
 
     solid fraction    phi_c = sum_p w_pc V_p / V_c,
     momentum source   f_c   = -sum_p w_pc F_p / V_c       (N/m³, axial and radial),
@@ -65,6 +68,18 @@ class CouplingGrid:
 
 
 @njit(cache=True)
+def _i0e(q):
+    """exp(-q) I0(q) for q >= 0 (Abramowitz & Stegun 9.8.1-9.8.2, relative error < 2e-7)."""
+    if q < 3.75:
+        t = (q / 3.75) ** 2
+        return np.exp(-q) * (1.0 + t * (3.5156229 + t * (3.0899424 + t * (1.2067492 + t * (
+            0.2659732 + t * (0.0360768 + t * 0.0045813))))))
+    t = 3.75 / q
+    return (0.39894228 + t * (0.01328592 + t * (0.00225319 + t * (-0.00157565 + t * (0.00916281 + t * (
+        -0.02057706 + t * (0.02635537 + t * (-0.01647633 + t * 0.00392377)))))))) / np.sqrt(q)
+
+
+@njit(cache=True)
 def _weights(x, r, z_faces, xi_faces, wall, rc, zc, volume, sigma, reach_z, reach_r, rows, cols, vals):
     """Fill (rows, cols, vals) with each point's normalised kernel weights; return how many were written."""
     nz, nr = volume.shape
@@ -77,7 +92,8 @@ def _weights(x, r, z_faces, xi_faces, wall, rc, zc, volume, sigma, reach_z, reac
         for a in range(max(0, i - reach_z), min(nz, i + reach_z + 1)):
             for b in range(max(0, j - reach_r), min(nr, j + reach_r + 1)):
                 dz, dr = zc[a, b] - x[p], rc[a, b] - r[p]
-                w = volume[a, b] * np.exp(-(dz * dz + dr * dr) / (2.0 * sigma * sigma))
+                w = volume[a, b] * np.exp(-(dz * dz + dr * dr) / (2.0 * sigma * sigma)) * _i0e(
+                    rc[a, b] * r[p] / (sigma * sigma))
                 rows[k], cols[k], vals[k] = p, a * nr + b, w
                 total += w
                 k += 1
@@ -147,13 +163,78 @@ def di_felice_exponent(reynolds) -> np.ndarray:
     return 3.7 - 0.65 * np.exp(-0.5 * (1.5 - np.log10(re)) ** 2)
 
 
+def drag_coefficient(slip, fluid_fraction, diameter, viscosity, density) -> np.ndarray:
+    """b (N,), N s/m, with the Di Felice drag F = b (u - v) for the interstitial slip u - v (N, 3) m/s at
+    fluid fraction eps (N,): b = 3 pi mu d f(Re) eps^(1 - chi), Re = rho d eps |u - v| / mu."""
+    eps = np.asarray(fluid_fraction, float)
+    re = density * diameter * eps * np.linalg.norm(np.asarray(slip, float), axis=1) / viscosity
+    f = np.where(re <= 1000.0, 1.0 + 0.15 * re**0.687, 0.44 * re / 24.0)
+    return 3 * np.pi * viscosity * diameter * f * eps ** (1.0 - di_felice_exponent(re))
+
+
 def hindered_drag(slip, fluid_fraction, diameter, viscosity, density) -> np.ndarray:
     """Di Felice drag (N, 3), N, on spheres of ``diameter`` (m) with interstitial slip u - v (N, 3) m/s at
     fluid fraction eps (N,): 3 pi mu d U_s f(Re) eps^-chi, U_s = eps (u - v)."""
-    slip = np.asarray(slip, float)
-    eps = np.asarray(fluid_fraction, float)[:, None]
-    superficial = eps * slip
-    re = density * diameter * np.linalg.norm(superficial, axis=1) / viscosity
-    f = np.where(re <= 1000.0, 1.0 + 0.15 * re**0.687, 0.44 * re / 24.0)
-    factor = 3 * np.pi * viscosity * diameter * f * eps[:, 0] ** (-di_felice_exponent(re))
-    return factor[:, None] * superficial
+    b = drag_coefficient(slip, fluid_fraction, diameter, viscosity, density)
+    return b[:, None] * np.asarray(slip, float)
+
+
+def deposit_drag(grid: CouplingGrid, weights, points, coefficients, velocities) -> tuple[np.ndarray, np.ndarray]:
+    """The drag on the fluid, -sum_p w_pc b_p (u_c - v_p) / V_c, split for the flow solver's implicit
+    treatment: beta_c = sum_p w_pc b_p / V_c (N s/m⁴; the source -beta u) and the explicit part
+    sum_p w_pc b_p v_p / V_c (2, nz, nr) (radial, axial). With u_p gathered by the same weights the fluid
+    then receives exactly -sum_p b_p (u_p - v_p), minus the drag on the spheres."""
+    volume = grid.volume.ravel()
+    b = np.asarray(coefficients, float)
+    beta = (weights.T @ b) / volume
+    axial, radial = axial_radial(points, velocities).T
+    explicit = np.stack([(weights.T @ (b * radial)) / volume, (weights.T @ (b * axial)) / volume])
+    return beta.reshape(grid.shape), explicit.reshape(2, *grid.shape)
+
+
+def fixed_bed(points, diameter: float, sphere_volume: float, radius: float, length: float, viscosity: float,
+              density: float, superficial_velocity: float, *, radial_cells: int = 16, axial_cells: int = 80,
+              kernel_width: float | None = None, tolerance: float = 1e-6, max_exchanges: int = 50) -> dict:
+    """Steady flow through fixed spheres (centres ``points`` (N, 3), axis along x) in a straight pipe of
+    ``radius`` and ``length`` (m) at ``superficial_velocity`` (m/s): the two-way exchange repeated
+    (gather u and eps, Di Felice coefficients, deposit, re-solve warm-started) until the pressure field
+    changes by less than ``tolerance`` (relative). Returns the solution (``flowfield.solver.RawSolution``),
+    the fluid fraction (nz, nr), the force on the spheres (N, 3), the fluid's received force, exchanges."""
+    from flowfield.solver import solve_pipe_flow
+
+    xi_faces = np.linspace(0.0, 1.0, radial_cells + 1)
+    z_faces = np.linspace(0.0, length, axial_cells + 1)
+    grid = CouplingGrid.build(xi_faces, z_faces, lambda z: radius)
+    weights = kernel_weights(grid, points, kernel_width or 2 * diameter, diameter)
+    phi, _ = deposit(grid, weights, points, np.full(len(points), sphere_volume), np.zeros((len(points), 3)))
+    if phi.max() >= 1:
+        raise InputError("fixed_bed.points", "a solid fraction below 1 in every cell", f"max {phi.max():.3g}")
+    eps = 1.0 - phi
+    eps_p = gather(weights, eps)
+    flow_rate = superficial_velocity * np.pi * radius**2
+    solution, still = None, np.zeros((len(points), 3))
+    for exchange in range(1, max_exchanges + 1):
+        if solution is None:
+            slip = np.zeros((len(points), 3))
+            slip[:, 0] = superficial_velocity / eps_p
+        else:
+            ur, uz = gather(weights, np.stack([solution.ur, solution.uz])).T
+            r = np.hypot(points[:, 1], points[:, 2])
+            safe = np.where(r > 0, r, 1.0)
+            slip = np.column_stack([uz, ur * points[:, 1] / safe, ur * points[:, 2] / safe])
+        b = drag_coefficient(slip, eps_p, diameter, viscosity, density)
+        beta, explicit = deposit_drag(grid, weights, points, b, still)
+        previous = solution
+        solution = solve_pipe_flow(xi_faces, z_faces, lambda z: radius, viscosity, density, flow_rate,
+                                   fluid_fraction=eps, drag_coefficient=beta, momentum_source=explicit,
+                                   initial=previous)
+        if previous is not None and np.abs(solution.p - previous.p).max() <= tolerance * np.abs(solution.p).max():
+            break
+    ur, uz = gather(weights, np.stack([solution.ur, solution.uz])).T
+    r = np.hypot(points[:, 1], points[:, 2])
+    safe = np.where(r > 0, r, 1.0)
+    slip = np.column_stack([uz, ur * points[:, 1] / safe, ur * points[:, 2] / safe])
+    force = b[:, None] * slip  # with the last coefficients: the drag the fluid received
+    received = -np.array([(grid.volume * beta * solution.uz).sum(), (grid.volume * beta * solution.ur).sum()])
+    return {"solution": solution, "fluid_fraction": eps, "grid": grid, "force": force,
+            "fluid_force_axial_radial": received, "exchanges": exchange}

@@ -244,7 +244,7 @@ class RawSolution:
 def solve_pipe_flow(xi_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Callable[[float], float],
                     viscosity: float, density: float, flow_rate: float,
                     *, inertia: bool = True, momentum_source=None, fluid_fraction=None,
-                    initial: RawSolution | None = None, tolerance: float = 1e-9,
+                    drag_coefficient=None, initial: RawSolution | None = None, tolerance: float = 1e-9,
                     max_iterations: int = 300, relaxation: float = 0.7,
                     central_weight: float = 1.0, newton_switch: float = 1e-2) -> RawSolution:
     """Solve for the flow; return cell-centred fields.
@@ -273,6 +273,12 @@ def solve_pipe_flow(xi_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Call
         and outflow are superficial (eps = 1 expected at the ends).
     momentum_source : (2, nz, nr) array, optional
         f_r, f_z, N/m³.
+    drag_coefficient : (nz, nr) array, optional
+        beta >= 0, N s/m⁴: adds the implicit momentum source -beta u to both
+        momentum equations (the particles' drag on the fluid; their velocity's
+        share, beta v, goes in ``momentum_source``). Implicit, so a packed bed's
+        resistance, far above the viscous terms, does not make the coupling
+        iterate.
     initial : RawSolution, optional
         Warm start (same grid).
     central_weight : float
@@ -346,6 +352,7 @@ def solve_pipe_flow(xi_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Call
     uz.constrain(U_in, inlet)
 
     eps = np.ones(ncell) if fluid_fraction is None else np.asarray(fluid_fraction, float).ravel()
+    beta = np.zeros(ncell) if drag_coefficient is None else np.asarray(drag_coefficient, float).ravel()
     eps_face = np.asarray(CellVariable(mesh=mesh, value=eps).arithmeticFaceValue)  # exterior faces: the cell's
     e_r = FaceVariable(mesh=mesh, rank=1, value=np.vstack([interior * eps_face, np.zeros_like(areas)]))
     e_z = FaceVariable(mesh=mesh, rank=1, value=np.vstack([np.zeros_like(areas), interior * eps_face]))
@@ -384,8 +391,9 @@ def solve_pipe_flow(xi_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Call
     I_r, I_z, I_p = 0, ncell, 2 * ncell  # unknowns (u_r, u_z, p); equations (r, z, continuity)
     cells = np.arange(ncell)
     static = {
-        # -mu u_r / r² (hoop term of the vector Laplacian)
-        (I_r, I_r): -(eps * mu / rc**2) * volume,
+        # -mu u_r / r² (hoop term of the vector Laplacian), -beta u_r (particle drag)
+        (I_r, I_r): -(eps * mu / rc**2 + beta) * volume,
+        (I_z, I_z): -beta * volume,  # -beta u_z
         # -eps dp/dr: wall faces (p_f = p_P) and the hoop term +p/r
         (I_r, I_p): -eps * (wall_r - 1.0 / rc) * volume,
         # -eps dp/dz: wall faces and inlet (p_f = p_P, n_z = -1)
