@@ -1,4 +1,5 @@
-"""Two-way coupling on fixed particles in a straight pipe: a packed bed of spheres against Ergun.
+"""Two-way coupling on fixed particles in a straight pipe: a packed bed against Ergun, a fiber plug
+against Jackson & James.
 
 The exchange of :func:`fiberdesign.coupling.fixed_bed` (kernel deposition, Di Felice drag, the
 volume-averaged flow with the drag implicit) on 23 000 spheres of 1 mm on a cubic lattice whose
@@ -10,11 +11,21 @@ the bed's mean fluid fraction between the gauges. Tolerance: within 15 % (the is
 three superficial velocities over a decade (particle Re 0.03-0.3). Di Felice's law itself sits 5-7 %
 below Ergun there at eps = 0.4 (18 (1 - eps) eps^(-chi-1) against 150 (1 - eps)² / eps³); the wall's
 looser packing takes a few per cent more.
+
+The fiber plug: the package's fibers (Table 4: 15 mm, 1.6 mm, 10 spheres, each standing for a tenth of
+the fiber's volume) at random positions and isotropic orientations in a 40-mm-radius pipe over 60 mm,
+cut at the plug's faces and the wall so that the plug is uniform up to them. Reference: Jackson & James
+(1986), random 3-D fiber arrays, k / a² = 3 / (20 phi) (-ln phi - 0.931), a the fiber radius, k = mu U /
+(-dp/dz) between gauges 15 mm inside the plug. Tolerance: within 30 % (the issue's bound) at solid
+fractions 0.10, 0.15, 0.20. Measured there (two seeds): 0.84, 0.93-0.95, 1.00-1.01. Outside that range
+(not asserted): 0.69 at 0.05, where the fibers' spacing is a few kernel widths and the deposit is
+patchy; 1.31-1.43 at 0.30, beyond the dilute arrays the correlation was derived for.
 """
 
 import numpy as np
 import pytest
 
+from fiberdesign import Scene
 from fiberdesign.coupling import fixed_bed
 
 D, R, L, MU, RHO = 1e-3, 0.0127, 0.08, 0.06, 1000.0
@@ -45,3 +56,37 @@ def test_packed_bed_pressure_gradient_is_ergun_within_15_percent(bed, velocity):
     # the exchange: the drag on the spheres is what the fluid received, with the sign reversed
     assert out["force"][:, 0].sum() == pytest.approx(-out["fluid_force_axial_radial"][0], rel=1e-10)
     assert out["exchanges"] <= 10
+
+
+def _fiber_plug(fraction, rng, radius, start, end):
+    """Sphere centres of random isotropic fibers filling the pipe between ``start`` and ``end`` at solid
+    fraction ``fraction``: centres drawn over the region grown by half a fiber, spheres outside it dropped."""
+    fiber = Scene().fiber
+    grow = fiber.length / 2
+    count = int(fraction * np.pi * (radius + grow) ** 2 * (end - start + 2 * grow) / fiber.volume)
+    r = (radius + grow) * np.sqrt(rng.uniform(size=count))
+    angle = rng.uniform(0, 2 * np.pi, count)
+    centres = np.column_stack([rng.uniform(start - grow, end + grow, count), r * np.cos(angle), r * np.sin(angle)])
+    axes = rng.normal(size=(count, 3))
+    axes /= np.linalg.norm(axes, axis=1)[:, None]
+    along = np.linspace(-(fiber.length - fiber.diameter) / 2, (fiber.length - fiber.diameter) / 2, fiber.spheres)
+    points = (centres[:, None, :] + along[None, :, None] * axes[:, None, :]).reshape(-1, 3)
+    keep = (np.hypot(points[:, 1], points[:, 2]) < radius) & (points[:, 0] > start) & (points[:, 0] < end)
+    return fiber, points[keep]
+
+
+@pytest.mark.parametrize("fraction", [0.10, 0.15, 0.20])
+def test_fiber_plug_permeability_is_jackson_james_within_30_percent(fraction):
+    radius, length, start, end, velocity = 0.04, 0.14, 0.04, 0.10, 1e-3
+    fiber, points = _fiber_plug(fraction, np.random.default_rng(3), radius, start, end)
+    out = fixed_bed(points, fiber.diameter, fiber.volume / fiber.spheres, radius, length, MU, RHO, velocity,
+                    radial_cells=20, axial_cells=90)
+    sol, grid, eps = out["solution"], out["grid"], out["fluid_fraction"]
+    mean_p = (sol.p * grid.volume[0] / grid.volume[0].sum()).sum(axis=1)
+    i, j = np.searchsorted(sol.z, start + 0.015), np.searchsorted(sol.z, end - 0.015)
+    permeability = MU * velocity * (sol.z[j] - sol.z[i]) / (mean_p[i] - mean_p[j])
+    solid = 1 - (eps[i:j] * grid.volume[i:j]).sum() / grid.volume[i:j].sum()
+    assert solid == pytest.approx(fraction, rel=0.05)
+    a = fiber.diameter / 2
+    jackson_james = a**2 * 3 / (20 * solid) * (-np.log(solid) - 0.931)
+    assert permeability == pytest.approx(jackson_james, rel=0.30), permeability / jackson_james
