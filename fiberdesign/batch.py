@@ -27,7 +27,8 @@ FAILED = "failed.json"
 
 # fields added after the first campaigns: left out of a scene's name while they hold their default,
 # so that the runs of older scenes keep their names
-LATER_FIELDS = (("operation", "flocculation_time"), ("fiber", "stiffness_calibration"))
+LATER_FIELDS = (("operation", "flocculation_time"), ("fiber", "stiffness_calibration"),
+                ("numerics", "coupling_solid_fraction"))
 
 
 def scene_key(scene: "Scene") -> str:

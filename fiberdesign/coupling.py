@@ -157,6 +157,14 @@ def gather(weights, values: np.ndarray) -> np.ndarray:
     return np.column_stack([weights @ v.ravel() for v in values])
 
 
+def gather_velocity(weights, points, ur, uz) -> np.ndarray:
+    """Cartesian fluid velocity (N, 3) at the spheres from the grid's (u_r, u_z) (nz, nr), kernel-averaged."""
+    radial, axial = gather(weights, np.stack([ur, uz])).T
+    r = np.hypot(points[:, 1], points[:, 2])
+    safe = np.where(r > 0, r, 1.0)
+    return np.column_stack([axial, radial * points[:, 1] / safe, radial * points[:, 2] / safe])
+
+
 def di_felice_exponent(reynolds) -> np.ndarray:
     """chi(Re) = 3.7 - 0.65 exp(-(1.5 - log10 Re)² / 2) (Di Felice 1994), Re of the superficial slip."""
     re = np.maximum(np.asarray(reynolds, float), 1e-12)
@@ -218,10 +226,7 @@ def fixed_bed(points, diameter: float, sphere_volume: float, radius: float, leng
             slip = np.zeros((len(points), 3))
             slip[:, 0] = superficial_velocity / eps_p
         else:
-            ur, uz = gather(weights, np.stack([solution.ur, solution.uz])).T
-            r = np.hypot(points[:, 1], points[:, 2])
-            safe = np.where(r > 0, r, 1.0)
-            slip = np.column_stack([uz, ur * points[:, 1] / safe, ur * points[:, 2] / safe])
+            slip = gather_velocity(weights, points, solution.ur, solution.uz)
         b = drag_coefficient(slip, eps_p, diameter, viscosity, density)
         beta, explicit = deposit_drag(grid, weights, points, b, still)
         previous = solution
@@ -230,11 +235,7 @@ def fixed_bed(points, diameter: float, sphere_volume: float, radius: float, leng
                                    initial=previous)
         if previous is not None and np.abs(solution.p - previous.p).max() <= tolerance * np.abs(solution.p).max():
             break
-    ur, uz = gather(weights, np.stack([solution.ur, solution.uz])).T
-    r = np.hypot(points[:, 1], points[:, 2])
-    safe = np.where(r > 0, r, 1.0)
-    slip = np.column_stack([uz, ur * points[:, 1] / safe, ur * points[:, 2] / safe])
-    force = b[:, None] * slip  # with the last coefficients: the drag the fluid received
+    force = b[:, None] * gather_velocity(weights, points, solution.ur, solution.uz)  # with the last coefficients: the drag the fluid received
     received = -np.array([(grid.volume * beta * solution.uz).sum(), (grid.volume * beta * solution.ur).sum()])
     return {"solution": solution, "fluid_fraction": eps, "grid": grid, "force": force,
             "fluid_force_axial_radial": received, "exchanges": exchange}

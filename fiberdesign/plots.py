@@ -35,6 +35,11 @@ def plot_run(result, path: str | Path, positions: np.ndarray | None = None,
                   + (f" x {scene.fiber.stiffness_calibration:g}" if scene.fiber.stiffness_calibration != 1 else "")
                   + ")")
     top.legend(loc="upper left", fontsize=8)
+    if len(s) and "pressure_drop_Pa" in s and scene.numerics.coupling != "one-way":
+        right = top.twinx()  # two-way: the inlet-outlet pressure drop, how a plug shows in the experiments
+        right.plot(s["time"], s["pressure_drop_Pa"] / 1e3, color="k", lw=1.5, label="pressure drop")
+        right.set_ylabel("inlet-outlet pressure drop (kPa)")
+        right.legend(loc="upper right", fontsize=8)
     x = np.linspace(scene.domain_start, g.length, 200)
     wall = np.array([g.radius_at(v) for v in x]) * 1e3
     bottom.fill_between(x * 1e3, wall, wall.max() * 1.15, color="0.8")

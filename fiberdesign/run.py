@@ -177,6 +177,16 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
     atom_steps = 0
     provider = HydrodynamicForces.for_scene(scene, OutletJet(flow, g.length, g.restriction_diameter / 2),
                                             gravity=op.gravity_vector)
+    coupled = None
+    if numerics.coupling != "one-way":
+        from .two_way import TwoWayForces
+
+        if not hasattr(flow, "ur"):
+            raise InputError("flow", "a flowfield.FlowField for a two-way or auto run (the coupling re-solves it)",
+                             type(flow).__name__)
+        coupled = provider = TwoWayForces(scene, flow, provider, gravity=op.gravity_vector, mode=numerics.coupling,
+                                          exchange_every=max(1, numerics.coupling_interval // numerics.drag_interval),
+                                          solid_threshold=numerics.coupling_solid_fraction)
     if zone:
         from .flocculation import FlocculationZone
 
@@ -209,6 +219,8 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
                 if len(centres):
                     engine.add_fibers(centres, directions, velocities)
             atom_steps += engine.natoms * steps
+            if coupled is not None:
+                coupled.time = t
             engine.run(steps, chunk=steps, check=guard)
             t += interval
             passed, lost = engine.removed_fibers("passed"), engine.removed_fibers("backflow")
@@ -219,6 +231,7 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
                    **observe(scene, x, v, mol, criteria.hold_speed_fraction * pipe_speed)}
             diag = engine.diagnostics()
             row["kinetic_energy"] = diag["kinetic_energy"] + diag["rotational_energy"]
+            row["pressure_drop_Pa"] = (coupled.field if coupled is not None else flow).pressure_drop
             rows.append(row)
             tracker.update(t, row["fibers_held"], injecting=t < op.injection_time, present=row["fibers_present"])
             row["plug"] = bool(tracker.bridged)
@@ -236,11 +249,13 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
             "atom_steps_per_s": atom_steps / wall if wall > 0 else None, "steps_per_observation": steps,
             "fibers_injected": injector.injected, "fibers_passed": passed, "fibers_lost_upstream": lost,
             "fiber_injection_rate_per_s": scene.fiber_injection_rate, "events": tracker.events,
-            "cleared_at_s": tracker.cleared_at, "criteria": criteria.as_dict(), "coupling": "one-way",
+            "cleared_at_s": tracker.cleared_at, "criteria": criteria.as_dict(), "coupling": numerics.coupling,
             "domain_start_m": scene.domain_start, "flow": _flow_summary(flow), **system_meta,
             "injection_mode": op.injection_mode, "floc_size": injector.floc_size,
             "floc_diameter_m": scene.floc_diameter, "crowding_number": scene.crowding_number,
         }
+        if coupled is not None:
+            meta["two_way"] = _exchange_summary(coupled)
         if zone:
             meta["flocculation_zone"] = {"centre_x_m": float(provider.centre[0]), "radius_m": provider.zone_radius,
                                          "time_s": provider.time}
@@ -262,6 +277,24 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
     if final is None and rank == 0:
         shutil.rmtree(workdir, ignore_errors=True)
     return result
+
+
+def _exchange_summary(coupled) -> dict:
+    """What a two-way or auto run's exchanges did: how many, when coupling switched on, pressure drop and
+    the momentum balance (drag on the spheres + what the fluid received, relative to the drag)."""
+    ex = coupled.exchanges
+    drag = np.array([[e["drag_axial_N"], e["drag_radial_N"]] for e in ex]).reshape(-1, 2)
+    received = np.array([[e["fluid_received_axial_N"], e["fluid_received_radial_N"]] for e in ex]).reshape(-1, 2)
+    scale = float(np.abs(drag).max(initial=0.0)) or 1.0
+    return {"mode": coupled.mode, "exchanges": len(ex), "exchange_every_hook_calls": coupled.exchange_every,
+            "switched_on_at_s": coupled.switched_on_at if coupled.mode == "auto" else 0.0,
+            "solid_threshold": coupled.solid_threshold if coupled.mode == "auto" else None,
+            "kernel_width_m": coupled.kernel_width,
+            "pressure_drop_first_Pa": ex[0]["pressure_drop_Pa"] if ex else None,
+            "pressure_drop_max_Pa": max((e["pressure_drop_Pa"] for e in ex), default=None),
+            "pressure_drop_last_Pa": ex[-1]["pressure_drop_Pa"] if ex else None,
+            "max_solid_fraction": max((e["max_solid_fraction"] for e in ex), default=0.0),
+            "momentum_residual_relative": float(np.abs(drag + received).max(initial=0.0) / scale)}
 
 
 def _versions() -> dict[str, str]:

@@ -273,8 +273,10 @@ class Numerics:
                                       doc="dt = safety * smallest critical step")
     contact_softening: float = quantity(1.0, "dimensionless", "fraction",
                                         doc="multiplies Fiber.contact_modulus")
-    coupling: str = "one-way"
-    coupling_interval: int = 100
+    coupling: str = "one-way"  # "two-way": drag exchanged with the flow; "auto": two-way once a cell is this full
+    coupling_interval: int = 100  # steps between exchanges (two-way, auto)
+    coupling_solid_fraction: float = quantity(0.3, "dimensionless", "fraction",
+                                              doc="auto: couple once the solid fraction of a flow cell passes it")
     preset: str = "custom"
     bond_strain_limit: float = quantity(0.5, "dimensionless", "fraction",
                                         doc="stability guard: largest bond stretch (r - r0)/r0")

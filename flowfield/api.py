@@ -120,7 +120,7 @@ def _field(raw, xi_faces, z_faces, meta) -> FlowField:
 
 
 def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float | None = None, *,
-          solid_fraction=None, momentum_source=None, initial: FlowField | None = None,
+          solid_fraction=None, momentum_source=None, drag_coefficient=None, initial: FlowField | None = None,
           cache: bool = True, tolerance: float = 1e-5) -> FlowField:
     """The steady flow in ``geometry`` for ``fluid`` at ``mass_flow_rate`` (kg/s).
 
@@ -137,6 +137,9 @@ def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float |
         [0, 1), which switches to the volume-averaged equations (paper eqs.
         5-6, see ``solver.solve_pipe_flow``), and momentum source (2, nz, nr),
         N/m³ (f_r, f_z), on this grid.
+    drag_coefficient : array, optional
+        Two-way coupling: beta (nz, nr), N s/m⁴, the particles' drag on the
+        fluid as the implicit source -beta u (``solver.solve_pipe_flow``).
     initial : FlowField, optional
         Warm start from a field on the same grid. The returned field keeps
         the solve's LU factorisation in memory (``field.factorization``, never
@@ -177,10 +180,19 @@ def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float |
             raise InputError("solid_fraction", "finite values in [0, 1)",
                              f"range [{np.nanmin(solid):.3g}, {np.nanmax(solid):.3g}]")
         fluid_fraction = 1.0 - solid
+    if drag_coefficient is not None:
+        import numpy as np
+
+        beta = np.asarray(drag_coefficient, dtype=float)
+        xi_faces, z_faces = grid_faces(geometry, spec)
+        shape = (z_faces.size - 1, xi_faces.size - 1)
+        if beta.shape != shape or not np.all(np.isfinite(beta)) or beta.min() < 0:
+            raise InputError("drag_coefficient", f"finite values >= 0 in an array of shape {shape} on this grid",
+                             f"shape {beta.shape}, range [{np.nanmin(beta):.3g}, {np.nanmax(beta):.3g}]")
     re = check_regime(geometry, fluid, mass_flow_rate, stacklevel=3)
     xi_faces, z_faces = grid_faces(geometry, spec)
     Q = mass_flow_rate / fluid.density
-    coupled = momentum_source is not None or fluid_fraction is not None
+    coupled = momentum_source is not None or fluid_fraction is not None or drag_coefficient is not None
     stokes = re["reynolds_throat"] < STOKES_REYNOLDS and not coupled
     use_cache = cache and not coupled and initial is None
     if stokes:
@@ -216,13 +228,15 @@ def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float |
             args = (xi_faces, z_faces, geometry.radius_at, fluid.viscosity, fluid.density, Q)
             try:  # central convection with Newton steps: fast and second order
                 raw = solve_pipe_flow(*args, inertia=True, initial=warm, momentum_source=momentum_source,
-                                      fluid_fraction=fluid_fraction, tolerance=tolerance)
+                                      fluid_fraction=fluid_fraction, drag_coefficient=drag_coefficient,
+                                      tolerance=tolerance)
             except FlowSolveError as err:
                 # on a grid too coarse for central differences at this Reynolds number the Newton
                 # iterations wander; deferred correction (upwind + 0.9 central) is slower but robust
                 try:
                     raw = solve_pipe_flow(*args, inertia=True, initial=warm, momentum_source=momentum_source,
-                                          fluid_fraction=fluid_fraction, tolerance=tolerance,
+                                          fluid_fraction=fluid_fraction, drag_coefficient=drag_coefficient,
+                                          tolerance=tolerance,
                                           central_weight=0.9, max_iterations=800)
                 except FlowSolveError as second:
                     raise FlowSolveError("no convergence with central differences nor with deferred "

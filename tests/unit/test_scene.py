@@ -189,6 +189,7 @@ def test_fields_added_later_keep_older_scene_names_at_their_default():
     data = Scene().to_dict()
     del data["operation"]["flocculation_time"]  # a scene written before the fields existed
     del data["fiber"]["stiffness_calibration"]
+    del data["numerics"]["coupling_solid_fraction"]
     text = json.dumps({k: v for k, v in sorted(data.items())}, sort_keys=True)
     assert scene_key(Scene()) == hashlib.sha1(text.encode()).hexdigest()[:12]
     assert scene_key(Scene().replace(operation__flocculation_time="3 ms")) != scene_key(Scene())

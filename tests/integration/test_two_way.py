@@ -1,0 +1,51 @@
+"""Two-way coupled runs end to end: exchanges, momentum balance, pressure signal, auto mode."""
+
+import numpy as np
+import pytest
+
+import flowfield
+from fiberdesign import InputError, Scene
+from fiberdesign.hydrodynamics import Poiseuille
+from fiberdesign.run import simulate
+
+pytestmark = pytest.mark.engine
+
+SHORT = Scene().replace(operation__injection_time=0.02, numerics__coupling_interval=1000)  # Table 4, 9 fibers
+
+
+@pytest.fixture(scope="module")
+def coarse_flow():
+    """The Table 4 flow on half the default grid: each re-solve costs a quarter."""
+    return flowfield.solve(SHORT.geometry, SHORT.fluid, SHORT.operation.mass_flow_rate, resolution=0.5)
+
+
+def test_two_way_run_conserves_momentum_at_every_exchange_and_records_the_pressure_drop(tmp_path, coarse_flow):
+    """Reference: the drag on the spheres equals minus what the fluid received, to round-off (1e-12 of
+    the largest drag), at every exchange; a fiber in the throat raises the inlet-outlet pressure drop."""
+    result = simulate(SHORT.replace(numerics__coupling="two-way"), tmp_path / "run", flow=coarse_flow, plot=False)
+    m = result.metadata
+    assert m["coupling"] == "two-way"
+    summary = m["two_way"]
+    assert summary["exchanges"] >= 5 and summary["switched_on_at_s"] == 0.0
+    assert summary["momentum_residual_relative"] <= 1e-12
+    assert summary["max_solid_fraction"] > 0.05
+    series = result.series
+    assert "pressure_drop_Pa" in series and np.isfinite(series.pressure_drop_Pa).all()
+    assert series.pressure_drop_Pa.max() > 1.02 * coarse_flow.pressure_drop  # the fibers add resistance
+    assert summary["pressure_drop_first_Pa"] == pytest.approx(coarse_flow.pressure_drop, rel=0.02)
+
+
+def test_auto_mode_stays_one_way_below_its_solid_fraction(tmp_path, coarse_flow):
+    """coupling_solid_fraction = 1 is never reached: no exchange, the one-way field's pressure drop."""
+    scene = SHORT.replace(numerics__coupling="auto", numerics__coupling_solid_fraction=1.0)
+    result = simulate(scene, tmp_path / "auto", flow=coarse_flow, plot=False)
+    summary = result.metadata["two_way"]
+    assert summary["exchanges"] == 0 and summary["switched_on_at_s"] is None
+    assert np.allclose(result.series.pressure_drop_Pa, coarse_flow.pressure_drop)
+    assert result.outcome == simulate(SHORT, tmp_path / "one", flow=coarse_flow, plot=False).outcome
+
+
+def test_two_way_needs_a_solved_flow_field(tmp_path):
+    scene = SHORT.replace(numerics__coupling="two-way")
+    with pytest.raises(InputError, match="flow"):
+        simulate(scene, tmp_path / "x", flow=Poiseuille(0.0127, 1.0, 0.06), plot=False)
