@@ -234,7 +234,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_flow)
 
-    p = sub.add_parser("run", help="simulate a scene (one-way coupling): bridging outcome, time series, PNG")
+    p = sub.add_parser("run", help="simulate a scene (coupling as its numerics say: one-way, two-way, auto): "
+                                   "bridging outcome, time series, PNG")
     p.add_argument("scene", help="scene TOML")
     p.add_argument("--out", default="out/run", help="run folder (default: out/run)")
     p.add_argument("--dump", action="store_true", help="also write fibers.dump (LAMMPS dump; OVITO reads it)")

@@ -1,9 +1,11 @@
-"""A bridging run: fibers carried by a precomputed flow through the restriction (one-way coupling).
+"""A bridging run: fibers carried by the flow through the restriction.
 
 :func:`simulate` builds the fiber system in the simulated part of the pipe
 (``Numerics.upstream_length`` before the taper to the outlet), injects fibers
 (:mod:`fiberdesign.injection`), moves them with the hydrodynamic forces of the
-flow field (:mod:`fiberdesign.hydrodynamics`), removes whole fibers once they
+flow field (:mod:`fiberdesign.hydrodynamics`; with ``Numerics.coupling``
+"two-way" or "auto", :mod:`fiberdesign.two_way` also feeds their drag back
+into the flow and re-solves it), removes whole fibers once they
 have left through the outlet (counted as passed), observes the run every
 ``Numerics.observe_interval`` (:mod:`fiberdesign.observers`) and decides its
 outcome (:mod:`fiberdesign.outcome`), stopping early once it is decided.
@@ -116,7 +118,7 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
              criteria: OutcomeCriteria = OutcomeCriteria(), early_stop: bool = True, dump: bool = False,
              max_time: float | None = None, progress: Callable[[dict], None] | None = None,
              plot: bool = True) -> RunResult:
-    """Run ``scene`` (one-way coupling) and return its :class:`RunResult`.
+    """Run ``scene`` (coupled as ``scene.numerics.coupling`` says) and return its :class:`RunResult`.
 
     Parameters
     ----------
