@@ -23,6 +23,8 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+from .errors import InputError
+
 
 BRIDGED = ("temporary", "permanent")  # outcomes in which the run bridged
 
@@ -88,3 +90,31 @@ class OutcomeTracker:
         if self.bridged_at is not None:
             return "temporary"
         return "none"
+
+
+def pressure_outcome(time, pressure_drop, baseline: float, rise: float = 0.25, keep: float = 0.5) -> dict:
+    """The outcome read from the inlet-outlet pressure drop, as in the experiments (paper Figs. 15-16):
+
+    * **none**: it never rose above (1 + ``rise``) x ``baseline`` (the clean flow's drop);
+    * **permanent**: it rose, and at the end still holds at least ``keep`` of its peak excess over the
+      baseline (rise, then plateau);
+    * **temporary**: it rose, peaked and fell back below that (rise, peak, fall).
+
+    Returns the outcome, the time it first rose (s, None if never), the peak drop and its time.
+    """
+    import numpy as np
+
+    t, dp = np.asarray(time, float), np.asarray(pressure_drop, float)
+    if t.shape != dp.shape or t.ndim != 1 or len(t) == 0:
+        raise InputError("pressure_drop", "a series as long as time (one value per observation)",
+                         f"{dp.shape} against {t.shape}")
+    if not (np.isfinite(baseline) and baseline > 0):
+        raise InputError("baseline", "the clean flow's pressure drop, a finite number > 0 (Pa)", baseline)
+    above = dp > (1 + rise) * baseline
+    peak = int(np.argmax(dp))
+    result = {"rose_at_s": None, "peak_Pa": float(dp[peak]), "peak_at_s": float(t[peak])}
+    if not above.any():
+        return {"outcome": "none", **result}
+    result["rose_at_s"] = float(t[np.argmax(above)])
+    held = dp[-1] - baseline >= keep * (dp[peak] - baseline)
+    return {"outcome": "permanent" if held else "temporary", **result}

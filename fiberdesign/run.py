@@ -258,6 +258,11 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
         }
         if coupled is not None:
             meta["two_way"] = _exchange_summary(coupled)
+            if rows:  # the outcome as the experiments read it, from the pressure drop (against the clean flow's)
+                from .outcome import pressure_outcome
+
+                meta["two_way"]["pressure_signal"] = pressure_outcome(
+                    [r["time"] for r in rows], [r["pressure_drop_Pa"] for r in rows], flow.pressure_drop)
         if zone:
             meta["flocculation_zone"] = {"centre_x_m": float(provider.centre[0]), "radius_m": provider.zone_radius,
                                          "time_s": provider.time}

@@ -33,6 +33,8 @@ def test_two_way_run_conserves_momentum_at_every_exchange_and_records_the_pressu
     assert "pressure_drop_Pa" in series and np.isfinite(series.pressure_drop_Pa).all()
     assert series.pressure_drop_Pa.max() > 1.02 * coarse_flow.pressure_drop  # the fibers add resistance
     assert summary["pressure_drop_first_Pa"] == pytest.approx(coarse_flow.pressure_drop, rel=0.02)
+    # 9 fibers pass one by one (no plug): the pressure signal reads no bridging either
+    assert result.outcome == "none" and summary["pressure_signal"]["outcome"] == "none"
 
 
 def test_auto_mode_stays_one_way_below_its_solid_fraction(tmp_path, coarse_flow):

@@ -131,3 +131,29 @@ def test_flocs_pack_fibers_in_the_paper_floc_diameter_without_overlap():
     gaps = np.linalg.norm(spheres[:, None] - spheres[None], axis=-1)
     assert gaps[owner[:, None] != owner[None]].min() >= CLEARANCE * scene.fiber.diameter
     assert not injector.flocs_due(0.0) and injector.flocs_due(injector.floc_size / injector.rate + len(centres) / injector.rate)
+
+
+def test_pressure_signal_reads_plateau_as_permanent_and_peak_then_fall_as_temporary():
+    """The experiments' reading (paper Figs. 15-16) on synthetic curves over a 100 kPa baseline: a rise to
+    300 kPa that stays (permanent, rose when it first passed 125 kPa); a rise to 300 kPa that falls back to
+    110 kPa (temporary); spikes of 10 % as single fibers pass (none); bad input named."""
+    import numpy as np
+
+    from fiberdesign import InputError
+    from fiberdesign.outcome import pressure_outcome
+
+    t = np.linspace(0, 1, 101)
+    plateau = 100e3 + 200e3 / (1 + np.exp(-(t - 0.4) / 0.03))
+    read = pressure_outcome(t, plateau, 100e3)
+    assert read["outcome"] == "permanent"
+    assert read["rose_at_s"] == pytest.approx(t[np.argmax(plateau > 125e3)])
+    assert 0.3 < read["rose_at_s"] < 0.4
+    peak = 100e3 + 200e3 * np.exp(-(((t - 0.4) / 0.1) ** 2)) + 10e3 * (t > 0.4)
+    read = pressure_outcome(t, peak, 100e3)
+    assert read["outcome"] == "temporary" and read["peak_at_s"] == pytest.approx(0.4, abs=0.011)
+    spikes = 100e3 + 10e3 * (np.arange(101) % 10 == 0)
+    assert pressure_outcome(t, spikes, 100e3)["outcome"] == "none"
+    with pytest.raises(InputError, match="baseline"):
+        pressure_outcome(t, plateau, 0.0)
+    with pytest.raises(InputError, match="pressure_drop"):
+        pressure_outcome(t, plateau[:-1], 100e3)
