@@ -208,6 +208,8 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
         engine.add_sink("passed", g.length + fiber.length / 2, math.inf, sink_every)
         engine.add_sink("backflow", -math.inf, scene.domain_start - fiber.length / 2, sink_every)
         engine.set_force_provider(provider)
+        if coupled is not None:
+            coupled.step_time = system.timestep * every
         guard = StabilityGuard(max_speed=3 * peak_flow_speed(scene) + 10.0)
         steps = max(every, int(round(numerics.observe_interval / system.timestep / every)) * every)
         interval = steps * system.timestep
@@ -222,8 +224,10 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
                     engine.add_fibers(centres, directions, velocities)
             atom_steps += engine.natoms * steps
             if coupled is not None:
-                coupled.time = t
+                coupled.time, coupled.step = t, engine.step
             engine.run(steps, chunk=steps, check=guard)
+            if coupled is not None and coupled.unstable is not None:
+                raise coupled.unstable
             t += interval
             passed, lost = engine.removed_fibers("passed"), engine.removed_fibers("backflow")
             x, v = engine.gather("x"), engine.gather("v")

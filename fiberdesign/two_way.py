@@ -30,6 +30,10 @@ from .coupling import (CouplingGrid, axial_radial, deposit, deposit_drag, drag_c
 from .errors import InputError
 
 
+MAX_SOLID_FRACTION = 0.6  # a cell holds no more (dense random packing of spheres 0.64; fiber plugs pack looser)
+MAX_PRESSURE_RISE = 1e4  # a re-solved pressure drop beyond this many times the clean flow's is a diverged solve
+
+
 class TwoWayForces:
     def __init__(self, scene, field, outside, *, gravity=(0.0, 0.0, 0.0), exchange_every: int = 100,
                  mode: str = "two-way", solid_threshold: float = 0.3, kernel_width: float | None = None):
@@ -52,9 +56,14 @@ class TwoWayForces:
         self.grid = CouplingGrid.build(field.xi_faces, field.z_faces, g.radius_at)
         self.eps = np.ones(self.grid.shape)
         self.calls, self.active, self.switched_on_at = 0, mode == "two-way", None
+        self.baseline = field.pressure_drop  # the clean flow's, Pa
         self.time = 0.0  # s, set by the run before each chunk (for the record)
         self.exchanges: list[dict] = []
         self.largest_reynolds = 0.0
+        self.sphere_mass = fiber.mass / fiber.spheres
+        self.step_time = None  # s the held force acts (time step x drag interval), set by the run
+        self.step = 0  # the engine's step counter, set by the run (for the report)
+        self.unstable = None  # a SimulationUnstable seen in a call, for the run to raise
 
     def _inside(self, x):
         return (x[:, 0] >= self.grid.z_faces[0]) & (x[:, 0] <= self.grid.z_faces[-1])
@@ -76,15 +85,33 @@ class TwoWayForces:
                 self.active, self.switched_on_at = True, self.time
             if self.active:
                 drag = self._exchange(weights, xi, vi, phi)
+                if self.unstable is not None:
+                    return force, torque  # the run raises it after this chunk
         if not self.active:
             return force, torque
         if drag is None:
             b, slip = self._coefficients(weights, xi, vi)
             drag = b[:, None] * slip
+        else:
+            b = self._deposited
+        self._check_drag_step(b)
         _, grad_p, _ = self.field.evaluate(xi)
         buoyant = (self.rho_p - self.rho) * self.volume * self.gravity
         force[inside] = drag - self.volume * grad_p + buoyant
         return force, torque
+
+    def _check_drag_step(self, b):
+        """An explicit drag b (u - v) held for dt is stable only while b dt / m < 1: the hindered drag in a
+        dense plug (b ~ eps^(1 - chi), 500 x at eps = 0.1) can pass it at a step set for the dilute flow."""
+        if self.step_time is None or len(b) == 0 or self.unstable is not None:
+            return
+        ratio = float(b.max()) * self.step_time / self.sphere_mass
+        if ratio > 1.0:  # kept, and raised by the run after the chunk (not through LAMMPS's callback)
+            from .errors import SimulationUnstable
+
+            self.unstable = SimulationUnstable(self.step, f"the hindered drag at the plug's fluid fraction {float(self.eps.min()):.2g} "
+                                     f"makes b dt / m = {ratio:.3g} > 1 (explicit drag unstable)",
+                                     "reduce Numerics.timestep_safety or Numerics.drag_interval by that factor")
 
     def _coefficients(self, weights, x, v):
         """Di Felice coefficients b (N,) and the slip u - v (N, 3), u and eps gathered from the grid."""
@@ -98,15 +125,25 @@ class TwoWayForces:
     def _exchange(self, weights, x, v, phi):
         import flowfield
 
-        phi = np.minimum(phi, 0.9)  # a cell can hold no more; the guard reports a pile-up long before
+        phi = np.minimum(phi, MAX_SOLID_FRACTION)
         self.eps = 1.0 - phi
         b, _ = self._coefficients(weights, x, v)
         beta, explicit = deposit_drag(self.grid, weights, x, b, v)
+        self._deposited = b
         op = self.scene.operation
-        self.field = flowfield.solve(self.scene.geometry, self.scene.fluid, op.mass_flow_rate, self.spec,
-                                     solid_fraction=phi,
-                                     drag_coefficient=beta, momentum_source=explicit, initial=self.field,
-                                     cache=False)
+        field = flowfield.solve(self.scene.geometry, self.scene.fluid, op.mass_flow_rate, self.spec,
+                                solid_fraction=phi, drag_coefficient=beta, momentum_source=explicit,
+                                initial=self.field, cache=False)
+        dp = field.pressure_drop
+        if not (np.isfinite(dp) and np.all(np.isfinite(field.uz)) and dp < MAX_PRESSURE_RISE * self.baseline):
+            from .errors import SimulationUnstable
+
+            self.unstable = SimulationUnstable(
+                self.step, f"the flow re-solve diverged (pressure drop {dp:.3g} Pa, {dp / self.baseline:.3g} x the "
+                f"clean flow's) at a largest solid fraction {float(phi.max()):.2g}",
+                "exchange more often (Numerics.coupling_interval), so that the plug's drag grows in smaller steps")
+            return None
+        self.field = field
         # the exchange's drag on the spheres: the deposited coefficients on the new field's velocity, which
         # is what the fluid received (implicit -beta u); later calls use each step's own coefficients
         drag = b[:, None] * (gather_velocity(weights, x, self.field.ur, self.field.uz) - v)
