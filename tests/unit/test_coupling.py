@@ -92,3 +92,46 @@ def test_di_felice_drag_is_the_single_sphere_drag_at_eps_1_and_hinders_below():
     expected = 3 * np.pi * mu * d * (1 + 0.15 * re_s**0.687)[:, None] * eps * slip * eps ** (
         -di_felice_exponent(re_s))[:, None]
     assert np.allclose(hindered, expected, rtol=1e-12)
+
+
+def _provider(**changes):
+    """A TwoWayForces on the shipped Table 4 field, one-way forces outside the grid from the same field."""
+    import flowfield
+    from fiberdesign.hydrodynamics import HydrodynamicForces
+    from fiberdesign.two_way import TwoWayForces
+
+    scene = Scene()
+    field = flowfield.default_field()
+    return scene, field, TwoWayForces(scene, field, HydrodynamicForces.for_scene(scene, field), **changes)
+
+
+def _fiber_in_throat(scene):
+    g = scene.geometry
+    x = np.linspace(g.throat_start + 1e-3, g.throat_start + 1e-3 + 0.012, scene.fiber.spheres)
+    return np.column_stack([x, np.zeros_like(x), np.zeros_like(x)])
+
+
+def test_a_diverged_re_solve_stops_the_run_with_its_cause(monkeypatch):
+    """A re-solve whose pressure drop is 1e5 x the clean flow's is not taken: the provider keeps the old
+    field and holds a SimulationUnstable naming the diverged solve, for the run to raise."""
+    import flowfield
+
+    scene, field, provider = _provider()
+    monkeypatch.setattr(flowfield, "solve", lambda *a, **k: field.scaled(1.0, 1e5, dict(field.metadata)))
+    x = _fiber_in_throat(scene)
+    provider(x, np.zeros_like(x), np.zeros_like(x), np.full(len(x), scene.fiber.diameter / 2))
+    assert provider.unstable is not None and "re-solve diverged" in provider.unstable.cause
+    assert provider.field is field and provider.exchanges == []
+
+
+def test_a_drag_too_stiff_for_the_step_is_named():
+    """b dt / m > 1 (here a step of 1 s against a sphere's 4 mg): the explicit drag would blow up."""
+    scene, field, provider = _provider()
+    provider.step_time = 1.0
+    x = _fiber_in_throat(scene)
+    provider(x, np.zeros_like(x), np.zeros_like(x), np.full(len(x), scene.fiber.diameter / 2))
+    assert provider.unstable is not None and "b dt / m" in provider.unstable.cause
+    assert "timestep_safety" in provider.unstable.remedy
+    assert len(provider.exchanges) == 1  # the exchange itself went through, balanced
+    e = provider.exchanges[0]
+    assert e["drag_axial_N"] == pytest.approx(-e["fluid_received_axial_N"], rel=1e-12)
