@@ -3,7 +3,7 @@
 #   make test       the test suite (unit + tiny engine runs, < 10 min)
 #   make validate   long physics checks (pytest -m validation)
 #   make bench      benchmarks: engine throughput (hook overhead), flow solve and evaluation costs,
-#                   the paper's scene size (one bridging run), check/envelope against one run
+#                   the paper's scene size (one bridging run), check/envelope against one run, two-way against one-way
 #   make fig14      the paper's Fig. 14 study (least bridging loading against rate; about 50 min on 2 cores)
 #   make table3     the paper's Table 3 sweep (about 1 h on 2 cores; fig14 then reuses its shared runs)
 #   make settings   cheapest numerical setting agreeing with the default on >= 90 % of 20 scenes
@@ -45,6 +45,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/bridging.py
 	$(PY) benchmarks/bridging.py --scene studies/fig14_base.toml --no-early-stop
 	$(PY) benchmarks/answer_speed.py
+	$(PY) benchmarks/coupling_cost.py
 
 fig14: $(STAMP)
 	$(PY) studies/fig14.py --base studies/zone_e220_base.toml --out out/fig14 --runs out/runs --rates 1 2 \

@@ -80,17 +80,24 @@ def _i0e(q):
 
 
 @njit(cache=True)
-def _weights(x, r, z_faces, xi_faces, wall, rc, zc, volume, sigma, reach_z, reach_r, rows, cols, vals):
-    """Fill (rows, cols, vals) with each point's normalised kernel weights; return how many were written."""
+def _weights(x, r, z_faces, xi_faces, wall, rc, zc, volume, sigma, rows, cols, vals):
+    """Fill (rows, cols, vals) with each point's normalised kernel weights over the cells within 3 sigma
+    (at least its own cell and their neighbours); return how many were written."""
     nz, nr = volume.shape
     k = 0
+    reach = 3.0 * sigma
     for p in range(x.shape[0]):
         i = min(max(np.searchsorted(z_faces, x[p]) - 1, 0), nz - 1)
         xi = r[p] / wall[i]
         j = min(max(np.searchsorted(xi_faces, xi) - 1, 0), nr - 1)
+        a0 = min(max(np.searchsorted(z_faces, x[p] - reach) - 1, 0), max(i - 1, 0))
+        a1 = max(min(np.searchsorted(z_faces, x[p] + reach), nz), min(i + 2, nz))
+        narrow = wall[a0:a1].min()
+        b0 = min(max(np.searchsorted(xi_faces, (r[p] - reach) / wall[a0:a1].max()) - 1, 0), max(j - 1, 0))
+        b1 = max(min(np.searchsorted(xi_faces, (r[p] + reach) / narrow), nr), min(j + 2, nr))
         start, total = k, 0.0
-        for a in range(max(0, i - reach_z), min(nz, i + reach_z + 1)):
-            for b in range(max(0, j - reach_r), min(nr, j + reach_r + 1)):
+        for a in range(a0, a1):
+            for b in range(b0, b1):
                 dz, dr = zc[a, b] - x[p], rc[a, b] - r[p]
                 w = volume[a, b] * np.exp(-(dz * dz + dr * dr) / (2.0 * sigma * sigma)) * _i0e(
                     rc[a, b] * r[p] / (sigma * sigma))
@@ -120,13 +127,14 @@ def kernel_weights(grid: CouplingGrid, points: np.ndarray, width: float, diamete
     points = np.ascontiguousarray(points, dtype=float)
     x, r = points[:, 0].copy(), np.hypot(points[:, 1], points[:, 2])
     sigma = 0.5 * width
-    dz = np.min(np.diff(grid.z_faces))
-    dr = np.min(np.diff(grid.xi_faces)) * np.min(grid.wall)
-    reach_z, reach_r = max(1, int(np.ceil(3 * sigma / dz))), max(1, int(np.ceil(3 * sigma / dr)))
-    size = len(x) * (2 * reach_z + 1) * (2 * reach_r + 1)
+    # room for every point's window: the most rows and radial cells that 6 sigma (or 3 cells) can span
+    dz, dxi = np.diff(grid.z_faces), np.diff(grid.xi_faces)
+    span_z = 3 + int(np.ceil(6 * sigma / dz.min()))
+    span_r = min(len(dxi), 3 + int(np.ceil(6 * sigma / (dxi.min() * grid.wall.min()))))
+    size = len(x) * min(span_z, len(dz)) * span_r
     rows, cols, vals = np.empty(size, np.int64), np.empty(size, np.int64), np.empty(size)
     k = _weights(x, r, grid.z_faces, grid.xi_faces, grid.wall, grid.r, grid.z, grid.volume, sigma,
-                 reach_z, reach_r, rows, cols, vals)
+                 rows, cols, vals)
     return sp.csr_matrix((vals[:k], (rows[:k], cols[:k])), shape=(len(x), grid.volume.size))
 
 
