@@ -243,7 +243,8 @@ def fixed_bed(points, diameter: float, sphere_volume: float, radius: float, leng
                                    initial=previous)
         if previous is not None and np.abs(solution.p - previous.p).max() <= tolerance * np.abs(solution.p).max():
             break
-    force = b[:, None] * gather_velocity(weights, points, solution.ur, solution.uz)  # with the last coefficients: the drag the fluid received
+    # with the last coefficients: the drag the fluid received
+    force = b[:, None] * gather_velocity(weights, points, solution.ur, solution.uz)
     received = -np.array([(grid.volume * beta * solution.uz).sum(), (grid.volume * beta * solution.ur).sum()])
     return {"solution": solution, "fluid_fraction": eps, "grid": grid, "force": force,
             "fluid_force_axial_radial": received, "exchanges": exchange}

@@ -59,7 +59,6 @@ class TwoWayForces:
         self.baseline = field.pressure_drop  # the clean flow's, Pa
         self.time = 0.0  # s, set by the run before each chunk (for the record)
         self.exchanges: list[dict] = []
-        self.largest_reynolds = 0.0
         self.sphere_mass = fiber.mass / fiber.spheres
         self.step_time = None  # s the held force acts (time step x drag interval), set by the run
         self.step = 0  # the engine's step counter, set by the run (for the report)
@@ -84,16 +83,15 @@ class TwoWayForces:
             if not self.active and phi.max() >= self.solid_threshold:
                 self.active, self.switched_on_at = True, self.time
             if self.active:
-                drag = self._exchange(weights, xi, vi, phi)
-                if self.unstable is not None:
-                    return force, torque  # the run raises it after this chunk
+                exchanged = self._exchange(weights, xi, vi, phi)
+                if exchanged is None:
+                    return force, torque  # the re-solve diverged: the run raises it after this chunk
+                drag, b = exchanged
         if not self.active:
             return force, torque
         if drag is None:
             b, slip = self._coefficients(weights, xi, vi)
             drag = b[:, None] * slip
-        else:
-            b = self._deposited
         self._check_drag_step(b)
         _, grad_p, _ = self.field.evaluate(xi)
         buoyant = (self.rho_p - self.rho) * self.volume * self.gravity
@@ -109,27 +107,26 @@ class TwoWayForces:
         if ratio > 1.0:  # kept, and raised by the run after the chunk (not through LAMMPS's callback)
             from .errors import SimulationUnstable
 
-            self.unstable = SimulationUnstable(self.step, f"the hindered drag at the plug's fluid fraction {float(self.eps.min()):.2g} "
-                                     f"makes b dt / m = {ratio:.3g} > 1 (explicit drag unstable)",
-                                     "reduce Numerics.timestep_safety or Numerics.drag_interval by that factor")
+            self.unstable = SimulationUnstable(
+                self.step, f"the hindered drag at the plug's fluid fraction {float(self.eps.min()):.2g} makes "
+                f"b dt / m = {ratio:.3g} > 1 (explicit drag unstable)",
+                "reduce Numerics.timestep_safety or Numerics.drag_interval by that factor")
 
     def _coefficients(self, weights, x, v):
         """Di Felice coefficients b (N,) and the slip u - v (N, 3), u and eps gathered from the grid."""
         eps = gather(weights, self.eps)
         slip = gather_velocity(weights, x, self.field.ur, self.field.uz) - v
-        b = drag_coefficient(slip, eps, self.diameter, self.mu, self.rho)
-        self.largest_reynolds = float(np.max(self.rho * self.diameter * eps * np.linalg.norm(slip, axis=1)
-                                             / self.mu, initial=0.0))
-        return b, slip
+        return drag_coefficient(slip, eps, self.diameter, self.mu, self.rho), slip
 
     def _exchange(self, weights, x, v, phi):
+        """Deposit, re-solve, record; returns the exchange's drag on the spheres (N, 3) and the coefficients
+        deposited (N,), or None when the re-solve diverged (``self.unstable`` then says so)."""
         import flowfield
 
         phi = np.minimum(phi, MAX_SOLID_FRACTION)
         self.eps = 1.0 - phi
         b, _ = self._coefficients(weights, x, v)
         beta, explicit = deposit_drag(self.grid, weights, x, b, v)
-        self._deposited = b
         op = self.scene.operation
         field = flowfield.solve(self.scene.geometry, self.scene.fluid, op.mass_flow_rate, self.spec,
                                 solid_fraction=phi, drag_coefficient=beta, momentum_source=explicit,
@@ -150,9 +147,9 @@ class TwoWayForces:
         on_spheres = axial_radial(x, drag).sum(axis=0)
         received = -np.array([(self.grid.volume * (beta * self.field.uz - explicit[1])).sum(),
                               (self.grid.volume * (beta * self.field.ur - explicit[0])).sum()])
-        self.exchanges.append({"time": self.time, "pressure_drop_Pa": self.field.pressure_drop,
+        self.exchanges.append({"time": self.time, "pressure_drop_Pa": dp,
                                "max_solid_fraction": float(phi.max()), "drag_axial_N": float(on_spheres[0]),
                                "drag_radial_N": float(on_spheres[1]), "fluid_received_axial_N": float(received[0]),
                                "fluid_received_radial_N": float(received[1]),
                                "flow_iterations": int(self.field.metadata.get("iterations", 0))})
-        return drag
+        return drag, b

@@ -167,13 +167,13 @@ def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float |
         raise InputError("mass_flow_rate", "a finite number > 0 (kg/s)", mass_flow_rate)
     spec = DEFAULT_GRID if resolution is None else (resolution if isinstance(resolution, GridSpec)
                                                      else DEFAULT_GRID.refine(resolution))
+    xi_faces, z_faces = grid_faces(geometry, spec)
+    shape = (z_faces.size - 1, xi_faces.size - 1)  # (nz, nr): the coupling arrays' shape
     fluid_fraction = None
     if solid_fraction is not None:
         import numpy as np
 
         solid = np.asarray(solid_fraction, dtype=float)
-        xi_faces, z_faces = grid_faces(geometry, spec)
-        shape = (z_faces.size - 1, xi_faces.size - 1)
         if solid.shape != shape:
             raise InputError("solid_fraction", f"an array of shape (nz, nr) = {shape} on this grid", solid.shape)
         if not np.all(np.isfinite(solid)) or solid.min() < 0 or solid.max() >= 1:
@@ -184,13 +184,10 @@ def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float |
         import numpy as np
 
         beta = np.asarray(drag_coefficient, dtype=float)
-        xi_faces, z_faces = grid_faces(geometry, spec)
-        shape = (z_faces.size - 1, xi_faces.size - 1)
         if beta.shape != shape or not np.all(np.isfinite(beta)) or beta.min() < 0:
             raise InputError("drag_coefficient", f"finite values >= 0 in an array of shape {shape} on this grid",
                              f"shape {beta.shape}, range [{np.nanmin(beta):.3g}, {np.nanmax(beta):.3g}]")
     re = check_regime(geometry, fluid, mass_flow_rate, stacklevel=3)
-    xi_faces, z_faces = grid_faces(geometry, spec)
     Q = mass_flow_rate / fluid.density
     coupled = momentum_source is not None or fluid_fraction is not None or drag_coefficient is not None
     stokes = re["reynolds_throat"] < STOKES_REYNOLDS and not coupled
