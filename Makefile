@@ -6,6 +6,7 @@
 #                   the paper's scene size (one bridging run), check/envelope against one run, two-way against one-way
 #   make fig14      the paper's Fig. 14 study (least bridging loading against rate; about 50 min on 2 cores)
 #   make table3     the paper's Table 3 sweep (about 1 h on 2 cores; fig14 then reuses its shared runs)
+#   make table3-two-way  cohesion and viscosity with two-way coupled runs (32 runs, about 1 h on 2 cores)
 #   make settings   cheapest numerical setting agreeing with the default on >= 90 % of 20 scenes
 #   make campaign   the shipped campaign (data/campaign/plan.toml, then replicates.toml: 32 of its points
 #                   with 4 more seeds; resumable; hours on 2 cores; the adaptive batches: README)
@@ -17,7 +18,7 @@ PY     := $(VENV)/bin/python
 # The stamp names a hash of pyproject.toml: editing the dependencies rebuilds the venv.
 STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | sha1sum | cut -c1-12)
 
-.PHONY: envelope test validate bench fig14 table3 settings calibrate campaign model clean
+.PHONY: envelope test validate bench fig14 table3 table3-two-way settings calibrate campaign model clean
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "fiberdesign needs Python >= 3.11")'
@@ -45,7 +46,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/bridging.py
 	$(PY) benchmarks/bridging.py --scene studies/fig14_base.toml --no-early-stop
 	$(PY) benchmarks/answer_speed.py
-	$(PY) benchmarks/coupling_cost.py
+	$(PY) benchmarks/coupling_cost.py --reference
 
 fig14: $(STAMP)
 	$(PY) studies/fig14.py --base studies/zone_e220_base.toml --out out/fig14 --runs out/runs --rates 1 2 \
@@ -53,6 +54,10 @@ fig14: $(STAMP)
 
 table3: $(STAMP)
 	$(PY) studies/table3.py --base studies/zone_base.toml --out out/table3 --runs out/runs --seeds 30 --cohesion 100
+
+table3-two-way: $(STAMP)
+	$(PY) studies/table3.py --base studies/two_way_base.toml --out out/table3_two_way --seeds 8 --cohesion 100 \
+		--factors cohesion viscosity
 
 settings: $(STAMP)
 	$(PY) benchmarks/cheapest_setting.py --base studies/fig14_base.toml --out out/settings \

@@ -41,7 +41,7 @@ class FlocculationZone:
         return cls(provider, (scene.domain_start + radius, 0.0, 0.0), radius, scene.fluid.viscosity,
                    scene.operation.flocculation_time)
 
-    def __getattr__(self, name):  # the wrapped provider's diagnostics (largest_reynolds, ...)
+    def __getattr__(self, name):  # the wrapped provider's diagnostics (largest_coefficient, ...)
         return getattr(self.provider, name)
 
     def __call__(self, x, v, omega, radius):

@@ -80,12 +80,41 @@ class Poiseuille:
         return u, grad_p, vorticity
 
 
+class OutletJet:
+    """A flow continued past the outlet as a straight jet: a point beyond the outlet sees the flow
+    of the outlet section at its radius, clamped to the outlet's radius.
+
+    Fibers leaving the throat keep moving with the jet until they are removed,
+    instead of stopping where the solved field ends (a sphere of a fiber that
+    spreads beyond the throat's radius there would otherwise meet still fluid
+    while its neighbours move at the jet's speed, and tear the fiber).
+    """
+
+    def __init__(self, flow, outlet_x: float, outlet_radius: float):
+        self.flow, self.outlet_x, self.radius = flow, outlet_x * (1 - 1e-9), outlet_radius * (1 - 1e-6)
+
+    def evaluate(self, points):
+        points = np.asarray(points, dtype=float)
+        beyond = points[:, 0] > self.outlet_x
+        if beyond.any():
+            points = points.copy()
+            p = points[beyond]
+            p[:, 0] = self.outlet_x
+            r = np.hypot(p[:, 1], p[:, 2])
+            scale = np.where(r > self.radius, self.radius / np.maximum(r, 1e-300), 1.0)
+            p[:, 1:] *= scale[:, None]
+            points[beyond] = p
+        return self.flow.evaluate(points)
+
+
 # ----------------------------------------------------------------- forces
 @njit(cache=True, error_model="numpy")
-def _forces(u, grad_p, vorticity, v, omega, radius, mu, rho_f, rho_p, displaced, g, force, torque):
-    """Fill force and torque (N, 3); return the largest particle Reynolds number.
+def _forces(u, grad_p, vorticity, eps, v, omega, radius, mu, rho_f, rho_p, displaced, g, force, torque):
+    """Fill force and torque (N, 3); return the largest drag coefficient b (N s/m).
 
-    ``displaced`` is the fluid volume each sphere stands for (m³), or 0 for its own volume.
+    ``displaced`` is the fluid volume each sphere stands for (m³), or 0 for its own volume. ``eps`` (N,)
+    is the fluid fraction at each sphere: below 1 the drag is Di Felice's (``fiberdesign.coupling``),
+    b = 3 pi mu d f(Re_s) eps^(1 - chi), Re_s = eps Re; at 1 it is the single sphere's.
     """
     pi = np.pi
     largest = 0.0
@@ -95,14 +124,18 @@ def _forces(u, grad_p, vorticity, v, omega, radius, mu, rho_f, rho_p, displaced,
         volume = displaced if displaced > 0.0 else 4.0 / 3.0 * pi * a * a * a
         wx, wy, wz = u[n, 0] - v[n, 0], u[n, 1] - v[n, 1], u[n, 2] - v[n, 2]
         slip = np.sqrt(wx * wx + wy * wy + wz * wz)
-        re = rho_f * slip * d / mu
-        if re > largest:
-            largest = re
+        e = eps[n]
+        re = rho_f * e * slip * d / mu
         if re <= 1000.0:
             f = 1.0 + 0.15 * re**0.687
         else:
             f = 0.44 * re / 24.0
         c = 3.0 * pi * mu * d * f
+        if e < 1.0:
+            q = 1.5 - np.log10(max(re, 1e-12))
+            c *= e ** (1.0 - (3.7 - 0.65 * np.exp(-0.5 * q * q)))
+        if c > largest:
+            largest = c
         b = (rho_p - rho_f) * volume
         force[n, 0] = c * wx - volume * grad_p[n, 0] + b * g[0]
         force[n, 1] = c * wy - volume * grad_p[n, 1] + b * g[1]
@@ -130,10 +163,13 @@ class HydrodynamicForces:
         Fluid volume each sphere stands for, m³, in the pressure-gradient
         force and the weight (default: the sphere's own; for a fiber whose
         spheres overlap, the fiber's volume over its sphere count).
+    fluid_fraction : object with ``at(points) -> (N,)``, optional
+        The fluid fraction eps at the spheres (two-way coupling): the drag is
+        then hindered (Di Felice). Default: 1 everywhere.
     """
 
     def __init__(self, flow: Flow, viscosity: float, fluid_density: float, particle_density: float,
-                 gravity=(0.0, 0.0, 0.0), displaced_volume: float | None = None):
+                 gravity=(0.0, 0.0, 0.0), displaced_volume: float | None = None, fluid_fraction=None):
         for name, value in (("viscosity", viscosity), ("fluid_density", fluid_density),
                             ("particle_density", particle_density)):
             if not (np.isfinite(value) and value > 0):
@@ -149,19 +185,22 @@ class HydrodynamicForces:
         if displaced_volume is not None and not (np.isfinite(displaced_volume) and displaced_volume > 0):
             raise InputError("HydrodynamicForces.displaced_volume", "a finite number > 0 (m³)", displaced_volume)
         self.displaced_volume = float(displaced_volume or 0.0)
-        self.largest_reynolds = 0.0  # the largest particle Reynolds number of the last call
+        self.fluid_fraction = fluid_fraction
+        self.largest_coefficient = 0.0  # the largest drag coefficient b = |F_d| / |u - v| of the last call, N s/m
 
     @classmethod
-    def for_scene(cls, scene, flow: Flow, gravity=(0.0, 0.0, 0.0)) -> "HydrodynamicForces":
+    def for_scene(cls, scene, flow: Flow, gravity=(0.0, 0.0, 0.0), fluid_fraction=None) -> "HydrodynamicForces":
         fiber = scene.fiber
         return cls(flow, scene.fluid.viscosity, scene.fluid.density, fiber.density, gravity,
-                   displaced_volume=fiber.volume / fiber.spheres)
+                   displaced_volume=fiber.volume / fiber.spheres, fluid_fraction=fluid_fraction)
 
     def __call__(self, x, v, omega, radius):
-        u, grad_p, vorticity = self.flow.evaluate(np.ascontiguousarray(x))
+        x = np.ascontiguousarray(x)
+        u, grad_p, vorticity = self.flow.evaluate(x)
         n = len(radius)
         force, torque = np.empty((n, 3)), np.empty((n, 3))
-        self.largest_reynolds = _forces(u, grad_p, vorticity, np.ascontiguousarray(v),
+        eps = np.ones(n) if self.fluid_fraction is None else self.fluid_fraction.at(x)
+        self.largest_coefficient = _forces(u, grad_p, vorticity, eps, np.ascontiguousarray(v),
                                         np.ascontiguousarray(omega), np.ascontiguousarray(radius),
                                         self.viscosity, self.fluid_density, self.particle_density,
                                         self.displaced_volume, self.gravity, force, torque)

@@ -37,33 +37,6 @@ RESULT_VERSION = 1
 SINK_EVERY = 10  # steps between removals of the fibers that left
 
 
-class OutletJet:
-    """A flow continued past the outlet as a straight jet: a point beyond the outlet sees the flow
-    of the outlet section at its radius, clamped to the outlet's radius.
-
-    Fibers leaving the throat keep moving with the jet until they are removed,
-    instead of stopping where the solved field ends (a sphere of a fiber that
-    spreads beyond the throat's radius there would otherwise meet still fluid
-    while its neighbours move at the jet's speed, and tear the fiber).
-    """
-
-    def __init__(self, flow, outlet_x: float, outlet_radius: float):
-        self.flow, self.outlet_x, self.radius = flow, outlet_x * (1 - 1e-9), outlet_radius * (1 - 1e-6)
-
-    def evaluate(self, points):
-        points = np.asarray(points, dtype=float)
-        beyond = points[:, 0] > self.outlet_x
-        if beyond.any():
-            points = points.copy()
-            p = points[beyond]
-            p[:, 0] = self.outlet_x
-            r = np.hypot(p[:, 1], p[:, 2])
-            scale = np.where(r > self.radius, self.radius / np.maximum(r, 1e-300), 1.0)
-            p[:, 1:] *= scale[:, None]
-            points[beyond] = p
-        return self.flow.evaluate(points)
-
-
 @dataclass
 class RunResult:
     """The outcome of one run, its time series, its scene and how it was obtained."""
@@ -142,7 +115,7 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
 
     from . import __version__
     from .engine import Engine, build_fiber_system
-    from .hydrodynamics import HydrodynamicForces
+    from .hydrodynamics import HydrodynamicForces, OutletJet
     from .injection import Injector
     from .observers import observe
     from .stability import StabilityGuard
@@ -186,9 +159,10 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
         if not hasattr(flow, "ur"):
             raise InputError("flow", "a flowfield.FlowField for a two-way or auto run (the coupling re-solves it)",
                              type(flow).__name__)
-        coupled = provider = TwoWayForces(scene, flow, provider, gravity=op.gravity_vector, mode=numerics.coupling,
+        coupled = provider = TwoWayForces(scene, flow, gravity=op.gravity_vector, mode=numerics.coupling,
                                           exchange_every=max(1, numerics.coupling_interval // numerics.drag_interval),
-                                          solid_threshold=numerics.coupling_solid_fraction)
+                                          solid_threshold=numerics.coupling_solid_fraction,
+                                          tolerance=numerics.coupling_tolerance)
     if zone:
         from .flocculation import FlocculationZone
 
@@ -224,7 +198,7 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
                     engine.add_fibers(centres, directions, velocities)
             atom_steps += engine.natoms * steps
             if coupled is not None:
-                coupled.time, coupled.step = t, engine.step
+                coupled.begin_chunk(t, engine.step)
             engine.run(steps, chunk=steps, check=guard)
             if coupled is not None and coupled.unstable is not None:
                 raise coupled.unstable
@@ -298,6 +272,8 @@ def _exchange_summary(coupled) -> dict:
     received = np.array([[e["fluid_received_axial_N"], e["fluid_received_radial_N"]] for e in ex]).reshape(-1, 2)
     scale = float(np.abs(drag).max(initial=0.0)) or 1.0
     return {"mode": coupled.mode, "exchanges": len(ex), "exchange_every_hook_calls": coupled.exchange_every,
+            "checks": coupled.checks, "tolerance": coupled.tolerance,
+            "resolve_time_s": float(sum(e["solve_time_s"] for e in ex)),
             "switched_on_at_s": coupled.switched_on_at if coupled.mode == "auto" else 0.0,
             "solid_threshold": coupled.solid_threshold if coupled.mode == "auto" else None,
             "kernel_width_m": coupled.kernel_width,

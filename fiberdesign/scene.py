@@ -274,9 +274,12 @@ class Numerics:
     contact_softening: float = quantity(1.0, "dimensionless", "fraction",
                                         doc="multiplies Fiber.contact_modulus")
     coupling: str = "one-way"  # "two-way": drag exchanged with the flow; "auto": two-way once a cell is this full
-    coupling_interval: int = 100  # steps between exchanges (two-way, auto)
+    coupling_interval: int = 1000  # steps between exchanges (two-way: checks of the drag load; auto: of the solid)
     coupling_solid_fraction: float = quantity(0.3, "dimensionless", "fraction",
                                               doc="auto: couple once the solid fraction of a flow cell passes it")
+    coupling_tolerance: float = quantity(0.02, "dimensionless", "unit_interval",
+                                         doc="re-solve the flow once the fibers' drag load has moved by this "
+                                             "fraction of the pressure drop (0: at every exchange)")
     preset: str = "custom"
     bond_strain_limit: float = quantity(0.5, "dimensionless", "fraction",
                                         doc="stability guard: largest bond stretch (r - r0)/r0")

@@ -1,50 +1,70 @@
 """Two-way coupled forces: the fibers' drag goes back into the flow, which is re-solved as they plug.
 
 :class:`TwoWayForces` is a force provider for ``fix hook`` (a ``fix external``
-callback, :meth:`fiberdesign.engine.Engine.set_force_provider`). At every call
-it gives each sphere (diameter d, standing for the volume V = fiber volume /
-spheres)
+callback, :meth:`fiberdesign.engine.Engine.set_force_provider`). It gives each
+sphere (diameter d, standing for the volume V = fiber volume / spheres)
 
     F = b (u - v) - V grad p + (rho_p - rho_f) V g,   T = 8 pi mu a³ (Omega / 2 - omega),
 
-b the Di Felice coefficient at the local fluid fraction (:mod:`fiberdesign.coupling`),
-u and eps gathered from the flow grid with the deposition kernel, grad p and
-Omega from the field. Every ``exchange_every`` calls it deposits the spheres'
-volume and drag on the grid, re-solves the volume-averaged flow warm-started
-from the previous field (drag implicit), and records the exchange: time,
-inlet-outlet pressure drop, the drag on the spheres and what the fluid
-received (equal and opposite to round-off). In ``auto`` mode the exchanges
-are only counted until the solid fraction of some cell passes
-``solid_threshold``; until then the flow stays the one-way field.
+b the Di Felice coefficient at the local fluid fraction eps (:mod:`fiberdesign.coupling`),
+u, grad p and Omega from the current (re-solved) field.
 
+Every ``exchange_every`` calls it checks the fibers' drag load on the fluid,
+
+    L = sum_p F_d,p . e_x / (pi R(x_p)²)   (Pa; the pressure the drag of the spheres on the grid carries),
+
+and exchanges when L has moved by more than ``tolerance`` times the pressure
+drop since the last exchange (every check at ``tolerance`` 0): the spheres'
+volume and drag are deposited on the flow grid with the coupling kernel, u and
+eps gathered at the spheres with the same weights (so the drag on them is
+exactly minus what the fluid receives), the volume-averaged flow is re-solved
+warm-started from the previous field (drag implicit), and the exchange is
+recorded: time, inlet-outlet pressure drop, the drag on the spheres and what
+the fluid received. Between exchanges the fluid's field and fluid fraction are
+held and evaluated at the spheres bilinearly, as in a one-way run: one
+compiled pass (:func:`fiberdesign.hydrodynamics._forces`), no kernel, no solve.
+A plug that holds still, or fibers that cross the pipe without reaching the
+taper, cost no re-solve; fibers arriving at or leaving a plug do.
+
+In ``auto`` mode the exchanges only measure the solid fraction until some
+cell passes ``solid_threshold``; until then the flow stays the one-way field.
 Spheres outside the flow grid (past the outlet, where the jet carries them to
-the sink) take the one-way forces of ``outside`` and deposit nothing.
+the sink) take the outlet jet's forces and deposit nothing.
 """
 
 from __future__ import annotations
+
+import time
 
 import numpy as np
 
 from .coupling import (CouplingGrid, axial_radial, deposit, deposit_drag, drag_coefficient, gather, gather_velocity,
                        kernel_weights)
 from .errors import InputError
+from .hydrodynamics import HydrodynamicForces, OutletJet
 
 
 MAX_SOLID_FRACTION = 0.6  # a cell holds no more (dense random packing of spheres 0.64; fiber plugs pack looser)
 MAX_PRESSURE_RISE = 1e4  # a re-solved pressure drop beyond this many times the clean flow's is a diverged solve
+SOLVE_TOLERANCE = 1e-3  # a re-solve stops at this relative velocity change (the Newton iterations from the
+# previous exchange's field take 2-3 instead of 5-6 at 1e-5; the pressure drop moves by < 1e-5 relative)
 
 
 class TwoWayForces:
-    def __init__(self, scene, field, outside, *, gravity=(0.0, 0.0, 0.0), exchange_every: int = 100,
-                 mode: str = "two-way", solid_threshold: float = 0.3, kernel_width: float | None = None):
+    def __init__(self, scene, field, *, gravity=(0.0, 0.0, 0.0), exchange_every: int = 100,
+                 mode: str = "two-way", solid_threshold: float = 0.3, tolerance: float = 0.0,
+                 kernel_width: float | None = None):
         from flowfield import GridSpec
 
         if mode not in ("two-way", "auto"):
             raise InputError("Numerics.coupling", "'two-way' or 'auto' for TwoWayForces", mode)
         if not (0 < solid_threshold <= 1):
             raise InputError("Numerics.coupling_solid_fraction", "in (0, 1] (1: never couple)", solid_threshold)
-        self.scene, self.field, self.outside, self.mode = scene, field, outside, mode
+        self.scene, self.mode = scene, mode
+        if not (0 <= tolerance <= 1):
+            raise InputError("Numerics.coupling_tolerance", "in [0, 1] (0: re-solve at every exchange)", tolerance)
         self.exchange_every, self.solid_threshold = int(exchange_every), float(solid_threshold)
+        self.tolerance = float(tolerance)
         fiber, fluid, g = scene.fiber, scene.fluid, scene.geometry
         self.diameter, self.volume = fiber.diameter, fiber.volume / fiber.spheres
         self.kernel_width = kernel_width or 2 * fiber.diameter
@@ -54,56 +74,96 @@ class TwoWayForces:
         self.gravity = np.asarray(gravity, float)
         self.spec = GridSpec(**field.metadata["grid"])  # re-solves on the grid of the field given
         self.grid = CouplingGrid.build(field.xi_faces, field.z_faces, g.radius_at)
-        self.eps = np.ones(self.grid.shape)
-        self.calls, self.active, self.switched_on_at = 0, mode == "two-way", None
+        self.clean = field  # the one-way field, restored when no sphere is left on the grid
         self.baseline = field.pressure_drop  # the clean flow's, Pa
-        self.time = 0.0  # s, set by the run before each chunk (for the record)
+        self._set_field(field, None)
+        self.calls, self.active, self.switched_on_at = 0, mode == "two-way", None
+        self.checks = 0  # exchange calls with spheres on the grid while coupled (each one re-solves or skips)
+        self._load = None  # the drag load L (Pa) on the field held, as the spheres felt it after its solve
+        self.time = 0.0  # s at the start of the chunk, set by the run (for the record)
+        self._chunk_calls = 0
         self.exchanges: list[dict] = []
         self.sphere_mass = fiber.mass / fiber.spheres
         self.step_time = None  # s the held force acts (time step x drag interval), set by the run
         self.step = 0  # the engine's step counter, set by the run (for the report)
         self.unstable = None  # a SimulationUnstable seen in a call, for the run to raise
 
+    def begin_chunk(self, time: float, step: int) -> None:
+        """The run's time (s) and step at the start of the next chunk of steps."""
+        self.time, self.step, self._chunk_calls = time, step, self.calls
+
+    @property
+    def now(self) -> float:
+        """s: the time of the current call (the chunk's start plus the calls since, one force interval each)."""
+        return self.time + (self.calls - 1 - self._chunk_calls) * (self.step_time or 0.0)
+
+    def _set_field(self, field, eps):
+        """Hold ``field`` and the fluid fraction ``eps`` (nz, nr; None: 1) for the calls until the next exchange."""
+        g = self.scene.geometry
+        self.field, self.eps = field, np.ones(self.grid.shape) if eps is None else eps
+        fraction = None if eps is None else field.cell_values(eps, outside=1.0)
+        self.forces = HydrodynamicForces.for_scene(self.scene, OutletJet(field, g.length, g.restriction_diameter / 2),
+                                                   gravity=self.gravity, fluid_fraction=fraction)
+
     def _inside(self, x):
         return (x[:, 0] >= self.grid.z_faces[0]) & (x[:, 0] <= self.grid.z_faces[-1])
 
     def __call__(self, x, v, omega, radius):
-        x, v, omega = (np.ascontiguousarray(a, dtype=float) for a in (x, v, omega))
-        force, torque = self.outside(x, v, omega, radius)  # one-way forces: kept outside the grid
-        inside = self._inside(x)
         self.calls += 1
-        exchange = (self.calls - 1) % self.exchange_every == 0
-        if not inside.any() and not (exchange and self.active):
-            return force, torque  # (an exchange with no sphere on the grid restores the clean flow)
-        xi, vi = x[inside], v[inside]
-        weights = kernel_weights(self.grid, xi, self.kernel_width, self.diameter)
-        drag = None
-        if exchange:
-            phi, _ = deposit(self.grid, weights, xi, np.full(len(xi), self.volume), np.zeros_like(xi))
-            if not self.active and phi.max() >= self.solid_threshold:
-                self.active, self.switched_on_at = True, self.time
+        if (self.calls - 1) % self.exchange_every:
+            force, torque = self.forces(x, v, omega, radius)
             if self.active:
-                exchanged = self._exchange(weights, xi, vi, phi)
-                if exchanged is None:
-                    return force, torque  # the re-solve diverged: the run raises it after this chunk
-                drag, b = exchanged
-        if not self.active:
+                self._check_drag_step(self.forces.largest_coefficient)
             return force, torque
-        if drag is None:
-            b, slip = self._coefficients(weights, xi, vi)
-            drag = b[:, None] * slip
-        self._check_drag_step(b)
+        x, v = np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(v, dtype=float)
+        inside = self._inside(x)
+        if not inside.any():
+            if self.field is not self.clean:
+                self._set_field(self.clean, None)  # the grid emptied: the clean flow, no solve needed
+                self._load = None
+            return self.forces(x, v, omega, radius)
+        xi, vi = x[inside], v[inside]
+        if self.active:
+            self.checks += 1
+            force, torque = self.forces(x, v, omega, radius)
+            self._check_drag_step(self.forces.largest_coefficient)
+            if self.tolerance > 0 and self._load is not None and abs(
+                    self._drag_load(xi, force[inside]) - self._load) <= self.tolerance * self.field.pressure_drop:
+                return force, torque  # the fibers' load has not moved enough to change the flow
+        weights = kernel_weights(self.grid, xi, self.kernel_width, self.diameter)
+        phi, _ = deposit(self.grid, weights, xi, np.full(len(xi), self.volume), np.zeros_like(xi))
+        if not self.active and phi.max() >= self.solid_threshold:
+            self.active, self.switched_on_at = True, self.now
+            self.checks += 1
+        if not self.active:
+            return self.forces(x, v, omega, radius)
+        exchanged = self._exchange(weights, xi, vi, phi)
+        force, torque = self.forces(x, v, omega, radius)  # on the new field: torque, pressure, outside
+        if exchanged is None:
+            return force, torque  # the re-solve diverged: the run raises it after this chunk
+        self._load = self._drag_load(xi, force[inside])
+        drag, b = exchanged
+        self._check_drag_step(float(b.max()))
         _, grad_p, _ = self.field.evaluate(xi)
         buoyant = (self.rho_p - self.rho) * self.volume * self.gravity
         force[inside] = drag - self.volume * grad_p + buoyant
         return force, torque
 
+    def _drag_load(self, x, force):
+        """L = sum F_d,x / (pi R(x)²), Pa, from the forces (N, 3) on the spheres at x on the grid: their
+        drag is the force less the pressure-gradient force and the weight."""
+        _, grad_p, _ = self.field.evaluate(x)
+        drag = force[:, 0] + self.volume * grad_p[:, 0] - (self.rho_p - self.rho) * self.volume * self.gravity[0]
+        g = self.scene.geometry  # R(x): the pipe, the taper's straight line, the throat
+        wall = np.interp(x[:, 0], [g.taper_start, g.throat_start], [g.pipe_diameter / 2, g.restriction_diameter / 2])
+        return float(np.sum(drag / (np.pi * wall**2)))
+
     def _check_drag_step(self, b):
         """An explicit drag b (u - v) held for dt is stable only while b dt / m < 1: the hindered drag in a
         dense plug (b ~ eps^(1 - chi), 500 x at eps = 0.1) can pass it at a step set for the dilute flow."""
-        if self.step_time is None or len(b) == 0 or self.unstable is not None:
+        if self.step_time is None or self.unstable is not None:
             return
-        ratio = float(b.max()) * self.step_time / self.sphere_mass
+        ratio = b * self.step_time / self.sphere_mass
         if ratio > 1.0:  # kept, and raised by the run after the chunk (not through LAMMPS's callback)
             from .errors import SimulationUnstable
 
@@ -112,25 +172,24 @@ class TwoWayForces:
                 f"b dt / m = {ratio:.3g} > 1 (explicit drag unstable)",
                 "reduce Numerics.timestep_safety or Numerics.drag_interval by that factor")
 
-    def _coefficients(self, weights, x, v):
+    def _coefficients(self, weights, x, v, eps):
         """Di Felice coefficients b (N,) and the slip u - v (N, 3), u and eps gathered from the grid."""
-        eps = gather(weights, self.eps)
         slip = gather_velocity(weights, x, self.field.ur, self.field.uz) - v
-        return drag_coefficient(slip, eps, self.diameter, self.mu, self.rho), slip
+        return drag_coefficient(slip, gather(weights, eps), self.diameter, self.mu, self.rho), slip
 
     def _exchange(self, weights, x, v, phi):
         """Deposit, re-solve, record; returns the exchange's drag on the spheres (N, 3) and the coefficients
         deposited (N,), or None when the re-solve diverged (``self.unstable`` then says so)."""
         import flowfield
 
-        phi = np.minimum(phi, MAX_SOLID_FRACTION)
-        self.eps = 1.0 - phi
-        b, _ = self._coefficients(weights, x, v)
+        start = time.perf_counter()
+        eps = 1.0 - np.minimum(phi, MAX_SOLID_FRACTION)
+        b, _ = self._coefficients(weights, x, v, eps)
         beta, explicit = deposit_drag(self.grid, weights, x, b, v)
         op = self.scene.operation
         field = flowfield.solve(self.scene.geometry, self.scene.fluid, op.mass_flow_rate, self.spec,
-                                solid_fraction=phi, drag_coefficient=beta, momentum_source=explicit,
-                                initial=self.field, cache=False)
+                                solid_fraction=1.0 - eps, drag_coefficient=beta, momentum_source=explicit,
+                                initial=self.field, cache=False, tolerance=SOLVE_TOLERANCE)
         dp = field.pressure_drop
         if not (np.isfinite(dp) and np.all(np.isfinite(field.uz)) and dp < MAX_PRESSURE_RISE * self.baseline):
             from .errors import SimulationUnstable
@@ -140,16 +199,17 @@ class TwoWayForces:
                 f"clean flow's) at a largest solid fraction {float(phi.max()):.2g}",
                 "exchange more often (Numerics.coupling_interval), so that the plug's drag grows in smaller steps")
             return None
-        self.field = field
+        self._set_field(field, eps)
         # the exchange's drag on the spheres: the deposited coefficients on the new field's velocity, which
-        # is what the fluid received (implicit -beta u); later calls use each step's own coefficients
-        drag = b[:, None] * (gather_velocity(weights, x, self.field.ur, self.field.uz) - v)
+        # is what the fluid received (implicit -beta u); the calls until the next exchange use their own
+        drag = b[:, None] * (gather_velocity(weights, x, field.ur, field.uz) - v)
         on_spheres = axial_radial(x, drag).sum(axis=0)
-        received = -np.array([(self.grid.volume * (beta * self.field.uz - explicit[1])).sum(),
-                              (self.grid.volume * (beta * self.field.ur - explicit[0])).sum()])
-        self.exchanges.append({"time": self.time, "pressure_drop_Pa": dp,
+        received = -np.array([(self.grid.volume * (beta * field.uz - explicit[1])).sum(),
+                              (self.grid.volume * (beta * field.ur - explicit[0])).sum()])
+        self.exchanges.append({"time": self.now, "pressure_drop_Pa": dp,
                                "max_solid_fraction": float(phi.max()), "drag_axial_N": float(on_spheres[0]),
                                "drag_radial_N": float(on_spheres[1]), "fluid_received_axial_N": float(received[0]),
                                "fluid_received_radial_N": float(received[1]),
-                               "flow_iterations": int(self.field.metadata.get("iterations", 0))})
+                               "flow_iterations": int(field.metadata.get("iterations", 0)),
+                               "solve_time_s": time.perf_counter() - start})
         return drag, b

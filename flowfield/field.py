@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .sampling import lookup_table, sample
+from .sampling import lookup_table, sample, sample_scalar
 
 FORMAT_VERSION = 2
 
@@ -111,6 +111,10 @@ class FlowField:
                float(self._zn[0]), float(self._zn[-1]), u, g, w)
         return u, g, w
 
+    def cell_values(self, values, outside: float = 0.0) -> "CellValues":
+        """A cell field (nz, nr) of this grid (a solid fraction, say) to evaluate at points as the flow is."""
+        return CellValues(self, values, outside)
+
     @property
     def pressure_drop(self) -> float:
         """Inlet minus outlet pressure, Pa: area-weighted over the first cell row."""
@@ -172,3 +176,24 @@ def _pad(a: np.ndarray, axis_value, wall_value) -> np.ndarray:
     right = np.zeros((a.shape[0], 1)) + (a[:, -1:] if wall_value is None else wall_value)
     a = np.concatenate([left, a, right], axis=1)
     return np.concatenate([a[:1], a, a[-1:]], axis=0)
+
+
+class CellValues:
+    """A scalar on a field's cells, bilinear in (z, xi) at points like the flow itself (boundary nodes
+    copy the nearest cells); ``outside`` beyond the fluid."""
+
+    def __init__(self, field: FlowField, values, outside: float = 0.0):
+        values = np.asarray(values, dtype=float)
+        if values.shape != field.uz.shape:
+            raise ValueError(f"values must have the grid's shape {field.uz.shape}, got {values.shape}")
+        self.field, self.outside = field, float(outside)
+        self.nodes = np.ascontiguousarray(_pad(values, axis_value=None, wall_value=None))
+
+    def at(self, points) -> np.ndarray:
+        """The values (N,) at Cartesian points (N, 3), m."""
+        pts = np.ascontiguousarray(points, dtype=float)
+        f = self.field
+        out = np.empty(len(pts))
+        sample_scalar(pts, self.nodes, f._lut_z, f._lut_x, f._wall_z, f._dwall_z, float(f._zn[0]),
+                      float(f._zn[-1]), self.outside, out)
+        return out

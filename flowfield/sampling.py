@@ -100,3 +100,22 @@ def lookup_table(nodes: np.ndarray) -> tuple:
     starts = lo + np.arange(bins + 1) / scale
     table = np.clip(np.searchsorted(nodes, starts, side="right") - 1, 0, nodes.size - 2).astype(np.int64)
     return lo, scale, table, nodes[1:].copy(), nodes[:-1].copy(), 1.0 / np.diff(nodes), nodes.size - 2
+
+
+@njit(cache=True, error_model="numpy", fastmath=True)
+def sample_scalar(points, nodes, z_lut, xi_lut, wall, dwall, z_first, z_last, outside, out):
+    """Fill out (N,) with a tabulated scalar (nz + 2, nr + 2) at Cartesian points (N, 3), bilinear in
+    (z, xi) as :func:`sample`; ``outside`` beyond the fluid."""
+    zlo, zscale, ztable, zupper, zleft, zinv, zlast = z_lut
+    xlo, xscale, xtable, xupper, xleft, xinv, xlast = xi_lut
+    for n in range(points.shape[0]):
+        x = points[n, 0]
+        r = np.sqrt(points[n, 1] * points[n, 1] + points[n, 2] * points[n, 2])
+        i, tz = _locate(x, zlo, zscale, ztable, zupper, zleft, zinv, zlast)
+        radius = wall[i] + tz * dwall[i]
+        if r > radius or x < z_first or x > z_last:
+            out[n] = outside
+            continue
+        j, tr = _locate(r / radius, xlo, xscale, xtable, xupper, xleft, xinv, xlast)
+        out[n] = ((1.0 - tz) * ((1.0 - tr) * nodes[i, j] + tr * nodes[i, j + 1])
+                  + tz * ((1.0 - tr) * nodes[i + 1, j] + tr * nodes[i + 1, j + 1]))

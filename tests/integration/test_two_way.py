@@ -22,11 +22,13 @@ def coarse_flow():
 def test_two_way_run_conserves_momentum_at_every_exchange_and_records_the_pressure_drop(tmp_path, coarse_flow):
     """Reference: the drag on the spheres equals minus what the fluid received, to round-off (1e-12 of
     the largest drag), at every exchange; a fiber in the throat raises the inlet-outlet pressure drop."""
-    result = simulate(SHORT.replace(numerics__coupling="two-way"), tmp_path / "run", flow=coarse_flow, plot=False)
+    every = SHORT.replace(numerics__coupling="two-way", numerics__coupling_tolerance=0.0)  # re-solve at each check
+    result = simulate(every, tmp_path / "run", flow=coarse_flow, plot=False)
     m = result.metadata
     assert m["coupling"] == "two-way"
     summary = m["two_way"]
-    assert summary["exchanges"] >= 5 and summary["switched_on_at_s"] == 0.0
+    assert summary["exchanges"] >= 5 and summary["exchanges"] == summary["checks"]
+    assert summary["switched_on_at_s"] == 0.0
     assert summary["momentum_residual_relative"] <= 1e-12
     assert summary["max_solid_fraction"] > 0.05
     series = result.series

@@ -95,14 +95,13 @@ def test_di_felice_drag_is_the_single_sphere_drag_at_eps_1_and_hinders_below():
 
 
 def _provider(**changes):
-    """A TwoWayForces on the shipped Table 4 field, one-way forces outside the grid from the same field."""
+    """A TwoWayForces on the shipped Table 4 field."""
     import flowfield
-    from fiberdesign.hydrodynamics import HydrodynamicForces
     from fiberdesign.two_way import TwoWayForces
 
     scene = Scene()
     field = flowfield.default_field()
-    return scene, field, TwoWayForces(scene, field, HydrodynamicForces.for_scene(scene, field), **changes)
+    return scene, field, TwoWayForces(scene, field, **changes)
 
 
 def _fiber_in_throat(scene):
@@ -135,3 +134,49 @@ def test_a_drag_too_stiff_for_the_step_is_named():
     assert len(provider.exchanges) == 1  # the exchange itself went through, balanced
     e = provider.exchanges[0]
     assert e["drag_axial_N"] == pytest.approx(-e["fluid_received_axial_N"], rel=1e-12)
+
+
+def test_the_held_field_drag_is_the_kernel_drag_law():
+    """Between exchanges the spheres' drag comes from the compiled one-way pass at the held fluid fraction;
+    reference: the Di Felice coefficients of ``coupling.drag_coefficient`` (used at the exchanges), 1e-12."""
+    from fiberdesign.coupling import drag_coefficient
+    from fiberdesign.hydrodynamics import HydrodynamicForces, Quiescent
+
+    class Held:
+        def __init__(self, eps):
+            self.eps = eps
+
+        def at(self, points):
+            return self.eps
+
+    rng = np.random.default_rng(5)
+    n, d, mu, rho = 40, 1.6e-3, 0.06, 923.0
+    v = rng.normal(0, 2.0, (n, 3))  # slip -v in still fluid: Re_s from 0 to ~300
+    eps = rng.uniform(0.3, 1.0, n)
+    eps[:5] = 1.0
+    provider = HydrodynamicForces(Quiescent(), mu, rho, 1400.0, displaced_volume=1e-9, fluid_fraction=Held(eps))
+    force, _ = provider(np.zeros((n, 3)), v, np.zeros((n, 3)), np.full(n, d / 2))
+    b = drag_coefficient(-v, eps, d, mu, rho)
+    assert np.allclose(force, -b[:, None] * v, rtol=1e-12, atol=0)
+    assert provider.largest_coefficient == pytest.approx(b.max(), rel=1e-12)
+
+
+def test_a_still_plug_is_solved_once_and_a_moving_one_again():
+    """coupling_tolerance: the flow is re-solved only when the fibers' drag load has moved by more than the
+    tolerance times the pressure drop. Spheres held still in the throat: one exchange over ten checks;
+    the same spheres moved upstream into the pipe, where they carry a sixteenth of the load: a new one."""
+    scene, field, provider = _provider(exchange_every=1, tolerance=0.02)
+    x = _fiber_in_throat(scene)
+    still, radius = np.zeros_like(x), np.full(len(x), scene.fiber.diameter / 2)
+    for _ in range(10):
+        provider(x, still, still, radius)
+    assert len(provider.exchanges) == 1 and provider.checks == 10
+    assert provider.field.pressure_drop > 1.01 * field.pressure_drop
+    upstream = x - np.array([scene.geometry.throat_start - 0.005, 0, 0])
+    provider(upstream, still, still, radius)
+    assert len(provider.exchanges) == 2 and provider.field.pressure_drop < provider.exchanges[0]["pressure_drop_Pa"]
+    # tolerance 0 re-solves at every check
+    _, _, every = _provider(exchange_every=1, tolerance=0.0)
+    for _ in range(3):
+        every(x, still, still, radius)
+    assert len(every.exchanges) == 3

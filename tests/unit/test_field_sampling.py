@@ -55,3 +55,22 @@ def test_sampler_is_zero_outside_and_rejects_bad_shapes(field):
         assert np.all(values == 0.0)
     with pytest.raises(ValueError, match=r"\(N, 3\)"):
         field.evaluate(np.zeros((4, 2)))
+
+
+def test_cell_values_match_scipy_interpolation_and_take_the_outside_value(field):
+    """A cell scalar (a fluid fraction) is sampled on the same nodes as the flow: boundary nodes copy the
+    nearest cells; reference scipy's linear interpolation, 1e-12 relative; beyond the fluid: ``outside``."""
+    values = 0.5 + 0.4 * np.sin(np.add.outer(40 * field.z, 3 * field.xi))
+    sampler = field.cell_values(values, outside=1.0)
+    rng = np.random.default_rng(3)
+    x = rng.uniform(field.z_faces[0], field.z_faces[-1], 2000)
+    R = np.interp(x, field._zn, field._wall_z)
+    r = R * np.sqrt(rng.uniform(0, 1, len(x)))
+    pts = np.column_stack([x, r, np.zeros_like(x)])
+    padded = np.pad(values, 1, mode="edge")
+    ref = RegularGridInterpolator((field._zn, field._xn), padded)(np.column_stack([x, r / R]))
+    assert np.abs(sampler.at(pts) - ref).max() <= 1e-12
+    beyond = np.array([[-1e-3, 0, 0], [field.z_faces[-1] + 1e-3, 0, 0], [field.z[1], 1.01 * field.wall[1], 0.0]])
+    assert np.all(sampler.at(beyond) == 1.0)
+    with pytest.raises(ValueError, match="shape"):
+        field.cell_values(values[:, :-1])

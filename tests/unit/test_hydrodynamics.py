@@ -24,7 +24,7 @@ def test_slow_sphere_feels_stokes_drag_and_rotational_drag():
     re = RHO_F * np.linalg.norm(v) * 2 * A / MU
     assert force == pytest.approx(-6 * math.pi * MU * A * v * (1 + 0.15 * re**0.687), rel=1e-12)
     assert torque == pytest.approx(-8 * math.pi * MU * A**3 * omega, rel=1e-12)
-    assert provider.largest_reynolds == pytest.approx(re)
+    assert provider.largest_coefficient == pytest.approx(6 * math.pi * MU * A * (1 + 0.15 * re**0.687), rel=1e-12)
 
 
 def test_schiller_naumann_correction_and_newton_regime():

@@ -190,8 +190,10 @@ def test_fields_added_later_keep_older_scene_names_at_their_default():
     del data["operation"]["flocculation_time"]  # a scene written before the fields existed
     del data["fiber"]["stiffness_calibration"]
     del data["numerics"]["coupling_solid_fraction"]
+    del data["numerics"]["coupling_tolerance"]
     text = json.dumps({k: v for k, v in sorted(data.items())}, sort_keys=True)
     assert scene_key(Scene()) == hashlib.sha1(text.encode()).hexdigest()[:12]
+    assert scene_key(Scene().replace(numerics__coupling_tolerance=0.1)) != scene_key(Scene())
     assert scene_key(Scene().replace(operation__flocculation_time="3 ms")) != scene_key(Scene())
     assert scene_key(Scene().replace(fiber__stiffness_calibration=2.0)) != scene_key(Scene())
 
