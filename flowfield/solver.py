@@ -15,8 +15,11 @@ Discretisation: finite volumes on a body-fitted axisymmetric FiPy mesh (x = r,
 y = z): a structured (xi, z) grid with vertices at r = xi R(z), so the taper
 and the throat walls are mesh faces; face areas and cell volumes carry r as in
 FiPy's ``CylindricalGrid2D``. The three equations are coupled in one sparse
-matrix. FiPy assembles its constant part once per solve (diffusion, pressure
-gradient and divergence on interior faces, sources); the parts that change
+matrix. FiPy assembles its constant part (diffusion, pressure gradient and
+divergence on interior faces, sources) once per grid at a fluid fraction of 1,
+kept in memory with the mesh (:class:`_Static`); the fluid fraction's share is
+added through the face operators, so a two-way re-solve assembles nothing
+through FiPy. The parts that change
 between iterations (central convection, the Rhie-Chow coefficient, Newton's
 terms) are sparse products on the interior faces in FiPy's conventions
 (checked against FiPy's own terms in tests/unit/test_flow_operators.py), which
@@ -212,6 +215,168 @@ def _rhie_chow_gradient(mesh, rc, ncell, exterior, outlet, faces, average):
     return B.tocsr()
 
 
+_STATIC_KEPT = 4  # grids whose static parts are kept in memory (a two-way run re-solves on one)
+_static_cache: dict = {}
+
+
+def _static(xi_faces, z_faces, wall_radius, mu, rho, U_in, inertia) -> "_Static":
+    """The parts of a solve that only the grid, the fluid and the inflow set, kept between solves.
+
+    A two-way run re-solves on the same grid at every exchange; building the
+    mesh, the face operators and FiPy's assembly each time cost about half of a
+    warm re-solve. Keyed by the faces, the wall radius at the axial faces, mu,
+    rho, the inflow speed and whether inertia is solved.
+    """
+    walls = np.array([wall_radius(v) for v in z_faces], dtype=float)
+    key = (xi_faces.tobytes(), z_faces.tobytes(), walls.tobytes(), float(mu), float(rho), float(U_in), bool(inertia))
+    st = _static_cache.pop(key, None)
+    if st is None:
+        st = _Static(xi_faces, z_faces, wall_radius, mu, rho, U_in, inertia)
+    _static_cache[key] = st  # most recently used last
+    while len(_static_cache) > _STATIC_KEPT:
+        _static_cache.pop(next(iter(_static_cache)))
+    return st
+
+
+class _Static:
+    """Mesh, boundary masks, face operators and the constant system at a fluid fraction of 1.
+
+    The constant system L0 (diffusion, pressure gradient, divergence, constant
+    sources) is linear in the face values of the fluid fraction eps: FiPy
+    assembles it once at eps = 1 (and its wall and inlet diffusion on their
+    own), and :meth:`system` adds eps - 1 through the interior-face operators
+    (diffusion mu eps_f A / d, divergence eps_f n A) and the cell's eps on the
+    boundary faces. :meth:`fipy_system` assembles it with FiPy at any eps,
+    for the tests.
+    """
+
+    def __init__(self, xi_faces, z_faces, wall_radius, mu, rho, U_in, inertia):
+        from fipy import CellVariable
+
+        nr, nz = xi_faces.size - 1, z_faces.size - 1
+        self.mu, self.rho, self.U_in, self.inertia = mu, rho, U_in, inertia
+        self.mesh = mesh = _fitted_mesh(xi_faces, z_faces, wall_radius)
+        self.ids = ids = np.asarray(mesh.faceCellIDs.filled(-1))
+        self.rc = np.asarray(mesh.cellCenters[0])
+        self.zc = np.asarray(mesh.cellCenters[1])
+        self.volume = volume = np.asarray(mesh.cellVolumes)
+        self.ncell = ncell = nr * nz
+        face_centres = np.asarray(mesh.faceCenters)
+        self.areas = areas = np.asarray(mesh._faceAreas)
+        self.exterior = exterior = np.asarray(mesh.exteriorFaces)
+        self.interior = ~exterior
+        self.normals = normals = np.asarray(mesh.faceNormals)
+        face_cells = ids[0]  # the (only) cell of an exterior face
+        inlet = exterior & np.isclose(face_centres[1], 0.0)
+        outlet = exterior & np.isclose(face_centres[1], z_faces[-1])
+        axis = exterior & np.isclose(face_centres[0], 0.0)
+        wall = exterior & ~inlet & ~outlet & ~axis
+
+        def per_cell(face_mask, values=1.0):
+            """Sum over a cell's faces in face_mask of values * area / volume, (ncell,)."""
+            out = np.zeros(ncell)
+            np.add.at(out, face_cells[face_mask], (np.broadcast_to(values, areas.shape) * areas)[face_mask])
+            return out / volume
+
+        self.inlet_area = per_cell(inlet)  # A/V of the inlet face of each cell, 1/m
+        self.outlet_area = per_cell(outlet)
+        self.wall_r = per_cell(wall, normals[0])  # sum of n_r A / V over a cell's wall faces
+        self.wall_z = per_cell(wall, normals[1])
+        self.ur = CellVariable(mesh=mesh, name="u_r")
+        self.uz = CellVariable(mesh=mesh, name="u_z")
+        self.p = CellVariable(mesh=mesh, name="p")
+        # no slip on the wall r = R(z), no radial inflow; inflow and outflow fluxes are imposed in the solve
+        self.ur.constrain(0.0, wall | inlet)
+        self.uz.constrain(0.0, wall)
+        self.uz.constrain(U_in, inlet)
+        self.operators = _face_operators(mesh, ncell)
+        faces, average = self.operators[0], self.operators[2]
+        self.B = _rhie_chow_gradient(mesh, self.rc, ncell, exterior, outlet, faces, average)
+        cell_area = volume / self.rc  # planar (r-z) area of each cell
+        h2 = 0.5 * (cell_area[ids[0]] + np.where(ids[1] >= 0, cell_area[ids[1]], cell_area[ids[0]]))
+        self.h2_in = h2[faces]  # squared length scale of each interior face: the mean area of its cells
+        self.L1, self.b1 = self.fipy_system(np.ones(ncell), np.zeros((2, ncell)), scale_pressure=False)
+        # the boundary faces' diffusion at eps = 1: cell-diagonal rows (and the inlet's value in b)
+        self.boundary_L, self.boundary_b = self._boundary_diffusion()
+
+    def _boundary_diffusion(self):
+        from fipy import DiffusionTerm, FaceVariable, ImplicitSourceTerm
+
+        mesh = self.mesh
+        coefficient = FaceVariable(mesh=mesh, value=self.mu * self.exterior)
+        system = ((DiffusionTerm(coefficient, var=self.ur) == 0) & (DiffusionTerm(coefficient, var=self.uz) == 0)
+                  & (ImplicitSourceTerm(0.0, var=self.p) == 0))
+        L, b = _assemble(system, (self.ur, self.uz, self.p))
+        return L, b
+
+    def face_fraction(self, eps):
+        """eps on the faces as FiPy's arithmeticFaceValue: distance-weighted inside, the cell's on the boundary."""
+        faces, interpolate = self.operators[0], self.operators[3]
+        out = np.empty(self.areas.size)
+        out[self.exterior] = eps[self.ids[0, self.exterior]]
+        out[faces] = interpolate @ eps
+        return out
+
+    def fipy_system(self, eps, source, scale_pressure=True):
+        """L0, b0 assembled by FiPy at fluid fraction eps (ncell,) and momentum source (2, ncell), N/m³."""
+        from fipy import CellVariable, FaceVariable
+        from fipy import CentralDifferenceConvectionTerm as Central
+        from fipy import DiffusionTerm
+
+        mesh, areas, interior = self.mesh, self.areas, self.interior
+        eps_face = self.face_fraction(eps)
+        e_r = FaceVariable(mesh=mesh, rank=1, value=np.vstack([interior * eps_face, np.zeros_like(areas)]))
+        e_z = FaceVariable(mesh=mesh, rank=1, value=np.vstack([np.zeros_like(areas), interior * eps_face]))
+        unit_r = FaceVariable(mesh=mesh, rank=1, value=np.vstack([interior * 1.0, np.zeros_like(areas)]))
+        unit_z = FaceVariable(mesh=mesh, rank=1, value=np.vstack([np.zeros_like(areas), interior * 1.0]))
+        source_r = CellVariable(mesh=mesh, value=source[0])
+        source_z = CellVariable(mesh=mesh, value=source[1])
+        # Pressure gradient dp/dx_k on a cell is (1/V) sum_f p_f n_k A_f (- p/r for k = r); FiPy's central
+        # term gives the interior faces, the solve adds the wall, inlet and hoop parts.
+        mu_face = FaceVariable(mesh=mesh, value=self.mu * eps_face)
+        eq_r = DiffusionTerm(mu_face, var=self.ur) - Central(unit_r, var=self.p) + source_r
+        eq_z = DiffusionTerm(mu_face, var=self.uz) - Central(unit_z, var=self.p) + source_z
+        if self.inertia:  # inflow momentum rho U² A / V enters the z equation of inlet cells
+            eq_z = eq_z + CellVariable(mesh=mesh, value=self.rho * self.U_in**2 * self.inlet_area)
+        continuity = (Central(e_r, var=self.ur) + Central(e_z, var=self.uz)
+                      - CellVariable(mesh=mesh, value=self.U_in * self.inlet_area))
+        L0, b0 = _assemble((eq_r == 0) & (eq_z == 0) & (continuity == 0), (self.ur, self.uz, self.p))
+        return (self._scale_pressure(L0, eps) if scale_pressure else L0), b0
+
+    def _scale_pressure(self, L0, eps):
+        """-eps grad p: the momentum rows' pressure columns times the cell's eps."""
+        import scipy.sparse as sp
+
+        n = self.ncell
+        rows = sp.diags(np.r_[eps, eps, np.ones(n)])
+        p_columns = sp.diags(np.r_[np.zeros(2 * n), np.ones(n)])
+        return (L0 @ (sp.identity(3 * n) - p_columns) + rows @ L0 @ p_columns).tocsr()
+
+    def system(self, eps, source):
+        """L0, b0 at fluid fraction eps (ncell,) and momentum source (2, ncell), and eps on the faces: the
+        FiPy system at eps = 1 plus the change (linear in eps_f), without assembling again."""
+        import scipy.sparse as sp
+
+        n, faces = self.ncell, self.operators[0]
+        eps_face = self.face_fraction(eps)
+        b0 = self.b1.copy()
+        b0[:2 * n] -= (source * self.volume).ravel()  # explicit sources go to b with the opposite sign
+        if np.all(eps == 1.0):
+            return self.L1, b0, eps_face
+        delta = eps_face[faces] - 1.0
+        incidence, average, difference = self.operators[1], self.operators[2], self.operators[4]
+        diffusion = incidence @ sp.diags(self.mu * delta * self.operators[5]) @ difference
+        cont_r = incidence @ sp.diags(delta * self.normals[0, faces] * self.areas[faces]) @ average
+        cont_z = incidence @ sp.diags(delta * self.normals[1, faces] * self.areas[faces]) @ average
+        boundary = sp.diags(np.r_[eps - 1.0, eps - 1.0, np.zeros(n)])
+        empty = sp.csr_matrix((n, n))
+        change = sp.bmat([[diffusion, empty, empty], [empty, diffusion, empty], [cont_r, cont_z, empty]],
+                         format="csr")
+        L0 = self.L1 + change + boundary @ self.boundary_L
+        b0 += (np.r_[eps, eps, np.ones(n)] - 1.0) * self.boundary_b
+        return self._scale_pressure(L0, eps), b0, eps_face
+
+
 class FlowSolveError(RuntimeError):
     """The flow solve did not converge; carries its residual history."""
 
@@ -299,95 +464,28 @@ def solve_pipe_flow(xi_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Call
         When the iterations do not converge.
     """
     import scipy.sparse as sp
-    from fipy import CellVariable, FaceVariable
-    from fipy import CentralDifferenceConvectionTerm as Central
-    from fipy import DiffusionTerm
 
     start = time.perf_counter()
     xi_faces, z_faces = np.asarray(xi_faces, float), np.asarray(z_faces, float)
     nr, nz = xi_faces.size - 1, z_faces.size - 1
-    length = z_faces[-1]
-    mesh = _fitted_mesh(xi_faces, z_faces, wall_radius)
-    ids = np.asarray(mesh.faceCellIDs.filled(-1))
-    rc = np.asarray(mesh.cellCenters[0])
-    zc = np.asarray(mesh.cellCenters[1])
-    volume = np.asarray(mesh.cellVolumes)
-    ncell = nr * nz
     mu, rho = viscosity, density
-
-    face_centres = np.asarray(mesh.faceCenters)
-    areas = np.asarray(mesh._faceAreas)
-    exterior = np.asarray(mesh.exteriorFaces)
-    interior = ~exterior
-    normals = np.asarray(mesh.faceNormals)
-    face_cells = ids[0]  # the (only) cell of an exterior face
-
-    inlet = exterior & np.isclose(face_centres[1], 0.0)
-    outlet = exterior & np.isclose(face_centres[1], length)
-    axis = exterior & np.isclose(face_centres[0], 0.0)
-    wall = exterior & ~inlet & ~outlet & ~axis
-
-    def per_cell(face_mask, values=1.0):
-        """Sum over a cell's faces in face_mask of values * area / volume, (ncell,)."""
-        out = np.zeros(ncell)
-        np.add.at(out, face_cells[face_mask], (np.broadcast_to(values, areas.shape) * areas)[face_mask])
-        return out / volume
-
-    inlet_area = per_cell(inlet)  # A/V of the inlet face of each cell, 1/m
-    outlet_area = per_cell(outlet)
-    wall_r = per_cell(wall, normals[0])  # sum of n_r A / V over a cell's wall faces
-    wall_z = per_cell(wall, normals[1])
     U_in = flow_rate / (np.pi * wall_radius(0.0) ** 2)
-
-    ur = CellVariable(mesh=mesh, name="u_r")
-    uz = CellVariable(mesh=mesh, name="u_z")
-    p = CellVariable(mesh=mesh, name="p")
+    st = _static(xi_faces, z_faces, wall_radius, mu, rho, U_in, inertia)
+    ncell, n3, volume, rc = st.ncell, 3 * st.ncell, st.volume, st.rc
+    ur, uz, p = st.ur, st.uz, st.p
+    faces, incidence, average, interpolate, difference, face_geometry = st.operators
+    inlet_area, outlet_area, B, h2_in = st.inlet_area, st.outlet_area, st.B, st.h2_in
     if initial is not None:
         ur.value, uz.value, p.value = initial.ur.ravel(), initial.uz.ravel(), initial.p.ravel()
     else:
-        uz.value = flow_rate / (np.pi * np.vectorize(wall_radius)(zc) ** 2)  # plug flow at the local area
-    # no slip on the wall r = R(z), no radial inflow; inflow and outflow fluxes are imposed below
-    ur.constrain(0.0, wall | inlet)
-    uz.constrain(0.0, wall)
-    uz.constrain(U_in, inlet)
+        ur.value, p.value = 0.0, 0.0
+        uz.value = flow_rate / (np.pi * np.vectorize(wall_radius)(st.zc) ** 2)  # plug flow at the local area
 
     eps = np.ones(ncell) if fluid_fraction is None else np.asarray(fluid_fraction, float).ravel()
     beta = np.zeros(ncell) if drag_coefficient is None else np.asarray(drag_coefficient, float).ravel()
-    eps_face = np.asarray(CellVariable(mesh=mesh, value=eps).arithmeticFaceValue)  # exterior faces: the cell's
-    e_r = FaceVariable(mesh=mesh, rank=1, value=np.vstack([interior * eps_face, np.zeros_like(areas)]))
-    e_z = FaceVariable(mesh=mesh, rank=1, value=np.vstack([np.zeros_like(areas), interior * eps_face]))
-    unit_r = FaceVariable(mesh=mesh, rank=1, value=np.vstack([interior * 1.0, np.zeros_like(areas)]))
-    unit_z = FaceVariable(mesh=mesh, rank=1, value=np.vstack([np.zeros_like(areas), interior * 1.0]))
-    source_r = CellVariable(mesh=mesh, value=0.0)
-    source_z = CellVariable(mesh=mesh, value=0.0)
-    if momentum_source is not None:
-        source_r.value = np.asarray(momentum_source[0]).ravel()
-        source_z.value = np.asarray(momentum_source[1]).ravel()
+    source = np.zeros((2, ncell)) if momentum_source is None else np.asarray(momentum_source, float).reshape(2, ncell)
+    L0, b0, eps_face = st.system(eps, source)
 
-    # The part of the system that does not change between iterations is assembled by FiPy once:
-    # diffusion, the interior-face parts of the pressure gradient and of the divergence, constant
-    # sources. Pressure gradient dp/dx_k on a cell is (1/V) sum_f p_f n_k A_f (- p/r for k = r);
-    # FiPy's central term gives the interior faces. The parts that change (convection, the
-    # Rhie-Chow coefficient, Newton's terms) are sparse products on the interior faces below,
-    # in FiPy's row convention; tests/unit/test_flow_operators.py checks them against FiPy's terms.
-    mu_face = FaceVariable(mesh=mesh, value=mu * eps_face)
-    eq_r = DiffusionTerm(mu_face, var=ur) - Central(unit_r, var=p) + source_r
-    eq_z = DiffusionTerm(mu_face, var=uz) - Central(unit_z, var=p) + source_z
-    if inertia:  # inflow momentum rho U² A / V enters the z equation of inlet cells
-        eq_z = eq_z + CellVariable(mesh=mesh, value=rho * U_in**2 * inlet_area)
-    continuity = Central(e_r, var=ur) + Central(e_z, var=uz) - CellVariable(mesh=mesh, value=U_in * inlet_area)
-    L0, b0 = _assemble((eq_r == 0) & (eq_z == 0) & (continuity == 0), (ur, uz, p))
-    if fluid_fraction is not None:  # -eps grad p: the momentum rows' pressure columns times the cell's eps
-        rows = sp.diags(np.r_[eps, eps, np.ones(ncell)])
-        p_columns = sp.diags(np.r_[np.zeros(2 * ncell), np.ones(ncell)])
-        L0 = (L0 @ (sp.identity(3 * ncell) - p_columns) + rows @ L0 @ p_columns).tocsr()
-
-    # Terms linear in the unknowns with a cell-diagonal stencil are assembled here, not with
-    # FiPy's ImplicitSourceTerm: FiPy makes that term explicit (lagged) whenever its sign does
-    # not match the diagonal's, which would turn the coupled solve into an iteration.
-    faces, incidence, average, interpolate, difference, face_geometry = _face_operators(mesh, ncell)
-    B = _rhie_chow_gradient(mesh, rc, ncell, exterior, outlet, faces, average)
-    n3 = 3 * ncell
     I_r, I_z, I_p = 0, ncell, 2 * ncell  # unknowns (u_r, u_z, p); equations (r, z, continuity)
     cells = np.arange(ncell)
     static = {
@@ -395,9 +493,9 @@ def solve_pipe_flow(xi_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Call
         (I_r, I_r): -(eps * mu / rc**2 + beta) * volume,
         (I_z, I_z): -beta * volume,  # -beta u_z
         # -eps dp/dr: wall faces (p_f = p_P) and the hoop term +p/r
-        (I_r, I_p): -eps * (wall_r - 1.0 / rc) * volume,
+        (I_r, I_p): -eps * (st.wall_r - 1.0 / rc) * volume,
         # -eps dp/dz: wall faces and inlet (p_f = p_P, n_z = -1)
-        (I_z, I_p): -eps * (wall_z - inlet_area) * volume,
+        (I_z, I_p): -eps * (st.wall_z - inlet_area) * volume,
         # outflow eps u_z A through the outlet
         (I_p, I_z): eps * outlet_area * volume,
     }
@@ -416,12 +514,7 @@ def solve_pipe_flow(xi_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Call
         return sp.csr_matrix((values, (cells + row, cells + col)), shape=(n3, n3))
 
     base_matrix = (L0 + sum(diagonal(r0, c0, d) for (r0, c0), d in static.items())).tocsr()
-
-    # squared length scale of each face: the mean cell area of its two cells
-    cell_area = volume / rc  # planar (r-z) area of each cell
-    h2 = 0.5 * (cell_area[ids[0]] + np.where(ids[1] >= 0, cell_area[ids[1]], cell_area[ids[0]]))
-    h2_in = h2[faces]
-    normal_area = normals[:, faces] * areas[faces] * eps_face[faces]  # eps n A on the interior faces
+    normal_area = st.normals[:, faces] * st.areas[faces] * eps_face[faces]  # eps n A on the interior faces
 
     def rhie_chow(tau):
         """Continuity rows: -eps tau (lap p - div(face average of grad p)), both halves implicit."""

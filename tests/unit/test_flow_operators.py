@@ -59,3 +59,21 @@ def test_sources_enter_the_right_side_with_opposite_sign(mesh):
     phi = fp.CellVariable(mesh=mesh, value=0.0)
     _, b = solver._assemble((fp.DiffusionTerm(1.0, var=phi) + fp.CellVariable(mesh=mesh, value=2.0)) == 0, (phi,))
     assert np.allclose(b, -2.0 * np.asarray(mesh.cellVolumes), rtol=1e-13)
+
+
+def test_kept_system_at_any_fluid_fraction_is_fipys_assembly():
+    """The constant system kept per grid (FiPy's at eps = 1 plus the change, linear in the faces' eps) equals
+    FiPy's own assembly at a random fluid fraction and momentum source, to round-off (1e-12 relative); a
+    second solve on the grid reuses the kept parts."""
+    geometry = Geometry()
+    xi, z = grid_faces(geometry, GridSpec(radial=6, upstream=4, taper=6, throat=4))
+    st = solver._static(xi, z, geometry.radius_at, 0.06, 923.0, 2.0, True)
+    rng = np.random.default_rng(4)
+    eps = 1.0 - 0.6 * rng.uniform(0, 1, st.ncell)
+    source = rng.normal(0, 1e4, (2, st.ncell))
+    L, b, _ = st.system(eps, source)
+    L_ref, b_ref = st.fipy_system(eps, source)
+    assert abs(L - L_ref).max() <= 1e-12 * abs(L_ref).max()
+    assert np.abs(b - b_ref).max() <= 1e-12 * np.abs(b_ref).max()
+    assert solver._static(xi, z, geometry.radius_at, 0.06, 923.0, 2.0, True) is st
+    assert solver._static(xi, z, geometry.radius_at, 0.07, 923.0, 2.0, True) is not st
