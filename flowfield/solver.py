@@ -152,10 +152,9 @@ class _LinearSolver:
     cost; when it does not, the matrix is factorised again.
     """
 
-    residual_tolerance = 1e-9  # relative, ||A x - b|| / ||b||
-
-    def __init__(self, factorization=None):
+    def __init__(self, factorization=None, residual_tolerance: float = 1e-9):
         self.factorization = factorization
+        self.residual_tolerance = residual_tolerance  # relative, ||A x - b|| / ||b||
         self.factorizations = 0
         self.krylov_solves = 0
 
@@ -165,12 +164,13 @@ class _LinearSolver:
         if reuse and self.factorization is not None and self.factorization.shape == A.shape:
             lu = self.factorization
             M = LinearOperator(A.shape, matvec=lu.solve, dtype=float)
-            x, _ = gmres(A, b, x0=x0, M=M, rtol=1e-12, atol=0.0, restart=20, maxiter=1)
-            # scipy judges convergence in the preconditioned norm, which the LU's round-off keeps
-            # above a tight tolerance; the true residual is what matters (a direct solve reaches ~1e-12)
-            if np.linalg.norm(A @ x - b) <= self.residual_tolerance * np.linalg.norm(b):
-                self.krylov_solves += 1
-                return x
+            goal = self.residual_tolerance * np.linalg.norm(b)
+            x = x0
+            for _ in range(2):  # scipy judges convergence in the preconditioned norm; the true residual decides
+                x, _ = gmres(A, b, x0=x, M=M, rtol=0.1 * self.residual_tolerance, atol=0.0, restart=20, maxiter=1)
+                if np.linalg.norm(A @ x - b) <= goal:
+                    self.krylov_solves += 1
+                    return x
         self.factorization = splu(A.tocsc(), permc_spec="COLAMD")
         self.factorizations += 1
         return self.factorization.solve(b)
@@ -522,7 +522,10 @@ def solve_pipe_flow(xi_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Call
         wide = incidence @ sp.diags(eps_face[faces] * tau) @ B
         return block(I_p, I_p, -laplacian + wide)
 
-    linear = _LinearSolver(factorization=getattr(initial, "factorization", None))
+    # linear solves to 1e-4 of the iteration tolerance, at least 1e-9 (a two-way re-solve to 1e-3 stops GMRES
+    # after a few steps; the default 1e-5 keeps 1e-9)
+    linear = _LinearSolver(factorization=getattr(initial, "factorization", None),
+                           residual_tolerance=min(1e-6, max(1e-9, 1e-4 * tolerance)))
     tau = 0.25 * h2_in / mu
     residuals: list[float] = []
     newton = False
