@@ -46,8 +46,9 @@ from .hydrodynamics import HydrodynamicForces, OutletJet
 
 MAX_SOLID_FRACTION = 0.6  # a cell holds no more (dense random packing of spheres 0.64; fiber plugs pack looser)
 MAX_PRESSURE_RISE = 1e4  # a re-solved pressure drop beyond this many times the clean flow's is a diverged solve
-SOLVE_TOLERANCE = 1e-3  # a re-solve stops at this relative velocity change (the Newton iterations from the
-# previous exchange's field take 2-3 instead of 5-6 at 1e-5; the pressure drop moves by < 1e-5 relative)
+SOLVE_TOLERANCE = 1e-2  # a re-solve stops at this relative velocity change: Newton from the previous exchange's
+# field takes 2 iterations (5-6 at 1e-5); the change the next one would make, the error left, was 3e-5 to 7e-4
+# on the Table 4 zone scene's exchanges
 
 
 class TwoWayForces:

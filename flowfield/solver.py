@@ -168,9 +168,12 @@ class _LinearSolver:
             x = x0
             for _ in range(2):  # scipy judges convergence in the preconditioned norm; the true residual decides
                 x, _ = gmres(A, b, x0=x, M=M, rtol=0.1 * self.residual_tolerance, atol=0.0, restart=20, maxiter=1)
-                if np.linalg.norm(A @ x - b) <= goal:
+                residual = np.linalg.norm(A @ x - b)
+                if residual <= goal:
                     self.krylov_solves += 1
                     return x
+                if residual > 1e3 * goal:
+                    break  # the kept factorisation is too far from this matrix: a second cycle would not do
         self.factorization = splu(A.tocsc(), permc_spec="COLAMD")
         self.factorizations += 1
         return self.factorization.solve(b)
