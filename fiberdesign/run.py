@@ -272,7 +272,7 @@ def _exchange_summary(coupled) -> dict:
     received = np.array([[e["fluid_received_axial_N"], e["fluid_received_radial_N"]] for e in ex]).reshape(-1, 2)
     scale = float(np.abs(drag).max(initial=0.0)) or 1.0
     return {"mode": coupled.mode, "exchanges": len(ex), "exchange_every_hook_calls": coupled.exchange_every,
-            "checks": coupled.checks, "tolerance": coupled.tolerance,
+            "checks": coupled.checks, "tolerance": coupled.tolerance, "cold_solves": coupled.cold_solves,
             "resolve_time_s": float(sum(e["solve_time_s"] for e in ex)),
             "switched_on_at_s": coupled.switched_on_at if coupled.mode == "auto" else 0.0,
             "solid_threshold": coupled.solid_threshold if coupled.mode == "auto" else None,

@@ -46,6 +46,7 @@ from .hydrodynamics import HydrodynamicForces, OutletJet
 
 MAX_SOLID_FRACTION = 0.6  # a cell holds no more (dense random packing of spheres 0.64; fiber plugs pack looser)
 MAX_PRESSURE_RISE = 1e4  # a re-solved pressure drop beyond this many times the clean flow's is a diverged solve
+MAX_SPEED_RISE = 20.0  # and so is a fluid speed beyond this many times the clean flow's largest
 SOLVE_TOLERANCE = 1e-2  # a re-solve stops at this relative velocity change: Newton from the previous exchange's
 # field takes 2 iterations (5-6 at 1e-5); the change the next one would make, the error left, was 3e-5 to 7e-4
 # on the Table 4 zone scene's exchanges
@@ -77,6 +78,8 @@ class TwoWayForces:
         self.grid = CouplingGrid.build(field.xi_faces, field.z_faces, g.radius_at)
         self.clean = field  # the one-way field, restored when no sphere is left on the grid
         self.baseline = field.pressure_drop  # the clean flow's, Pa
+        self.clean_speed = float(max(np.abs(field.uz).max(), np.abs(field.ur).max()))  # m/s
+        self.cold_solves = 0  # re-solves that diverged warm and were solved again from the plug flow
         self._set_field(field, None)
         self.calls, self.active, self.switched_on_at = 0, mode == "two-way", None
         self.checks = 0  # exchange calls with spheres on the grid while coupled (each one re-solves or skips)
@@ -178,28 +181,53 @@ class TwoWayForces:
         slip = gather_velocity(weights, x, self.field.ur, self.field.uz) - v
         return drag_coefficient(slip, gather(weights, eps), self.diameter, self.mu, self.rho), slip
 
+    def _solve(self, eps, beta, explicit, initial):
+        """The re-solved field, or None and why when it diverged: no convergence, or a field that is not
+        finite, has a pressure drop <= 0 or above MAX_PRESSURE_RISE x the clean flow's, or speeds above
+        MAX_SPEED_RISE x the clean flow's largest."""
+        import flowfield
+        from flowfield.solver import FlowSolveError
+
+        op = self.scene.operation
+        try:
+            field = flowfield.solve(self.scene.geometry, self.scene.fluid, op.mass_flow_rate, self.spec,
+                                    solid_fraction=1.0 - eps, drag_coefficient=beta, momentum_source=explicit,
+                                    initial=initial, cache=False, tolerance=SOLVE_TOLERANCE)
+        except FlowSolveError as err:
+            return None, str(err).split(";")[0]
+        dp = field.pressure_drop
+        speed = max(np.abs(field.uz).max(), np.abs(field.ur).max())
+        if not (np.isfinite(dp) and np.isfinite(speed)):
+            return None, "not finite"
+        if not 0 < dp < MAX_PRESSURE_RISE * self.baseline:
+            return None, f"pressure drop {dp:.3g} Pa, {dp / self.baseline:.3g} x the clean flow's"
+        if speed > MAX_SPEED_RISE * self.clean_speed:
+            return None, f"largest speed {speed:.3g} m/s, {speed / self.clean_speed:.3g} x the clean flow's"
+        return field, ""
+
     def _exchange(self, weights, x, v, phi):
         """Deposit, re-solve, record; returns the exchange's drag on the spheres (N, 3) and the coefficients
         deposited (N,), or None when the re-solve diverged (``self.unstable`` then says so)."""
-        import flowfield
-
         start = time.perf_counter()
         eps = 1.0 - np.minimum(phi, MAX_SOLID_FRACTION)
         b, _ = self._coefficients(weights, x, v, eps)
         beta, explicit = deposit_drag(self.grid, weights, x, b, v)
-        op = self.scene.operation
-        field = flowfield.solve(self.scene.geometry, self.scene.fluid, op.mass_flow_rate, self.spec,
-                                solid_fraction=1.0 - eps, drag_coefficient=beta, momentum_source=explicit,
-                                initial=self.field, cache=False, tolerance=SOLVE_TOLERANCE)
-        dp = field.pressure_drop
-        if not (np.isfinite(dp) and np.all(np.isfinite(field.uz)) and dp < MAX_PRESSURE_RISE * self.baseline):
+        field, why = self._solve(eps, beta, explicit, self.field)  # warm: Newton from the previous field
+        if field is None:  # diverged: again from the plug flow, Picard iterations first
+            self.cold_solves += 1
+            field, why = self._solve(eps, beta, explicit, None)
+        if field is None:
             from .errors import SimulationUnstable
 
+            re = self.clean.metadata.get("reynolds_throat", float("nan"))
             self.unstable = SimulationUnstable(
-                self.step, f"the flow re-solve diverged (pressure drop {dp:.3g} Pa, {dp / self.baseline:.3g} x the "
-                f"clean flow's) at a largest solid fraction {float(phi.max()):.2g}",
-                "exchange more often (Numerics.coupling_interval), so that the plug's drag grows in smaller steps")
+                self.step, f"the flow re-solve diverged, warm and cold ({why}) at a largest solid fraction "
+                f"{float(phi.max()):.2g}, throat Reynolds number {re:.3g}",
+                "exchange more often (Numerics.coupling_interval, Numerics.coupling_tolerance), so that the "
+                "plug's drag grows in smaller steps; above a throat Re of about 1e4 the steady laminar flow "
+                "model itself is outside its range")
             return None
+        dp = field.pressure_drop
         self._set_field(field, eps)
         # the exchange's drag on the spheres: the deposited coefficients on the new field's velocity, which
         # is what the fluid received (implicit -beta u); the calls until the next exchange use their own

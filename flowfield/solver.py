@@ -571,6 +571,8 @@ def solve_pipe_flow(xi_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Call
         residuals.append(change)
         if not np.all(np.isfinite(x)):
             raise FlowSolveError("the flow solve produced non-finite values", residuals)
+        if newton and change > 1.0:  # Newton steps more than double the field: diverging, not converging
+            raise FlowSolveError("Newton's iterations diverge", residuals)
         if change < tolerance:
             break
         if inertia and relaxation < 1.0 and not newton:

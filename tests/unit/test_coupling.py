@@ -119,8 +119,9 @@ def test_a_diverged_re_solve_stops_the_run_with_its_cause(monkeypatch):
     monkeypatch.setattr(flowfield, "solve", lambda *a, **k: field.scaled(1.0, 1e5, dict(field.metadata)))
     x = _fiber_in_throat(scene)
     provider(x, np.zeros_like(x), np.zeros_like(x), np.full(len(x), scene.fiber.diameter / 2))
-    assert provider.unstable is not None and "re-solve diverged" in provider.unstable.cause
-    assert provider.field is field and provider.exchanges == []
+    assert provider.unstable is not None and "re-solve diverged, warm and cold" in provider.unstable.cause
+    assert "throat Reynolds number" in provider.unstable.cause and "coupling_interval" in provider.unstable.remedy
+    assert provider.field is field and provider.exchanges == [] and provider.cold_solves == 1
 
 
 def test_a_drag_too_stiff_for_the_step_is_named():
@@ -180,3 +181,26 @@ def test_a_still_plug_is_solved_once_and_a_moving_one_again():
     for _ in range(3):
         every(x, still, still, radius)
     assert len(every.exchanges) == 3
+
+
+def test_a_warm_re_solve_that_diverges_is_solved_again_cold(monkeypatch):
+    """Newton from the previous field can diverge after a large change of the plug (seen at throat Re 1.7e4):
+    the exchange solves again from the plug flow (Picard first) and counts it; the balance still holds."""
+    import flowfield
+    from flowfield.solver import FlowSolveError
+
+    scene, field, provider = _provider()
+    real = flowfield.solve
+
+    def warm_fails(*args, **kw):
+        if kw.get("initial") is not None:
+            raise FlowSolveError("Newton's iterations diverge", [0.1, 3.0])
+        return real(*args, **kw)
+
+    monkeypatch.setattr(flowfield, "solve", warm_fails)
+    x = _fiber_in_throat(scene)
+    provider(x, np.zeros_like(x), np.zeros_like(x), np.full(len(x), scene.fiber.diameter / 2))
+    assert provider.unstable is None and provider.cold_solves == 1 and len(provider.exchanges) == 1
+    e = provider.exchanges[0]
+    assert e["drag_axial_N"] == pytest.approx(-e["fluid_received_axial_N"], rel=1e-12)
+    assert e["pressure_drop_Pa"] > field.pressure_drop
