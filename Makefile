@@ -46,7 +46,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/bridging.py
 	$(PY) benchmarks/bridging.py --scene studies/fig14_base.toml --no-early-stop
 	$(PY) benchmarks/answer_speed.py
-	$(PY) benchmarks/coupling_cost.py --reference
+	$(PY) benchmarks/coupling_cost.py
 
 fig14: $(STAMP)
 	$(PY) studies/fig14.py --base studies/zone_e220_base.toml --out out/fig14 --runs out/runs --rates 1 2 \

@@ -6,7 +6,7 @@ Usage::
                                        [--out out/coupling_cost]
 
 Runs the scene (default: the calibrated Table 4 scene with the flocculation zone,
-``studies/zone_e220_base.toml``, seed 1, whose one-way run bridges) one-way, then
+``studies/two_way_base.toml``, seed 1, whose one-way run bridges) one-way, then
 ``auto`` and ``two-way`` with the scene's coupling numerics, all on the same flow
 field, and with ``--reference`` two-way again re-solving the flow at every check
 (``coupling_tolerance = 0``): the accuracy reference for the skipped re-solves.
@@ -29,7 +29,7 @@ from pathlib import Path
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scene", default="studies/zone_e220_base.toml", help="scene TOML")
+    parser.add_argument("--scene", default="studies/two_way_base.toml", help="scene TOML")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--injection-time", type=float, help="s of fiber injection (default: the scene's)")
     parser.add_argument("--reference", action="store_true",

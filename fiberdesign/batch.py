@@ -28,7 +28,8 @@ FAILED = "failed.json"
 # fields added after the first campaigns: left out of a scene's name while they hold their default,
 # so that the runs of older scenes keep their names
 LATER_FIELDS = (("operation", "flocculation_time"), ("fiber", "stiffness_calibration"),
-                ("numerics", "coupling_solid_fraction"), ("numerics", "coupling_tolerance"))
+                ("numerics", "coupling_solid_fraction"), ("numerics", "coupling_tolerance"),
+                ("numerics", "coupling_resolution"))
 
 
 def scene_key(scene: "Scene") -> str:

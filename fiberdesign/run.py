@@ -162,7 +162,8 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
         coupled = provider = TwoWayForces(scene, flow, gravity=op.gravity_vector, mode=numerics.coupling,
                                           exchange_every=max(1, numerics.coupling_interval // numerics.drag_interval),
                                           solid_threshold=numerics.coupling_solid_fraction,
-                                          tolerance=numerics.coupling_tolerance)
+                                          tolerance=numerics.coupling_tolerance,
+                                          resolution=numerics.coupling_resolution)
     if zone:
         from .flocculation import FlocculationZone
 
@@ -240,7 +241,7 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
                 from .outcome import pressure_outcome
 
                 meta["two_way"]["pressure_signal"] = pressure_outcome(
-                    [r["time"] for r in rows], [r["pressure_drop_Pa"] for r in rows], flow.pressure_drop)
+                    [r["time"] for r in rows], [r["pressure_drop_Pa"] for r in rows], coupled.baseline)
         if zone:
             meta["flocculation_zone"] = {"centre_x_m": float(provider.centre[0]), "radius_m": provider.zone_radius,
                                          "time_s": provider.time}
@@ -273,6 +274,7 @@ def _exchange_summary(coupled) -> dict:
     scale = float(np.abs(drag).max(initial=0.0)) or 1.0
     return {"mode": coupled.mode, "exchanges": len(ex), "exchange_every_hook_calls": coupled.exchange_every,
             "checks": coupled.checks, "tolerance": coupled.tolerance, "cold_solves": coupled.cold_solves,
+            "grid_cells": coupled.spec.cells, "clean_pressure_drop_Pa": coupled.baseline,
             "resolve_time_s": float(sum(e["solve_time_s"] for e in ex)),
             "switched_on_at_s": coupled.switched_on_at if coupled.mode == "auto" else 0.0,
             "solid_threshold": coupled.solid_threshold if coupled.mode == "auto" else None,

@@ -280,6 +280,9 @@ class Numerics:
     coupling_tolerance: float = quantity(0.02, "dimensionless", "unit_interval",
                                          doc="re-solve the flow once the fibers' drag load has moved by this "
                                              "fraction of the pressure drop (0: at every exchange)")
+    coupling_resolution: float = quantity(0.5, "dimensionless", "positive",
+                                          doc="the coupled flow's grid, x the default one-way grid (0.5: cells "
+                                              "about a sphere diameter long in the pipe)")
     preset: str = "custom"
     bond_strain_limit: float = quantity(0.5, "dimensionless", "fraction",
                                         doc="stability guard: largest bond stretch (r - r0)/r0")

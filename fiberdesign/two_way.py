@@ -55,8 +55,9 @@ SOLVE_TOLERANCE = 1e-2  # a re-solve stops at this relative velocity change: New
 class TwoWayForces:
     def __init__(self, scene, field, *, gravity=(0.0, 0.0, 0.0), exchange_every: int = 100,
                  mode: str = "two-way", solid_threshold: float = 0.3, tolerance: float = 0.0,
-                 kernel_width: float | None = None):
-        from flowfield import GridSpec
+                 resolution: float | None = None, kernel_width: float | None = None):
+        import flowfield
+        from flowfield import DEFAULT_GRID, GridSpec
 
         if mode not in ("two-way", "auto"):
             raise InputError("Numerics.coupling", "'two-way' or 'auto' for TwoWayForces", mode)
@@ -74,11 +75,20 @@ class TwoWayForces:
             raise InputError("coupling.kernel_width", f">= Fiber.diameter = {fiber.diameter:g} m", self.kernel_width)
         self.mu, self.rho, self.rho_p = fluid.viscosity, fluid.density, fiber.density
         self.gravity = np.asarray(gravity, float)
-        self.spec = GridSpec(**field.metadata["grid"])  # re-solves on the grid of the field given
-        self.grid = CouplingGrid.build(field.xi_faces, field.z_faces, g.radius_at)
-        self.clean = field  # the one-way field, restored when no sphere is left on the grid
-        self.baseline = field.pressure_drop  # the clean flow's, Pa
-        self.clean_speed = float(max(np.abs(field.uz).max(), np.abs(field.ur).max()))  # m/s
+        if resolution is not None and not (np.isfinite(resolution) and resolution > 0):
+            raise InputError("Numerics.coupling_resolution", "a finite number > 0", resolution)
+        self.clean = field  # the one-way field: before coupling, and again when no sphere is left on the grid
+        # the coupled flow's grid: the field's own, or the default refined by ``resolution`` (its clean flow
+        # solved there once, cached); coupled cells hold a sphere or more, the one-way field keeps its detail
+        self.spec = GridSpec(**field.metadata["grid"]) if resolution is None else DEFAULT_GRID.refine(resolution)
+        if self.spec == GridSpec(**field.metadata["grid"]):
+            self.coupled_clean = field
+        else:
+            self.coupled_clean = flowfield.solve(g, fluid, scene.operation.mass_flow_rate, self.spec)
+        coarse = self.coupled_clean
+        self.grid = CouplingGrid.build(coarse.xi_faces, coarse.z_faces, g.radius_at)
+        self.baseline = coarse.pressure_drop  # the clean flow's on the coupled grid, Pa
+        self.clean_speed = float(max(np.abs(coarse.uz).max(), np.abs(coarse.ur).max()))  # m/s
         self.cold_solves = 0  # re-solves that diverged warm and were solved again from the plug flow
         self._set_field(field, None)
         self.calls, self.active, self.switched_on_at = 0, mode == "two-way", None
@@ -176,9 +186,9 @@ class TwoWayForces:
                 f"b dt / m = {ratio:.3g} > 1 (explicit drag unstable)",
                 "reduce Numerics.timestep_safety or Numerics.drag_interval by that factor")
 
-    def _coefficients(self, weights, x, v, eps):
-        """Di Felice coefficients b (N,) and the slip u - v (N, 3), u and eps gathered from the grid."""
-        slip = gather_velocity(weights, x, self.field.ur, self.field.uz) - v
+    def _coefficients(self, field, weights, x, v, eps):
+        """Di Felice coefficients b (N,) and the slip u - v (N, 3), u (of ``field``) and eps gathered."""
+        slip = gather_velocity(weights, x, field.ur, field.uz) - v
         return drag_coefficient(slip, gather(weights, eps), self.diameter, self.mu, self.rho), slip
 
     def _solve(self, eps, beta, explicit, initial):
@@ -210,9 +220,10 @@ class TwoWayForces:
         deposited (N,), or None when the re-solve diverged (``self.unstable`` then says so)."""
         start = time.perf_counter()
         eps = 1.0 - np.minimum(phi, MAX_SOLID_FRACTION)
-        b, _ = self._coefficients(weights, x, v, eps)
+        previous = self.field if self.field is not self.clean else self.coupled_clean
+        b, _ = self._coefficients(previous, weights, x, v, eps)
         beta, explicit = deposit_drag(self.grid, weights, x, b, v)
-        field, why = self._solve(eps, beta, explicit, self.field)  # warm: Newton from the previous field
+        field, why = self._solve(eps, beta, explicit, previous)  # warm: Newton from the previous field
         if field is None:  # diverged: again from the plug flow, Picard iterations first
             self.cold_solves += 1
             field, why = self._solve(eps, beta, explicit, None)

@@ -204,3 +204,24 @@ def test_a_warm_re_solve_that_diverges_is_solved_again_cold(monkeypatch):
     e = provider.exchanges[0]
     assert e["drag_axial_N"] == pytest.approx(-e["fluid_received_axial_N"], rel=1e-12)
     assert e["pressure_drop_Pa"] > field.pressure_drop
+
+
+def test_the_coupled_flow_lives_on_its_own_coarser_grid():
+    """coupling_resolution 0.5: the re-solves run on the default grid refined by 0.5 (a quarter of the
+    cells), warm-started from that grid's clean flow; the balance holds there; once the grid is empty
+    the one-way field on its own grid comes back."""
+    from flowfield import DEFAULT_GRID
+
+    scene, field, provider = _provider(exchange_every=1, resolution=0.5)
+    assert provider.spec == DEFAULT_GRID.refine(0.5) and provider.grid.shape == provider.coupled_clean.uz.shape
+    assert provider.grid.volume.size * 3.5 < field.uz.size
+    x = _fiber_in_throat(scene)
+    still, radius = np.zeros_like(x), np.full(len(x), scene.fiber.diameter / 2)
+    provider(x, still, still, radius)
+    e = provider.exchanges[0]
+    assert e["drag_axial_N"] == pytest.approx(-e["fluid_received_axial_N"], rel=1e-12)
+    assert provider.field.uz.shape == provider.grid.shape and e["pressure_drop_Pa"] > 1.01 * provider.baseline
+    assert provider.baseline == pytest.approx(field.pressure_drop, rel=0.03)  # the two grids' clean flows
+    gone = x + np.array([1.0, 0, 0])  # past the outlet
+    provider(gone, still, still, radius)
+    assert provider.field is field

@@ -191,6 +191,7 @@ def test_fields_added_later_keep_older_scene_names_at_their_default():
     del data["fiber"]["stiffness_calibration"]
     del data["numerics"]["coupling_solid_fraction"]
     del data["numerics"]["coupling_tolerance"]
+    del data["numerics"]["coupling_resolution"]
     text = json.dumps({k: v for k, v in sorted(data.items())}, sort_keys=True)
     assert scene_key(Scene()) == hashlib.sha1(text.encode()).hexdigest()[:12]
     assert scene_key(Scene().replace(numerics__coupling_tolerance=0.1)) != scene_key(Scene())
