@@ -11,9 +11,10 @@ u, grad p and Omega from the current (re-solved) field.
 
 Every ``exchange_every`` calls it checks the fibers' drag load on the fluid,
 
-    L = sum_p F_d,p . e_x / (pi R(x_p)²)   (Pa; the pressure the drag of the spheres on the grid carries),
+    L = sum_p b_p (U(x_p) - v_p,x) / A(x_p)   (Pa; A = pi R(x)², U = Q / A the section's mean speed),
 
-and exchanges when L has moved by more than ``tolerance`` times the pressure
+the pressure their drag would carry at the mean speed of the flow, and
+exchanges when L has moved by more than ``tolerance`` times the pressure
 drop since the last exchange (every check at ``tolerance`` 0): the spheres'
 volume and drag are deposited on the flow grid with the coupling kernel, u and
 eps gathered at the spheres with the same weights (so the drag on them is
@@ -142,7 +143,7 @@ class TwoWayForces:
             force, torque = self.forces(x, v, omega, radius)
             self._check_drag_step(self.forces.largest_coefficient)
             if self.tolerance > 0 and self._load is not None and abs(
-                    self._drag_load(xi, force[inside]) - self._load) <= self.tolerance * self.field.pressure_drop:
+                    self._drag_load(xi, vi) - self._load) <= self.tolerance * self.field.pressure_drop:
                 return force, torque  # the fibers' load has not moved enough to change the flow
         weights = kernel_weights(self.grid, xi, self.kernel_width, self.diameter)
         phi, _ = deposit(self.grid, weights, xi, np.full(len(xi), self.volume), np.zeros_like(xi))
@@ -155,7 +156,7 @@ class TwoWayForces:
         force, torque = self.forces(x, v, omega, radius)  # on the new field: torque, pressure, outside
         if exchanged is None:
             return force, torque  # the re-solve diverged: the run raises it after this chunk
-        self._load = self._drag_load(xi, force[inside])
+        self._load = self._drag_load(xi, vi)
         drag, b = exchanged
         self._check_drag_step(float(b.max()))
         _, grad_p, _ = self.field.evaluate(xi)
@@ -163,14 +164,20 @@ class TwoWayForces:
         force[inside] = drag - self.volume * grad_p + buoyant
         return force, torque
 
-    def _drag_load(self, x, force):
-        """L = sum F_d,x / (pi R(x)²), Pa, from the forces (N, 3) on the spheres at x on the grid: their
-        drag is the force less the pressure-gradient force and the weight."""
-        _, grad_p, _ = self.field.evaluate(x)
-        drag = force[:, 0] + self.volume * grad_p[:, 0] - (self.rho_p - self.rho) * self.volume * self.gravity[0]
+    def _drag_load(self, x, v):
+        """L = sum_p b_p (U(x_p) - v_p,x) / A(x_p), Pa: the drag the spheres at x (N, 3) with velocities v
+        would carry at the section's mean speed U = Q / A, b their Di Felice coefficient at the held fluid
+        fraction. It does not use the held field's local velocity, which is slow where the plug was: when
+        the plug moves on, L falls with it and the flow is re-solved."""
         g = self.scene.geometry  # R(x): the pipe, the taper's straight line, the throat
         wall = np.interp(x[:, 0], [g.taper_start, g.throat_start], [g.pipe_diameter / 2, g.restriction_diameter / 2])
-        return float(np.sum(drag / (np.pi * wall**2)))
+        area = np.pi * wall**2
+        slip = -np.asarray(v, float)
+        slip[:, 0] += self.scene.volumetric_flow_rate / area
+        fraction = self.forces.fluid_fraction
+        eps = np.ones(len(x)) if fraction is None else fraction.at(x)
+        b = drag_coefficient(slip, eps, self.diameter, self.mu, self.rho)
+        return float(np.sum(b * slip[:, 0] / area))
 
     def _check_drag_step(self, b):
         """An explicit drag b (u - v) held for dt is stable only while b dt / m < 1: the hindered drag in a
