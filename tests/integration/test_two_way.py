@@ -53,3 +53,10 @@ def test_two_way_needs_a_solved_flow_field(tmp_path):
     scene = SHORT.replace(numerics__coupling="two-way")
     with pytest.raises(InputError, match="flow"):
         simulate(scene, tmp_path / "x", flow=Poiseuille(0.0127, 1.0, 0.06), plot=False)
+
+
+def test_two_way_is_refused_on_several_ranks(tmp_path, monkeypatch):
+    """Each rank's callback sees its own spheres only: a two-way exchange there would deposit part of them."""
+    monkeypatch.setenv("PMI_SIZE", "2")
+    with pytest.raises(InputError, match="Numerics.coupling.*several MPI ranks"):
+        simulate(SHORT.replace(numerics__coupling="two-way"), tmp_path / "x", plot=False)
