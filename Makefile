@@ -6,7 +6,8 @@
 #                   the paper's scene size (one bridging run), check/envelope against one run, two-way against one-way
 #   make fig14      the paper's Fig. 14 study (least bridging loading against rate; about 50 min on 2 cores)
 #   make table3     the paper's Table 3 sweep (about 1 h on 2 cores; fig14 then reuses its shared runs)
-#   make table3-two-way  cohesion and viscosity with two-way coupled runs (32 runs, about 1 h on 2 cores)
+#   make table3-two-way  cohesion and viscosity with two-way coupled runs (32 runs, about 40 min on 2 cores)
+#   make table3-two-way-cohesion  cohesion, two-way, at 0.7 kg/s where half the runs bridge (60 runs, 30 seeds)
 #   make settings   cheapest numerical setting agreeing with the default on >= 90 % of 20 scenes
 #   make campaign   the shipped campaign (data/campaign/plan.toml, then replicates.toml: 32 of its points
 #                   with 4 more seeds; resumable; hours on 2 cores; the adaptive batches: README)
@@ -18,7 +19,7 @@ PY     := $(VENV)/bin/python
 # The stamp names a hash of pyproject.toml: editing the dependencies rebuilds the venv.
 STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | sha1sum | cut -c1-12)
 
-.PHONY: envelope test validate bench fig14 table3 table3-two-way settings calibrate campaign model clean
+.PHONY: envelope test validate bench fig14 table3 table3-two-way table3-two-way-cohesion settings calibrate campaign model clean
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "fiberdesign needs Python >= 3.11")'
@@ -58,6 +59,10 @@ table3: $(STAMP)
 table3-two-way: $(STAMP)
 	$(PY) studies/table3.py --base studies/two_way_base.toml --out out/table3_two_way --seeds 8 --cohesion 100 \
 		--factors cohesion viscosity
+
+table3-two-way-cohesion: $(STAMP)
+	$(PY) studies/table3.py --base studies/two_way_mid_base.toml --out out/table3_two_way_cohesion --seeds 30 \
+		--cohesion 100 --factors cohesion
 
 settings: $(STAMP)
 	$(PY) benchmarks/cheapest_setting.py --base studies/fig14_base.toml --out out/settings \

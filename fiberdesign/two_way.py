@@ -143,7 +143,7 @@ class TwoWayForces:
             force, torque = self.forces(x, v, omega, radius)
             self._check_drag_step(self.forces.largest_coefficient)
             if self.tolerance > 0 and self._load is not None and abs(
-                    self._drag_load(xi, vi) - self._load) <= self.tolerance * self.field.pressure_drop:
+                    self._drag_load(xi, vi) - self._load) <= self.tolerance * abs(self.field.pressure_drop):
                 return force, torque  # the fibers' load has not moved enough to change the flow
         weights = kernel_weights(self.grid, xi, self.kernel_width, self.diameter)
         phi, _ = deposit(self.grid, weights, xi, np.full(len(xi), self.volume), np.zeros_like(xi))
@@ -200,7 +200,7 @@ class TwoWayForces:
 
     def _solve(self, eps, beta, explicit, initial):
         """The re-solved field, or None and why when it diverged: no convergence, or a field that is not
-        finite, has a pressure drop <= 0 or above MAX_PRESSURE_RISE x the clean flow's, or speeds above
+        finite, has a pressure drop beyond MAX_PRESSURE_RISE x the clean flow's either way, or speeds above
         MAX_SPEED_RISE x the clean flow's largest."""
         import flowfield
         from flowfield.solver import FlowSolveError
@@ -216,7 +216,7 @@ class TwoWayForces:
         speed = max(np.abs(field.uz).max(), np.abs(field.ur).max())
         if not (np.isfinite(dp) and np.isfinite(speed)):
             return None, "not finite"
-        if not 0 < dp < MAX_PRESSURE_RISE * self.baseline:
+        if not abs(dp) < MAX_PRESSURE_RISE * self.baseline:  # (spheres faster than the fluid may pull it along)
             return None, f"pressure drop {dp:.3g} Pa, {dp / self.baseline:.3g} x the clean flow's"
         if speed > MAX_SPEED_RISE * self.clean_speed:
             return None, f"largest speed {speed:.3g} m/s, {speed / self.clean_speed:.3g} x the clean flow's"
