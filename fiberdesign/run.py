@@ -134,10 +134,11 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
         max_time = op.injection_time + 3 * (g.length - scene.domain_start) / pipe_speed
     rank = int(os.environ.get("PMI_RANK", "0"))  # under mpiexec every rank runs this; rank 0 writes the folder
     zone = op.injection_mode == "flocculation-zone"
-    if numerics.coupling != "one-way" and int(os.environ.get("PMI_SIZE", "1")) > 1:
+    several_ranks = int(os.environ.get("PMI_SIZE", "1")) > 1
+    if numerics.coupling != "one-way" and several_ranks:
         raise InputError("Numerics.coupling", "'one-way' on several MPI ranks (the two-way exchange deposits "
                          "the spheres of one rank)", numerics.coupling)
-    if zone and int(os.environ.get("PMI_SIZE", "1")) > 1:
+    if zone and several_ranks:
         raise InputError("Operation.injection_mode", "'dispersed' or 'flocs' on several MPI ranks (the "
                          "flocculation zone gathers the spheres of one rank)", op.injection_mode)
     final = Path(out) if out is not None else None

@@ -230,9 +230,15 @@ class Geometry:
         cone = math.pi * self.taper_length * (R * R + R * r + r * r) / 3
         return math.pi * R * R * self.taper_start + cone + math.pi * r * r * self.throat_length
 
-    def radius_at(self, x: float) -> float:
-        """Wall radius at axial position x, m."""
+    def radius_at(self, x):
+        """Wall radius at axial position x, m (an array of them for an array of positions)."""
         R, r = self.pipe_diameter / 2, self.restriction_diameter / 2
+        if not isinstance(x, (int, float)):
+            import numpy as np
+
+            x = np.asarray(x, dtype=float)
+            return np.where(x <= self.taper_start, R, np.where(
+                x >= self.throat_start, r, R + (r - R) * (x - self.taper_start) / self.taper_length))
         if x <= self.taper_start:
             return R
         if x >= self.throat_start:

@@ -64,9 +64,9 @@ class TwoWayForces:
             raise InputError("Numerics.coupling", "'two-way' or 'auto' for TwoWayForces", mode)
         if not (0 < solid_threshold <= 1):
             raise InputError("Numerics.coupling_solid_fraction", "in (0, 1] (1: never couple)", solid_threshold)
-        self.scene, self.mode = scene, mode
         if not (0 <= tolerance <= 1):
             raise InputError("Numerics.coupling_tolerance", "in [0, 1] (0: re-solve at every exchange)", tolerance)
+        self.scene, self.mode = scene, mode
         self.exchange_every, self.solid_threshold = int(exchange_every), float(solid_threshold)
         self.tolerance = float(tolerance)
         fiber, fluid, g = scene.fiber, scene.fluid, scene.geometry
@@ -81,8 +81,9 @@ class TwoWayForces:
         self.clean = field  # the one-way field: before coupling, and again when no sphere is left on the grid
         # the coupled flow's grid: the field's own, or the default refined by ``resolution`` (its clean flow
         # solved there once, cached); coupled cells hold a sphere or more, the one-way field keeps its detail
-        self.spec = GridSpec(**field.metadata["grid"]) if resolution is None else DEFAULT_GRID.refine(resolution)
-        if self.spec == GridSpec(**field.metadata["grid"]):
+        own = GridSpec(**field.metadata["grid"])
+        self.spec = own if resolution is None else DEFAULT_GRID.refine(resolution)
+        if self.spec == own:
             self.coupled_clean = field
         else:
             self.coupled_clean = flowfield.solve(g, fluid, scene.operation.mass_flow_rate, self.spec)
@@ -169,9 +170,7 @@ class TwoWayForces:
         would carry at the section's mean speed U = Q / A, b their Di Felice coefficient at the held fluid
         fraction. It does not use the held field's local velocity, which is slow where the plug was: when
         the plug moves on, L falls with it and the flow is re-solved."""
-        g = self.scene.geometry  # R(x): the pipe, the taper's straight line, the throat
-        wall = np.interp(x[:, 0], [g.taper_start, g.throat_start], [g.pipe_diameter / 2, g.restriction_diameter / 2])
-        area = np.pi * wall**2
+        area = np.pi * self.scene.geometry.radius_at(x[:, 0]) ** 2
         slip = -np.asarray(v, float)
         slip[:, 0] += self.scene.volumetric_flow_rate / area
         fraction = self.forces.fluid_fraction
