@@ -29,7 +29,7 @@ FAILED = "failed.json"
 # so that the runs of older scenes keep their names
 LATER_FIELDS = (("operation", "flocculation_time"), ("fiber", "stiffness_calibration"),
                 ("numerics", "coupling_solid_fraction"), ("numerics", "coupling_tolerance"),
-                ("numerics", "coupling_resolution"))
+                ("numerics", "coupling_resolution"), ("numerics", "flow_resolution"))
 
 
 def scene_key(scene: "Scene") -> str:
@@ -45,6 +45,7 @@ def scene_key(scene: "Scene") -> str:
     from .scene import Scene
 
     data, defaults = scene.to_dict(), Scene().to_dict()
+    data["numerics"]["preset"] = "custom"  # the knobs' values are in the key: a preset names the same run
     for part, name in LATER_FIELDS:
         if data[part].get(name) == defaults[part][name]:
             del data[part][name]

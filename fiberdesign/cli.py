@@ -14,6 +14,10 @@ import sys
 from pathlib import Path
 
 from .errors import FiberDesignError, InputError
+from .scene import PRESETS
+
+PRESET_HELP = ("numerics preset: its time step, drag interval, contact softening and flow grid "
+               "(measured cost and error: README, 'Numerics presets'); default: as the scene says")
 
 
 def _moduli(tokens: list[str] | None) -> list[float] | None:
@@ -95,7 +99,7 @@ def cmd_scene(args) -> int:
         path = Scene().to_toml(args.path)
         print(f"wrote the default scene (the paper's Table 4) to {path}")
         return 0
-    scene = Scene.from_toml(args.path)
+    scene = _with_preset(Scene.from_toml(args.path), args.preset)
     limits = limits_for_scene(scene)
     dt = automatic_timestep(limits, scene.numerics.timestep_safety)
     summary = {"scene": scene.to_dict(), "timestep_s": dt, "timestep_limits_s": limits.as_dict(),
@@ -103,12 +107,17 @@ def cmd_scene(args) -> int:
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
-        print(f"{args.path}: valid")
+        print(f"{args.path}: valid (numerics preset {scene.numerics.preset!r})")
         print(f"automatic time step {dt:.4g} s = {scene.numerics.timestep_safety:g} x {limits.critical:.4g} s "
               f"({limits.controlling})")
         for name, value in limits.as_dict().items():
             print(f"  {name:14s} {value:.4g} s")
     return 0
+
+
+def _with_preset(scene, preset: str | None):
+    """The scene with the knobs of numerics preset ``preset`` (None: as the scene says)."""
+    return scene if preset is None else scene.replace(numerics=scene.numerics.with_preset(preset))
 
 
 def cmd_flow(args) -> int:
@@ -159,7 +168,7 @@ def cmd_run(args) -> int:
 
     from .scene import Scene
 
-    scene = Scene.from_toml(args.scene)  # bad input fails here, before any engine starts
+    scene = _with_preset(Scene.from_toml(args.scene), args.preset)  # bad input fails here, before any engine
     if args.np < 1:
         raise InputError("--np", "a whole number >= 1", args.np)
     if args.np > 1:  # the same command under the mpich wheel's mpiexec, one rank per process
@@ -241,6 +250,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dump", action="store_true", help="also write fibers.dump (LAMMPS dump; OVITO reads it)")
     p.add_argument("--np", type=int, default=1, help="MPI ranks (LAMMPS domain decomposition; default 1)")
     p.add_argument("--max-time", type=float, default=None, help="simulated time limit, s")
+    p.add_argument("--preset", choices=list(PRESETS), help=PRESET_HELP)
     p.add_argument("--no-early-stop", action="store_true", help="run to the end even once the outcome is decided")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_run)
@@ -248,6 +258,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("scene", help="write a default scene, or check one and show its time step")
     p.add_argument("action", choices=["new", "check"])
     p.add_argument("path")
+    p.add_argument("--preset", choices=list(PRESETS), help=PRESET_HELP)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_scene)
 

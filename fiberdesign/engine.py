@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 import re
+import time
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -130,6 +131,8 @@ class Engine:
         self._needs_setup = True
         self._closed = False
         self.system: FiberSystem | None = None
+        # wall seconds inside LAMMPS runs, and the part of them spent in the force provider (the hook)
+        self.timings = {"run_s": 0.0, "hook_s": 0.0}
 
     # ------------------------------------------------------------ lifecycle
     def __enter__(self) -> "Engine":
@@ -200,6 +203,7 @@ class Engine:
         self._lmp.set_fix_external_callback("hook", self._callback if provider else _zero_callback, None)
 
     def _callback(self, caller, ntimestep, nlocal, tag, x, fext) -> None:
+        start = time.perf_counter()
         numpy = self._lmp.numpy
         v = numpy.extract_atom("v")[:nlocal]
         omega = numpy.extract_atom("omega")[:nlocal]
@@ -208,6 +212,7 @@ class Engine:
         fext[:nlocal] = force
         if torque is not None:
             numpy.extract_atom("torque")[:nlocal] += torque * self._provider_every
+        self.timings["hook_s"] += time.perf_counter() - start
 
     # ----------------------------------------------------------------- run
     def run(self, steps: int, chunk: int = 1000,
@@ -223,7 +228,9 @@ class Engine:
         while done < steps:
             n = min(chunk, steps - done)
             pre = "yes" if self._needs_setup else "no"
+            start = time.perf_counter()
             self.command(f"run {n} pre {pre} post no")
+            self.timings["run_s"] += time.perf_counter() - start
             self._needs_setup = False
             done += n
             if self._sinks:

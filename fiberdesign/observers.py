@@ -8,7 +8,9 @@ From the gathered sphere positions, velocities and fiber (molecule) IDs:
   ``hold_speed_fraction`` of the mean fluid speed in the pipe;
 * two fibers touch when spheres of both are closer than CONTACT x d; the
   largest cluster is the largest connected set of touching fibers
-  (scipy.sparse.csgraph.connected_components over a cKDTree's pairs).
+  (scipy.sparse.csgraph.connected_components over a cKDTree's pairs);
+* the largest bond strain is max |r - L0| / L0 over neighbouring spheres of a
+  fiber (spheres ordered by ID; a fiber's IDs are consecutive along it).
 """
 
 from __future__ import annotations
@@ -41,6 +43,17 @@ def clusters(x: np.ndarray, index: np.ndarray, nfibers: int, diameter: float) ->
     return connected_components(graph, directed=False)[1]
 
 
+def largest_bond_strain(x: np.ndarray, mol: np.ndarray, rest_length: float) -> float:
+    """max |r - L0| / L0 over bonded neighbours (spheres in ID order), 0 without bonds."""
+    if rest_length <= 0 or len(x) < 2:
+        return 0.0
+    bonded = mol[1:] == mol[:-1]
+    if not bonded.any():
+        return 0.0
+    r = np.linalg.norm(x[1:][bonded] - x[:-1][bonded], axis=1)
+    return float(np.abs(r / rest_length - 1).max())
+
+
 def observe(scene, x, v, mol, hold_speed: float) -> dict:
     """One row of the time series (counts, plug zone, largest cluster, speeds)."""
     ids, centres, speeds, index = fiber_state(x, v, mol)
@@ -60,4 +73,5 @@ def observe(scene, x, v, mol, hold_speed: float) -> dict:
         "mean_fiber_speed": float(speeds.mean()) if n else 0.0,
         "max_fiber_speed": float(speeds.max()) if n else 0.0,
         "front_x": float(centres[:, 0].max()) if n else float("nan"),
+        "largest_bond_strain": largest_bond_strain(x, mol, scene.fiber.bond_length),
     }

@@ -25,7 +25,7 @@ import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 
@@ -90,7 +90,7 @@ class RunResult:
 def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
              criteria: OutcomeCriteria = OutcomeCriteria(), early_stop: bool = True, dump: bool = False,
              max_time: float | None = None, progress: Callable[[dict], None] | None = None,
-             plot: bool = True) -> RunResult:
+             plot: bool = True, on_finish: Callable[[Any], None] | None = None) -> RunResult:
     """Run ``scene`` (coupled as ``scene.numerics.coupling`` says) and return its :class:`RunResult`.
 
     Parameters
@@ -110,6 +110,9 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
         transits of the simulated pipe at the mean pipe speed).
     progress : callable, optional
         Called after every observation with the latest row of the series.
+    on_finish : callable, optional
+        Called with the :class:`~fiberdesign.engine.Engine` once the run ends, before it closes (for
+        benchmarks that time more steps on the final state).
     """
     import pandas as pd
 
@@ -128,7 +131,7 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
     if flow is None:
         import flowfield
 
-        flow = flowfield.solve(g, scene.fluid, op.mass_flow_rate)
+        flow = flowfield.solve(g, scene.fluid, op.mass_flow_rate, resolution=numerics.flow_resolution)
     pipe_speed = scene.volumetric_flow_rate / (math.pi * g.pipe_diameter**2 / 4)
     if max_time is None:
         max_time = op.injection_time + 3 * (g.length - scene.domain_start) / pipe_speed
@@ -196,11 +199,14 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
             engine.command(f"dump fibers all custom {steps} {workdir / 'fibers.dump'} id mol x y z radius vx vy vz")
         injector = Injector(scene, rng)
         t = 0.0
+        loop_start, injecting, observing = time.perf_counter(), 0.0, 0.0
         while t < max_time - 1e-12:
+            mark = time.perf_counter()
             if injector.ready(t):
                 centres, directions, velocities = injector.inject(t, engine.gather("x"), flow)
                 if len(centres):
                     engine.add_fibers(centres, directions, velocities)
+            injecting += time.perf_counter() - mark
             atom_steps += engine.natoms * steps
             if coupled is not None:
                 coupled.begin_chunk(t, engine.step)
@@ -208,6 +214,7 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
             if coupled is not None and coupled.unstable is not None:
                 raise coupled.unstable
             t += interval
+            mark = time.perf_counter()
             passed, lost = engine.removed_fibers("passed"), engine.removed_fibers("backflow")
             x, v = engine.gather("x"), engine.gather("v")
             mol = engine.gather("molecule", columns=1, integer=True)[:, 0]
@@ -220,18 +227,26 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
             rows.append(row)
             tracker.update(t, row["fibers_held"], injecting=t < op.injection_time, present=row["fibers_present"])
             row["plug"] = bool(tracker.bridged)
+            observing += time.perf_counter() - mark
             if progress is not None:
                 row["max_time"] = max_time
                 progress(row)
             if early_stop and tracker.decided:
                 break
+        loop = time.perf_counter() - loop_start
         system_meta = system.metadata()
         wall = time.perf_counter() - start
+        lammps = engine.timings["run_s"] - engine.timings["hook_s"]
+        timings = {"setup_s": wall - loop, "stepping_s": loop, "lammps_s": lammps,
+                   "hook_s": engine.timings["hook_s"], "injection_s": injecting, "observation_s": observing,
+                   "other_s": loop - engine.timings["run_s"] - injecting - observing,
+                   "overhead_per_atom_step": (loop - lammps) / lammps if lammps > 0 else None}
         meta = {
             "fiberdesign_version": __version__, "versions": _versions(), "seed": scene.seed,
             "wall_time_s": wall, "ranks": engine.nranks,
             "simulated_time_s": t, "max_time_s": max_time, "stopped_early": bool(early_stop and tracker.decided),
             "atom_steps_per_s": atom_steps / wall if wall > 0 else None, "steps_per_observation": steps,
+            "atom_steps": atom_steps, "timings": timings,
             "fibers_injected": injector.injected, "fibers_passed": passed, "fibers_lost_upstream": lost,
             "fiber_injection_rate_per_s": scene.fiber_injection_rate, "events": tracker.events,
             "cleared_at_s": tracker.cleared_at, "criteria": criteria.as_dict(), "coupling": numerics.coupling,
@@ -263,6 +278,8 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
             if final.exists():
                 shutil.rmtree(final)
             os.replace(workdir, final)
+        if on_finish is not None:
+            on_finish(engine)
         engine.barrier()  # no rank leaves before rank 0 has written
     if final is None and rank == 0:
         shutil.rmtree(workdir, ignore_errors=True)

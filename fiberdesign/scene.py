@@ -39,11 +39,18 @@ COUPLING_MODES = ("one-way", "two-way", "auto")
 INJECTION_MODES = ("dispersed", "flocs", "flocculation-zone")
 GRAVITY_MODES = ("horizontal", "upward-flow", "downward-flow", "off")  # pipe placement; g along -z, -x, +x, none
 STANDARD_GRAVITY = 9.80665  # m/s²
-PRESETS = ("custom",)
+# Named numerics (Numerics.preset): the knobs each one fixes. Chosen from the measured time-against-error
+# front (benchmarks/time_vs_error.py, results in benchmarks/results/time_vs_error); "custom" fixes none.
+PRESETS: dict[str, dict[str, Any]] = {
+    "custom": {},
+    "accurate": {"timestep_safety": 0.15, "drag_interval": 1, "contact_softening": 1.0, "flow_resolution": 1.0},
+    "balanced": {"timestep_safety": 0.3, "drag_interval": 5, "contact_softening": 1.0, "flow_resolution": 1.0},
+    "fast": {"timestep_safety": 0.45, "drag_interval": 10, "contact_softening": 1.0, "flow_resolution": 0.5},
+}
 
 
 class FiberModelWarning(UserWarning):
-    """A fiber is valid but coarse enough to change its contacts."""  # named presets arrive with the time-vs-error benchmark
+    """A fiber is valid but coarse enough to change its contacts."""
 
 
 def quantity(default: float, kind: str, check: str = "positive", doc: str = ""):
@@ -289,13 +296,15 @@ class Numerics:
     coupling_resolution: float = quantity(0.5, "dimensionless", "positive",
                                           doc="the coupled flow's grid, x the default one-way grid (0.5: cells "
                                               "about a sphere diameter long in the pipe)")
-    preset: str = "custom"
+    preset: str = "custom"  # a name in PRESETS: it fixes the knobs it lists ("custom": none)
     bond_strain_limit: float = quantity(0.5, "dimensionless", "fraction",
                                         doc="stability guard: largest bond stretch (r - r0)/r0")
     bond_damping: float = quantity(0.3, "dimensionless", "unit_interval",
                                    doc="bond damping, fraction of critical for each bond mode (0: none)")
     upstream_length: float = quantity(0.03, "length", doc="m of straight pipe simulated upstream of the taper")
     drag_interval: int = 1  # steps between evaluations of the hydrodynamic forces
+    flow_resolution: float = quantity(1.0, "dimensionless", "positive",
+                                      doc="the one-way flow's grid, x the default grid's cell counts")
     observe_interval: float = quantity(1e-3, "time", doc="s between observations of the run")
 
     def __post_init__(self):
@@ -303,7 +312,25 @@ class Numerics:
         _check_choice(self, "coupling", COUPLING_MODES)
         _check_int(self, "coupling_interval", 1)
         _check_int(self, "drag_interval", 1)
-        _check_choice(self, "preset", PRESETS)
+        _check_choice(self, "preset", tuple(PRESETS))
+        defaults = {f.name: f.default for f in dataclasses.fields(self)}
+        for name, value in PRESETS[self.preset].items():
+            mine = getattr(self, name)
+            if mine == defaults[name]:
+                object.__setattr__(self, name, value)
+            elif not math.isclose(mine, value, rel_tol=1e-12):
+                raise InputError(f"Numerics.{name}", f"{value!r}, as preset {self.preset!r} sets it (or "
+                                 "preset = 'custom' to choose it yourself)", mine)
+
+    def with_preset(self, name: str) -> "Numerics":
+        """These numerics with the knobs of preset ``name`` (the others, such as coupling, kept)."""
+        if name not in PRESETS:
+            raise InputError("Numerics.preset", f"one of {', '.join(PRESETS)}", name)
+        if name == "custom":
+            return dataclasses.replace(self, preset="custom")
+        defaults = {f.name: f.default for f in dataclasses.fields(self)}
+        knobs = {k: defaults[k] for k in set().union(*PRESETS.values())}
+        return dataclasses.replace(self, preset=name, **knobs)
 
 
 PARTS = {"fiber": Fiber, "fluid": Fluid, "geometry": Geometry, "operation": Operation, "numerics": Numerics}

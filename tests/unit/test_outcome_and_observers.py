@@ -157,3 +157,18 @@ def test_pressure_signal_reads_plateau_as_permanent_and_peak_then_fall_as_tempor
         pressure_outcome(t, plateau, 0.0)
     with pytest.raises(InputError, match="pressure_drop"):
         pressure_outcome(t, plateau[:-1], 100e3)
+
+
+def test_largest_bond_strain_reads_the_most_stretched_bond_of_any_fiber():
+    from fiberdesign.observers import largest_bond_strain
+
+    a = _chain([0, 0, 0], [1, 0, 0], spacing=1.0)
+    b = _chain([0, 5, 0], [1, 0, 0], spacing=1.0)
+    b[3:] += [0.2, 0, 0]  # one bond of b stretched by 20 %
+    a[1:] -= [0.05, 0, 0]  # one bond of a compressed by 5 %
+    x, mol = np.vstack([a, b]), np.repeat([1, 2], 5)
+    assert largest_bond_strain(x, mol, rest_length=1.0) == pytest.approx(0.2)
+    assert largest_bond_strain(a, np.repeat([1], 5), rest_length=1.0) == pytest.approx(0.05)
+    # the gap between the last sphere of a and the first of b is not a bond; nor is anything for particles
+    assert largest_bond_strain(x, mol, rest_length=0.0) == 0.0
+    assert largest_bond_strain(x[:1], mol[:1], rest_length=1.0) == 0.0

@@ -192,11 +192,37 @@ def test_fields_added_later_keep_older_scene_names_at_their_default():
     del data["numerics"]["coupling_solid_fraction"]
     del data["numerics"]["coupling_tolerance"]
     del data["numerics"]["coupling_resolution"]
+    del data["numerics"]["flow_resolution"]
     text = json.dumps({k: v for k, v in sorted(data.items())}, sort_keys=True)
     assert scene_key(Scene()) == hashlib.sha1(text.encode()).hexdigest()[:12]
     assert scene_key(Scene().replace(numerics__coupling_tolerance=0.1)) != scene_key(Scene())
     assert scene_key(Scene().replace(operation__flocculation_time="3 ms")) != scene_key(Scene())
     assert scene_key(Scene().replace(fiber__stiffness_calibration=2.0)) != scene_key(Scene())
+    assert scene_key(Scene().replace(numerics__flow_resolution=0.5)) != scene_key(Scene())
+
+
+def test_a_preset_fixes_its_knobs_and_names_the_same_run_as_its_values():
+    from fiberdesign.batch import scene_key
+    from fiberdesign.scene import PRESETS, Numerics
+
+    for name, knobs in PRESETS.items():
+        numerics = Numerics(preset=name)
+        for knob, value in knobs.items():
+            assert getattr(numerics, knob) == value
+        custom = Scene(numerics=Numerics(**knobs))
+        assert scene_key(Scene(numerics=numerics)) == scene_key(custom)
+        assert Scene.from_dict(Scene(numerics=numerics).to_dict()).numerics == numerics  # TOML round trip
+    fast = Numerics(preset="fast", coupling="two-way")  # knobs it does not list stay free
+    assert fast.coupling == "two-way" and fast.timestep_safety == PRESETS["fast"]["timestep_safety"]
+    with pytest.raises(InputError, match=r"Numerics.timestep_safety.*preset 'fast' sets it.*0\.2"):
+        Numerics(preset="fast", timestep_safety=0.2)
+    with pytest.raises(InputError, match="Numerics.preset.*one of custom, accurate, balanced, fast.*quick"):
+        Numerics(preset="quick")
+    back = fast.with_preset("accurate")
+    assert back.preset == "accurate" and back.coupling == "two-way"
+    assert back.drag_interval == PRESETS["accurate"]["drag_interval"]
+    assert fast.with_preset("custom").timestep_safety == fast.timestep_safety
+    assert scene_key(Scene().replace(numerics=Numerics(preset="fast"))) != scene_key(Scene())
 
 
 def test_stiffness_calibration_scales_the_bonds_and_the_time_step():

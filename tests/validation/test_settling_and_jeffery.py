@@ -7,7 +7,7 @@
 * A stiff chain of N touching beads in simple shear (Jeffery 1922, with the
   bead-chain aspect ratio r_e = sqrt((N² + 1) / 2)): tumbling period
   T = 2 pi (r_e + 1/r_e) / shear rate within 5 % for N = 5 and 10
-  (measured +0.73 % and +0.80 %, about 10 s together).
+  (measured +1.03 % and +1.19 %, about 15 s together).
 """
 
 import math
@@ -18,7 +18,7 @@ from scipy.optimize import brentq
 
 from fiberdesign import Fiber, Fluid, Scene
 from fiberdesign.engine import Engine, build_fiber_system
-from fiberdesign.hydrodynamics import HydrodynamicForces, Quiescent, SimpleShear
+from fiberdesign.hydrodynamics import HydrodynamicForces, Quiescent
 from fiberdesign.scene import STANDARD_GRAVITY as GRAVITY
 
 pytestmark = pytest.mark.engine
@@ -64,37 +64,15 @@ def test_schiller_naumann_settling_at_re_10(tmp_path):
 
 @pytest.mark.parametrize("beads", [5, 10])
 def test_jeffery_period_of_a_stiff_bead_chain(beads, tmp_path):
+    from fiberdesign.jeffery import bead_chain_period, measure_period
+
     shear_rate, viscosity = 20.0, 0.1
     # touching beads (centres one diameter apart), neutrally buoyant; stiff against the shear:
     # E I / (mu shear L⁴) = 146 (N = 5) and 9 (N = 10); Stokes number tau_p shear = 0.03
     scene = Scene(fiber=Fiber(spheres=beads, length=beads * D, diameter=D, density=RHO_F),
                   fluid=Fluid(viscosity=viscosity, density=RHO_F))
-    r_e = math.sqrt((beads**2 + 1) / 2)
-    period = 2 * math.pi * (r_e + 1 / r_e) / shear_rate
-    with Engine(tmp_path) as engine:
-        # the drag relaxes in ~1e-4 s, 40 steps: calling the provider every 10 steps is exact enough
-        system = build_fiber_system(engine, scene, walls=False, max_speed=shear_rate * beads * D, hook_every=10)
-        phi0 = math.radians(-80)  # start near the flow-gradient plane's normal; time two flips
-        engine.add_fibers([[0.07, 0, 0]], [[math.cos(phi0), math.sin(phi0), 0]])
-        engine.set_force_provider(HydrodynamicForces.for_scene(scene, SimpleShear(shear_rate)))
-        chunk = max(10, int(period / 400 / system.timestep) // 10 * 10)
-        crossings, previous, t = [], None, 0.0
-
-        def angle(e):
-            ids = e.ids()
-            x = e.positions()[np.argsort(ids)]
-            d = x[-1] - x[0]
-            return math.atan2(d[1], d[0]) % math.pi  # orientation of the chain, in [0, pi)
-
-        while len(crossings) < 3 and t < 2 * period:
-            engine.run(chunk, chunk=chunk)
-            t += chunk * system.timestep
-            a = angle(engine)
-            # the chain turns clockwise (phi decreasing); it crosses pi/2 (across the flow) once a flip
-            if previous is not None and previous > math.pi / 2 >= a and previous - a < math.pi / 2:
-                crossings.append(t)
-            previous = a
-    assert len(crossings) >= 3, f"fewer than three flips in {t:.2f} s"
-    measured = crossings[2] - crossings[0]  # two flips = one period
+    period = bead_chain_period(beads, shear_rate)
+    # the drag relaxes in ~1e-4 s, 40 steps: calling the provider every 10 steps is exact enough
+    measured = measure_period(scene, shear_rate, tmp_path, expected=period, hook_every=10)
     print(f"Jeffery N={beads}: period {measured:.4f} s, expected {period:.4f} s ({measured / period - 1:+.2%})")
     assert measured == pytest.approx(period, rel=0.05)

@@ -1,0 +1,223 @@
+"""Run time against error of the numerical knobs, and the Pareto front they make.
+
+Usage::
+
+    python benchmarks/time_vs_error.py [--plan data/campaign/plan.toml] [--scenes 10] [--pumped 0.3]
+        [--out benchmarks/results/time_vs_error] [--runs out/time_vs_error/runs] [--workers 2]
+        [--settings NAME ...]
+
+Each setting changes one knob of the ``accurate`` preset (time-step safety 0.15, drag every step,
+contacts unsoftened, the default flow grid; 10 spheres per fiber, 3 cm of pipe upstream), or is a
+preset (``accurate``, ``balanced``, ``fast``: fiberdesign.scene.PRESETS). Errors are measured against
+the high-fidelity reference ``fine`` (``accurate`` with half its time step and a flow grid twice as
+fine in each direction). For each setting:
+
+* **wall time**: mean wall time of its bridging runs, over the same scenes, in this one invocation
+  on this machine (``cost`` = ratio to ``accurate``);
+* **outcome**: the bridging outcome (none / temporary / permanent) of each scene against ``fine``'s
+  and against ``accurate``'s; **time to bridge**: median |t - t_fine| where both bridged;
+* **bending**: the three-point bending modulus of the setting's fiber against Euler-Bernoulli
+  (E_measured / E_target - 1, calibration.bend_once);
+* **Jeffery**: the tumbling period of one stiff fiber of the scene in simple shear (200 1/s, 100 cP)
+  against ``fine``'s period (jeffery.measure_period);
+* **flow**: the clean pressure drop of the base scene's flow on the setting's grid against the
+  finest grid's.
+
+Scenes: ``--scenes`` points of the shipped campaign's plan (its variables and ranges, its throat-Re
+limit), with the rate range cut to 0.3-2 kg/s (lower rates cost up to ten times more per run) and
+``--pumped`` kg of fluid pumped per run, one seed each. Writes ``settings.csv`` (one row per
+setting, with ``pareto``), ``runs.csv``, ``pareto.png`` and ``summary.json`` (command, version,
+settings, scenes). Resumable: finished run folders are reused.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+REFERENCE = "fine"
+ACCURATE = "accurate"
+# name: scene.replace() keys on top of the reference (a preset name instead: that preset's numerics)
+SETTINGS = {
+    "fine": {"numerics__timestep_safety": 0.075, "numerics__flow_resolution": 2.0},
+    "accurate": "accurate",
+    "balanced": "balanced",
+    "fast": "fast",
+    "safety 0.3": {"numerics__timestep_safety": 0.3},
+    "safety 0.6": {"numerics__timestep_safety": 0.6},
+    "drag every 5": {"numerics__drag_interval": 5},
+    "drag every 20": {"numerics__drag_interval": 20},
+    "softening 0.1": {"numerics__contact_softening": 0.1},
+    "flow grid 0.5": {"numerics__flow_resolution": 0.5},
+    "7 spheres": {"fiber__spheres": 7},
+    "upstream 2.54 cm": {"numerics__upstream_length": 0.0254},
+    "upstream 5 cm": {"numerics__upstream_length": 0.05},
+}
+JEFFERY_SHEAR, JEFFERY_VISCOSITY = 200.0, 0.1  # 1/s, Pa s: E I / (mu shear L⁴) ~ 70 for the calibrated fiber
+
+
+def setting_scene(scene, name: str):
+    """``scene`` (with the ``accurate`` numerics) under setting ``name``."""
+    change = SETTINGS[name]
+    if isinstance(change, str):
+        return scene.replace(numerics=scene.numerics.with_preset(change))
+    return scene.replace(**change)
+
+
+def reference_scenes(plan_path: str, count: int, pumped: float):
+    """``count`` scenes of the campaign plan (rate cut to 0.3-2 kg/s), ``pumped`` kg each, ``accurate`` numerics."""
+    from surrogate.plan import Range, SamplingPlan
+
+    plan = SamplingPlan.from_toml(plan_path)
+    ranges = tuple(dataclasses.replace(r, low=max(r.low, 0.3)) if r.name == "rate" else r for r in plan.ranges)
+    base = plan.base.replace(numerics=plan.base.numerics.with_preset("accurate").with_preset("custom"),
+                             operation__mass_flow_rate=1.0, operation__injection_time=pumped)
+    plan = dataclasses.replace(plan, base=base, ranges=ranges, points=count, sampler_seed=20261214,
+                               seeds_per_point=1, first_seed=1)
+    assert all(isinstance(r, Range) for r in plan.ranges)
+    return [(scene, dict(row)) for (_, _, scene), row in zip(plan.scenes(), plan.design().to_dict("records"))]
+
+
+def physics_errors(name: str, base, fine_period: float | None, folder: Path) -> dict:
+    """Bending error, Jeffery period and flow pressure drop of setting ``name`` on ``base``."""
+    import flowfield
+
+    from fiberdesign.calibration import bend_once
+    from fiberdesign.jeffery import bead_chain_period, measure_period
+
+    scene = setting_scene(base, name)
+    start = time.perf_counter()
+    bend = bend_once(scene.fiber, folder / "bend", scene=scene)
+    shear = scene.replace(fluid__viscosity=JEFFERY_VISCOSITY, fluid__density=scene.fiber.density)
+    expected = fine_period or bead_chain_period(scene.fiber.spheres, JEFFERY_SHEAR)
+    period = measure_period(shear, JEFFERY_SHEAR, folder / "jeffery", expected=expected)
+    flow = flowfield.solve(scene.geometry, scene.fluid, scene.operation.mass_flow_rate,
+                           resolution=scene.numerics.flow_resolution)
+    return {"bending_error": bend.relative_error, "jeffery_period_s": period,
+            "pressure_drop_Pa": flow.pressure_drop, "physics_wall_s": time.perf_counter() - start}
+
+
+def pareto_mask(cost, error):
+    """True for settings no other setting beats on both cost and error (ties kept)."""
+    import numpy as np
+
+    cost, error = np.asarray(cost, float), np.asarray(error, float)
+    return np.array([not np.any((cost <= c) & (error <= e) & ((cost < c) | (error < e)))
+                     for c, e in zip(cost, error)])
+
+
+def plot(table, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8))
+    panels = (("outcome_disagreement", "outcome disagreement with 'fine' (share of scenes)"),
+              ("worst_physics_error", "largest of |bending|, |Jeffery|, |flow dp| error"))
+    for ax, (column, label) in zip(axes, panels):
+        front = table[pareto_mask(table.cost, table[column])].sort_values("cost")
+        ax.plot(front.cost, front[column], "-", color="C3", lw=1.5, label="Pareto front", zorder=1)
+        for _, row in table.iterrows():
+            preset = row.setting in ("accurate", "balanced", "fast")
+            ax.plot(row.cost, row[column], "s" if preset else "o", color="C0" if preset else "0.4", zorder=2)
+            ax.annotate(row.setting, (row.cost, row[column]), textcoords="offset points", xytext=(4, 4),
+                        fontsize=8)
+        ax.set_xscale("log")
+        ax.set_xlabel("wall time per run / 'accurate' (same scenes, this machine)")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right")
+    fig.suptitle("fiberdesign: run time against error of the numerical knobs (squares: presets)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--plan", default="data/campaign/plan.toml")
+    parser.add_argument("--scenes", type=int, default=10)
+    parser.add_argument("--pumped", type=float, default=0.3, help="kg of fluid pumped per run (default 0.3)")
+    parser.add_argument("--out", default="benchmarks/results/time_vs_error")
+    parser.add_argument("--runs", default="out/time_vs_error/runs", help="run folders (reused when present)")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--settings", nargs="+", default=list(SETTINGS), choices=list(SETTINGS))
+    args = parser.parse_args()
+    warnings.simplefilter("ignore")
+    import pandas as pd
+
+    from fiberdesign import __version__
+    from fiberdesign.batch import run_all, scene_key
+    from fiberdesign.outcome import BRIDGED
+
+    names = list(dict.fromkeys([REFERENCE, ACCURATE, *args.settings]))
+    out, runs_root = Path(args.out), Path(args.runs)
+    out.mkdir(parents=True, exist_ok=True)
+    sample = reference_scenes(args.plan, args.scenes, args.pumped)
+    jobs, labels = [], []
+    for name in names:
+        for i, (scene, values) in enumerate(sample):
+            s = setting_scene(scene, name)
+            jobs.append((runs_root / scene_key(s), s))
+            labels.append({"setting": name, "scene": i, **values})
+    runs = pd.concat([pd.DataFrame(labels), run_all(jobs, workers=args.workers, label="settings x scenes")], axis=1)
+    runs.to_csv(out / "runs.csv", index=False)
+
+    base = sample[0][0]
+    rows, fine_period = [], None
+    with tempfile.TemporaryDirectory(prefix="fiberdesign-tve-") as tmp:
+        for name in names:
+            errors = physics_errors(name, base, fine_period, Path(tmp) / name.replace(" ", "_"))
+            if name == REFERENCE:
+                fine_period = errors["jeffery_period_s"]
+            rows.append({"setting": name, **errors})
+            print(f"{name}: bending {errors['bending_error']:+.2%}, Jeffery {errors['jeffery_period_s']:.4g} s, "
+                  f"dp {errors['pressure_drop_Pa'] / 1e3:.4g} kPa", file=sys.stderr)
+    physics = pd.DataFrame(rows).set_index("setting")
+    fine_dp = physics.pressure_drop_Pa[REFERENCE]
+    ref = runs[runs.setting == REFERENCE].set_index("scene")
+    acc = runs[runs.setting == ACCURATE].set_index("scene")
+    table = []
+    for name in names:
+        mine = runs[runs.setting == name].set_index("scene")
+        both = mine.outcome.isin(BRIDGED) & ref.outcome.isin(BRIDGED)
+        dt_bridge = (mine.time_to_bridge_s - ref.time_to_bridge_s)[both].abs()
+        p = physics.loc[name]
+        table.append({
+            "setting": name, "mean_wall_time_s": mine.wall_time_s.mean(),
+            "outcome_agreement": (mine.outcome == ref.outcome).mean(),
+            "bridged_agreement": (mine.outcome.isin(BRIDGED) == ref.outcome.isin(BRIDGED)).mean(),
+            "agreement_with_accurate": (mine.outcome == acc.outcome).mean(),
+            "time_to_bridge_error_s": float(dt_bridge.median()) if len(dt_bridge) else math.nan,
+            "both_bridged": int(both.sum()), "failed": int((mine.outcome == "failed").sum()),
+            "bending_error": p.bending_error,
+            "jeffery_error": p.jeffery_period_s / physics.jeffery_period_s[REFERENCE] - 1,
+            "flow_dp_error": p.pressure_drop_Pa / fine_dp - 1})
+    table = pd.DataFrame(table)
+    table["cost"] = table.mean_wall_time_s / table.mean_wall_time_s[table.setting == ACCURATE].iloc[0]
+    table["outcome_disagreement"] = 1 - table.outcome_agreement
+    table["worst_physics_error"] = table[["bending_error", "jeffery_error", "flow_dp_error"]].abs().max(axis=1)
+    table["pareto"] = pareto_mask(table.cost, table.outcome_disagreement)
+    table.to_csv(out / "settings.csv", index=False)
+    plot(table, out / "pareto.png")
+    shown = table[["setting", "mean_wall_time_s", "cost", "outcome_agreement", "agreement_with_accurate",
+                   "time_to_bridge_error_s", "bending_error", "jeffery_error", "flow_dp_error", "failed", "pareto"]]
+    print(shown.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
+    (out / "summary.json").write_text(json.dumps({
+        "command": " ".join(["python", *sys.argv]), "fiberdesign_version": __version__,
+        "reference": REFERENCE, "settings": {k: SETTINGS[k] for k in names},
+        "scenes": [values for _, values in sample], "base": base.to_dict(),
+        "table": table.to_dict("records")}, indent=2, default=float))
+    print(f"wrote {out}/settings.csv, runs.csv, pareto.png, summary.json")
+
+
+if __name__ == "__main__":
+    main()
