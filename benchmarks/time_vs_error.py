@@ -23,6 +23,10 @@ fine in each direction). For each setting:
 * **flow**: the clean pressure drop of the base scene's flow on the setting's grid against the
   finest grid's.
 
+Bending, Jeffery and flow run on the campaign's base scene (the calibrated Table 4 scene) for every
+setting; bridging runs are made for the settings that change a run's cost (``RUN_BY_DEFAULT``; a
+knob that leaves the cost alone cannot move a setting along the front).
+
 Scenes: ``--scenes`` points of the shipped campaign's plan (its variables and ranges, its throat-Re
 limit), with the rate range cut to 0.3-2 kg/s (lower rates cost up to ten times more per run) and
 ``--pumped`` kg of fluid pumped per run, one seed each. Writes ``settings.csv`` (one row per
@@ -53,13 +57,16 @@ SETTINGS = {
     "safety 0.3": {"numerics__timestep_safety": 0.3},
     "safety 0.6": {"numerics__timestep_safety": 0.6},
     "drag every 5": {"numerics__drag_interval": 5},
+    "7 spheres": {"fiber__spheres": 7},
     "drag every 20": {"numerics__drag_interval": 20},
     "softening 0.1": {"numerics__contact_softening": 0.1},
     "flow grid 0.5": {"numerics__flow_resolution": 0.5},
-    "7 spheres": {"fiber__spheres": 7},
     "upstream 2.54 cm": {"numerics__upstream_length": 0.0254},
     "upstream 5 cm": {"numerics__upstream_length": 0.05},
 }
+# the settings whose bridging runs are made by default: the knobs that change a run's cost (the others are
+# measured on bending, Jeffery and flow by default; ask for their runs with --settings)
+RUN_BY_DEFAULT = ("fine", "accurate", "balanced", "fast", "safety 0.3", "safety 0.6", "drag every 5", "7 spheres")
 JEFFERY_SHEAR, JEFFERY_VISCOSITY = 200.0, 0.1  # 1/s, Pa s: E I / (mu shear L⁴) ~ 70 for the calibrated fiber
 
 
@@ -71,14 +78,18 @@ def setting_scene(scene, name: str):
     return scene.replace(**change)
 
 
+def accurate_base(plan):
+    """The plan's base scene (the calibrated Table 4 scene) with the ``accurate`` numerics."""
+    return plan.base.replace(numerics=plan.base.numerics.with_preset("accurate").with_preset("custom"))
+
+
 def reference_scenes(plan_path: str, count: int, pumped: float):
     """``count`` scenes of the campaign plan (rate cut to 0.3-2 kg/s), ``pumped`` kg each, ``accurate`` numerics."""
     from surrogate.plan import Range, SamplingPlan
 
     plan = SamplingPlan.from_toml(plan_path)
     ranges = tuple(dataclasses.replace(r, low=max(r.low, 0.3)) if r.name == "rate" else r for r in plan.ranges)
-    base = plan.base.replace(numerics=plan.base.numerics.with_preset("accurate").with_preset("custom"),
-                             operation__mass_flow_rate=1.0, operation__injection_time=pumped)
+    base = accurate_base(plan).replace(operation__mass_flow_rate=1.0, operation__injection_time=pumped)
     plan = dataclasses.replace(plan, base=base, ranges=ranges, points=count, sampler_seed=20261214,
                                seeds_per_point=1, first_seed=1)
     assert all(isinstance(r, Range) for r in plan.ranges)
@@ -149,7 +160,9 @@ def main() -> None:
     parser.add_argument("--out", default="benchmarks/results/time_vs_error")
     parser.add_argument("--runs", default="out/time_vs_error/runs", help="run folders (reused when present)")
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--settings", nargs="+", default=list(SETTINGS), choices=list(SETTINGS))
+    parser.add_argument("--settings", nargs="+", default=list(RUN_BY_DEFAULT), choices=list(SETTINGS),
+                        help="settings whose bridging runs are made (default: those that change a run's cost); "
+                             "bending, Jeffery and flow are measured for every setting")
     args = parser.parse_args()
     warnings.simplefilter("ignore")
     import pandas as pd
@@ -158,7 +171,8 @@ def main() -> None:
     from fiberdesign.batch import run_all, scene_key
     from fiberdesign.outcome import BRIDGED
 
-    names = list(dict.fromkeys([REFERENCE, ACCURATE, *args.settings]))
+    names = list(dict.fromkeys([REFERENCE, ACCURATE, *args.settings]))  # with bridging runs
+    every = list(dict.fromkeys([*names, *SETTINGS]))
     out, runs_root = Path(args.out), Path(args.runs)
     out.mkdir(parents=True, exist_ok=True)
     sample = reference_scenes(args.plan, args.scenes, args.pumped)
@@ -171,10 +185,12 @@ def main() -> None:
     runs = pd.concat([pd.DataFrame(labels), run_all(jobs, workers=args.workers, label="settings x scenes")], axis=1)
     runs.to_csv(out / "runs.csv", index=False)
 
-    base = sample[0][0]
+    from surrogate.plan import SamplingPlan
+
+    base = accurate_base(SamplingPlan.from_toml(args.plan))  # the physics checks: the calibrated Table 4 scene
     rows, fine_period = [], None
     with tempfile.TemporaryDirectory(prefix="fiberdesign-tve-") as tmp:
-        for name in names:
+        for name in every:
             errors = physics_errors(name, base, fine_period, Path(tmp) / name.replace(" ", "_"))
             if name == REFERENCE:
                 fine_period = errors["jeffery_period_s"]
@@ -186,34 +202,39 @@ def main() -> None:
     ref = runs[runs.setting == REFERENCE].set_index("scene")
     acc = runs[runs.setting == ACCURATE].set_index("scene")
     table = []
-    for name in names:
+    for name in every:
+        p = physics.loc[name]
+        row = {"setting": name, "bending_error": p.bending_error,
+               "jeffery_error": p.jeffery_period_s / physics.jeffery_period_s[REFERENCE] - 1,
+               "flow_dp_error": p.pressure_drop_Pa / fine_dp - 1}
+        if name not in names:  # no bridging runs: no cost or outcome measured
+            table.append(row)
+            continue
         mine = runs[runs.setting == name].set_index("scene")
         both = mine.outcome.isin(BRIDGED) & ref.outcome.isin(BRIDGED)
         dt_bridge = (mine.time_to_bridge_s - ref.time_to_bridge_s)[both].abs()
-        p = physics.loc[name]
         table.append({
-            "setting": name, "mean_wall_time_s": mine.wall_time_s.mean(),
+            **row, "mean_wall_time_s": mine.wall_time_s.mean(),
             "outcome_agreement": (mine.outcome == ref.outcome).mean(),
             "bridged_agreement": (mine.outcome.isin(BRIDGED) == ref.outcome.isin(BRIDGED)).mean(),
             "agreement_with_accurate": (mine.outcome == acc.outcome).mean(),
             "time_to_bridge_error_s": float(dt_bridge.median()) if len(dt_bridge) else math.nan,
-            "both_bridged": int(both.sum()), "failed": int((mine.outcome == "failed").sum()),
-            "bending_error": p.bending_error,
-            "jeffery_error": p.jeffery_period_s / physics.jeffery_period_s[REFERENCE] - 1,
-            "flow_dp_error": p.pressure_drop_Pa / fine_dp - 1})
+            "both_bridged": int(both.sum()), "failed": int((mine.outcome == "failed").sum())})
     table = pd.DataFrame(table)
     table["cost"] = table.mean_wall_time_s / table.mean_wall_time_s[table.setting == ACCURATE].iloc[0]
     table["outcome_disagreement"] = 1 - table.outcome_agreement
     table["worst_physics_error"] = table[["bending_error", "jeffery_error", "flow_dp_error"]].abs().max(axis=1)
-    table["pareto"] = pareto_mask(table.cost, table.outcome_disagreement)
+    measured = table.cost.notna()
+    table["pareto"] = False
+    table.loc[measured, "pareto"] = pareto_mask(table.cost[measured], table.outcome_disagreement[measured])
     table.to_csv(out / "settings.csv", index=False)
-    plot(table, out / "pareto.png")
+    plot(table[measured], out / "pareto.png")
     shown = table[["setting", "mean_wall_time_s", "cost", "outcome_agreement", "agreement_with_accurate",
                    "time_to_bridge_error_s", "bending_error", "jeffery_error", "flow_dp_error", "failed", "pareto"]]
     print(shown.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
     (out / "summary.json").write_text(json.dumps({
         "command": " ".join(["python", *sys.argv]), "fiberdesign_version": __version__,
-        "reference": REFERENCE, "settings": {k: SETTINGS[k] for k in names},
+        "reference": REFERENCE, "settings": {k: SETTINGS[k] for k in every}, "runs_made_for": names,
         "scenes": [values for _, values in sample], "base": base.to_dict(),
         "table": table.to_dict("records")}, indent=2, default=float))
     print(f"wrote {out}/settings.csv, runs.csv, pareto.png, summary.json")

@@ -23,6 +23,7 @@ Example
 
 from __future__ import annotations
 
+import ctypes
 import math
 import re
 import time
@@ -133,6 +134,7 @@ class Engine:
         self.system: FiberSystem | None = None
         # wall seconds inside LAMMPS runs, and the part of them spent in the force provider (the hook)
         self.timings = {"run_s": 0.0, "hook_s": 0.0}
+        self._views: dict[str, tuple[tuple[int, int, int], np.ndarray]] = {}  # per-atom arrays, see _atom_array
 
     # ------------------------------------------------------------ lifecycle
     def __enter__(self) -> "Engine":
@@ -202,16 +204,33 @@ class Engine:
         self._provider_every = system.hook_every
         self._lmp.set_fix_external_callback("hook", self._callback if provider else _zero_callback, None)
 
+    def _atom_array(self, name: str) -> np.ndarray:
+        """A numpy view of per-atom property ``name`` (all nmax rows).
+
+        The view is made again only when LAMMPS has reallocated the array (its pointers or its row
+        count changed): making one costs more than the rest of a small system's hook call.
+        """
+        lmp = self._lmp
+        pointer = lmp.extract_atom(name)
+        from lammps.constants import LAMMPS_DOUBLE_2D, LMP_SIZE_ROWS
+
+        first = pointer[0] if lmp.extract_atom_datatype(name) == LAMMPS_DOUBLE_2D else pointer
+        key = (ctypes.cast(pointer, ctypes.c_void_p).value, ctypes.cast(first, ctypes.c_void_p).value,
+               lmp.extract_atom_size(name, LMP_SIZE_ROWS))
+        cached = self._views.get(name)
+        if cached is None or cached[0] != key:
+            cached = self._views[name] = (key, lmp.numpy.extract_atom(name))
+        return cached[1]
+
     def _callback(self, caller, ntimestep, nlocal, tag, x, fext) -> None:
         start = time.perf_counter()
-        numpy = self._lmp.numpy
-        v = numpy.extract_atom("v")[:nlocal]
-        omega = numpy.extract_atom("omega")[:nlocal]
-        radius = numpy.extract_atom("radius")[:nlocal]
+        v = self._atom_array("v")[:nlocal]
+        omega = self._atom_array("omega")[:nlocal]
+        radius = self._atom_array("radius")[:nlocal]
         force, torque = self._provider(x[:nlocal], v, omega, radius)
         fext[:nlocal] = force
         if torque is not None:
-            numpy.extract_atom("torque")[:nlocal] += torque * self._provider_every
+            self._atom_array("torque")[:nlocal] += torque * self._provider_every
         self.timings["hook_s"] += time.perf_counter() - start
 
     # ----------------------------------------------------------------- run

@@ -46,11 +46,12 @@ class FlocculationZone:
 
     def __call__(self, x, v, omega, radius):
         force, torque = self.provider(x, v, omega, radius)
-        offset = x - self.centre
-        inside = np.einsum("ij,ij->i", offset, offset) < self.zone_radius**2
-        self.inside_last = int(inside.sum())
+        near = np.flatnonzero(np.abs(x[:, 0] - self.centre[0]) < self.zone_radius)  # a slab first: cheaper
+        offset = x[near] - self.centre
+        inside = near[np.einsum("ij,ij->i", offset, offset) < self.zone_radius**2]
+        self.inside_last = len(inside)
         if self.inside_last >= 2:
             pulled = x[inside]
             gain = 3 * math.pi * self.viscosity * 2 * radius[inside] / self.time  # N/m
-            force[inside] += gain[:, None] * (pulled.mean(axis=0) - pulled)
+            force[inside] += gain[:, None] * (pulled.sum(axis=0) / len(pulled) - pulled)
         return force, torque

@@ -45,7 +45,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     "custom": {},
     "accurate": {"timestep_safety": 0.15, "drag_interval": 1, "contact_softening": 1.0, "flow_resolution": 1.0},
     "balanced": {"timestep_safety": 0.3, "drag_interval": 5, "contact_softening": 1.0, "flow_resolution": 1.0},
-    "fast": {"timestep_safety": 0.45, "drag_interval": 10, "contact_softening": 1.0, "flow_resolution": 0.5},
+    "fast": {"timestep_safety": 0.45, "drag_interval": 5, "contact_softening": 1.0, "flow_resolution": 1.0},
 }
 
 

@@ -10,7 +10,8 @@
   geometry and grid serves every rate and viscosity, scaled (velocity ∝ Q,
   pressure ∝ mu Q); the metadata says so.
 * Regime: above :data:`LAMINAR_REYNOLDS` (throat) a :class:`FlowRegimeWarning`
-  says the laminar model is outside its trusted range.
+  says the laminar model is outside its trusted range; above
+  :data:`MAX_THROAT_REYNOLDS` the solve is refused (it does not converge there).
 """
 
 from __future__ import annotations
@@ -31,6 +32,9 @@ SOLVER_VERSION = "body-fitted-coupled-newton-1"
 DEFAULT_GRID = GridSpec().refine(2)
 STOKES_REYNOLDS = 0.3  # throat Re below which one Stokes solve is scaled: inertia then changes dp by < 0.5 % (measured: +1.5 % per unit Re)
 LAMINAR_REYNOLDS = 2300.0  # throat Re above which steady laminar flow is not to be trusted
+# throat Re above which the steady solve is refused before it starts: on the Table 4 pipe it converged at
+# 2.5e4 (177 iterations) and failed at 5e4, 1e5 and 2e6 (the last after 300 iterations and 5 minutes)
+MAX_THROAT_REYNOLDS = 3.0e4
 
 
 class FlowRegimeWarning(UserWarning):
@@ -188,6 +192,11 @@ def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float |
             raise InputError("drag_coefficient", f"finite values >= 0 in an array of shape {shape} on this grid",
                              f"shape {beta.shape}, range [{np.nanmin(beta):.3g}, {np.nanmax(beta):.3g}]")
     re = check_regime(geometry, fluid, mass_flow_rate, stacklevel=3)
+    if re["reynolds_throat"] > MAX_THROAT_REYNOLDS:
+        raise InputError("Operation.mass_flow_rate and Fluid.viscosity", "a throat Reynolds number <= "
+                         f"{MAX_THROAT_REYNOLDS:.3g} (the steady laminar flow model does not converge beyond: a "
+                         "turbulent jet)", f"{re['reynolds_throat']:.3g} at {mass_flow_rate:g} kg/s and "
+                         f"{fluid.viscosity * 1e3:g} cP", hint="raise the viscosity or lower the rate")
     Q = mass_flow_rate / fluid.density
     coupled = momentum_source is not None or fluid_fraction is not None or drag_coefficient is not None
     stokes = re["reynolds_throat"] < STOKES_REYNOLDS and not coupled

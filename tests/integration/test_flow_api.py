@@ -203,3 +203,15 @@ def test_solid_fraction_is_checked_and_switches_to_volume_averaged_equations():
     packed = flowfield.solve(GEOMETRY, Fluid(), 0.3, resolution=COARSE, solid_fraction=solid, cache=False)
     assert packed.metadata["outflow_m3_s"] == pytest.approx(packed.metadata["inflow_m3_s"], rel=1e-3)
     assert packed.pressure_drop > plain.pressure_drop  # faster interstitial flow, more shear
+
+
+def test_a_throat_reynolds_number_beyond_the_laminar_solve_is_refused_before_it_starts():
+    import time
+
+    from fiberdesign import Fluid, Geometry
+    from fiberdesign.errors import InputError
+
+    start = time.perf_counter()
+    with pytest.raises(InputError, match=r"mass_flow_rate and Fluid.viscosity.*<= 3e\+04.*2\.01e\+06 at 5 kg/s"):
+        flowfield.solve(Geometry(), Fluid(viscosity="0.5 cP"), 5.0)
+    assert time.perf_counter() - start < 5  # refused, not iterated (the solve itself fails after minutes)

@@ -1,0 +1,90 @@
+"""The benchmarks' own logic: Pareto front, settings, stability verdicts, the hang budget."""
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+BENCHMARKS = Path(__file__).resolve().parents[2] / "benchmarks"
+
+
+def _load(name):
+    spec = importlib.util.spec_from_file_location(f"bench_{name}", BENCHMARKS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_pareto_front_keeps_exactly_the_undominated_settings():
+    tve = _load("time_vs_error")
+    cost = [1.0, 0.5, 0.5, 0.2, 2.0, 0.2]
+    error = [0.1, 0.1, 0.3, 0.4, 0.0, 0.4]
+    # 0 is beaten by 1 (cheaper, as good); 2 by 1; 5 ties 3 and both stay
+    assert tve.pareto_mask(cost, error).tolist() == [False, True, False, True, True, True]
+
+
+def test_time_vs_error_settings_change_only_their_knob():
+    from fiberdesign import Scene
+    from fiberdesign.scene import PRESETS
+
+    tve = _load("time_vs_error")
+    scene = Scene()
+    assert tve.setting_scene(scene, "drag every 5").numerics.drag_interval == 5
+    assert tve.setting_scene(scene, "drag every 5").numerics.timestep_safety == scene.numerics.timestep_safety
+    assert tve.setting_scene(scene, "7 spheres").fiber.spheres == 7
+    fast = tve.setting_scene(scene, "fast").numerics
+    assert fast.preset == "fast" and fast.timestep_safety == PRESETS["fast"]["timestep_safety"]
+    fine = tve.setting_scene(scene, "fine").numerics
+    assert fine.timestep_safety == scene.numerics.timestep_safety / 2 and fine.flow_resolution == 2
+
+
+def _runs(statuses, multipliers=(0.5, 1, 2, 3, 5)):
+    return pd.DataFrame([{"corner": 0, "name": "c", "multiplier": m, "status": s, "cause": "" if s == "completed"
+                          else "runaway velocity", "controlling_limit": "travel", "auto_timestep_s": 1e-6,
+                          "largest_bond_strain": 0.01} for m, s in zip(multipliers, statuses)])
+
+
+def test_stability_limit_is_the_last_multiplier_before_the_first_failure():
+    st = _load("stability")
+    row = st.corner_table(_runs(["completed", "completed", "unstable", "completed", "unstable"])).iloc[0]
+    assert row.empirical_limit_x_auto == 1  # x3 completing after x2 failed does not raise the limit
+    assert row.auto_within_limit and row.auto_at_least_half_limit and not row.limit_is_lower_bound
+    assert row.first_failure == "x2 unstable: runaway velocity"
+    row = st.corner_table(_runs(["completed"] * 5)).iloc[0]
+    assert row.empirical_limit_x_auto == 5 and row.limit_is_lower_bound and not row.auto_at_least_half_limit
+    row = st.corner_table(_runs(["completed", "unstable", "unstable", "unstable", "unstable"])).iloc[0]
+    assert row.empirical_limit_x_auto == 0.5 and not row.auto_within_limit
+
+
+def test_a_run_past_its_wall_budget_is_killed_and_recorded_as_a_hang(tmp_path, monkeypatch):
+    st = _load("stability")
+    monkeypatch.setattr(st, "__file__", str(tmp_path / "sleeper.py"))
+    (tmp_path / "sleeper.py").write_text("import time\ntime.sleep(30)\n")
+    folder = tmp_path / "run"
+    folder.mkdir()
+    record = st.launch(folder, budget=1.0)
+    assert record["status"] == "hang" and "1 s" in record["cause"] and record["wall_time_s"] < 10
+    assert json.loads((folder / st.RESULT).read_text())["status"] == "hang"  # kept: a rerun does not retry it
+
+
+def test_stability_corners_cover_the_issue_grid():
+    st = _load("stability")
+    corners = st.corner_scenes()
+    assert len(corners) == 1 + 2**4
+    scenes = [s for _, s in corners[1:]]
+    assert {s.fluid.viscosity for s in scenes} == {0.0005, 1.0}
+    assert {s.operation.mass_flow_rate for s in scenes} == {0.01, 5.0}
+    assert {s.fiber.youngs_modulus for s in scenes} == {0.1e6, 500e6}
+    assert {s.fiber.cohesion for s in scenes} == {0.0, 100.0}
+    assert {s.operation.fiber_loading for s in scenes} == {60.0}
+    assert all(s.fiber.stiffness_calibration == 1 for s in scenes)
+
+
+@pytest.mark.parametrize("name", ["time_vs_error", "stability", "overhead"])
+def test_benchmark_scripts_document_their_command(name):
+    module = _load(name)
+    assert f"python benchmarks/{name}.py" in module.__doc__
