@@ -134,7 +134,8 @@ class Engine:
         self.system: FiberSystem | None = None
         # wall seconds inside LAMMPS runs, and the part of them spent in the force provider (the hook)
         self.timings = {"run_s": 0.0, "hook_s": 0.0}
-        self._views: dict[str, tuple[tuple[int, int, int], np.ndarray]] = {}  # per-atom arrays, see _atom_array
+        self._raw_callback = None  # (ctypes callback, setter): kept alive while LAMMPS may call it
+        self._hook_views = None  # (key, views): see _views_for
 
     # ------------------------------------------------------------ lifecycle
     def __enter__(self) -> "Engine":
@@ -202,35 +203,54 @@ class Engine:
             raise EngineError("this fiber system was built without the hook (build_fiber_system(hook=False))")
         self._provider = provider
         self._provider_every = system.hook_every
-        self._lmp.set_fix_external_callback("hook", self._callback if provider else _zero_callback, None)
-
-    def _atom_array(self, name: str) -> np.ndarray:
-        """A numpy view of per-atom property ``name`` (all nmax rows).
-
-        The view is made again only when LAMMPS has reallocated the array (its pointers or its row
-        count changed): making one costs more than the rest of a small system's hook call.
-        """
+        if not provider:
+            self._lmp.set_fix_external_callback("hook", _zero_callback, None)
+            return
         lmp = self._lmp
-        pointer = lmp.extract_atom(name)
-        from lammps.constants import LAMMPS_DOUBLE_2D, LMP_SIZE_ROWS
+        if self._raw_callback is None:
+            # our own ctypes callback: the pointers arrive as integers and the numpy views over them are
+            # kept while LAMMPS keeps its arrays (atom->nmax unchanged), instead of three new arrays a call
+            kind = ctypes.CFUNCTYPE(None, ctypes.py_object, lmp.c_bigint, ctypes.c_int, ctypes.c_void_p,
+                                    ctypes.c_void_p, ctypes.c_void_p)
+            setter = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_char_p, kind, ctypes.py_object)(
+                ("lammps_set_fix_external_callback", lmp.lib))
+            address_of = ctypes.CFUNCTYPE(ctypes.c_void_p, ctypes.c_void_p, ctypes.c_char_p)(
+                ("lammps_extract_global", lmp.lib))
+            self._nmax = ctypes.cast(address_of(lmp.lmp, b"nmax"), ctypes.POINTER(ctypes.c_int))  # &atom->nmax
+            self._raw_callback = (kind(self._callback), setter)
+        self._hook_views = None
+        self._raw_callback[1](lmp.lmp, b"hook", self._raw_callback[0], None)
 
-        first = pointer[0] if lmp.extract_atom_datatype(name) == LAMMPS_DOUBLE_2D else pointer
-        key = (ctypes.cast(pointer, ctypes.c_void_p).value, ctypes.cast(first, ctypes.c_void_p).value,
-               lmp.extract_atom_size(name, LMP_SIZE_ROWS))
-        cached = self._views.get(name)
-        if cached is None or cached[0] != key:
-            cached = self._views[name] = (key, lmp.numpy.extract_atom(name))
-        return cached[1]
+    def _views_for(self, x_address: int, fext_address: int) -> dict[str, np.ndarray]:
+        """numpy views (all nmax rows) of x, the hook's force, v, omega, radius and torque.
 
-    def _callback(self, caller, ntimestep, nlocal, tag, x, fext) -> None:
+        Made again only when LAMMPS has reallocated its per-atom arrays: nmax or the addresses of
+        the x and force arrays changed.
+        """
+        nmax = self._nmax.contents.value
+        key = (nmax, x_address, fext_address)
+        if self._hook_views is None or self._hook_views[0] != key:
+            numpy = self._lmp.numpy
+
+            def rows(address):
+                first = ctypes.c_void_p.from_address(address).value  # double** -> its contiguous data
+                return np.ctypeslib.as_array(ctypes.cast(first, ctypes.POINTER(ctypes.c_double)), shape=(nmax, 3))
+
+            views = {"x": rows(x_address), "fext": rows(fext_address)}
+            for name in ("v", "omega", "torque"):
+                views[name] = numpy.extract_atom(name, nelem=nmax)
+            views["radius"] = numpy.extract_atom("radius", nelem=nmax)
+            self._hook_views = (key, views)
+        return self._hook_views[1]
+
+    def _callback(self, caller, ntimestep, nlocal, tag_address, x_address, fext_address) -> None:
         start = time.perf_counter()
-        v = self._atom_array("v")[:nlocal]
-        omega = self._atom_array("omega")[:nlocal]
-        radius = self._atom_array("radius")[:nlocal]
-        force, torque = self._provider(x[:nlocal], v, omega, radius)
-        fext[:nlocal] = force
+        views = self._views_for(x_address, fext_address)
+        force, torque = self._provider(views["x"][:nlocal], views["v"][:nlocal], views["omega"][:nlocal],
+                                       views["radius"][:nlocal])
+        views["fext"][:nlocal] = force
         if torque is not None:
-            self._atom_array("torque")[:nlocal] += torque * self._provider_every
+            views["torque"][:nlocal] += torque * self._provider_every
         self.timings["hook_s"] += time.perf_counter() - start
 
     # ----------------------------------------------------------------- run

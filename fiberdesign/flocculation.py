@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 
 class FlocculationZone:
@@ -46,12 +47,34 @@ class FlocculationZone:
 
     def __call__(self, x, v, omega, radius):
         force, torque = self.provider(x, v, omega, radius)
-        near = np.flatnonzero(np.abs(x[:, 0] - self.centre[0]) < self.zone_radius)  # a slab first: cheaper
-        offset = x[near] - self.centre
-        inside = near[np.einsum("ij,ij->i", offset, offset) < self.zone_radius**2]
-        self.inside_last = len(inside)
-        if self.inside_last >= 2:
-            pulled = x[inside]
-            gain = 3 * math.pi * self.viscosity * 2 * radius[inside] / self.time  # N/m
-            force[inside] += gain[:, None] * (pulled.sum(axis=0) / len(pulled) - pulled)
+        c = self.centre
+        self.inside_last = _pull(np.ascontiguousarray(x), np.ascontiguousarray(radius), c[0], c[1], c[2],
+                                 self.zone_radius**2, 3 * math.pi * self.viscosity / self.time, force)
         return force, torque
+
+
+@njit(cache=True)
+def _pull(x, radius, cx, cy, cz, zone_radius2, gain_per_diameter, force):
+    """Add F_i = 3 pi mu d_i (x̄ - x_i) / t_f to ``force`` for the spheres inside the zone; return their count.
+
+    x̄ is the mean of the spheres inside (a pull on fewer than two spheres is none).
+    """
+    n, sx, sy, sz = 0, 0.0, 0.0, 0.0
+    for i in range(x.shape[0]):
+        dx, dy, dz = x[i, 0] - cx, x[i, 1] - cy, x[i, 2] - cz
+        if dx * dx + dy * dy + dz * dz < zone_radius2:
+            n += 1
+            sx += x[i, 0]
+            sy += x[i, 1]
+            sz += x[i, 2]
+    if n < 2:
+        return n
+    mx, my, mz = sx / n, sy / n, sz / n
+    for i in range(x.shape[0]):
+        dx, dy, dz = x[i, 0] - cx, x[i, 1] - cy, x[i, 2] - cz
+        if dx * dx + dy * dy + dz * dz < zone_radius2:
+            gain = gain_per_diameter * 2 * radius[i]  # 3 pi mu d / t_f, N/m
+            force[i, 0] += gain * (mx - x[i, 0])
+            force[i, 1] += gain * (my - x[i, 1])
+            force[i, 2] += gain * (mz - x[i, 2])
+    return n

@@ -80,6 +80,7 @@ def base_scene(scene) -> dict:
 
     data = scene.to_dict()
     data["seed"] = 0
+    data["numerics"]["preset"] = "custom"  # the knobs' values say what the numerics are; a preset only names them
     default = Scene()
     pumped = scene.operation.injection_time * scene.operation.mass_flow_rate  # kg of fluid (fixed pumped mass)
     data["operation"]["injection_time"] = float(f"{pumped / default.operation.mass_flow_rate:.10g}")

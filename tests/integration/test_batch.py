@@ -10,8 +10,8 @@ from fiberdesign.batch import FAILED, run_all
 pytestmark = pytest.mark.engine
 
 SHORT = Scene().replace(operation__injection_time=0.02)  # Table 4, 9 fibers
-# 3.2 mm spheres move more than half a fiber between removals at 1 kg/s: refused before the engine starts
-REFUSED = Scene().replace(fiber__diameter="3.2 mm", fiber__spheres=5)
+# a throat Reynolds number of 2e6: beyond the laminar flow model, refused before the engine starts
+REFUSED = Scene().replace(fluid__viscosity="0.5 cP", operation__mass_flow_rate="5 kg/s")
 
 
 @pytest.fixture(autouse=True)
@@ -23,7 +23,7 @@ def test_run_all_records_failures_and_a_rerun_runs_nothing_again(tmp_path):
     jobs = [(tmp_path / "ok", SHORT), (tmp_path / "bad", REFUSED)]
     first = run_all(jobs, workers=1)
     assert list(first.outcome) == ["none", "failed"]
-    assert "timestep_safety" in first.reason[1] and first.reason[0] == ""
+    assert "throat Reynolds number" in first.reason[1] and first.reason[0] == ""
     recorded = json.loads((tmp_path / "bad" / FAILED).read_text())
     assert recorded["outcome"] == "failed" and "InputError" in recorded["reason"]
     stamp = (tmp_path / "ok" / "result.json").stat().st_mtime_ns

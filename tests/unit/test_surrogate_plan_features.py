@@ -108,3 +108,15 @@ def test_unit_scale_round_trips_on_each_variables_axis():
     assert VARIABLES["loading"].to_unit(2.0, 30.0, math.sqrt(60.0)) == pytest.approx(0.5)
     assert VARIABLES["cohesion"].to_unit(0.0, 100.0, 25.0) == pytest.approx(0.25)
     assert VARIABLES["loading"].to_unit(2.0, 30.0, 60.0) > 1 and VARIABLES["cohesion"].to_unit(0.0, 100.0, -5) < 0
+
+
+def test_runs_named_by_a_preset_share_the_base_scene_of_runs_with_its_values():
+    from fiberdesign import Scene
+    from fiberdesign.scene import PRESETS
+    from surrogate.dataset import base_scene
+
+    custom = Scene().replace(**{f"numerics__{k}": v for k, v in PRESETS["balanced"].items()})
+    named = Scene().replace(numerics=Scene().numerics.with_preset("balanced"))
+    assert named.numerics.preset == "balanced" and custom.numerics.preset == "custom"
+    assert base_scene(named) == base_scene(custom)
+    assert base_scene(named) != base_scene(Scene().replace(numerics=Scene().numerics.with_preset("fast")))
