@@ -3,7 +3,7 @@
 Usage::
 
     python benchmarks/overhead.py [--scene data/campaign/base.toml] [--presets balanced accurate]
-        [--injection-time 0.3] [--steps 4000] [--json FILE]
+        [--injection-time 1] [--steps 4000] [--json FILE]
 
 For each preset, one bridging run of the scene (fiberdesign.simulate, early stop as usual) is timed
 in two ways, in this one process on this machine:
@@ -13,10 +13,11 @@ in two ways, in this one process on this machine:
    flocculation zone), injection, observation (gathers, observers, the outcome) and the rest (sinks,
    stability guard). Overhead = (loop - LAMMPS proper) / LAMMPS proper: what the run pays per
    atom-step beyond LAMMPS.
-2. **Side by side at the final state**: on the run's last atoms, bonds and walls, ``--steps``
-   steps with the hook plugged, then the same number with ``fix external`` removed (bare LAMMPS),
-   then with the hook again; hook cost = mean hooked / bare - 1. This also counts what the Python
-   timer in (1) cannot see: LAMMPS calling into Python for ``fix external``.
+2. **Side by side on one state**: the run's final state when a plug held 10 fibers or more,
+   else the same scene run again to half its injection time; on its atoms, bonds and walls, ``--steps`` steps with the hook plugged, then the same number with
+   ``fix external`` removed (bare LAMMPS), then with the hook again; hook cost = mean hooked / bare
+   - 1. This also counts what the Python timer in (1) cannot see: LAMMPS calling into Python for
+   ``fix external``.
 
 Target (issue "Run time against error"): <= 20 % per atom-step over bare LAMMPS.
 """
@@ -31,34 +32,47 @@ from pathlib import Path
 
 
 def timed_steps(engine, steps: int) -> float:
-    """Wall seconds per atom-step over ``steps`` steps."""
+    """Wall seconds per atom-step over ``steps`` steps, after ten hook intervals that absorb any set-up."""
+    warm = 10 * engine.system.hook_every
+    engine.run(warm, chunk=warm)
+    atoms = engine.natoms
     start = time.perf_counter()
     engine.run(steps, chunk=steps)
-    return (time.perf_counter() - start) / (steps * max(1, engine.natoms))
+    return (time.perf_counter() - start) / (steps * max(1.0, (atoms + engine.natoms) / 2))
+
+
+def side_by_side(engine, steps: int, repeats: int = 3) -> dict:
+    """Hooked and bare (``fix external`` removed) steps on the engine's state, alternated ``repeats`` times."""
+    import statistics
+
+    provider, every = engine._provider, engine.system.hook_every
+    hooked, bare = [], []
+    for _ in range(repeats):
+        hooked.append(timed_steps(engine, steps))
+        engine.command("unfix hook")  # bare LAMMPS: the same atoms, bonds, contacts and walls
+        engine._needs_setup = True
+        bare.append(timed_steps(engine, steps))
+        engine.command(f"fix hook all external pf/callback {every} 1")
+        engine.set_force_provider(provider)
+        engine._needs_setup = True
+    h, b = statistics.median(hooked), statistics.median(bare)
+    return {"atoms": engine.natoms, "hooked_s_per_atom_step": h, "bare_s_per_atom_step": b, "hook_cost": h / b - 1}
 
 
 def measure(scene, steps: int) -> dict:
-    """Run ``scene``; split its loop's time; then time hooked and bare steps on its final state."""
+    """Run ``scene``; split its loop's time; then time hooked and bare steps on a state half-way through."""
     from fiberdesign.run import simulate
 
     side: dict = {}
 
-    def at_end(engine):
-        side["atoms"] = engine.natoms
-        engine.run(engine.system.hook_every * 10, chunk=engine.system.hook_every * 10)  # warm
-        hooked = [timed_steps(engine, steps)]
-        provider, every = engine._provider, engine.system.hook_every
-        engine.command("unfix hook")  # bare LAMMPS: the same atoms, bonds, contacts and walls
-        engine._needs_setup = True
-        bare = timed_steps(engine, steps)
-        engine.command(f"fix hook all external pf/callback {every} 1")
-        engine.set_force_provider(provider)
-        engine._needs_setup = True
-        hooked.append(timed_steps(engine, steps))
-        side.update(hooked_s_per_atom_step=sum(hooked) / 2, bare_s_per_atom_step=bare,
-                    hook_cost=sum(hooked) / 2 / bare - 1)
+    def at_end(engine):  # a plug that held keeps its fibers: time on them
+        if engine.natoms >= 10 * scene.fiber.spheres:
+            side.update(side_by_side(engine, steps), state="the run's end")
 
-    result = simulate(scene, on_finish=at_end, plot=False)
+    result = simulate(scene, plot=False, on_finish=at_end)
+    if not side:  # the pipe emptied: time on the state half-way through the injection instead
+        simulate(scene, max_time=scene.operation.injection_time / 2, early_stop=False, plot=False,
+                 on_finish=lambda engine: side.update(side_by_side(engine, steps), state="half-way"))
     t = result.metadata["timings"]
     return {"preset": scene.numerics.preset, "outcome": result.outcome, "atom_steps": result.metadata["atom_steps"],
             "wall_time_s": result.metadata["wall_time_s"], **t, **side}
@@ -68,7 +82,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scene", default="data/campaign/base.toml")
     parser.add_argument("--presets", nargs="+", default=["balanced", "accurate"])
-    parser.add_argument("--injection-time", type=float, default=0.3, help="s of injection (default 0.3)")
+    parser.add_argument("--injection-time", type=float, default=1.0, help="s of injection (default 1)")
     parser.add_argument("--steps", type=int, default=4000, help="steps of each side-by-side timing")
     parser.add_argument("--json", help="also write the figures to this file")
     args = parser.parse_args()
@@ -84,7 +98,7 @@ def main() -> None:
               f"stepping: LAMMPS {row['lammps_s']:.1f} s, hook {row['hook_s']:.1f} s, injection "
               f"{row['injection_s']:.2f} s, observation {row['observation_s']:.2f} s, other {row['other_s']:.2f} s"
               f" -> overhead {row['overhead_per_atom_step']:+.1%} per atom-step over LAMMPS proper")
-        print(f"  final state, {row['atoms']} atoms: hooked {row['hooked_s_per_atom_step'] * 1e9:.0f} ns, bare "
+        print(f"  {row['state']}, {row['atoms']} atoms: hooked {row['hooked_s_per_atom_step'] * 1e9:.0f} ns, bare "
               f"{row['bare_s_per_atom_step'] * 1e9:.0f} ns per atom-step -> hook {row['hook_cost']:+.1%}")
     if args.json:
         Path(args.json).write_text(json.dumps({"fiberdesign_version": __version__, "scene": args.scene,

@@ -52,7 +52,10 @@ class ForceProvider(Protocol):
 
     Called with (N, 3) arrays of positions (m), velocities (m/s) and angular
     velocities (rad/s) and an (N,) array of radii (m); returns an (N, 3) force
-    array (N) and either None or an (N, 3) torque array (N m).
+    array (N) and either None or an (N, 3) torque array (N m). A provider may
+    also have ``apply(x, v, omega, radius, fext, torque, torque_scale)``, which
+    writes the force into ``fext`` and adds the torque times ``torque_scale``
+    into ``torque`` in place; the engine then calls that instead.
     """
 
     def __call__(self, x: np.ndarray, v: np.ndarray, omega: np.ndarray,
@@ -246,11 +249,16 @@ class Engine:
     def _callback(self, caller, ntimestep, nlocal, tag_address, x_address, fext_address) -> None:
         start = time.perf_counter()
         views = self._views_for(x_address, fext_address)
-        force, torque = self._provider(views["x"][:nlocal], views["v"][:nlocal], views["omega"][:nlocal],
-                                       views["radius"][:nlocal])
-        views["fext"][:nlocal] = force
-        if torque is not None:
-            views["torque"][:nlocal] += torque * self._provider_every
+        x, v = views["x"][:nlocal], views["v"][:nlocal]
+        omega, radius = views["omega"][:nlocal], views["radius"][:nlocal]
+        apply = getattr(self._provider, "apply", None)
+        if apply is not None:  # in place: the provider writes the force and adds the scaled torque itself
+            apply(x, v, omega, radius, views["fext"][:nlocal], views["torque"][:nlocal], self._provider_every)
+        else:
+            force, torque = self._provider(x, v, omega, radius)
+            views["fext"][:nlocal] = force
+            if torque is not None:
+                views["torque"][:nlocal] += torque * self._provider_every
         self.timings["hook_s"] += time.perf_counter() - start
 
     # ----------------------------------------------------------------- run

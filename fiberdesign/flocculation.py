@@ -45,6 +45,19 @@ class FlocculationZone:
     def __getattr__(self, name):  # the wrapped provider's diagnostics (largest_coefficient, ...)
         return getattr(self.provider, name)
 
+    def apply(self, x, v, omega, radius, fext, torque, torque_scale: float) -> None:
+        """In place, as :meth:`HydrodynamicForces.apply`: the wrapped provider's forces, then the pull."""
+        if hasattr(self.provider, "apply"):
+            self.provider.apply(x, v, omega, radius, fext, torque, torque_scale)
+        else:
+            force, spin = self.provider(x, v, omega, radius)
+            fext[:] = force
+            if spin is not None:
+                torque += spin * torque_scale
+        c = self.centre
+        self.inside_last = _pull(np.ascontiguousarray(x), np.ascontiguousarray(radius), c[0], c[1], c[2],
+                                 self.zone_radius**2, 3 * math.pi * self.viscosity / self.time, fext)
+
     def __call__(self, x, v, omega, radius):
         force, torque = self.provider(x, v, omega, radius)
         c = self.centre

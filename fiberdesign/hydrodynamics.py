@@ -27,6 +27,8 @@ from typing import Protocol
 import numpy as np
 from numba import njit
 
+from flowfield.sampling import sample
+
 from .errors import InputError
 
 
@@ -106,8 +108,37 @@ class OutletJet:
             points[beyond] = p
         return self.flow.evaluate(points)
 
+    def sampling_tables(self):
+        """(outlet x, outlet radius, the field's sampling tables) when the flow is a tabulated field, else None."""
+        tables = getattr(self.flow, "sampling_tables", None)
+        return None if tables is None else (self.outlet_x, self.radius, tables())
+
 
 # ----------------------------------------------------------------- forces
+@njit(cache=True, error_model="numpy")
+def _one_way(x, v, omega, radius, outlet_x, outlet_radius, nodes, z_lut, xi_lut, wall, dwall, z_first, z_last,
+             mu, rho_f, rho_p, displaced, g, points, u, grad_p, vorticity, eps, torque, fext, torque_out,
+             torque_scale):
+    """The one-way hook in one compiled call: points past the outlet moved onto it (:class:`OutletJet`),
+    the field sampled (``flowfield.sampling.sample``), the forces (:func:`_forces`) written into ``fext``
+    and the torques times ``torque_scale`` added to ``torque_out``. Returns the largest drag coefficient."""
+    for n in range(x.shape[0]):
+        px, py, pz = x[n, 0], x[n, 1], x[n, 2]
+        if px > outlet_x:
+            px = outlet_x
+            r = np.sqrt(py * py + pz * pz)
+            if r > outlet_radius:
+                py *= outlet_radius / r
+                pz *= outlet_radius / r
+        points[n, 0], points[n, 1], points[n, 2] = px, py, pz
+    sample(points, nodes, z_lut, xi_lut, wall, dwall, z_first, z_last, u, grad_p, vorticity)
+    largest = _forces(u, grad_p, vorticity, eps, v, omega, radius, mu, rho_f, rho_p, displaced, g, fext, torque)
+    for n in range(x.shape[0]):
+        for k in range(3):
+            torque_out[n, k] += torque_scale * torque[n, k]
+    return largest
+
+
 @njit(cache=True, error_model="numpy")
 def _forces(u, grad_p, vorticity, eps, v, omega, radius, mu, rho_f, rho_p, displaced, g, force, torque):
     """Fill force and torque (N, 3); return the largest drag coefficient b (N s/m).
@@ -187,12 +218,35 @@ class HydrodynamicForces:
         self.displaced_volume = float(displaced_volume or 0.0)
         self.fluid_fraction = fluid_fraction
         self.largest_coefficient = 0.0  # the largest drag coefficient b = |F_d| / |u - v| of the last call, N s/m
+        self._buffers = None  # work arrays of apply()
 
     @classmethod
     def for_scene(cls, scene, flow: Flow, gravity=(0.0, 0.0, 0.0), fluid_fraction=None) -> "HydrodynamicForces":
         fiber = scene.fiber
         return cls(flow, scene.fluid.viscosity, scene.fluid.density, fiber.density, gravity,
                    displaced_volume=fiber.volume / fiber.spheres, fluid_fraction=fluid_fraction)
+
+    def apply(self, x, v, omega, radius, fext, torque, torque_scale: float) -> None:
+        """Write the forces into ``fext`` and add the torques times ``torque_scale`` into ``torque``, in place
+        (the engine's hook). One compiled call when the flow is an :class:`OutletJet` over a tabulated field
+        and the fluid fraction is 1: equal to :meth:`__call__`, without its Python steps."""
+        jet = self.flow.sampling_tables() if isinstance(self.flow, OutletJet) else None
+        if jet is None or self.fluid_fraction is not None:
+            force, spin = self(x, v, omega, radius)
+            fext[:] = force
+            torque += spin * torque_scale
+            return
+        n = len(x)
+        if self._buffers is None or self._buffers[0].shape[0] < n:
+            size = max(n, 64) * 2
+            self._buffers = [np.empty((size, 3)) for _ in range(5)] + [np.ones(size)]
+        points, u, grad_p, vorticity, spin, eps = (b[:n] for b in self._buffers)
+        outlet_x, outlet_radius, tables = jet
+        self.largest_coefficient = _one_way(
+            np.ascontiguousarray(x), np.ascontiguousarray(v), np.ascontiguousarray(omega),
+            np.ascontiguousarray(radius), outlet_x, outlet_radius, *tables, self.viscosity, self.fluid_density,
+            self.particle_density, self.displaced_volume, self.gravity, points, u, grad_p, vorticity, eps, spin,
+            fext, torque, float(torque_scale))
 
     def __call__(self, x, v, omega, radius):
         x = np.ascontiguousarray(x)

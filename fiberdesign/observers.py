@@ -8,7 +8,7 @@ From the gathered sphere positions, velocities and fiber (molecule) IDs:
   ``hold_speed_fraction`` of the mean fluid speed in the pipe;
 * two fibers touch when spheres of both are closer than CONTACT x d; the
   largest cluster is the largest connected set of touching fibers
-  (scipy.sparse.csgraph.connected_components over a cKDTree's pairs);
+  (union-find over a cKDTree's pairs);
 * the largest bond strain is max |r - L0| / L0 over neighbouring spheres of a
   fiber (spheres ordered by ID; a fiber's IDs are consecutive along it).
 """
@@ -16,8 +16,7 @@ From the gathered sphere positions, velocities and fiber (molecule) IDs:
 from __future__ import annotations
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
+from numba import njit
 from scipy.spatial import cKDTree
 
 CONTACT = 1.05  # sphere centres within 1.05 d count as touching
@@ -33,14 +32,39 @@ def fiber_state(x: np.ndarray, v: np.ndarray, mol: np.ndarray):
 
 
 def clusters(x: np.ndarray, index: np.ndarray, nfibers: int, diameter: float) -> np.ndarray:
-    """Label of each fiber's cluster of touching fibers (F,)."""
+    """Label of each fiber's cluster of touching fibers (F,): the connected components of the contact
+    graph (labels numbered in order of each cluster's first fiber)."""
     if nfibers == 0:
-        return np.zeros(0, dtype=int)
+        return np.zeros(0, dtype=np.int64)
     pairs = cKDTree(x).query_pairs(CONTACT * diameter, output_type="ndarray").reshape(-1, 2)
-    a, b = index[pairs[:, 0]], index[pairs[:, 1]]
-    links = a != b
-    graph = coo_matrix((np.ones(links.sum()), (a[links], b[links])), shape=(nfibers, nfibers))
-    return connected_components(graph, directed=False)[1]
+    return _components(index[pairs[:, 0]].astype(np.int64), index[pairs[:, 1]].astype(np.int64), nfibers)
+
+
+@njit(cache=True)
+def _components(a, b, n):
+    """Connected components of the graph with edges (a[k], b[k]) on n nodes (union-find)."""
+    parent = np.arange(n)
+
+    def root(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for k in range(a.size):
+        ra, rb = root(a[k]), root(b[k])
+        if ra != rb:
+            parent[max(ra, rb)] = min(ra, rb)
+    labels = np.empty(n, dtype=np.int64)
+    number = np.full(n, -1)
+    count = 0
+    for i in range(n):
+        r = root(i)
+        if number[r] < 0:
+            number[r] = count
+            count += 1
+        labels[i] = number[r]
+    return labels
 
 
 def largest_bond_strain(x: np.ndarray, mol: np.ndarray, rest_length: float) -> float:

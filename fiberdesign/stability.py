@@ -53,10 +53,12 @@ class StabilityGuard:
     def __call__(self, engine) -> None:
         d = engine.diagnostics()
         system = engine.system
-        hint = "" if system is None else "; " + system.describe_timestep()
+
+        def hint() -> str:  # written out only for a failure: a run checks every chunk
+            return "" if system is None else "; " + system.describe_timestep()
 
         def unstable(cause: str) -> SimulationUnstable:
-            return SimulationUnstable(d["step"], cause, REDUCE_STEP + hint, str(engine.log_path))
+            return SimulationUnstable(d["step"], cause, REDUCE_STEP + hint(), str(engine.log_path))
 
         energy = d["kinetic_energy"] + d["rotational_energy"]
         if not all(math.isfinite(v) for v in (energy, d["max_speed"])):
@@ -66,7 +68,7 @@ class StabilityGuard:
                            f"above the credible {self.max_speed:.3g} m/s")
         broken = 0 if system is None else system.broken_bonds(d["bonds"])
         if broken:
-            raise broken_bonds_error(d["step"], broken, hint, engine.log_path)
+            raise broken_bonds_error(d["step"], broken, hint(), engine.log_path)
         if self.energy_ceiling is not None and energy > self.energy_ceiling:
             raise unstable(f"energy grew with no source: kinetic + rotational {energy:.3g} J "
                            f"exceeds {self.energy_ceiling:.3g} J")

@@ -75,3 +75,30 @@ def test_bad_parameters_name_themselves():
         HydrodynamicForces(Quiescent(), MU, RHO_F, RHO_P, gravity=(0, 9.81))
     with pytest.raises(InputError, match="HydrodynamicForces.flow"):
         HydrodynamicForces(object(), MU, RHO_F, RHO_P)
+
+
+def test_the_compiled_hook_equals_the_provider_call_inside_and_past_the_outlet():
+    """apply() (one compiled call, in place) against __call__ (the Python path) on the shipped Table 4 field."""
+    from flowfield.api import default_field
+
+    from fiberdesign.flocculation import FlocculationZone
+    from fiberdesign.hydrodynamics import OutletJet
+
+    scene = Scene()
+    g = scene.geometry
+    jet = OutletJet(default_field(), g.length, g.restriction_diameter / 2)
+    hydro = HydrodynamicForces.for_scene(scene, jet, gravity=(0.0, 0.0, -9.81))
+    rng = np.random.default_rng(7)
+    n = 300
+    x = np.column_stack([rng.uniform(g.taper_start - 0.03, g.length + 0.01, n),  # some past the outlet
+                         rng.uniform(-0.012, 0.012, n), rng.uniform(-0.012, 0.012, n)])
+    v, omega = rng.normal(0, 1, (n, 3)), rng.normal(0, 50, (n, 3))
+    radius = np.full(n, 0.8e-3)
+    zone = FlocculationZone(hydro, (g.taper_start - 0.02, 0.0, 0.0), 0.0127, scene.fluid.viscosity, 2e-3)
+    for provider in (hydro, zone):
+        force, torque = provider(x, v, omega, radius)
+        fext, spin = np.full((n, 3), np.nan), np.ones((n, 3))
+        provider.apply(x, v, omega, radius, fext, spin, 5.0)
+        assert np.allclose(fext, force, rtol=1e-12, atol=1e-12 * np.abs(force).max())
+        assert np.allclose(spin, 1 + 5 * torque, rtol=1e-12, atol=1e-12 * np.abs(torque).max())
+    assert (x[:, 0] > g.length).sum() > 10 and zone.inside_last > 10  # both paths were exercised

@@ -172,3 +172,17 @@ def test_largest_bond_strain_reads_the_most_stretched_bond_of_any_fiber():
     # the gap between the last sphere of a and the first of b is not a bond; nor is anything for particles
     assert largest_bond_strain(x, mol, rest_length=0.0) == 0.0
     assert largest_bond_strain(x[:1], mol[:1], rest_length=1.0) == 0.0
+
+
+def test_cluster_labels_are_scipys_connected_components():
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from fiberdesign.observers import _components
+
+    rng = np.random.default_rng(2)
+    for n, m in [(50, 30), (2000, 3000), (1, 0), (5, 10)]:
+        a, b = rng.integers(0, n, m), rng.integers(0, n, m)
+        mine = _components(a, b, n)
+        count, ref = connected_components(coo_matrix((np.ones(m), (a, b)), shape=(n, n)), directed=False)
+        assert len(set(zip(mine, ref))) == len(set(mine)) == count  # the same partition
