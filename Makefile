@@ -3,12 +3,15 @@
 #   make test       the test suite (unit + tiny engine runs, < 10 min)
 #   make validate   long physics checks (pytest -m validation)
 #   make bench      benchmarks: engine throughput (hook overhead), flow solve and evaluation costs,
-#                   the paper's scene size (one bridging run), check/envelope against one run, two-way against one-way
+#                   the paper's scene size (one bridging run), check/envelope against one run, two-way against one-way,
+#                   a full bridging run per atom-step against bare LAMMPS (per preset)
 #   make fig14      the paper's Fig. 14 study (least bridging loading against rate; about 50 min on 2 cores)
 #   make table3     the paper's Table 3 sweep (about 1 h on 2 cores; fig14 then reuses its shared runs)
 #   make table3-two-way  cohesion and viscosity with two-way coupled runs (32 runs, about 40 min on 2 cores)
 #   make table3-two-way-cohesion  cohesion, two-way, at 0.7 kg/s where half the runs bridge (60 runs, 30 seeds)
 #   make settings   cheapest numerical setting agreeing with the default on >= 90 % of 20 scenes
+#   make time-vs-error  run time against error of the numerical knobs, Pareto front, the presets (about 1 h)
+#   make stability  extreme inputs x time-step multipliers: completed or named, none hangs (about 1 h)
 #   make campaign   the shipped campaign (data/campaign/plan.toml, then replicates.toml: 32 of its points
 #                   with 4 more seeds; resumable; hours on 2 cores; the adaptive batches: README)
 #   make model      train the shipped model on it (data/bridging_model.skops + card, dataset, plots)
@@ -19,7 +22,8 @@ PY     := $(VENV)/bin/python
 # The stamp names a hash of pyproject.toml: editing the dependencies rebuilds the venv.
 STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | sha1sum | cut -c1-12)
 
-.PHONY: envelope test validate bench fig14 table3 table3-two-way table3-two-way-cohesion settings calibrate campaign model clean
+.PHONY: envelope test validate bench fig14 table3 table3-two-way table3-two-way-cohesion settings time-vs-error stability \
+	calibrate campaign model clean
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "fiberdesign needs Python >= 3.11")'
@@ -48,6 +52,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/bridging.py --scene studies/fig14_base.toml --no-early-stop
 	$(PY) benchmarks/answer_speed.py
 	$(PY) benchmarks/coupling_cost.py
+	$(PY) benchmarks/overhead.py --json benchmarks/results/overhead.json
 
 fig14: $(STAMP)
 	$(PY) studies/fig14.py --base studies/zone_e220_base.toml --out out/fig14 --runs out/runs --rates 1 2 \
@@ -67,6 +72,12 @@ table3-two-way-cohesion: $(STAMP)
 settings: $(STAMP)
 	$(PY) benchmarks/cheapest_setting.py --base studies/fig14_base.toml --out out/settings \
 		--settings default "safety 0.3, drag every 5"
+
+time-vs-error: $(STAMP)
+	$(PY) benchmarks/time_vs_error.py --out benchmarks/results/time_vs_error --runs out/time_vs_error/runs
+
+stability: $(STAMP)
+	$(PY) benchmarks/stability.py --out benchmarks/results/stability --runs out/stability/runs
 
 campaign: $(STAMP)
 	$(VENV)/bin/fiberdesign sample data/campaign/plan.toml --out data/campaign

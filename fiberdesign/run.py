@@ -122,12 +122,24 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
     from .injection import Injector
     from .observers import observe
     from .stability import StabilityGuard
-    from .timestep import peak_flow_speed
+    from .timestep import automatic_timestep, limits_for_scene, peak_flow_speed
 
     if not isinstance(scene, Scene):
         raise InputError("scene", "a fiberdesign.Scene", type(scene).__name__)
     g, fiber, numerics, op = scene.geometry, scene.fiber, scene.numerics, scene.operation
     start = time.perf_counter()
+    # fibers that left are removed by sinks every SINK_EVERY steps (fewer when the step is long, a
+    # multiple of the drag interval): the box reaches past the removal line by what the fastest
+    # sphere travels in that time
+    every = numerics.drag_interval
+    dt = automatic_timestep(limits_for_scene(scene), numerics.timestep_safety)  # the step the engine takes
+    travel = 2 * peak_flow_speed(scene) * dt  # m a step, with margin
+    fits = int((fiber.length / 2 - fiber.diameter) / travel) if travel > 0 else SINK_EVERY
+    sink_every = max(1, min(SINK_EVERY, fits) // every) * every
+    if travel * sink_every + fiber.diameter > fiber.length / 2:
+        raise InputError("Numerics.timestep_safety, Numerics.drag_interval", "small enough that a fiber "
+                         f"moves less than half its length between removals ({sink_every} steps of {dt:.3g} s)",
+                         (numerics.timestep_safety, numerics.drag_interval))
     if flow is None:
         import flowfield
 
@@ -176,19 +188,10 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
 
         provider = FlocculationZone.for_scene(scene, provider)
     with Engine(workdir) as engine:
-        # fibers that left are removed by sinks every SINK_EVERY steps (fewer when the step is long):
-        # the box reaches past the removal line by what the fastest sphere travels in that time
         every = numerics.drag_interval
         system = build_fiber_system(engine, scene, hook_every=every,
                                     domain_start=scene.domain_start, box_margin=fiber.length,
                                     radial_margin=2 * fiber.diameter)
-        travel = 2 * peak_flow_speed(scene) * system.timestep  # m a step, with margin
-        fits = int((fiber.length / 2 - fiber.diameter) / travel) if travel > 0 else SINK_EVERY
-        sink_every = max(1, min(SINK_EVERY, fits) // every) * every
-        if travel * sink_every + fiber.diameter > fiber.length / 2:
-            raise InputError("Numerics.timestep_safety, Numerics.drag_interval", "small enough that a fiber "
-                             f"moves less than half its length between removals ({sink_every} steps of "
-                             f"{system.timestep:.3g} s)", (numerics.timestep_safety, numerics.drag_interval))
         engine.add_sink("passed", g.length + fiber.length / 2, math.inf, sink_every)
         engine.add_sink("backflow", -math.inf, scene.domain_start - fiber.length / 2, sink_every)
         engine.set_force_provider(provider)

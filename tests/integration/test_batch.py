@@ -31,3 +31,17 @@ def test_run_all_records_failures_and_a_rerun_runs_nothing_again(tmp_path):
     assert (tmp_path / "ok" / "result.json").stat().st_mtime_ns == stamp  # not run again
     assert again.drop(columns="wall_time_s").equals(first.drop(columns="wall_time_s"))
     assert again.wall_time_s[0] == first.wall_time_s[0]
+
+
+def test_a_step_too_long_for_the_removals_is_refused_before_the_flow_or_the_engine(tmp_path):
+    import time
+
+    from fiberdesign import InputError
+    from fiberdesign.run import simulate
+
+    scene = Scene().replace(numerics__timestep_safety=1.0, numerics__drag_interval=20)
+    start = time.perf_counter()
+    with pytest.raises(InputError, match=r"timestep_safety, Numerics.drag_interval.*half its length.*20 steps"):
+        simulate(scene, tmp_path / "run")
+    assert time.perf_counter() - start < 2 and not (tmp_path / "run").exists()
+    simulate(Scene().replace(numerics__timestep_safety=0.75, operation__injection_time=0.002), tmp_path / "ok")

@@ -241,3 +241,22 @@ def test_flocculation_zone_must_fit_in_the_simulated_pipe():
     with pytest.raises(InputError, match="Numerics.upstream_length.*pipe_diameter.*0.02"):
         Scene().replace(operation__injection_mode="flocculation-zone", numerics__upstream_length="20 mm")
     Scene().replace(operation__injection_mode="flocculation-zone")  # 30 mm >= 25.4 mm
+
+
+def test_cli_preset_sets_the_time_step_a_scene_check_reports(tmp_path, capsys):
+    import json
+
+    from fiberdesign.cli import main
+    from fiberdesign.scene import PRESETS
+
+    path = Scene().to_toml(tmp_path / "scene.toml")
+    assert main(["scene", "check", str(path), "--json"]) == 0
+    default = json.loads(capsys.readouterr().out)
+    assert main(["scene", "check", str(path), "--preset", "fast", "--json"]) == 0
+    fast = json.loads(capsys.readouterr().out)
+    assert fast["scene"]["numerics"]["preset"] == "fast"
+    ratio = PRESETS["fast"]["timestep_safety"] / Scene().numerics.timestep_safety
+    assert fast["timestep_s"] == pytest.approx(default["timestep_s"] * ratio, rel=1e-12)
+    with pytest.raises(SystemExit):  # argparse refuses an unknown preset, naming the choices
+        main(["scene", "check", str(path), "--preset", "quick"])
+    assert "invalid choice: 'quick'" in capsys.readouterr().err
