@@ -3,7 +3,7 @@
 Usage::
 
     python benchmarks/overhead.py [--scene data/campaign/base.toml] [--presets balanced accurate]
-        [--injection-time 1] [--steps 4000] [--json FILE]
+        [--presets accurate balanced fast] [--injection-time 1] [--steps 4000] [--json FILE]
 
 For each preset, one bridging run of the scene (fiberdesign.simulate, early stop as usual) is timed
 in two ways, in this one process on this machine:
@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 import warnings
 from pathlib import Path
@@ -81,7 +82,7 @@ def measure(scene, steps: int) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scene", default="data/campaign/base.toml")
-    parser.add_argument("--presets", nargs="+", default=["balanced", "accurate"])
+    parser.add_argument("--presets", nargs="+", default=["accurate", "balanced", "fast"])
     parser.add_argument("--injection-time", type=float, default=1.0, help="s of injection (default 1)")
     parser.add_argument("--steps", type=int, default=4000, help="steps of each side-by-side timing")
     parser.add_argument("--json", help="also write the figures to this file")
@@ -101,7 +102,8 @@ def main() -> None:
         print(f"  {row['state']}, {row['atoms']} atoms: hooked {row['hooked_s_per_atom_step'] * 1e9:.0f} ns, bare "
               f"{row['bare_s_per_atom_step'] * 1e9:.0f} ns per atom-step -> hook {row['hook_cost']:+.1%}")
     if args.json:
-        Path(args.json).write_text(json.dumps({"fiberdesign_version": __version__, "scene": args.scene,
+        Path(args.json).write_text(json.dumps({"command": " ".join(["python", *sys.argv]),
+                                               "fiberdesign_version": __version__, "scene": args.scene,
                                                "injection_time_s": args.injection_time, "rows": rows}, indent=2))
 
 

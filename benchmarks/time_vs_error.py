@@ -30,7 +30,9 @@ knob that leaves the cost alone cannot move a setting along the front).
 Scenes: ``--scenes`` points of the shipped campaign's plan (its variables and ranges, its throat-Re
 limit), with the rate range cut to 0.3-2 kg/s (lower rates cost up to ten times more per run) and
 ``--pumped`` kg of fluid pumped per run, one seed each. Writes ``settings.csv`` (one row per
-setting, with ``pareto``), ``runs.csv``, ``pareto.png`` and ``summary.json`` (command, version,
+setting; ``pareto``: on the front of cost against ``error``, the larger of the outcome disagreement
+and |Jeffery error|: the two that the run knobs move; the flow error belongs to the flow grid alone and
+the bending error is that of the chain model, the same for every knob), ``runs.csv``, ``pareto.png`` and ``summary.json`` (command, version,
 settings, scenes). Resumable: finished run folders are reused.
 """
 
@@ -125,28 +127,35 @@ def pareto_mask(cost, error):
 
 
 def plot(table, path: Path) -> None:
+    """Cost against three errors: the time to bridge, the Jeffery period and the combined error (front)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8))
-    panels = (("outcome_disagreement", "outcome disagreement with 'fine' (share of scenes)"),
-              ("worst_physics_error", "largest of |bending|, |Jeffery|, |flow dp| error"))
-    for ax, (column, label) in zip(axes, panels):
-        front = table[pareto_mask(table.cost, table[column])].sort_values("cost")
-        ax.plot(front.cost, front[column], "-", color="C3", lw=1.5, label="Pareto front", zorder=1)
-        for _, row in table.iterrows():
+    fig, axes = plt.subplots(1, 3, figsize=(16, 4.8))
+    panels = (("time_to_bridge_error_s", 1e3, "median |time to bridge - fine's| (ms)", "linear"),
+              ("jeffery_error", 100, "|Jeffery period error| against 'fine' (%)", "symlog"),
+              ("error", 100, "error: max(outcome disagreement, |Jeffery error|) (%)", "symlog"))
+    for ax, (column, scale, label, yscale) in zip(axes, panels):
+        values = table[column].abs() * scale
+        for (_, row), value in zip(table.iterrows(), values):
             preset = row.setting in ("accurate", "balanced", "fast")
-            ax.plot(row.cost, row[column], "s" if preset else "o", color="C0" if preset else "0.4", zorder=2)
-            ax.annotate(row.setting, (row.cost, row[column]), textcoords="offset points", xytext=(4, 4),
-                        fontsize=8)
+            ax.plot(row.cost, value, "s" if preset else "o", color="C0" if preset else "0.4", zorder=2)
+            ax.annotate(f"{row.setting} ({row.outcome_agreement * 10:.0f}/10)", (row.cost, value),
+                        textcoords="offset points", xytext=(4, 4), fontsize=7)
+        if column == "error":
+            front = table[table.pareto].sort_values("cost")
+            ax.plot(front.cost, front.error * scale, "-", color="C3", lw=1.5, label="Pareto front", zorder=1)
+            ax.legend(loc="upper right")
         ax.set_xscale("log")
+        if yscale == "symlog":
+            ax.set_yscale("symlog", linthresh=1e-3)
         ax.set_xlabel("wall time per run / 'accurate' (same scenes, this machine)")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-        ax.legend(loc="upper right")
-    fig.suptitle("fiberdesign: run time against error of the numerical knobs (squares: presets)")
+    fig.suptitle("run time against error of the numerical knobs; in brackets: outcomes equal to 'fine' "
+                 "(squares: presets)")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -224,9 +233,10 @@ def main() -> None:
     table["cost"] = table.mean_wall_time_s / table.mean_wall_time_s[table.setting == ACCURATE].iloc[0]
     table["outcome_disagreement"] = 1 - table.outcome_agreement
     table["worst_physics_error"] = table[["bending_error", "jeffery_error", "flow_dp_error"]].abs().max(axis=1)
+    table["error"] = pd.concat([table.outcome_disagreement, table.jeffery_error.abs()], axis=1).max(axis=1)
     measured = table.cost.notna()
     table["pareto"] = False
-    table.loc[measured, "pareto"] = pareto_mask(table.cost[measured], table.outcome_disagreement[measured])
+    table.loc[measured, "pareto"] = pareto_mask(table.cost[measured], table.error[measured])
     table.to_csv(out / "settings.csv", index=False)
     plot(table[measured], out / "pareto.png")
     shown = table[["setting", "mean_wall_time_s", "cost", "outcome_agreement", "agreement_with_accurate",

@@ -33,7 +33,8 @@ def measure_period(scene: Scene, shear_rate: float, folder: str | Path, *, expec
     """Measured tumbling period (s) of one fiber of ``scene`` in simple shear in the scene's fluid.
 
     The fiber starts at -80 degrees to the flow in the flow-gradient plane and is timed between
-    the first and third crossings of the gradient direction (two flips = one period).
+    the first and third crossings of the gradient direction (two flips = one period), each
+    interpolated between the samples (``samples_per_period`` a period) around it.
     ``expected`` (s) sets the sampling and the time limit (two periods); ``hook_every`` defaults to
     the scene's ``Numerics.drag_interval``.
 
@@ -61,9 +62,11 @@ def measure_period(scene: Scene, shear_rate: float, folder: str | Path, *, expec
             x = engine.positions()[np.argsort(engine.ids())]
             d = x[-1] - x[0]
             angle = math.atan2(d[1], d[0]) % math.pi  # orientation of the chain, in [0, pi)
-            # the chain turns clockwise (angle decreasing); it crosses pi/2 (across the flow) once a flip
+            # the chain turns clockwise (angle decreasing); it crosses pi/2 (across the flow) once a flip,
+            # timed by linear interpolation between the two samples around it
             if previous is not None and previous > math.pi / 2 >= angle and previous - angle < math.pi / 2:
-                crossings.append(t)
+                step = chunk * system.timestep
+                crossings.append(t - step + step * (previous - math.pi / 2) / (previous - angle))
             previous = angle
     if len(crossings) < 3:
         raise RuntimeError(f"fewer than three flips in {t:.3g} s (expected period {expected:.3g} s)")

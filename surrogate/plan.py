@@ -14,6 +14,7 @@ restriction_diameter), a sampler (Sobol or Latin hypercube, both from
     first_seed = 1
     fixed_pumped_mass = true       # injection time = base time x base rate / rate
     max_throat_reynolds = 15000    # optional: leave out points beyond the flow model's range
+    preset = "fast"                # numerics preset of the runs (the default); "custom": the base's own
 
     [variables.loading]
     low = "2 g/L"
@@ -31,6 +32,11 @@ further and the first ``points`` that qualify are kept (rejection on the
 low-discrepancy sequence). The steady laminar flow field is no model of the
 turbulent jet of thin fluid at high rate, and there one-way runs blow up
 (the shipped campaign's first runs at throat Re 3.6e4-3e5 did).
+
+``preset`` sets the runs' numerics (``fiberdesign.scene.PRESETS``; default
+:data:`CAMPAIGN_PRESET`, the cheapest preset whose outcomes agree with
+``accurate`` on >= 90 % of the time-against-error scenes); ``"custom"`` keeps
+the base scene's numerics as written.
 """
 
 from __future__ import annotations
@@ -89,6 +95,12 @@ class Range:
             return (np.log(x) - np.log(self.low)) / (np.log(self.high) - np.log(self.low))
         return (x - self.low) / (self.high - self.low)
 
+
+
+# Numerics preset of a campaign's runs unless its plan names another ([plan] preset; "custom": the base
+# scene's numerics as they are): the cheapest preset whose outcomes agreed with "accurate" on >= 90 % of the
+# time-against-error scenes (10/10 at 0.18 x accurate's wall time; benchmarks/results/time_vs_error).
+CAMPAIGN_PRESET = "fast"
 
 @dataclass(frozen=True)
 class SamplingPlan:
@@ -196,7 +208,7 @@ class SamplingPlan:
             raise InputError("plan file", "tables [plan] and [variables.*] only", ", ".join(sorted(unknown)))
         plan = dict(data.get("plan", {}))
         known = {"base", "points", "method", "sampler_seed", "seeds_per_point", "first_seed", "fixed_pumped_mass",
-                 "max_throat_reynolds"}
+                 "max_throat_reynolds", "preset"}
         extra = set(plan) - known
         if extra:
             raise InputError("plan", f"keys among {', '.join(sorted(known))}", ", ".join(sorted(extra)))
@@ -206,6 +218,14 @@ class SamplingPlan:
         else:
             base_path = Path(base) if root is None or Path(base).is_absolute() else Path(root) / base
             scene = Scene.from_toml(base_path)
+        from fiberdesign.scene import PRESETS
+
+        preset = plan.pop("preset", CAMPAIGN_PRESET)
+        if preset not in PRESETS:
+            raise InputError("plan.preset", f"one of {', '.join(PRESETS)} ('custom': the base scene's numerics "
+                             "as they are)", preset)
+        if preset != "custom":
+            scene = scene.replace(numerics=scene.numerics.with_preset(preset))
         ranges = []
         for name, spec in data.get("variables", {}).items():
             var = variable(name, "variables")

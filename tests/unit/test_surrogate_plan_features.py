@@ -120,3 +120,17 @@ def test_runs_named_by_a_preset_share_the_base_scene_of_runs_with_its_values():
     assert named.numerics.preset == "balanced" and custom.numerics.preset == "custom"
     assert base_scene(named) == base_scene(custom)
     assert base_scene(named) != base_scene(Scene().replace(numerics=Scene().numerics.with_preset("fast")))
+
+
+def test_campaign_runs_use_the_campaign_preset_unless_the_plan_names_another():
+    from fiberdesign import InputError, Scene
+    from fiberdesign.scene import PRESETS
+    from surrogate.plan import CAMPAIGN_PRESET
+
+    assert _plan().base.numerics.preset == CAMPAIGN_PRESET
+    for knob, value in PRESETS[CAMPAIGN_PRESET].items():
+        assert getattr(_plan().base.numerics, knob) == value
+    assert _plan(preset="accurate").base.numerics.timestep_safety == PRESETS["accurate"]["timestep_safety"]
+    assert _plan(preset="custom").base.numerics == Scene().numerics  # the base scene's numerics as written
+    with pytest.raises(InputError, match="plan.preset.*one of custom, accurate, balanced, fast"):
+        _plan(preset="quick")

@@ -7,7 +7,7 @@
 * A stiff chain of N touching beads in simple shear (Jeffery 1922, with the
   bead-chain aspect ratio r_e = sqrt((N² + 1) / 2)): tumbling period
   T = 2 pi (r_e + 1/r_e) / shear rate within 5 % for N = 5 and 10
-  (measured +1.03 % and +1.19 %, about 15 s together).
+  (measured +0.96 % and +1.22 %, about 10 s together).
 """
 
 import math
