@@ -151,6 +151,7 @@ def plot(table, path: Path) -> None:
         ax.set_xscale("log")
         if yscale == "symlog":
             ax.set_yscale("symlog", linthresh=1e-3)
+        ax.set_ylim(bottom=0)
         ax.set_xlabel("wall time per run / 'accurate' (same scenes, this machine)")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
