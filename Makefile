@@ -10,7 +10,7 @@
 #   make table3-two-way  cohesion and viscosity with two-way coupled runs (32 runs, about 40 min on 2 cores)
 #   make table3-two-way-cohesion  cohesion, two-way, at 0.7 kg/s where half the runs bridge (60 runs, 30 seeds)
 #   make settings   cheapest numerical setting agreeing with the default on >= 90 % of 20 scenes
-#   make time-vs-error  run time against error of the numerical knobs, Pareto front, the presets (about 1 h)
+#   make time-vs-error  run time against error of the numerical knobs, Pareto front, the presets (about 65 min)
 #   make stability  extreme inputs x time-step multipliers: completed or named, none hangs (about 1 h)
 #   make campaign   the shipped campaign (data/campaign/plan.toml, then replicates.toml: 32 of its points
 #                   with 4 more seeds; resumable; hours on 2 cores; the adaptive batches: README)

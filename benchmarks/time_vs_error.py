@@ -24,8 +24,7 @@ fine in each direction). For each setting:
   finest grid's.
 
 Bending, Jeffery and flow run on the campaign's base scene (the calibrated Table 4 scene) for every
-setting; bridging runs are made for the settings that change a run's cost (``RUN_BY_DEFAULT``; a
-knob that leaves the cost alone cannot move a setting along the front).
+setting; bridging runs for the settings given (default: all, about 65 min on 2 cores).
 
 Scenes: ``--scenes`` points of the shipped campaign's plan (its variables and ranges, its throat-Re
 limit), with the rate range cut to 0.3-2 kg/s (lower rates cost up to ten times more per run) and
@@ -66,9 +65,9 @@ SETTINGS = {
     "upstream 2.54 cm": {"numerics__upstream_length": 0.0254},
     "upstream 5 cm": {"numerics__upstream_length": 0.05},
 }
-# the settings whose bridging runs are made by default: the knobs that change a run's cost (the others are
-# measured on bending, Jeffery and flow by default; ask for their runs with --settings)
-RUN_BY_DEFAULT = ("fine", "accurate", "balanced", "fast", "safety 0.3", "safety 0.6", "drag every 5", "7 spheres")
+# the settings whose bridging runs are made by default (every one; the others' bending, Jeffery and flow are
+# measured anyway)
+RUN_BY_DEFAULT = tuple(SETTINGS)
 JEFFERY_SHEAR, JEFFERY_VISCOSITY = 200.0, 0.1  # 1/s, Pa s: E I / (mu shear L⁴) ~ 70 for the calibrated fiber
 
 
@@ -171,8 +170,8 @@ def main() -> None:
     parser.add_argument("--runs", default="out/time_vs_error/runs", help="run folders (reused when present)")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--settings", nargs="+", default=list(RUN_BY_DEFAULT), choices=list(SETTINGS),
-                        help="settings whose bridging runs are made (default: those that change a run's cost); "
-                             "bending, Jeffery and flow are measured for every setting")
+                        help="settings whose bridging runs are made (default: all); bending, Jeffery and flow "
+                             "are measured for every setting")
     args = parser.parse_args()
     warnings.simplefilter("ignore")
     import pandas as pd
