@@ -86,14 +86,13 @@ def accurate_base(plan):
 
 def reference_scenes(plan_path: str, count: int, pumped: float):
     """``count`` scenes of the campaign plan (rate cut to 0.3-2 kg/s), ``pumped`` kg each, ``accurate`` numerics."""
-    from surrogate.plan import Range, SamplingPlan
+    from surrogate.plan import SamplingPlan
 
     plan = SamplingPlan.from_toml(plan_path)
     ranges = tuple(dataclasses.replace(r, low=max(r.low, 0.3)) if r.name == "rate" else r for r in plan.ranges)
     base = accurate_base(plan).replace(operation__mass_flow_rate=1.0, operation__injection_time=pumped)
     plan = dataclasses.replace(plan, base=base, ranges=ranges, points=count, sampler_seed=20261214,
                                seeds_per_point=1, first_seed=1)
-    assert all(isinstance(r, Range) for r in plan.ranges)
     return [(scene, dict(row)) for (_, _, scene), row in zip(plan.scenes(), plan.design().to_dict("records"))]
 
 

@@ -62,6 +62,19 @@ class ForceProvider(Protocol):
                  radius: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]: ...
 
 
+def apply_provider(provider: ForceProvider, x, v, omega, radius, fext, torque, torque_scale: float) -> None:
+    """Write ``provider``'s forces into ``fext`` and add its torques times ``torque_scale`` into ``torque``:
+    through its ``apply`` when it has one, else from its returned arrays."""
+    apply = getattr(provider, "apply", None)
+    if apply is not None:
+        apply(x, v, omega, radius, fext, torque, torque_scale)
+        return
+    force, spin = provider(x, v, omega, radius)
+    fext[:] = force
+    if spin is not None:
+        torque += spin * torque_scale
+
+
 def template_text(name: str) -> str:
     """Text of template ``name`` (e.g. ``"system.lmp"``) from ``lammps_inputs/``."""
     return resources.files(TEMPLATE_PACKAGE).joinpath(name).read_text()
@@ -240,25 +253,17 @@ class Engine:
                 return np.ctypeslib.as_array(ctypes.cast(first, ctypes.POINTER(ctypes.c_double)), shape=(nmax, 3))
 
             views = {"x": rows(x_address), "fext": rows(fext_address)}
-            for name in ("v", "omega", "torque"):
+            for name in ("v", "omega", "torque", "radius"):
                 views[name] = numpy.extract_atom(name, nelem=nmax)
-            views["radius"] = numpy.extract_atom("radius", nelem=nmax)
             self._hook_views = (key, views)
         return self._hook_views[1]
 
     def _callback(self, caller, ntimestep, nlocal, tag_address, x_address, fext_address) -> None:
         start = time.perf_counter()
         views = self._views_for(x_address, fext_address)
-        x, v = views["x"][:nlocal], views["v"][:nlocal]
-        omega, radius = views["omega"][:nlocal], views["radius"][:nlocal]
-        apply = getattr(self._provider, "apply", None)
-        if apply is not None:  # in place: the provider writes the force and adds the scaled torque itself
-            apply(x, v, omega, radius, views["fext"][:nlocal], views["torque"][:nlocal], self._provider_every)
-        else:
-            force, torque = self._provider(x, v, omega, radius)
-            views["fext"][:nlocal] = force
-            if torque is not None:
-                views["torque"][:nlocal] += torque * self._provider_every
+        apply_provider(self._provider, views["x"][:nlocal], views["v"][:nlocal], views["omega"][:nlocal],
+                       views["radius"][:nlocal], views["fext"][:nlocal], views["torque"][:nlocal],
+                       self._provider_every)
         self.timings["hook_s"] += time.perf_counter() - start
 
     # ----------------------------------------------------------------- run

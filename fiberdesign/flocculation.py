@@ -25,6 +25,8 @@ import math
 import numpy as np
 from numba import njit
 
+from .engine import apply_provider
+
 
 class FlocculationZone:
     """Wraps a force provider (x, v, omega, radius) -> (force, torque) and adds the zone's pull."""
@@ -47,23 +49,18 @@ class FlocculationZone:
 
     def apply(self, x, v, omega, radius, fext, torque, torque_scale: float) -> None:
         """In place, as :meth:`HydrodynamicForces.apply`: the wrapped provider's forces, then the pull."""
-        if hasattr(self.provider, "apply"):
-            self.provider.apply(x, v, omega, radius, fext, torque, torque_scale)
-        else:
-            force, spin = self.provider(x, v, omega, radius)
-            fext[:] = force
-            if spin is not None:
-                torque += spin * torque_scale
-        c = self.centre
-        self.inside_last = _pull(np.ascontiguousarray(x), np.ascontiguousarray(radius), c[0], c[1], c[2],
-                                 self.zone_radius**2, 3 * math.pi * self.viscosity / self.time, fext)
+        apply_provider(self.provider, x, v, omega, radius, fext, torque, torque_scale)
+        self._add_pull(x, radius, fext)
 
     def __call__(self, x, v, omega, radius):
         force, torque = self.provider(x, v, omega, radius)
+        self._add_pull(x, radius, force)
+        return force, torque
+
+    def _add_pull(self, x, radius, force) -> None:
         c = self.centre
         self.inside_last = _pull(np.ascontiguousarray(x), np.ascontiguousarray(radius), c[0], c[1], c[2],
                                  self.zone_radius**2, 3 * math.pi * self.viscosity / self.time, force)
-        return force, torque
 
 
 @njit(cache=True)

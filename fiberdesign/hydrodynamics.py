@@ -232,7 +232,7 @@ class HydrodynamicForces:
         and the fluid fraction is 1: equal to :meth:`__call__`, without its Python steps."""
         jet = self.flow.sampling_tables() if isinstance(self.flow, OutletJet) else None
         if jet is None or self.fluid_fraction is not None:
-            force, spin = self(x, v, omega, radius)
+            force, spin = self(x, v, omega, radius)  # the Python path: __call__ always returns a torque
             fext[:] = force
             torque += spin * torque_scale
             return

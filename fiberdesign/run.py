@@ -188,7 +188,6 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
 
         provider = FlocculationZone.for_scene(scene, provider)
     with Engine(workdir) as engine:
-        every = numerics.drag_interval
         system = build_fiber_system(engine, scene, hook_every=every,
                                     domain_start=scene.domain_start, box_margin=fiber.length,
                                     radial_margin=2 * fiber.diameter)
