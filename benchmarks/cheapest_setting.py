@@ -3,14 +3,17 @@
 Usage::
 
     python benchmarks/cheapest_setting.py --base studies/fig14_base.toml --out out/cheapest [--scenes 20]
-        [--settings default "safety 0.3, drag every 5"] [--injection-time 0.5]
+        [--settings default balanced fast] [--injection-time 0.5]
 
 Scenes: a scrambled Sobol sample (scipy.stats.qmc, fixed seed) around the
 base scene: fiber loading 5-30 g/L, mass flow rate 0.5-2 kg/s (log),
 Young's modulus x0.5-x2 of the base (log), viscosity 20-200 cP (log), a
 fixed pumped volume (``--injection-time`` at the base rate, 0.5 s by default). Each scene
-runs at the default numerics and at each candidate setting (cheaper ones:
-larger time-step safety factor, drag evaluated every few steps). For each
+runs at the default numerics (the base scene's: ``accurate``'s values for
+studies/fig14_base.toml) and at each candidate setting (cheaper ones: larger
+time-step safety factor, drag evaluated every few steps, or a preset of
+fiberdesign.scene.PRESETS by name). The scenes include temporary plugs, the
+outcomes a setting is likeliest to flip. For each
 setting the script prints the mean wall time per run, its ratio to the
 default (measured side by side in this one invocation on this machine), the
 outcome agreement with the default (none / temporary / permanent, and
@@ -33,8 +36,18 @@ SETTINGS = {
     "drag every 5 steps": {"numerics__drag_interval": 5},
     "safety 0.3": {"numerics__timestep_safety": 0.3},
     "safety 0.3, drag every 5": {"numerics__timestep_safety": 0.3, "numerics__drag_interval": 5},
+    "balanced": "balanced",  # a preset name: that preset's numerics (fiberdesign.scene.PRESETS)
+    "fast": "fast",
 }
 AGREEMENT_TARGET = 0.9
+
+
+def with_setting(scene, name: str):
+    """``scene`` under setting ``name``."""
+    change = SETTINGS[name]
+    if isinstance(change, str):
+        return scene.replace(numerics=scene.numerics.with_preset(change))
+    return scene.replace(**change)
 
 
 def scenes(base, count: int, injection_time: float):
@@ -80,7 +93,7 @@ def main() -> None:
     for name in args.settings:
         for i, scene in enumerate(sample):
             jobs.append((out / f"{name.replace(' ', '_').replace(',', '')}-scene{i:02d}",
-                         scene.replace(**SETTINGS[name])))
+                         with_setting(scene, name)))
             labels.append({"setting": name, "scene": i, "loading": scene.operation.fiber_loading,
                            "rate": scene.operation.mass_flow_rate, "youngs_modulus": scene.fiber.youngs_modulus,
                            "viscosity": scene.fluid.viscosity})

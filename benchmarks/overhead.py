@@ -18,6 +18,8 @@ in two ways, in this one process on this machine:
    ``fix external`` removed (bare LAMMPS), then with the hook again; hook cost = mean hooked / bare
    - 1. This also counts what the Python timer in (1) cannot see: LAMMPS calling into Python for
    ``fix external``.
+3. **LAMMPS's own split** of bare steps on that state (Pair, Bond, Neigh, Comm, Modify, ...): where a
+   cheaper bond model or contact model would save.
 
 Target (issue "Run time against error"): <= 20 % per atom-step over bare LAMMPS.
 """
@@ -42,6 +44,26 @@ def timed_steps(engine, steps: int) -> float:
     return (time.perf_counter() - start) / (steps * max(1.0, (atoms + engine.natoms) / 2))
 
 
+def parse_timing_table(text: str) -> dict:
+    """Section -> percent of the time (the %total column) from the last "MPI task timing breakdown" of
+    a LAMMPS log."""
+    out = {}
+    for line in text.split("MPI task timing breakdown:")[-1].splitlines()[3:12]:
+        cells = [c.strip() for c in line.split("|")]
+        if len(cells) == 6 and cells[0]:
+            out[cells[0].lower()] = float(cells[5])
+    return out
+
+
+def lammps_breakdown(engine, steps: int) -> dict:
+    """LAMMPS's own split of ``steps`` steps (its timing table, ``post yes``): percent of the time in each
+    section (Pair: contacts and cohesion; Bond: the bpm/rotational bonds; Neigh; Comm; Modify: the fixes,
+    walls and integration; Output; Other)."""
+    engine.command(f"run {steps} post yes")
+    engine.flush_log()
+    return parse_timing_table(Path(engine.log_path).read_text(errors="replace"))
+
+
 def side_by_side(engine, steps: int, repeats: int = 3) -> dict:
     """Hooked and bare (``fix external`` removed) steps on the engine's state, alternated ``repeats`` times."""
     import statistics
@@ -57,7 +79,9 @@ def side_by_side(engine, steps: int, repeats: int = 3) -> dict:
         engine.set_force_provider(provider)
         engine._needs_setup = True
     h, b = statistics.median(hooked), statistics.median(bare)
-    return {"atoms": engine.natoms, "hooked_s_per_atom_step": h, "bare_s_per_atom_step": b, "hook_cost": h / b - 1}
+    engine.command("unfix hook")
+    split = lammps_breakdown(engine, steps)  # bare LAMMPS's own sections
+    return {"lammps_percent": split, "atoms": engine.natoms, "hooked_s_per_atom_step": h, "bare_s_per_atom_step": b, "hook_cost": h / b - 1}
 
 
 def measure(scene, steps: int) -> dict:
@@ -101,6 +125,7 @@ def main() -> None:
               f" -> overhead {row['overhead_per_atom_step']:+.1%} per atom-step over LAMMPS proper")
         print(f"  {row['state']}, {row['atoms']} atoms: hooked {row['hooked_s_per_atom_step'] * 1e9:.0f} ns, bare "
               f"{row['bare_s_per_atom_step'] * 1e9:.0f} ns per atom-step -> hook {row['hook_cost']:+.1%}")
+        print("  bare LAMMPS's own split: " + ", ".join(f"{k} {v:.1f} %" for k, v in row["lammps_percent"].items()))
     if args.json:
         Path(args.json).write_text(json.dumps({"command": " ".join(["python", *sys.argv]),
                                                "fiberdesign_version": __version__, "scene": args.scene,

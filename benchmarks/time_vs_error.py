@@ -23,16 +23,25 @@ fine in each direction). For each setting:
 * **flow**: the clean pressure drop of the base scene's flow on the setting's grid against the
   finest grid's.
 
+The **two-way family** runs the same scenes fully coupled (Numerics.coupling "two-way") on the
+``balanced`` preset and changes the **coupling interval** (steps between exchanges of drag with the
+flow: 100 is the shipped campaign's base, 1000 the default). It is measured against its own reference,
+an exchange at every drag evaluation (every 5 steps): the outcome from the fibers and the outcome read
+from the pressure drop (outcome.pressure_outcome), the time to bridge, the peak and time-mean pressure
+drop; its cost is also given over the one-way ``balanced`` run's.
+
 Bending, Jeffery and flow run on the campaign's base scene (the calibrated Table 4 scene) for every
-setting; bridging runs for the settings given (default: all, about 65 min on 2 cores).
+one-way setting (a two-way setting shares its one-way base's); bridging runs for the settings given
+(default: all, about 80 min on 2 cores).
 
 Scenes: ``--scenes`` points of the shipped campaign's plan (its variables and ranges, its throat-Re
 limit), with the rate range cut to 0.3-2 kg/s (lower rates cost up to ten times more per run) and
 ``--pumped`` kg of fluid pumped per run, one seed each. Writes ``settings.csv`` (one row per
-setting; ``pareto``: on the front of cost against ``error``, the larger of the outcome disagreement
-and |Jeffery error|: the two that the run knobs move; the flow error belongs to the flow grid alone and
-the bending error is that of the chain model, the same for every knob), ``runs.csv``, ``pareto.png`` and ``summary.json`` (command, version,
-settings, scenes). Resumable: finished run folders are reused.
+setting; ``pareto``: on its family's front of cost against ``error``: one-way, the larger of the
+outcome disagreement and |Jeffery error|, the two that the run knobs move (the flow error belongs to
+the flow grid alone and the bending error is that of the chain model, the same for every knob);
+two-way, the larger of the two outcome disagreements), ``runs.csv``, ``pareto.png`` and
+``summary.json`` (command, version, settings, scenes). Resumable: finished run folders are reused.
 """
 
 from __future__ import annotations
@@ -49,6 +58,10 @@ from pathlib import Path
 
 REFERENCE = "fine"
 ACCURATE = "accurate"
+TWO_WAY = {"numerics__coupling": "two-way"}
+# the two-way family is measured against its own reference: an exchange at every drag evaluation (balanced
+# evaluates the drag every 5 steps), on the same one-way numerics (whose physics checks it shares)
+TWO_WAY_REFERENCE, TWO_WAY_BASE = "two-way every 5", "balanced"
 # name: scene.replace() keys on top of the reference (a preset name instead: that preset's numerics)
 SETTINGS = {
     "fine": {"numerics__timestep_safety": 0.075, "numerics__flow_resolution": 2.0},
@@ -64,6 +77,11 @@ SETTINGS = {
     "flow grid 0.5": {"numerics__flow_resolution": 0.5},
     "upstream 2.54 cm": {"numerics__upstream_length": 0.0254},
     "upstream 5 cm": {"numerics__upstream_length": 0.05},
+    # two-way coupled on the ``balanced`` preset: the coupling interval (steps between exchanges with the flow)
+    "two-way every 5": {"preset": "balanced", **TWO_WAY, "numerics__coupling_interval": 5},
+    "two-way every 100": {"preset": "balanced", **TWO_WAY, "numerics__coupling_interval": 100},
+    "two-way every 1000": {"preset": "balanced", **TWO_WAY, "numerics__coupling_interval": 1000},
+    "two-way every 5000": {"preset": "balanced", **TWO_WAY, "numerics__coupling_interval": 5000},
 }
 # the settings whose bridging runs are made by default (every one; the others' bending, Jeffery and flow are
 # measured anyway)
@@ -74,9 +92,31 @@ JEFFERY_SHEAR, JEFFERY_VISCOSITY = 200.0, 0.1  # 1/s, Pa s: E I / (mu shear L⁴
 def setting_scene(scene, name: str):
     """``scene`` (with the ``accurate`` numerics) under setting ``name``."""
     change = SETTINGS[name]
-    if isinstance(change, str):
-        return scene.replace(numerics=scene.numerics.with_preset(change))
+    change = {"preset": change} if isinstance(change, str) else dict(change)
+    preset = change.pop("preset", None)
+    if preset is not None:
+        scene = scene.replace(numerics=scene.numerics.with_preset(preset))
     return scene.replace(**change)
+
+
+def is_two_way(name: str) -> bool:
+    return isinstance(SETTINGS[name], dict) and SETTINGS[name].get("numerics__coupling") == "two-way"
+
+
+def two_way_columns(folder) -> dict:
+    """The pressure drop of a finished two-way run: its peak and time mean over the clean flow's, and the
+    outcome read from it (outcome.pressure_outcome); NaN for a failed run."""
+    from fiberdesign.run import RunResult
+
+    if not (Path(folder) / "result.json").exists():
+        return {"peak_dp_ratio": math.nan, "mean_dp_ratio": math.nan, "pressure_outcome": "failed", "resolves": 0}
+    result = RunResult.load(folder)
+    meta = result.metadata["two_way"]
+    clean = meta["clean_pressure_drop_Pa"]
+    return {"peak_dp_ratio": (meta["pressure_drop_max_Pa"] or clean) / clean,
+            "mean_dp_ratio": float(result.series.pressure_drop_Pa.mean()) / clean,
+            "pressure_outcome": (meta.get("pressure_signal") or {}).get("outcome", "none"),
+            "resolves": meta["exchanges"]}
 
 
 def accurate_base(plan):
@@ -125,27 +165,33 @@ def pareto_mask(cost, error):
 
 
 def plot(table, path: Path) -> None:
-    """Cost against three errors: the time to bridge, the Jeffery period and the combined error (front)."""
+    """Cost against three errors: the time to bridge, the Jeffery period and the combined error (a front per
+    family: one-way against ``fine``, two-way against its own reference)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 3, figsize=(16, 4.8))
-    panels = (("time_to_bridge_error_s", 1e3, "median |time to bridge - fine's| (ms)", "linear"),
+    panels = (("time_to_bridge_error_s", 1e3, "median |time to bridge - reference's| (ms)", "linear"),
               ("jeffery_error", 100, "|Jeffery period error| against 'fine' (%)", "symlog"),
-              ("error", 100, "error: max(outcome disagreement, |Jeffery error|) (%)", "symlog"))
+              ("error", 100, "error: max of outcome disagreements and |Jeffery error| (%)", "symlog"))
+    style = {"one-way": ("0.4", "o", "C3"), "two-way": ("C1", "^", "C2")}
     for ax, (column, scale, label, yscale) in zip(axes, panels):
-        values = table[column].abs() * scale
-        for (_, row), value in zip(table.iterrows(), values):
+        shown = table[table.family == "one-way"] if column == "jeffery_error" else table
+        for _, row in shown.iterrows():
             preset = row.setting in ("accurate", "balanced", "fast")
-            ax.plot(row.cost, value, "s" if preset else "o", color="C0" if preset else "0.4", zorder=2)
-            ax.annotate(f"{row.setting} ({row.outcome_agreement * 10:.0f}/10)", (row.cost, value),
-                        textcoords="offset points", xytext=(4, 4), fontsize=7)
+            color, marker, _ = style[row.family]
+            value = abs(row[column]) * scale
+            ax.plot(row.cost, value, "s" if preset else marker, color="C0" if preset else color, zorder=2)
+            ax.annotate(f"{row.setting} ({row.outcome_agreement * row.scenes:.0f}/{row.scenes:.0f})",
+                        (row.cost, value), textcoords="offset points", xytext=(4, 4), fontsize=7)
         if column == "error":
-            front = table[table.pareto].sort_values("cost")
-            ax.plot(front.cost, front.error * scale, "-", color="C3", lw=1.5, label="Pareto front", zorder=1)
-            ax.legend(loc="upper right")
+            for family, rows in table[table.pareto].groupby("family"):
+                front = rows.sort_values("cost")
+                ax.plot(front.cost, front.error * scale, "-", color=style[family][2], lw=1.5,
+                        label=f"Pareto front, {family}", zorder=1)
+            ax.legend(loc="upper right", fontsize=8)
         ax.set_xscale("log")
         if yscale == "symlog":
             ax.set_yscale("symlog", linthresh=1e-3)
@@ -153,8 +199,8 @@ def plot(table, path: Path) -> None:
         ax.set_xlabel("wall time per run / 'accurate' (same scenes, this machine)")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-    fig.suptitle("run time against error of the numerical knobs; in brackets: outcomes equal to 'fine' "
-                 "(squares: presets)")
+    fig.suptitle("run time against error of the numerical knobs; in brackets: outcomes equal to the reference's "
+                 "('fine'; two-way, triangles: 'two-way every 5'); squares: presets")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -179,7 +225,10 @@ def main() -> None:
     from fiberdesign.batch import run_all, scene_key
     from fiberdesign.outcome import BRIDGED
 
-    names = list(dict.fromkeys([REFERENCE, ACCURATE, *args.settings]))  # with bridging runs
+    names = [REFERENCE, ACCURATE, *args.settings]  # with bridging runs
+    if any(is_two_way(n) for n in names):  # the two-way family's reference, and the one-way run it costs against
+        names += [TWO_WAY_BASE, TWO_WAY_REFERENCE]
+    names = list(dict.fromkeys(names))
     every = list(dict.fromkeys([*names, *SETTINGS]))
     out, runs_root = Path(args.out), Path(args.runs)
     out.mkdir(parents=True, exist_ok=True)
@@ -191,6 +240,9 @@ def main() -> None:
             jobs.append((runs_root / scene_key(s), s))
             labels.append({"setting": name, "scene": i, **values})
     runs = pd.concat([pd.DataFrame(labels), run_all(jobs, workers=args.workers, label="settings x scenes")], axis=1)
+    coupled = runs.setting.map(is_two_way)
+    extra = pd.DataFrame([two_way_columns(f) for f in runs.folder[coupled]], index=runs.index[coupled])
+    runs = runs.join(extra) if len(extra) else runs
     runs.to_csv(out / "runs.csv", index=False)
 
     from surrogate.plan import SamplingPlan
@@ -198,7 +250,7 @@ def main() -> None:
     base = accurate_base(SamplingPlan.from_toml(args.plan))  # the physics checks: the calibrated Table 4 scene
     rows, fine_period = [], None
     with tempfile.TemporaryDirectory(prefix="fiberdesign-tve-") as tmp:
-        for name in every:
+        for name in (n for n in every if not is_two_way(n)):  # two-way: its one-way base's (free shear)
             errors = physics_errors(name, base, fine_period, Path(tmp) / name.replace(" ", "_"))
             if name == REFERENCE:
                 fine_period = errors["jeffery_period_s"]
@@ -207,11 +259,11 @@ def main() -> None:
                   f"dp {errors['pressure_drop_Pa'] / 1e3:.4g} kPa", file=sys.stderr)
     physics = pd.DataFrame(rows).set_index("setting")
     fine_dp = physics.pressure_drop_Pa[REFERENCE]
-    ref = runs[runs.setting == REFERENCE].set_index("scene")
     acc = runs[runs.setting == ACCURATE].set_index("scene")
     table = []
     for name in every:
-        p = physics.loc[name]
+        two_way = is_two_way(name)
+        p = physics.loc[TWO_WAY_BASE if two_way else name]
         row = {"setting": name, "bending_error": p.bending_error,
                "jeffery_error": p.jeffery_period_s / physics.jeffery_period_s[REFERENCE] - 1,
                "flow_dp_error": p.pressure_drop_Pa / fine_dp - 1}
@@ -219,6 +271,12 @@ def main() -> None:
             table.append(row)
             continue
         mine = runs[runs.setting == name].set_index("scene")
+        ref = runs[runs.setting == (TWO_WAY_REFERENCE if two_way else REFERENCE)].set_index("scene")
+        if two_way:  # the pressure drop against the two-way reference's
+            row.update({"pressure_outcome_agreement": (mine.pressure_outcome == ref.pressure_outcome).mean(),
+                        "peak_dp_error": float((mine.peak_dp_ratio / ref.peak_dp_ratio - 1).abs().median()),
+                        "mean_dp_error": float((mine.mean_dp_ratio / ref.mean_dp_ratio - 1).abs().median()),
+                        "mean_resolves": float(mine.resolves.mean())})
         both = mine.outcome.isin(BRIDGED) & ref.outcome.isin(BRIDGED)
         dt_bridge = (mine.time_to_bridge_s - ref.time_to_bridge_s)[both].abs()
         table.append({
@@ -227,20 +285,37 @@ def main() -> None:
             "bridged_agreement": (mine.outcome.isin(BRIDGED) == ref.outcome.isin(BRIDGED)).mean(),
             "agreement_with_accurate": (mine.outcome == acc.outcome).mean(),
             "time_to_bridge_error_s": float(dt_bridge.median()) if len(dt_bridge) else math.nan,
+            "scenes": len(mine),
             "both_bridged": int(both.sum()), "failed": int((mine.outcome == "failed").sum())})
     table = pd.DataFrame(table)
-    table["cost"] = table.mean_wall_time_s / table.mean_wall_time_s[table.setting == ACCURATE].iloc[0]
+    wall = table.set_index("setting").mean_wall_time_s
+    table["cost"] = table.mean_wall_time_s / wall[ACCURATE]
+    table["family"] = ["two-way" if is_two_way(n) else "one-way" for n in table.setting]
+    two_way = table.family == "two-way"
+    if two_way.any():
+        table.loc[two_way, "cost_over_one_way"] = table.mean_wall_time_s[two_way] / wall[TWO_WAY_BASE]
     table["outcome_disagreement"] = 1 - table.outcome_agreement
     table["worst_physics_error"] = table[["bending_error", "jeffery_error", "flow_dp_error"]].abs().max(axis=1)
+    # one-way: the outcome and the Jeffery period; two-way: the outcome from the fibers and from the pressure
     table["error"] = pd.concat([table.outcome_disagreement, table.jeffery_error.abs()], axis=1).max(axis=1)
-    measured = table.cost.notna()
+    if two_way.any():
+        table.loc[two_way, "error"] = pd.concat([table.outcome_disagreement,
+                                                 1 - table.pressure_outcome_agreement], axis=1)[two_way].max(axis=1)
     table["pareto"] = False
-    table.loc[measured, "pareto"] = pareto_mask(table.cost[measured], table.error[measured])
+    for _, family in table[table.cost.notna()].groupby("family"):  # a front for each family
+        table.loc[family.index, "pareto"] = pareto_mask(family.cost, family.error)
+    measured = table.cost.notna()
     table.to_csv(out / "settings.csv", index=False)
     plot(table[measured], out / "pareto.png")
     shown = table[["setting", "mean_wall_time_s", "cost", "outcome_agreement", "agreement_with_accurate",
                    "time_to_bridge_error_s", "bending_error", "jeffery_error", "flow_dp_error", "failed", "pareto"]]
-    print(shown.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
+    print(shown[~two_way].to_string(index=False, float_format=lambda v: f"{v:.3g}"))
+    if two_way.any():
+        print(f"two-way family, against {TWO_WAY_REFERENCE!r} (outcomes from the fibers and from the pressure):")
+        print(table[two_way][["setting", "mean_wall_time_s", "cost", "cost_over_one_way", "mean_resolves",
+                              "outcome_agreement", "pressure_outcome_agreement", "time_to_bridge_error_s",
+                              "peak_dp_error", "mean_dp_error", "failed", "pareto"]].to_string(
+            index=False, float_format=lambda v: f"{v:.3g}"))
     (out / "summary.json").write_text(json.dumps({
         "command": " ".join(["python", *sys.argv]), "fiberdesign_version": __version__,
         "reference": REFERENCE, "settings": {k: SETTINGS[k] for k in every}, "runs_made_for": names,

@@ -166,6 +166,10 @@ class Engine:
             self._closed = True
             self._lmp.close()
 
+    def flush_log(self) -> None:
+        """Write LAMMPS's buffered output to the log now (to read it while the instance is open)."""
+        self._lmp.flush_buffers()
+
     @property
     def rank(self) -> int:
         """MPI rank of this process (0 on a serial run)."""

@@ -42,6 +42,24 @@ def test_time_vs_error_settings_change_only_their_knob():
     assert fine.timestep_safety == scene.numerics.timestep_safety / 2 and fine.flow_resolution == 2
 
 
+def test_time_vs_error_two_way_family_changes_the_coupling_interval_on_balanced():
+    from fiberdesign import Scene
+    from fiberdesign.scene import PRESETS
+
+    tve = _load("time_vs_error")
+    scene = Scene()
+    two_way = [n for n in tve.SETTINGS if tve.is_two_way(n)]
+    assert tve.TWO_WAY_REFERENCE in two_way and not tve.is_two_way(tve.TWO_WAY_BASE)
+    for name in two_way:
+        n = tve.setting_scene(scene, name).numerics
+        assert n.coupling == "two-way" and n.preset == "balanced"
+        assert n.timestep_safety == PRESETS["balanced"]["timestep_safety"]
+        assert n.coupling_interval == int(name.split()[-1]) and n.coupling_interval % n.drag_interval == 0
+    # the reference exchanges at every drag evaluation, the finest the balanced preset allows
+    assert tve.setting_scene(scene, tve.TWO_WAY_REFERENCE).numerics.coupling_interval == PRESETS["balanced"][
+        "drag_interval"]
+
+
 def _runs(statuses, multipliers=(0.5, 1, 2, 3, 5)):
     return pd.DataFrame([{"corner": 0, "name": "c", "multiplier": m, "status": s, "cause": "" if s == "completed"
                           else "runaway velocity", "controlling_limit": "travel", "auto_timestep_s": 1e-6,
@@ -88,3 +106,31 @@ def test_stability_corners_cover_the_issue_grid():
 def test_benchmark_scripts_document_their_command(name):
     module = _load(name)
     assert f"python benchmarks/{name}.py" in module.__doc__
+
+
+def test_overhead_reads_lammps_timing_table():
+    overhead = _load("overhead")
+    log = """Loop time of 1.2 on 1 procs for 2000 steps with 330 atoms
+
+MPI task timing breakdown:
+Section |  min time  |  avg time  |  max time  |%varavg| %total
+---------------------------------------------------------------
+Pair    | 0.1        | 0.1        | 0.1        |   0.0 |  8.33
+Bond    | 0.6        | 0.6        | 0.6        |   0.0 | 50.00
+Neigh   | 0.2        | 0.2        | 0.2        |   0.0 | 16.67
+Modify  | 0.3        | 0.3        | 0.3        |   0.0 | 25.00
+
+Nlocal:            330 ave         330 max         330 min
+"""
+    assert overhead.parse_timing_table("an earlier table\nMPI task timing breakdown:\n" + log) == {
+        "pair": 8.33, "bond": 50.0, "neigh": 16.67, "modify": 25.0}
+
+
+def test_cheapest_setting_runs_presets_by_name():
+    from fiberdesign import Scene
+    from fiberdesign.scene import PRESETS
+
+    cheapest = _load("cheapest_setting")
+    fast = cheapest.with_setting(Scene(), "fast").numerics
+    assert fast.preset == "fast" and fast.timestep_safety == PRESETS["fast"]["timestep_safety"]
+    assert cheapest.with_setting(Scene(), "safety 0.3").numerics.timestep_safety == 0.3
