@@ -14,7 +14,7 @@ in two ways, in this one process on this machine:
    stability guard). Overhead = (loop - LAMMPS proper) / LAMMPS proper: what the run pays per
    atom-step beyond LAMMPS.
 2. **Side by side on one state**: the run's final state when a plug held 10 fibers or more,
-   else the same scene run again to half its injection time; on its atoms, bonds and walls, ``--steps`` steps with the hook plugged, then the same number with
+   else the same scene run again to the time it had the most fibers in the pipe; on its atoms, bonds and walls, ``--steps`` steps with the hook plugged, then the same number with
    ``fix external`` removed (bare LAMMPS), then with the hook again; hook cost = mean hooked / bare
    - 1. This also counts what the Python timer in (1) cannot see: LAMMPS calling into Python for
    ``fix external``.
@@ -68,19 +68,14 @@ def side_by_side(engine, steps: int, repeats: int = 3) -> dict:
     """Hooked and bare (``fix external`` removed) steps on the engine's state, alternated ``repeats`` times."""
     import statistics
 
-    provider, every = engine._provider, engine.system.hook_every
     hooked, bare = [], []
     for _ in range(repeats):
         hooked.append(timed_steps(engine, steps))
-        engine.command("unfix hook")  # bare LAMMPS: the same atoms, bonds, contacts and walls
-        engine._needs_setup = True
-        bare.append(timed_steps(engine, steps))
-        engine.command(f"fix hook all external pf/callback {every} 1")
-        engine.set_force_provider(provider)
-        engine._needs_setup = True
+        with engine.bare():  # bare LAMMPS: the same atoms, bonds, contacts and walls
+            bare.append(timed_steps(engine, steps))
     h, b = statistics.median(hooked), statistics.median(bare)
-    engine.command("unfix hook")
-    split = lammps_breakdown(engine, steps)  # bare LAMMPS's own sections
+    with engine.bare():
+        split = lammps_breakdown(engine, steps)  # bare LAMMPS's own sections
     return {"lammps_percent": split, "atoms": engine.natoms, "hooked_s_per_atom_step": h, "bare_s_per_atom_step": b, "hook_cost": h / b - 1}
 
 
@@ -95,9 +90,12 @@ def measure(scene, steps: int) -> dict:
             side.update(side_by_side(engine, steps), state="the run's end")
 
     result = simulate(scene, plot=False, on_finish=at_end)
-    if not side:  # the pipe emptied: time on the state half-way through the injection instead
-        simulate(scene, max_time=scene.operation.injection_time / 2, early_stop=False, plot=False,
-                 on_finish=lambda engine: side.update(side_by_side(engine, steps), state="half-way"))
+    if not side:  # no plug held: time on the state with the most fibers in the pipe instead
+        series = result.series
+        busiest = float(series.time[series.fibers_present.idxmax()])
+        simulate(scene, max_time=busiest, early_stop=False, plot=False,
+                 on_finish=lambda engine: side.update(side_by_side(engine, steps),
+                                                      state=f"at {busiest:.3f} s, the most fibers present"))
     t = result.metadata["timings"]
     return {"preset": scene.numerics.preset, "outcome": result.outcome, "atom_steps": result.metadata["atom_steps"],
             "wall_time_s": result.metadata["wall_time_s"], **t, **side}
@@ -115,6 +113,9 @@ def main() -> None:
     from fiberdesign import Scene, __version__
 
     base = Scene.from_toml(args.scene).replace(operation__injection_time=args.injection_time)
+    from fiberdesign.run import simulate
+
+    simulate(base, max_time=0.02, early_stop=False, plot=False)  # compiles the kernels, so that no run times it
     rows = []
     for preset in args.presets:
         row = measure(base.replace(numerics=base.numerics.with_preset(preset)), args.steps)

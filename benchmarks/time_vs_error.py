@@ -28,7 +28,8 @@ The **two-way family** runs the same scenes fully coupled (Numerics.coupling "tw
 flow: 100 is the shipped campaign's base, 1000 the default). It is measured against its own reference,
 an exchange at every drag evaluation (every 5 steps): the outcome from the fibers and the outcome read
 from the pressure drop (outcome.pressure_outcome), the time to bridge, the peak and time-mean pressure
-drop; its cost is also given over the one-way ``balanced`` run's.
+drop; its cost is also given over the one-way ``balanced`` run's. Every 10 steps is there as the
+floor: what differs between it and every 5 is the runs' chaos, not the interval.
 
 Bending, Jeffery and flow run on the campaign's base scene (the calibrated Table 4 scene) for every
 one-way setting (a two-way setting shares its one-way base's); bridging runs for the settings given
@@ -79,6 +80,7 @@ SETTINGS = {
     "upstream 5 cm": {"numerics__upstream_length": 0.05},
     # two-way coupled on the ``balanced`` preset: the coupling interval (steps between exchanges with the flow)
     "two-way every 5": {"preset": "balanced", **TWO_WAY, "numerics__coupling_interval": 5},
+    "two-way every 10": {"preset": "balanced", **TWO_WAY, "numerics__coupling_interval": 10},  # the chaos floor
     "two-way every 100": {"preset": "balanced", **TWO_WAY, "numerics__coupling_interval": 100},
     "two-way every 1000": {"preset": "balanced", **TWO_WAY, "numerics__coupling_interval": 1000},
     "two-way every 5000": {"preset": "balanced", **TWO_WAY, "numerics__coupling_interval": 5000},
@@ -165,44 +167,63 @@ def pareto_mask(cost, error):
 
 
 def plot(table, path: Path) -> None:
-    """Cost against three errors: the time to bridge, the Jeffery period and the combined error (a front per
-    family: one-way against ``fine``, two-way against its own reference)."""
+    """Cost against error, a panel each: one-way, the time to bridge, the Jeffery period and the combined
+    error with its front; two-way, the outcome disagreements and the peak pressure error with its front."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 3, figsize=(16, 4.8))
-    panels = (("time_to_bridge_error_s", 1e3, "median |time to bridge - reference's| (ms)", "linear"),
-              ("jeffery_error", 100, "|Jeffery period error| against 'fine' (%)", "symlog"),
-              ("error", 100, "error: max of outcome disagreements and |Jeffery error| (%)", "symlog"))
-    style = {"one-way": ("0.4", "o", "C3"), "two-way": ("C1", "^", "C2")}
-    for ax, (column, scale, label, yscale) in zip(axes, panels):
-        shown = table[table.family == "one-way"] if column == "jeffery_error" else table
-        for _, row in shown.iterrows():
+    one, two = table[table.family == "one-way"], table[table.family == "two-way"]
+    fig, axes = plt.subplots(2, 2, figsize=(15, 10))
+
+    def points(ax, rows, column, scale, marker="o", color="0.4", label=True):
+        for _, row in rows.iterrows():
             preset = row.setting in ("accurate", "balanced", "fast")
-            color, marker, _ = style[row.family]
             value = abs(row[column]) * scale
             ax.plot(row.cost, value, "s" if preset else marker, color="C0" if preset else color, zorder=2)
-            ax.annotate(f"{row.setting} ({row.outcome_agreement * row.scenes:.0f}/{row.scenes:.0f})",
-                        (row.cost, value), textcoords="offset points", xytext=(4, 4), fontsize=7)
-        if column == "error":
-            for family, rows in table[table.pareto].groupby("family"):
-                front = rows.sort_values("cost")
-                ax.plot(front.cost, front.error * scale, "-", color=style[family][2], lw=1.5,
-                        label=f"Pareto front, {family}", zorder=1)
-            ax.legend(loc="upper right", fontsize=8)
+            if label:
+                ax.annotate(f"{row.setting} ({row.outcome_agreement * row.scenes:.0f}/{row.scenes:.0f})",
+                            (row.cost, value), textcoords="offset points", xytext=(4, 3), fontsize=7)
+
+    def front(ax, rows, scale, color, label):
+        line = rows[rows.pareto].sort_values("cost")
+        ax.plot(line.cost, line.error * scale, "-", color=color, lw=1.5, label=label, zorder=1)
+        ax.legend(loc="upper right", fontsize=8)
+
+    ax = axes[0, 0]
+    points(ax, one, "time_to_bridge_error_s", 1e3)
+    ax.set_ylabel("median |time to bridge - fine's| (ms), where both bridged")
+    ax = axes[0, 1]
+    points(ax, one, "jeffery_error", 100)
+    ax.set_yscale("symlog", linthresh=1e-3)
+    ax.set_ylabel("|Jeffery period error| against 'fine' (%)")
+    ax = axes[1, 0]
+    points(ax, one, "error", 100)
+    front(ax, one, 100, "C3", "Pareto front, one-way")
+    ax.set_yscale("symlog", linthresh=1e-3)
+    ax.set_ylabel("max(outcome disagreement, |Jeffery error|) against 'fine' (%)")
+    ax = axes[1, 1]
+    if len(two):
+        points(ax, two, "error", 100, marker="^", color="C1")
+        ax.plot(two.cost, (1 - two.outcome_agreement) * 100, "v", color="C2", label="outcome from the fibers")
+        ax.plot(two.cost, (1 - two.pressure_outcome_agreement) * 100, "x", color="C4",
+                label="outcome from the pressure drop")
+        ax.plot(two.cost, two.peak_dp_error * 100, "+", color="0.3", ms=9, label="median |peak pressure error|")
+        front(ax, two, 100, "C2", "Pareto front, two-way (max of the two outcomes)")
+    ax.set_ylabel(f"disagreement with {TWO_WAY_REFERENCE!r} (%)")
+    ax.set_title("two-way: the coupling interval (on 'balanced')", fontsize=10)
+    for ax in axes.flat:
         ax.set_xscale("log")
-        if yscale == "symlog":
-            ax.set_yscale("symlog", linthresh=1e-3)
         ax.set_ylim(bottom=0)
         ax.set_xlabel("wall time per run / 'accurate' (same scenes, this machine)")
-        ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-    fig.suptitle("run time against error of the numerical knobs; in brackets: outcomes equal to the reference's "
-                 "('fine'; two-way, triangles: 'two-way every 5'); squares: presets")
+    for ax in axes.flat[:3]:
+        ax.set_title("one-way knobs, each changed alone from 'accurate' (squares: presets)", fontsize=10)
+    fig.suptitle("run time against error; in brackets: outcomes equal to the reference's ('fine'; two-way: "
+                 f"{TWO_WAY_REFERENCE!r})")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=110)
     plt.close(fig)
 
 

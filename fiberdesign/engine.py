@@ -27,6 +27,7 @@ import ctypes
 import math
 import re
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -152,6 +153,7 @@ class Engine:
         self.timings = {"run_s": 0.0, "hook_s": 0.0}
         self._raw_callback = None  # (ctypes callback, setter): kept alive while LAMMPS may call it
         self._hook_views = None  # (key, views): see _views_for
+        self._hook_rows = None  # (key, the first nlocal rows of those views): see _callback
 
     # ------------------------------------------------------------ lifecycle
     def __enter__(self) -> "Engine":
@@ -211,6 +213,20 @@ class Engine:
             self.command(f"include {path}")
 
     # ------------------------------------------------------------- hook
+    @contextmanager
+    def bare(self):
+        """Steps run inside are bare LAMMPS: ``fix hook`` removed, then put back with its provider (for
+        measuring what the hook costs on the same atoms, bonds and walls)."""
+        provider = self._provider
+        self.command("unfix hook")
+        self._needs_setup = True
+        try:
+            yield self
+        finally:
+            self.include("hook.lmp", hook_every=self.system.hook_every)
+            self.set_force_provider(provider)
+            self._needs_setup = True
+
     def set_force_provider(self, provider: ForceProvider | None) -> None:
         """Plug ``provider`` into ``fix hook`` (called every ``system.hook_every`` steps).
 
@@ -238,7 +254,7 @@ class Engine:
                 ("lammps_extract_global", lmp.lib))
             self._nmax = ctypes.cast(address_of(lmp.lmp, b"nmax"), ctypes.POINTER(ctypes.c_int))  # &atom->nmax
             self._raw_callback = (kind(self._callback), setter)
-        self._hook_views = None
+        self._hook_views = self._hook_rows = None
         self._raw_callback[1](lmp.lmp, b"hook", self._raw_callback[0], None)
 
     def _views_for(self, x_address: int, fext_address: int) -> dict[str, np.ndarray]:
@@ -264,10 +280,12 @@ class Engine:
 
     def _callback(self, caller, ntimestep, nlocal, tag_address, x_address, fext_address) -> None:
         start = time.perf_counter()
-        views = self._views_for(x_address, fext_address)
-        apply_provider(self._provider, views["x"][:nlocal], views["v"][:nlocal], views["omega"][:nlocal],
-                       views["radius"][:nlocal], views["fext"][:nlocal], views["torque"][:nlocal],
-                       self._provider_every)
+        key = (self._nmax.contents.value, x_address, fext_address, nlocal)
+        if self._hook_rows is None or self._hook_rows[0] != key:  # the first nlocal rows, kept while they hold
+            views = self._views_for(x_address, fext_address)
+            names = ("x", "v", "omega", "radius", "fext", "torque")
+            self._hook_rows = (key, tuple(views[k][:nlocal] for k in names))
+        apply_provider(self._provider, *self._hook_rows[1], self._provider_every)
         self.timings["hook_s"] += time.perf_counter() - start
 
     # ----------------------------------------------------------------- run

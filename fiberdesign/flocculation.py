@@ -26,6 +26,7 @@ import numpy as np
 from numba import njit
 
 from .engine import apply_provider
+from .hydrodynamics import _one_way
 
 
 class FlocculationZone:
@@ -36,6 +37,8 @@ class FlocculationZone:
         self.centre = np.asarray(centre, dtype=float)
         self.zone_radius, self.viscosity, self.time = float(zone_radius), float(viscosity), float(time)
         self.inside_last = 0  # spheres in the zone at the last call
+        c = self.centre  # the pull's arguments: centre, R², 3 pi mu / t_f (fixed for the zone's life)
+        self._pull_arguments = (c[0], c[1], c[2], self.zone_radius**2, 3 * math.pi * self.viscosity / self.time)
 
     @classmethod
     def for_scene(cls, scene, provider) -> "FlocculationZone":
@@ -48,9 +51,15 @@ class FlocculationZone:
         return getattr(self.provider, name)
 
     def apply(self, x, v, omega, radius, fext, torque, torque_scale: float) -> None:
-        """In place, as :meth:`HydrodynamicForces.apply`: the wrapped provider's forces, then the pull."""
-        apply_provider(self.provider, x, v, omega, radius, fext, torque, torque_scale)
-        self._add_pull(x, radius, fext)
+        """In place, as :meth:`HydrodynamicForces.apply`: the wrapped provider's forces, then the pull (in one
+        compiled call when the provider has one)."""
+        compiled = getattr(self.provider, "compiled_arguments", None)
+        args = None if compiled is None else compiled(x, v, omega, radius, fext, torque, torque_scale)
+        if args is None:
+            apply_provider(self.provider, x, v, omega, radius, fext, torque, torque_scale)
+            self._add_pull(x, radius, fext)
+            return
+        self.provider.largest_coefficient, self.inside_last = _one_way_and_pull(*args, *self._pull_arguments)
 
     def __call__(self, x, v, omega, radius):
         force, torque = self.provider(x, v, omega, radius)
@@ -58,9 +67,19 @@ class FlocculationZone:
         return force, torque
 
     def _add_pull(self, x, radius, force) -> None:
-        c = self.centre
-        self.inside_last = _pull(np.ascontiguousarray(x), np.ascontiguousarray(radius), c[0], c[1], c[2],
-                                 self.zone_radius**2, 3 * math.pi * self.viscosity / self.time, force)
+        self.inside_last = _pull(np.ascontiguousarray(x), np.ascontiguousarray(radius), *self._pull_arguments, force)
+
+
+@njit(cache=True, error_model="numpy")
+def _one_way_and_pull(x, v, omega, radius, outlet_x, outlet_radius, nodes, z_lut, xi_lut, wall, dwall, z_first,
+                      z_last, mu, rho_f, rho_p, displaced, g, points, u, grad_p, vorticity, eps, spin, fext,
+                      torque_out, torque_scale, cx, cy, cz, zone_radius2, gain_per_diameter):
+    """hydrodynamics._one_way, then :func:`_pull` into the same ``fext``: the zone's hook in one call.
+    Returns (the largest drag coefficient, the spheres inside the zone)."""
+    largest = _one_way(x, v, omega, radius, outlet_x, outlet_radius, nodes, z_lut, xi_lut, wall, dwall, z_first,
+                       z_last, mu, rho_f, rho_p, displaced, g, points, u, grad_p, vorticity, eps, spin, fext,
+                       torque_out, torque_scale)
+    return largest, _pull(x, radius, cx, cy, cz, zone_radius2, gain_per_diameter, fext)
 
 
 @njit(cache=True)

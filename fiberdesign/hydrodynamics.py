@@ -219,6 +219,8 @@ class HydrodynamicForces:
         self.fluid_fraction = fluid_fraction
         self.largest_coefficient = 0.0  # the largest drag coefficient b = |F_d| / |u - v| of the last call, N s/m
         self._buffers = None  # work arrays of apply()
+        self._work = None  # (n, the first n rows of each work array)
+        self._static = None  # (the flow they were read from, _one_way's arguments that do not change, or None)
 
     @classmethod
     def for_scene(cls, scene, flow: Flow, gravity=(0.0, 0.0, 0.0), fluid_fraction=None) -> "HydrodynamicForces":
@@ -230,23 +232,36 @@ class HydrodynamicForces:
         """Write the forces into ``fext`` and add the torques times ``torque_scale`` into ``torque``, in place
         (the engine's hook). One compiled call when the flow is an :class:`OutletJet` over a tabulated field
         and the fluid fraction is 1: equal to :meth:`__call__`, without its Python steps."""
-        jet = self.flow.sampling_tables() if isinstance(self.flow, OutletJet) else None
-        if jet is None or self.fluid_fraction is not None:
+        args = self.compiled_arguments(x, v, omega, radius, fext, torque, torque_scale)
+        if args is None:
             force, spin = self(x, v, omega, radius)  # the Python path: __call__ always returns a torque
             fext[:] = force
             torque += spin * torque_scale
             return
+        self.largest_coefficient = _one_way(*args)
+
+    def compiled_arguments(self, x, v, omega, radius, fext, torque, torque_scale: float) -> tuple | None:
+        """The arguments of the compiled hook :func:`_one_way` for these arrays, or None where the Python
+        path applies (a flow without sampling tables, or a fluid fraction). What does not change from call
+        to call (tables, fluid, work arrays of the same length) is made once."""
+        if self._static is None or self._static[0] is not self.flow:
+            jet = self.flow.sampling_tables() if isinstance(self.flow, OutletJet) else None
+            fixed = None if jet is None or self.fluid_fraction is not None else (
+                jet[0], jet[1], *jet[2], self.viscosity, self.fluid_density, self.particle_density,
+                self.displaced_volume, self.gravity)
+            self._static = (self.flow, fixed)
+        fixed = self._static[1]
+        if fixed is None:
+            return None
         n = len(x)
-        if self._buffers is None or self._buffers[0].shape[0] < n:
-            size = max(n, 64) * 2
-            self._buffers = [np.empty((size, 3)) for _ in range(5)] + [np.ones(size)]
-        points, u, grad_p, vorticity, spin, eps = (b[:n] for b in self._buffers)
-        outlet_x, outlet_radius, tables = jet
-        self.largest_coefficient = _one_way(
-            np.ascontiguousarray(x), np.ascontiguousarray(v), np.ascontiguousarray(omega),
-            np.ascontiguousarray(radius), outlet_x, outlet_radius, *tables, self.viscosity, self.fluid_density,
-            self.particle_density, self.displaced_volume, self.gravity, points, u, grad_p, vorticity, eps, spin,
-            fext, torque, float(torque_scale))
+        if self._work is None or self._work[0] != n:
+            if self._buffers is None or self._buffers[0].shape[0] < n:
+                size = max(n, 64) * 2
+                self._buffers = [np.empty((size, 3)) for _ in range(5)] + [np.ones(size)]
+            self._work = (n, tuple(b[:n] for b in self._buffers))
+        points, u, grad_p, vorticity, spin, eps = self._work[1]
+        return (x, v, omega, radius, *fixed, points, u, grad_p, vorticity, eps, spin, fext, torque,
+                float(torque_scale))
 
     def __call__(self, x, v, omega, radius):
         x = np.ascontiguousarray(x)

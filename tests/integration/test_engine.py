@@ -34,6 +34,31 @@ def test_constant_force_and_torque_from_the_hook(tmp_path):
     assert (tmp_path / "log.lammps").stat().st_size > 0
 
 
+def test_bare_steps_run_without_the_hook_and_put_it_back(tmp_path):
+    force = np.array([2e-6, 0.0, 0.0])
+    calls = []
+
+    def provider(x, v, w, r):
+        calls.append(len(x))
+        return np.tile(force, (len(x), 1)), None
+
+    with Engine(tmp_path) as engine:
+        system = build_fiber_system(engine, PARTICLE, walls=False, viscosity=None, max_speed=0.0)
+        engine.add_fibers([[0.07, 0, 0]], [[1, 0, 0]])
+        engine.set_force_provider(provider)
+        engine.run(100, chunk=100)
+        pushed = engine.velocities()[0].copy()
+        with engine.bare():
+            n = len(calls)
+            engine.run(100, chunk=100)
+            assert len(calls) == n  # not called
+            assert engine.velocities()[0] == pytest.approx(pushed, rel=1e-12)  # and no force held either
+        engine.run(100, chunk=100)
+        assert len(calls) > n
+        m = engine.masses()[0]
+        assert engine.velocities()[0] == pytest.approx(force * 200 * system.timestep / m, rel=1e-9)
+
+
 def test_torque_called_every_n_steps_keeps_the_impulse(tmp_path):
     torque = np.array([0.0, 4e-10, 0.0])
     with Engine(tmp_path) as engine:

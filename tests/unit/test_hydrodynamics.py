@@ -96,9 +96,12 @@ def test_the_compiled_hook_equals_the_provider_call_inside_and_past_the_outlet()
     radius = np.full(n, 0.8e-3)
     zone = FlocculationZone(hydro, (g.taper_start - 0.02, 0.0, 0.0), 0.0127, scene.fluid.viscosity, 2e-3)
     for provider in (hydro, zone):
-        force, torque = provider(x, v, omega, radius)
-        fext, spin = np.full((n, 3), np.nan), np.ones((n, 3))
-        provider.apply(x, v, omega, radius, fext, spin, 5.0)
-        assert np.allclose(fext, force, rtol=1e-12, atol=1e-12 * np.abs(force).max())
-        assert np.allclose(spin, 1 + 5 * torque, rtol=1e-12, atol=1e-12 * np.abs(torque).max())
+        for m in (n, 40, n):  # the work arrays kept for one length are remade for another
+            force, torque = provider(x[:m], v[:m], omega[:m], radius[:m])
+            inside = zone.inside_last
+            fext, spin = np.full((m, 3), np.nan), np.ones((m, 3))
+            provider.apply(x[:m], v[:m], omega[:m], radius[:m], fext, spin, 5.0)
+            assert np.allclose(fext, force, rtol=1e-12, atol=1e-12 * np.abs(force).max())
+            assert np.allclose(spin, 1 + 5 * torque, rtol=1e-12, atol=1e-12 * np.abs(torque).max())
+            assert zone.inside_last == inside  # the zone's compiled call counts the spheres as its Python path
     assert (x[:, 0] > g.length).sum() > 10 and zone.inside_last > 10  # both paths were exercised
