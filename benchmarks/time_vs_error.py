@@ -13,7 +13,9 @@ the high-fidelity reference ``fine`` (``accurate`` with half its time step and a
 fine in each direction). For each setting:
 
 * **wall time**: mean wall time of its bridging runs, over the same scenes, in this one invocation
-  on this machine (``cost`` = ratio to ``accurate``);
+  on this machine (``cost`` = ratio to ``accurate``, the front's axis); also the median of the
+  per-scene ratios, and ``step_price``: the median stepping time per atom-step over ``accurate``'s (what
+  a step costs, apart from how long a run lasts until its outcome is decided);
 * **outcome**: the bridging outcome (none / temporary / permanent) of each scene against ``fine``'s
   and against ``accurate``'s; **time to bridge**: median |t - t_fine| where both bridged;
 * **bending**: the three-point bending modulus of the setting's fiber against Euler-Bernoulli
@@ -103,6 +105,17 @@ def setting_scene(scene, name: str):
 
 def is_two_way(name: str) -> bool:
     return isinstance(SETTINGS[name], dict) and SETTINGS[name].get("numerics__coupling") == "two-way"
+
+
+def stepping_cost(folder) -> float:
+    """Wall seconds of a finished run's stepping loop per atom-step (the price of a step, whatever the run's
+    length); NaN for a failed run."""
+    from fiberdesign.run import RunResult
+
+    if not (Path(folder) / "result.json").exists():
+        return math.nan
+    meta = RunResult.load(folder).metadata
+    return meta["timings"]["stepping_s"] / meta["atom_steps"] if meta["atom_steps"] else math.nan
 
 
 def two_way_columns(folder) -> dict:
@@ -261,6 +274,7 @@ def main() -> None:
             jobs.append((runs_root / scene_key(s), s))
             labels.append({"setting": name, "scene": i, **values})
     runs = pd.concat([pd.DataFrame(labels), run_all(jobs, workers=args.workers, label="settings x scenes")], axis=1)
+    runs["stepping_s_per_atom_step"] = [stepping_cost(f) for f in runs.folder]
     coupled = runs.setting.map(is_two_way)
     extra = pd.DataFrame([two_way_columns(f) for f in runs.folder[coupled]], index=runs.index[coupled])
     runs = runs.join(extra) if len(extra) else runs
@@ -302,6 +316,8 @@ def main() -> None:
         dt_bridge = (mine.time_to_bridge_s - ref.time_to_bridge_s)[both].abs()
         table.append({
             **row, "mean_wall_time_s": mine.wall_time_s.mean(),
+            "median_wall_ratio": float((mine.wall_time_s / acc.wall_time_s).median()),
+            "step_price": float(mine.stepping_s_per_atom_step.median() / acc.stepping_s_per_atom_step.median()),
             "outcome_agreement": (mine.outcome == ref.outcome).mean(),
             "bridged_agreement": (mine.outcome.isin(BRIDGED) == ref.outcome.isin(BRIDGED)).mean(),
             "agreement_with_accurate": (mine.outcome == acc.outcome).mean(),
@@ -328,7 +344,8 @@ def main() -> None:
     measured = table.cost.notna()
     table.to_csv(out / "settings.csv", index=False)
     plot(table[measured], out / "pareto.png")
-    shown = table[["setting", "mean_wall_time_s", "cost", "outcome_agreement", "agreement_with_accurate",
+    shown = table[["setting", "mean_wall_time_s", "cost", "median_wall_ratio", "step_price", "outcome_agreement",
+                   "agreement_with_accurate",
                    "time_to_bridge_error_s", "bending_error", "jeffery_error", "flow_dp_error", "failed", "pareto"]]
     print(shown[~two_way].to_string(index=False, float_format=lambda v: f"{v:.3g}"))
     if two_way.any():
