@@ -9,8 +9,8 @@
 #   make table3     the paper's Table 3 sweep (about 1 h on 2 cores; fig14 then reuses its shared runs)
 #   make table3-two-way  cohesion and viscosity with two-way coupled runs (32 runs, about 40 min on 2 cores)
 #   make table3-two-way-cohesion  cohesion, two-way, at 0.7 kg/s where half the runs bridge (60 runs, 30 seeds)
-#   make settings   the presets against accurate's numerics on 20 scenes (>= 90 % agreement; about 25 min)
-#   make time-vs-error  run time against error of the numerical knobs, Pareto front, the presets (about 65 min)
+#   make settings   the presets against accurate's numerics on 20 scenes (>= 90 % agreement; about 15 min)
+#   make time-vs-error  run time against error of the numerical knobs and the coupling interval, Pareto fronts (about 80 min)
 #   make stability  extreme inputs x time-step multipliers: completed or named, none hangs (about 1 h)
 #   make campaign   the shipped campaign (data/campaign/plan.toml, then replicates.toml: 32 of its points
 #                   with 4 more seeds; resumable; hours on 2 cores; the adaptive batches: README)

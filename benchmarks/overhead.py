@@ -14,7 +14,8 @@ in two ways, in this one process on this machine:
    stability guard). Overhead = (loop - LAMMPS proper) / LAMMPS proper: what the run pays per
    atom-step beyond LAMMPS.
 2. **Side by side on one state**: the run's final state when a plug held 10 fibers or more,
-   else the same scene run again to the time it had the most fibers in the pipe; on its atoms, bonds and walls, ``--steps`` steps with the hook plugged, then the same number with
+   else the same scene run again to the time it had the most fibers in the pipe (there, timings of
+   ``--steps`` / 20 steps, five times, as the fibers flow out); on its atoms, bonds and walls, ``--steps`` steps with the hook plugged, then the same number with
    ``fix external`` removed (bare LAMMPS), then with the hook again; hook cost = mean hooked / bare
    - 1. This also counts what the Python timer in (1) cannot see: LAMMPS calling into Python for
    ``fix external``.
@@ -68,7 +69,7 @@ def side_by_side(engine, steps: int, repeats: int = 3) -> dict:
     """Hooked and bare (``fix external`` removed) steps on the engine's state, alternated ``repeats`` times."""
     import statistics
 
-    hooked, bare = [], []
+    hooked, bare, atoms = [], [], engine.natoms
     for _ in range(repeats):
         hooked.append(timed_steps(engine, steps))
         with engine.bare():  # bare LAMMPS: the same atoms, bonds, contacts and walls
@@ -76,7 +77,8 @@ def side_by_side(engine, steps: int, repeats: int = 3) -> dict:
     h, b = statistics.median(hooked), statistics.median(bare)
     with engine.bare():
         split = lammps_breakdown(engine, steps)  # bare LAMMPS's own sections
-    return {"lammps_percent": split, "atoms": engine.natoms, "hooked_s_per_atom_step": h, "bare_s_per_atom_step": b, "hook_cost": h / b - 1}
+    return {"lammps_percent": split, "atoms": atoms, "atoms_after": engine.natoms, "steps": steps,
+            "hooked_s_per_atom_step": h, "bare_s_per_atom_step": b, "hook_cost": h / b - 1}
 
 
 def measure(scene, steps: int) -> dict:
@@ -90,11 +92,12 @@ def measure(scene, steps: int) -> dict:
             side.update(side_by_side(engine, steps), state="the run's end")
 
     result = simulate(scene, plot=False, on_finish=at_end)
-    if not side:  # no plug held: time on the state with the most fibers in the pipe instead
-        series = result.series
+    if not side:  # no plug held: time on the state with the most fibers in the pipe instead, in short
+        series = result.series  # timings, as its fibers keep flowing out
         busiest = float(series.time[series.fibers_present.idxmax()])
+        short = max(100, steps // 20)
         simulate(scene, max_time=busiest, early_stop=False, plot=False,
-                 on_finish=lambda engine: side.update(side_by_side(engine, steps),
+                 on_finish=lambda engine: side.update(side_by_side(engine, short, repeats=5),
                                                       state=f"at {busiest:.3f} s, the most fibers present"))
     t = result.metadata["timings"]
     return {"preset": scene.numerics.preset, "outcome": result.outcome, "atom_steps": result.metadata["atom_steps"],
@@ -124,7 +127,7 @@ def main() -> None:
               f"stepping: LAMMPS {row['lammps_s']:.1f} s, hook {row['hook_s']:.1f} s, injection "
               f"{row['injection_s']:.2f} s, observation {row['observation_s']:.2f} s, other {row['other_s']:.2f} s"
               f" -> overhead {row['overhead_per_atom_step']:+.1%} per atom-step over LAMMPS proper")
-        print(f"  {row['state']}, {row['atoms']} atoms: hooked {row['hooked_s_per_atom_step'] * 1e9:.0f} ns, bare "
+        print(f"  {row['state']}, {row['atoms']} atoms ({row['atoms_after']} after), {row['steps']} steps a timing: hooked {row['hooked_s_per_atom_step'] * 1e9:.0f} ns, bare "
               f"{row['bare_s_per_atom_step'] * 1e9:.0f} ns per atom-step -> hook {row['hook_cost']:+.1%}")
         print("  bare LAMMPS's own split: " + ", ".join(f"{k} {v:.1f} %" for k, v in row["lammps_percent"].items()))
     if args.json:

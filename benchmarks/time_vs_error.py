@@ -27,7 +27,7 @@ fine in each direction). For each setting:
 
 The **two-way family** runs the same scenes fully coupled (Numerics.coupling "two-way") on the
 ``balanced`` preset and changes the **coupling interval** (steps between exchanges of drag with the
-flow: 100 is the shipped campaign's base, 1000 the default). It is measured against its own reference,
+flow: 100 is the default and the shipped campaign's base). It is measured against its own reference,
 an exchange at every drag evaluation (every 5 steps): the outcome from the fibers and the outcome read
 from the pressure drop (outcome.pressure_outcome), the time to bridge, the peak and time-mean pressure
 drop; its cost is also given over the one-way ``balanced`` run's. Every 10 steps is there as the

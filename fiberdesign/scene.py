@@ -287,7 +287,9 @@ class Numerics:
     contact_softening: float = quantity(1.0, "dimensionless", "fraction",
                                         doc="multiplies Fiber.contact_modulus")
     coupling: str = "one-way"  # "two-way": drag exchanged with the flow; "auto": two-way once a cell is this full
-    coupling_interval: int = 1000  # steps between exchanges (two-way: checks of the drag load; auto: of the solid)
+    # steps between exchanges (two-way: checks of the drag load; auto: of the solid). 100: the pressure signal
+    # agrees with checks every 5 steps as well as every 10 does; every 1000 misses short pulses (time_vs_error)
+    coupling_interval: int = 100
     coupling_solid_fraction: float = quantity(0.3, "dimensionless", "fraction",
                                               doc="auto: couple once the solid fraction of a flow cell passes it")
     coupling_tolerance: float = quantity(0.02, "dimensionless", "unit_interval",

@@ -35,7 +35,8 @@ turbulent jet of thin fluid at high rate, and there one-way runs blow up
 
 ``preset`` sets the runs' numerics (``fiberdesign.scene.PRESETS``; default
 :data:`CAMPAIGN_PRESET`, the cheapest preset whose outcomes agree with
-``accurate`` on >= 90 % of the time-against-error scenes); ``"custom"`` keeps
+``accurate`` on >= 90 % of the scenes measured: benchmarks/results/time_vs_error
+and cheapest_setting); ``"custom"`` keeps
 the base scene's numerics as written.
 """
 
@@ -99,7 +100,8 @@ class Range:
 
 # Numerics preset of a campaign's runs unless its plan names another ([plan] preset; "custom": the base
 # scene's numerics as they are): the cheapest preset whose outcomes agreed with "accurate" on >= 90 % of the
-# time-against-error scenes (10/10 at 0.18 x accurate's wall time; benchmarks/results/time_vs_error).
+# time-against-error scenes and of the 20 scenes with temporary plugs (10/10 at 0.18 x accurate's wall time,
+# benchmarks/results/time_vs_error; 18/20 at 0.29 x, benchmarks/results/cheapest_setting).
 CAMPAIGN_PRESET = "fast"
 
 @dataclass(frozen=True)
