@@ -107,31 +107,28 @@ def is_two_way(name: str) -> bool:
     return isinstance(SETTINGS[name], dict) and SETTINGS[name].get("numerics__coupling") == "two-way"
 
 
-def stepping_cost(folder) -> float:
-    """Wall seconds of a finished run's stepping loop per atom-step (the price of a step, whatever the run's
-    length); NaN for a failed run."""
+def run_columns(folder, two_way: bool) -> dict:
+    """What the table needs from a finished run's folder, read once: the stepping loop's wall seconds per
+    atom-step (the price of a step, whatever the run's length); for a two-way run also its pressure drop,
+    peak and time mean over the clean flow's, the outcome read from it (outcome.pressure_outcome) and the
+    re-solves. NaN (pressure outcome "failed") for a failed run."""
     from fiberdesign.run import RunResult
 
     if not (Path(folder) / "result.json").exists():
-        return math.nan
-    meta = RunResult.load(folder).metadata
-    return meta["timings"]["stepping_s"] / meta["atom_steps"] if meta["atom_steps"] else math.nan
-
-
-def two_way_columns(folder) -> dict:
-    """The pressure drop of a finished two-way run: its peak and time mean over the clean flow's, and the
-    outcome read from it (outcome.pressure_outcome); NaN for a failed run."""
-    from fiberdesign.run import RunResult
-
-    if not (Path(folder) / "result.json").exists():
-        return {"peak_dp_ratio": math.nan, "mean_dp_ratio": math.nan, "pressure_outcome": "failed", "resolves": 0}
+        failed = {"peak_dp_ratio": math.nan, "mean_dp_ratio": math.nan, "pressure_outcome": "failed", "resolves": 0}
+        return {"stepping_s_per_atom_step": math.nan, **(failed if two_way else {})}
     result = RunResult.load(folder)
-    meta = result.metadata["two_way"]
-    clean = meta["clean_pressure_drop_Pa"]
-    return {"peak_dp_ratio": (meta["pressure_drop_max_Pa"] or clean) / clean,
-            "mean_dp_ratio": float(result.series.pressure_drop_Pa.mean()) / clean,
-            "pressure_outcome": (meta.get("pressure_signal") or {}).get("outcome", "none"),
-            "resolves": meta["exchanges"]}
+    meta = result.metadata
+    out = {"stepping_s_per_atom_step": meta["timings"]["stepping_s"] / meta["atom_steps"] if meta["atom_steps"]
+           else math.nan}
+    if two_way:
+        exchanges = meta["two_way"]
+        clean = exchanges["clean_pressure_drop_Pa"]
+        out.update({"peak_dp_ratio": (exchanges["pressure_drop_max_Pa"] or clean) / clean,
+                    "mean_dp_ratio": float(result.series.pressure_drop_Pa.mean()) / clean,
+                    "pressure_outcome": (exchanges.get("pressure_signal") or {}).get("outcome", "none"),
+                    "resolves": exchanges["exchanges"]})
+    return out
 
 
 def accurate_base(plan):
@@ -274,10 +271,8 @@ def main() -> None:
             jobs.append((runs_root / scene_key(s), s))
             labels.append({"setting": name, "scene": i, **values})
     runs = pd.concat([pd.DataFrame(labels), run_all(jobs, workers=args.workers, label="settings x scenes")], axis=1)
-    runs["stepping_s_per_atom_step"] = [stepping_cost(f) for f in runs.folder]
-    coupled = runs.setting.map(is_two_way)
-    extra = pd.DataFrame([two_way_columns(f) for f in runs.folder[coupled]], index=runs.index[coupled])
-    runs = runs.join(extra) if len(extra) else runs
+    runs = runs.join(pd.DataFrame([run_columns(f, is_two_way(name)) for f, name in zip(runs.folder, runs.setting)],
+                                  index=runs.index))
     runs.to_csv(out / "runs.csv", index=False)
 
     from surrogate.plan import SamplingPlan

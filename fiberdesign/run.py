@@ -132,7 +132,7 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
     # multiple of the drag interval): the box reaches past the removal line by what the fastest
     # sphere travels in that time
     every = numerics.drag_interval
-    dt = automatic_timestep(limits_for_scene(scene), numerics.timestep_safety)  # the step the engine takes
+    dt = automatic_timestep(limits_for_scene(scene), numerics.timestep_safety)  # the engine is given this step
     travel = 2 * peak_flow_speed(scene) * dt  # m a step, with margin
     fits = int((fiber.length / 2 - fiber.diameter) / travel) if travel > 0 else SINK_EVERY
     sink_every = max(1, min(SINK_EVERY, fits) // every) * every
@@ -188,7 +188,7 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
 
         provider = FlocculationZone.for_scene(scene, provider)
     with Engine(workdir) as engine:
-        system = build_fiber_system(engine, scene, hook_every=every,
+        system = build_fiber_system(engine, scene, hook_every=every, timestep=dt,
                                     domain_start=scene.domain_start, box_margin=fiber.length,
                                     radial_margin=2 * fiber.diameter)
         engine.add_sink("passed", g.length + fiber.length / 2, math.inf, sink_every)

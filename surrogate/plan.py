@@ -97,12 +97,12 @@ class Range:
         return (x - self.low) / (self.high - self.low)
 
 
-
 # Numerics preset of a campaign's runs unless its plan names another ([plan] preset; "custom": the base
 # scene's numerics as they are): the cheapest preset whose outcomes agreed with "accurate" on >= 90 % of the
 # time-against-error scenes and of the 20 scenes with temporary plugs (10/10 at 0.18 x accurate's wall time,
 # benchmarks/results/time_vs_error; 18/20 at 0.29 x, benchmarks/results/cheapest_setting).
 CAMPAIGN_PRESET = "fast"
+
 
 @dataclass(frozen=True)
 class SamplingPlan:
