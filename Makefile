@@ -34,10 +34,10 @@ $(STAMP): pyproject.toml
 	@touch $@
 
 envelope: $(STAMP)
-	$(VENV)/bin/fiberdesign envelope --x loading --y rate --fix viscosity=60cP --out out/envelope
+	$(VENV)/bin/fiberdesign envelope --x loading --y rate --fix viscosity=60cP --out out/envelope --overwrite
 
 calibrate: $(STAMP)
-	$(VENV)/bin/fiberdesign calibrate --spheres 5 10 25 --out out/calibration
+	$(VENV)/bin/fiberdesign calibrate --spheres 5 10 25 --out out/calibration --overwrite
 
 test: $(STAMP)
 	$(PY) -m pytest
@@ -84,7 +84,7 @@ campaign: $(STAMP)
 	$(VENV)/bin/fiberdesign sample data/campaign/replicates.toml --out data/campaign
 
 model: $(STAMP)
-	$(VENV)/bin/fiberdesign train data/campaign --out data/bridging_model
+	$(VENV)/bin/fiberdesign train data/campaign --out data/bridging_model --overwrite
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

@@ -95,21 +95,23 @@ def run_one(folder: str, scene_dict: dict) -> dict:
     import warnings
 
     warnings.simplefilter("ignore")
-    from .run import _write_atomic, simulate
+    from .outputs import mark_folder, write_atomic
+    from .run import simulate
     from .scene import Scene
 
     folder_path = Path(folder)
     scene = Scene.from_dict(scene_dict)
     try:
-        simulate(scene, folder_path, plot=False)
+        simulate(scene, folder_path, plot=False, overwrite=True)  # a failed run's folder, retried
     except Exception as err:  # recorded, never dropped
         row = {"folder": folder, "seed": scene.seed, "outcome": "failed", "time_to_bridge_s": None,
                "fibers_in_plug": 0, "wall_time_s": None, "simulated_time_s": None, "fibers_injected": None,
                "fibers_before_bridging": None, "fibers_before_permanent": None, "mean_largest_cluster": None,
                "reason": f"{type(err).__name__}: {err}"}
         folder_path.mkdir(parents=True, exist_ok=True)
+        mark_folder(folder_path, "run")
         scene.to_toml(folder_path / "scene.toml")  # the failed scene, for datasets that list failures
-        _write_atomic(folder_path / FAILED, json.dumps(row, indent=2))
+        write_atomic(folder_path / FAILED, json.dumps(row, indent=2))
         return row
     return summary_row(folder_path)
 

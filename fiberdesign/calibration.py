@@ -209,7 +209,7 @@ def bend_once(fiber: Fiber, folder: str | Path, *, scene: Scene | None = None,
                         wall_time=time.perf_counter() - start)
 
 
-def calibrate_bending(fiber: Fiber | None = None, moduli=None, *, spheres=(25,), multipliers=None,
+def calibrate_bending(fiber: Fiber | None = None, moduli=None, *, spheres=None, multipliers=None,
                       folder: str | Path | None = None, progress=None) -> BendingCalibration:
     """Three-point bending over target moduli and sphere counts.
 
@@ -219,8 +219,8 @@ def calibrate_bending(fiber: Fiber | None = None, moduli=None, *, spheres=(25,),
         Geometry and material (default: the Table 4 fiber).
     moduli : sequence of float, optional
         Target Young's moduli, Pa (default: 0.5, 1, 3.7, 5, 50 MPa).
-    spheres : sequence of int
-        Sphere counts to try (the paper's Table 1 uses 25).
+    spheres : sequence of int, optional
+        Sphere counts to try (default: the fiber's own; the paper's Table 1 uses 25).
     multipliers : sequence of float, optional
         Bond-radius multipliers instead of moduli: E = E_contact lambda⁴.
     folder : path, optional
@@ -235,14 +235,18 @@ def calibrate_bending(fiber: Fiber | None = None, moduli=None, *, spheres=(25,),
                 raise InputError("calibrate_bending.multipliers", "finite numbers > 0", lam)
         moduli = moduli_from_multipliers(multipliers, fiber.contact_modulus)
     moduli = list(PAPER_MODULI if moduli is None else moduli)
-    jobs = [(n, E, None if multipliers is None else multipliers[i])
-            for n in spheres for i, E in enumerate(moduli)]
+    spheres = (fiber.spheres,) if spheres is None else tuple(spheres)
+    # every trial fiber is built (and so validated) before the first run starts
+    jobs = [(dataclasses.replace(fiber, spheres=n, youngs_modulus=E, stiffness_calibration=1.0),
+             None if multipliers is None else multipliers[i]) for n in spheres for i, E in enumerate(moduli)]
+    for trial, _ in jobs:
+        if trial.spheres < 3:
+            raise InputError("Fiber.spheres", ">= 3 for a bending test", trial.spheres)
     points = []
     with tempfile.TemporaryDirectory(prefix="fiberdesign-bending-") as tmp:
         root = Path(folder) if folder is not None else Path(tmp)
-        for k, (n, E, lam) in enumerate(jobs):
-            trial = dataclasses.replace(fiber, spheres=n, youngs_modulus=E, stiffness_calibration=1.0)
-            point = bend_once(trial, root / f"bend_n{n}_E{E:.4g}")
+        for k, (trial, lam) in enumerate(jobs):
+            point = bend_once(trial, root / f"bend_n{trial.spheres}_E{trial.youngs_modulus:.4g}")
             point = dataclasses.replace(point, bond_radius_multiplier=lam)
             points.append(point)
             if progress is not None:

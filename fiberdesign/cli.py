@@ -2,13 +2,17 @@
 
 One subcommand per job; heavy imports happen inside the command; an error is
 one readable line on stderr and a non-zero exit (2 for bad input, 1 for an
-engine failure or an unstable run); ``--json`` prints machine-readable output.
+engine failure or an unstable run, 3 for a fault of fiberdesign's own, which is
+a bug to report); ``--json`` prints machine-readable output; output that is cut
+off (``fiberdesign check --json | head``) ends quietly. No command deletes or
+replaces what it did not write (:mod:`fiberdesign.outputs`).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import shlex
 import sys
 from pathlib import Path
@@ -17,7 +21,9 @@ from .errors import FiberDesignError, InputError
 from .scene import PRESETS
 
 PRESET_HELP = ("numerics preset: its time step, drag interval, contact softening and flow grid "
-               "(measured cost and error: README, 'Numerics presets'); default: as the scene says")
+               "(measured cost and error: README, 'Numerics presets'), as if the scene's [numerics] named it; "
+               "default: as the scene says")
+OVERWRITE_HELP = "replace an earlier output of this command there (never a folder or file fiberdesign did not write)"
 
 
 def _moduli(tokens: list[str] | None) -> list[float] | None:
@@ -54,22 +60,30 @@ def _positive_ints(tokens: list[str], name: str) -> list[int]:
 def _floats(tokens: list[str] | None, name: str) -> list[float] | None:
     if tokens is None:
         return None
-    try:
-        return [float(t) for t in tokens]
-    except ValueError as err:
-        raise InputError(name, "numbers", str(err).split(": ")[-1]) from None
+    values = []
+    for token in tokens:
+        try:
+            values.append(float(token))
+        except ValueError:
+            raise InputError(name, "numbers", token) from None
+        if not (values[-1] > 0 and values[-1] < float("inf")):
+            raise InputError(name, "finite numbers > 0", token)
+    return values
 
 
 def cmd_calibrate(args) -> int:
     from .calibration import calibrate_bending
     from .scene import Scene
 
+    from . import __version__
+    from .outputs import begin_folder, commit_folder
+
     scene = Scene.from_toml(args.scene) if args.scene else Scene()
     moduli = _moduli(args.moduli)
-    spheres = _positive_ints(args.spheres, "--spheres")
+    spheres = None if args.spheres is None else _positive_ints(args.spheres, "--spheres")
     multipliers = _floats(args.multipliers, "--multipliers")
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    final = Path(args.out)
+    out = begin_folder(final, "calibration", overwrite=args.overwrite, where="--out", version=__version__)
 
     def progress(done, total, point):
         print(f"[{done}/{total}] {point.spheres} spheres, E target {point.target_modulus / 1e6:.4g} MPa: "
@@ -81,7 +95,9 @@ def cmd_calibrate(args) -> int:
     table = result.table()
     table.to_csv(out / "bending.csv", index=False)
     result.to_json(out / "bending.json")
-    png = result.plot(out / "bending.png")
+    result.plot(out / "bending.png")
+    out = commit_folder(out, final)
+    png = out / "bending.png"
     if args.json:
         print(json.dumps(result.to_dict(), indent=2))
     else:
@@ -96,10 +112,12 @@ def cmd_scene(args) -> int:
     from .timestep import automatic_timestep, limits_for_scene
 
     if args.action == "new":
-        path = Scene().to_toml(args.path)
+        from .outputs import check_file
+
+        path = Scene().to_toml(check_file(args.path, overwrite=args.overwrite, where="scene new PATH"))
         print(f"wrote the default scene (the paper's Table 4) to {path}")
         return 0
-    scene = _with_preset(Scene.from_toml(args.path), args.preset)
+    scene = Scene.from_toml(args.path, preset=args.preset)
     limits = limits_for_scene(scene)
     dt = automatic_timestep(limits, scene.numerics.timestep_safety)
     summary = {"scene": scene.to_dict(), "timestep_s": dt, "timestep_limits_s": limits.as_dict(),
@@ -115,21 +133,24 @@ def cmd_scene(args) -> int:
     return 0
 
 
-def _with_preset(scene, preset: str | None):
-    """The scene with the knobs of numerics preset ``preset`` (None: as the scene says)."""
-    return scene if preset is None else scene.replace(numerics=scene.numerics.with_preset(preset))
-
-
 def cmd_flow(args) -> int:
     import warnings
 
     import flowfield
     from flowfield.plot import plot_field
 
+    from .outputs import check_file, plain_name
     from .scene import Scene
 
     scene = Scene.from_toml(args.scene)
+    name = plain_name(args.name, "--name")
     out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError("--out", "a folder (or a name for a new one), not a file", args.out)
+    for suffix in (".npz", ".png"):
+        check_file(out / f"{name}{suffix}", overwrite=args.overwrite, where="--name")
+    if args.resolution is not None and not 0.05 <= args.resolution <= 8:
+        raise InputError("--resolution", "a grid refinement factor in [0.05, 8]", args.resolution)
     out.mkdir(parents=True, exist_ok=True)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", flowfield.FlowRegimeWarning)
@@ -140,7 +161,6 @@ def cmd_flow(args) -> int:
     meta = field.metadata
     meta["made_by"] = {"command": "fiberdesign " + shlex.join(args.argv), "fiberdesign_version": __version__,
                        "scene": scene.to_dict()}
-    name = args.name
     field.save(out / f"{name}.npz")
     png = plot_field(field, out / f"{name}.png", title=f"{args.scene}: {scene.operation.mass_flow_rate:g} kg/s, "
                      f"{scene.fluid.viscosity * 1e3:g} cP")
@@ -168,9 +188,22 @@ def cmd_run(args) -> int:
 
     from .scene import Scene
 
-    scene = _with_preset(Scene.from_toml(args.scene), args.preset)  # bad input fails here, before any engine
-    if args.np < 1:
-        raise InputError("--np", "a whole number >= 1", args.np)
+    from .outputs import check_folder
+    from .units import to_si
+
+    scene = Scene.from_toml(args.scene, preset=args.preset)  # bad input fails here, before any engine
+    if not 1 <= args.np <= 1024:
+        raise InputError("--np", "a whole number in [1, 1024]", args.np)
+    max_time = None
+    if args.max_time is not None:
+        from .scene import check_quantity
+
+        try:
+            given = float(args.max_time)  # a bare number is seconds
+        except ValueError:
+            given = args.max_time
+        max_time = check_quantity(to_si(given, "time", "--max-time"), "time", "positive", "--max-time")
+    check_folder(args.out, "run", overwrite=args.overwrite, where="--out")
     if args.np > 1:  # the same command under the mpich wheel's mpiexec, one rank per process
         from .runtime import mpiexec
 
@@ -197,7 +230,7 @@ def cmd_run(args) -> int:
                             f"held {row['fibers_held']}")
 
     result = simulate(scene, args.out, dump=args.dump, early_stop=not args.no_early_stop,
-                      max_time=args.max_time, progress=progress)
+                      max_time=max_time, progress=progress, overwrite=args.overwrite)
     if bar is not None:
         bar.close()
     if rank != 0:
@@ -229,8 +262,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="target Young's moduli; bare numbers are MPa (default: 0.5 1 3.7 5 50)")
     p.add_argument("--multipliers", nargs="+", metavar="LAMBDA",
                    help="bond-radius multipliers instead of moduli: E = E_contact * lambda^4 (Fig. 11b)")
-    p.add_argument("--spheres", nargs="+", default=["25"], metavar="N", help="spheres per fiber (default: 25)")
+    p.add_argument("--spheres", nargs="+", metavar="N",
+                   help="spheres per fiber to try (default: the fiber's own; the paper's Table 1 uses 25)")
     p.add_argument("--out", default="out/calibration", help="output folder (default: out/calibration)")
+    p.add_argument("--overwrite", action="store_true", help=OVERWRITE_HELP)
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(func=cmd_calibrate)
 
@@ -239,17 +274,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="out/flow", help="output folder (default: out/flow)")
     p.add_argument("--resolution", type=float, default=None, help="grid refinement factor (default grid = 1)")
     p.add_argument("--no-cache", action="store_true", help="neither read nor fill the flow cache")
-    p.add_argument("--name", default="flow", help="file stem of the outputs (default: flow)")
+    p.add_argument("--name", default="flow", help="file stem of the outputs, a plain name (default: flow)")
+    p.add_argument("--overwrite", action="store_true", help=OVERWRITE_HELP)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_flow)
 
     p = sub.add_parser("run", help="simulate a scene (coupling as its numerics say: one-way, two-way, auto): "
                                    "bridging outcome, time series, PNG")
     p.add_argument("scene", help="scene TOML")
-    p.add_argument("--out", default="out/run", help="run folder (default: out/run)")
+    p.add_argument("--out", default="out/run", help="run folder: new, empty, or an earlier run folder with "
+                   "--overwrite (default: out/run)")
+    p.add_argument("--overwrite", action="store_true", help=OVERWRITE_HELP)
     p.add_argument("--dump", action="store_true", help="also write fibers.dump (LAMMPS dump; OVITO reads it)")
     p.add_argument("--np", type=int, default=1, help="MPI ranks (LAMMPS domain decomposition; default 1)")
-    p.add_argument("--max-time", type=float, default=None, help="simulated time limit, s")
+    p.add_argument("--max-time", default=None, help="simulated time limit, a time with a unit (\"50 ms\") or s")
     p.add_argument("--preset", choices=list(PRESETS), help=PRESET_HELP)
     p.add_argument("--no-early-stop", action="store_true", help="run to the end even once the outcome is decided")
     p.add_argument("--json", action="store_true")
@@ -259,6 +297,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("action", choices=["new", "check"])
     p.add_argument("path")
     p.add_argument("--preset", choices=list(PRESETS), help=PRESET_HELP)
+    p.add_argument("--overwrite", action="store_true", help="new: replace an existing file at PATH")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_scene)
 
@@ -269,21 +308,36 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one command; its exit code (0 done, 1 engine failure or unstable run, 2 bad input, 3 a fault of
+    fiberdesign's own, 130 interrupted). Set ``FIBERDESIGN_TRACEBACK=1`` to see a fault's traceback."""
     parser = build_parser()
     argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
     args.argv = argv
     try:
-        return args.func(args)
+        code = args.func(args)
+        sys.stdout.flush()  # a closed pipe shows here, not at exit
+        return code
     except InputError as err:
-        print(f"fiberdesign: error: {err}", file=sys.stderr)
-        return 2
+        return _fail(f"fiberdesign: error: {err}", 2)
     except FiberDesignError as err:
-        print(f"fiberdesign: error: {err}", file=sys.stderr)
-        return 1
+        return _fail(f"fiberdesign: error: {err}", 1)
     except KeyboardInterrupt:
-        print("fiberdesign: interrupted", file=sys.stderr)
-        return 130
+        return _fail("fiberdesign: interrupted", 130)
+    except BrokenPipeError:  # the reader went away (``| head``): nothing more to say to it
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
+    except Exception as err:  # a fault of ours, never a traceback for the user
+        if os.environ.get("FIBERDESIGN_TRACEBACK"):
+            raise
+        text = str(err).splitlines()[0][:200] if str(err) else ""
+        return _fail(f"fiberdesign: internal error: {type(err).__name__}: {text} (a bug of fiberdesign's: please "
+                     "report it with the command; FIBERDESIGN_TRACEBACK=1 shows where it happened)", 3)
+
+
+def _fail(message: str, code: int) -> int:
+    print(message, file=sys.stderr)
+    return code
 
 
 if __name__ == "__main__":

@@ -25,7 +25,10 @@ from __future__ import annotations
 
 import ctypes
 import math
+import os
 import re
+import shutil
+import tempfile
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -46,6 +49,22 @@ from .timestep import TimestepLimits, automatic_timestep, limits_for_scene
 TEMPLATE_PACKAGE = "fiberdesign.lammps_inputs"
 COLLISION_SPEED = 1.0  # m/s: relative speed at which cohesive contacts have the scene's restitution
 _VARIABLE = re.compile(r"\$\{(\w+)\}")
+# LAMMPS substitutes $x and cuts at # even inside quotes (measured with this wheel: a folder named
+# 'a $HOME #x' fails with "Substitution for illegal variable H" however it is quoted), so no path a user
+# chose is ever written into a command: LAMMPS sees paths of these characters only (see safe_alias)
+_LAMMPS_SAFE_PATH = re.compile(r"[A-Za-z0-9_./+-]+")
+
+
+def safe_alias(folder: Path) -> Path:
+    """A new temporary folder with a LAMMPS-safe path holding ``run``, a symbolic link to ``folder``:
+    files in ``folder`` are named to LAMMPS through it. The caller removes it (never ``folder``)."""
+    for parent in (tempfile.gettempdir(), "/tmp", "/dev/shm"):
+        if _LAMMPS_SAFE_PATH.fullmatch(parent) and os.path.isdir(parent) and os.access(parent, os.W_OK):
+            alias = Path(tempfile.mkdtemp(prefix="fiberdesign-", dir=parent))
+            (alias / "run").symlink_to(os.path.abspath(folder), target_is_directory=True)
+            return alias
+    raise EngineError("no temporary folder with a plain path (letters, digits, _ . / + -) to name the run's "
+                      f"files to LAMMPS: set TMPDIR to one (it is {tempfile.gettempdir()!r})")
 
 
 class ForceProvider(Protocol):
@@ -139,9 +158,11 @@ class Engine:
         self.folder = Path(folder)
         self.folder.mkdir(parents=True, exist_ok=True)
         self.log_path = self.folder / log_name
+        self._alias = safe_alias(self.folder)
         try:
-            self._lmp = lammps.lammps(cmdargs=["-nocite", "-log", str(self.log_path), "-screen", "none"])
+            self._lmp = lammps.lammps(cmdargs=["-nocite", "-log", self.lammps_path(log_name), "-screen", "none"])
         except Exception as err:
+            shutil.rmtree(self._alias, ignore_errors=True)
             raise EngineError(f"LAMMPS could not start: {err}") from err
         self._provider: ForceProvider | None = None
         self._sinks: dict[str, int] = {}
@@ -167,6 +188,13 @@ class Engine:
         if not self._closed:
             self._closed = True
             self._lmp.close()
+            shutil.rmtree(self._alias, ignore_errors=True)  # the link and the templates, not the run folder
+
+    def lammps_path(self, name: str) -> str:
+        """The path by which LAMMPS commands name file ``name`` of the run folder (:func:`safe_alias`)."""
+        from .outputs import plain_name
+
+        return str(self._alias / "run" / plain_name(name, "LAMMPS file name"))
 
     def flush_log(self) -> None:
         """Write LAMMPS's buffered output to the log now (to read it while the instance is open)."""
@@ -209,8 +237,10 @@ class Engine:
             raise EngineError(f"template {name} needs variables {sorted(missing)}")
         for key, value in variables.items():
             self.command(f'variable {key} string "{_lammps_value(value)}"')
-        with resources.as_file(resources.files(TEMPLATE_PACKAGE).joinpath(name)) as path:
-            self.command(f"include {path}")
+        copy = self._alias / name  # the installed package's path may hold any character: LAMMPS reads a copy
+        if not copy.exists():
+            copy.write_text(template_text(name))
+        self.command(f"include {copy}")
 
     # ------------------------------------------------------------- hook
     @contextmanager
@@ -620,7 +650,7 @@ def build_fiber_system(engine: Engine, scene: Scene, *, walls: bool = True, hook
     molecule_file = engine.folder / "fiber.mol"
     if engine.rank == 0:
         molecule_file.write_text(fiber_geometry.molecule_text(fiber))
-    engine.command(f"molecule fiber {molecule_file}")  # LAMMPS reads it on rank 0 and broadcasts
+    engine.command(f"molecule fiber {engine.lammps_path(molecule_file.name)}")  # read on rank 0, broadcast
     engine.include("integrate.lmp", dt=dt, thermo_every=10000)
     if hook:
         engine.include("hook.lmp", hook_every=hook_every)

@@ -6,6 +6,18 @@ project's failures without catching programming errors.
 
 from __future__ import annotations
 
+import reprlib
+
+# A value shown in an error is cut short: a file can hold a string of a million characters or a list nested
+# a thousand deep, and the message must stay one line (reprlib bounds the depth, so no RecursionError either).
+_SHORT = reprlib.Repr()
+_SHORT.maxlevel, _SHORT.maxstring, _SHORT.maxother, _SHORT.maxlist, _SHORT.maxdict = 2, 80, 80, 4, 4
+
+
+def short_repr(value: object) -> str:
+    """``repr(value)`` at most about 80 characters long and two levels deep, on one line."""
+    return _SHORT.repr(value).replace("\n", "\\n")
+
 
 class FiberDesignError(Exception):
     """Base class of every error raised on purpose by fiberdesign."""
@@ -22,7 +34,7 @@ class InputError(FiberDesignError, ValueError):
         self.where = where
         self.constraint = constraint
         self.value = value
-        message = f"{where} must be {constraint}; got {value!r}"
+        message = f"{where} must be {constraint}; got {short_repr(value)}"
         if hint:
             message += f" ({hint})"
         super().__init__(message)

@@ -11,7 +11,8 @@ have left through the outlet (counted as passed), observes the run every
 outcome (:mod:`fiberdesign.outcome`), stopping early once it is decided.
 
 The run folder (written atomically: a hidden ``.NAME.partial`` folder renamed
-at the end) holds ``scene.toml``, ``result.json``, ``series.csv``, the LAMMPS
+at the end; an existing one is replaced only when it is a run folder and
+``overwrite`` is given, see :mod:`fiberdesign.outputs`) holds ``scene.toml``, ``result.json``, ``series.csv``, the LAMMPS
 log, ``summary.png`` and, on request, ``fibers.dump`` (LAMMPS dump, OVITO reads
 it).
 """
@@ -30,6 +31,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .errors import InputError
+from .outputs import begin_folder, check_folder, commit_folder, write_atomic
 from .outcome import OutcomeCriteria, OutcomeTracker
 from .scene import Scene
 
@@ -63,7 +65,7 @@ class RunResult:
         record = {"result_version": RESULT_VERSION, "outcome": self.outcome,
                   "time_to_bridge_s": self.time_to_bridge, "fibers_in_plug": self.fibers_in_plug,
                   "metadata": self.metadata}
-        _write_atomic(folder / "result.json", json.dumps(record, indent=2, default=_json_default))
+        write_atomic(folder / "result.json", json.dumps(record, indent=2, default=_json_default))
         self.series.to_csv(folder / "series.csv", index=False)
         return folder
 
@@ -90,13 +92,16 @@ class RunResult:
 def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
              criteria: OutcomeCriteria = OutcomeCriteria(), early_stop: bool = True, dump: bool = False,
              max_time: float | None = None, progress: Callable[[dict], None] | None = None,
-             plot: bool = True, on_finish: Callable[[Any], None] | None = None) -> RunResult:
+             plot: bool = True, overwrite: bool = False,
+             on_finish: Callable[[Any], None] | None = None) -> RunResult:
     """Run ``scene`` (coupled as ``scene.numerics.coupling`` says) and return its :class:`RunResult`.
 
     Parameters
     ----------
     out : path, optional
-        Run folder (default: a temporary one, removed afterwards).
+        Run folder (default: a temporary one, removed afterwards). It must be new or empty, or a run folder
+        that fiberdesign wrote and ``overwrite`` true (:mod:`fiberdesign.outputs`); checked before anything
+        runs.
     flow : Flow, optional
         The fluid's flow (default: ``flowfield.solve`` for the scene, cached).
     criteria : OutcomeCriteria
@@ -126,6 +131,9 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
 
     if not isinstance(scene, Scene):
         raise InputError("scene", "a fiberdesign.Scene", type(scene).__name__)
+    rank = int(os.environ.get("PMI_RANK", "0"))  # under mpiexec every rank runs this; rank 0 writes the folder
+    if out is not None and rank == 0:
+        check_folder(out, "run", overwrite=overwrite)
     g, fiber, numerics, op = scene.geometry, scene.fiber, scene.numerics, scene.operation
     start = time.perf_counter()
     # fibers that left are removed by sinks every SINK_EVERY steps (fewer when the step is long, a
@@ -147,7 +155,6 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
     pipe_speed = scene.volumetric_flow_rate / (math.pi * g.pipe_diameter**2 / 4)
     if max_time is None:
         max_time = op.injection_time + 3 * (g.length - scene.domain_start) / pipe_speed
-    rank = int(os.environ.get("PMI_RANK", "0"))  # under mpiexec every rank runs this; rank 0 writes the folder
     zone = op.injection_mode == "flocculation-zone"
     several_ranks = int(os.environ.get("PMI_SIZE", "1")) > 1
     if numerics.coupling != "one-way" and several_ranks:
@@ -158,9 +165,9 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
                          "flocculation zone gathers the spheres of one rank)", op.injection_mode)
     final = Path(out) if out is not None else None
     if final is not None:
-        workdir = final.parent / f".{final.name}.partial"
+        workdir = Path(os.path.abspath(final)).with_name(f".{final.name}.partial")  # every rank's engine folder
         if rank == 0:
-            shutil.rmtree(workdir, ignore_errors=True)
+            workdir = begin_folder(final, "run", overwrite=overwrite, version=__version__)
     else:
         import tempfile
 
@@ -200,7 +207,8 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
         steps = max(every, int(round(numerics.observe_interval / system.timestep / every)) * every)
         interval = steps * system.timestep
         if dump:
-            engine.command(f"dump fibers all custom {steps} {workdir / 'fibers.dump'} id mol x y z radius vx vy vz")
+            engine.command(f"dump fibers all custom {steps} {engine.lammps_path('fibers.dump')} id mol x y z radius "
+                           "vx vy vz")
         injector = Injector(scene, rng)
         t = 0.0
         loop_start, injecting, observing = time.perf_counter(), 0.0, 0.0
@@ -279,9 +287,7 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
                 from .plots import plot_run
 
                 plot_run(result, workdir / "summary.png", x if rows else None, mol if rows else None)
-            if final.exists():
-                shutil.rmtree(final)
-            os.replace(workdir, final)
+            commit_folder(workdir, final)
         if on_finish is not None:
             on_finish(engine)
         engine.barrier()  # no rank leaves before rank 0 has written
@@ -341,9 +347,3 @@ def _json_default(value):
     if isinstance(value, Path):
         return str(value)
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)

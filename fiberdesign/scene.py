@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import InputError
-from .units import to_si
+from .units import SI_UNITS, to_si
 
 INCH = 0.0254  # m
 
@@ -69,6 +69,35 @@ _CHECKS = {
     "unit_interval": (lambda v: 0 <= v <= 1, "a finite number in [0, 1]"),
     "poisson": (lambda v: -1 < v < 0.5, "a finite number in (-1, 0.5)"),
 }
+# The range of every quantity a scene may hold, SI, by kind: wide enough for any lab or field value (a
+# nanometre to a kilometre, a gas's viscosity to pitch's), narrow enough that no formula downstream
+# overflows or divides by a denormal. A "positive" quantity must lie in [low, high]; any other, at most high.
+QUANTITY_RANGE = {
+    "length": (1e-9, 1e3),
+    "density": (1e-3, 1e5),
+    "viscosity": (1e-7, 1e9),
+    "pressure": (1.0, 1e13),
+    "mass_flow_rate": (1e-9, 1e4),
+    "loading": (1e-9, 1e5),
+    "time": (1e-12, 1e7),
+    "surface_energy": (1e-12, 1e3),
+    "dimensionless": (1e-9, 1e6),
+}
+
+
+def check_quantity(value: float, kind: str, check: str, where: str) -> float:
+    """``value`` (SI) if it meets ``check`` (a key of the checks above) and :data:`QUANTITY_RANGE`, else an
+    InputError naming ``where`` and the limit it breaks."""
+    ok, constraint = _CHECKS[check]
+    if not (math.isfinite(value) and ok(value)):
+        raise InputError(where, constraint, value)
+    low, high = QUANTITY_RANGE[kind]
+    unit = f" {SI_UNITS[kind]}" if SI_UNITS[kind] else ""
+    if value > high:
+        raise InputError(where, f"at most {high:g}{unit} (beyond what this model is built for)", value)
+    if check == "positive" and value < low:
+        raise InputError(where, f"at least {low:g}{unit} (below what this model is built for)", value)
+    return value
 
 
 def _convert_and_check(obj) -> None:
@@ -79,10 +108,7 @@ def _convert_and_check(obj) -> None:
         if kind is None:
             continue
         where = f"{cls}.{f.name}"
-        value = to_si(getattr(obj, f.name), kind, where)
-        ok, constraint = _CHECKS[f.metadata["check"]]
-        if not (math.isfinite(value) and ok(value)):
-            raise InputError(where, constraint, value)
+        value = check_quantity(to_si(getattr(obj, f.name), kind, where), kind, f.metadata["check"], where)
         object.__setattr__(obj, f.name, value)
 
 
@@ -464,20 +490,73 @@ class Scene:
         return path
 
     @classmethod
-    def from_toml(cls, path: str | Path) -> "Scene":
-        """Read a scene from a TOML file (unknown keys are refused)."""
-        return cls.from_dict(read_toml(path, "scene file"))
+    def from_toml(cls, path: str | Path, preset: str | None = None) -> "Scene":
+        """Read a scene from a TOML file (unknown keys are refused).
+
+        ``preset``: a numerics preset given beside the file (``--preset``), read as if the file's
+        ``[numerics]`` said ``preset = NAME``: a knob written at its default takes the preset's value; any
+        other value of a knob the preset fixes, or another preset named in the file, is an error naming
+        both (never a silent substitution).
+        """
+        data = read_toml(path, "scene file")
+        if preset is not None:
+            data = _with_preset_option(data, preset, path)
+        return cls.from_dict(data)
+
+
+def _with_preset_option(data: dict[str, Any], preset: str, path) -> dict[str, Any]:
+    """The scene tables with ``[numerics] preset = preset``; an InputError when the file says otherwise."""
+    if preset not in PRESETS:
+        raise InputError("--preset", f"one of {', '.join(PRESETS)}", preset)
+    numerics = data.get("numerics", {})
+    if not isinstance(numerics, dict):
+        return data  # Scene.from_dict names the bad table
+    written = numerics.get("preset", "custom")
+    if written not in ("custom", preset):
+        raise InputError("--preset", f"the preset the scene file {path} names (preset = {written!r} in its "
+                         "[numerics]) or left out", preset)
+    fields = {f.name: f for f in dataclasses.fields(Numerics)}
+    for name, value in PRESETS[preset].items():
+        if name not in numerics:
+            continue
+        f, mine = fields[name], numerics[name]
+        if "kind" in f.metadata:
+            mine = to_si(mine, f.metadata["kind"], f"Numerics.{name}")
+        if mine != f.default and not (isinstance(mine, (int, float)) and math.isclose(mine, value, rel_tol=1e-12)):
+            raise InputError("--preset", f"a preset that agrees with the scene file {path}: it writes "
+                             f"Numerics.{name} = {numerics[name]!r}, preset {preset!r} sets {value!r} (remove "
+                             "one of them)", preset)
+    return {**data, "numerics": {**numerics, "preset": preset}}
+
+
+MAX_TOML_BYTES = 1 << 20  # a scene or plan is a few hundred bytes; a larger file is not one
 
 
 def read_toml(path: str | Path, what: str) -> dict[str, Any]:
-    """The tables of a TOML file; an InputError naming ``what`` when it is missing or not TOML."""
+    """The tables of a TOML file; an InputError naming ``what`` when it is missing, a folder, larger than
+    :data:`MAX_TOML_BYTES`, not UTF-8, nested deeper than the parser can follow, or not TOML."""
     path = Path(path)
     try:
-        return tomllib.loads(path.read_text())
+        if path.is_dir():
+            raise InputError(what, "a file, not a folder", str(path))
+        with open(path, "rb") as handle:
+            data = handle.read(MAX_TOML_BYTES + 1)
     except FileNotFoundError:
         raise InputError(what, "an existing file", str(path)) from None
+    except OSError as err:
+        raise InputError(what, "a readable file", str(path), hint=err.strerror or type(err).__name__) from None
+    if len(data) > MAX_TOML_BYTES:
+        raise InputError(what, f"a TOML file of at most {MAX_TOML_BYTES} bytes", str(path))
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise InputError(what, "a UTF-8 text file", str(path), hint=f"byte {err.start} is not UTF-8") from None
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise InputError(f"{what} {path}", "valid TOML", str(err)) from None
+    except RecursionError:
+        raise InputError(f"{what} {path}", "TOML nested no deeper than a scene's tables", "deeper nesting") from None
 
 
 def _checked_keys(cls, values: dict[str, Any]) -> dict[str, Any]:

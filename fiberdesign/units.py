@@ -2,13 +2,16 @@
 
 Accepted forms of a quantity: a float or int (already SI), a string with a
 unit (``"60 cP"``, ``"15 g/L"``, ``"1 kg/s"``, ``"0.25 in"``, ``"3.7 MPa"``),
-or a :class:`pint.Quantity`.
+or a :class:`pint.Quantity`. Every value that reaches a formula comes through
+:func:`to_si`: it refuses anything but these forms, values that are not finite,
+and text that pint would have to evaluate at length (see :func:`check_quantity_text`).
 """
 
 from __future__ import annotations
 
 import functools
 import math
+import re
 from numbers import Real
 
 from .errors import InputError
@@ -44,6 +47,35 @@ def registry():
     return ureg
 
 
+MAX_QUANTITY_TEXT = 100  # characters of a quantity written as text
+MAX_UNIT_POWER = 12  # largest |exponent| of a unit ("m**3", "s^-2")
+_POWER = re.compile(r"(\*\*|\^)")
+_EXPONENT = re.compile(r"\s*([+-]?\s*\d{1,2}(?:\.\d+)?)(?![\d.])")
+
+
+def check_quantity_text(text: str, where: str, expected: str) -> None:
+    """Refuse quantity text whose evaluation could explode, before pint sees it.
+
+    pint evaluates its input as arithmetic: ``"9**9**9 m"`` is a power tower of
+    369 million digits that never finishes. Powers are allowed only of a unit
+    name (``m**3``, ``s^-2``, ``kg*m**-3``) with an exponent of at most two digits,
+    never chained, and the text is at most :data:`MAX_QUANTITY_TEXT` characters.
+    Written here because pint has no bounded-evaluation mode.
+    """
+    if len(text) > MAX_QUANTITY_TEXT:
+        raise InputError(where, f"a quantity of at most {MAX_QUANTITY_TEXT} characters, such as "
+                         f"'1.5 {expected}'", text)
+    for match in _POWER.finditer(text):
+        before = text[:match.start()].rstrip()
+        exponent = _EXPONENT.match(text, match.end())
+        after = text[exponent.end():].lstrip() if exponent else ""
+        if not (before and (before[-1].isalpha() or before[-1] == "_") and exponent
+                and abs(float(exponent.group(1).replace(" ", ""))) <= MAX_UNIT_POWER
+                and not after.startswith(("**", "^"))):
+            raise InputError(where, f"a number and a unit, with powers only of unit names (such as "
+                             f"'kg/m**3', exponents up to {MAX_UNIT_POWER})", text)
+
+
 def to_si(value, kind: str, where: str) -> float:
     """Convert ``value`` to a float in the SI unit of ``kind``.
 
@@ -59,24 +91,33 @@ def to_si(value, kind: str, where: str) -> float:
     Raises
     ------
     InputError
-        When the text does not parse or the unit has the wrong dimension.
+        When the value is not a number, a quantity or quantity text, when the
+        text does not parse or the unit has the wrong dimension, and when the
+        value is not finite (nan, inf, or beyond the range of a float).
     """
-    if isinstance(value, bool):
+    expected = SI_UNITS[kind] or "a dimensionless number"
+    if isinstance(value, bool) or not isinstance(value, (Real, str)) and not hasattr(value, "to"):
         raise InputError(where, f"a number or a quantity in {SI_UNITS[kind] or 'no unit'}", value)
     if isinstance(value, Real):
-        return float(value)
-    ureg = registry()
-    try:
-        quantity = ureg.Quantity(value) if isinstance(value, str) else value
-        if not hasattr(quantity, "to"):
-            raise TypeError(type(value).__name__)
-        if kind == "dimensionless" and isinstance(quantity, ureg.Quantity) and quantity.dimensionless:
-            return float(quantity.to("").magnitude)
-        return float(quantity.to(SI_UNITS[kind]).magnitude)
-    except Exception as err:  # pint raises several types; all mean "bad input"
-        expected = SI_UNITS[kind] or "a dimensionless number"
-        raise InputError(where, f"a quantity convertible to {expected}", value,
-                         hint=str(err).splitlines()[0] if str(err) else "") from None
+        si = float(value)
+    else:
+        if isinstance(value, str):
+            check_quantity_text(value, where, expected)
+        ureg = registry()
+        try:
+            quantity = ureg.Quantity(value) if isinstance(value, str) else value
+            if not hasattr(quantity, "to"):
+                raise TypeError(type(value).__name__)
+            if kind == "dimensionless" and isinstance(quantity, ureg.Quantity) and quantity.dimensionless:
+                si = float(quantity.to("").magnitude)
+            else:
+                si = float(quantity.to(SI_UNITS[kind]).magnitude)
+        except Exception as err:  # pint raises several types; all mean "bad input"
+            message = str(err).splitlines()[0] if str(err) else type(err).__name__
+            raise InputError(where, f"a quantity convertible to {expected}", value, hint=message[:120]) from None
+    if not math.isfinite(si):
+        raise InputError(where, "a finite number", value)
+    return si
 
 
 def format_si(value: float, unit: str, field_unit: str) -> str:

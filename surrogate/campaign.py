@@ -104,8 +104,12 @@ def run_scenes(scenes, out: str | Path, *, workers: int = 2, scheduler: str | No
 def run_campaign(plan, out: str | Path, *, workers: int = 2, scheduler: str | None = None,
                  retry_failed: bool = False, progress: bool = True, command: str | None = None) -> list[Path]:
     """Run every scene of ``plan`` (a :class:`~surrogate.plan.SamplingPlan`) into ``out``."""
-    out = Path(out)
+    from fiberdesign import __version__
+    from fiberdesign.outputs import check_campaign_folder, mark_folder
+
+    out = check_campaign_folder(out, "out")
     out.mkdir(parents=True, exist_ok=True)
+    mark_folder(out, "campaign", __version__)
     scenes = [scene for _, _, scene in plan.scenes()]
     _record(out, plan, command, [scene_key(s) for s in scenes])
     return run_scenes(scenes, out, workers=workers, scheduler=scheduler, retry_failed=retry_failed,

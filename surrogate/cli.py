@@ -16,12 +16,19 @@ from .variables import VARIABLES
 
 
 def cmd_sample(args) -> int:
+    from fiberdesign.outputs import check_campaign_folder
+
     from .campaign import run_campaign
     from .plan import SamplingPlan
 
-    if args.workers < 1:
-        raise InputError("--workers", "a whole number >= 1", args.workers)
+    if not 1 <= args.workers <= 256:
+        raise InputError("--workers", "a whole number in [1, 256]", args.workers)
+    if args.adaptive is not None and not 1 <= args.adaptive <= 100_000:
+        raise InputError("--adaptive", "a whole number of new scenes in [1, 100000]", args.adaptive)
+    if not 1 <= args.replicates <= 1000:
+        raise InputError("--replicates", "a whole number in [1, 1000]", args.replicates)
     plan = SamplingPlan.from_toml(args.plan)  # bad input fails here, before any run starts
+    check_campaign_folder(args.out)
     command = "fiberdesign " + shlex.join(args.argv)
     if args.adaptive is not None:
         from .adaptive import sample_adaptive
@@ -44,11 +51,17 @@ def cmd_sample(args) -> int:
 
 
 def cmd_train(args) -> int:
+    from fiberdesign.outputs import check_file
+
     from .dataset import base_scene, build_dataset
     from .model import Surrogate  # noqa: F401  (fails early if skops is missing)
-    from .training import save_trained, train
+    from .training import save_trained, trained_files, train
 
+    if not 1 <= args.repeats <= 100:
+        raise InputError("--repeats", "a whole number in [1, 100]", args.repeats)
     out = Path(args.out)
+    for path in trained_files(out):  # every file train writes, before any work
+        check_file(path, overwrite=args.overwrite, where="--out")
     table = build_dataset(args.runs)
     if table.base_scene.nunique() > 1:
         raise InputError("run folders", "runs of one base scene (they differ only in the design variables)",
@@ -92,16 +105,22 @@ def cmd_train(args) -> int:
 
 
 def cmd_envelope(args) -> int:
-    from .envelope import envelope, parse_fixed, write_envelope
+    from fiberdesign import __version__
+    from fiberdesign.outputs import begin_folder, check_folder, commit_folder
+
+    from .envelope import MAX_GRID, envelope, parse_fixed, write_envelope
     from .model import resolve_fast
 
     fixed = parse_fixed(args.fix)
-    if args.n < 2:
-        raise InputError("--n", "a whole number >= 2", args.n)
-    model = resolve_fast(args.model, fixed, exact=args.exact)
+    if not 2 <= args.n <= MAX_GRID:
+        raise InputError("--n", f"a whole number in [2, {MAX_GRID}]", args.n)
+    final = Path(args.out)
+    check_folder(final, "envelope", overwrite=args.overwrite, where="--out")
+    model = resolve_fast(args.model, fixed, exact=args.exact, labels={k: f"--fix {k}" for k in fixed})
     env = envelope(model, args.x, args.y, fixed, n=args.n)
-    out = Path(args.out)
-    _, table = write_envelope(env, out, runs=model.runs_table)
+    work = begin_folder(final, "envelope", overwrite=args.overwrite, where="--out", version=__version__)
+    _, table = write_envelope(env, work, runs=model.runs_table)
+    out = commit_folder(work, final)
     summary = {"x": env.x, "y": env.y, "fixed": {k: v for k, v in fixed.items()}, "grid": args.n,
                "boundary_points": len(table), "files": [str(out / "envelope.png"), str(out / "boundary.csv")],
                "model": model.card.get("candidate"), "model_runs": model.card.get("runs")}
@@ -120,6 +139,7 @@ def cmd_check(args) -> int:
     from .model import resolve_fast
 
     values = {}
+    labels = {name: f"--{name.replace('_', '-')}" for name in VARIABLES}
     if args.scene:
         from fiberdesign import Scene
 
@@ -128,11 +148,11 @@ def cmd_check(args) -> int:
     for name, var in VARIABLES.items():
         given = getattr(args, name)
         if given is not None:
-            values[name] = var.to_si(given, f"--{name.replace('_', '-')}")
+            values[name] = var.to_si(given, labels[name])
     if not values:
         raise InputError("check", "a scene TOML or at least one of --loading, --rate, --viscosity, ...", "nothing")
-    model = resolve_fast(args.model, values, exact=args.exact)
-    result = check_design(model, values, runs=model.run_columns)
+    model = resolve_fast(args.model, values, exact=args.exact, labels=labels)
+    result = check_design(model, values, runs=model.run_columns, labels=labels)
     source = _answered_by(model)
     if args.json:
         print(json.dumps({**result.as_dict(), "answered_by": source}, indent=2))
@@ -148,6 +168,23 @@ def cmd_check(args) -> int:
     for warning in result.warnings:
         print(f"  warning: {warning}")
     print(f"  ({source})")
+    return 0
+
+
+def cmd_table(args) -> int:
+    from fiberdesign import __version__
+    from fiberdesign.outputs import check_file
+
+    from .model import write_table
+    from .table import table_path
+
+    check_file(table_path(args.model), overwrite=args.overwrite, where="MODEL")
+    table = write_table(args.model, made_by={"command": "fiberdesign " + shlex.join(args.argv),
+                                            "fiberdesign_version": __version__})
+    error = table.error
+    print(f"wrote {table_path(args.model)}: {error['nodes_per_axis']} nodes per axis, largest |dP| from the model "
+          f"{error['max_abs']:.3g} over {error['probes']} points ({'within' if error['within_tolerance'] else 'NOT within'}"
+          f" {error['tolerance']})")
     return 0
 
 
@@ -192,10 +229,17 @@ def add_commands(sub) -> None:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_sample)
 
+    p = sub.add_parser("table", help="write a model's fast table (MODEL.table.npz, used by check and envelope) "
+                                     "again from the model file")
+    p.add_argument("model", help="model file (.skops)")
+    p.add_argument("--overwrite", action="store_true", help="replace the table that is there")
+    p.set_defaults(func=cmd_table)
+
     p = sub.add_parser("train", help="train the bridging surrogate from run folders (compares candidates by CV)")
     p.add_argument("runs", nargs="+", help="campaign folders, folders of runs, or run folders")
     p.add_argument("--out", required=True, help="model file to write (.skops; card, dataset and plots beside it)")
     p.add_argument("--repeats", type=int, default=3, help="repeats of the 5-fold cross-validation (default 3)")
+    p.add_argument("--overwrite", action="store_true", help="replace the model files there")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_train)
 
@@ -207,6 +251,7 @@ def add_commands(sub) -> None:
     p.add_argument("--n", type=int, default=100, help="grid points per axis (default 100)")
     p.add_argument("--model", help="model file (default: the shipped data/bridging_model.skops)")
     p.add_argument("--out", default="out/envelope", help="output folder (default out/envelope)")
+    p.add_argument("--overwrite", action="store_true", help="replace an earlier envelope folder there")
     p.add_argument("--exact", action="store_true", help=EXACT_HELP)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_envelope)

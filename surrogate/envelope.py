@@ -19,9 +19,10 @@ import numpy as np
 
 from fiberdesign.errors import InputError
 
-from .variables import VARIABLES, variable
+from .variables import VARIABLES, checked_point, variable
 
 LAMINAR_THROAT_REYNOLDS = 15000.0  # the shipped campaign's limit (plan: max_throat_reynolds)
+MAX_GRID = 1000  # points per envelope axis: 10^6 evaluations, about a second from the fast table
 
 
 @dataclass
@@ -54,13 +55,15 @@ def _axis(model, name: str, n: int) -> np.ndarray:
 
 
 def parse_fixed(items) -> dict[str, float]:
-    """``["viscosity=60cP", "stiffness=3.7MPa"]`` -> SI values by variable name."""
+    """``["viscosity=60cP", "stiffness=3.7MPa"]`` -> SI values by variable name (each named once)."""
     fixed = {}
     for item in items or []:
         if "=" not in item:
             raise InputError("--fix", "name=value with a unit, e.g. viscosity=60cP", item)
         name, value = item.split("=", 1)
         var = variable(name.strip(), "--fix")
+        if var.name in fixed:
+            raise InputError("--fix", f"each variable at most once ({var.name} is given twice)", item)
         fixed[var.name] = var.to_si(value.strip(), f"--fix {var.name}")
     return fixed
 
@@ -72,10 +75,13 @@ def envelope(model, x: str = "loading", y: str = "rate", fixed: dict | None = No
     vx, vy = variable(x, "--x"), variable(y, "--y")
     if vx.name == vy.name:
         raise InputError("--y", f"a variable other than --x = {x}", y)
+    if isinstance(n, bool) or not isinstance(n, int) or not 2 <= n <= MAX_GRID:
+        raise InputError("--n", f"a whole number in [2, {MAX_GRID}]", n)
     fixed = dict(fixed or {})
     for name in (vx.name, vy.name):
         if name in fixed:
             raise InputError("--fix", f"variables other than the axes {x} and {y}", name)
+    checked_point(model.base, fixed, {k: f"--fix {k}" for k in fixed})
     xs, ys = _axis(model, vx.name, n), _axis(model, vy.name, n)
     X, Y = np.meshgrid(xs, ys)
     values = {vx.name: X.ravel(), vy.name: Y.ravel(), **{k: np.full(X.size, v) for k, v in fixed.items()}}
@@ -161,15 +167,17 @@ def verdict(p: float) -> str:
     return "uncertain: near the bridging boundary (0.1 < P < 0.9)"
 
 
-def check_design(model, values: dict, runs=None, nearest: int = 3) -> DesignCheck:
+def check_design(model, values: dict, runs=None, nearest: int = 3, labels: dict | None = None) -> DesignCheck:
     """Probability, verdict, least loading for P >= 0.9, nearest runs and warnings at one design point.
 
     ``model``: a :class:`~surrogate.model.Surrogate` or its :class:`~surrogate.table.ProbabilityTable`;
-    ``runs``: the training runs (DataFrame or mapping of columns: run, outcome, one SI column per variable).
+    ``values``: SI by variable name, validated first (:func:`checked_point`; ``labels`` names them in its
+    errors, e.g. ``{"loading": "--loading"}``); ``runs``: the training runs (DataFrame or mapping of
+    columns: run, outcome, one SI column per variable).
     """
     from .features import throat_reynolds
 
-    full = {name: float(values.get(name, model.defaults[name])) for name in VARIABLES}
+    full = checked_point(model.base, values, labels)
     p = float(model.probability({k: [v] for k, v in full.items()})[0])
     warnings = []
     for name, (low, high) in model.ranges.items():

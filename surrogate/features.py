@@ -29,7 +29,7 @@ import math
 
 import numpy as np
 
-from .variables import VARIABLES
+from .variables import VARIABLES, check_design_arrays
 
 # model inputs: name -> (transform, sign); "log" features are natural logs
 MODEL_FEATURES = {
@@ -60,6 +60,7 @@ def physics_features(values, base) -> "pandas.DataFrame":  # noqa: F821
     """The dimensionless groups (module docstring) and the model inputs, one row per design point."""
     import pandas as pd
 
+    check_design_arrays(values)
     v = design_values(values, base)
     fiber, fluid, geometry = base.fiber, base.fluid, base.geometry
     d, rho_p, rho = fiber.diameter, fiber.density, fluid.density

@@ -6,9 +6,15 @@ JSON and arrays; loading never runs code from the file): :func:`load_model`
 accepts only the types of :data:`ALLOWED_TYPES` beyond what skops trusts by
 itself, and refuses, with an :class:`~fiberdesign.errors.InputError` naming the
 file, anything corrupt, of another format version, or written by another
-scikit-learn minor version (retrain then: ``fiberdesign train``). The card
-(training-data hash, runs, cross-validated scores, feature ranges, versions)
-is inside the file and also written next to it as ``<name>.card.json``.
+scikit-learn minor version (retrain then: ``fiberdesign train``).
+
+Which file is the record: the ``.skops`` file. Its card (training-data hash,
+runs, cross-validated scores, feature ranges, versions) is inside it; the
+``<name>.card.json`` beside it is a copy for people to read, and the fast
+table ``<name>.table.npz`` (:mod:`surrogate.table`) is derived from it. Both
+must agree with the record or the model is refused, naming the file and the
+remedy: a card copy that differs in any entry (deleting it is harmless: the
+record stays inside the model), a table that is not this model file's.
 """
 
 from __future__ import annotations
@@ -111,8 +117,7 @@ class Surrogate:
         tmp = path.with_name(path.name + ".tmp")
         sio.dump(payload, tmp)
         tmp.replace(path)
-        card_path = path.with_name(path.stem + ".card.json")
-        card_path.write_text(json.dumps(self.card, indent=2))
+        card_path(path).write_text(json.dumps(self.card, indent=2))
         return path
 
 
@@ -151,9 +156,38 @@ def load_model(path: str | Path) -> Surrogate:
                          trained_with or "unknown", hint="retrain it with `fiberdesign train`")
     if payload.get("feature_set") not in MODEL_FEATURES:
         raise InputError(where, f"feature set among {', '.join(MODEL_FEATURES)}", payload.get("feature_set"))
+    check_card_copy(path, card)
     return Surrogate(classifier=payload["classifier"], feature_set=payload["feature_set"],
                      base=Scene.from_dict(json.loads(payload["base_scene"])), card=card,
                      runs=json.loads(payload.get("runs", "[]")))
+
+
+def card_path(model_path) -> Path:
+    """``<name>.card.json`` beside model file ``<name>.skops``."""
+    path = Path(model_path)
+    return path.with_name(path.stem + ".card.json")
+
+
+def check_card_copy(model_path, card: dict) -> None:
+    """Refuse a ``.card.json`` beside the model that is not a copy of ``card``, the card inside the model
+    (the record). No copy at all is fine."""
+    copy_path = card_path(model_path)
+    if not copy_path.exists():
+        return
+    where = f"model card {copy_path}"
+    remedy = f"the record is the card inside {Path(model_path).name}; delete this copy or let fiberdesign train " \
+             "write it"
+    try:
+        copy = json.loads(copy_path.read_text(encoding="utf-8"))
+    except (OSError, ValueError, RecursionError) as err:
+        raise InputError(where, "the JSON copy of the card inside the model", "unreadable",
+                         hint=f"{type(err).__name__}; {remedy}") from None
+    record = json.loads(json.dumps(card))
+    if copy != record:
+        keys = sorted(k for k in set(copy) | set(record) if not isinstance(copy, dict) or copy.get(k) != record.get(k)) \
+            if isinstance(copy, dict) else ["(not a table)"]
+        raise InputError(where, "a copy of the card inside the model", f"a card that differs in {', '.join(keys)}",
+                         hint=remedy)
 
 
 SHIPPED = "bridging_model.skops"
@@ -181,12 +215,17 @@ def resolve_model(path: str | Path | None) -> Surrogate:
     return load_model(_model_path(path))
 
 
-def resolve_fast(path: str | Path | None, values: dict | None = None, exact: bool = False):
-    """The model's fast table (:mod:`surrogate.table`) when it exists, belongs to this model file and can
-    answer for ``values``; else the exact model (with a note on stderr saying why)."""
+def resolve_fast(path: str | Path | None, values: dict | None = None, exact: bool = False,
+                 labels: dict | None = None):
+    """The model's fast table (:mod:`surrogate.table`) when it exists and can answer for ``values``, else
+    the exact model (with a note on stderr saying why). A table or card copy beside the model that does not
+    belong to it is refused (module docstring), whichever answers; ``exact`` skips the table. ``values``
+    (SI by variable name) are validated against the base scene first, before the slower model loads;
+    ``labels`` names them in the error."""
     import sys
 
     from .table import file_sha256, load_table, table_path
+    from .variables import checked_point
 
     path = _model_path(path)
     if not exact:
@@ -196,17 +235,28 @@ def resolve_fast(path: str | Path | None, values: dict | None = None, exact: boo
         if not tpath.is_file():
             print(f"note: no fast table {tpath.name} beside the model; using the exact model", file=sys.stderr)
         else:
-            try:
-                table = load_table(tpath, file_sha256(path))
-            except InputError as err:
-                print(f"note: {err}; using the exact model", file=sys.stderr)
+            table = load_table(tpath, file_sha256(path))
+            check_card_copy(path, table.card)
+            checked_point(table.base, values or {}, labels)
+            if not table.error.get("within_tolerance", False):
+                print(f"note: the fast table differs from the model by up to {table.error['max_abs']:.3g} "
+                      f"(> {table.error['tolerance']}); using the exact model", file=sys.stderr)
+            elif table.covers(values or {}):
+                return table
             else:
-                if not table.error.get("within_tolerance", False):
-                    print(f"note: the fast table differs from the model by up to {table.error['max_abs']:.3g} "
-                          f"(> {table.error['tolerance']}); using the exact model", file=sys.stderr)
-                elif table.covers(values or {}):
-                    return table
-                else:
-                    print("note: a variable the runs did not vary is set; using the exact model", file=sys.stderr)
-    return load_model(path)
+                print("note: a variable the runs did not vary is set; using the exact model", file=sys.stderr)
+    model = load_model(path)
+    checked_point(model.base, values or {}, labels)
+    return model
+
+
+def write_table(model_path, *, made_by: dict | None = None):
+    """Build the fast table of the model file ``model_path`` from the model and write it beside it;
+    returns the table."""
+    from .table import build_table, file_sha256, table_path
+
+    model = load_model(model_path)
+    table = build_table(model, model_sha256=file_sha256(model_path), made_by=made_by)
+    table.save(table_path(model_path))
+    return table
 

@@ -4,8 +4,13 @@
 scikit-learn model, because importing scikit-learn and skops alone takes
 about 1.5 s on a 2-core machine (measured; ``benchmarks/surrogate.py``), three
 times the 0.5 s a design check may take. ``fiberdesign train`` writes it next
-to the model (``<model>.table.npz``) with the model file's SHA-256, so a
-table is only used with the model it was made from.
+to the model (``<model>.table.npz``) with the model file's SHA-256 and the
+model's base scene (``fiberdesign table MODEL`` writes it again from the model
+alone). A table is used only with the model it was made from: one that is
+unreadable, of another format or of another model file is refused, naming the
+file and the remedy (``--exact`` answers from the model itself). The hash
+tells a stale or foreign table, not a forged one: whoever can write beside a
+model can replace the model too.
 
 The grid spans the training range of every variable the runs varied, with
 ``nodes`` points per axis, log-spaced where the variable is
@@ -33,9 +38,9 @@ import numpy as np
 
 from fiberdesign.errors import InputError
 
-from .variables import VARIABLES
+from .variables import VARIABLES, check_design_arrays
 
-TABLE_FORMAT = 1
+TABLE_FORMAT = 2  # 2: the base scene is in the table (design checks validate against it)
 
 
 def file_sha256(path) -> str:
@@ -57,6 +62,15 @@ class ProbabilityTable:
     runs: dict = field(default_factory=dict)  # training runs as columns: run, outcome, bridged, SI per variable
     error: dict = field(default_factory=dict)  # measured against the exact model (build_table)
     model_sha256: str = ""
+    base_scene: dict = field(default_factory=dict)  # the model's base scene (Scene.to_dict)
+    made_by: dict = field(default_factory=dict)  # command and version that wrote the table
+
+    @property
+    def base(self):
+        """The model's base scene (a :class:`fiberdesign.Scene`): the constants of every prediction."""
+        from fiberdesign.scene import Scene
+
+        return Scene.from_dict(self.base_scene)
 
     @property
     def ranges(self) -> dict:
@@ -83,6 +97,7 @@ class ProbabilityTable:
 
     def probability(self, values) -> np.ndarray:
         """P(bridge) at each design point (mapping of SI arrays by variable name; missing: base scene)."""
+        check_design_arrays(values)
         off = self.off_axis(values)
         if off:
             raise InputError(", ".join(off), "variables the training runs varied (the table has no axis for "
@@ -103,6 +118,7 @@ class ProbabilityTable:
         arrays = {f"nodes_{i}": np.asarray(v) for i, v in enumerate(self.nodes)}
         meta = {"format": "fiberdesign-table", "format_version": TABLE_FORMAT, "names": self.names,
                 "defaults": self.defaults, "card": self.card, "error": self.error, "model_sha256": self.model_sha256,
+                "base_scene": self.base_scene, "made_by": self.made_by,
                 "runs": {k: list(map(str, v)) if k in ("run", "outcome") else np.asarray(v).tolist()
                          for k, v in self.runs.items()}}
         np.savez_compressed(tmp, grid=self.grid.astype(np.float32), meta=json.dumps(meta), **arrays)
@@ -113,23 +129,28 @@ class ProbabilityTable:
 def load_table(path, model_sha256: str | None = None) -> ProbabilityTable:
     """Read a table written by :meth:`ProbabilityTable.save` (no pickles); refuse a stale or foreign one."""
     where = f"table file {path}"
+    remedy = f"write it again from the model: fiberdesign table {Path(path).name.replace('.table.npz', '.skops')} " \
+             "--overwrite; or answer from the model itself: --exact"
     try:
         with np.load(path, allow_pickle=False) as data:
             meta = json.loads(str(data["meta"]))
             nodes = [data[f"nodes_{i}"] for i in range(len(meta["names"]))]
             grid = data["grid"].astype(float)
+        runs = {k: np.asarray(v) for k, v in meta["runs"].items()}
     except Exception as err:
         raise InputError(where, "a fiberdesign probability table (.npz)", "unreadable",
-                         hint=f"{type(err).__name__}: {err}") from None
-    if meta.get("format") != "fiberdesign-table" or meta.get("format_version") != TABLE_FORMAT:
-        raise InputError(where, f"table format {TABLE_FORMAT}", meta.get("format_version"),
-                         hint="retrain: fiberdesign train")
-    if model_sha256 is not None and meta["model_sha256"] != model_sha256:
-        raise InputError(where, "the table of this model file", "a table of another model",
-                         hint="retrain, or use the exact model (--exact)")
-    runs = {k: np.asarray(v) for k, v in meta["runs"].items()}
+                         hint=f"{type(err).__name__}: {str(err)[:120]}; {remedy}") from None
+    if not isinstance(meta, dict) or meta.get("format") != "fiberdesign-table":
+        raise InputError(where, "a fiberdesign probability table (.npz)", "another kind of file", hint=remedy)
+    if meta.get("format_version") != TABLE_FORMAT:
+        raise InputError(where, f"table format {TABLE_FORMAT}", meta.get("format_version"), hint=remedy)
+    if model_sha256 is not None and meta.get("model_sha256") != model_sha256:
+        raise InputError(where, "the table of the model file beside it (its SHA-256)", "a table of another model",
+                         hint=remedy)
+    if grid.shape != tuple(len(n) for n in nodes) or not np.all((grid >= 0) & (grid <= 1)):
+        raise InputError(where, "probabilities in [0, 1] on its nodes", "a damaged grid", hint=remedy)
     return ProbabilityTable(meta["names"], nodes, grid, meta["defaults"], meta["card"], runs,
-                            meta["error"], meta["model_sha256"])
+                            meta["error"], meta["model_sha256"], meta["base_scene"], meta.get("made_by", {}))
 
 
 def multilinear(grid: np.ndarray, coordinates: np.ndarray) -> np.ndarray:
@@ -153,7 +174,7 @@ def multilinear(grid: np.ndarray, coordinates: np.ndarray) -> np.ndarray:
 
 
 def build_table(model, model_sha256: str = "", tolerance: float = 0.02, start: int = 9, max_cells: int = 2_000_000,
-                probes: int = 4096, seed: int = 0) -> ProbabilityTable:
+                probes: int = 4096, seed: int = 0, made_by: dict | None = None) -> ProbabilityTable:
     """Tabulate ``model`` (a :class:`~surrogate.model.Surrogate`) on a grid fine enough that P differs from
     the exact model by at most ``tolerance`` at ``probes`` Sobol points of the training box (nodes per axis
     9, 11, 13 ... while the grid stays under ``max_cells``: the smallest such table, as it is shipped and
@@ -172,7 +193,8 @@ def build_table(model, model_sha256: str = "", tolerance: float = 0.02, start: i
         flat = {name: m.ravel() for name, m in zip(names, mesh)}
         probability = model.probability(flat).reshape(mesh[0].shape) if names else np.asarray(model.probability({}))
         table = ProbabilityTable(names, nodes, probability.astype(np.float32).astype(float), defaults, model.card,
-                                 runs, model_sha256=model_sha256)
+                                 runs, model_sha256=model_sha256, base_scene=model.base.to_dict(),
+                                 made_by=dict(made_by or {}))
         approx = table.probability(probe)
         diff = np.abs(approx - exact)
         table.error = {"nodes_per_axis": n, "probes": probes, "max_abs": float(diff.max()),

@@ -399,6 +399,19 @@ def _train(table, base, *, candidates, repeats, seed, command, noise_draws) -> t
 
 
 
+TRAINED_SUFFIXES = (".skops", ".table.npz", ".card.json", ".dataset.csv", ".comparison.csv", ".learning_curve.csv",
+                    ".learning_curve.png", ".seed_spread.csv", ".seed_spread.png")
+
+
+def trained_files(out) -> list:
+    """Every file :func:`save_trained` may write for ``out`` (the model file and the files beside it)."""
+    from pathlib import Path
+
+    out = Path(out)
+    stem = (out if out.suffix != ".skops" else out.with_suffix("")).with_suffix("")
+    return [stem.with_name(stem.name + suffix) for suffix in TRAINED_SUFFIXES]
+
+
 def save_trained(model, table, comparison, curve, out) -> tuple:
     """Write the model (``out.skops``), its fast table (``.table.npz``), card, dataset, comparison and
     learning curve (CSV + PNG) side by side; returns (model path, the table's measured error)."""
@@ -411,7 +424,10 @@ def save_trained(model, table, comparison, curve, out) -> tuple:
     out.parent.mkdir(parents=True, exist_ok=True)
     path = model.save(out)
     stem = path.with_suffix("")
-    fast = build_table(model, model_sha256=file_sha256(path))
+    from fiberdesign import __version__
+
+    fast = build_table(model, model_sha256=file_sha256(path),
+                       made_by={"command": model.card.get("made_by", ""), "fiberdesign_version": __version__})
     fast.save(table_path(path))
     save_dataset(table, f"{stem}.dataset.csv")
     comparison.to_csv(f"{stem}.comparison.csv", index=False)

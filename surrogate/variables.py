@@ -100,6 +100,70 @@ VARIABLES: dict[str, Variable] = {v.name: v for v in (
 REQUIRED = ("loading", "stiffness", "rate", "viscosity")
 
 
+def design_scene(base, values: dict[str, float], labels: dict[str, str] | None = None):
+    """``base`` with the design ``values`` (SI floats by variable name), validated as every scene is: finite,
+    inside the physical range, the loading below the fibers' random packing limit, the restriction
+    narrower than the pipe and wider than a sphere (:mod:`fiberdesign.scene`). An InputError names the
+    variable as ``labels`` spells it (``{"loading": "--loading"}``; default: its name)."""
+    import warnings
+
+    from fiberdesign.scene import PARTS
+
+    labels = labels or {}
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # coarse-fiber notes are for runs, not for a check of values
+            return base.replace(**{VARIABLES[name].replace_key: value for name, value in values.items()})
+    except InputError as err:
+        for name in values:
+            var = VARIABLES[name]
+            if err.where == f"{PARTS[var.part].__name__}.{var.field}":
+                raise InputError(labels.get(name, name), err.constraint, var.format(values[name])) from None
+        given = ", ".join(f"{labels.get(k, k)} {VARIABLES[k].format(v)}" for k, v in values.items()
+                          if v != VARIABLES[k].of(base))
+        raise InputError(err.where, err.constraint, err.value,
+                         hint=f"in the model's base scene with {given or 'its own values'}") from None
+
+
+def checked_point(base, values: dict, labels: dict | None = None) -> dict[str, float]:
+    """Every design variable's SI value at a point (``values``, SI by variable name; the others from
+    ``base``), validated by :func:`design_scene`."""
+    given = {}
+    for name, value in values.items():
+        var = variable(name, "design values")
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            try:
+                value = float(value)  # numpy scalars and 0-d arrays
+            except (TypeError, ValueError):
+                raise InputError((labels or {}).get(var.name, var.name), f"a number in {var.si_unit} (SI)",
+                                 value) from None
+        given[var.name] = float(value)
+    design_scene(base, given, labels)
+    return {name: given.get(name, var.of(base)) for name, var in VARIABLES.items()}
+
+
+def check_design_arrays(values) -> None:
+    """Refuse design values (SI arrays by variable name) that no formula may see: not finite, or breaking
+    their scene field's sign (> 0, or >= 0 for cohesion). :func:`design_scene` checks one point fully."""
+    import dataclasses
+
+    import numpy as np
+
+    from fiberdesign.scene import PARTS
+
+    for name in values:
+        if name not in VARIABLES:  # other columns of a dataset
+            continue
+        var = VARIABLES[name]
+        x = np.asarray(values[name], dtype=float)
+        f = next(f for f in dataclasses.fields(PARTS[var.part]) if f.name == var.field)
+        ok = np.isfinite(x) & ((x >= 0) if f.metadata["check"] == "nonnegative" else (x > 0))
+        if not ok.all():
+            bad = float(x[~ok].flat[0])
+            raise InputError(name, "finite values " + (">= 0" if f.metadata["check"] == "nonnegative" else "> 0"),
+                             bad)
+
+
 def si_values(values: dict, where: str) -> dict[str, float]:
     """``{"loading": "12 g/L", ...}`` -> SI floats by variable name; an InputError names a bad key or value."""
     return {variable(name, where).name: VARIABLES[name].to_si(value, name) for name, value in values.items()}

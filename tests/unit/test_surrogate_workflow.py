@@ -180,7 +180,9 @@ def test_fast_table_answers_like_the_model_within_its_measured_error(trained, ca
     assert fast["nearest_runs"] == exact["nearest_runs"]
 
 
-def test_a_stale_table_or_an_unvaried_variable_falls_back_to_the_exact_model(trained, tmp_path, capsys):
+def test_a_stale_table_is_refused_and_an_unvaried_variable_falls_back_to_the_exact_model(trained, tmp_path):
+    """The rule (README, "Model files"): a table that is not this model file's is refused, naming the
+    remedies; --exact answers from the model itself."""
     import shutil
 
     from surrogate.model import Surrogate, resolve_fast
@@ -193,9 +195,9 @@ def test_a_stale_table_or_an_unvaried_variable_falls_back_to_the_exact_model(tra
     stale = load_table(table_path(copy))
     stale.model_sha256 = "0" * 64  # a table made from another model file
     stale.save(table_path(copy))
-    capsys.readouterr()
-    assert isinstance(resolve_fast(copy), Surrogate)
-    assert "table of another model" in capsys.readouterr().err
+    with pytest.raises(InputError, match=r"table file .* must be the table of the model file beside it .*got "
+                       r"'a table of another model' \(write it again from the model: fiberdesign table model.skops"):
+        resolve_fast(copy)
     assert isinstance(resolve_fast(copy, exact=True), Surrogate)
     model = resolve_fast(trained, {"fiber_length": 0.02})
     assert not isinstance(model, ProbabilityTable)
