@@ -12,7 +12,8 @@ outcome (:mod:`fiberdesign.outcome`), stopping early once it is decided.
 
 The run folder (written atomically: a hidden ``.NAME.partial`` folder renamed
 at the end; an existing one is replaced only when it is a run folder and
-``overwrite`` is given, see :mod:`fiberdesign.outputs`) holds ``scene.toml``, ``result.json``, ``series.csv``, the LAMMPS
+``overwrite`` is given, see :mod:`fiberdesign.outputs`) holds ``scene.toml``,
+``result.json``, ``series.csv``, the LAMMPS
 log, ``summary.png`` and, on request, ``fibers.dump`` (LAMMPS dump, OVITO reads
 it).
 """
@@ -82,8 +83,12 @@ class RunResult:
         except FileNotFoundError as err:
             raise InputError("run folder", "a folder written by fiberdesign run (scene.toml, result.json, "
                              "series.csv)", str(folder), hint=f"missing {Path(err.filename).name}") from None
-        if record.get("result_version") != RESULT_VERSION:
-            raise InputError("run folder", f"result version {RESULT_VERSION}", record.get("result_version"))
+        except (OSError, ValueError) as err:  # not JSON, not CSV, not UTF-8
+            raise InputError("run folder", "a folder written by fiberdesign run (scene.toml, result.json, "
+                             "series.csv)", str(folder), hint=f"{type(err).__name__}: {str(err)[:100]}") from None
+        if not isinstance(record, dict) or record.get("result_version") != RESULT_VERSION:
+            raise InputError("run folder", f"result version {RESULT_VERSION}",
+                             record.get("result_version") if isinstance(record, dict) else record)
         return cls(outcome=record["outcome"], time_to_bridge=record["time_to_bridge_s"],
                    fibers_in_plug=record["fibers_in_plug"], series=series, scene=scene,
                    metadata=record["metadata"])

@@ -29,6 +29,13 @@ def cmd_sample(args) -> int:
         raise InputError("--replicates", "a whole number in [1, 1000]", args.replicates)
     plan = SamplingPlan.from_toml(args.plan)  # bad input fails here, before any run starts
     check_campaign_folder(args.out)
+    if args.adaptive is not None and args.model_out is not None:  # --model alone is retrained in place
+        from fiberdesign.outputs import check_file
+
+        from .training import trained_files
+
+        for path in trained_files(args.model_out):
+            check_file(path, overwrite=args.overwrite, where="--model-out")
     command = "fiberdesign " + shlex.join(args.argv)
     if args.adaptive is not None:
         from .adaptive import sample_adaptive
@@ -182,9 +189,9 @@ def cmd_table(args) -> int:
     table = write_table(args.model, made_by={"command": "fiberdesign " + shlex.join(args.argv),
                                             "fiberdesign_version": __version__})
     error = table.error
+    within = "within" if error["within_tolerance"] else "NOT within"
     print(f"wrote {table_path(args.model)}: {error['nodes_per_axis']} nodes per axis, largest |dP| from the model "
-          f"{error['max_abs']:.3g} over {error['probes']} points ({'within' if error['within_tolerance'] else 'NOT within'}"
-          f" {error['tolerance']})")
+          f"{error['max_abs']:.3g} over {error['probes']} points ({within} {error['tolerance']})")
     return 0
 
 
@@ -223,7 +230,9 @@ def add_commands(sub) -> None:
     p.add_argument("--adaptive", type=int, metavar="N",
                    help="propose N new scenes where --model is least certain, run them and retrain")
     p.add_argument("--model", help="model file for --adaptive")
-    p.add_argument("--model-out", help="where --adaptive writes the retrained model (default: --model)")
+    p.add_argument("--model-out", help="where --adaptive writes the retrained model (default: --model, retrained "
+                   "in place)")
+    p.add_argument("--overwrite", action="store_true", help="replace model files at --model-out")
     p.add_argument("--replicates", type=int, default=1,
                    help="seeds per proposed point with --adaptive (5 measures how far seeds disagree)")
     p.add_argument("--json", action="store_true")

@@ -184,8 +184,9 @@ def check_card_copy(model_path, card: dict) -> None:
                          hint=f"{type(err).__name__}; {remedy}") from None
     record = json.loads(json.dumps(card))
     if copy != record:
-        keys = sorted(k for k in set(copy) | set(record) if not isinstance(copy, dict) or copy.get(k) != record.get(k)) \
-            if isinstance(copy, dict) else ["(not a table)"]
+        keys = ["(not a table)"]
+        if isinstance(copy, dict):
+            keys = sorted(k for k in set(copy) | set(record) if copy.get(k) != record.get(k))
         raise InputError(where, "a copy of the card inside the model", f"a card that differs in {', '.join(keys)}",
                          hint=remedy)
 
