@@ -19,6 +19,14 @@ def short_repr(value: object) -> str:
     return _SHORT.repr(value).replace("\n", "\\n")
 
 
+def one_line(text: str, limit: int = 160) -> str:
+    """``text`` as one printable line (control characters escaped, cut at ``limit`` characters): parts of
+    a message that can hold what a file said, such as a key's name."""
+    if not text.isprintable():
+        text = "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
 class FiberDesignError(Exception):
     """Base class of every error raised on purpose by fiberdesign."""
 
@@ -34,9 +42,9 @@ class InputError(FiberDesignError, ValueError):
         self.where = where
         self.constraint = constraint
         self.value = value
-        message = f"{where} must be {constraint}; got {short_repr(value)}"
+        message = f"{one_line(where)} must be {one_line(constraint, 400)}; got {short_repr(value)}"
         if hint:
-            message += f" ({hint})"
+            message += f" ({one_line(hint, 400)})"
         super().__init__(message)
 
 

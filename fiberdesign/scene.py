@@ -112,10 +112,14 @@ def _convert_and_check(obj) -> None:
         object.__setattr__(obj, f.name, value)
 
 
-def _check_int(obj, name: str, minimum: int) -> None:
+MAX_SEED = 2**31 - 1000  # LAMMPS takes 32-bit seeds; the engine adds small offsets to a scene's
+MAX_COUNT = 10**6  # spheres per fiber, steps between exchanges: beyond any run this model can afford
+
+
+def _check_int(obj, name: str, minimum: int, maximum: int = MAX_COUNT) -> None:
     value = getattr(obj, name)
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise InputError(f"{type(obj).__name__}.{name}", f"an integer >= {minimum}", value)
+    if isinstance(value, bool) or not isinstance(value, int) or not minimum <= value <= maximum:
+        raise InputError(f"{type(obj).__name__}.{name}", f"an integer in [{minimum}, {maximum}]", value)
 
 
 def _check_choice(obj, name: str, choices: tuple[str, ...]) -> None:
@@ -379,7 +383,7 @@ class Scene:
         for name, cls in PARTS.items():
             if not isinstance(getattr(self, name), cls):
                 raise InputError(f"Scene.{name}", f"a {cls.__name__}", getattr(self, name))
-        _check_int(self, "seed", 0)
+        _check_int(self, "seed", 0, MAX_SEED)
         fiber, geometry = self.fiber, self.geometry
         if fiber.length >= geometry.length:
             raise InputError("Fiber.length", f"< Geometry.length = {geometry.length:g} m", fiber.length)

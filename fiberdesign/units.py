@@ -99,7 +99,10 @@ def to_si(value, kind: str, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (Real, str)) and not hasattr(value, "to"):
         raise InputError(where, f"a number or a quantity in {SI_UNITS[kind] or 'no unit'}", value)
     if isinstance(value, Real):
-        si = float(value)
+        try:
+            si = float(value)
+        except OverflowError:  # an integer of hundreds of digits
+            raise InputError(where, "a finite number", value) from None
     else:
         if isinstance(value, str):
             check_quantity_text(value, where, expected)

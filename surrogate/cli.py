@@ -155,7 +155,11 @@ def cmd_check(args) -> int:
     for name, var in VARIABLES.items():
         given = getattr(args, name)
         if given is not None:
-            values[name] = var.to_si(given, labels[name])
+            value = var.to_si(given, labels[name])
+            if args.scene and value != values[name]:  # documented, and said: never a silent substitution
+                print(f"note: {labels[name]} {var.format(value)} replaces the scene's {var.format(values[name])}",
+                      file=sys.stderr)
+            values[name] = value
     if not values:
         raise InputError("check", "a scene TOML or at least one of --loading, --rate, --viscosity, ...", "nothing")
     model = resolve_fast(args.model, values, exact=args.exact, labels=labels)
@@ -255,7 +259,7 @@ def add_commands(sub) -> None:
     p = sub.add_parser("envelope", help="draw a bridging envelope (probability map, p = 0.5 boundary) from a model")
     p.add_argument("--x", default="loading", help="variable on the x axis (default loading)")
     p.add_argument("--y", default="rate", help="variable on the y axis (default rate)")
-    p.add_argument("--fix", nargs="*", default=[], metavar="NAME=VALUE",
+    p.add_argument("--fix", nargs="*", action="extend", default=[], metavar="NAME=VALUE",
                    help="other variables, with units (viscosity=60cP stiffness=3.7MPa); others: the base scene")
     p.add_argument("--n", type=int, default=100, help="grid points per axis (default 100)")
     p.add_argument("--model", help="model file (default: the shipped data/bridging_model.skops)")
@@ -266,7 +270,8 @@ def add_commands(sub) -> None:
     p.set_defaults(func=cmd_envelope)
 
     p = sub.add_parser("check", help="will this design bridge? probability, verdict, least loading for P >= 0.9")
-    p.add_argument("scene", nargs="?", help="scene TOML (its design variables; options below override)")
+    p.add_argument("scene", nargs="?", help="scene TOML (its design variables; an option below replaces the "
+                   "scene's value, with a note)")
     for name, var in VARIABLES.items():
         p.add_argument(f"--{name.replace('_', '-')}", dest=name, metavar="VALUE",
                        help=f"{var.label} with a unit (e.g. {EXAMPLES.get(name, var.unit)})")

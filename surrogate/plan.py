@@ -51,6 +51,7 @@ from fiberdesign.errors import InputError
 from .variables import REQUIRED, VARIABLES, variable
 
 METHODS = ("sobol", "lhs")
+MAX_POINTS = 100_000  # design points of one plan
 SCALES = ("log", "linear")
 
 
@@ -120,13 +121,20 @@ class SamplingPlan:
     def __post_init__(self):
         if self.method not in METHODS:
             raise InputError("plan.method", f"one of {', '.join(METHODS)}", self.method)
-        for name, value, low in (("points", self.points, 1), ("seeds_per_point", self.seeds_per_point, 1),
-                                 ("first_seed", self.first_seed, 0), ("sampler_seed", self.sampler_seed, 0)):
-            if isinstance(value, bool) or not isinstance(value, int) or value < low:
-                raise InputError(f"plan.{name}", f"an integer >= {low}", value)
-        if self.max_throat_reynolds is not None and not (isinstance(self.max_throat_reynolds, (int, float))
-                                                         and self.max_throat_reynolds > 0):
-            raise InputError("plan.max_throat_reynolds", "a number > 0", self.max_throat_reynolds)
+        from fiberdesign.scene import MAX_SEED
+
+        for name, value, low, high in (("points", self.points, 1, MAX_POINTS),
+                                       ("seeds_per_point", self.seeds_per_point, 1, 1000),
+                                       ("first_seed", self.first_seed, 0, MAX_SEED),
+                                       ("sampler_seed", self.sampler_seed, 0, MAX_SEED)):
+            if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+                raise InputError(f"plan.{name}", f"an integer in [{low}, {high}]", value)
+        if not isinstance(self.fixed_pumped_mass, bool):
+            raise InputError("plan.fixed_pumped_mass", "true or false", self.fixed_pumped_mass)
+        if self.max_throat_reynolds is not None and not (
+                isinstance(self.max_throat_reynolds, (int, float)) and not isinstance(self.max_throat_reynolds, bool)
+                and 0 < self.max_throat_reynolds < math.inf):
+            raise InputError("plan.max_throat_reynolds", "a finite number > 0", self.max_throat_reynolds)
         names = [r.name for r in self.ranges]
         missing = [n for n in REQUIRED if n not in names]
         if missing:
@@ -205,9 +213,14 @@ class SamplingPlan:
     def from_dict(cls, data: dict, root: Path | None = None) -> "SamplingPlan":
         from fiberdesign import Scene
 
+        from fiberdesign.errors import short_repr
+
         unknown = set(data) - {"plan", "variables"}
         if unknown:
-            raise InputError("plan file", "tables [plan] and [variables.*] only", ", ".join(sorted(unknown)))
+            raise InputError("plan file", "tables [plan] and [variables.*] only", ", ".join(map(short_repr, sorted(unknown))))
+        for table in ("plan", "variables"):
+            if not isinstance(data.get(table, {}), dict):
+                raise InputError(table, "a table", data[table])
         plan = dict(data.get("plan", {}))
         known = {"base", "points", "method", "sampler_seed", "seeds_per_point", "first_seed", "fixed_pumped_mass",
                  "max_throat_reynolds", "preset"}
@@ -215,6 +228,8 @@ class SamplingPlan:
         if extra:
             raise InputError("plan", f"keys among {', '.join(sorted(known))}", ", ".join(sorted(extra)))
         base = plan.pop("base", None)
+        if base is not None and not isinstance(base, str):
+            raise InputError("plan.base", "the path of a scene TOML, relative to the plan file", base)
         if base is None:
             scene = Scene()
         else:
@@ -223,16 +238,20 @@ class SamplingPlan:
         from fiberdesign.scene import PRESETS
 
         preset = plan.pop("preset", CAMPAIGN_PRESET)
-        if preset not in PRESETS:
+        if not isinstance(preset, str) or preset not in PRESETS:
             raise InputError("plan.preset", f"one of {', '.join(PRESETS)} ('custom': the base scene's numerics "
                              "as they are)", preset)
         if preset != "custom":
             scene = scene.replace(numerics=scene.numerics.with_preset(preset))
+        from .variables import design_scene
+
         ranges = []
         for name, spec in data.get("variables", {}).items():
             var = variable(name, "variables")
             if not isinstance(spec, dict) or not {"low", "high"} <= set(spec) or set(spec) - {"low", "high", "scale"}:
                 raise InputError(f"variables.{name}", "a table with low, high and optionally scale", spec)
-            ranges.append(Range(name, var.to_si(spec["low"], f"variables.{name}.low"),
-                                var.to_si(spec["high"], f"variables.{name}.high"), spec.get("scale", "log")))
+            ends = {end: var.to_si(spec[end], f"variables.{name}.{end}") for end in ("low", "high")}
+            for end, value in ends.items():  # each end is a scene of the base: finite, physical, below packing
+                design_scene(scene, {name: value}, {name: f"variables.{name}.{end}"})
+            ranges.append(Range(name, ends["low"], ends["high"], spec.get("scale", "log")))
         return cls(base=scene, ranges=tuple(ranges), source=data, **plan)

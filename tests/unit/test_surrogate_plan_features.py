@@ -65,7 +65,7 @@ def test_fixed_variable_and_bad_plans_name_the_parameter():
         SamplingPlan.from_dict({"variables": {**RANGES, "colour": {"low": 1, "high": 2}}})
     with pytest.raises(InputError, match="plan.method.*sobol, lhs"):
         _plan(method="grid")
-    with pytest.raises(InputError, match="plan.points.*integer >= 1"):
+    with pytest.raises(InputError, match=r"plan.points.*an integer in \[1, 100000\]"):
         _plan(points=0)
 
 
