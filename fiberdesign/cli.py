@@ -96,7 +96,8 @@ def cmd_calibrate(args) -> int:
     table.to_csv(out / "bending.csv", index=False)
     result.to_json(out / "bending.json")
     result.plot(out / "bending.png")
-    out = commit_folder(out, final)
+    commit_folder(out, final)
+    out = final
     png = out / "bending.png"
     if args.json:
         print(json.dumps(result.to_dict(), indent=2))

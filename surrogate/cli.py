@@ -127,7 +127,8 @@ def cmd_envelope(args) -> int:
     env = envelope(model, args.x, args.y, fixed, n=args.n)
     work = begin_folder(final, "envelope", overwrite=args.overwrite, where="--out", version=__version__)
     _, table = write_envelope(env, work, runs=model.runs_table)
-    out = commit_folder(work, final)
+    commit_folder(work, final)
+    out = final
     summary = {"x": env.x, "y": env.y, "fixed": {k: v for k, v in fixed.items()}, "grid": args.n,
                "boundary_points": len(table), "files": [str(out / "envelope.png"), str(out / "boundary.csv")],
                "model": model.card.get("candidate"), "model_runs": model.card.get("runs")}
