@@ -945,10 +945,8 @@ def scene_file_cases(draw):
         if draw(st.booleans()):
             argv.append("--json")
         argv += _path_arg(path)
-        command = "scene check"
     else:
         argv = ["check", *(["--json"] if draw(st.booleans()) else []), *_path_arg(path)]
-        command = "check FILE"
     return Case("scene files", argv, files=files, impossible=reasons)
 
 
