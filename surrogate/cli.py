@@ -69,13 +69,23 @@ def cmd_train(args) -> int:
     out = Path(args.out)
     for path in trained_files(out):  # every file train writes, before any work
         check_file(path, overwrite=args.overwrite, where="--out")
-    table = build_dataset(args.runs)
-    if table.base_scene.nunique() > 1:
-        raise InputError("run folders", "runs of one base scene (they differ only in the design variables)",
-                         f"{table.base_scene.nunique()} different base scenes")
     from fiberdesign import Scene
 
-    base = Scene.from_dict(base_scene(Scene.from_toml(Path(table.folder.iloc[0]) / "scene.toml")))
+    from .dataset import scene_differences
+
+    table = build_dataset(args.runs)
+    groups = table.groupby("base_scene").folder.agg(["first", "size"]).sort_values("size", ascending=False)
+    bases = {key: base_scene(Scene.from_toml(Path(row["first"]) / "scene.toml")) for key, row in groups.iterrows()}
+    if len(groups) > 1:
+        main_key = groups.index[0]
+        parts = []
+        for key, row in groups.iloc[1:].iterrows():
+            differs = scene_differences(bases[key], bases[main_key])
+            parts.append(f"{row['size']} runs (e.g. {Path(row['first']).name}) differ from the other "
+                         f"{groups['size'].iloc[0]} in " + "; ".join(differs[:6]) + (" ..." if len(differs) > 6 else ""))
+        raise InputError("run folders", "runs of one base scene (they differ only in the design variables)",
+                         f"{len(groups)} different base scenes", hint=" | ".join(parts[:3]))
+    base = Scene.from_dict(bases[groups.index[0]])
     command = "fiberdesign " + shlex.join(args.argv)
     print(f"{len(table)} runs: {table.outcome.value_counts().to_dict()}; comparing candidates "
           f"({args.repeats} x 5-fold cross-validation)...", file=sys.stderr, flush=True)
@@ -164,7 +174,18 @@ def cmd_check(args) -> int:
     if not values:
         raise InputError("check", "a scene TOML or at least one of --loading, --rate, --viscosity, ...", "nothing")
     model = resolve_fast(args.model, values, exact=args.exact, labels=labels)
+    other_physics = []
+    if args.scene:
+        from .dataset import physics_differences
+
+        other_physics = physics_differences(scene, model.base)
+        if other_physics and not args.other_scene:
+            raise InputError(f"scene file {args.scene}", "a scene whose physics is the model's base scene apart "
+                             "from the design variables (--other-scene answers anyway, with a warning)",
+                             f"{len(other_physics)} other fields", hint="differs in " + "; ".join(other_physics))
     result = check_design(model, values, runs=model.run_columns, labels=labels)
+    result.warnings[:0] = [f"the scene differs from the model's base scene in {d}: the model never simulated that "
+                           "(--other-scene)" for d in other_physics]
     source = _answered_by(model)
     if args.json:
         print(json.dumps({**result.as_dict(), "answered_by": source}, indent=2))
@@ -278,6 +299,9 @@ def add_commands(sub) -> None:
                        help=f"{var.label} with a unit (e.g. {EXAMPLES.get(name, var.unit)})")
     p.add_argument("--model", help="model file (default: the shipped data/bridging_model.skops)")
     p.add_argument("--exact", action="store_true", help=EXACT_HELP)
+    p.add_argument("--other-scene", action="store_true",
+                   help="answer for a scene whose physics differs from the model's base scene in fields other than "
+                        "the design variables (each named in a warning; default: refused)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_check)
 

@@ -100,6 +100,39 @@ def base_scene(scene) -> dict:
     return data
 
 
+def scene_differences(mine: dict, theirs: dict, parts=None) -> list[str]:
+    """``"part.field a vs b"`` for every field in which two scene dicts (``Scene.to_dict``, or
+    :func:`base_scene`) differ, floats to 10 significant digits; only ``parts`` when given."""
+    out = []
+    for part in sorted(set(mine) | set(theirs)):
+        if parts is not None and part not in parts:
+            continue
+        a, b = mine.get(part), theirs.get(part)
+        if isinstance(a, dict) and isinstance(b, dict):
+            for name in sorted(set(a) | set(b)):
+                x, y = a.get(name), b.get(name)
+                if _canonical(x) != _canonical(y):
+                    out.append(f"{part}.{name} {x!r} vs {y!r}")
+        elif _canonical(a) != _canonical(b):
+            out.append(f"{part} {a!r} vs {b!r}")
+    return out
+
+
+PHYSICS_PARTS = ("fiber", "fluid", "geometry", "operation")  # what a run's physics is; numerics are its knobs
+
+
+def physics_differences(scene, base) -> list[str]:
+    """The fields, other than the design variables, in which ``scene``'s physics differs from ``base``'s
+    (fiber, fluid, geometry, operation; the pumped fluid mass compared, not the injection time): a model
+    trained on ``base`` has not answered for those. Numerics are left out: they set a run's cost and error,
+    not the physics a design check asks about."""
+    return scene_differences(base_scene(scene), base_scene(base), parts=PHYSICS_PARTS)
+
+
+def _canonical(value):
+    return float(f"{value:.10g}") if isinstance(value, float) else value
+
+
 def build_dataset(roots) -> "pandas.DataFrame":  # noqa: F821
     """One row per run folder under ``roots`` (see the module docstring)."""
     import pandas as pd

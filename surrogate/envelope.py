@@ -193,8 +193,12 @@ def check_design(model, values: dict, runs=None, nearest: int = 3, labels: dict 
                             " (the model was not trained over it)")
     re = float(throat_reynolds(full["rate"], full["viscosity"], full["restriction_diameter"]))
     if re > LAMINAR_THROAT_REYNOLDS:
-        warnings.append(f"throat Reynolds number {re:.3g} > {LAMINAR_THROAT_REYNOLDS:.3g}: the flow is a turbulent "
-                        "jet there, beyond the laminar flow model the runs used")
+        raise InputError("design point", f"a throat Reynolds number 4 m_dot / (pi D_t mu) <= "
+                         f"{LAMINAR_THROAT_REYNOLDS:.3g}, the laminar flow model's range the training runs kept to",
+                         f"{re:.3g}", hint=f"rate {VARIABLES['rate'].format(full['rate'])}, viscosity "
+                         f"{VARIABLES['viscosity'].format(full['viscosity'])}, restriction "
+                         f"{VARIABLES['restriction_diameter'].format(full['restriction_diameter'])}: the flow "
+                         "there is a turbulent jet; no answer is given")
     low, high = model.ranges.get("loading", (None, None))
     least = None
     if low is not None:

@@ -105,9 +105,12 @@ def test_the_fitted_model_keeps_table3_on_a_grid_and_checks_a_design(trained):
     if check.least_loading_p90 is not None:
         at = model.probability({**{k: [v] for k, v in check.values.items()}, "loading": [check.least_loading_p90]})
         assert at[0] >= 0.9 - 1e-6
-    far = check_design(model, {"loading": 60.0, "rate": 5.0, "viscosity": 0.001})
+    far = check_design(model, {"loading": 60.0, "rate": 0.2, "viscosity": 0.5})
     assert any("outside the training range" in w for w in far.warnings)
-    assert any("turbulent" in w for w in far.warnings)
+    # beyond the laminar flow model the runs kept to (4 m_dot / (pi D_t mu) = 1e6 here): refused, not answered
+    with pytest.raises(InputError, match=r"design point must be a throat Reynolds number .* <= 1\.5e\+04.*got "
+                       r"'1e\+06'"):
+        check_design(model, {"loading": 60.0, "rate": 5.0, "viscosity": 0.001})
     with pytest.raises(InputError, match="--y must be a variable other than --x"):
         envelope(model, "loading", "loading")
 

@@ -1,0 +1,71 @@
+"""A design check answers only for what the model was trained on (issue 21, item 5, and item 1's naming).
+
+* ``check SCENE`` compares every physics field other than the design variables with the model's base
+  scene: a difference is an error naming each field (``--other-scene``: a warning per field instead).
+* A point beyond the laminar flow model the training runs kept to (throat Reynolds number
+  4 m_dot / (pi D_t mu) > 1.5e4, the shipped plan's ``max_throat_reynolds``) is refused with exit 2.
+* ``train`` on runs of several base scenes names, field by field, what differs.
+"""
+
+import json
+
+import pytest
+
+from fiberdesign import Scene
+from fiberdesign.cli import main
+from surrogate.dataset import physics_differences
+
+
+def test_check_on_the_default_scene_refuses_naming_the_fields_that_differ(tmp_path, capsys):
+    path = Scene().to_toml(tmp_path / "default.toml")
+    assert main(["check", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"fiberdesign: error: scene file {path} must be a scene whose physics is the model's "
+                          "base scene apart from the design variables") and "\n" not in err
+    assert "fiber.stiffness_calibration 1.0 vs 59.5" in err
+    assert "operation.injection_mode 'dispersed' vs 'flocculation-zone'" in err
+    assert main(["check", str(path), "--other-scene", "--json"]) == 0
+    warnings = json.loads(capsys.readouterr().out)["warnings"]
+    assert sum("differs from the model's base scene" in w for w in warnings) == 2
+
+
+def test_a_scene_with_the_models_physics_is_answered(tmp_path, capsys):
+    from surrogate.model import resolve_fast
+
+    base = resolve_fast(None).base
+    scene = base.replace(operation__fiber_loading="12 g/L", operation__mass_flow_rate="0.8 kg/s",
+                         operation__injection_time=base.operation.injection_time / 0.8)  # the same pumped mass
+    assert physics_differences(scene, base) == []
+    path = scene.to_toml(tmp_path / "mine.toml")
+    assert main(["check", str(path), "--json"]) == 0
+    answer = json.loads(capsys.readouterr().out)
+    assert answer["values"]["loading"] == "12 g/L" and 0 <= answer["probability"] <= 1
+    pumped_twice = scene.replace(operation__injection_time=2 * scene.operation.injection_time)
+    assert [d.split()[0] for d in physics_differences(pumped_twice, base)] == ["operation.injection_time"]
+
+
+def test_a_point_beyond_the_laminar_flow_model_gets_no_probability(capsys):
+    assert main(["check", "--rate", "3 kg/s", "--viscosity", "0.5 cP", "--json"]) == 2
+    err = capsys.readouterr().err
+    assert "design point must be a throat Reynolds number" in err and "got '1.2e+06'" in err
+    assert main(["check", "--rate", "0.8 kg/s", "--viscosity", "60 cP"]) == 0  # Re_t 2.2e3: answered
+
+
+def run_folder(folder, scene, outcome="none"):
+    folder.mkdir(parents=True)
+    scene.to_toml(folder / "scene.toml")
+    record = {"result_version": 1, "outcome": outcome, "time_to_bridge_s": None, "fibers_in_plug": 0,
+              "metadata": {"fibers_injected": 10}}
+    (folder / "result.json").write_text(json.dumps(record))
+
+
+def test_train_on_runs_of_two_base_scenes_names_what_differs(tmp_path, capsys):
+    base = Scene().replace(numerics__preset="balanced")
+    for i in range(3):
+        run_folder(tmp_path / "runs" / f"a{i}", base.replace(seed=i + 1, operation__fiber_loading=5.0 + i))
+    run_folder(tmp_path / "runs" / "b0", base.replace(numerics=base.numerics.with_preset("fast"), seed=9))
+    code = main(["train", str(tmp_path / "runs"), "--out", str(tmp_path / "model")])
+    err = capsys.readouterr().err
+    assert code == 2 and "2 different base scenes" in err, err
+    assert "1 runs (e.g. b0) differ from the other 3 in numerics.timestep_safety 0.45 vs 0.3" in err
+    assert not list(tmp_path.glob("model*"))
