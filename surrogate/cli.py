@@ -141,13 +141,17 @@ def cmd_envelope(args) -> int:
     out = final
     summary = {"x": env.x, "y": env.y, "fixed": {k: v for k, v in fixed.items()}, "grid": args.n,
                "boundary_points": len(table), "files": [str(out / "envelope.png"), str(out / "boundary.csv")],
-               "model": model.card.get("candidate"), "model_runs": model.card.get("runs")}
+               "model": model.card.get("candidate"), "model_runs": model.card.get("runs"),
+               "unanswered_points": env.unanswered}
     if args.json:
         summary["boundary"] = table.to_dict("records")
         print(json.dumps(summary, indent=2))
     else:
         print(f"bridging envelope over {env.x} x {env.y} ({args.n} x {args.n}; model {summary['model']}, "
               f"{summary['model_runs']} runs): {len(table)} points on the p = 0.5 boundary")
+        if env.unanswered:
+            print(f"  {env.unanswered} of {args.n * args.n} points lie beyond the laminar flow model (throat Reynolds "
+                  "number): left without a probability (grey)")
         print(f"wrote {out / 'envelope.png'} and {out / 'boundary.csv'}")
     return 0
 

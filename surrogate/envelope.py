@@ -31,9 +31,14 @@ class Envelope:
     y: str
     x_values: np.ndarray  # SI
     y_values: np.ndarray
-    probability: np.ndarray  # (len(y), len(x))
+    probability: np.ndarray  # (len(y), len(x)); NaN beyond the laminar flow model (no answer there)
     boundary: list  # [(x, y) arrays] of the p = 0.5 contour, SI
     fixed: dict
+
+    @property
+    def unanswered(self) -> int:
+        """Grid points beyond the laminar flow model's range (throat Reynolds number), left without a P."""
+        return int(np.isnan(self.probability).sum())
 
     def boundary_table(self):
         import pandas as pd
@@ -69,8 +74,11 @@ def parse_fixed(items) -> dict[str, float]:
 
 
 def envelope(model, x: str = "loading", y: str = "rate", fixed: dict | None = None, n: int = 100) -> Envelope:
-    """P(bridge) over an n x n grid of ``x`` and ``y`` (training ranges), the other variables at ``fixed``."""
+    """P(bridge) over an n x n grid of ``x`` and ``y`` (training ranges), the other variables at ``fixed``;
+    NaN where the throat Reynolds number exceeds :data:`LAMINAR_THROAT_REYNOLDS` (as :func:`check_design`)."""
     import contourpy
+
+    from .features import throat_reynolds
 
     vx, vy = variable(x, "--x"), variable(y, "--y")
     if vx.name == vy.name:
@@ -86,7 +94,11 @@ def envelope(model, x: str = "loading", y: str = "rate", fixed: dict | None = No
     X, Y = np.meshgrid(xs, ys)
     values = {vx.name: X.ravel(), vy.name: Y.ravel(), **{k: np.full(X.size, v) for k, v in fixed.items()}}
     p = model.probability(values).reshape(X.shape)
-    lines = contourpy.contour_generator(X, Y, p).lines(0.5)
+    full = {name: values.get(name, np.full(X.size, model.defaults[name])) for name in
+            ("rate", "viscosity", "restriction_diameter")}
+    beyond = throat_reynolds(full["rate"], full["viscosity"], full["restriction_diameter"]) > LAMINAR_THROAT_REYNOLDS
+    p = np.where(beyond.reshape(X.shape), np.nan, p)  # as check_design: no answer beyond the laminar flow model
+    lines = contourpy.contour_generator(X, Y, np.ma.masked_invalid(p)).lines(0.5)
     boundary = [list(zip(line[:, 0], line[:, 1])) for line in lines]
     return Envelope(vx.name, vy.name, xs, ys, p, boundary, fixed)
 
@@ -113,12 +125,18 @@ def plot_envelope(env: Envelope, path, runs=None, title: str | None = None) -> N
     vx, vy = VARIABLES[env.x], VARIABLES[env.y]
     X, Y = np.meshgrid(vx.in_unit(env.x_values), vy.in_unit(env.y_values))
     fig, ax = plt.subplots(figsize=(7, 5.2))
-    mesh = ax.pcolormesh(X, Y, env.probability, cmap="RdYlGn", vmin=0, vmax=1, shading="auto")
+    if env.unanswered:  # the cells left blank show this grey
+        ax.set_facecolor("0.8")
+        ax.text(0.99, 0.01, f"grey: throat Re > {LAMINAR_THROAT_REYNOLDS:.0f}, beyond the laminar flow model: no "
+                "answer", transform=ax.transAxes, ha="right", va="bottom", fontsize=7)
+    mesh = ax.pcolormesh(X, Y, np.ma.masked_invalid(env.probability), cmap="RdYlGn", vmin=0, vmax=1,
+                         shading="auto")
     fig.colorbar(mesh, ax=ax, label="P(bridge)")
-    ax.contourf(X, Y, env.probability, levels=[0.1, 0.9], colors="none", hatches=["//"], alpha=0)
-    band = ax.contour(X, Y, env.probability, levels=[0.1, 0.9], colors="k", linestyles=":", linewidths=1)
+    masked = np.ma.masked_invalid(env.probability)
+    ax.contourf(X, Y, masked, levels=[0.1, 0.9], colors="none", hatches=["//"], alpha=0)
+    band = ax.contour(X, Y, masked, levels=[0.1, 0.9], colors="k", linestyles=":", linewidths=1)
     ax.clabel(band, fmt="%.1f", fontsize=8)
-    ax.contour(X, Y, env.probability, levels=[0.5], colors="k", linewidths=2)
+    ax.contour(X, Y, masked, levels=[0.5], colors="k", linewidths=2)
     if runs is not None and len(runs):
         for bridged, marker, label in ((True, "o", "training run bridged (any other values)"),
                                        (False, "x", "training run did not bridge")):

@@ -69,3 +69,22 @@ def test_train_on_runs_of_two_base_scenes_names_what_differs(tmp_path, capsys):
     assert code == 2 and "2 different base scenes" in err, err
     assert "1 runs (e.g. b0) differ from the other 3 in numerics.timestep_safety 0.45 vs 0.3" in err
     assert not list(tmp_path.glob("model*"))
+
+
+def test_the_envelope_leaves_points_beyond_the_laminar_flow_model_without_a_probability():
+    import numpy as np
+
+    from surrogate.envelope import LAMINAR_THROAT_REYNOLDS, envelope
+    from surrogate.features import throat_reynolds
+    from surrogate.model import resolve_fast
+
+    table = resolve_fast(None)
+    env = envelope(table, "loading", "rate", {"viscosity": 0.005}, n=20)
+    re = throat_reynolds(env.y_values, 0.005, table.defaults["restriction_diameter"])  # per rate row
+    beyond = re > LAMINAR_THROAT_REYNOLDS
+    assert beyond.any() and not beyond.all()
+    assert np.isnan(env.probability[beyond]).all() and np.isfinite(env.probability[~beyond]).all()
+    assert env.unanswered == beyond.sum() * len(env.x_values)
+    assert all(re_y <= LAMINAR_THROAT_REYNOLDS * 1.2 for segment in env.boundary
+               for re_y in throat_reynolds(np.array([y for _, y in segment]), 0.005, 0.00635))
+    assert envelope(table, "loading", "rate", {"viscosity": 0.06}, n=20).unanswered == 0
