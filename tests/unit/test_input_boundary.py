@@ -184,3 +184,14 @@ def test_a_table_that_is_not_this_models_is_refused_and_exact_answers_without_it
     assert isinstance(resolve_fast(model_path, exact=True), Surrogate)
     table_path(model_path).unlink()  # no table: the exact model answers, with a note
     assert isinstance(resolve_fast(model_path), Surrogate)
+
+
+def test_seeds_and_counts_are_bounded():
+    """LAMMPS takes 32-bit seeds (the engine adds small offsets); a count of 400 digits is no count."""
+    from fiberdesign.scene import MAX_SEED
+
+    assert Scene(seed=MAX_SEED).seed == MAX_SEED
+    with pytest.raises(InputError, match=rf"^Scene\.seed must be an integer in \[0, {MAX_SEED}\]"):
+        Scene.from_dict({"seed": MAX_SEED + 1})
+    with pytest.raises(InputError, match=r"^Fiber\.spheres must be an integer in \[1, 1000000\]"):
+        Scene.from_dict({"fiber": {"spheres": 10**400}})

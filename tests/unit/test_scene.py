@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fiberdesign import Fiber, Fluid, Geometry, InputError, Numerics, Operation, Scene
-from fiberdesign.scene import FiberModelWarning
+from fiberdesign.scene import MAX_SEED, FiberModelWarning
 
 
 def test_defaults_are_the_papers_table_4_and_table_1():
@@ -137,7 +137,7 @@ positive = st.floats(min_value=0.01, max_value=100, allow_nan=False)
 
 @settings(max_examples=60, deadline=None)
 @given(mu=st.floats(1e-4, 2.0), rate=st.floats(0.01, 5), load=st.floats(0.1, 60), E=st.floats(1e5, 1e9),
-       spheres=st.integers(10, 40), safety=st.floats(0.01, 1.0), seed=st.integers(0, 2**31),
+       spheres=st.integers(10, 40), safety=st.floats(0.01, 1.0), seed=st.integers(0, MAX_SEED),
        mode=st.sampled_from(["dispersed", "flocs"]), coupling=st.sampled_from(["one-way", "two-way", "auto"]))
 def test_toml_round_trip_is_exact(tmp_path_factory, mu, rate, load, E, spheres, safety, seed, mode, coupling):
     s = Scene(fiber=Fiber(youngs_modulus=E, spheres=spheres), fluid=Fluid(viscosity=mu),
