@@ -72,11 +72,10 @@ def _floats(tokens: list[str] | None, name: str) -> list[float] | None:
 
 
 def cmd_calibrate(args) -> int:
-    from .calibration import calibrate_bending
-    from .scene import Scene
-
     from . import __version__
+    from .calibration import calibrate_bending
     from .outputs import begin_folder, commit_folder
+    from .scene import Scene
 
     scene = Scene.from_toml(args.scene) if args.scene else Scene()
     moduli = _moduli(args.moduli)

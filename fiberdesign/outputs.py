@@ -1,6 +1,6 @@
 """Where fiberdesign writes: output folders and files that never take a user's files with them.
 
-The rule (README, "Where results go"), the same for the API and every command:
+The rule (docs/input_and_output.md, "Where results go"), the same for the API and every command:
 
 * **Folders a command owns whole** (a run folder, ``calibrate --out``, ``envelope --out``): the folder is
   created, or an empty one is taken. A folder that holds anything is used only if fiberdesign wrote it,
@@ -72,12 +72,18 @@ def owner_kind(folder: Path) -> str | None:
     return None
 
 
-def check_folder(path: str | Path, kind: str, *, overwrite: bool = False, where: str = "out") -> Path:
-    """Check, without touching anything, that ``path`` may receive a new output folder of ``kind``
-    (the module's rule); return it resolved."""
+def _folder_target(path: str | Path, where: str) -> Path:
+    """``path`` resolved as an output folder: not an enclosing folder (:func:`refuse_enclosing`), not a file."""
     resolved = refuse_enclosing(path, where)
     if resolved.exists() and not resolved.is_dir():
         raise InputError(where, "a folder (or a name for a new one), not a file", str(path))
+    return resolved
+
+
+def check_folder(path: str | Path, kind: str, *, overwrite: bool = False, where: str = "out") -> Path:
+    """Check, without touching anything, that ``path`` may receive a new output folder of ``kind``
+    (the module's rule); return it resolved."""
+    resolved = _folder_target(path, where)
     if resolved.is_dir() and any(resolved.iterdir()):
         found = owner_kind(resolved)
         if found != kind:
@@ -103,7 +109,7 @@ def begin_folder(path: str | Path, kind: str, *, overwrite: bool = False, where:
     if partial.exists():
         shutil.rmtree(partial)  # ours, of this kind, or empty: check_folder made sure
     partial.mkdir(parents=True, exist_ok=True)
-    write_atomic(partial / MARKER, json.dumps({"written_by": "fiberdesign", "kind": kind, "version": version}))
+    mark_folder(partial, kind, version)
     return partial
 
 
@@ -132,9 +138,7 @@ def mark_folder(folder: Path, kind: str, version: str = "") -> None:
 
 def check_campaign_folder(path: str | Path, where: str = "--out") -> Path:
     """A campaign folder: new, empty, or a campaign of fiberdesign's (resumed); anything else refused."""
-    resolved = refuse_enclosing(path, where)
-    if resolved.exists() and not resolved.is_dir():
-        raise InputError(where, "a folder (or a name for a new one), not a file", str(path))
+    resolved = _folder_target(path, where)
     if resolved.is_dir() and any(resolved.iterdir()) and owner_kind(resolved) != "campaign":
         raise InputError(where, "a new or empty folder, or a campaign folder to resume", str(path),
                          hint=f"it holds {_listing(resolved)}")
@@ -167,5 +171,4 @@ def _partial(final: Path) -> Path:
 
 def _listing(folder: Path, most: int = 3) -> str:
     names = sorted(p.name for p in folder.iterdir())
-    shown = ", ".join(names[:most]) + (f" and {len(names) - most} more" if len(names) > most else "")
-    return shown
+    return ", ".join(names[:most]) + (f" and {len(names) - most} more" if len(names) > most else "")

@@ -81,8 +81,9 @@ def cmd_train(args) -> int:
         parts = []
         for key, row in groups.iloc[1:].iterrows():
             differs = scene_differences(bases[key], bases[main_key])
+            more = " ..." if len(differs) > 6 else ""
             parts.append(f"{row['size']} runs (e.g. {Path(row['first']).name}) differ from the other "
-                         f"{groups['size'].iloc[0]} in " + "; ".join(differs[:6]) + (" ..." if len(differs) > 6 else ""))
+                         f"{groups['size'].iloc[0]} in " + "; ".join(differs[:6]) + more)
         raise InputError("run folders", "runs of one base scene (they differ only in the design variables)",
                          f"{len(groups)} different base scenes", hint=" | ".join(parts[:3]))
     base = Scene.from_dict(bases[groups.index[0]])

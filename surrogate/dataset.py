@@ -48,9 +48,9 @@ def _row(folder: Path) -> dict:
     """The dataset row of one run folder; an InputError naming the folder when its files are not a run's."""
     try:
         return _read_row(folder)
+    except InputError:  # already names the field and the value
+        raise
     except (OSError, ValueError, KeyError, TypeError, AttributeError, RecursionError) as err:
-        if isinstance(err, InputError):
-            raise
         raise InputError("run folder", "a folder written by fiberdesign run (scene.toml, result.json or "
                          "failed.json)", str(folder), hint=f"{type(err).__name__}: {str(err)[:100]}") from None
 

@@ -217,7 +217,8 @@ class SamplingPlan:
 
         unknown = set(data) - {"plan", "variables"}
         if unknown:
-            raise InputError("plan file", "tables [plan] and [variables.*] only", ", ".join(map(short_repr, sorted(unknown))))
+            raise InputError("plan file", "tables [plan] and [variables.*] only",
+                             ", ".join(map(short_repr, sorted(unknown))))
         for table in ("plan", "variables"):
             if not isinstance(data.get(table, {}), dict):
                 raise InputError(table, "a table", data[table])

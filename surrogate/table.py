@@ -29,6 +29,7 @@ vary cannot be changed in the table (the CLI falls back to the exact model).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 from dataclasses import dataclass, field
@@ -65,9 +66,10 @@ class ProbabilityTable:
     base_scene: dict = field(default_factory=dict)  # the model's base scene (Scene.to_dict)
     made_by: dict = field(default_factory=dict)  # command and version that wrote the table
 
-    @property
+    @functools.cached_property
     def base(self):
-        """The model's base scene (a :class:`fiberdesign.Scene`): the constants of every prediction."""
+        """The model's base scene (a :class:`fiberdesign.Scene`, built once): the constants of every
+        prediction."""
         from fiberdesign.scene import Scene
 
         return Scene.from_dict(self.base_scene)

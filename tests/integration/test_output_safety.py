@@ -1,4 +1,4 @@
-"""Nothing a command writes takes a user's files with it (fiberdesign.outputs, README "Where results go").
+"""Nothing a command writes takes a user's files with it (fiberdesign.outputs, docs/input_and_output.md, "Where results go").
 
 Each test puts a user's file where a careless command would write, runs the command through the CLI's
 ``main`` and checks the exit code, the one-line error and that the user's file is still there, unchanged.

@@ -1,6 +1,6 @@
 """The one boundary every value crosses (units.to_si, scene checks, design points) and the model-file rule.
 
-Reference for the rule on model files: README, "Model files" (the .skops is the record; a card copy or a
+Reference for the rule on model files: docs/input_and_output.md, "Model files" (the .skops is the record; a card copy or a
 fast table beside it that does not belong to it is refused).
 """
 

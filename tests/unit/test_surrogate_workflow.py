@@ -184,7 +184,7 @@ def test_fast_table_answers_like_the_model_within_its_measured_error(trained, ca
 
 
 def test_a_stale_table_is_refused_and_an_unvaried_variable_falls_back_to_the_exact_model(trained, tmp_path):
-    """The rule (README, "Model files"): a table that is not this model file's is refused, naming the
+    """The rule (docs/input_and_output.md, "Model files"): a table that is not this model file's is refused, naming the
     remedies; --exact answers from the model itself."""
     import shutil
 
