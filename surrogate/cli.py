@@ -60,7 +60,7 @@ def cmd_sample(args) -> int:
 def cmd_train(args) -> int:
     from fiberdesign.outputs import check_file
 
-    from .dataset import base_scene, build_dataset
+    from .dataset import gather
     from .model import Surrogate  # noqa: F401  (fails early if skops is missing)
     from .training import save_trained, trained_files, train
 
@@ -69,24 +69,10 @@ def cmd_train(args) -> int:
     out = Path(args.out)
     for path in trained_files(out):  # every file train writes, before any work
         check_file(path, overwrite=args.overwrite, where="--out")
-    from fiberdesign import Scene
-
-    from .dataset import scene_differences
-
-    table = build_dataset(args.runs)
-    groups = table.groupby("base_scene").folder.agg(["first", "size"]).sort_values("size", ascending=False)
-    bases = {key: base_scene(Scene.from_toml(Path(row["first"]) / "scene.toml")) for key, row in groups.iterrows()}
-    if len(groups) > 1:
-        main_key = groups.index[0]
-        parts = []
-        for key, row in groups.iloc[1:].iterrows():
-            differs = scene_differences(bases[key], bases[main_key])
-            more = " ..." if len(differs) > 6 else ""
-            parts.append(f"{row['size']} runs (e.g. {Path(row['first']).name}) differ from the other "
-                         f"{groups['size'].iloc[0]} in " + "; ".join(differs[:6]) + more)
-        raise InputError("run folders", "runs of one base scene (they differ only in the design variables)",
-                         f"{len(groups)} different base scenes", hint=" | ".join(parts[:3]))
-    base = Scene.from_dict(bases[groups.index[0]])
+    gathered = gather(args.runs, accept_numerics=args.accept_numerics)
+    for line in gathered.left_out + gathered.accepted_numerics:
+        print(f"note: {line}", file=sys.stderr)
+    table, base = gathered.table, gathered.base
     command = "fiberdesign " + shlex.join(args.argv)
     print(f"{len(table)} runs: {table.outcome.value_counts().to_dict()}; comparing candidates "
           f"({args.repeats} x 5-fold cross-validation)...", file=sys.stderr, flush=True)
@@ -276,8 +262,11 @@ def add_commands(sub) -> None:
     p.set_defaults(func=cmd_table)
 
     p = sub.add_parser("train", help="train the bridging surrogate from run folders (compares candidates by CV)")
-    p.add_argument("runs", nargs="+", help="campaign folders, folders of runs, or run folders")
+    p.add_argument("runs", nargs="+", help="campaign folders, folders of runs, or run folders; the first one's "
+                   "scene is the model's base: runs of other physics are left out, each difference named")
     p.add_argument("--out", required=True, help="model file to write (.skops; card, dataset and plots beside it)")
+    p.add_argument("--accept-numerics", action="store_true", help="train on runs whose numerics (time-step "
+                   "safety, drag interval, ...) differ from the base's too (they are named; refused without this)")
     p.add_argument("--repeats", type=int, default=3, help="repeats of the 5-fold cross-validation (default 3)")
     p.add_argument("--overwrite", action="store_true", help="replace the model files there")
     p.add_argument("--json", action="store_true")

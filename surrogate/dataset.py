@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 from fiberdesign.batch import FAILED
@@ -44,10 +45,11 @@ def _is_run(folder: Path) -> bool:
     return (folder / "result.json").exists() or (folder / FAILED).exists()
 
 
-def _row(folder: Path) -> dict:
-    """The dataset row of one run folder; an InputError naming the folder when its files are not a run's."""
+def _row(folder: Path, base=None) -> dict:
+    """The dataset row of one run folder (its scene in ``base``'s terms, :func:`in_base_terms`, when given);
+    an InputError naming the folder when its files are not a run's."""
     try:
-        return _read_row(folder)
+        return _read_row(folder, base)
     except InputError:  # already names the field and the value
         raise
     except (OSError, ValueError, KeyError, TypeError, AttributeError, RecursionError) as err:
@@ -55,10 +57,12 @@ def _row(folder: Path) -> dict:
                          "failed.json)", str(folder), hint=f"{type(err).__name__}: {str(err)[:100]}") from None
 
 
-def _read_row(folder: Path) -> dict:
+def _read_row(folder: Path, base=None) -> dict:
     from fiberdesign import Scene
 
     scene = Scene.from_toml(folder / "scene.toml") if (folder / "scene.toml").exists() else None
+    if scene is not None and base is not None:
+        scene = in_base_terms(scene, base)
     row: dict = {"run": folder.name, "folder": str(folder)}
     if (folder / "result.json").exists():
         record = json.loads((folder / "result.json").read_text())
@@ -75,6 +79,9 @@ def _read_row(folder: Path) -> dict:
         raise InputError("run folder", "a scene.toml next to its result", str(folder))
     row["seed"] = scene.seed
     row["base_scene"] = hashlib.sha256(json.dumps(base_scene(scene), sort_keys=True).encode()).hexdigest()[:12]
+    if base is not None:
+        row["physics_differences"] = "; ".join(physics_differences(scene, base))
+        row["numerics_differences"] = "; ".join(numerics_differences(scene, base))
     row["injection_mode"] = scene.operation.injection_mode
     row["stiffness_calibration"] = scene.fiber.stiffness_calibration
     for var in VARIABLES.values():
@@ -127,6 +134,91 @@ def physics_differences(scene, base) -> list[str]:
     trained on ``base`` has not answered for those. Numerics are left out: they set a run's cost and error,
     not the physics a design check asks about."""
     return scene_differences(base_scene(scene), base_scene(base), parts=PHYSICS_PARTS)
+
+
+def numerics_differences(scene, base) -> list[str]:
+    """The numerics fields (time-step safety, drag interval, ...; the preset's name aside) in which two scenes
+    differ: the same physics computed with other knobs, so other cost and error."""
+    return scene_differences(base_scene(scene), base_scene(base), parts=("numerics",))
+
+
+def in_base_terms(scene, base):
+    """``scene`` with its fiber modulus expressed in ``base``'s stiffness calibration: Young's modulus
+    E' = E x c / c_base and c' = c_base, so the bond modulus E' c' = E c is unchanged. The simulation reads
+    only the bond modulus (:attr:`fiberdesign.scene.Fiber.bond_modulus`: bonds, time step), so the two
+    scenes are the same physics; a study run with E = 220 MPa and no calibration is then a run of a base
+    with E = 3.7 MPa x 59.5 at a stiffness of 3.697 MPa."""
+    mine, theirs = scene.fiber.stiffness_calibration, base.fiber.stiffness_calibration
+    if mine == theirs:
+        return scene
+    return scene.replace(fiber__youngs_modulus=scene.fiber.youngs_modulus * mine / theirs,
+                         fiber__stiffness_calibration=theirs)
+
+
+@dataclass
+class Gathered:
+    """Runs gathered for one base scene: the table (each run once, in the base's terms), the base, and what
+    was left out or accepted, one line per study and set of differences."""
+
+    table: "pandas.DataFrame"  # noqa: F821
+    base: "object"  # fiberdesign.Scene
+    left_out: list[str]
+    accepted_numerics: list[str]
+
+
+def gather(roots, base=None, accept_numerics: bool = False) -> Gathered:
+    """Every run under ``roots`` whose physics is ``base``'s apart from the design variables (default base:
+    the scene of the first root's first run, less its design variables).
+
+    A run is in ``base``'s terms first (:func:`in_base_terms`). Runs whose physics differs are left out,
+    and ``left_out`` names, per root and field by field, what differs. Runs whose numerics differ are an
+    InputError naming the fields, unless ``accept_numerics``. A scene found under several roots (studies
+    that share runs name them by scene) is one row; ``study`` names the first root it is found under,
+    ``studies`` all of them.
+    """
+    import pandas as pd
+
+    from fiberdesign import Scene
+
+    per_root = [(Path(root), run_folders([root])) for root in roots]
+    if not any(folders for _, folders in per_root):
+        raise InputError("run folders", "at least one finished run", ", ".join(map(str, roots)))
+    if base is None:
+        first = next(folders for _, folders in per_root if folders)[0]
+        base = Scene.from_dict(base_scene(Scene.from_toml(first / "scene.toml")))
+    rows = []
+    for root, folders in per_root:
+        name = study_name(root)
+        rows += [{**_row(folder, base), "study": name} for folder in folders]
+    table = pd.DataFrame(rows)
+    studies = table.groupby("run").study.agg(lambda s: ";".join(dict.fromkeys(s)))
+    table = table.drop_duplicates("run").reset_index(drop=True)
+    table["studies"] = table.run.map(studies)
+    left_out, accepted = [], []
+    for (study, differs), group in table[table.physics_differences != ""].groupby(["study", "physics_differences"]):
+        left_out.append(f"{len(group)} runs of {study} (e.g. {group.run.iloc[0]}) left out: {differs}")
+    table = table[table.physics_differences == ""]
+    for (study, differs), group in table[table.numerics_differences != ""].groupby(["study", "numerics_differences"]):
+        runs = f"{len(group)} runs of {study} (e.g. {group.run.iloc[0]})"
+        line = f"{runs} have other numerics: {differs}"
+        if not accept_numerics:
+            raise InputError("run folders", "runs with the base's numerics (other numerics: other cost and error; "
+                             "--accept-numerics takes them)", runs, hint=f"other numerics: {differs}")
+        accepted.append(line)
+    if table.empty:
+        raise InputError("run folders", "runs of the base scene's physics", "none",
+                         hint=" | ".join(left_out[:3]))
+    table = table.reset_index(drop=True)
+    table["bridged"] = table.outcome == "permanent"
+    table["design_point"] = design_points(table)
+    return Gathered(table, base, left_out, accepted)
+
+
+def study_name(root: Path) -> str:
+    """A study's name from its folder: ``data/studies/fig14_zone/runs`` -> fig14_zone, ``data/campaign`` ->
+    campaign."""
+    root = Path(root)
+    return root.parent.name if root.name == "runs" else root.name
 
 
 def _canonical(value):

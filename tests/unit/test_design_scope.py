@@ -4,7 +4,9 @@
   scene: a difference is an error naming each field (``--other-scene``: a warning per field instead).
 * A point beyond the laminar flow model the training runs kept to (throat Reynolds number
   4 m_dot / (pi D_t mu) > 1.5e4, the shipped plan's ``max_throat_reynolds``) is refused with exit 2.
-* ``train`` on runs of several base scenes names, field by field, what differs.
+* ``train A B`` gathers the runs of the first folder's physics: other physics is left out with each field
+  named, other numerics are refused with each field named unless ``--accept-numerics``; a run shared by
+  two studies counts once; a run whose Young's modulus carries the base's calibration is the same physics.
 """
 
 import json
@@ -13,7 +15,7 @@ import pytest
 
 from fiberdesign import Scene
 from fiberdesign.cli import main
-from surrogate.dataset import physics_differences
+from surrogate.dataset import gather, physics_differences
 
 
 def test_check_on_the_default_scene_refuses_naming_the_fields_that_differ(tmp_path, capsys):
@@ -59,16 +61,45 @@ def run_folder(folder, scene, outcome="none"):
     (folder / "result.json").write_text(json.dumps(record))
 
 
-def test_train_on_runs_of_two_base_scenes_names_what_differs(tmp_path, capsys):
+def test_train_refuses_other_numerics_naming_them_unless_accepted(tmp_path, capsys):
     base = Scene().replace(numerics__preset="balanced")
     for i in range(3):
-        run_folder(tmp_path / "runs" / f"a{i}", base.replace(seed=i + 1, operation__fiber_loading=5.0 + i))
-    run_folder(tmp_path / "runs" / "b0", base.replace(numerics=base.numerics.with_preset("fast"), seed=9))
-    code = main(["train", str(tmp_path / "runs"), "--out", str(tmp_path / "model")])
+        run_folder(tmp_path / "a" / f"a{i}", base.replace(seed=i + 1, operation__fiber_loading=5.0 + i))
+    run_folder(tmp_path / "b" / "b0", base.replace(numerics=base.numerics.with_preset("fast"), seed=9))
+    code = main(["train", str(tmp_path / "a"), str(tmp_path / "b"), "--out", str(tmp_path / "model")])
     err = capsys.readouterr().err
-    assert code == 2 and "2 different base scenes" in err, err
-    assert "1 runs (e.g. b0) differ from the other 3 in numerics.timestep_safety 0.45 vs 0.3" in err
+    assert code == 2 and "got '1 runs of b (e.g. b0)'" in err and "numerics.timestep_safety 0.45 vs 0.3" in err
+    assert "--accept-numerics" in err and "\n" not in err.strip()
     assert not list(tmp_path.glob("model*"))
+    gathered = gather([tmp_path / "a", tmp_path / "b"], accept_numerics=True)
+    assert len(gathered.table) == 4 and gathered.accepted_numerics[0].startswith("1 runs of b (e.g. b0)")
+
+
+def test_gather_leaves_out_other_physics_naming_each_field_and_counts_a_shared_run_once(tmp_path):
+    base = Scene().replace(numerics__preset="balanced", fiber__stiffness_calibration=59.5)
+    for i in range(3):
+        run_folder(tmp_path / "campaign" / "runs" / f"c{i}", base.replace(seed=i + 1, operation__fiber_loading=5.0 + i))
+    dispersed = base.replace(operation__injection_mode="flocs", fluid__density=1000.0, seed=4)
+    run_folder(tmp_path / "study" / "runs" / "d0", dispersed)
+    run_folder(tmp_path / "study" / "runs" / "c0", base.replace(seed=1, operation__fiber_loading=5.0))  # shared
+    gathered = gather([tmp_path / "campaign", tmp_path / "study"])
+    assert sorted(gathered.table.run) == ["c0", "c1", "c2"]
+    assert gathered.table.set_index("run").studies["c0"] == "campaign;study"
+    assert gathered.left_out == ["1 runs of study (e.g. d0) left out: fluid.density 1000.0 vs 923.0; "
+                                 "operation.injection_mode 'flocs' vs 'dispersed'"]
+
+
+def test_a_run_with_the_bond_modulus_as_its_youngs_modulus_is_the_calibrated_bases_physics(tmp_path):
+    """The simulation reads only E x stiffness_calibration (Fiber.bond_modulus): a study run at E = 220 MPa
+    without calibration is the calibrated base's physics at E = 220/59.5 MPa (the Fig. 14 study)."""
+    base = Scene().replace(numerics__preset="balanced", fiber__stiffness_calibration=59.5)
+    run_folder(tmp_path / "campaign" / "c0", base.replace(seed=1))
+    study = base.replace(fiber__youngs_modulus=220e6, fiber__stiffness_calibration=1.0, seed=2)
+    run_folder(tmp_path / "study" / "s0", study)
+    table = gather([tmp_path / "campaign", tmp_path / "study"]).table.set_index("run")
+    assert table.stiffness["s0"] == pytest.approx(220e6 / 59.5, rel=1e-12)
+    assert table.elastoviscous["s0"] == pytest.approx(
+        gather([tmp_path / "study"]).table.elastoviscous.iloc[0], rel=1e-12)  # the same physics group
 
 
 def test_the_envelope_leaves_points_beyond_the_laminar_flow_model_without_a_probability():

@@ -1,0 +1,269 @@
+"""Does the early "permanent" decision predict a plug that still blocks at the end of injection?
+
+Usage::
+
+    python studies/label_rule.py --campaign data/campaign --out studies/results/label_rule \\
+        --runs RUNS [--count 60] [--budget 250] [--workers 2]
+
+A campaign run stops once :class:`fiberdesign.outcome.OutcomeTracker` has
+decided it (permanent after a plug held ``confirm_time`` while fibers are
+injected). This study picks ``--count`` of the campaign's early-stopped
+permanent runs, spread over the design box (greedy maximin in the unit cube of
+the plan's scales, among the runs whose estimated cost to the end of
+injection, :func:`accumulating_cost`, is at most ``--budget`` CPU seconds; rerun cheapest first), reruns each scene with today's code **without** stopping
+until its injection ends, and compares on each rerun's own series:
+
+* the **early label**: the tracker's outcome at the time it decided (the
+  label a campaign run gets), or at the end when it never decided early;
+* the **end label**: *blocking* when at the end of injection at least
+  ``plug_fibers`` fibers are held and no fiber passed over the last
+  ``window`` (``confirm_time``, or longer when fewer than
+  :data:`WINDOW_FIBERS` fibers are injected in it: a quiet outlet means
+  nothing when no fiber could reach it).
+
+Candidate rules (longer confirm times; a plug confirmed only when no fiber
+passed while it held) are replayed on the same series, so they are compared on
+the same runs. Writes ``runs.csv`` (one row per rerun, both labels),
+``rules.csv`` (agreement per rule), ``series.csv.gz`` (the columns the rules
+read, every rerun), ``study.json`` and ``rules.png``. Resumable: finished reruns
+are kept in RUNS.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+WINDOW_FIBERS = 10  # the end window spans at least the time in which this many fibers are injected
+SERIES_COLUMNS = ("time", "fibers_injected", "fibers_passed", "fibers_present", "fibers_held")
+
+
+def end_window(scene, confirm_time: float) -> float:
+    """Seconds at the end of injection over which no fiber may pass for the plug to count as blocking."""
+    return min(scene.operation.injection_time, max(confirm_time, WINDOW_FIBERS / scene.fiber_injection_rate))
+
+
+def blocking_at_end(series, scene, plug_fibers: int, confirm_time: float) -> bool:
+    """True when the plug still blocks at the end of injection (module docstring)."""
+    end = scene.operation.injection_time
+    until = series[series.time <= end + 1e-9]
+    if until.empty:
+        return False
+    last = until.iloc[-1]
+    window = until[until.time >= last.time - end_window(scene, confirm_time) - 1e-9]
+    return bool(last.fibers_held >= plug_fibers and window.fibers_passed.iloc[-1] == window.fibers_passed.iloc[0])
+
+
+def replay(series, scene, criteria, quiet_outlet: bool = False) -> tuple[str, float | None]:
+    """(label, time decided) of the outcome rule ``criteria`` replayed on a series; with ``quiet_outlet``
+    a plug is confirmed only when no fiber passed during the confirm time as well."""
+    from fiberdesign.outcome import OutcomeTracker
+
+    tracker = OutcomeTracker(criteria)
+    end = scene.operation.injection_time
+    times, passed = series.time.to_numpy(), series.fibers_passed.to_numpy()
+    for i, row in enumerate(series.itertuples()):
+        tracker.update(row.time, row.fibers_held, injecting=row.time < end, present=row.fibers_present)
+        if quiet_outlet and tracker.confirmed:
+            since = np.searchsorted(times, tracker.plug_since - 1e-9)
+            if passed[i] != passed[since]:  # fibers got past the plug while it "held"
+                tracker.confirmed = tracker.decided = False
+        if tracker.decided:
+            return tracker.outcome, float(row.time)
+    return tracker.outcome, None
+
+
+RULES = {  # name -> (confirm time s, quiet outlet)
+    "campaign rule (0.1 s)": (0.1, False),
+    "0.2 s": (0.2, False),
+    "0.3 s": (0.3, False),
+    "0.5 s": (0.5, False),
+    "0.1 s, quiet outlet": (0.1, True),
+    "0.2 s, quiet outlet": (0.2, True),
+    "0.3 s, quiet outlet": (0.3, True),
+}
+
+
+def choose(dataset, scales: dict, count: int, budget: float):
+    """Early-stopped permanent runs spread over the box (greedy maximin), each estimated within ``budget``."""
+    runs = dataset[(dataset.outcome == "permanent") & (dataset.estimated_s <= budget)].reset_index(drop=True)
+    cube = np.column_stack([(np.log(runs[v]) - math.log(lo)) / math.log(hi / lo) if scale == "log"
+                            else (runs[v] - lo) / (hi - lo) for v, (lo, hi, scale) in scales.items()])
+    chosen = [int(np.argmin(np.linalg.norm(cube - 0.5, axis=1)))]
+    distance = np.linalg.norm(cube - cube[chosen[0]], axis=1)
+    distance[chosen[0]] = -1.0
+    while len(chosen) < min(count, len(runs)):  # other seeds of a chosen point come last (distance 0)
+        k = int(np.argmax(distance))
+        chosen.append(k)
+        distance = np.minimum(distance, np.linalg.norm(cube - cube[k], axis=1))
+        distance[chosen] = -1.0
+    return runs.iloc[chosen].reset_index(drop=True)
+
+
+def accumulating_cost(scene, timestep: float) -> float:
+    """Rough CPU seconds of a rerun to the end of injection when every fiber pumped stays in the pipe
+    (a plug that holds): steps x (21 us + 0.55 us per sphere), the per-step cost measured over the
+    campaign's runs (issue 23), with the spheres growing linearly from none."""
+    steps = scene.operation.injection_time / timestep
+    spheres = scene.fiber.spheres * scene.fiber_injection_rate * scene.operation.injection_time / 2
+    return steps * (21e-6 + 0.55e-6 * spheres)
+
+
+def rerun(folder: str, scene_dict: dict) -> str:
+    """Run a scene to the end of its injection without stopping early; a failure is recorded."""
+    import warnings
+
+    warnings.simplefilter("ignore")
+    from fiberdesign.outputs import mark_folder, write_atomic
+    from fiberdesign.run import simulate
+    from fiberdesign.scene import Scene
+
+    scene = Scene.from_dict(scene_dict)
+    path = Path(folder)
+    try:
+        simulate(scene, path, early_stop=False, max_time=scene.operation.injection_time, plot=False, overwrite=True)
+        return "done"
+    except Exception as err:  # recorded, never dropped
+        path.mkdir(parents=True, exist_ok=True)
+        mark_folder(path, "run")
+        write_atomic(path / "failed.json", json.dumps({"reason": f"{type(err).__name__}: {err}"}))
+        return f"failed: {type(err).__name__}"
+
+
+def main() -> None:
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    import pandas as pd
+    from tqdm import tqdm
+
+    from fiberdesign import __version__
+    from fiberdesign.outcome import OutcomeCriteria
+    from fiberdesign.run import RunResult
+    from fiberdesign.scene import Scene
+    from surrogate.dataset import build_dataset
+    from surrogate.plan import SamplingPlan
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--campaign", default="data/campaign", help="campaign folder (runs/ and plan.toml)")
+    parser.add_argument("--out", default="studies/results/label_rule")
+    parser.add_argument("--runs", required=True, help="folder for the reruns (kept; a rerun resumes)")
+    parser.add_argument("--count", type=int, default=60)
+    parser.add_argument("--budget", type=float, default=2000.0, help="largest estimated rerun cost, CPU s "
+                        "(accumulating_cost)")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--dry-run", action="store_true", help="print the choice and its estimated cost only")
+    parser.add_argument("--shard", default="0/1", help="K/N: rerun every N-th job from the K-th (processes that "
+                        "share RUNS split the work; the tables are written from whatever has finished)")
+    parser.add_argument("--tables-only", action="store_true", help="write the tables from the finished reruns")
+    args = parser.parse_args()
+
+    campaign, out, root = Path(args.campaign), Path(args.out), Path(args.runs)
+    plan = SamplingPlan.from_toml(campaign / "plan.toml")
+    dataset = build_dataset([campaign / "runs"])
+    scenes = {row.run: Scene.from_toml(Path(row.folder) / "scene.toml") for row in dataset.itertuples()}
+    dataset["injection_time_s"] = [scenes[r].operation.injection_time for r in dataset.run]
+    dataset["estimated_s"] = [accumulating_cost(scenes[r], t) for r, t in zip(dataset.run, dataset.timestep_s)]
+    scales = {r.name: (r.low, r.high, r.scale) for r in plan.ranges}
+    picked = choose(dataset, scales, args.count, args.budget)
+    print(f"{len(picked)} early-stopped permanent runs chosen; estimated {picked.estimated_s.sum() / 3600:.2f} "
+          f"CPU-hours ({picked.estimated_s.sum() / 3600 / max(1, args.workers):.2f} h on {args.workers} workers)",
+          file=sys.stderr)
+    if args.dry_run:
+        return
+    shard, shards = (int(k) for k in args.shard.split("/"))
+    order = picked.sort_values("estimated_s").run.tolist()  # cheapest first: the most reruns finish soonest
+    jobs = {str(root / run): scenes[run].to_dict() for i, run in enumerate(order) if i % shards == shard
+            and not ((root / run / "result.json").exists() or (root / run / "failed.json").exists())}
+    if jobs and not args.tables_only:
+        with ProcessPoolExecutor(max_workers=max(1, args.workers)) as pool:
+            futures = {pool.submit(rerun, folder, scene): folder for folder, scene in jobs.items()}
+            bar = tqdm(total=len(picked), initial=len(picked) - len(jobs), desc="reruns", unit="run", file=sys.stderr)
+            for future in as_completed(futures):
+                bar.set_postfix_str(f"{Path(futures[future]).name}: {future.result()}")
+                bar.update()
+            bar.close()
+
+    base = OutcomeCriteria()
+    rows, series_all, rules = [], [], {name: [] for name in RULES}
+    for stored in picked.itertuples():
+        folder = root / stored.run
+        row = {"run": stored.run, "stored_outcome": stored.outcome, "stored_stop_s": stored.simulated_time_s,
+               **{v: getattr(stored, v) for v in scales}, "injection_time_s": stored.injection_time_s}
+        if (folder / "failed.json").exists():
+            row["failed"] = json.loads((folder / "failed.json").read_text())["reason"]
+            rows.append(row)
+            continue
+        if not (folder / "result.json").exists():  # not rerun yet
+            continue
+        result = RunResult.load(folder)
+        series, scene = result.series, result.scene
+        series_all.append(series[list(SERIES_COLUMNS)].assign(run=stored.run))
+        early, decided_at = replay(series, scene, base)
+        blocking = blocking_at_end(series, scene, base.plug_fibers, base.confirm_time)
+        row.update({"early_label": early, "decided_at_s": decided_at, "end_blocking": blocking,
+                    "end_window_s": end_window(scene, base.confirm_time),
+                    "held_at_end": int(series.fibers_held.iloc[-1]),
+                    "passed_after_decision": (int(series.fibers_passed.iloc[-1]
+                                                  - series.fibers_passed[series.time <= decided_at + 1e-9].iloc[-1])
+                                              if decided_at is not None else None),
+                    "rerun_wall_s": result.metadata["wall_time_s"], "failed": ""})
+        for name, (confirm, quiet) in RULES.items():
+            label, at = replay(series, scene, replace(base, confirm_time=confirm), quiet_outlet=quiet)
+            rules[name].append({"run": stored.run, "label": label, "decided_at_s": at, "end_blocking": blocking,
+                                "saved_share": (1 - at / scene.operation.injection_time) if at is not None else 0.0})
+        rows.append(row)
+    table = pd.DataFrame(rows)
+    out.mkdir(parents=True, exist_ok=True)
+    table.to_csv(out / "runs.csv", index=False)
+    if series_all:
+        pd.concat(series_all).to_csv(out / "series.csv.gz", index=False)
+    summary = []
+    for name, entries in rules.items():
+        frame = pd.DataFrame(entries)
+        if frame.empty:
+            continue
+        permanent = frame.label == "permanent"
+        summary.append({"rule": name, "runs": len(frame),
+                        "agree": int((permanent == frame.end_blocking).sum()),
+                        "agreement": float((permanent == frame.end_blocking).mean()),
+                        "permanent_not_blocking": int((permanent & ~frame.end_blocking).sum()),
+                        "blocking_not_permanent": int((~permanent & frame.end_blocking).sum()),
+                        "mean_saved_share": float(frame.saved_share.mean())})
+    summary = pd.DataFrame(summary)
+    summary.to_csv(out / "rules.csv", index=False)
+    (out / "study.json").write_text(json.dumps({
+        "command": "python studies/label_rule.py " + " ".join(sys.argv[1:]), "fiberdesign_version": __version__,
+        "criteria": base.as_dict(), "window_fibers": WINDOW_FIBERS, "rules": RULES,
+        "runs": len(table), "failed": int((table.get("failed", pd.Series(dtype=str)).fillna("") != "").sum())},
+        indent=2))
+    print(summary.to_string(index=False))
+    _plot(summary, out / "rules.png")
+
+
+def _plot(summary, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    ax.barh(summary.rule, summary.agreement * 100, color="tab:blue")
+    ax.axvline(95, color="k", ls="--", lw=1, label="95 % target")
+    for y, (a, s) in enumerate(zip(summary.agreement, summary.mean_saved_share)):
+        ax.text(a * 100 + 0.5, y, f"{a * 100:.0f} %, saves {s * 100:.0f} % of injection", va="center", fontsize=8)
+    ax.set_xlim(0, 130)
+    ax.set_xlabel("early label = blocking at end of injection (% of reruns)")
+    ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()
