@@ -26,6 +26,7 @@ SI_UNITS = {
     "loading": "kg/m**3",
     "time": "s",
     "surface_energy": "J/m**2",
+    "volume": "m**3",
     "dimensionless": "",
 }
 

@@ -5,6 +5,13 @@ numeric features. ``monotone`` gives, per feature, +1 (probability may only
 rise with it), -1 (only fall) or 0 (free); a dict keys them by column name
 when ``X`` is a DataFrame. Families:
 
+* ``"hazard"``: a constant catch hazard per fiber pumped, P = 1 - exp(-n lambda(x)), with ln lambda an
+  additive monotone curve per feature and ln n (the fibers pumped, column ``log_fibers_pumped`` or the
+  first) as the exposure (:class:`MonotoneHazard`), monotone by construction; the one form that answers
+  for another pumped volume;
+* ``"hazard-pairwise"``: the same hazard with ln lambda linear in the standardised features and their
+  pairwise products, monotone inside the training box by the corner constraints of ``"pairwise"``
+  (:class:`MonotonePairwiseHazard`);
 * ``"logistic"``: logistic regression on standardised features whose weights
   are bounded to the constraint's sign (L-BFGS-B; :class:`SignConstrainedLogisticRegression`),
   monotone by construction;
@@ -35,7 +42,7 @@ from sklearn.base import BaseEstimator, ClassifierMixin, clone
 from sklearn.utils.multiclass import type_of_target
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-FAMILIES = ("logistic", "additive", "pairwise", "boosting", "gp")
+FAMILIES = ("hazard", "hazard-pairwise", "logistic", "additive", "pairwise", "boosting", "gp")
 CALIBRATIONS = ("sigmoid", "isotonic", None)
 
 
@@ -75,6 +82,29 @@ def _penalised_log_loss(A, target, penalty):
         return value, np.concatenate([[np.mean(p - target)], A.T @ (p - target) / n + penalty * theta[1:]])
 
     return loss
+
+
+def _penalised_cloglog_loss(A, target, penalty, offset):
+    """theta -> (mean negative log-likelihood of P = 1 - exp(-exp(theta_0 + A theta_1.. + offset)) + sum
+    penalty/2 theta_1..², its gradient): the complementary log-log link of a constant hazard with exposure
+    exp(offset); the intercept theta_0 is not penalised."""
+    n = len(target)
+
+    def loss(theta):
+        eta = theta[0] + A @ theta[1:] + offset
+        rate = np.exp(np.minimum(eta, 50.0))  # expected plugs
+        p = -np.expm1(-rate)
+        value = -np.mean(target * np.log(p + 1e-300) - (1 - target) * rate) + 0.5 * penalty @ theta[1:] ** 2
+        d_eta = rate * ((1 - target) - target * (1 - p) / np.maximum(p, 1e-300))  # d(-log-likelihood)/d eta
+        return value, np.concatenate([[d_eta.mean()], A.T @ d_eta / n + penalty * theta[1:]])
+
+    return loss
+
+
+def _cloglog_probability(eta) -> np.ndarray:
+    """(P(not), P(bridge)) columns of P = 1 - exp(-exp(eta))."""
+    p = -np.expm1(-np.exp(np.minimum(eta, 50.0)))
+    return np.column_stack([1 - p, p])
 
 
 class _Logit:
@@ -124,6 +154,84 @@ class SignConstrainedLogisticRegression(_Logit, ClassifierMixin, BaseEstimator):
         check_is_fitted(self)
         X = validate_data(self, X, reset=False)
         return self.intercept_ + ((X - self.mean_) / self.scale_) @ self.coef_
+
+
+class MonotoneHazard(ClassifierMixin, BaseEstimator):
+    """A constant catch hazard per fiber pumped, monotone per feature (complementary log-log link):
+
+        P(bridge) = 1 - exp(-n lambda(x)),   ln lambda(x) = b + sum_j f_j(x_j),
+
+    with n the fibers pumped (the ``exposure`` column, given as ln n: it enters with weight 1, so doubling
+    the fibers pumped at the same x doubles the expected plugs) and f_j the monotone piecewise-linear
+    curves of :class:`MonotoneAdditiveLogistic` (``knots`` inner knots at the training quantiles; slopes
+    kept to ``signs``). The other features may still carry the loading (the flocs grow with it) beyond the
+    count of fibers. Fitted by maximum likelihood with L2 penalty ``alpha`` on the slopes (L-BFGS-B with
+    bounds). ``exposure`` is the index of the ln n column; ``signs`` covers every column (the exposure's
+    entry is ignored).
+    """
+
+    def __init__(self, signs=None, exposure: int = 0, knots: int = 2, alpha: float = 0.01):
+        self.signs = signs
+        self.exposure = exposure
+        self.knots = knots
+        self.alpha = alpha
+
+    def _expand(self, X):
+        columns = []
+        for j, knots in zip(self.columns_, self.knots_):
+            edges = np.concatenate([[-np.inf], knots, [np.inf]])
+            columns.append(np.clip(X[:, [j]], edges[:-1], edges[1:]))
+        ramps = np.hstack(columns) if columns else np.zeros((len(X), 0))  # the exposure alone: no ramps
+        ramps = np.where(np.isfinite(ramps), ramps, 0.0)
+        return (ramps - self.ramp_mean_) / self.ramp_scale_
+
+    def fit(self, X, y):
+        from scipy.optimize import minimize
+
+        X, y = validate_data(self, X, y)
+        _binary(self, y)
+        self.classes_, target = np.unique(y, return_inverse=True)
+        signs = _signs_for(self.signs, X.shape[1])
+        if not 0 <= self.exposure < X.shape[1]:
+            raise ValueError(f"exposure must index one of the {X.shape[1]} columns; got {self.exposure!r}")
+        self.columns_ = [j for j in range(X.shape[1]) if j != self.exposure]
+        inner = np.linspace(0, 1, self.knots + 2)[1:-1]
+        self.knots_ = [np.unique(np.quantile(X[:, j], inner)) for j in self.columns_]
+        self.ramp_mean_, self.ramp_scale_ = 0.0, 1.0
+        raw = self._expand(X)
+        self.ramp_mean_, self.ramp_scale_ = raw.mean(axis=0), raw.std(axis=0)
+        self.ramp_scale_[self.ramp_scale_ == 0] = 1.0
+        A = self._expand(X)
+        slope_signs = np.concatenate([[]] + [np.full(len(k) + 1, signs[j]) for j, k in zip(self.columns_, self.knots_)])
+        offset = X[:, self.exposure]
+        loss = _penalised_cloglog_loss(A, target, np.full(A.shape[1], self.alpha), offset)
+        bounds = [(None, None)] + [(0, None) if s > 0 else (None, 0) if s < 0 else (None, None) for s in slope_signs]
+        start = np.zeros(1 + A.shape[1])
+        start[0] = np.log(-np.log(1 - np.clip(target.mean(), 0.01, 0.99))) - offset.mean()
+        result = minimize(loss, start, jac=True, method="L-BFGS-B", bounds=bounds)
+        self.intercept_, self.coef_ = float(result.x[0]), result.x[1:]
+        self.n_iter_ = int(result.nit)
+        return self
+
+    def log_hazard(self, X):
+        """ln lambda(x): ln of the expected plugs per fiber pumped."""
+        check_is_fitted(self)
+        X = validate_data(self, X, reset=False)
+        return self.intercept_ + self._expand(X) @ self.coef_
+
+    def predict_proba(self, X):
+        check_is_fitted(self)
+        X = validate_data(self, X, reset=False)
+        return _cloglog_probability(self.intercept_ + self._expand(X) @ self.coef_ + X[:, self.exposure])
+
+    def predict(self, X):
+        check_is_fitted(self)
+        return self.classes_[(self.predict_proba(X)[:, 1] > 0.5).astype(int)]
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.classifier_tags.multi_class = False
+        return tags
 
 
 class MonotoneAdditiveLogistic(_Logit, ClassifierMixin, BaseEstimator):
@@ -202,10 +310,11 @@ class MonotonePairwiseLogistic(_Logit, ClassifierMixin, BaseEstimator):
         X, y = validate_data(self, X, y)
         _binary(self, y)
         self.classes_, target = np.unique(y, return_inverse=True)
+        signs = _signs_for(self.signs, X.shape[1])
+        X, signs, offset = self._split(X, signs)
         d = X.shape[1]
         if d > self.MAX_FEATURES:
-            raise ValueError(f"MonotonePairwiseLogistic takes at most {self.MAX_FEATURES} features; got {d}")
-        signs = _signs_for(self.signs, d)
+            raise ValueError(f"{type(self).__name__} takes at most {self.MAX_FEATURES} features; got {d}")
         Z = _standardise(self, X)
         self.pairs_ = list(itertools.combinations(range(d), 2))
         A = self._design(X)
@@ -222,13 +331,21 @@ class MonotonePairwiseLogistic(_Logit, ClassifierMixin, BaseEstimator):
         if rows:
             C = np.unique(np.array(rows), axis=0)
             constraints = [{"type": "ineq", "fun": lambda theta: C @ theta, "jac": lambda theta: C}]
-        loss = _penalised_log_loss(A, target, np.concatenate([np.full(d, self.alpha),
-                                                              np.full(len(self.pairs_), self.pair_alpha)]))
-        result = minimize(loss, np.zeros(1 + A.shape[1]), jac=True, method="SLSQP", constraints=constraints, options={"maxiter": 1000})
+        penalty = np.concatenate([np.full(d, self.alpha), np.full(len(self.pairs_), self.pair_alpha)])
+        loss = (_penalised_log_loss(A, target, penalty) if offset is None
+                else _penalised_cloglog_loss(A, target, penalty, offset))
+        start = np.zeros(1 + A.shape[1])
+        if offset is not None:  # the constant hazard that gives the observed share
+            start[0] = np.log(-np.log(1 - np.clip(target.mean(), 0.01, 0.99))) - offset.mean()
+        result = minimize(loss, start, jac=True, method="SLSQP", constraints=constraints, options={"maxiter": 1000})
         self.intercept_, self.coef_ = float(result.x[0]), result.x[1:1 + d]
         self.pair_coef_ = result.x[1 + d:]
         self.n_iter_ = int(result.nit)
         return self
+
+    def _split(self, X, signs):
+        """(features, their signs, exposure column or None): the logistic form has no exposure."""
+        return X, signs, None
 
     def decision_function(self, X):
         check_is_fitted(self)
@@ -236,17 +353,63 @@ class MonotonePairwiseLogistic(_Logit, ClassifierMixin, BaseEstimator):
         return self.intercept_ + self._design(X) @ np.concatenate([self.coef_, self.pair_coef_])
 
 
+class MonotonePairwiseHazard(MonotonePairwiseLogistic):
+    """A constant catch hazard per fiber pumped whose log has pairwise interactions, monotone over the box:
+
+        P = 1 - exp(-n lambda),   ln lambda = b + sum_j w_j z_j + sum_{j<k} w_jk z_j z_k,
+
+    ln n the ``exposure`` column (weight 1, as in :class:`MonotoneHazard`), z the other features standardised;
+    the corner constraints of :class:`MonotonePairwiseLogistic` keep d ln lambda / d z_j to its sign inside
+    the training box. Maximum likelihood (complementary log-log link) under those constraints (SLSQP).
+    """
+
+    def __init__(self, signs=None, exposure: int = 0, alpha: float = 1e-3, pair_alpha: float = 0.03):
+        super().__init__(signs=signs, alpha=alpha, pair_alpha=pair_alpha)
+        self.exposure = exposure
+
+    def _split(self, X, signs):
+        if not 0 <= self.exposure < X.shape[1]:
+            raise ValueError(f"exposure must index one of the {X.shape[1]} columns; got {self.exposure!r}")
+        keep = [j for j in range(X.shape[1]) if j != self.exposure]
+        return X[:, keep], signs[keep], X[:, self.exposure]
+
+    def log_hazard(self, X):
+        """ln lambda(x): ln of the expected plugs per fiber pumped."""
+        check_is_fitted(self)
+        X = validate_data(self, X, reset=False)
+        keep = [j for j in range(X.shape[1]) if j != self.exposure]
+        return self.intercept_ + self._design(X[:, keep]) @ np.concatenate([self.coef_, self.pair_coef_])
+
+    def log_expected_plugs(self, X):
+        """ln(n lambda): P = 1 - exp(-exp(this))."""
+        check_is_fitted(self)
+        X_checked = validate_data(self, X, reset=False)
+        return self.log_hazard(X) + X_checked[:, self.exposure]
+
+    def decision_function(self, X):
+        """logit P (> 0 where P > 0.5, as scikit-learn's classifiers have it)."""
+        p = self.predict_proba(X)[:, 1]
+        return np.log(np.maximum(p, 1e-300)) - np.log(np.maximum(1 - p, 1e-300))
+
+    def predict_proba(self, X):
+        return _cloglog_probability(self.log_expected_plugs(X))
+
+    def predict(self, X):
+        check_is_fitted(self)
+        return self.classes_[(self.predict_proba(X)[:, 1] > 0.5).astype(int)]
+
+
 class BridgingClassifier(ClassifierMixin, BaseEstimator):
     """P(bridge) with monotone constraints; see the module docstring.
 
     Parameters
     ----------
-    family : "logistic", "additive", "pairwise", "boosting" or "gp"
+    family : "hazard", "hazard-pairwise", "logistic", "additive", "pairwise", "boosting" or "gp"
     monotone : sequence of -1/0/+1 per feature, a dict by column name, or None (no constraint)
     calibration : "sigmoid", "isotonic" or None; cross-validated with ``cv`` folds
     max_iter, learning_rate, max_leaf_nodes, min_samples_leaf, l2_regularization : boosting settings
-    alpha : L2 penalty of the logistic and additive families
-    knots : inner knots per feature of the additive family (at the training quantiles)
+    alpha : L2 penalty of the logistic, additive and hazard families
+    knots : inner knots per feature of the additive and hazard families (at the training quantiles)
     pair_alpha : L2 penalty on the pairwise family's interaction weights
     """
 
@@ -287,6 +450,18 @@ class BridgingClassifier(ClassifierMixin, BaseEstimator):
     def _family(self, signs):
         if self.family == "logistic":
             return SignConstrainedLogisticRegression(signs=signs, alpha=self.alpha)
+        if self.family == "hazard":
+            from .features import EXPOSURE
+
+            names = list(getattr(self, "feature_names_in_", []))
+            exposure = names.index(EXPOSURE) if EXPOSURE in names else 0
+            return MonotoneHazard(signs=signs, exposure=exposure, knots=self.knots, alpha=self.alpha)
+        if self.family == "hazard-pairwise":
+            from .features import EXPOSURE
+
+            names = list(getattr(self, "feature_names_in_", []))
+            exposure = names.index(EXPOSURE) if EXPOSURE in names else 0
+            return MonotonePairwiseHazard(signs=signs, exposure=exposure, alpha=self.alpha, pair_alpha=self.pair_alpha)
         if self.family == "additive":
             return MonotoneAdditiveLogistic(signs=signs, knots=self.knots, alpha=self.alpha)
         if self.family == "pairwise":

@@ -1,4 +1,4 @@
-"""The surrogate's commands of the ``fiberdesign`` CLI: sample, train, envelope, check.
+"""The surrogate's commands of the ``fiberdesign`` CLI: sample, train, envelope, check, sensitivity, table.
 
 Registered by :func:`fiberdesign.cli.build_parser`; heavy imports happen inside each command.
 """
@@ -29,6 +29,8 @@ def cmd_sample(args) -> int:
         raise InputError("--replicates", "a whole number in [1, 1000]", args.replicates)
     plan = SamplingPlan.from_toml(args.plan)  # bad input fails here, before any run starts
     check_campaign_folder(args.out)
+    if args.dry_run:
+        return _dry_run(plan, args)
     if args.adaptive is not None and args.model_out is not None:  # --model alone is retrained in place
         from fiberdesign.outputs import check_file
 
@@ -54,6 +56,33 @@ def cmd_sample(args) -> int:
         print(f"{summary['runs']} runs in {args.out}: {counts}")
         for reason in summary["failures"][:5]:
             print(f"  failed: {reason}")
+    return 0
+
+
+def _dry_run(plan, args) -> int:
+    """What ``sample PLAN`` would run and cost, without running anything."""
+    from fiberdesign.batch import scene_key
+    from fiberdesign.cost import campaign_cost
+
+    if args.adaptive is not None:
+        raise InputError("--dry-run", "a plain campaign (an --adaptive batch's points depend on the model's answers)",
+                         "--adaptive")
+    scenes = [scene for _, _, scene in plan.scenes()]
+    runs = Path(args.out) / "runs"
+    todo = [s for s in scenes if not ((runs / scene_key(s) / "result.json").exists()
+                                      or (runs / scene_key(s) / "failed.json").exists())]
+    cost = campaign_cost(todo)
+    summary = {"scenes": len(scenes), "to_run": len(todo), "done": len(scenes) - len(todo), **cost,
+               "workers": args.workers, "wall_hours_passing": cost["core_hours_passing"] / args.workers,
+               "wall_hours_held": cost["core_hours_held"] / args.workers}
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(f"{len(scenes)} scenes, {len(todo)} to run ({summary['done']} done in {args.out}); estimated "
+              f"{cost['core_hours_passing']:.2g}-{cost['core_hours_held']:.2g} core-hours, "
+              f"{summary['wall_hours_passing']:.2g}-{summary['wall_hours_held']:.2g} h on {args.workers} workers "
+              "(from each scene's time step and fibers pumped: every run to its end without a plug, or with a "
+              "plug held from the start; runs that plug stop earlier; fiberdesign.cost)")
     return 0
 
 
@@ -121,7 +150,7 @@ def cmd_envelope(args) -> int:
     final = Path(args.out)
     check_folder(final, "envelope", overwrite=args.overwrite, where="--out")
     model = resolve_fast(args.model, fixed, exact=args.exact, labels={k: f"--fix {k}" for k in fixed})
-    env = envelope(model, args.x, args.y, fixed, n=args.n)
+    env = envelope(model, args.x, args.y, fixed, n=args.n, volume=_pumped_volume(args.pumped_volume))
     work = begin_folder(final, "envelope", overwrite=args.overwrite, where="--out", version=__version__)
     _, table = write_envelope(env, work, runs=model.runs_table)
     commit_folder(work, final)
@@ -129,18 +158,46 @@ def cmd_envelope(args) -> int:
     summary = {"x": env.x, "y": env.y, "fixed": {k: v for k, v in fixed.items()}, "grid": args.n,
                "boundary_points": len(table), "files": [str(out / "envelope.png"), str(out / "boundary.csv")],
                "model": model.card.get("candidate"), "model_runs": model.card.get("runs"),
-               "unanswered_points": env.unanswered}
+               "unanswered_points": env.unanswered,
+               "pumped_volume_m3": env.volume if env.volume is not None else model.pumped_volume,
+               "band": "bootstrap 95 %" if env.low is not None else None}
     if args.json:
         summary["boundary"] = table.to_dict("records")
         print(json.dumps(summary, indent=2))
     else:
         print(f"bridging envelope over {env.x} x {env.y} ({args.n} x {args.n}; model {summary['model']}, "
-              f"{summary['model_runs']} runs): {len(table)} points on the p = 0.5 boundary")
+              f"{summary['model_runs']} runs): {len(table)} points on the p = 0.5 boundary, for "
+              f"{_volume_text(summary['pumped_volume_m3'], model)}")
+        if env.low is not None:
+            print("  dashed: where the boundary lies at the model's 2.5 % and 97.5 % (bootstrap refits)")
         if env.unanswered:
             print(f"  {env.unanswered} of {args.n * args.n} points lie beyond the laminar flow model (throat Reynolds "
                   "number): left without a probability (grey)")
         print(f"wrote {out / 'envelope.png'} and {out / 'boundary.csv'}")
     return 0
+
+
+PUMPED_HELP = ("fluid volume pumped with the fibers, with a unit (e.g. 10m**3, 2000L; default: the training runs' "
+               "volume, about 1 L): P for a 10 m³ stage is not P for 1 L")
+
+
+def _pumped_volume(text) -> float | None:
+    """--pumped-volume in m³ (None when not given)."""
+    if text is None:
+        return None
+    from fiberdesign.units import to_si
+
+    volume = to_si(text, "volume", "--pumped-volume")
+    if not 0 < volume <= 1e4:
+        raise InputError("--pumped-volume", "a volume > 0 and <= 10000 m**3", text)
+    return volume
+
+
+def _volume_text(volume: float, model) -> str:
+    training = model.pumped_volume
+    if abs(volume - training) <= 1e-9 * training:
+        return f"{volume * 1e3:.3g} L pumped (the training runs' volume; --pumped-volume for a stage)"
+    return f"{volume:.4g} m³ pumped ({volume / training:.3g} x the training runs' {training * 1e3:.3g} L)"
 
 
 def cmd_check(args) -> int:
@@ -174,7 +231,7 @@ def cmd_check(args) -> int:
             raise InputError(f"scene file {args.scene}", "a scene whose physics is the model's base scene apart "
                              "from the design variables (--other-scene answers anyway, with a warning)",
                              f"{len(other_physics)} other fields", hint="differs in " + "; ".join(other_physics))
-    result = check_design(model, values, runs=model.run_columns, labels=labels)
+    result = check_design(model, values, runs=model.run_columns, labels=labels, volume=_pumped_volume(args.pumped_volume))
     result.warnings[:0] = [f"the scene differs from the model's base scene in {d}: the model never simulated that "
                            "(--other-scene)" for d in other_physics]
     source = _answered_by(model)
@@ -183,15 +240,51 @@ def cmd_check(args) -> int:
         return 0
     shown = ", ".join(f"{k} {VARIABLES[k].format(v)}" for k, v in result.values.items() if k in model.ranges)
     print(f"at {shown}:")
-    print(f"  P(bridge) = {result.probability:.2f}: {result.verdict}")
+    interval = (f" (95 % interval {result.interval[0]:.2f}-{result.interval[1]:.2f}, the model's own uncertainty)"
+                if result.interval is not None else "")
+    print(f"  P(bridge) = {result.probability:.2f}{interval}: {result.verdict}")
+    print(f"  for {_volume_text(result.pumped_volume_m3, model)}")
     least = result.least_loading_p90
     print("  least loading for P >= 0.9 here: " + (f"{least:.3g} g/L" if least is not None else
                                                    "not reached within the training range"))
     for run in result.nearest_runs:
-        print(f"  nearest run {run['run']}: {run['outcome']} (distance {run['distance']:.2f})")
+        shown_values = ", ".join(f"{k} {run[k]}" for k in model.ranges if k in run)
+        print(f"  nearest run {run['run']}: {run['outcome']} at {shown_values} (distance {run['distance']:.2f})")
     for warning in result.warnings:
         print(f"  warning: {warning}")
     print(f"  ({source})")
+    return 0
+
+
+def cmd_sensitivity(args) -> int:
+    from fiberdesign.outputs import check_file, write_atomic
+
+    from .model import resolve_fast
+    from .sensitivity import plot_sensitivity, sobol_sensitivity
+
+    out = Path(args.out)
+    csv, png = out.with_suffix(".csv"), out.with_suffix(".png")
+    for path in (csv, png):
+        check_file(path, overwrite=args.overwrite, where="--out")
+    model = resolve_fast(args.model, exact=args.exact)
+    result = sobol_sensitivity(model, n=args.n, seed=args.seed)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    write_atomic(csv, result.table.to_csv(index=False))
+    plot_sensitivity(result, png)
+    if args.json:
+        print(json.dumps({**result.as_dict(), "files": [str(csv), str(png)], "answered_by": _answered_by(model)},
+                         indent=2))
+        return 0
+    print(f"Sobol indices of P(bridge) over the training box ({result.evaluations} evaluations, Var(P) = "
+          f"{result.variance:.3f}; 95 % bootstrap intervals):")
+    print(f"  {'variable':<10} {'S1':>14} {'ST':>14} {'effect of +5 %':>15}  Table 3")
+    for r in result.table.itertuples():
+        agrees = "agrees" if r.sign_agrees else "DISAGREES"
+        sign = {1: "+", -1: "-", 0: "0"}[int(r.table3_sign)]
+        print(f"  {r.variable:<10} {r.S1:6.3f} ± {r.S1_conf:5.3f} {r.ST:6.3f} ± {r.ST_conf:5.3f} "
+              f"{r.mean_effect_per_5_percent:+15.4f}  {sign} ({agrees})")
+    print(f"  ({_answered_by(model)})")
+    print(f"wrote {csv} and {png}")
     return 0
 
 
@@ -208,7 +301,10 @@ def cmd_table(args) -> int:
     error = table.error
     within = "within" if error["within_tolerance"] else "NOT within"
     print(f"wrote {table_path(args.model)}: {error['nodes_per_axis']} nodes per axis, largest |dP| from the model "
-          f"{error['max_abs']:.3g} over {error['probes']} points ({within} {error['tolerance']})")
+          f"{error['max_abs']:.3g} over {error['probes']} points" + (f", its 95 % band {error['band_max_abs']:.3g}"
+                                                                     if "band_max_abs" in error else "")
+          + f" ({within} {error['tolerance']}" + (f" and {error['band_tolerance']})" if "band_tolerance" in error
+                                                   else ")"))
     return 0
 
 
@@ -217,7 +313,9 @@ def _answered_by(model) -> str:
     what = f"model {card.get('candidate')} on {card.get('runs')} runs, CV balanced accuracy " \
            f"{card.get('cv', {}).get('balanced_accuracy', float('nan')):.2f}"
     if hasattr(model, "error"):
-        return f"{what}; fast table, within {model.error['max_abs']:.3f} of the model (--exact: the model itself)"
+        band = (f", its 95 % band within {model.error['band_max_abs']:.3f}" if "band_max_abs" in model.error else "")
+        return (f"{what}; fast table, within {model.error['max_abs']:.3g} of the model{band} (--exact: the model "
+                "itself)")
     return what
 
 
@@ -244,6 +342,8 @@ def add_commands(sub) -> None:
     p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
     p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786): run on that cluster instead")
     p.add_argument("--retry-failed", action="store_true", help="run again the runs recorded as failed")
+    p.add_argument("--dry-run", action="store_true", help="print the runs to do and their estimated core-hours; "
+                   "run nothing")
     p.add_argument("--adaptive", type=int, metavar="N",
                    help="propose N new scenes where --model is least certain, run them and retrain")
     p.add_argument("--model", help="model file for --adaptive")
@@ -254,6 +354,17 @@ def add_commands(sub) -> None:
                    help="seeds per proposed point with --adaptive (5 measures how far seeds disagree)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_sample)
+
+    p = sub.add_parser("sensitivity", help="Sobol indices of P(bridge) over the training box (SALib): first and "
+                                           "total order with 95 % intervals, a table and a bar chart")
+    p.add_argument("--model", help="model file (default: the shipped data/bridging_model.skops)")
+    p.add_argument("--n", type=int, default=4096, help="Sobol base points, a power of 2 (default 4096)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sample and of the bootstrap (default 0)")
+    p.add_argument("--out", default="out/sensitivity", help="writes OUT.csv and OUT.png (default out/sensitivity)")
+    p.add_argument("--overwrite", action="store_true", help="replace OUT.csv and OUT.png")
+    p.add_argument("--exact", action="store_true", help=EXACT_HELP)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_sensitivity)
 
     p = sub.add_parser("table", help="write a model's fast table (MODEL.table.npz, used by check and envelope) "
                                      "again from the model file")
@@ -282,6 +393,7 @@ def add_commands(sub) -> None:
     p.add_argument("--out", default="out/envelope", help="output folder (default out/envelope)")
     p.add_argument("--overwrite", action="store_true", help="replace an earlier envelope folder there")
     p.add_argument("--exact", action="store_true", help=EXACT_HELP)
+    p.add_argument("--pumped-volume", metavar="VOLUME", help=PUMPED_HELP)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_envelope)
 
@@ -296,6 +408,7 @@ def add_commands(sub) -> None:
     p.add_argument("--other-scene", action="store_true",
                    help="answer for a scene whose physics differs from the model's base scene in fields other than "
                         "the design variables (each named in a warning; default: refused)")
+    p.add_argument("--pumped-volume", metavar="VOLUME", help=PUMPED_HELP)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_check)
 

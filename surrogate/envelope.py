@@ -34,6 +34,9 @@ class Envelope:
     probability: np.ndarray  # (len(y), len(x)); NaN beyond the laminar flow model (no answer there)
     boundary: list  # [(x, y) arrays] of the p = 0.5 contour, SI
     fixed: dict
+    low: np.ndarray | None = None  # 2.5 % and 97.5 % of P over the model's bootstrap refits, same grid
+    high: np.ndarray | None = None
+    volume: float | None = None  # m³ pumped (None: the training runs' volume)
 
     @property
     def unanswered(self) -> int:
@@ -73,9 +76,11 @@ def parse_fixed(items) -> dict[str, float]:
     return fixed
 
 
-def envelope(model, x: str = "loading", y: str = "rate", fixed: dict | None = None, n: int = 100) -> Envelope:
-    """P(bridge) over an n x n grid of ``x`` and ``y`` (training ranges), the other variables at ``fixed``;
-    NaN where the throat Reynolds number exceeds :data:`LAMINAR_THROAT_REYNOLDS` (as :func:`check_design`)."""
+def envelope(model, x: str = "loading", y: str = "rate", fixed: dict | None = None, n: int = 100,
+             volume: float | None = None) -> Envelope:
+    """P(bridge) and its bootstrap 95 % band over an n x n grid of ``x`` and ``y`` (training ranges), the other
+    variables at ``fixed``, for ``volume`` m³ pumped (default: the training runs'); NaN where the throat
+    Reynolds number exceeds :data:`LAMINAR_THROAT_REYNOLDS` (as :func:`check_design`)."""
     import contourpy
 
     from .features import throat_reynolds
@@ -93,14 +98,24 @@ def envelope(model, x: str = "loading", y: str = "rate", fixed: dict | None = No
     xs, ys = _axis(model, vx.name, n), _axis(model, vy.name, n)
     X, Y = np.meshgrid(xs, ys)
     values = {vx.name: X.ravel(), vy.name: Y.ravel(), **{k: np.full(X.size, v) for k, v in fixed.items()}}
-    p = model.probability(values).reshape(X.shape)
+    volume = model.checked_volume(volume)
+    p = model.probability(values, volume).reshape(X.shape)
     full = {name: values.get(name, np.full(X.size, model.defaults[name])) for name in
             ("rate", "viscosity", "restriction_diameter")}
-    beyond = throat_reynolds(full["rate"], full["viscosity"], full["restriction_diameter"]) > LAMINAR_THROAT_REYNOLDS
-    p = np.where(beyond.reshape(X.shape), np.nan, p)  # as check_design: no answer beyond the laminar flow model
+    beyond = (throat_reynolds(full["rate"], full["viscosity"], full["restriction_diameter"])
+              > LAMINAR_THROAT_REYNOLDS).reshape(X.shape)
+    p = np.where(beyond, np.nan, p)  # as check_design: no answer beyond the laminar flow model
+    low = high = None
+    if has_band(model):
+        low, high = (np.where(beyond, np.nan, b.reshape(X.shape)) for b in model.band(values, volume=volume))
     lines = contourpy.contour_generator(X, Y, np.ma.masked_invalid(p)).lines(0.5)
     boundary = [list(zip(line[:, 0], line[:, 1])) for line in lines]
-    return Envelope(vx.name, vy.name, xs, ys, p, boundary, fixed)
+    return Envelope(vx.name, vy.name, xs, ys, p, boundary, fixed, low, high, volume)
+
+
+def has_band(model) -> bool:
+    """True when ``model`` (a Surrogate or its table) carries the bootstrap refits' band."""
+    return bool(getattr(model, "members", None)) or getattr(model, "low", None) is not None
 
 
 def write_envelope(env: Envelope, out, runs=None) -> tuple:
@@ -137,12 +152,17 @@ def plot_envelope(env: Envelope, path, runs=None, title: str | None = None) -> N
     band = ax.contour(X, Y, masked, levels=[0.1, 0.9], colors="k", linestyles=":", linewidths=1)
     ax.clabel(band, fmt="%.1f", fontsize=8)
     ax.contour(X, Y, masked, levels=[0.5], colors="k", linewidths=2)
+    if env.low is not None:  # where the p = 0.5 line lies over the bootstrap refits: between these two
+        for edge in (env.low, env.high):
+            ax.contour(X, Y, np.ma.masked_invalid(edge), levels=[0.5], colors="b", linestyles="--", linewidths=1.2)
+        ax.plot([], [], "b--", lw=1.2, label="p = 0.5 at the model's 2.5 % and 97.5 % (bootstrap)")
     if runs is not None and len(runs):
         for bridged, marker, label in ((True, "o", "training run bridged (any other values)"),
                                        (False, "x", "training run did not bridge")):
             sel = runs[runs.bridged == bridged]
             ax.scatter(vx.in_unit(sel[env.x].to_numpy()), vy.in_unit(sel[env.y].to_numpy()), marker=marker,
                        c="k", s=18, label=label, alpha=0.6)
+    if (runs is not None and len(runs)) or env.low is not None:
         ax.legend(loc="upper left", fontsize=8)
     from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
@@ -155,6 +175,8 @@ def plot_envelope(env: Envelope, path, runs=None, title: str | None = None) -> N
     ax.set_xlabel(f"{vx.label}, {vx.unit}")
     ax.set_ylabel(f"{vy.label}, {vy.unit}")
     fixed = ", ".join(f"{k} {VARIABLES[k].format(v)}" for k, v in env.fixed.items()) or "others at the base scene"
+    if env.volume is not None:
+        fixed += f"; {env.volume:.3g} m³ pumped"
     ax.set_title(title or f"Bridging envelope (p = 0.5 bold, 0.1 and 0.9 dotted)\n{fixed}", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -169,9 +191,13 @@ class DesignCheck:
     values: dict  # SI, every variable
     nearest_runs: list = field(default_factory=list)
     warnings: list = field(default_factory=list)
+    interval: tuple | None = None  # 95 % of P over the model's bootstrap refits
+    pumped_volume_m3: float | None = None  # the volume P is for
 
     def as_dict(self) -> dict:
-        return {"probability": self.probability, "verdict": self.verdict,
+        return {"probability": self.probability,
+                "interval_95": list(self.interval) if self.interval is not None else None,
+                "pumped_volume_m3": self.pumped_volume_m3, "verdict": self.verdict,
                 "least_loading_p90_g_per_L": self.least_loading_p90,
                 "values": {k: VARIABLES[k].format(v) for k, v in self.values.items()},
                 "nearest_runs": self.nearest_runs, "warnings": self.warnings}
@@ -185,8 +211,10 @@ def verdict(p: float) -> str:
     return "uncertain: near the bridging boundary (0.1 < P < 0.9)"
 
 
-def check_design(model, values: dict, runs=None, nearest: int = 3, labels: dict | None = None) -> DesignCheck:
-    """Probability, verdict, least loading for P >= 0.9, nearest runs and warnings at one design point.
+def check_design(model, values: dict, runs=None, nearest: int = 3, labels: dict | None = None,
+                 volume: float | None = None) -> DesignCheck:
+    """Probability with its bootstrap 95 % interval, verdict, least loading for P >= 0.9, nearest runs and
+    warnings at one design point, for ``volume`` m³ pumped (default: the training runs' volume).
 
     ``model``: a :class:`~surrogate.model.Surrogate` or its :class:`~surrogate.table.ProbabilityTable`;
     ``values``: SI by variable name, validated first (:func:`checked_point`; ``labels`` names them in its
@@ -196,7 +224,10 @@ def check_design(model, values: dict, runs=None, nearest: int = 3, labels: dict 
     from .features import throat_reynolds
 
     full = checked_point(model.base, values, labels)
-    p = float(model.probability({k: [v] for k, v in full.items()})[0])
+    checked = model.checked_volume(volume)
+    point = {k: [v] for k, v in full.items()}
+    p = float(model.probability(point, checked)[0])
+    interval = tuple(float(b[0]) for b in model.band(point, volume=checked)) if has_band(model) else None
     warnings = []
     for name, (low, high) in model.ranges.items():
         v = full[name]
@@ -209,6 +240,10 @@ def check_design(model, values: dict, runs=None, nearest: int = 3, labels: dict 
         if name not in model.ranges and not math.isclose(full[name], model.defaults[name], rel_tol=1e-9):
             warnings.append(f"{name} = {var.format(full[name])}: every training run had {var.format(model.defaults[name])}"
                             " (the model was not trained over it)")
+    if checked is not None:
+        warnings.append(f"P is for {checked:.4g} m³ pumped, {checked / model.pumped_volume:.3g} x the "
+                        f"{model.pumped_volume * 1e3:.3g} L every training run pumped: it assumes the chance of a "
+                        "plug per fiber pumped stays what those runs measured (a constant hazard)")
     re = float(throat_reynolds(full["rate"], full["viscosity"], full["restriction_diameter"]))
     if re > LAMINAR_THROAT_REYNOLDS:
         raise InputError("design point", f"a throat Reynolds number 4 m_dot / (pi D_t mu) <= "
@@ -221,7 +256,7 @@ def check_design(model, values: dict, runs=None, nearest: int = 3, labels: dict 
     least = None
     if low is not None:
         def p_at(loading):
-            return float(model.probability({**{k: [v] for k, v in full.items()}, "loading": [loading]})[0])
+            return float(model.probability({**point, "loading": [loading]}, checked)[0])
 
         if p_at(high) >= 0.9:
             a, b = low, high
@@ -242,4 +277,5 @@ def check_design(model, values: dict, runs=None, nearest: int = 3, labels: dict 
         for i in np.argsort(distance)[:nearest]:
             near.append({"run": str(runs["run"][i]), "outcome": str(runs["outcome"][i]), "distance": float(distance[i]),
                          **{k: VARIABLES[k].format(float(runs[k][i])) for k in model.ranges}})
-    return DesignCheck(p, verdict(p), least, full, near, warnings)
+    return DesignCheck(p, verdict(p), least, full, near, warnings, interval,
+                       model.pumped_volume if checked is None else checked)

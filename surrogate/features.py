@@ -14,13 +14,15 @@ fluid mass):
   E_b the bonds' modulus (Young's modulus x ``Fiber.stiffness_calibration``);
 * cohesion number Co = w / (mu U) (work of cohesion against viscous stress
   times length);
-* fibers pumped n = loading x pumped volume / fiber mass.
+* fibers pumped n = loading x pumped volume / fiber mass (the pumped volume: the base scene's, or the
+  one a design check asks about).
 
 The monotone model inputs (:data:`MODEL_FEATURES`) carry a Table 3 sign each
 that agrees with every variable they contain: S rises with E and falls with mu
 and U; Co rises with w and falls with mu and U; beta and n rise with the
 loading. The Reynolds numbers (rate up, viscosity down) would break that and
-are kept for the record only.
+are kept for the record only. The ``exposure`` set puts ln n first: the
+catch-hazard model takes it as the exposure (weight 1), not as a fitted input.
 """
 
 from __future__ import annotations
@@ -37,6 +39,12 @@ MODEL_FEATURES = {
     "physics": {"log_elastoviscous": +1, "log_beta": +1, "log_fibers_pumped": +1, "cohesion_number": +1},
 }
 MODEL_FEATURES["combined"] = {**MODEL_FEATURES["physics"], "log_rate": -1, "log_viscosity": -1}
+# the exposure form (classifier.MonotoneHazard): ln n first, with weight 1 (sign 0: not a fitted slope)
+EXPOSURE = "log_fibers_pumped"
+MODEL_FEATURES["exposure"] = {EXPOSURE: 0, **MODEL_FEATURES["raw"]}
+MODEL_FEATURES["exposure_physics"] = {EXPOSURE: 0, "log_elastoviscous": +1, "log_beta": +1, "cohesion_number": +1,
+                                      "log_rate": -1, "log_viscosity": -1}
+EXPOSURE_SETS = ("exposure", "exposure_physics")
 
 
 def design_values(values, base) -> dict[str, np.ndarray]:
@@ -56,8 +64,15 @@ def throat_reynolds(rate, viscosity, restriction_diameter):
     return 4 * rate / (math.pi * restriction_diameter * viscosity)
 
 
-def physics_features(values, base) -> "pandas.DataFrame":  # noqa: F821
-    """The dimensionless groups (module docstring) and the model inputs, one row per design point."""
+def pumped_volume(base) -> float:
+    """m³ of fluid the base scene pumps: injection time x mass rate / density (a campaign with a fixed pumped
+    mass pumps this at every rate)."""
+    return base.operation.injection_time * base.operation.mass_flow_rate / base.fluid.density
+
+
+def physics_features(values, base, volume: float | None = None) -> "pandas.DataFrame":  # noqa: F821
+    """The dimensionless groups (module docstring) and the model inputs, one row per design point;
+    ``volume``: m³ of fluid pumped (default :func:`pumped_volume` of the base)."""
     import pandas as pd
 
     check_design_arrays(values)
@@ -74,13 +89,13 @@ def physics_features(values, base) -> "pandas.DataFrame":  # noqa: F821
     bond_modulus = v["stiffness"] * fiber.stiffness_calibration
     S = bond_modulus * (math.pi * d**4 / 64) / (mu * U * L**3)
     cohesion_number = v["cohesion"] / (mu * U)
-    pumped_volume = base.operation.injection_time * base.operation.mass_flow_rate / rho  # m³ (fixed pumped mass)
+    volume = pumped_volume(base) if volume is None else volume
     fiber_mass = rho_p * (math.pi * d**2 / 4 * (L - d) + math.pi * d**3 / 6)
     table = pd.DataFrame({
         "aspect_ratio": c, "volume_fraction": phi, "crowding_number": crowding, "floc_diameter_m": floc,
         "beta": floc / D_t, "pipe_speed_m_per_s": U, "reynolds_pipe": rho * U * D / mu,
         "reynolds_throat": throat_reynolds(mdot, mu, D_t), "elastoviscous": S, "cohesion_number": cohesion_number,
-        "fibers_pumped": v["loading"] * pumped_volume / fiber_mass,
+        "fibers_pumped": v["loading"] * volume / fiber_mass,
     })
     table["log_elastoviscous"] = np.log(S)
     table["log_beta"] = np.log(table.beta)

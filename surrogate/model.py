@@ -27,7 +27,7 @@ import numpy as np
 
 from fiberdesign.errors import InputError
 
-from .features import MODEL_FEATURES, physics_features
+from .features import EXPOSURE_SETS, MODEL_FEATURES, physics_features, pumped_volume
 
 FORMAT_VERSION = 1
 # types outside skops' default trust that a fiberdesign model holds
@@ -36,6 +36,8 @@ ALLOWED_TYPES = {
     "surrogate.classifier.SignConstrainedLogisticRegression",
     "surrogate.classifier.MonotoneAdditiveLogistic",
     "surrogate.classifier.MonotonePairwiseLogistic",
+    "surrogate.classifier.MonotoneHazard",
+    "surrogate.classifier.MonotonePairwiseHazard",
     "sklearn.calibration._CalibratedClassifier",
     "sklearn.calibration._SigmoidCalibration",
     "sklearn._loss.link.Interval",
@@ -66,6 +68,7 @@ class Surrogate:
     base: object  # fiberdesign.Scene: constants of every prediction
     card: dict = field(default_factory=dict)
     runs: list = field(default_factory=list)  # the training runs: name, outcome, design values (SI)
+    members: list = field(default_factory=list)  # bootstrap refits of the classifier: the model's uncertainty
 
     @property
     def runs_table(self):
@@ -91,12 +94,52 @@ class Surrogate:
     def features(self) -> list[str]:
         return list(MODEL_FEATURES[self.feature_set])
 
-    def feature_table(self, values):
-        return physics_features(values, self.base)[self.features]
+    @property
+    def exposure(self) -> bool:
+        """True for the exposure form (a catch hazard per fiber pumped): it answers for any pumped volume."""
+        return self.feature_set in EXPOSURE_SETS
 
-    def probability(self, values) -> np.ndarray:
-        """P(bridge) at each design point (``values``: mapping or DataFrame of SI arrays by variable name)."""
-        return self.classifier.predict_proba(self.feature_table(values))[:, 1]
+    @property
+    def pumped_volume(self) -> float:
+        """m³ of fluid every training run pumped (the base scene's; the answer's default)."""
+        return pumped_volume(self.base)
+
+    def feature_table(self, values, volume: float | None = None):
+        return physics_features(values, self.base, volume)[self.features]
+
+    def probability(self, values, volume: float | None = None) -> np.ndarray:
+        """P(bridge) at each design point (``values``: mapping or DataFrame of SI arrays by variable name)
+        for ``volume`` m³ pumped (default :attr:`pumped_volume`; another volume needs the exposure form)."""
+        return self.classifier.predict_proba(self.feature_table(values, self.checked_volume(volume)))[:, 1]
+
+    def band(self, values, level: float = 0.95, volume: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The central ``level`` interval of P over the bootstrap refits (:attr:`members`), per point."""
+        if not self.members:
+            raise InputError("model", "a model trained with bootstrap refits (its uncertainty)", "none",
+                             hint="train it again: fiberdesign train")
+        X = self.feature_table(values, self.checked_volume(volume))
+        tail = (1 - level) / 2 * 100
+        low, high = np.empty(len(X)), np.empty(len(X))
+        for start in range(0, len(X), 20_000):  # members x chunk at a time: a grid's draws would fill GBs
+            chunk = X.iloc[start:start + 20_000]
+            draws = np.stack([m.predict_proba(chunk)[:, 1] for m in self.members])
+            low[start:start + len(chunk)], high[start:start + len(chunk)] = np.percentile(draws, [tail, 100 - tail],
+                                                                                        axis=0)
+        return low, high
+
+    def member_probabilities(self, values, volume: float | None = None) -> np.ndarray:
+        """P at each point from every bootstrap refit (members x points)."""
+        X = self.feature_table(values, self.checked_volume(volume))
+        return np.stack([m.predict_proba(X)[:, 1] for m in self.members])
+
+    def checked_volume(self, volume: float | None) -> float | None:
+        """``volume`` (m³), refused unless the model can answer for it (the exposure form, or the base's)."""
+        if volume is None or np.isclose(volume, self.pumped_volume, rtol=1e-9, atol=0):
+            return None
+        if not self.exposure:
+            raise InputError("pumped volume", f"the training runs' {self.pumped_volume * 1e3:.4g} L for a model "
+                             "without the fibers pumped as exposure", f"{volume:g} m**3")
+        return volume
 
     @property
     def ranges(self) -> dict[str, tuple[float, float]]:
@@ -113,7 +156,7 @@ class Surrogate:
         payload = {"format": "fiberdesign-surrogate", "format_version": FORMAT_VERSION,
                    "classifier": self.classifier, "feature_set": self.feature_set,
                    "base_scene": json.dumps(self.base.to_dict()), "card": json.dumps(self.card),
-                   "runs": json.dumps(self.runs)}
+                   "runs": json.dumps(self.runs), "members": list(self.members)}
         tmp = path.with_name(path.name + ".tmp")
         sio.dump(payload, tmp)
         tmp.replace(path)
@@ -159,7 +202,7 @@ def load_model(path: str | Path) -> Surrogate:
     check_card_copy(path, card)
     return Surrogate(classifier=payload["classifier"], feature_set=payload["feature_set"],
                      base=Scene.from_dict(json.loads(payload["base_scene"])), card=card,
-                     runs=json.loads(payload.get("runs", "[]")))
+                     runs=json.loads(payload.get("runs", "[]")), members=list(payload.get("members", [])))
 
 
 def card_path(model_path) -> Path:
@@ -242,10 +285,13 @@ def resolve_fast(path: str | Path | None, values: dict | None = None, exact: boo
             if not table.error.get("within_tolerance", False):
                 print(f"note: the fast table differs from the model by up to {table.error['max_abs']:.3g} "
                       f"(> {table.error['tolerance']}); using the exact model", file=sys.stderr)
-            elif table.covers(values or {}):
-                return table
-            else:
+            elif not table.covers(values or {}):
                 print("note: a variable the runs did not vary is set; using the exact model", file=sys.stderr)
+            elif table.outside(values or {}):
+                print(f"note: {', '.join(table.outside(values or {}))} outside the training range: the table holds "
+                      "no nodes there; using the exact model (it extrapolates, with a warning)", file=sys.stderr)
+            else:
+                return table
     model = load_model(path)
     checked_point(model.base, values or {}, labels)
     return model

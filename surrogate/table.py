@@ -41,7 +41,7 @@ from fiberdesign.errors import InputError
 
 from .variables import VARIABLES, check_design_arrays
 
-TABLE_FORMAT = 2  # 2: the base scene is in the table (design checks validate against it)
+TABLE_FORMAT = 3  # 2: the base scene is in the table (design checks validate against it); 3: the 95 % band
 
 
 def file_sha256(path) -> str:
@@ -65,6 +65,8 @@ class ProbabilityTable:
     model_sha256: str = ""
     base_scene: dict = field(default_factory=dict)  # the model's base scene (Scene.to_dict)
     made_by: dict = field(default_factory=dict)  # command and version that wrote the table
+    low: np.ndarray | None = None  # 2.5 % and 97.5 % points of P over the bootstrap refits, on the same nodes
+    high: np.ndarray | None = None
 
     @functools.cached_property
     def base(self):
@@ -93,14 +95,77 @@ class ProbabilityTable:
         return [name for name, v in values.items() if name not in self.names and
                 not np.allclose(np.asarray(v, float), self.defaults[name], rtol=1e-9, atol=0)]
 
+    def outside(self, values: dict) -> list[str]:
+        """Variables whose value (from ``values``, else the base scene's) lies beyond the table's axis (the
+        training range): the table
+        would hold P at the edge there while the model extrapolates, so it does not answer them."""
+        out = []
+        for name, nodes in zip(self.names, self.nodes):
+            v = np.asarray(values.get(name, self.defaults[name]), float)  # a missing value: the base scene's
+            low, high = nodes[0], nodes[-1]
+            if np.any(v < low - 1e-9 * abs(low)) or np.any(v > high + 1e-9 * abs(high)):
+                out.append(name)
+        return out
+
     def covers(self, values: dict) -> bool:
         """True when every value in ``values`` is on an axis or equals the base scene's (the table can answer)."""
         return not self.off_axis(values)
 
-    def probability(self, values) -> np.ndarray:
-        """P(bridge) at each design point (mapping of SI arrays by variable name; missing: base scene)."""
+    @property
+    def exposure(self) -> bool:
+        """True when the model is of the exposure form (it answers for any pumped volume)."""
+        return bool(self.card.get("exposure"))
+
+    @property
+    def pumped_volume(self) -> float:
+        from .features import pumped_volume
+
+        return pumped_volume(self.base)
+
+    def checked_volume(self, volume: float | None) -> float | None:
+        """As :meth:`surrogate.model.Surrogate.checked_volume`."""
+        if volume is None or np.isclose(volume, self.pumped_volume, rtol=1e-9, atol=0):
+            return None
+        if not self.exposure:
+            raise InputError("pumped volume", f"the training runs' {self.pumped_volume * 1e3:.4g} L for a model "
+                             "without the fibers pumped as exposure", f"{volume:g} m**3")
+        return volume
+
+    def probability(self, values, volume: float | None = None) -> np.ndarray:
+        """P(bridge) at each design point (mapping of SI arrays by variable name; missing: base scene) for
+        ``volume`` m³ pumped: with a constant hazard per fiber, P_V = 1 - (1 - P_V0)^(V/V0) exactly."""
+        return self._at(self.grid, values, volume)
+
+    def band(self, values, volume: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The 95 % interval of P over the model's bootstrap refits, per point (as :meth:`probability`)."""
+        if self.low is None:
+            raise InputError("table", "a table of a model with bootstrap refits", "none",
+                             hint="train the model again: fiberdesign train")
+        return self._at(self.low, values, volume), self._at(self.high, values, volume)
+
+    def _at(self, grid, values, volume) -> np.ndarray:
+        volume = self.checked_volume(volume)
+        value = self._interpolate(grid, values)
+        if self.link == "cloglog":  # the grid holds eta = ln(expected plugs): P = 1 - exp(-exp(eta))
+            if volume is not None:
+                value = value + np.log(volume / self.pumped_volume)  # expected plugs scale with the volume
+            return -np.expm1(-np.exp(np.minimum(value, 50.0)))
+        return value if volume is None else -np.expm1(volume / self.pumped_volume
+                                                      * np.log1p(-np.minimum(value, 1 - 1e-16)))
+
+    @property
+    def link(self) -> str:
+        """What the grid holds: "identity" (P) or "cloglog" (eta = ln(-ln(1 - P)), the ln of the expected
+        plugs of an exposure-form model, which is smooth where P is steep and interpolates far better)."""
+        return self.error.get("link", "identity")
+
+    def _interpolate(self, grid, values) -> np.ndarray:
         check_design_arrays(values)
         off = self.off_axis(values)
+        beyond = self.outside(values)
+        if beyond:
+            raise InputError(", ".join(beyond), "values inside the training range for the fast table",
+                             "outside", hint="use the exact model (fiberdesign check --exact)")
         if off:
             raise InputError(", ".join(off), "variables the training runs varied (the table has no axis for "
                              "the others)", "changed", hint="use the exact model (fiberdesign check --exact)")
@@ -112,7 +177,7 @@ class ProbabilityTable:
             log = VARIABLES[name].log_scaled(nodes[0])
             axis = np.log(nodes) if log else nodes
             coordinates.append(((np.log(x) if log else x) - axis[0]) / (axis[-1] - axis[0]) * (len(axis) - 1))
-        return multilinear(self.grid, np.stack(coordinates, axis=1))
+        return multilinear(grid, np.stack(coordinates, axis=1))
 
     def save(self, path) -> Path:
         path = Path(path)
@@ -123,6 +188,8 @@ class ProbabilityTable:
                 "base_scene": self.base_scene, "made_by": self.made_by,
                 "runs": {k: list(map(str, v)) if k in ("run", "outcome") else np.asarray(v).tolist()
                          for k, v in self.runs.items()}}
+        if self.low is not None:
+            arrays.update(low=self.low.astype(np.float32), high=self.high.astype(np.float32))
         np.savez_compressed(tmp, grid=self.grid.astype(np.float32), meta=json.dumps(meta), **arrays)
         tmp.replace(path)
         return path
@@ -138,6 +205,8 @@ def load_table(path, model_sha256: str | None = None) -> ProbabilityTable:
             meta = json.loads(str(data["meta"]))
             nodes = [data[f"nodes_{i}"] for i in range(len(meta["names"]))]
             grid = data["grid"].astype(float)
+            low = data["low"].astype(float) if "low" in data else None
+            high = data["high"].astype(float) if "high" in data else None
         runs = {k: np.asarray(v) for k, v in meta["runs"].items()}
     except Exception as err:
         raise InputError(where, "a fiberdesign probability table (.npz)", "unreadable",
@@ -149,10 +218,17 @@ def load_table(path, model_sha256: str | None = None) -> ProbabilityTable:
     if model_sha256 is not None and meta.get("model_sha256") != model_sha256:
         raise InputError(where, "the table of the model file beside it (its SHA-256)", "a table of another model",
                          hint=remedy)
-    if grid.shape != tuple(len(n) for n in nodes) or not np.all((grid >= 0) & (grid <= 1)):
-        raise InputError(where, "probabilities in [0, 1] on its nodes", "a damaged grid", hint=remedy)
+    cloglog = meta["error"].get("link") == "cloglog"
+    def valid(g):  # P in [0, 1], or a finite eta
+        return bool(np.all(np.isfinite(g)) and (cloglog or np.all((g >= 0) & (g <= 1))))
+
+    if grid.shape != tuple(len(n) for n in nodes) or not valid(grid):
+        raise InputError(where, "finite probabilities in [0, 1] (or their cloglog) on its nodes", "a damaged grid",
+                         hint=remedy)
+    if low is not None and not (low.shape == high.shape == grid.shape and valid(low) and valid(high)):
+        raise InputError(where, "interval grids in [0, 1] on its nodes", "a damaged grid", hint=remedy)
     return ProbabilityTable(meta["names"], nodes, grid, meta["defaults"], meta["card"], runs,
-                            meta["error"], meta["model_sha256"], meta["base_scene"], meta.get("made_by", {}))
+                            meta["error"], meta["model_sha256"], meta["base_scene"], meta.get("made_by", {}), low, high)
 
 
 def multilinear(grid: np.ndarray, coordinates: np.ndarray) -> np.ndarray:
@@ -175,12 +251,25 @@ def multilinear(grid: np.ndarray, coordinates: np.ndarray) -> np.ndarray:
     return result
 
 
-def build_table(model, model_sha256: str = "", tolerance: float = 0.02, start: int = 9, max_cells: int = 2_000_000,
+def _to_link(p: np.ndarray, link: str) -> np.ndarray:
+    """P on the table's scale (float32 precision, as saved): P itself, or eta = ln(-ln(1 - P))."""
+    p = np.asarray(p, float)
+    if link == "cloglog":
+        p = np.log(-np.log1p(-np.clip(p, 1e-12, 1 - 1e-12)))
+    return p.astype(np.float32).astype(float)
+
+
+def build_table(model, model_sha256: str = "", tolerance: float = 0.02, band_tolerance: float = 0.05,
+                start: int = 9, max_cells: int = 2_000_000,
                 probes: int = 4096, seed: int = 0, made_by: dict | None = None) -> ProbabilityTable:
     """Tabulate ``model`` (a :class:`~surrogate.model.Surrogate`) on a grid fine enough that P differs from
     the exact model by at most ``tolerance`` at ``probes`` Sobol points of the training box (nodes per axis
     9, 11, 13 ... while the grid stays under ``max_cells``: the smallest such table, as it is shipped and
-    read at every ``check``); the measured error goes into ``table.error``."""
+    read at every ``check``), and its bootstrap band within ``band_tolerance`` (the band's percentiles
+    switch from refit to refit, so they are not smooth; the 2.5 % point of 200 refits has a sampling error of
+    that size itself); the measured errors go into ``table.error``.
+    An exposure-form model is tabulated as eta = ln(expected plugs), multilinear in the log axes for the
+    pairwise hazard (interpolated exactly up to float32)."""
     from scipy.stats import qmc
 
     names = list(model.ranges)
@@ -188,21 +277,32 @@ def build_table(model, model_sha256: str = "", tolerance: float = 0.02, start: i
     unit = qmc.Sobol(len(names), seed=seed).random(probes)
     probe = {name: VARIABLES[name].from_unit(*model.ranges[name], unit[:, j]) for j, name in enumerate(names)}
     exact = model.probability(probe)
+    exact_band = None
     n = start
     while True:
         nodes = [VARIABLES[name].axis(*model.ranges[name], n) for name in names]
         mesh = np.meshgrid(*nodes, indexing="ij")
         flat = {name: m.ravel() for name, m in zip(names, mesh)}
         probability = model.probability(flat).reshape(mesh[0].shape) if names else np.asarray(model.probability({}))
-        table = ProbabilityTable(names, nodes, probability.astype(np.float32).astype(float), defaults, model.card,
+        link = "cloglog" if model.exposure else "identity"
+        table = ProbabilityTable(names, nodes, _to_link(probability, link), defaults, model.card,
                                  runs, model_sha256=model_sha256, base_scene=model.base.to_dict(),
-                                 made_by=dict(made_by or {}))
+                                 made_by=dict(made_by or {}), error={"link": link})
         approx = table.probability(probe)
         diff = np.abs(approx - exact)
-        table.error = {"nodes_per_axis": n, "probes": probes, "max_abs": float(diff.max()),
+        table.error = {"link": link, "nodes_per_axis": n, "probes": probes, "max_abs": float(diff.max()),
                        "rms": float(np.sqrt(np.mean(diff**2))),
                        "verdict_agreement": float(np.mean((approx >= 0.5) == (exact >= 0.5))), "tolerance": tolerance,
                        "within_tolerance": bool(diff.max() <= tolerance)}
-        if diff.max() <= tolerance or (n + 2) ** len(names) > max_cells:
+        band_ok = True
+        if model.members and diff.max() <= tolerance:  # the band, on the same nodes, to the same tolerance
+            table.low, table.high = (_to_link(b.reshape(mesh[0].shape), link) for b in model.band(flat))
+            if exact_band is None:
+                exact_band = model.band(probe)
+            approx_band = table.band(probe)
+            band_error = max(float(np.abs(a - e).max()) for a, e in zip(approx_band, exact_band))
+            table.error.update(band_max_abs=band_error, band_tolerance=band_tolerance)
+            table.error["within_tolerance"] = band_ok = band_error <= band_tolerance
+        if (diff.max() <= tolerance and band_ok) or (n + 2) ** len(names) > max_cells:
             return table
         n += 2

@@ -1,16 +1,19 @@
 """Training: compare candidate models by cross-validation, fit the best, write its card and plots.
 
-Candidates (:data:`CANDIDATES`) cross five families of
+Candidates (:data:`CANDIDATES`) cross six families of
 :class:`~surrogate.classifier.BridgingClassifier` with the feature sets of
 :data:`surrogate.features.MODEL_FEATURES`. Each is scored by repeated
 stratified 5-fold cross-validation (balanced accuracy, Brier score, log loss)
 on the runs that finished; the baseline is the best single rule of thumb, a
 threshold on one feature (a depth-1 tree, the feature chosen by the same
-cross-validation). The shipped model is chosen among the candidates monotone
-in all five Table 3 variables (by construction, or, for the unconstrained
-Gaussian process, checked on a grid) by the one-standard-error rule: the
-simplest family (logistic, additive, pairwise, boosting, then GP) whose CV Brier score is
-within one standard error of the best one's. Where design points carry >= 5 seeds,
+cross-validation). The shipped model is of the exposure form (a catch hazard
+per fiber pumped, :data:`SHIPPED_FAMILIES`; why: there), monotone in all five
+Table 3 variables by construction, chosen by the one-standard-error rule: the
+simplest candidate (fewest knots) whose CV Brier score is within one standard
+error of the best one's; the other families are scored beside it. With it come
+:data:`BOOTSTRAP_DRAWS` refits on resampled design points
+(:func:`bootstrap_members`), whose spread is the interval of every answer.
+Where design points carry >= 5 seeds,
 :func:`seed_spread` measures how far the seeds disagree and whether the model's
 held-out error there is within that noise (a parametric bootstrap).
 """
@@ -22,10 +25,15 @@ import time
 import numpy as np
 
 from .classifier import BridgingClassifier
-from .features import MODEL_FEATURES
+from .features import EXPOSURE_SETS, MODEL_FEATURES
 from .variables import VARIABLES
 
 CANDIDATES = {
+    "hazard/linear": dict(family="hazard", calibration=None, features="exposure", alpha=0.01, knots=0),
+    "hazard/exposure": dict(family="hazard", calibration=None, features="exposure", alpha=0.01, knots=3),
+    "hazard/physics": dict(family="hazard", calibration=None, features="exposure_physics", alpha=0.01, knots=3),
+    "hazard-pairwise/exposure": dict(family="hazard-pairwise", calibration=None, features="exposure", alpha=1e-3,
+                                     pair_alpha=0.03),
     "logistic/physics": dict(family="logistic", calibration=None, features="physics"),
     "logistic/combined": dict(family="logistic", calibration=None, features="combined"),
     "logistic/raw": dict(family="logistic", calibration=None, features="raw"),
@@ -36,7 +44,12 @@ CANDIDATES = {
     "boosting/raw": dict(family="boosting", calibration="sigmoid", features="raw"),
     "gp/combined": dict(family="gp", calibration=None, features="combined"),
 }
-SIMPLICITY = ("logistic", "additive", "pairwise", "boosting", "gp")  # the one-standard-error rule's order, simplest first
+SIMPLICITY = ("hazard", "hazard-pairwise", "logistic", "additive", "pairwise", "boosting", "gp")  # the one-standard-error rule's order
+# families a shipped model may have: the catch hazard per fiber pumped is the one form that answers for another
+# pumped volume (P for a 10 m³ stage is not P for 1 L), and the forms without it, trained on the campaign, were
+# 2.5x too flat in the loading on the Fig. 14 study they never saw (issue 21); the others are scored beside it
+SHIPPED_FAMILIES = ("hazard", "hazard-pairwise")
+BOOTSTRAP_DRAWS = 200  # refits on design points drawn with replacement: the model's own uncertainty
 NOISE_DRAWS = 200  # parametric-bootstrap draws of the seed-spread test in training (studies/seed_noise.py: more)
 RULE_FEATURES = ("beta", "elastoviscous", "fibers_pumped", "reynolds_throat", "cohesion_number", "loading",
                  "stiffness", "rate", "viscosity")
@@ -266,6 +279,24 @@ def _mean_of_classes(recalls, k, n) -> float:
     return float(np.mean(present))
 
 
+def bootstrap_members(table, spec: dict, draws: int = BOOTSTRAP_DRAWS, seed: int = 0) -> list:
+    """``draws`` refits of ``spec`` on the design points drawn with replacement (every seed of a drawn point
+    comes along, as often as it is drawn): their spread is the model's uncertainty. A draw with one outcome
+    only is drawn again."""
+    rng = np.random.default_rng(seed)
+    points = table.design_point.to_numpy() if "design_point" in table else np.arange(len(table))
+    unique = np.unique(points)
+    rows_of = {p: np.flatnonzero(points == p) for p in unique}
+    X, y = feature_table(table, spec["features"]), table.bridged.astype(int).to_numpy()
+    members = []
+    while len(members) < draws:
+        rows = np.concatenate([rows_of[p] for p in rng.choice(unique, len(unique))])
+        if y[rows].min() == y[rows].max():
+            continue
+        members.append(make_classifier(spec).fit(X.iloc[rows], y[rows]))
+    return members
+
+
 def feature_table(table, feature_set: str):
     return table[list(MODEL_FEATURES[feature_set])]
 
@@ -280,12 +311,14 @@ def learning_curve_table(table, spec: dict, sizes=(0.2, 0.35, 0.5, 0.65, 0.8, 1.
     from sklearn.exceptions import FitFailedWarning
 
     y = table.bridged.astype(int).to_numpy()
-    smallest = min(30, int(0.8 * len(y)))  # a smaller draw may hold one outcome only
-    sizes = sorted({max(smallest, int(f * 0.8 * len(y))) for f in sizes})
+    folds = _cv(table, repeats, seed)
+    largest = min(len(train) for train, _ in folds)  # folds of whole design points differ in size
+    smallest = min(30, largest)  # a smaller draw may hold one outcome only
+    sizes = sorted({max(smallest, int(f * largest)) for f in sizes})
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", FitFailedWarning)  # a draw with one outcome scores NaN, dropped below
         n, train, test = learning_curve(make_classifier(spec), feature_table(table, spec["features"]), y,
-                                        train_sizes=sizes, cv=_cv(table, repeats, seed), scoring="balanced_accuracy",
+                                        train_sizes=sizes, cv=folds, scoring="balanced_accuracy",
                                         shuffle=True, random_state=seed, error_score=np.nan)
     return pd.DataFrame({"runs": n, "train_balanced_accuracy": np.nanmean(train, axis=1),
                          "cv_balanced_accuracy": np.nanmean(test, axis=1),
@@ -314,7 +347,7 @@ def plot_learning_curve(curve, path, title: str = "Learning curve") -> None:
 
 
 def train(table, base, *, candidates=CANDIDATES, repeats: int = 3, seed: int = 0, command: str = "",
-          noise_draws: int = NOISE_DRAWS) -> tuple:
+          noise_draws: int = NOISE_DRAWS, bootstrap_draws: int = BOOTSTRAP_DRAWS) -> tuple:
     """Compare, pick and fit; returns (Surrogate, comparison DataFrame, learning-curve DataFrame).
 
     BLAS and OpenMP run on one thread: the problems here are small (runs x runs matrices, shallow trees), and
@@ -325,10 +358,10 @@ def train(table, base, *, candidates=CANDIDATES, repeats: int = 3, seed: int = 0
 
     with threadpool_limits(limits=1):
         return _train(table, base, candidates=candidates, repeats=repeats, seed=seed, command=command,
-                      noise_draws=noise_draws)
+                      noise_draws=noise_draws, bootstrap_draws=bootstrap_draws)
 
 
-def _train(table, base, *, candidates, repeats, seed, command, noise_draws) -> tuple:
+def _train(table, base, *, candidates, repeats, seed, command, noise_draws, bootstrap_draws) -> tuple:
     import platform
 
     import pandas as pd
@@ -351,7 +384,7 @@ def _train(table, base, *, candidates, repeats, seed, command, noise_draws) -> t
     # monotone candidates (by construction, or checked on a grid), then the one-standard-error rule: the
     # simplest family whose CV Brier score is within one standard error of the best monotone one
     fitted_models, monotone = {}, []
-    for row in comparison[comparison.family != "threshold"].sort_values("brier").itertuples():
+    for row in comparison[comparison.family.isin(SHIPPED_FAMILIES)].sort_values("brier").itertuples():
         spec = candidates[row.candidate]
         fitted = Surrogate(make_classifier(spec).fit(feature_table(data, spec["features"]),
                                                      data.bridged.astype(int)), spec["features"], base)
@@ -362,15 +395,18 @@ def _train(table, base, *, candidates, repeats, seed, command, noise_draws) -> t
             fitted_models[row.candidate] = fitted
             monotone.append(row)
     if not monotone:
-        raise InputError("candidates", "at least one model monotone in the Table 3 variables", "none")
+        raise InputError("candidates", f"at least one model of the families {', '.join(SHIPPED_FAMILIES)} "
+                         "monotone in the Table 3 variables", "none")
     folds = 5 * repeats
     best = monotone[0]
     limit = best.brier + best.brier_sd / np.sqrt(folds)
     within = [r for r in monotone if r.brier <= limit]
-    chosen_row = min(within, key=lambda r: (SIMPLICITY.index(r.family), r.brier))
+    chosen_row = min(within, key=lambda r: (SIMPLICITY.index(r.family), candidates[r.candidate].get("knots", 0),
+                                            r.brier))
     comparison["chosen"] = comparison.candidate == chosen_row.candidate
     name, model = chosen_row.candidate, fitted_models[chosen_row.candidate]
     spec = candidates[name]
+    model.members = bootstrap_members(data, spec, draws=bootstrap_draws, seed=seed)
     curve = learning_curve_table(data, spec, repeats=repeats, seed=seed)
     points, spread = seed_spread(data, spec, seed=seed, draws=noise_draws)
     if spread is not None:
@@ -380,8 +416,10 @@ def _train(table, base, *, candidates, repeats, seed, command, noise_draws) -> t
     model.card = {
         "made_by": command, "fiberdesign_version": __version__, "trained_at": time.strftime("%Y-%m-%d %H:%M:%S"),
         "candidate": name, "family": spec["family"], "calibration": spec["calibration"],
-        "selection": "lowest CV Brier among monotone candidates, then the simplest family within one standard "
-                     f"error of it ({limit:.4f})",
+        "selection": f"lowest CV Brier among the monotone candidates of the families {', '.join(SHIPPED_FAMILIES)} "
+                     f"(the exposure form), then the simplest within one standard error of it ({limit:.4f})",
+        "exposure": spec["features"] in EXPOSURE_SETS,
+        "bootstrap": {"draws": len(model.members), "resampled": "design points (all seeds of a point together)"},
         "features": list(MODEL_FEATURES[spec["features"]]), "monotone": MODEL_FEATURES[spec["features"]],
         "training_data_sha256": dataset_hash(table), "runs": int(len(data)),
         "runs_failed": int((table.outcome == "failed").sum()), "bridged_share": float(data.bridged.mean()),

@@ -10,6 +10,7 @@
 """
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -119,3 +120,58 @@ def test_the_envelope_leaves_points_beyond_the_laminar_flow_model_without_a_prob
     assert all(re_y <= LAMINAR_THROAT_REYNOLDS * 1.2 for segment in env.boundary
                for re_y in throat_reynolds(np.array([y for _, y in segment]), 0.005, 0.00635))
     assert envelope(table, "loading", "rate", {"viscosity": 0.06}, n=20).unanswered == 0
+
+
+class _Linear:
+    """A stand-in model: P = 0.2 + 0.4 u_loading - 0.2 u_rate on the unit axes of two variables."""
+
+    ranges = {"loading": (2.0, 30.0), "rate": (0.1, 2.0)}
+
+    def probability(self, values):
+        from surrogate.variables import VARIABLES
+
+        u = {k: VARIABLES[k].to_unit(*self.ranges[k], values[k]) for k in self.ranges}
+        return 0.2 + 0.4 * u["loading"] - 0.2 * u["rate"]
+
+
+def test_sobol_indices_of_a_linear_response_are_its_variance_shares():
+    """Reference: for P = a + sum b_j u_j with independent uniform u_j, S1_j = ST_j = b_j² / sum b_k²
+    (Saltelli et al. 2008, Global Sensitivity Analysis, sec. 4.1): 0.8 and 0.2 here; tolerance 0.03."""
+    from surrogate.sensitivity import sobol_sensitivity
+
+    table = sobol_sensitivity(_Linear(), n=2048).table.set_index("variable")
+    assert table.S1["loading"] == pytest.approx(0.8, abs=0.03) and table.ST["loading"] == pytest.approx(0.8, abs=0.03)
+    assert table.S1["rate"] == pytest.approx(0.2, abs=0.03) and table.ST["rate"] == pytest.approx(0.2, abs=0.03)
+    assert table.mean_effect_per_5_percent["loading"] > 0 > table.mean_effect_per_5_percent["rate"]
+    assert table.sign_agrees.all()
+
+
+def test_sensitivity_of_the_shipped_model_agrees_with_every_table3_sign(tmp_path, capsys):
+    out = tmp_path / "sobol"
+    assert main(["sensitivity", "--out", str(out), "--n", "1024", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    rows = {r["variable"]: r for r in result["indices"]}
+    assert set(rows) == {"loading", "stiffness", "rate", "viscosity", "cohesion"}
+    assert all(r["sign_agrees"] for r in rows.values()) and (out.with_suffix(".png")).is_file()
+    assert all(0 <= r["ST"] + r["ST_conf"] and r["S1"] <= r["ST"] + r["ST_conf"] + r["S1_conf"] for r in rows.values())
+    assert main(["sensitivity", "--out", str(out), "--n", "1024"]) == 2  # its files are there: not replaced
+    assert "--overwrite" in capsys.readouterr().err
+
+
+def test_sample_dry_run_estimates_the_cost_and_runs_nothing(tmp_path, capsys):
+    """The estimate (fiberdesign.cost) against the shipped campaign's own cost: the runs that ran to their
+    end (none, temporary) took 2.15 h; their "passing" estimate must be within 25 % of it."""
+    import pandas as pd
+
+    from fiberdesign.cost import run_cost
+
+    root = Path(__file__).parents[2]
+    data = pd.read_csv(root / "data" / "bridging_model.dataset.csv")
+    ended = data[(data.study == "campaign") & data.outcome.isin(["none", "temporary"])]
+    estimate = sum(run_cost(Scene.from_toml(root / folder / "scene.toml"))[0] for folder in ended.folder)
+    assert estimate == pytest.approx(ended.wall_time_s.sum(), rel=0.25)
+    out = tmp_path / "new"
+    assert main(["sample", str(root / "data" / "campaign" / "plan.toml"), "--out", str(out), "--dry-run", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["to_run"] == summary["scenes"] == 128 and not out.exists()
+    assert 0 < summary["core_hours_passing"] < summary["core_hours_held"]

@@ -164,8 +164,8 @@ def test_a_card_copy_that_differs_from_the_record_is_refused_by_every_path(shipp
     with pytest.raises(InputError, match="must be the JSON copy of the card inside the model; got 'unreadable'"):
         load_model(model_path)
     card_path(model_path).unlink()  # no copy: the record inside the model is enough
-    assert load_model(model_path).card["runs"] == 330
-    assert resolve_fast(model_path).card["runs"] == 330
+    assert load_model(model_path).card["runs"] == 857
+    assert resolve_fast(model_path).card["runs"] == 857
 
 
 def test_a_table_that_is_not_this_models_is_refused_and_exact_answers_without_it(shipped_copy, tmp_path):
@@ -174,9 +174,9 @@ def test_a_table_that_is_not_this_models_is_refused_and_exact_answers_without_it
 
     model_path = fresh(shipped_copy, tmp_path)
     table = load_table(table_path(model_path))
-    table.grid = np.clip(table.grid * 0 + 2.0, 0, 3)  # a damaged grid (P = 2) with the right hash
+    table.grid = table.grid * np.nan  # a damaged grid with the right hash
     table.save(table_path(model_path))
-    with pytest.raises(InputError, match=r"must be probabilities in \[0, 1\] on its nodes"):
+    with pytest.raises(InputError, match=r"must be finite probabilities in \[0, 1\] \(or their cloglog\) on its nodes"):
         resolve_fast(model_path)
     table_path(model_path).write_bytes(b"PK\x03\x04 not a zip")
     with pytest.raises(InputError, match=r"must be a fiberdesign probability table \(\.npz\); got 'unreadable'"):

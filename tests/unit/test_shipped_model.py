@@ -1,4 +1,5 @@
-"""The shipped model (data/bridging_model.skops): made from the shipped campaign, Table 3 everywhere.
+"""The shipped model (data/bridging_model.skops): made from the shipped runs (the campaign and the exported
+studies, data/studies), Table 3 everywhere.
 
 Reference for the trends: the paper's Table 3 (loading, fiber stiffness and cohesion up => bridging up;
 rate and viscosity up => bridging down). Tolerance: none -- P may not move against a sign by more than
@@ -14,13 +15,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from surrogate.dataset import build_dataset, dataset_hash, training_rows
+from surrogate.dataset import dataset_hash, gather, training_rows
 from surrogate.model import default_model_path, load_model
 from surrogate.table import file_sha256, load_table, table_path
 from surrogate.variables import VARIABLES
 
 RESOLVED_IN_ONE_WAY_RUNS = ("loading", "stiffness", "rate", "viscosity")
-CAMPAIGN = Path(__file__).parents[2] / "data" / "campaign"
+DATA = Path(__file__).parents[2] / "data"
+SHIPPED_RUNS = [DATA / "campaign", *sorted((DATA / "studies").glob("*"))]  # as `make model` trains it
 
 
 @pytest.fixture(scope="module")
@@ -50,9 +52,9 @@ def test_all_five_table3_trends_hold_at_every_grid_point(shipped, source):
             assert step.max() > 0, f"{source}: P does not respond to {name} anywhere on the grid"
 
 
-def test_shipped_model_is_made_from_the_shipped_campaign(shipped):
+def test_shipped_model_is_made_from_the_shipped_runs(shipped):
     path, model = shipped
-    table = build_dataset([CAMPAIGN])
+    table = gather(SHIPPED_RUNS).table
     assert model.card["training_data_sha256"] == dataset_hash(table), "data/ model is stale: make model"
     runs = training_rows(table)
     made_by = model.card["made_by"]

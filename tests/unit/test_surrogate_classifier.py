@@ -8,8 +8,8 @@ import pytest
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
 from fiberdesign import InputError, Scene
-from surrogate.classifier import (BridgingClassifier, MonotoneAdditiveLogistic, MonotonePairwiseLogistic,
-                                  SignConstrainedLogisticRegression)
+from surrogate.classifier import (BridgingClassifier, MonotoneAdditiveLogistic, MonotoneHazard,
+                                  MonotonePairwiseHazard, MonotonePairwiseLogistic, SignConstrainedLogisticRegression)
 from surrogate.model import Surrogate, load_model
 
 
@@ -17,7 +17,8 @@ from surrogate.model import Surrogate, load_model
 @parametrize_with_checks([BridgingClassifier(max_iter=30), BridgingClassifier(family="logistic", calibration=None),
                           BridgingClassifier(family="additive", calibration=None),
                           BridgingClassifier(family="pairwise", calibration=None), SignConstrainedLogisticRegression(),
-                          MonotoneAdditiveLogistic(), MonotonePairwiseLogistic()])
+                          MonotoneAdditiveLogistic(), MonotonePairwiseLogistic(), MonotoneHazard(),
+                          MonotonePairwiseHazard()])
 def test_scikit_learn_estimator_checks(estimator, check):
     check(estimator)
 
@@ -31,6 +32,7 @@ def _noisy(n=300, seed=0):
 
 
 @pytest.mark.parametrize("family, calibration", [("logistic", None), ("additive", None), ("pairwise", None),
+                                                 ("hazard", None), ("hazard-pairwise", None),
                                                  ("boosting", "sigmoid"), ("boosting", "isotonic")])
 def test_constrained_families_are_monotone_on_a_dense_line(family, calibration):
     X, y = _noisy()
@@ -152,7 +154,8 @@ def test_model_file_round_trip_and_refusals(tmp_path):
 
 
 @pytest.mark.parametrize("family, calibration", [("gp", None), ("logistic", None), ("additive", None),
-                                                 ("pairwise", None), ("boosting", "isotonic")])
+                                                 ("pairwise", None), ("hazard", None), ("hazard-pairwise", None),
+                                                 ("boosting", "isotonic")])
 def test_every_family_survives_the_model_file(tmp_path, family, calibration):
     """The allowlist covers what each candidate family holds: saved and loaded, the same probabilities."""
     import sklearn
@@ -169,3 +172,28 @@ def test_every_family_survives_the_model_file(tmp_path, family, calibration):
     back = load_model(model.save(tmp_path / f"{family}.skops"))
     values = {"loading": [5.0, 20.0], "viscosity": [0.01, 0.1]}
     assert np.allclose(back.probability(values), model.probability(values))
+
+
+def _plugs(n_fibers, log_hazard, seed=0):
+    """Outcomes of runs that each pump n fibers with a constant catch chance exp(log_hazard) per fiber."""
+    rng = np.random.default_rng(seed)
+    return (rng.uniform(size=len(n_fibers)) < -np.expm1(-n_fibers * np.exp(log_hazard))).astype(int)
+
+
+@pytest.mark.parametrize("estimator", [MonotoneHazard(knots=0, alpha=0.0), MonotonePairwiseHazard(alpha=0.0,
+                                                                                                 pair_alpha=0.0)])
+def test_the_hazard_forms_recover_a_constant_catch_chance_per_fiber(estimator):
+    """Reference: P = 1 - exp(-n lambda) (a Poisson count of plugs over n fibers, each caught with chance
+    lambda). From 4000 runs with ln lambda = -6 + 0.8 x, the fit recovers lambda within 10 % over x in
+    [-1, 1], and pumping twice the fibers gives 1 - (1 - P)² (the exposure enters with weight 1)."""
+    rng = np.random.default_rng(1)
+    n = np.exp(rng.uniform(np.log(50), np.log(2000), 4000))
+    x = rng.uniform(-1, 1, 4000)
+    y = _plugs(n, -6 + 0.8 * x)
+    X = np.column_stack([np.log(n), x])
+    fit = estimator.set_params(signs=[0, 1], exposure=0).fit(X, y)
+    grid = np.linspace(-1, 1, 5)
+    assert np.allclose(fit.log_hazard(np.column_stack([np.zeros(5), grid])), -6 + 0.8 * grid, atol=0.1)
+    one = fit.predict_proba(np.column_stack([np.full(5, np.log(400)), grid]))[:, 1]
+    two = fit.predict_proba(np.column_stack([np.full(5, np.log(800)), grid]))[:, 1]
+    assert np.allclose(two, 1 - (1 - one) ** 2, rtol=1e-9)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from fiberdesign import InputError, Scene
-from surrogate.features import MODEL_FEATURES, physics_features
+from surrogate.features import EXPOSURE, MODEL_FEATURES, physics_features
 from surrogate.plan import SamplingPlan
 from surrogate.variables import VARIABLES
 
@@ -94,6 +94,7 @@ def test_model_features_move_the_way_table3_says():
         moved = physics_features({k: [v * 1.5 if k == name else v] for k, v in base.items()}, scene).iloc[0]
         for feature_set in MODEL_FEATURES.values():
             for feature, sign in feature_set.items():
+                sign = 1 if feature == EXPOSURE else sign  # the exposure enters with weight +1, not a fitted slope
                 change = np.sign(moved[feature] - at[feature])
                 assert change in (0, sign * var.sign), (name, feature)
 

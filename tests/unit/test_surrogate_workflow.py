@@ -1,7 +1,6 @@
 """train -> model file -> envelope and check, on synthetic run folders with a known bridging rule."""
 
 import json
-import math
 
 import numpy as np
 import pandas as pd
@@ -194,7 +193,10 @@ def test_a_stale_table_is_refused_and_an_unvaried_variable_falls_back_to_the_exa
     copy = tmp_path / "model.skops"
     shutil.copy(trained, copy)
     shutil.copy(table_path(trained), table_path(copy))
-    assert isinstance(resolve_fast(copy), ProbabilityTable)
+    inside = {k: float(np.sqrt(lo * hi)) if lo > 0 else (lo + hi) / 2 for k, (lo, hi) in load_model(trained).ranges.items()}
+    assert isinstance(resolve_fast(copy, inside), ProbabilityTable)
+    outside = {**inside, "loading": 2 * load_model(trained).ranges["loading"][1]}
+    assert isinstance(resolve_fast(copy, outside), Surrogate)  # no nodes there: the model answers, as the same model
     stale = load_table(table_path(copy))
     stale.model_sha256 = "0" * 64  # a table made from another model file
     stale.save(table_path(copy))

@@ -1,0 +1,214 @@
+"""Leave one study out: train without a study's runs, predict each of its cells, compare with what ran.
+
+Usage::
+
+    python benchmarks/holdout.py [--runs data/campaign data/studies/*] [--out benchmarks/results/holdout]
+                                 [--draws 200] [--repeats 3]
+
+The runs are gathered as ``fiberdesign train`` gathers them
+(:func:`surrogate.dataset.gather`, the first folder's base scene). For each
+study (a folder other than the first), the model is trained, by the same
+selection and bootstrap as ``train`` (:func:`surrogate.training.train`, the
+shipped families only), on every run **not at a design point of that study**
+(a point that another study shares is held out too, so the model has seen no
+seed of any held-out cell). Each held-out cell (design point) then gets:
+
+* the observed k bridged of n seeds;
+* the model's P and the 95 % interval of P over its bootstrap refits;
+* the 95 % predictive interval of k: the central interval of the mixture over
+  the refits b of Binomial(n, P_b) (the model's uncertainty and the seeds'
+  chance together), and whether k lies inside it;
+* the two-sided binomial p-value of k under Binomial(n, P)
+  (:func:`scipy.stats.binomtest`);
+* whether the cell lies inside the training box (every design variable within
+  the training runs' range).
+
+For the Fig. 14 study also the least loading at 1 and 2 kg/s (P = 0.5, with
+the refits' 95 % interval) against the direct study's logistic estimate.
+Prints a table per study and one summary line; writes ``cells.csv``,
+``summary.csv``, ``least_loading.csv``, ``holdout.json`` and ``fig14.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+FIG14 = "fig14_zone"
+FIG14_DIRECT = {1.0: (12.1, 9.3, 15.7)}  # g/L: least loading at 1 kg/s, logistic fit, 95 % (studies/results/fig14_zone)
+
+
+def predictive_interval(n: int, members: np.ndarray, level: float = 0.95) -> tuple[int, int]:
+    """Central ``level`` interval of k under the mixture over refits of Binomial(n, P_b)."""
+    from scipy.stats import binom
+
+    k = np.arange(n + 1)
+    pmf = binom.pmf(k[:, None], n, members[None, :]).mean(axis=1)
+    cdf = np.cumsum(pmf)
+    tail = (1 - level) / 2
+    return int(np.searchsorted(cdf, tail - 1e-12)), int(np.searchsorted(cdf, 1 - tail - 1e-12))
+
+
+def least_loading(model, point: dict, low: float = 0.5, high: float = 200.0, which=None) -> float:
+    """Loading (SI, kg/m³ = g/L) at which P = 0.5 at ``point`` (bisection in ln loading); NaN if outside."""
+    def p(loading):
+        values = {k: [v] for k, v in point.items()} | {"loading": [loading]}
+        return float((which or model.classifier).predict_proba(model.feature_table(values))[0, 1])
+
+    if p(low) >= 0.5 or p(high) < 0.5:
+        return float("nan")
+    for _ in range(50):
+        mid = math.sqrt(low * high)
+        low, high = (mid, high) if p(mid) < 0.5 else (low, mid)
+    return math.sqrt(low * high)
+
+
+def main() -> None:
+    import pandas as pd
+    from scipy.stats import binomtest
+    from threadpoolctl import threadpool_limits
+
+    from fiberdesign import __version__
+    from surrogate.dataset import gather
+    from surrogate.training import CANDIDATES, SHIPPED_FAMILIES, train
+    from surrogate.variables import VARIABLES
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", nargs="+", default=["data/campaign", *sorted(map(str, Path("data/studies").glob("*")))])
+    parser.add_argument("--out", default="benchmarks/results/holdout")
+    parser.add_argument("--draws", type=int, default=200, help="bootstrap refits per held-out model")
+    parser.add_argument("--repeats", type=int, default=3, help="repeats of the selection's 5-fold CV")
+    args = parser.parse_args()
+    start = time.perf_counter()
+    gathered = gather(args.runs)
+    for line in gathered.left_out:
+        print(f"note: {line}", file=sys.stderr)
+    table = gathered.table[gathered.table.outcome != "failed"].reset_index(drop=True)
+    shipped = {k: v for k, v in CANDIDATES.items() if v["family"] in SHIPPED_FAMILIES}
+    names = list(VARIABLES)
+    first = table.study.iloc[0]  # the base's folder (the campaign): the others are held out in turn
+    studies = list(dict.fromkeys(s for entry in table.studies for s in entry.split(";") if s != first))
+    cells_out, summary, least_rows = [], [], []
+    for study in studies:
+        in_study = table.studies.str.split(";").apply(lambda s: study in s)
+        held_points = set(table.design_point[in_study])
+        held = table[table.design_point.isin(held_points)]
+        training = table[~table.design_point.isin(held_points)].reset_index(drop=True)
+        fit_start = time.perf_counter()
+        with threadpool_limits(limits=1):
+            model, _, _ = train(training, gathered.base, candidates=shipped, repeats=args.repeats, noise_draws=0,
+                                bootstrap_draws=args.draws, command=f"holdout without {study}")
+        fit_s = time.perf_counter() - fit_start
+        box = {v: (training[v].min(), training[v].max()) for v in names}
+        cells = held.groupby("design_point").agg(k=("bridged", "sum"), n=("bridged", "size"),
+                                                 **{v: (v, "first") for v in names}).reset_index()
+        values = {v: cells[v].to_numpy(float) for v in names}
+        p = model.probability(values)
+        draws = model.member_probabilities(values)
+        for i, cell in enumerate(cells.itertuples()):
+            low_k, high_k = predictive_interval(int(cell.n), draws[:, i])
+            inside_box = all(box[v][0] * (1 - 1e-9) <= getattr(cell, v) <= box[v][1] * (1 + 1e-9) for v in names)
+            cells_out.append({
+                "study": study, "design_point": cell.design_point,
+                **{VARIABLES[v].field_column: VARIABLES[v].in_unit(getattr(cell, v)) for v in names},
+                "bridged": int(cell.k), "runs": int(cell.n), "observed": cell.k / cell.n, "model_p": p[i],
+                "model_p_95_low": float(np.percentile(draws[:, i], 2.5)),
+                "model_p_95_high": float(np.percentile(draws[:, i], 97.5)),
+                "predictive_k_low": low_k, "predictive_k_high": high_k,
+                "inside_predictive": bool(low_k <= cell.k <= high_k),
+                "binomial_p_value": float(binomtest(int(cell.k), int(cell.n), float(np.clip(p[i], 1e-12, 1 - 1e-12))).pvalue),
+                "inside_training_box": bool(inside_box)})
+        mine = pd.DataFrame([c for c in cells_out if c["study"] == study])
+        boxed = mine[mine.inside_training_box]
+        summary.append({"study": study, "cells": len(mine), "runs": int(mine.runs.sum()),
+                        "inside_predictive": int(mine.inside_predictive.sum()),
+                        "cells_in_box": len(boxed), "in_box_inside_predictive": int(boxed.inside_predictive.sum()),
+                        "share_in_box_inside": float(boxed.inside_predictive.mean()) if len(boxed) else float("nan"),
+                        "training_runs": len(training), "chosen": model.card["candidate"], "fit_s": fit_s})
+        if study == FIG14:
+            point = {v: float(cells[v].iloc[0]) for v in names}
+            for rate in sorted(cells.rate.unique()):
+                at = {**point, "rate": float(rate)}
+                refits = np.array([least_loading(model, at, which=m) for m in model.members])
+                finite = refits[np.isfinite(refits)]
+                direct = FIG14_DIRECT.get(round(float(rate), 6))
+                least_rows.append({"rate_kg_per_s": rate, "model_least_loading_g_per_L": least_loading(model, at),
+                                   "model_95_low": float(np.percentile(finite, 2.5)) if len(finite) else float("nan"),
+                                   "model_95_high": float(np.percentile(finite, 97.5)) if len(finite) else float("nan"),
+                                   "refits_above_200_g_per_L": int((~np.isfinite(refits)).sum()),
+                                   "model_p_at_30_g_per_L": float(model.probability({**{k: [v] for k, v in at.items()},
+                                                                                     "loading": [30.0]})[0]),
+                                   "direct_least_loading_g_per_L": direct[0] if direct else None,
+                                   "direct_95": [direct[1], direct[2]] if direct else None})
+            fig14_model = (model, point)
+        line = summary[-1]
+        print(f"\n{study}: trained on {line['training_runs']} runs ({line['chosen']}, {fit_s:.0f} s); "
+              f"{line['inside_predictive']}/{line['cells']} cells inside the 95 % predictive interval "
+              f"({line['in_box_inside_predictive']}/{line['cells_in_box']} of those inside the training box)")
+        show = mine[["loading_g_per_L", "stiffness_MPa", "rate_kg_per_s", "viscosity_cP", "cohesion_J_per_m2",
+                     "bridged", "runs", "model_p", "model_p_95_low", "model_p_95_high", "predictive_k_low",
+                     "predictive_k_high", "binomial_p_value", "inside_training_box"]]
+        print(show.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    cells_table, summary_table = pd.DataFrame(cells_out), pd.DataFrame(summary)
+    cells_table.to_csv(out / "cells.csv", index=False)
+    summary_table.to_csv(out / "summary.csv", index=False)
+    least = pd.DataFrame(least_rows)
+    least.to_csv(out / "least_loading.csv", index=False)
+    total = int(cells_table.inside_predictive.sum())
+    print("\n" + summary_table.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
+    if len(least):
+        print("\n" + least.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
+    print(f"\nsummary: {total}/{len(cells_table)} held-out cells inside their 95 % predictive interval over "
+          f"{len(studies)} studies ({int(cells_table.runs.sum())} runs); "
+          f"{(cells_table.binomial_p_value < 0.05).sum()} cells with binomial p < 0.05; {time.perf_counter() - start:.0f} s")
+    (out / "holdout.json").write_text(json.dumps({
+        "command": "python benchmarks/holdout.py " + " ".join(sys.argv[1:]), "fiberdesign_version": __version__,
+        "runs": args.runs, "draws": args.draws, "repeats": args.repeats, "left_out": gathered.left_out,
+        "cells": len(cells_table), "inside_predictive": total, "wall_s": time.perf_counter() - start}, indent=2))
+    if len(least):
+        _plot_fig14(cells_table[cells_table.study == FIG14], *fig14_model, out / "fig14.png")
+
+
+def _plot_fig14(cells, model, point, path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from scipy.stats import binomtest
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    loadings = np.geomspace(2, 40, 80)
+    for rate, color in zip(sorted(cells.rate_kg_per_s.unique()), ("tab:blue", "tab:red")):
+        values = {k: np.full(len(loadings), v) for k, v in point.items()} | {"loading": loadings,
+                                                                            "rate": np.full(len(loadings), rate)}
+        low, high = model.band(values)
+        ax.fill_between(loadings, low, high, color=color, alpha=0.2, lw=0)
+        ax.plot(loadings, model.probability(values), color=color, label=f"model (held out), {rate:g} kg/s")
+        at = cells[cells.rate_kg_per_s == rate]
+        ci = [binomtest(int(k), int(n)).proportion_ci(0.95, method="wilson") for k, n in zip(at.bridged, at.runs)]
+        lo, hi = np.array([c.low for c in ci]), np.array([c.high for c in ci])
+        ax.errorbar(at.loading_g_per_L, at.observed, yerr=[at.observed - lo, hi - at.observed], fmt="o",
+                    color=color, capsize=3, label=f"direct runs, {rate:g} kg/s (Wilson 95 %)")
+    ax.axvspan(9.3, 15.7, color="grey", alpha=0.15, label="direct least loading at 1 kg/s, 95 %")
+    ax.axvline(15, color="k", ls="--", lw=1, label="experiment, 1 kg/s (paper Fig. 14)")
+    ax.set_xscale("log")
+    ax.set_xlabel("fiber loading (g/L)")
+    ax.set_ylabel("P(permanent plug)")
+    ax.set_ylim(-0.03, 1.03)
+    ax.set_title("Fig. 14 study held out: model trained without it, band = bootstrap 95 %", fontsize=9)
+    ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()
