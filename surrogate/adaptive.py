@@ -1,8 +1,9 @@
 """Adaptive sampling: new runs where the model is least certain, then retraining.
 
 :func:`propose` draws a large Sobol pool over the plan's ranges (its
-constraints applied), scores each point by |P - 0.5| under the model and
-picks the N most uncertain greedily, skipping points closer than
+constraints applied), scores each point by the width of the model's 95 %
+interval (its bootstrap refits; without refits, by |P - 0.5|) and picks the N
+most uncertain greedily, skipping points closer than
 ``min_spacing`` (in the unit cube of the plan) to one already picked, so the
 new runs spread along the boundary instead of piling up at one spot.
 :func:`sample_adaptive` runs them into the campaign folder (seeds after every
@@ -20,7 +21,8 @@ from fiberdesign.errors import InputError
 
 
 def propose(plan, model, count: int, pool: int = 4096, min_spacing: float = 0.08, seed: int = 0):
-    """The ``count`` most uncertain admissible points of a Sobol pool; a DataFrame of SI values + p."""
+    """The ``count`` most uncertain admissible points of a Sobol pool (widest interval first); a DataFrame of SI
+    values, p and the interval's width."""
     import pandas as pd
     from scipy.stats import qmc
 
@@ -31,13 +33,19 @@ def propose(plan, model, count: int, pool: int = 4096, min_spacing: float = 0.08
     keep = plan.admissible(table)
     table, unit = table[keep].reset_index(drop=True), unit[keep]
     p = model.probability(table)
+    if getattr(model, "members", None):  # the model's own uncertainty: the widest 95 % interval first
+        low, high = model.band(table)
+        order = np.argsort(-(high - low), kind="stable")
+        width = high - low
+    else:  # no refits: nearest p = 0.5 first
+        order, width = np.argsort(np.abs(p - 0.5), kind="stable"), np.full(len(p), np.nan)
     chosen: list[int] = []
-    for i in np.argsort(np.abs(p - 0.5)):
+    for i in order:
         if all(np.linalg.norm(unit[i] - unit[j]) >= min_spacing for j in chosen):
             chosen.append(int(i))
         if len(chosen) == count:
             break
-    return table.iloc[chosen].assign(probability=p[chosen]).reset_index(drop=True)
+    return table.iloc[chosen].assign(probability=p[chosen], interval_width=width[chosen]).reset_index(drop=True)
 
 
 def complete_batches(out) -> int:
@@ -56,13 +64,14 @@ def complete_batches(out) -> int:
 
 
 def sample_adaptive(plan, out, count: int, model_path, *, workers: int = 2, scheduler=None, command: str = "",
-                    model_out=None, replicates: int = 1) -> dict:
+                    model_out=None, replicates: int = 1, bootstrap_draws: int | None = None) -> dict:
     """Propose ``count`` points with the model, run each with ``replicates`` seeds into ``out``, retrain on all
-    runs there (replicates measure how far seeds disagree near the boundary)."""
+    runs there (replicates measure how far seeds disagree near the boundary) with ``bootstrap_draws`` refits
+    (default: as many as the model had, or :data:`surrogate.training.BOOTSTRAP_DRAWS`)."""
     from .campaign import _record, run_scenes
     from .dataset import build_dataset
     from .model import load_model
-    from .training import save_trained, train
+    from .training import BOOTSTRAP_DRAWS, save_trained, train
 
     if model_path is None:
         raise InputError("--model", "a model file to propose from (with --adaptive)", None)
@@ -83,7 +92,8 @@ def sample_adaptive(plan, out, count: int, model_path, *, workers: int = 2, sche
             command, [scene_key(s) for s in scenes])
     run_scenes(scenes, out, workers=workers, scheduler=scheduler, label="adaptive runs")
     table = build_dataset([out])
-    retrained, comparison, curve = train(table, model.base, command=command)
+    draws = bootstrap_draws if bootstrap_draws is not None else (len(model.members) or BOOTSTRAP_DRAWS)
+    retrained, comparison, curve = train(table, model.base, command=command, bootstrap_draws=draws)
     path, _ = save_trained(retrained, table, comparison, curve, Path(model_out or model_path).with_suffix(""))
     return {"runs": len(table), "outcomes": table.outcome.value_counts().to_dict(), "failures":
             table.reason[table.outcome == "failed"].tolist(), "proposed": points.to_dict("records"),

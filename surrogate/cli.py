@@ -95,6 +95,8 @@ def cmd_train(args) -> int:
 
     if not 1 <= args.repeats <= 100:
         raise InputError("--repeats", "a whole number in [1, 100]", args.repeats)
+    if not 0 <= args.bootstrap <= 2000:
+        raise InputError("--bootstrap", "a whole number of refits in [0, 2000] (0: no interval)", args.bootstrap)
     out = Path(args.out)
     for path in trained_files(out):  # every file train writes, before any work
         check_file(path, overwrite=args.overwrite, where="--out")
@@ -105,7 +107,8 @@ def cmd_train(args) -> int:
     command = "fiberdesign " + shlex.join(args.argv)
     print(f"{len(table)} runs: {table.outcome.value_counts().to_dict()}; comparing candidates "
           f"({args.repeats} x 5-fold cross-validation)...", file=sys.stderr, flush=True)
-    model, comparison, curve = train(table, base, repeats=args.repeats, command=command)
+    model, comparison, curve = train(table, base, repeats=args.repeats, command=command,
+                                     bootstrap_draws=args.bootstrap)
     path, table_error = save_trained(model, table, comparison, curve, out)
     stem = path.with_suffix("")
     if args.json:
@@ -379,6 +382,8 @@ def add_commands(sub) -> None:
     p.add_argument("--accept-numerics", action="store_true", help="train on runs whose numerics (time-step "
                    "safety, drag interval, ...) differ from the base's too (they are named; refused without this)")
     p.add_argument("--repeats", type=int, default=3, help="repeats of the 5-fold cross-validation (default 3)")
+    p.add_argument("--bootstrap", type=int, default=200, help="refits on resampled design points, the interval "
+                   "of every answer (default 200; 0: none)")
     p.add_argument("--overwrite", action="store_true", help="replace the model files there")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_train)

@@ -66,7 +66,7 @@ def test_dataset_lists_every_run_with_features_and_a_stable_hash(campaign):
 def trained(campaign, tmp_path_factory):
     """`fiberdesign train` on the synthetic campaign, once for the tests below."""
     model_path = tmp_path_factory.mktemp("model") / "model.skops"
-    assert main(["train", str(campaign), "--out", str(model_path), "--repeats", "1"]) == 0
+    assert main(["train", str(campaign), "--out", str(model_path), "--repeats", "1", "--bootstrap", "60"]) == 0
     return model_path
 
 
@@ -114,16 +114,17 @@ def test_the_fitted_model_keeps_table3_on_a_grid_and_checks_a_design(trained):
         envelope(model, "loading", "loading")
 
 
-def test_adaptive_proposals_sit_near_the_boundary_and_spread_out(trained):
+def test_adaptive_proposals_sit_where_the_interval_is_widest_and_spread_out(trained):
     from surrogate.adaptive import propose
 
     model = load_model(trained)
     plan = SamplingPlan(base=BASE, ranges=SamplingPlan.from_dict({"variables": RANGES}).ranges,
                         max_throat_reynolds=15000)
     points = propose(plan, model, 12)
-    assert len(points) == 12 and (abs(points.probability - 0.5) < 0.25).all()
-    pool = model.probability(plan.design())
-    assert abs(points.probability - 0.5).mean() < abs(pool - 0.5).mean()  # nearer p = 0.5 than the plan's points
+    assert len(points) == 12
+    low, high = model.band(plan.design())
+    assert points.interval_width.mean() > (high - low).mean()  # wider intervals than the plan's own points
+    assert np.allclose(points.interval_width, np.subtract(*model.band(points)[::-1]))
     unit = np.column_stack([r.to_unit(points[r.name]) for r in plan.ranges])
     gaps = [np.linalg.norm(a - b) for i, a in enumerate(unit) for b in unit[i + 1:]]
     assert min(gaps) >= 0.08
