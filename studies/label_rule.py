@@ -15,10 +15,11 @@ until its injection ends, and compares on each rerun's own series:
 
 * the **early label**: the tracker's outcome at the time it decided (the
   label a campaign run gets), or at the end when it never decided early;
-* the **end label**: *blocking* when at the end of injection at least
-  ``plug_fibers`` fibers are held and no fiber passed over the last
-  ``window`` (``confirm_time``, or longer when fewer than
-  :data:`WINDOW_FIBERS` fibers are injected in it: a quiet outlet means
+* the **end label**: *blocking* when at the end of injection a plug is
+  there (at least ``plug_fibers`` fibers held, for at least ``hold_time``)
+  and no fiber has passed since it formed or over the last ``window``,
+  whichever is shorter (``window``: ``confirm_time``, or longer when fewer
+  than :data:`WINDOW_FIBERS` fibers are injected in it: a quiet outlet means
   nothing when no fiber could reach it).
 
 Candidate rules (longer confirm times; a plug confirmed only when no fiber
@@ -49,15 +50,25 @@ def end_window(scene, confirm_time: float) -> float:
     return min(scene.operation.injection_time, max(confirm_time, WINDOW_FIBERS / scene.fiber_injection_rate))
 
 
-def blocking_at_end(series, scene, plug_fibers: int, confirm_time: float) -> bool:
-    """True when the plug still blocks at the end of injection (module docstring)."""
+def blocking_at_end(series, scene, criteria) -> bool:
+    """True when the plug still blocks at the end of injection (module docstring): the outcome tracker,
+    fed the series up to the end of injection, is in a bridged plug then (at least ``plug_fibers`` held for
+    at least ``hold_time``), and no fiber has passed since that plug formed or over the end window, whichever
+    is shorter."""
+    from fiberdesign.outcome import OutcomeTracker
+
     end = scene.operation.injection_time
     until = series[series.time <= end + 1e-9]
     if until.empty:
         return False
-    last = until.iloc[-1]
-    window = until[until.time >= last.time - end_window(scene, confirm_time) - 1e-9]
-    return bool(last.fibers_held >= plug_fibers and window.fibers_passed.iloc[-1] == window.fibers_passed.iloc[0])
+    tracker = OutcomeTracker(criteria)
+    for row in until.itertuples():
+        tracker.update(row.time, row.fibers_held, injecting=row.time < end, present=row.fibers_present)
+    if not tracker.bridged or tracker.plug_since is None:
+        return False
+    since = max(tracker.plug_since, until.time.iloc[-1] - end_window(scene, criteria.confirm_time))
+    window = until[until.time >= since - 1e-9]
+    return bool(window.fibers_passed.iloc[-1] == window.fibers_passed.iloc[0])
 
 
 def replay(series, scene, criteria, quiet_outlet: bool = False) -> tuple[str, float | None]:
@@ -205,7 +216,7 @@ def main() -> None:
         series, scene = result.series, result.scene
         series_all.append(series[list(SERIES_COLUMNS)].assign(run=stored.run))
         early, decided_at = replay(series, scene, base)
-        blocking = blocking_at_end(series, scene, base.plug_fibers, base.confirm_time)
+        blocking = blocking_at_end(series, scene, base)
         row.update({"early_label": early, "decided_at_s": decided_at, "end_blocking": blocking,
                     "end_window_s": end_window(scene, base.confirm_time),
                     "held_at_end": int(series.fibers_held.iloc[-1]),

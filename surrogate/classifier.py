@@ -219,10 +219,14 @@ class MonotoneHazard(ClassifierMixin, BaseEstimator):
         X = validate_data(self, X, reset=False)
         return self.intercept_ + self._expand(X) @ self.coef_
 
-    def predict_proba(self, X):
+    def log_expected_plugs(self, X):
+        """ln(n lambda): P = 1 - exp(-exp(this))."""
         check_is_fitted(self)
         X = validate_data(self, X, reset=False)
-        return _cloglog_probability(self.intercept_ + self._expand(X) @ self.coef_ + X[:, self.exposure])
+        return self.intercept_ + self._expand(X) @ self.coef_ + X[:, self.exposure]
+
+    def predict_proba(self, X):
+        return _cloglog_probability(self.log_expected_plugs(X))
 
     def predict(self, X):
         check_is_fitted(self)
@@ -502,6 +506,14 @@ class BridgingClassifier(ClassifierMixin, BaseEstimator):
             self.model_ = clone(family).fit(X, target)
         self.n_iter_ = self._iterations()
         return self
+
+    def log_expected_plugs(self, X):
+        """ln of the expected plugs of a hazard family (P = 1 - exp(-exp(this))), exact where P rounds to 1."""
+        check_is_fitted(self)
+        X = validate_data(self, X, reset=False)
+        if not hasattr(self.model_, "log_expected_plugs"):
+            raise ValueError(f"the {self.family} family has no exposure form")
+        return self.model_.log_expected_plugs(X)
 
     def _iterations(self) -> int:
         """Iterations of the fitted family (largest over calibration folds): boosting rounds, L-BFGS or Laplace steps."""

@@ -304,7 +304,7 @@ def cmd_table(args) -> int:
     error = table.error
     within = "within" if error["within_tolerance"] else "NOT within"
     print(f"wrote {table_path(args.model)}: {error['nodes_per_axis']} nodes per axis, largest |dP| from the model "
-          f"{error['max_abs']:.3g} over {error['probes']} points" + (f", its 95 % band {error['band_max_abs']:.3g}"
+          f"{error['max_abs']:.3g} over {error['probes']} points (with float32 round-off at most {error['bound']:.3g})" + (f", its 95 % band {error['band_max_abs']:.3g}"
                                                                      if "band_max_abs" in error else "")
           + f" ({within} {error['tolerance']}" + (f" and {error['band_tolerance']})" if "band_tolerance" in error
                                                    else ")"))
@@ -317,8 +317,8 @@ def _answered_by(model) -> str:
            f"{card.get('cv', {}).get('balanced_accuracy', float('nan')):.2f}"
     if hasattr(model, "error"):
         band = (f", its 95 % band within {model.error['band_max_abs']:.3f}" if "band_max_abs" in model.error else "")
-        return (f"{what}; fast table, within {model.error['max_abs']:.3g} of the model{band} (--exact: the model "
-                "itself)")
+        within = model.error.get("bound", model.error["max_abs"])
+        return (f"{what}; fast table, within {within:.3g} of the model{band} (--exact: the model itself)")
     return what
 
 

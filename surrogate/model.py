@@ -61,6 +61,62 @@ ALLOWED_TYPES = {
 }
 
 
+# the estimators a bootstrap refit of a shipped family is made of: stored as JSON (their fitted state), since
+# skops reads 200 small estimators one object at a time (about 7 s); only these classes are rebuilt from it
+MEMBER_CLASSES = ("BridgingClassifier", "MonotoneHazard", "MonotonePairwiseHazard", "MonotonePairwiseLogistic",
+                  "MonotoneAdditiveLogistic", "SignConstrainedLogisticRegression")
+
+
+def encode_members(members) -> str | None:
+    """The refits' fitted state as JSON, or None when one holds anything but numbers, arrays and the
+    estimators of :data:`MEMBER_CLASSES` (then skops stores them)."""
+    def encode(obj):
+        if isinstance(obj, np.ndarray):
+            return {"array": obj.tolist(), "dtype": "object" if obj.dtype == object else str(obj.dtype)}
+        if isinstance(obj, np.generic):
+            return obj.item()
+        if obj is None or isinstance(obj, (bool, int, float, str)):
+            return obj
+        if isinstance(obj, (list, tuple)):
+            return {"list": [encode(v) for v in obj], "tuple": isinstance(obj, tuple)}
+        if isinstance(obj, dict):
+            return {"dict": {str(k): encode(v) for k, v in obj.items()}}
+        if type(obj).__module__ == "surrogate.classifier" and type(obj).__name__ in MEMBER_CLASSES:
+            return {"estimator": type(obj).__name__, "state": {k: encode(v) for k, v in vars(obj).items()}}
+        raise TypeError(type(obj).__name__)
+
+    try:
+        return json.dumps([encode(m) for m in members])
+    except TypeError:
+        return None
+
+
+def decode_members(text: str) -> list:
+    """Inverse of :func:`encode_members`; builds no class outside :data:`MEMBER_CLASSES`."""
+    from . import classifier
+
+    def decode(obj):
+        if isinstance(obj, list):
+            raise ValueError("a bare list")
+        if not isinstance(obj, dict):
+            return obj
+        if "array" in obj:
+            return np.asarray(obj["array"], dtype=obj["dtype"])
+        if "list" in obj:
+            items = [decode(v) for v in obj["list"]]
+            return tuple(items) if obj.get("tuple") else items
+        if "dict" in obj:
+            return {k: decode(v) for k, v in obj["dict"].items()}
+        if obj.get("estimator") in MEMBER_CLASSES:
+            cls = getattr(classifier, obj["estimator"])
+            estimator = cls.__new__(cls)
+            estimator.__dict__.update({k: decode(v) for k, v in obj["state"].items()})
+            return estimator
+        raise ValueError(f"unknown entry {sorted(obj)[:3]}")
+
+    return [decode(m) for m in json.loads(text)]
+
+
 @dataclass
 class Surrogate:
     classifier: object  # a fitted BridgingClassifier
@@ -112,6 +168,10 @@ class Surrogate:
         for ``volume`` m³ pumped (default :attr:`pumped_volume`; another volume needs the exposure form)."""
         return self.classifier.predict_proba(self.feature_table(values, self.checked_volume(volume)))[:, 1]
 
+    def log_expected_plugs(self, values, volume: float | None = None) -> np.ndarray:
+        """ln of the expected plugs at each point (the exposure form): P = 1 - exp(-exp(this))."""
+        return self.classifier.log_expected_plugs(self.feature_table(values, self.checked_volume(volume)))
+
     def band(self, values, level: float = 0.95, volume: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The central ``level`` interval of P over the bootstrap refits (:attr:`members`), per point."""
         if not self.members:
@@ -156,7 +216,12 @@ class Surrogate:
         payload = {"format": "fiberdesign-surrogate", "format_version": FORMAT_VERSION,
                    "classifier": self.classifier, "feature_set": self.feature_set,
                    "base_scene": json.dumps(self.base.to_dict()), "card": json.dumps(self.card),
-                   "runs": json.dumps(self.runs), "members": list(self.members)}
+                   "runs": json.dumps(self.runs)}
+        packed = encode_members(self.members)
+        if packed is not None:
+            payload["members_json"] = packed
+        else:
+            payload["members"] = list(self.members)
         tmp = path.with_name(path.name + ".tmp")
         sio.dump(payload, tmp)
         tmp.replace(path)
@@ -202,7 +267,18 @@ def load_model(path: str | Path) -> Surrogate:
     check_card_copy(path, card)
     return Surrogate(classifier=payload["classifier"], feature_set=payload["feature_set"],
                      base=Scene.from_dict(json.loads(payload["base_scene"])), card=card,
-                     runs=json.loads(payload.get("runs", "[]")), members=list(payload.get("members", [])))
+                     runs=json.loads(payload.get("runs", "[]")), members=_members(payload, where))
+
+
+def _members(payload: dict, where: str) -> list:
+    """The bootstrap refits of a model file's payload (JSON, or skops objects)."""
+    if "members_json" in payload:
+        try:
+            return decode_members(payload["members_json"])
+        except (ValueError, TypeError, KeyError, AttributeError) as err:
+            raise InputError(where, "a fiberdesign model (.skops)", "corrupt bootstrap refits",
+                             hint=f"{type(err).__name__}: {str(err)[:100]}") from None
+    return list(payload.get("members", []))
 
 
 def card_path(model_path) -> Path:

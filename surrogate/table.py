@@ -283,14 +283,21 @@ def build_table(model, model_sha256: str = "", tolerance: float = 0.02, band_tol
         nodes = [VARIABLES[name].axis(*model.ranges[name], n) for name in names]
         mesh = np.meshgrid(*nodes, indexing="ij")
         flat = {name: m.ravel() for name, m in zip(names, mesh)}
-        probability = model.probability(flat).reshape(mesh[0].shape) if names else np.asarray(model.probability({}))
         link = "cloglog" if model.exposure else "identity"
-        table = ProbabilityTable(names, nodes, _to_link(probability, link), defaults, model.card,
+        if link == "cloglog":  # eta itself: from P it would be lost where P rounds to 1
+            grid = model.log_expected_plugs(flat).reshape(mesh[0].shape).astype(np.float32).astype(float)
+        else:
+            grid = _to_link(model.probability(flat).reshape(mesh[0].shape), link)
+        table = ProbabilityTable(names, nodes, grid, defaults, model.card,
                                  runs, model_sha256=model_sha256, base_scene=model.base.to_dict(),
                                  made_by=dict(made_by or {}), error={"link": link})
         approx = table.probability(probe)
         diff = np.abs(approx - exact)
+        # float32 nodes: |d value| <= 2^-24 |value| at a node, so at any point (a convex combination) P moves by
+        # at most that times max dP/d value (1 for P, 1/e for eta) -- added to the measured error as its bound
+        roundoff = 2.0**-24 * float(np.abs(grid).max()) * (1 / np.e if link == "cloglog" else 1.0)
         table.error = {"link": link, "nodes_per_axis": n, "probes": probes, "max_abs": float(diff.max()),
+                       "bound": float(diff.max()) + roundoff, "roundoff_bound": roundoff,
                        "rms": float(np.sqrt(np.mean(diff**2))),
                        "verdict_agreement": float(np.mean((approx >= 0.5) == (exact >= 0.5))), "tolerance": tolerance,
                        "within_tolerance": bool(diff.max() <= tolerance)}

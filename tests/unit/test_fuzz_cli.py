@@ -75,6 +75,9 @@ import surrogate.cli  # noqa: E402,F401
 EXAMPLES = int(os.environ.get("FIBERDESIGN_FUZZ_EXAMPLES", "60"))
 RUN_EXAMPLES = int(os.environ.get("FIBERDESIGN_FUZZ_RUN_EXAMPLES", "8"))
 TIMEOUT = float(os.environ.get("FIBERDESIGN_FUZZ_TIMEOUT", "10"))
+# a `run` case is a real LAMMPS run (3-4 s on an idle machine): on a loaded one it took 10 s, so it gets 30 s
+# before it counts as a hang (a hang never ends, so the longer limit still finds one)
+RUN_TIMEOUT = float(os.environ.get("FIBERDESIGN_FUZZ_RUN_TIMEOUT", "30"))
 MEMORY_HEADROOM = 3 << 30  # bytes a forked case may map beyond what the parent has (a huge grid fails fast)
 TRACEBACK = "Traceback (most recent call last)"
 ROOT = "@@CASE@@"  # placeholder for the case's folder (absolute) in argv and in the files a case writes
@@ -1421,7 +1424,7 @@ def test_fuzz_sample_plans():
 @pytest.mark.engine
 def test_fuzz_run_out():
     """`run SCENE --out OUT` with generated OUT: a tiny LAMMPS run each; the user's files must survive."""
-    finish(fuzz("run"))
+    finish(fuzz("run", timeout=RUN_TIMEOUT))
 
 
 @pytest.mark.parametrize("read_first", [1, 0], ids=["after-one-byte", "before-any-byte"])

@@ -63,3 +63,26 @@ def test_shipped_model_is_made_from_the_shipped_runs(shipped):
     share = model.card["bridged_share"]
     assert 0.25 <= share <= 0.75, f"bridged share {share:.2f}: each outcome must be at least a quarter"
     assert load_table(table_path(path), file_sha256(path)).error["max_abs"] <= 0.02
+
+
+def test_the_fast_table_answers_as_the_model_on_ten_thousand_points_and_refuses_outside(shipped):
+    """10⁴ Sobol points inside the training box: the table's P within its tolerance of the model's (it stores
+    ln of the expected plugs, multilinear for the pairwise hazard, so the difference is float32 round-off);
+    outside the box the table refuses and the CLI answers from the model (tests/unit/test_surrogate_workflow)."""
+    from scipy.stats import qmc
+
+    from fiberdesign import InputError
+
+    path, model = shipped
+    table = load_table(table_path(path), file_sha256(path))
+    names = list(model.ranges)
+    unit = qmc.Sobol(len(names), seed=2026).random(10_000)
+    values = {n: VARIABLES[n].from_unit(*model.ranges[n], unit[:, j]) for j, n in enumerate(names)}
+    difference = np.abs(table.probability(values) - model.probability(values))
+    assert difference.max() <= table.error["bound"] <= table.error["tolerance"], difference.max()  # what it prints
+    low, high = table.band(values)
+    exact_low, exact_high = model.band(values)
+    assert max(np.abs(low - exact_low).max(), np.abs(high - exact_high).max()) <= table.error["band_tolerance"]
+    beyond = {**{n: v[:3] for n, v in values.items()}, "loading": np.array([40.0, 50.0, 60.0])}
+    with pytest.raises(InputError, match="loading must be values inside the training range for the fast table"):
+        table.probability(beyond)

@@ -197,3 +197,28 @@ def test_the_hazard_forms_recover_a_constant_catch_chance_per_fiber(estimator):
     one = fit.predict_proba(np.column_stack([np.full(5, np.log(400)), grid]))[:, 1]
     two = fit.predict_proba(np.column_stack([np.full(5, np.log(800)), grid]))[:, 1]
     assert np.allclose(two, 1 - (1 - one) ** 2, rtol=1e-9)
+
+
+def test_bootstrap_refits_round_trip_as_json_and_no_other_class_is_built(tmp_path):
+    """Refits are stored as their fitted state in JSON (skops read 200 of them in ~7 s); loading rebuilds only
+    the estimators of surrogate.model.MEMBER_CLASSES, and a file naming anything else is refused."""
+    import sklearn
+
+    from surrogate.features import MODEL_FEATURES
+    from surrogate.model import decode_members, encode_members
+
+    rng = np.random.default_rng(0)
+    names = list(MODEL_FEATURES["exposure"])
+    X = pd.DataFrame(rng.normal(size=(120, len(names))), columns=names)
+    y = (X.iloc[:, 1] + rng.normal(size=120) > 0).astype(int)
+    members = [BridgingClassifier(family=f, calibration=None, monotone=MODEL_FEATURES["exposure"]).fit(X, y)
+               for f in ("hazard", "hazard-pairwise")]
+    back = decode_members(encode_members(members))
+    assert all(np.array_equal(a.predict_proba(X), b.predict_proba(X)) for a, b in zip(members, back))
+    model = Surrogate(members[0], "exposure", Scene(), card={"versions": {"scikit-learn": sklearn.__version__}},
+                      members=members)
+    path = model.save(tmp_path / "m.skops")
+    assert len(load_model(path).members) == 2
+    forged = encode_members(members).replace('"estimator": "MonotoneHazard"', '"estimator": "Popen"')
+    with pytest.raises(ValueError, match="unknown entry"):
+        decode_members(forged)
