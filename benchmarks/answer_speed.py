@@ -53,7 +53,7 @@ def main() -> None:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         env = fiberdesign + ["envelope", "--x", "loading", "--y", "rate", "--fix", "viscosity=60cP", "--n", "100",
-                             "--model", str(model_path), "--out", tmp]
+                             "--model", str(model_path), "--out", tmp, "--overwrite"]
         for label, command, target in (("check", check, 0.5), ("check --exact", check + ["--exact"], 0.5),
                                        ("envelope 100x100", env, 3.0), ("envelope 100x100 --exact",
                                                                         env + ["--exact"], 3.0)):
