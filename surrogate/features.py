@@ -70,6 +70,19 @@ def pumped_volume(base) -> float:
     return base.operation.injection_time * base.operation.mass_flow_rate / base.fluid.density
 
 
+def checked_volume(volume: float | None, training: float, exposure: bool) -> float | None:
+    """``volume`` (m³) for a model whose runs pumped ``training`` m³: None when it is that volume (or not
+    given), refused unless the model has the exposure form, which answers for any volume."""
+    from fiberdesign.errors import InputError
+
+    if volume is None or np.isclose(volume, training, rtol=1e-9, atol=0):
+        return None
+    if not exposure:
+        raise InputError("pumped volume", f"the training runs' {training * 1e3:.4g} L for a model without the "
+                         "fibers pumped as exposure", f"{volume:g} m**3")
+    return volume
+
+
 def physics_features(values, base, volume: float | None = None) -> "pandas.DataFrame":  # noqa: F821
     """The dimensionless groups (module docstring) and the model inputs, one row per design point;
     ``volume``: m³ of fluid pumped (default :func:`pumped_volume` of the base)."""

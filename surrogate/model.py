@@ -27,7 +27,7 @@ import numpy as np
 
 from fiberdesign.errors import InputError
 
-from .features import EXPOSURE_SETS, MODEL_FEATURES, physics_features, pumped_volume
+from .features import EXPOSURE_SETS, MODEL_FEATURES, checked_volume, physics_features, pumped_volume
 
 FORMAT_VERSION = 1
 # types outside skops' default trust that a fiberdesign model holds
@@ -193,13 +193,8 @@ class Surrogate:
         return np.stack([m.predict_proba(X)[:, 1] for m in self.members])
 
     def checked_volume(self, volume: float | None) -> float | None:
-        """``volume`` (m³), refused unless the model can answer for it (the exposure form, or the base's)."""
-        if volume is None or np.isclose(volume, self.pumped_volume, rtol=1e-9, atol=0):
-            return None
-        if not self.exposure:
-            raise InputError("pumped volume", f"the training runs' {self.pumped_volume * 1e3:.4g} L for a model "
-                             "without the fibers pumped as exposure", f"{volume:g} m**3")
-        return volume
+        """``volume`` (m³), refused unless the model can answer for it (:func:`surrogate.features.checked_volume`)."""
+        return checked_volume(volume, self.pumped_volume, self.exposure)
 
     @property
     def ranges(self) -> dict[str, tuple[float, float]]:

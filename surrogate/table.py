@@ -124,12 +124,9 @@ class ProbabilityTable:
 
     def checked_volume(self, volume: float | None) -> float | None:
         """As :meth:`surrogate.model.Surrogate.checked_volume`."""
-        if volume is None or np.isclose(volume, self.pumped_volume, rtol=1e-9, atol=0):
-            return None
-        if not self.exposure:
-            raise InputError("pumped volume", f"the training runs' {self.pumped_volume * 1e3:.4g} L for a model "
-                             "without the fibers pumped as exposure", f"{volume:g} m**3")
-        return volume
+        from .features import checked_volume
+
+        return checked_volume(volume, self.pumped_volume, self.exposure)
 
     def probability(self, values, volume: float | None = None) -> np.ndarray:
         """P(bridge) at each design point (mapping of SI arrays by variable name; missing: base scene) for

@@ -175,3 +175,27 @@ def test_sample_dry_run_estimates_the_cost_and_runs_nothing(tmp_path, capsys):
     summary = json.loads(capsys.readouterr().out)
     assert summary["to_run"] == summary["scenes"] == 128 and not out.exists()
     assert 0 < summary["core_hours_passing"] < summary["core_hours_held"]
+
+
+def test_the_pumped_volume_scales_the_expected_plugs_and_needs_the_exposure_form(capsys):
+    """Reference: with a constant hazard per fiber, P_V = 1 - (1 - P_V0)^(V/V0) (Poisson plugs over n fibers,
+    n proportional to the volume); tolerance 1e-9 between the table and that law, 1e-6 against the model."""
+    import numpy as np
+
+    from fiberdesign import InputError
+    from surrogate.features import checked_volume
+    from surrogate.model import resolve_fast
+
+    table = resolve_fast(None)
+    point = {"loading": [12.0], "rate": [0.8], "viscosity": [0.06]}
+    p0 = table.probability(point)[0]
+    v0 = table.pumped_volume
+    assert table.probability(point, 3 * v0)[0] == pytest.approx(1 - (1 - p0) ** 3, abs=1e-9)
+    assert main(["check", "--loading", "12g/L", "--rate", "0.8kg/s", "--viscosity", "60cP", "--pumped-volume", "2L",
+                 "--exact", "--json"]) == 0
+    exact = json.loads(capsys.readouterr().out)
+    assert exact["probability"] == pytest.approx(1 - (1 - p0) ** (0.002 / v0), abs=1e-6)
+    assert exact["pumped_volume_m3"] == pytest.approx(0.002) and any("constant hazard" in w for w in exact["warnings"])
+    with pytest.raises(InputError, match="pumped volume must be the training runs' 1.083 L for a model without"):
+        checked_volume(0.002, v0, exposure=False)
+    assert checked_volume(v0, v0, exposure=False) is None and np.isfinite(p0)
