@@ -70,6 +70,27 @@ def _standardise(estimator, X) -> np.ndarray:
     return (X - estimator.mean_) / estimator.scale_
 
 
+def _ramps(X, columns, knots) -> np.ndarray:
+    """One ramp per segment between the ``knots`` of each of X's ``columns``: clip(x_j, t_jk, t_j,k+1), with
+    t_j0 = -inf and the last t = +inf (infinite parts read 0); shape (n, sum over columns of knots + 1)."""
+    ramps = []
+    for j, inner in zip(columns, knots):
+        edges = np.concatenate([[-np.inf], inner, [np.inf]])
+        ramps.append(np.clip(X[:, [j]], edges[:-1], edges[1:]))
+    ramps = np.hstack(ramps) if ramps else np.zeros((len(X), 0))  # no columns (the exposure alone): no ramps
+    return np.where(np.isfinite(ramps), ramps, 0.0)
+
+
+def _sign_bounds(signs) -> list:
+    """L-BFGS-B bounds of (intercept, weights): a weight >= 0 where its sign is +1, <= 0 where -1, free at 0."""
+    return [(None, None)] + [(0, None) if s > 0 else (None, 0) if s < 0 else (None, None) for s in signs]
+
+
+def _cloglog_start(target, offset) -> float:
+    """The intercept of the constant hazard that gives the observed share of plugs at the mean exposure."""
+    return float(np.log(-np.log(1 - np.clip(target.mean(), 0.01, 0.99))) - offset.mean())
+
+
 def _penalised_log_loss(A, target, penalty):
     """theta -> (mean log-loss of P = 1/(1 + exp(-(theta_0 + A theta_1..))) + sum penalty/2 theta_1..², its
     gradient); the intercept theta_0 is not penalised."""
@@ -144,8 +165,7 @@ class SignConstrainedLogisticRegression(_Logit, ClassifierMixin, BaseEstimator):
         signs = _signs_for(self.signs, X.shape[1])
         Z = _standardise(self, X)
         loss = _penalised_log_loss(Z, target, np.full(X.shape[1], self.alpha))
-        bounds = [(None, None)] + [(0, None) if s > 0 else (None, 0) if s < 0 else (None, None) for s in signs]
-        result = minimize(loss, np.zeros(X.shape[1] + 1), jac=True, method="L-BFGS-B", bounds=bounds)
+        result = minimize(loss, np.zeros(X.shape[1] + 1), jac=True, method="L-BFGS-B", bounds=_sign_bounds(signs))
         self.intercept_, self.coef_ = float(result.x[0]), result.x[1:]
         self.n_iter_ = int(result.nit)
         return self
@@ -177,13 +197,7 @@ class MonotoneHazard(ClassifierMixin, BaseEstimator):
         self.alpha = alpha
 
     def _expand(self, X):
-        columns = []
-        for j, knots in zip(self.columns_, self.knots_):
-            edges = np.concatenate([[-np.inf], knots, [np.inf]])
-            columns.append(np.clip(X[:, [j]], edges[:-1], edges[1:]))
-        ramps = np.hstack(columns) if columns else np.zeros((len(X), 0))  # the exposure alone: no ramps
-        ramps = np.where(np.isfinite(ramps), ramps, 0.0)
-        return (ramps - self.ramp_mean_) / self.ramp_scale_
+        return (_ramps(X, self.columns_, self.knots_) - self.ramp_mean_) / self.ramp_scale_
 
     def fit(self, X, y):
         from scipy.optimize import minimize
@@ -197,18 +211,16 @@ class MonotoneHazard(ClassifierMixin, BaseEstimator):
         self.columns_ = [j for j in range(X.shape[1]) if j != self.exposure]
         inner = np.linspace(0, 1, self.knots + 2)[1:-1]
         self.knots_ = [np.unique(np.quantile(X[:, j], inner)) for j in self.columns_]
-        self.ramp_mean_, self.ramp_scale_ = 0.0, 1.0
-        raw = self._expand(X)
+        raw = _ramps(X, self.columns_, self.knots_)
         self.ramp_mean_, self.ramp_scale_ = raw.mean(axis=0), raw.std(axis=0)
         self.ramp_scale_[self.ramp_scale_ == 0] = 1.0
         A = self._expand(X)
         slope_signs = np.concatenate([[]] + [np.full(len(k) + 1, signs[j]) for j, k in zip(self.columns_, self.knots_)])
         offset = X[:, self.exposure]
         loss = _penalised_cloglog_loss(A, target, np.full(A.shape[1], self.alpha), offset)
-        bounds = [(None, None)] + [(0, None) if s > 0 else (None, 0) if s < 0 else (None, None) for s in slope_signs]
         start = np.zeros(1 + A.shape[1])
-        start[0] = np.log(-np.log(1 - np.clip(target.mean(), 0.01, 0.99))) - offset.mean()
-        result = minimize(loss, start, jac=True, method="L-BFGS-B", bounds=bounds)
+        start[0] = _cloglog_start(target, offset)
+        result = minimize(loss, start, jac=True, method="L-BFGS-B", bounds=_sign_bounds(slope_signs))
         self.intercept_, self.coef_ = float(result.x[0]), result.x[1:]
         self.n_iter_ = int(result.nit)
         return self
@@ -221,9 +233,7 @@ class MonotoneHazard(ClassifierMixin, BaseEstimator):
 
     def log_expected_plugs(self, X):
         """ln(n lambda): P = 1 - exp(-exp(this))."""
-        check_is_fitted(self)
-        X = validate_data(self, X, reset=False)
-        return self.intercept_ + self._expand(X) @ self.coef_ + X[:, self.exposure]
+        return self.log_hazard(X) + validate_data(self, X, reset=False)[:, self.exposure]
 
     def predict_proba(self, X):
         return _cloglog_probability(self.log_expected_plugs(X))
@@ -256,12 +266,7 @@ class MonotoneAdditiveLogistic(_Logit, ClassifierMixin, BaseEstimator):
         self.alpha = alpha
 
     def _expand(self, X):
-        columns = []
-        for j, knots in enumerate(self.knots_):
-            edges = np.concatenate([[-np.inf], knots, [np.inf]])
-            columns.append(np.clip(X[:, [j]], edges[:-1], edges[1:]))  # one ramp per segment
-        ramps = np.hstack(columns)
-        return np.where(np.isfinite(ramps), ramps, 0.0)
+        return _ramps(X, range(len(self.knots_)), self.knots_)
 
     def fit(self, X, y):
         X, y = validate_data(self, X, y)
@@ -340,7 +345,7 @@ class MonotonePairwiseLogistic(_Logit, ClassifierMixin, BaseEstimator):
                 else _penalised_cloglog_loss(A, target, penalty, offset))
         start = np.zeros(1 + A.shape[1])
         if offset is not None:  # the constant hazard that gives the observed share
-            start[0] = np.log(-np.log(1 - np.clip(target.mean(), 0.01, 0.99))) - offset.mean()
+            start[0] = _cloglog_start(target, offset)
         result = minimize(loss, start, jac=True, method="SLSQP", constraints=constraints, options={"maxiter": 1000})
         self.intercept_, self.coef_ = float(result.x[0]), result.x[1:1 + d]
         self.pair_coef_ = result.x[1 + d:]
@@ -395,12 +400,8 @@ class MonotonePairwiseHazard(MonotonePairwiseLogistic):
         p = self.predict_proba(X)[:, 1]
         return np.log(np.maximum(p, 1e-300)) - np.log(np.maximum(1 - p, 1e-300))
 
-    def predict_proba(self, X):
+    def predict_proba(self, X):  # from the expected plugs directly (not the logistic of the logit)
         return _cloglog_probability(self.log_expected_plugs(X))
-
-    def predict(self, X):
-        check_is_fitted(self)
-        return self.classes_[(self.predict_proba(X)[:, 1] > 0.5).astype(int)]
 
 
 class BridgingClassifier(ClassifierMixin, BaseEstimator):
@@ -454,17 +455,13 @@ class BridgingClassifier(ClassifierMixin, BaseEstimator):
     def _family(self, signs):
         if self.family == "logistic":
             return SignConstrainedLogisticRegression(signs=signs, alpha=self.alpha)
-        if self.family == "hazard":
+        if self.family in ("hazard", "hazard-pairwise"):
             from .features import EXPOSURE
 
             names = list(getattr(self, "feature_names_in_", []))
             exposure = names.index(EXPOSURE) if EXPOSURE in names else 0
-            return MonotoneHazard(signs=signs, exposure=exposure, knots=self.knots, alpha=self.alpha)
-        if self.family == "hazard-pairwise":
-            from .features import EXPOSURE
-
-            names = list(getattr(self, "feature_names_in_", []))
-            exposure = names.index(EXPOSURE) if EXPOSURE in names else 0
+            if self.family == "hazard":
+                return MonotoneHazard(signs=signs, exposure=exposure, knots=self.knots, alpha=self.alpha)
             return MonotonePairwiseHazard(signs=signs, exposure=exposure, alpha=self.alpha, pair_alpha=self.pair_alpha)
         if self.family == "additive":
             return MonotoneAdditiveLogistic(signs=signs, knots=self.knots, alpha=self.alpha)

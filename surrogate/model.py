@@ -182,15 +182,17 @@ class Surrogate:
         low, high = np.empty(len(X)), np.empty(len(X))
         for start in range(0, len(X), 20_000):  # members x chunk at a time: a grid's draws would fill GBs
             chunk = X.iloc[start:start + 20_000]
-            draws = np.stack([m.predict_proba(chunk)[:, 1] for m in self.members])
-            low[start:start + len(chunk)], high[start:start + len(chunk)] = np.percentile(draws, [tail, 100 - tail],
-                                                                                        axis=0)
+            low[start:start + len(chunk)], high[start:start + len(chunk)] = np.percentile(
+                self._member_draws(chunk), [tail, 100 - tail], axis=0)
         return low, high
 
     def member_probabilities(self, values, volume: float | None = None) -> np.ndarray:
         """P at each point from every bootstrap refit (members x points)."""
-        X = self.feature_table(values, self.checked_volume(volume))
-        return np.stack([m.predict_proba(X)[:, 1] for m in self.members])
+        return self._member_draws(self.feature_table(values, self.checked_volume(volume)))
+
+    def _member_draws(self, features) -> np.ndarray:
+        """P of every bootstrap refit (members x rows) at rows of model inputs."""
+        return np.stack([m.predict_proba(features)[:, 1] for m in self.members])
 
     def checked_volume(self, volume: float | None) -> float | None:
         """``volume`` (m³), refused unless the model can answer for it (:func:`surrogate.features.checked_volume`)."""
