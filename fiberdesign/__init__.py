@@ -62,5 +62,5 @@ def envelope(x: str = "loading", y: str = "rate", model=None, n: int = 100, out=
     surrogate = model if isinstance(model, Surrogate) else resolve_model(model)
     env = _envelope(surrogate, x, y, si_values(fixed, "envelope"), n=n)
     if out is not None:
-        write_envelope(env, out, runs=surrogate.runs_table)
+        write_envelope(env, out, runs=surrogate.run_columns)
     return env

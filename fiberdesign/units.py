@@ -10,8 +10,12 @@ and text that pint would have to evaluate at length (see :func:`check_quantity_t
 from __future__ import annotations
 
 import functools
+import hashlib
+import json
 import math
+import os
 import re
+import tempfile
 from numbers import Real
 
 from .errors import InputError
@@ -44,8 +48,103 @@ def registry():
         ureg = pint.UnitRegistry(cache_folder=":auto:")
     except Exception:  # no writable cache folder
         ureg = pint.UnitRegistry()
-    ureg.define("cP = centipoise")
+    for definition in DEFINITIONS:
+        ureg.define(definition)
     return ureg
+
+
+DEFINITIONS = ("cP = centipoise",)  # added to pint's defaults
+
+
+# A quantity text that is a plain number times a product or quotient of unit names ("12 g/L", "1e-3 Pa*s",
+# "15kg/m**3", "2 m**-1"): its value is linear in the number, so pint's factor for the unit text serves any
+# number. No "+", parentheses or bare "-" (which would make it an expression that is not linear).
+_PLAIN_QUANTITY = re.compile(r"\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*\*?\s*"
+                             r"([A-Za-z_][A-Za-z0-9_/* ]*(?:(?:\*\*|\^)-?\d+[A-Za-z0-9_/* ]*)*)\s*")
+
+
+class UnitFactors:
+    """pint's conversion factor from one unit text to another, kept on disk between runs.
+
+    ``import pint`` and its registry take 0.5-1 s on a small machine, more than the whole budget of a
+    design check (0.5 s). pint stays the only converter: the first time a pair of units is met, pint
+    computes its factor (``Quantity(1, unit).to(target)``, the factor pint multiplies any value by), and
+    later processes reuse it from a JSON file in the user's cache folder (``FIBERDESIGN_CACHE`` overrides
+    it). The file is keyed by pint's installation and :data:`DEFINITIONS`, so an upgrade or a new
+    definition starts a new one; without a writable cache folder every process asks pint.
+    """
+
+    def __init__(self):
+        self._factors: dict[str, float] | None = None
+        self._path: str | None = None
+
+    def _file(self) -> str | None:
+        import importlib.util
+
+        spec = importlib.util.find_spec("pint")
+        origin = spec.origin if spec else None
+        if origin is None:
+            return None
+        stamp = f"{origin}:{os.stat(origin).st_mtime_ns}:{DEFINITIONS}"
+        folder = os.environ.get("FIBERDESIGN_CACHE")
+        if not folder:
+            import platformdirs
+
+            folder = str(platformdirs.user_cache_path("fiberdesign", appauthor=False))
+        return os.path.join(folder, f"unit-factors-{hashlib.sha256(stamp.encode()).hexdigest()[:16]}.json")
+
+    def _load(self) -> dict[str, float]:
+        if self._factors is None:
+            self._factors = {}
+            try:
+                self._path = self._file()
+                with open(self._path, encoding="utf-8") as handle:
+                    self._factors = {pair: float(factor) for pair, factor in json.load(handle).items()}
+            except (OSError, ValueError, TypeError, AttributeError):
+                pass  # no file yet, or not readable: pint answers, and the file is written afresh
+        return self._factors
+
+    def factor(self, unit: str, target: str) -> float:
+        """The number pint multiplies a value in ``unit`` by to express it in ``target``; pint's errors
+        (unknown unit, other dimension) pass through."""
+        factors = self._load()
+        pair = f"{unit} -> {target}"
+        if pair not in factors:
+            factors[pair] = float(registry().Quantity(1.0, unit).to(target).magnitude)
+            self._save()
+        return factors[pair]
+
+    def _save(self) -> None:
+        if not self._path:
+            return
+        try:
+            os.makedirs(os.path.dirname(self._path), exist_ok=True)
+            handle, temporary = tempfile.mkstemp(dir=os.path.dirname(self._path), suffix=".tmp")
+            with os.fdopen(handle, "w", encoding="utf-8") as out:
+                json.dump(self._factors, out)
+            os.replace(temporary, self._path)
+        except OSError:
+            pass  # a read-only cache folder: the next process asks pint again
+
+
+UNIT_FACTORS = UnitFactors()
+
+
+def convert(value: float, unit: str, target: str) -> float:
+    """``value`` in ``unit`` expressed in ``target`` (multiplicative units of one dimension)."""
+    return value * UNIT_FACTORS.factor(unit, target)
+
+
+def _plain_quantity_to(text: str, target: str) -> float | None:
+    """The value of plain quantity text in ``target`` through :class:`UnitFactors`; None for other text
+    and for any text pint refuses (the full parse then names the error)."""
+    match = _PLAIN_QUANTITY.fullmatch(text)
+    if match is None or "-" in re.sub(r"(\*\*|\^)-", "", match.group(2)):
+        return None
+    try:
+        return convert(float(match.group(1)), match.group(2).strip(), target)
+    except Exception:  # pint raises several types; the full parse below reports them
+        return None
 
 
 MAX_QUANTITY_TEXT = 100  # characters of a quantity written as text
@@ -107,8 +206,11 @@ def to_si(value, kind: str, where: str) -> float:
     else:
         if isinstance(value, str):
             check_quantity_text(value, where, expected)
-        ureg = registry()
         try:
+            si = _plain_quantity_to(value, SI_UNITS[kind]) if isinstance(value, str) else None
+            if si is not None:
+                return _finite(si, value, where)
+            ureg = registry()
             quantity = ureg.Quantity(value) if isinstance(value, str) else value
             if not hasattr(quantity, "to"):
                 raise TypeError(type(value).__name__)
@@ -119,6 +221,10 @@ def to_si(value, kind: str, where: str) -> float:
         except Exception as err:  # pint raises several types; all mean "bad input"
             message = str(err).splitlines()[0] if str(err) else type(err).__name__
             raise InputError(where, f"a quantity convertible to {expected}", value, hint=message[:120]) from None
+    return _finite(si, value, where)
+
+
+def _finite(si: float, value, where: str) -> float:
     if not math.isfinite(si):
         raise InputError(where, "a finite number", value)
     return si
@@ -128,5 +234,5 @@ def format_si(value: float, unit: str, field_unit: str) -> str:
     """Format an SI value in a field unit, e.g. ``format_si(0.06, 'Pa*s', 'cP') -> '60 cP'``."""
     if not math.isfinite(value):
         return f"{value} {field_unit}"
-    magnitude = registry().Quantity(value, unit).to(field_unit).magnitude
+    magnitude = convert(value, unit, field_unit)
     return f"{magnitude:.6g} {field_unit}"

@@ -155,17 +155,18 @@ def cmd_envelope(args) -> int:
     model = resolve_fast(args.model, fixed, exact=args.exact, labels={k: f"--fix {k}" for k in fixed})
     env = envelope(model, args.x, args.y, fixed, n=args.n, volume=_pumped_volume(args.pumped_volume))
     work = begin_folder(final, "envelope", overwrite=args.overwrite, where="--out", version=__version__)
-    _, table = write_envelope(env, work, runs=model.runs_table)
+    _, table = write_envelope(env, work, runs=model.run_columns)
     commit_folder(work, final)
     out = final
     summary = {"x": env.x, "y": env.y, "fixed": {k: v for k, v in fixed.items()}, "grid": args.n,
-               "boundary_points": len(table), "files": [str(out / "envelope.png"), str(out / "boundary.csv")],
+               "boundary_points": len(table), "files": [str(out / "envelope.png"), str(out / "boundary.csv")]
+               + ([str(out / "seed_spread.csv")] if env.seed_spread else []),
                "model": model.card.get("candidate"), "model_runs": model.card.get("runs"),
                "unanswered_points": env.unanswered,
                "pumped_volume_m3": env.volume if env.volume is not None else model.pumped_volume,
-               "band": "bootstrap 95 %" if env.low is not None else None}
+               "band": "bootstrap 95 %" if env.low is not None else None, "seed_spread": env.seed_spread}
     if args.json:
-        summary["boundary"] = table.to_dict("records")
+        summary["boundary"] = table
         print(json.dumps(summary, indent=2))
     else:
         print(f"bridging envelope over {env.x} x {env.y} ({args.n} x {args.n}; model {summary['model']}, "
@@ -173,10 +174,13 @@ def cmd_envelope(args) -> int:
               f"{_volume_text(summary['pumped_volume_m3'], model)}")
         if env.low is not None:
             print("  dashed: where the boundary lies at the model's 2.5 % and 97.5 % (bootstrap refits)")
+        if env.seed_spread:
+            print(f"  {len(env.seed_spread)} replicated training points lie in this plane: their share of seeds "
+                  "bridged (circles), with its 95 % interval beside the model's P and band in seed_spread.csv")
         if env.unanswered:
             print(f"  {env.unanswered} of {args.n * args.n} points lie beyond the laminar flow model (throat Reynolds "
                   "number): left without a probability (grey)")
-        print(f"wrote {out / 'envelope.png'} and {out / 'boundary.csv'}")
+        print(f"wrote {', '.join(summary['files'])}")
     return 0
 
 

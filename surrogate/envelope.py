@@ -37,21 +37,28 @@ class Envelope:
     low: np.ndarray | None = None  # 2.5 % and 97.5 % of P over the model's bootstrap refits, same grid
     high: np.ndarray | None = None
     volume: float | None = None  # m³ pumped (None: the training runs' volume)
+    seed_spread: list = field(default_factory=list)  # replicated training points in this plane (seed_spread())
 
     @property
     def unanswered(self) -> int:
         """Grid points beyond the laminar flow model's range (throat Reynolds number), left without a P."""
         return int(np.isnan(self.probability).sum())
 
+    @property
+    def boundary_columns(self) -> list[str]:
+        return ["segment", VARIABLES[self.x].field_column, VARIABLES[self.y].field_column]
+
+    def boundary_rows(self) -> list[dict]:
+        """The p = 0.5 boundary as rows (segment, x and y in their field units)."""
+        vx, vy = VARIABLES[self.x], VARIABLES[self.y]
+        return [{"segment": k, vx.field_column: float(vx.in_unit(xs)), vy.field_column: float(vy.in_unit(ys))}
+                for k, segment in enumerate(self.boundary) for xs, ys in segment]
+
     def boundary_table(self):
+        """:meth:`boundary_rows` as a DataFrame."""
         import pandas as pd
 
-        vx, vy = VARIABLES[self.x], VARIABLES[self.y]
-        rows = []
-        for k, segment in enumerate(self.boundary):
-            for xs, ys in segment:
-                rows.append({"segment": k, vx.field_column: vx.in_unit(xs), vy.field_column: vy.in_unit(ys)})
-        return pd.DataFrame(rows, columns=["segment", vx.field_column, vy.field_column])
+        return pd.DataFrame(self.boundary_rows(), columns=self.boundary_columns)
 
 
 def _axis(model, name: str, n: int) -> np.ndarray:
@@ -110,7 +117,62 @@ def envelope(model, x: str = "loading", y: str = "rate", fixed: dict | None = No
         low, high = (np.where(beyond, np.nan, b.reshape(X.shape)) for b in model.band(values, volume=volume))
     lines = contourpy.contour_generator(X, Y, np.ma.masked_invalid(p)).lines(0.5)
     boundary = [list(zip(line[:, 0], line[:, 1])) for line in lines]
-    return Envelope(vx.name, vy.name, xs, ys, p, boundary, fixed, low, high, volume)
+    spread = seed_spread(model, vx.name, vy.name, fixed, volume) if volume is None else []
+    return Envelope(vx.name, vy.name, xs, ys, p, boundary, fixed, low, high, volume, spread)
+
+
+SPREAD_COLUMNS = ("k", "n", "observed", "seeds_low", "seeds_high", "model_p", "model_low", "model_high")
+
+
+def seed_spread(model, x: str, y: str, fixed: dict, volume: float | None = None, min_seeds: int = 2,
+                plane_tolerance: float = 0.01) -> list[dict]:
+    """The training points near the envelope's plane run with ``min_seeds`` or more seeds: per point its
+    design values (SI), k of n seeds bridged, the Clopper-Pearson 95 % interval of k/n (the seed spread)
+    and the model's P with its bootstrap 95 % band at the point's own values. Near the plane: every variable
+    but ``x`` and ``y`` lies within ``plane_tolerance`` of its training range's span (on its axis scale)
+    of ``fixed`` (else the base scene's value), e.g. a study's 3.697 MPa on the base's 3.7 MPa."""
+    runs = model.run_columns
+    if not runs or not len(runs["run"]):
+        return []
+    keep = np.asarray([o != "failed" for o in runs["outcome"]])
+    for name, (low, high) in model.ranges.items():
+        if name not in (x, y):
+            var = VARIABLES[name]
+            plane = fixed.get(name, model.defaults[name])
+            keep &= np.abs(var.to_unit(low, high, np.asarray(runs[name], float)) - var.to_unit(low, high, plane)) \
+                <= plane_tolerance
+    groups: dict = {}
+    for i in np.flatnonzero(keep):
+        key = tuple(f"{float(runs[name][i]):.8g}" for name in model.ranges)
+        groups.setdefault(key, []).append(i)
+    points = [members for members in groups.values() if len(members) >= min_seeds]
+    if not points:
+        return []
+    first = [members[0] for members in points]
+    values = {name: np.asarray(runs[name], float)[first] for name in model.ranges}
+    model_p = model.probability(values, volume)
+    low, high = model.band(values, volume=volume) if has_band(model) else (np.full(len(points), np.nan),) * 2
+    rows = []
+    for i, members in enumerate(points):
+        k, n = int(np.sum(np.asarray(runs["bridged"], bool)[members])), len(members)
+        seeds_low, seeds_high = clopper_pearson(k, n)
+        rows.append({**{name: float(values[name][i]) for name in model.ranges}, "k": k, "n": n, "observed": k / n,
+                     "seeds_low": seeds_low, "seeds_high": seeds_high, "model_p": float(model_p[i]),
+                     "model_low": float(low[i]), "model_high": float(high[i])})
+    return sorted(rows, key=lambda r: (r[y], r[x]))
+
+
+def clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
+    """The exact (Clopper-Pearson) interval of a binomial share k/n: the alpha/2 quantile of Beta(k, n-k+1)
+    and the 1-alpha/2 quantile of Beta(k+1, n-k), with 0 and 1 at the ends (as scipy.stats.binomtest)."""
+    # the beta quantiles of scipy.special, not scipy.stats.binomtest: scipy.stats' import (1.5 s here)
+    # would be half of a fast envelope's budget
+    from scipy.special import betaincinv
+
+    alpha = 1 - level
+    low = 0.0 if k == 0 else float(betaincinv(k, n - k + 1, alpha / 2))
+    high = 1.0 if k == n else float(betaincinv(k + 1, n - k, 1 - alpha / 2))
+    return low, high
 
 
 def has_band(model) -> bool:
@@ -119,16 +181,29 @@ def has_band(model) -> bool:
 
 
 def write_envelope(env: Envelope, out, runs=None) -> tuple:
-    """``out/envelope.png`` (with ``runs`` overlaid when there are any) and ``out/boundary.csv``;
-    returns (png path, boundary table)."""
+    """``out/envelope.png`` (with ``runs``, columns by name as ``Surrogate.run_columns``, overlaid when there
+    are any) and ``out/boundary.csv``; returns (png path, boundary rows)."""
+    import csv
     from pathlib import Path
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    table = env.boundary_table()
-    table.to_csv(out / "boundary.csv", index=False)
-    plot_envelope(env, out / "envelope.png", runs=runs if runs is not None and len(runs) else None)
-    return out / "envelope.png", table
+    rows = env.boundary_rows()
+    # the csv module, not pandas: pandas' import (0.4 s) would be most of a fast envelope's budget
+    with open(out / "boundary.csv", "w", newline="", encoding="utf-8") as handle:
+        writer = csv.DictWriter(handle, fieldnames=env.boundary_columns, lineterminator="\n")
+        writer.writeheader()
+        writer.writerows({k: repr(v) if isinstance(v, float) else v for k, v in row.items()} for row in rows)
+    if env.seed_spread:
+        with open(out / "seed_spread.csv", "w", newline="", encoding="utf-8") as handle:
+            vx, vy = VARIABLES[env.x], VARIABLES[env.y]
+            writer = csv.DictWriter(handle, fieldnames=[vx.field_column, vy.field_column, *SPREAD_COLUMNS],
+                                    lineterminator="\n")
+            writer.writeheader()
+            writer.writerows({vx.field_column: float(vx.in_unit(r[env.x])), vy.field_column: float(vy.in_unit(r[env.y])),
+                              **{k: r[k] for k in SPREAD_COLUMNS}} for r in env.seed_spread)
+    plot_envelope(env, out / "envelope.png", runs=runs if runs is not None and len(runs["run"]) else None)
+    return out / "envelope.png", rows
 
 
 def plot_envelope(env: Envelope, path, runs=None, title: str | None = None) -> None:
@@ -139,7 +214,7 @@ def plot_envelope(env: Envelope, path, runs=None, title: str | None = None) -> N
 
     vx, vy = VARIABLES[env.x], VARIABLES[env.y]
     X, Y = np.meshgrid(vx.in_unit(env.x_values), vy.in_unit(env.y_values))
-    fig, ax = plt.subplots(figsize=(7, 5.2))
+    fig, ax = plt.subplots(figsize=(7, 6))
     if env.unanswered:  # the cells left blank show this grey
         ax.set_facecolor("0.8")
         ax.text(0.99, 0.01, f"grey: throat Re > {LAMINAR_THROAT_REYNOLDS:.0f}, beyond the laminar flow model: no "
@@ -156,14 +231,24 @@ def plot_envelope(env: Envelope, path, runs=None, title: str | None = None) -> N
         for edge in (env.low, env.high):
             ax.contour(X, Y, np.ma.masked_invalid(edge), levels=[0.5], colors="b", linestyles="--", linewidths=1.2)
         ax.plot([], [], "b--", lw=1.2, label="p = 0.5 at the model's 2.5 % and 97.5 % (bootstrap)")
-    if runs is not None and len(runs):
+    if runs is not None and len(runs["run"]):
+        bridged_runs = np.asarray(runs["bridged"], bool)
         for bridged, marker, label in ((True, "o", "training run bridged (any other values)"),
                                        (False, "x", "training run did not bridge")):
-            sel = runs[runs.bridged == bridged]
-            ax.scatter(vx.in_unit(sel[env.x].to_numpy()), vy.in_unit(sel[env.y].to_numpy()), marker=marker,
-                       c="k", s=18, label=label, alpha=0.6)
-    if (runs is not None and len(runs)) or env.low is not None:
-        ax.legend(loc="upper left", fontsize=8)
+            sel = bridged_runs == bridged
+            ax.scatter(vx.in_unit(np.asarray(runs[env.x], float)[sel]), vy.in_unit(np.asarray(runs[env.y], float)[sel]),
+                       marker=marker, c="k", s=18, label=label, alpha=0.6)
+    if env.seed_spread:  # the seed spread beside the model: observed share k/n in the same colours as P
+        sx = vx.in_unit(np.array([r[env.x] for r in env.seed_spread]))
+        sy = vy.in_unit(np.array([r[env.y] for r in env.seed_spread]))
+        ax.scatter(sx, sy, c=[r["observed"] for r in env.seed_spread], cmap="RdYlGn", vmin=0, vmax=1, s=70,
+                   edgecolors="k", linewidths=1.2, zorder=5, clip_on=False,
+                   label="replicated runs: share of seeds bridged (colour), k/n")
+        for xv, yv, r in zip(sx, sy, env.seed_spread):
+            ax.annotate(f"{r['k']}/{r['n']}", (xv, yv), textcoords="offset points", xytext=(0, -11), fontsize=6,
+                        ha="center", va="top", zorder=6, annotation_clip=False)
+    if (runs is not None and len(runs["run"])) or env.low is not None or env.seed_spread:
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, fontsize=7, frameon=False)
     from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
     for axis, values, var in ((ax.xaxis, env.x_values, vx), (ax.yaxis, env.y_values, vy)):
@@ -211,6 +296,27 @@ def verdict(p: float) -> str:
     return "uncertain: near the bridging boundary (0.1 < P < 0.9)"
 
 
+def least_loading(model, point: dict, low: float, high: float, volume: float | None, target: float = 0.9,
+                  refinements: int = 4, n: int = 65) -> float | None:
+    """The least loading in ``low``-``high`` (kg/m³) at which P >= ``target`` at ``point``, or None when even
+    ``high`` stays below it. P rises with the loading by construction, so the first grid node at or above
+    the target brackets it; each refinement spaces ``n`` loadings geometrically over the last bracket
+    (precision (high/low)^(1/(n-1)^refinements), 3e-8 of the value for 4 of 65 over 0.1-100 kg/m³), one
+    vectorized model call each."""
+    a, b = low, high
+    for _ in range(refinements):
+        loadings = np.geomspace(a, b, n)
+        p = np.asarray(model.probability({**{k: np.repeat(np.asarray(v, float), n) for k, v in point.items()},
+                                          "loading": loadings}, volume))
+        above = np.flatnonzero(p >= target)
+        if not len(above):
+            return None
+        if above[0] == 0:
+            return float(loadings[0])
+        a, b = float(loadings[above[0] - 1]), float(loadings[above[0]])
+    return b
+
+
 def check_design(model, values: dict, runs=None, nearest: int = 3, labels: dict | None = None,
                  volume: float | None = None) -> DesignCheck:
     """Probability with its bootstrap 95 % interval, verdict, least loading for P >= 0.9, nearest runs and
@@ -253,20 +359,7 @@ def check_design(model, values: dict, runs=None, nearest: int = 3, labels: dict 
                          f"{VARIABLES['restriction_diameter'].format(full['restriction_diameter'])}: the flow "
                          "there is a turbulent jet; no answer is given")
     low, high = model.ranges.get("loading", (None, None))
-    least = None
-    if low is not None:
-        def p_at(loading):
-            return float(model.probability({**point, "loading": [loading]}, checked)[0])
-
-        if p_at(high) >= 0.9:
-            a, b = low, high
-            if p_at(a) >= 0.9:
-                least = a
-            else:
-                for _ in range(40):
-                    mid = math.sqrt(a * b)
-                    a, b = (mid, b) if p_at(mid) < 0.9 else (a, mid)
-                least = b
+    least = None if low is None else least_loading(model, point, low, high, checked)
     near = []
     if runs is not None and len(runs["run"]):
         distance = np.zeros(len(runs["run"]))

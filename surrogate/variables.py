@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from fiberdesign.errors import InputError
-from fiberdesign.units import format_si, to_si
+from fiberdesign.units import convert, format_si, to_si
 
 
 @dataclass(frozen=True)
@@ -42,9 +42,7 @@ class Variable:
 
     def in_unit(self, si_value):
         """The SI value (a number or an array) in the field unit (all units here are proportional to SI)."""
-        from fiberdesign.units import registry
-
-        factor = float(registry().Quantity(1.0, self.si_unit).to(self.unit).magnitude)
+        factor = convert(1.0, self.si_unit, self.unit)
         return si_value * factor if not isinstance(si_value, (int, float)) else float(si_value) * factor
 
     def format(self, si_value: float) -> str:

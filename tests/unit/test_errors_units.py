@@ -33,3 +33,44 @@ def test_to_si_refuses_nonsense(value):
 
 def test_format_si():
     assert format_si(0.06, "Pa*s", "cP") == "60 cP"
+
+
+# Quantity text the on-disk factor path takes (a number times units) and text it leaves to pint's full parse.
+PLAIN_TEXT = ["12 g/L", "12g/L", "1e-3 Pa*s", "2.5E+2 cP", "-3 mm", "15 kg/m**3", "15 kg*m**-3", "0.25in",
+              "3.7 MPa", ".5 lb/gal", "12 g/L*2", "100 lb/gallon"]
+OTHER_TEXT = ["(12) g/L", "12 g/L + 3 g/L", "0.35", "6/2 g/L"]
+
+
+@pytest.mark.parametrize("text", PLAIN_TEXT + OTHER_TEXT)
+def test_to_si_equals_pints_own_parse_to_the_last_bit(text):
+    """Reference: pint's full parse, Quantity(text).to(SI) (the converter the factors come from): equal, not
+    approximately equal, since a scene's hash is taken over its SI values."""
+    from fiberdesign.units import SI_UNITS, registry
+
+    kind = next(k for k in ("loading", "viscosity", "length", "pressure", "dimensionless")
+                if registry().Quantity(text).check(registry().Quantity(1, SI_UNITS[k] or "").dimensionality))
+    assert to_si(text, kind, "X.y") == float(registry().Quantity(text).to(SI_UNITS[kind]).magnitude)
+
+
+def test_unit_factors_are_pints_kept_on_disk_and_a_damaged_file_is_ignored(tmp_path, monkeypatch):
+    from fiberdesign.units import UnitFactors, registry
+
+    monkeypatch.setenv("FIBERDESIGN_CACHE", str(tmp_path))
+    factors = UnitFactors()
+    assert factors.factor("cP", "Pa*s") == float(registry().Quantity(1.0, "cP").to("Pa*s").magnitude)
+    (cache,) = tmp_path.glob("unit-factors-*.json")
+    assert "cP -> Pa*s" in cache.read_text()
+    again = UnitFactors()  # a new process reads the file
+    again._load()
+    assert again._factors == {"cP -> Pa*s": 0.001}
+    cache.write_text("{not json")
+    damaged = UnitFactors()
+    assert damaged.factor("g/L", "kg/m**3") == float(registry().Quantity(1.0, "g/L").to("kg/m**3").magnitude)
+    with pytest.raises(Exception):
+        damaged.factor("cP", "m")  # another dimension: pint's error passes through, nothing is kept
+    assert "cP -> m" not in cache.read_text()
+
+
+def test_wrong_dimension_through_the_factor_path_is_still_one_clear_line():
+    with pytest.raises(InputError, match=r"^X\.y must be a quantity convertible to Pa\*s; got '12 g/L'"):
+        to_si("12 g/L", "viscosity", "X.y")

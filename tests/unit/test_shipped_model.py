@@ -86,3 +86,40 @@ def test_the_fast_table_answers_as_the_model_on_ten_thousand_points_and_refuses_
     beyond = {**{n: v[:3] for n, v in values.items()}, "loading": np.array([40.0, 50.0, 60.0])}
     with pytest.raises(InputError, match="loading must be values inside the training range for the fast table"):
         table.probability(beyond)
+
+
+@pytest.mark.parametrize("rate", [0.2, 0.4, 0.6])
+def test_least_loading_is_where_p_first_reaches_0_9(shipped, rate):
+    """Reference: P's own crossing. P rises with the loading by construction, so the least loading L has
+    P(L) >= 0.9 > P(L (1 - 1e-6)); tolerance 1e-6 of L (the refined bracket is 3e-8 wide)."""
+    from surrogate.envelope import check_design
+
+    _, model = shipped
+    result = check_design(model, {"rate": rate, "viscosity": 0.06})
+    least = result.least_loading_p90
+    assert least is not None
+    point = {k: [v] for k, v in result.values.items()}
+    assert model.probability({**point, "loading": [least]})[0] >= 0.9
+    assert model.probability({**point, "loading": [least * (1 - 1e-6)]})[0] < 0.9
+
+
+def test_the_envelope_shows_the_fig14_seeds_beside_the_model(shipped):
+    """The default plane (loading x rate at 60 cP) holds the Fig. 14 study's 12 cells, run with 12 or more
+    seeds each (studies/results/fig14_zone): each is shown with k/n and its exact binomial interval (reference:
+    scipy.stats.binomtest, to 1e-12) beside the model's P and band at the same values."""
+    from scipy.stats import binomtest
+
+    from surrogate.envelope import envelope
+
+    _, model = shipped
+    env = envelope(model, "loading", "rate", {"viscosity": 0.06}, n=10)
+    cells = {(round(r["loading"], 6), round(r["rate"], 6)) for r in env.seed_spread}
+    assert {(l, r) for l in (5.0, 7.5, 10.0, 15.0, 20.0, 30.0) for r in (1.0, 2.0)} <= cells
+    for row in env.seed_spread:
+        assert row["n"] >= 2 and 0 <= row["k"] <= row["n"]
+        exact = binomtest(row["k"], row["n"]).proportion_ci(0.95, method="exact")
+        assert row["seeds_low"] == pytest.approx(exact.low, abs=1e-12)
+        assert row["seeds_high"] == pytest.approx(exact.high, abs=1e-12)
+        assert row["model_low"] <= row["model_p"] <= row["model_high"]
+    fixed_cohesion = envelope(model, "loading", "rate", {"viscosity": 0.06, "cohesion": 50.0}, n=10)
+    assert not {(round(r["loading"], 6), round(r["rate"], 6)) for r in fixed_cohesion.seed_spread} & cells
