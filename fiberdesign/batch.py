@@ -15,7 +15,8 @@ from __future__ import annotations
 import hashlib
 import json
 import sys
-from concurrent.futures import ProcessPoolExecutor, as_completed
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import TYPE_CHECKING, Iterable
 
@@ -90,8 +91,62 @@ def _mean_before(series, column: str, time) -> float:
     return float(before.mean()) if len(before) else float("nan")
 
 
-def run_one(folder: str, scene_dict: dict) -> dict:
-    """Run one scene into ``folder`` (run_all skips finished ones); never raises for a failed run."""
+REPORT_EVERY = 1.0  # s of wall time between a run's reports of where it has got to
+
+
+class InFlight:
+    """Where each run in flight has got to, shared by the worker processes and the progress bar.
+
+    A worker's run reports its simulated time (of its limit), fibers injected and held after each
+    observation, at most once a second of wall time (:data:`REPORT_EVERY`), into a dict that a :class:`multiprocessing.Manager`
+    serves; :meth:`text` is the bar's line: "running 2a1a3267 0.42/1.30 s sim (310 fibers, 3 held)".
+    """
+
+    def __init__(self):
+        from multiprocessing import Manager
+
+        self._manager = Manager()
+        self.status = self._manager.dict()
+
+    def text(self, limit: int = 3) -> str:
+        items = sorted(dict(self.status).items())
+        shown = [f"{name[:8]} {t:.2f}/{end:.2f} s sim ({injected} fibers, {held} held)"
+                 for name, (t, end, injected, held) in items[:limit]]
+        more = f" +{len(items) - limit}" if len(items) > limit else ""
+        return f"running {', '.join(shown)}{more}" if shown else ""
+
+    def close(self) -> None:
+        self._manager.shutdown()
+
+
+class RunReporter:
+    def __init__(self, status, name: str, every: float):
+        self.status, self.name, self.every, self.last = status, name, every, 0.0
+
+    def __call__(self, row: dict) -> None:
+        now = time.monotonic()
+        if now - self.last >= self.every:
+            self.last = now
+            self.status[self.name] = (float(row["time"]), float(row.get("max_time") or 0.0),
+                                      int(row["fibers_injected"]), int(row.get("fibers_held", 0)))
+
+
+def follow(futures, on_done, bar, in_flight: InFlight | None, poll: float = 1.0) -> None:
+    """Wait for ``futures``, calling ``on_done(future)`` as each finishes, and show the runs in flight on
+    ``bar`` (a tqdm bar) every ``poll`` s beside the last finished run's line (``bar.last_done``)."""
+    pending = set(futures)
+    while pending:
+        finished, pending = wait(pending, timeout=poll, return_when=FIRST_COMPLETED)
+        for future in finished:
+            on_done(future)
+        if in_flight is not None:
+            line = "; ".join(t for t in (getattr(bar, "last_done", ""), in_flight.text()) if t)
+            bar.set_postfix_str(line, refresh=True)
+
+
+def run_one(folder: str, scene_dict: dict, in_flight=None) -> dict:
+    """Run one scene into ``folder`` (run_all skips finished ones); never raises for a failed run.
+    ``in_flight``: the ``status`` dict of an :class:`InFlight`, where the run reports where it has got to."""
     import warnings
 
     warnings.simplefilter("ignore")
@@ -101,8 +156,9 @@ def run_one(folder: str, scene_dict: dict) -> dict:
 
     folder_path = Path(folder)
     scene = Scene.from_dict(scene_dict)
+    reporter = RunReporter(in_flight, folder_path.name, REPORT_EVERY) if in_flight is not None else None
     try:
-        simulate(scene, folder_path, plot=False, overwrite=True)  # a failed run's folder, retried
+        simulate(scene, folder_path, plot=False, overwrite=True, progress=reporter)  # a failed run's, retried
     except Exception as err:  # recorded, never dropped
         row = {"folder": folder, "seed": scene.seed, "outcome": "failed", "time_to_bridge_s": None,
                "fibers_in_plug": 0, "wall_time_s": None, "simulated_time_s": None, "fibers_injected": None,
@@ -113,6 +169,9 @@ def run_one(folder: str, scene_dict: dict) -> dict:
         scene.to_toml(folder_path / "scene.toml")  # the failed scene, for datasets that list failures
         write_atomic(folder_path / FAILED, json.dumps(row, indent=2))
         return row
+    finally:
+        if in_flight is not None:
+            in_flight.pop(folder_path.name, None)
     return summary_row(folder_path)
 
 
@@ -134,13 +193,21 @@ def run_all(jobs: Iterable[tuple[str | Path, "Scene"]], workers: int = 2, retry_
     bar = tqdm(total=len(jobs), initial=len(rows), desc=label, unit="run", file=sys.stderr,
                disable=not todo)
     if todo:
-        with ProcessPoolExecutor(max_workers=max(1, workers)) as pool:
-            futures = {pool.submit(run_one, folder, scene): folder for folder, scene in todo}
-            for future in as_completed(futures):
-                row = future.result()
-                rows[futures[future]] = row
-                bar.set_postfix_str(f"{Path(row['folder']).name}: {row['outcome']}")
-                bar.update()
+        in_flight = InFlight()
+
+        def done(future):
+            row = future.result()
+            rows[futures[future]] = row
+            bar.last_done = f"{Path(row['folder']).name}: {row['outcome']}"
+            bar.set_postfix_str(bar.last_done)
+            bar.update()
+
+        try:
+            with ProcessPoolExecutor(max_workers=max(1, workers)) as pool:
+                futures = {pool.submit(run_one, folder, scene, in_flight.status): folder for folder, scene in todo}
+                follow(futures, done, bar, in_flight)
+        finally:
+            in_flight.close()
     bar.close()
     return pd.DataFrame([rows[folder] for folder, _ in jobs])
 

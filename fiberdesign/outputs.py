@@ -24,6 +24,17 @@ from pathlib import Path
 
 from .errors import InputError
 
+
+def cache_root() -> Path:
+    """fiberdesign's cache folder (not created): ``$FIBERDESIGN_CACHE``, else ``$XDG_CACHE_HOME/fiberdesign``,
+    else ``~/.cache/fiberdesign``. It holds what can be made again: flow fields (``flow/``) and pint's unit
+    factors; nothing in it is a user's file."""
+    root = os.environ.get("FIBERDESIGN_CACHE")
+    if root:
+        return Path(root)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "fiberdesign"
+
 MARKER = ".fiberdesign.json"  # {"written_by": "fiberdesign", "kind": ..., "version": ...}
 # the files each kind of output folder holds (a folder written before the marker is recognised by them)
 FOLDER_FILES = {

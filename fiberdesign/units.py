@@ -69,8 +69,8 @@ class UnitFactors:
     ``import pint`` and its registry take 0.5-1 s on a small machine, more than the whole budget of a
     design check (0.5 s). pint stays the only converter: the first time a pair of units is met, pint
     computes its factor (``Quantity(1, unit).to(target)``, the factor pint multiplies any value by), and
-    later processes reuse it from a JSON file in the user's cache folder (``FIBERDESIGN_CACHE`` overrides
-    it). The file is keyed by pint's installation and :data:`DEFINITIONS`, so an upgrade or a new
+    later processes reuse it from a JSON file in fiberdesign's cache folder
+    (:func:`fiberdesign.outputs.cache_root`). The file is keyed by pint's installation and :data:`DEFINITIONS`, so an upgrade or a new
     definition starts a new one; without a writable cache folder every process asks pint.
     """
 
@@ -86,12 +86,9 @@ class UnitFactors:
         if origin is None:
             return None
         stamp = f"{origin}:{os.stat(origin).st_mtime_ns}:{DEFINITIONS}"
-        folder = os.environ.get("FIBERDESIGN_CACHE")
-        if not folder:
-            import platformdirs
+        from .outputs import cache_root
 
-            folder = str(platformdirs.user_cache_path("fiberdesign", appauthor=False))
-        return os.path.join(folder, f"unit-factors-{hashlib.sha256(stamp.encode()).hexdigest()[:16]}.json")
+        return os.path.join(cache_root(), f"unit-factors-{hashlib.sha256(stamp.encode()).hexdigest()[:16]}.json")
 
     def _load(self) -> dict[str, float]:
         if self._factors is None:

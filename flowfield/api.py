@@ -19,7 +19,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
 import time
 import warnings
 from dataclasses import asdict
@@ -43,11 +42,9 @@ class FlowRegimeWarning(UserWarning):
 
 def cache_dir() -> Path:
     """The flow-field cache folder (created on demand)."""
-    root = os.environ.get("FIBERDESIGN_CACHE")
-    if root:
-        return Path(root) / "flow"
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "fiberdesign" / "flow"
+    from fiberdesign.outputs import cache_root
+
+    return cache_root() / "flow"
 
 
 def reynolds_numbers(geometry, fluid, mass_flow_rate: float) -> dict[str, float]:

@@ -26,11 +26,11 @@ from fiberdesign.errors import InputError
 RECORD = "campaign.json"
 
 
-def _run(folder: str, scene_dict: dict) -> dict:
+def _run(folder: str, scene_dict: dict, in_flight=None) -> dict:
     """One run (in a worker); a short row for the progress bar. Never raises for a failed run."""
     from fiberdesign.batch import run_one
 
-    row = run_one(folder, scene_dict)
+    row = run_one(folder, scene_dict, in_flight)
     return {"folder": folder, "outcome": row["outcome"], "reason": row.get("reason", "")}
 
 
@@ -75,7 +75,8 @@ def run_scenes(scenes, out: str | Path, *, workers: int = 2, scheduler: str | No
     def done(row):
         nonlocal failed
         failed += row["outcome"] == "failed"
-        bar.set_postfix_str(f"{Path(row['folder']).name}: {row['outcome']}" + (f", {failed} failed" if failed else ""))
+        bar.last_done = f"{Path(row['folder']).name}: {row['outcome']}" + (f", {failed} failed" if failed else "")
+        bar.set_postfix_str(bar.last_done)
         bar.update()
 
     if todo and scheduler:
@@ -90,13 +91,18 @@ def run_scenes(scenes, out: str | Path, *, workers: int = 2, scheduler: str | No
                 done(future.result())
     elif todo:
         # the engine is imported before the workers fork, so they all run the code this process loaded
-        from concurrent.futures import ProcessPoolExecutor, as_completed
+        from concurrent.futures import ProcessPoolExecutor
 
         import fiberdesign.run  # noqa: F401
+        from fiberdesign.batch import InFlight, follow
 
-        with ProcessPoolExecutor(max_workers=max(1, workers)) as pool:
-            for future in as_completed([pool.submit(_run, *job) for job in todo]):
-                done(future.result())
+        in_flight = InFlight()  # local workers show where their runs have got to (a Dask cluster: finished only)
+        try:
+            with ProcessPoolExecutor(max_workers=max(1, workers)) as pool:
+                follow([pool.submit(_run, *job, in_flight.status) for job in todo], lambda f: done(f.result()), bar,
+                       in_flight)
+        finally:
+            in_flight.close()
     bar.close()
     return folders
 

@@ -302,10 +302,11 @@ class MonotonePairwiseLogistic(_Logit, ClassifierMixin, BaseEstimator):
 
     MAX_FEATURES = 10
 
-    def __init__(self, signs=None, alpha: float = 1e-3, pair_alpha: float = 0.03):
+    def __init__(self, signs=None, alpha: float = 1e-3, pair_alpha: float = 0.03, squares: bool = False):
         self.signs = signs
         self.alpha = alpha
         self.pair_alpha = pair_alpha
+        self.squares = squares
 
     def _design(self, X):
         Z = (X - self.mean_) / self.scale_
@@ -325,7 +326,9 @@ class MonotonePairwiseLogistic(_Logit, ClassifierMixin, BaseEstimator):
         if d > self.MAX_FEATURES:
             raise ValueError(f"{type(self).__name__} takes at most {self.MAX_FEATURES} features; got {d}")
         Z = _standardise(self, X)
-        self.pairs_ = list(itertools.combinations(range(d), 2))
+        # with squares, the pair (j, j) is z_j²: its slope 2 w_jj z_j is linear in z too (corner rule holds)
+        self.pairs_ = list(itertools.combinations_with_replacement(range(d), 2) if self.squares
+                           else itertools.combinations(range(d), 2))
         A = self._design(X)
         rows = []  # s_j * d logit / d z_j at each corner of the training box, as a row acting on theta
         for corner in itertools.product(*zip(Z.min(axis=0), Z.max(axis=0))):
@@ -333,7 +336,9 @@ class MonotonePairwiseLogistic(_Logit, ClassifierMixin, BaseEstimator):
                 row = np.zeros(1 + A.shape[1])
                 row[1 + j] = signs[j]
                 for i, (a, b) in enumerate(self.pairs_):
-                    if j in (a, b):
+                    if a == b == j:
+                        row[1 + d + i] = signs[j] * 2 * corner[j]
+                    elif j in (a, b):
                         row[1 + d + i] = signs[j] * corner[b if a == j else a]
                 rows.append(row)
         constraints = []
@@ -372,8 +377,9 @@ class MonotonePairwiseHazard(MonotonePairwiseLogistic):
     the training box. Maximum likelihood (complementary log-log link) under those constraints (SLSQP).
     """
 
-    def __init__(self, signs=None, exposure: int = 0, alpha: float = 1e-3, pair_alpha: float = 0.03):
-        super().__init__(signs=signs, alpha=alpha, pair_alpha=pair_alpha)
+    def __init__(self, signs=None, exposure: int = 0, alpha: float = 1e-3, pair_alpha: float = 0.03,
+                 squares: bool = False):
+        super().__init__(signs=signs, alpha=alpha, pair_alpha=pair_alpha, squares=squares)
         self.exposure = exposure
 
     def _split(self, X, signs):
@@ -421,7 +427,7 @@ class BridgingClassifier(ClassifierMixin, BaseEstimator):
     def __init__(self, family: str = "boosting", monotone=None, calibration: str | None = "sigmoid", cv: int = 5,
                  max_iter: int = 200, learning_rate: float = 0.05, max_leaf_nodes: int = 8,
                  min_samples_leaf: int = 10, l2_regularization: float = 1.0, alpha: float = 1e-3,
-                 knots: int = 3, pair_alpha: float = 0.03, random_state=0):
+                 knots: int = 3, pair_alpha: float = 0.03, squares: bool = False, random_state=0):
         self.family = family
         self.monotone = monotone
         self.calibration = calibration
@@ -434,6 +440,7 @@ class BridgingClassifier(ClassifierMixin, BaseEstimator):
         self.alpha = alpha
         self.knots = knots
         self.pair_alpha = pair_alpha
+        self.squares = squares
         self.random_state = random_state
 
     def _signs(self, n_features: int) -> np.ndarray:
@@ -456,17 +463,19 @@ class BridgingClassifier(ClassifierMixin, BaseEstimator):
         if self.family == "logistic":
             return SignConstrainedLogisticRegression(signs=signs, alpha=self.alpha)
         if self.family in ("hazard", "hazard-pairwise"):
-            from .features import EXPOSURE
+            from .features import EXPOSURES
 
             names = list(getattr(self, "feature_names_in_", []))
-            exposure = names.index(EXPOSURE) if EXPOSURE in names else 0
+            exposure = next((names.index(name) for name in EXPOSURES if name in names), 0)
             if self.family == "hazard":
                 return MonotoneHazard(signs=signs, exposure=exposure, knots=self.knots, alpha=self.alpha)
-            return MonotonePairwiseHazard(signs=signs, exposure=exposure, alpha=self.alpha, pair_alpha=self.pair_alpha)
+            return MonotonePairwiseHazard(signs=signs, exposure=exposure, alpha=self.alpha, pair_alpha=self.pair_alpha,
+                                          squares=self.squares)
         if self.family == "additive":
             return MonotoneAdditiveLogistic(signs=signs, knots=self.knots, alpha=self.alpha)
         if self.family == "pairwise":
-            return MonotonePairwiseLogistic(signs=signs, alpha=self.alpha, pair_alpha=self.pair_alpha)
+            return MonotonePairwiseLogistic(signs=signs, alpha=self.alpha, pair_alpha=self.pair_alpha,
+                                            squares=self.squares)
         if self.family == "boosting":
             from sklearn.ensemble import HistGradientBoostingClassifier
 

@@ -39,12 +39,19 @@ MODEL_FEATURES = {
     "physics": {"log_elastoviscous": +1, "log_beta": +1, "log_fibers_pumped": +1, "cohesion_number": +1},
 }
 MODEL_FEATURES["combined"] = {**MODEL_FEATURES["physics"], "log_rate": -1, "log_viscosity": -1}
-# the exposure form (classifier.MonotoneHazard): ln n first, with weight 1 (sign 0: not a fitted slope)
+# the exposure form (classifier.MonotoneHazard): the exposure first, with weight 1 (sign 0: not a fitted slope).
+# Per fiber pumped (ln n): the hazard per fiber may only rise with the loading, so ln(expected plugs) rises at
+# least as ln loading. Per volume pumped (ln V): the loading is a monotone input like the others, so the
+# expected plugs may rise more slowly than the fibers pumped (a denser stream can catch a smaller share of its
+# fibers); both scale with V at a fixed loading, so both answer for another pumped volume alike.
 EXPOSURE = "log_fibers_pumped"
+VOLUME_EXPOSURE = "log_pumped_volume"
+EXPOSURES = (EXPOSURE, VOLUME_EXPOSURE)
 MODEL_FEATURES["exposure"] = {EXPOSURE: 0, **MODEL_FEATURES["raw"]}
 MODEL_FEATURES["exposure_physics"] = {EXPOSURE: 0, "log_elastoviscous": +1, "log_beta": +1, "cohesion_number": +1,
                                       "log_rate": -1, "log_viscosity": -1}
-EXPOSURE_SETS = ("exposure", "exposure_physics")
+MODEL_FEATURES["volume"] = {VOLUME_EXPOSURE: 0, **MODEL_FEATURES["raw"]}
+EXPOSURE_SETS = ("exposure", "exposure_physics", "volume")
 
 
 def design_values(values, base) -> dict[str, np.ndarray]:
@@ -113,6 +120,7 @@ def physics_features(values, base, volume: float | None = None) -> "pandas.DataF
     table["log_elastoviscous"] = np.log(S)
     table["log_beta"] = np.log(table.beta)
     table["log_fibers_pumped"] = np.log(table.fibers_pumped)
+    table["log_pumped_volume"] = np.log(np.broadcast_to(volume, c.shape))
     for name in ("loading", "stiffness", "rate", "viscosity"):
         table[f"log_{name}"] = np.log(v[name])
     table["cohesion"] = v["cohesion"]

@@ -45,3 +45,42 @@ def test_a_step_too_long_for_the_removals_is_refused_before_the_flow_or_the_engi
         simulate(scene, tmp_path / "run")
     assert time.perf_counter() - start < 2 and not (tmp_path / "run").exists()
     simulate(Scene().replace(numerics__timestep_safety=0.75, operation__injection_time=0.002), tmp_path / "ok")
+
+
+def test_the_progress_bar_shows_the_run_in_flight(tmp_path, capsys):
+    """A campaign's bar names each run in flight with its simulated time, not only finished runs; a run
+    reports while it runs and leaves the shared status when it ends (nothing stale is shown)."""
+    from fiberdesign.batch import run_one
+
+    class Recording(dict):
+        def __init__(self):
+            super().__init__()
+            self.reports = []
+
+        def __setitem__(self, key, value):
+            self.reports.append((key, value))
+            super().__setitem__(key, value)
+
+    long = SHORT.replace(operation__injection_time=0.2)  # several seconds of wall time: several reports
+    status = Recording()
+    run_one(str(tmp_path / "direct"), long.to_dict(), status)
+    times = [value[0] for key, value in status.reports if key == "direct"]
+    assert len(times) >= 2 and times == sorted(times) and not status
+    run_all([(tmp_path / "long", long)], workers=1)
+    err = capsys.readouterr().err
+    assert "running long " in err and " s sim (" in err
+
+
+def test_in_flight_text_lists_the_runs_and_their_progress():
+    from fiberdesign.batch import InFlight, RunReporter
+
+    in_flight = InFlight()
+    try:
+        report = RunReporter(in_flight.status, "2a1a32678608", every=0.0)
+        report({"time": 0.42, "max_time": 1.3, "fibers_injected": 310, "fibers_held": 3})
+        assert in_flight.text() == "running 2a1a3267 0.42/1.30 s sim (310 fibers, 3 held)"
+        for name in ("b", "c", "d"):
+            RunReporter(in_flight.status, name, 0.0)({"time": 0.1, "max_time": 1.0, "fibers_injected": 1})
+        assert in_flight.text().endswith(" +1")
+    finally:
+        in_flight.close()

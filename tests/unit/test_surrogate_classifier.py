@@ -18,7 +18,7 @@ from surrogate.model import Surrogate, load_model
                           BridgingClassifier(family="additive", calibration=None),
                           BridgingClassifier(family="pairwise", calibration=None), SignConstrainedLogisticRegression(),
                           MonotoneAdditiveLogistic(), MonotonePairwiseLogistic(), MonotoneHazard(),
-                          MonotonePairwiseHazard()])
+                          MonotonePairwiseHazard(), MonotonePairwiseHazard(squares=True)])
 def test_scikit_learn_estimator_checks(estimator, check):
     check(estimator)
 
@@ -91,6 +91,29 @@ def test_pairwise_family_lets_one_input_change_anothers_effect_and_stays_monoton
         z = (np.array(corner) * np.abs(X).max(axis=0) - inner.mean_) / inner.scale_
         grad = inner.coef_ + inner.pair_coef_[0] * z[::-1]  # d logit / d z_j = w_j + w_01 z_k
         assert grad[0] >= -1e-8 and grad[1] <= 1e-8, (corner, grad)
+
+
+def test_squares_follow_a_steepening_hazard_and_stay_monotone_in_the_box():
+    """Truth: ln(expected plugs) = ln n - 1 + 1.5 z + 1.0 z² on z in [-0.7, 1] (steeper as z grows, monotone
+    there: d/dz = 1.5 + 2 z > 0), the exposure n log-uniform over a decade. On fresh draws the hazard with
+    squares scores a log-loss lower than without by > 0.005 and within 0.01 of the truth's own; P rises
+    along z on a dense line everywhere in the box (the corner constraints hold the square's slope too)."""
+    from sklearn.metrics import log_loss
+
+    def draw(count, seed):
+        rng = np.random.default_rng(seed)
+        X = np.column_stack([rng.uniform(0, np.log(10), count), rng.uniform(-0.7, 1.0, count)])
+        p = -np.expm1(-np.exp(X[:, 0] - 1 + 1.5 * X[:, 1] + 1.0 * X[:, 1] ** 2))
+        return X, (rng.uniform(size=count) < p).astype(int), p
+
+    X, y, _ = draw(3000, 0)
+    Xt, yt, pt = draw(6000, 1)
+    fits = {squares: MonotonePairwiseHazard(signs=[0, 1], exposure=0, alpha=0.0, pair_alpha=0.0,
+                                            squares=squares).fit(X, y) for squares in (False, True)}
+    loss = {squares: log_loss(yt, m.predict_proba(Xt)[:, 1]) for squares, m in fits.items()}
+    assert loss[True] < loss[False] - 0.005 and loss[True] < log_loss(yt, pt) + 0.01, loss
+    line = np.column_stack([np.full(401, 1.0), np.linspace(X[:, 1].min(), X[:, 1].max(), 401)])
+    assert np.all(np.diff(fits[True].predict_proba(line)[:, 1]) >= -1e-12)
 
 
 def test_monotone_by_column_name_and_clear_errors():
