@@ -84,7 +84,7 @@ campaign: $(STAMP)
 	$(VENV)/bin/fiberdesign sample data/campaign/replicates.toml --out data/campaign
 
 model: $(STAMP)
-	$(VENV)/bin/fiberdesign train data/campaign data/studies/* --out data/bridging_model --overwrite
+	$(VENV)/bin/fiberdesign train data/campaign data/campaign_* data/studies/* --out data/bridging_model --overwrite
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

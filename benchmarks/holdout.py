@@ -2,12 +2,15 @@
 
 Usage::
 
-    python benchmarks/holdout.py [--runs data/campaign data/studies/*] [--out benchmarks/results/holdout]
+    python benchmarks/holdout.py [--runs data/campaign data/campaign_* data/studies/*]
+                                 [--hold-out fig14_zone ...] [--out benchmarks/results/holdout]
                                  [--draws 200] [--repeats 3]
 
 The runs are gathered as ``fiberdesign train`` gathers them
-(:func:`surrogate.dataset.gather`, the first folder's base scene). For each
-study (a folder other than the first), the model is trained, by the same
+(:func:`surrogate.dataset.gather`, the first folder's base scene; by default
+the shipped model's, :func:`surrogate.dataset.shipped_run_roots`). For each
+study (``--hold-out``, by default every folder of ``data/studies``; campaign
+batches are training data only), the model is trained, by the same
 selection and bootstrap as ``train`` (:func:`surrogate.training.train`, the
 shipped families only), on every run **not at a design point of that study**
 (a point that another study shares is held out too, so the model has seen no
@@ -75,12 +78,14 @@ def main() -> None:
     from threadpoolctl import threadpool_limits
 
     from fiberdesign import __version__
-    from surrogate.dataset import gather
+    from surrogate.dataset import gather, shipped_run_roots
     from surrogate.training import CANDIDATES, SHIPPED_FAMILIES, train
     from surrogate.variables import VARIABLES
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", nargs="+", default=["data/campaign", *sorted(map(str, Path("data/studies").glob("*")))])
+    parser.add_argument("--runs", nargs="+", default=[str(p) for p in shipped_run_roots()])
+    parser.add_argument("--hold-out", nargs="+", default=[p.name for p in sorted(Path("data/studies").glob("*"))],
+                        help="studies held out in turn (default: every folder of data/studies)")
     parser.add_argument("--out", default="benchmarks/results/holdout")
     parser.add_argument("--draws", type=int, default=200, help="bootstrap refits per held-out model")
     parser.add_argument("--repeats", type=int, default=3, help="repeats of the selection's 5-fold CV")
@@ -92,8 +97,11 @@ def main() -> None:
     table = gathered.table[gathered.table.outcome != "failed"].reset_index(drop=True)
     shipped = {k: v for k, v in CANDIDATES.items() if v["family"] in SHIPPED_FAMILIES}
     names = list(VARIABLES)
-    first = table.study.iloc[0]  # the base's folder (the campaign): the others are held out in turn
-    studies = list(dict.fromkeys(s for entry in table.studies for s in entry.split(";") if s != first))
+    found = set(s for entry in table.studies for s in entry.split(";"))
+    missing = [s for s in args.hold_out if s not in found]
+    if missing:
+        raise SystemExit(f"--hold-out: no runs of {', '.join(missing)} among --runs")
+    studies = list(args.hold_out)
     cells_out, summary, least_rows = [], [], []
     for study in studies:
         in_study = table.studies.str.split(";").apply(lambda s: study in s)

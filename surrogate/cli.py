@@ -363,7 +363,7 @@ def add_commands(sub) -> None:
     p.set_defaults(func=cmd_sample)
 
     p = sub.add_parser("sensitivity", help="Sobol indices of P(bridge) over the training box (SALib): first and "
-                                           "total order with 95 % intervals, a table and a bar chart")
+                                           "total order with 95 %% intervals, a table and a bar chart")
     p.add_argument("--model", help="model file (default: the shipped data/bridging_model.skops)")
     p.add_argument("--n", type=int, default=4096, help="Sobol base points, a power of 2 (default 4096)")
     p.add_argument("--seed", type=int, default=0, help="seed of the sample and of the bootstrap (default 0)")

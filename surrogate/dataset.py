@@ -214,6 +214,14 @@ def gather(roots, base=None, accept_numerics: bool = False) -> Gathered:
     return Gathered(table, base, left_out, accepted)
 
 
+def shipped_run_roots(data: str | Path | None = None) -> list[Path]:
+    """The run folders the shipped model is trained on (``make model``), in order: the campaign first (its
+    scene is the base), its later batches (``data/campaign_*``), then the exported studies
+    (``data/studies/*``); ``data``: the repository's data folder by default."""
+    data = Path(data) if data is not None else Path(__file__).resolve().parents[1] / "data"
+    return [data / "campaign", *sorted(data.glob("campaign_*")), *sorted((data / "studies").glob("*"))]
+
+
 def study_name(root: Path) -> str:
     """A study's name from its folder: ``data/studies/fig14_zone/runs`` -> fig14_zone, ``data/campaign`` ->
     campaign."""

@@ -409,7 +409,7 @@ def _train(table, base, *, candidates, repeats, seed, command, noise_draws, boot
     limit = best.brier + best.brier_sd / np.sqrt(folds)
     within = [r for r in monotone if r.brier <= limit]
     chosen_row = min(within, key=lambda r: (SIMPLICITY.index(r.family), candidates[r.candidate].get("knots", 0),
-                                            r.brier))
+                                            candidates[r.candidate].get("squares", False), r.brier))
     comparison["chosen"] = comparison.candidate == chosen_row.candidate
     name, model = chosen_row.candidate, fitted_models[chosen_row.candidate]
     spec = candidates[name]

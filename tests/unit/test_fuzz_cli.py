@@ -1443,3 +1443,24 @@ def test_json_into_closed_pipe(read_first):
         proc.kill()
     text = err.decode("utf-8", "backslashreplace")
     assert TRACEBACK not in text, f"exit {proc.returncode}; stderr:\n{text[-2000:]}"
+
+
+def test_every_command_and_subcommand_prints_its_help():
+    """--help on the program and on every (nested) subcommand formats without error (argparse reads '%' in a
+    help text as a format: '95 % intervals' once ended `fiberdesign --help` in a TypeError)."""
+    import argparse
+
+    from fiberdesign.cli import build_parser
+
+    def walk(parser, path):
+        yield path, parser
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for name, sub in action.choices.items():
+                    yield from walk(sub, path + [name])
+
+    seen = 0
+    for path, parser in walk(build_parser(), []):
+        assert parser.format_help(), path
+        seen += 1
+    assert seen >= 10

@@ -15,14 +15,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from surrogate.dataset import dataset_hash, gather, training_rows
+from surrogate.dataset import dataset_hash, gather, shipped_run_roots, training_rows
 from surrogate.model import default_model_path, load_model
 from surrogate.table import file_sha256, load_table, table_path
 from surrogate.variables import VARIABLES
 
 RESOLVED_IN_ONE_WAY_RUNS = ("loading", "stiffness", "rate", "viscosity")
 DATA = Path(__file__).parents[2] / "data"
-SHIPPED_RUNS = [DATA / "campaign", *sorted((DATA / "studies").glob("*"))]  # as `make model` trains it
+SHIPPED_RUNS = shipped_run_roots(DATA)  # as `make model` trains it
 
 
 @pytest.fixture(scope="module")
