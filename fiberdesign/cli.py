@@ -229,12 +229,21 @@ def cmd_run(args) -> int:
         bar.set_postfix_str(f"injected {row['fibers_injected']}, passed {row['fibers_passed']}, "
                             f"held {row['fibers_held']}")
 
+    from .runtime import finalize_ranks
+
     result = simulate(scene, args.out, dump=args.dump, early_stop=not args.no_early_stop,
                       max_time=max_time, progress=progress, overwrite=args.overwrite)
     if bar is not None:
         bar.close()
-    if rank != 0:
-        return 0
+    if rank == 0:
+        _print_run_summary(result, args)
+    # under mpiexec every rank ends here together, so no rank is killed for leaving early; after an error
+    # the launcher ends the others (no rank waits here for one that failed)
+    finalize_ranks()
+    return 0
+
+
+def _print_run_summary(result, args) -> None:
     m = result.metadata
     summary = {"outcome": result.outcome, "time_to_bridge_s": result.time_to_bridge,
                "fibers_in_plug": result.fibers_in_plug, "fibers_injected": m["fibers_injected"],
@@ -246,7 +255,6 @@ def cmd_run(args) -> int:
         print(result.summary())
         print(f"wrote {args.out}/ (scene.toml, result.json, series.csv, summary.png, log.lammps"
               f"{', fibers.dump' if args.dump else ''})")
-    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -89,6 +89,20 @@ def lammps_module():
     return lammps
 
 
+def finalize_ranks() -> None:
+    """End MPI on every rank of an ``mpiexec`` run (PMI_SIZE > 1) once its work is done; elsewhere nothing.
+
+    A rank that leaves without MPI_Finalize is a failed process to mpich's launcher, which then kills the
+    ranks still running with SIGKILL (rank 0 printing its summary, for one) and exits non-zero. MPI_Finalize
+    waits for every rank, so the job ends together. No LAMMPS instance can start after it in this process.
+    """
+    if int(os.environ.get("PMI_SIZE", "1")) <= 1:
+        return
+    lammps = lammps_module()
+    instance = lammps.lammps(cmdargs=["-nocite", "-log", "none", "-screen", "none"])
+    instance.finalize()
+
+
 def mpiexec() -> str:
     """Path of the ``mpiexec`` that matches the preloaded MPI (mpich wheel)."""
     for candidate in (Path(sys.prefix) / "bin" / "mpiexec", Path(sys.executable).parent / "mpiexec"):
