@@ -82,6 +82,7 @@ stability: $(STAMP)
 campaign: $(STAMP)
 	$(VENV)/bin/fiberdesign sample data/campaign/plan.toml --out data/campaign
 	$(VENV)/bin/fiberdesign sample data/campaign/replicates.toml --out data/campaign
+	$(VENV)/bin/fiberdesign sample studies/plans/table3_box.toml --out data/campaign_table3_box
 
 model: $(STAMP)
 	$(VENV)/bin/fiberdesign train data/campaign data/campaign_* data/studies/* --out data/bridging_model --overwrite

@@ -8,8 +8,9 @@ Usage::
 Reads the runs the model was trained on (``<model>.dataset.csv``) and the
 model's family (its card), finds every design point with >= 5 seeds, and
 splits them into those of the campaign's space-filling design (``--plan``:
-the Sobol points, a fair sample of the box) and the rest (proposed by
-``sample --adaptive`` near p = 0.5). For each group and for all: the Brier
+the Sobol points, a fair sample of the box), the campaign's other points
+(proposed by ``sample --adaptive`` near p = 0.5) and the studies' cells
+(runs from ``data/studies``). For each group and for all: the Brier
 floor of the seeds, the model's held-out Brier and its excess over the floor,
 the chi² of the counts against the model's P and the balanced accuracy of the
 other seeds' majority (:func:`surrogate.training.spread_summary`), and the
@@ -59,8 +60,13 @@ def main() -> None:
     design = plan.design()
     design = design.assign(**{name: var.of(plan.base) for name, var in VARIABLES.items() if name not in design})
     in_design = points.design_point.isin(set(design_points(design))).to_numpy()
+    # a point any of whose runs came from a study folder (data/studies), not from a campaign batch
+    campaign_only = data.groupby("design_point").studies.apply(
+        lambda entries: all(s.startswith("campaign") for entry in entries for s in str(entry).split(";")))
+    in_study = ~points.design_point.map(campaign_only).fillna(True).astype(bool).to_numpy()
     groups = {"box (Sobol points of the plan)": points[in_design],
-              "boundary (adaptive points, near p = 0.5)": points[~in_design], "all": points}
+              "boundary (adaptive points, near p = 0.5)": points[~in_design & ~in_study],
+              "study cells (Fig. 14, Table 3, calibration)": points[in_study & ~in_design], "all": points}
     rows = []
     for label, subset in groups.items():
         if len(subset) == 0:

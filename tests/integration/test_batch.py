@@ -49,26 +49,13 @@ def test_a_step_too_long_for_the_removals_is_refused_before_the_flow_or_the_engi
 
 def test_the_progress_bar_shows_the_run_in_flight(tmp_path, capsys):
     """A campaign's bar names each run in flight with its simulated time, not only finished runs; a run
-    reports while it runs and leaves the shared status when it ends (nothing stale is shown)."""
-    from fiberdesign.batch import run_one
-
-    class Recording(dict):
-        def __init__(self):
-            super().__init__()
-            self.reports = []
-
-        def __setitem__(self, key, value):
-            self.reports.append((key, value))
-            super().__setitem__(key, value)
-
-    long = SHORT.replace(operation__injection_time=0.2)  # several seconds of wall time: several reports
-    status = Recording()
-    run_one(str(tmp_path / "direct"), long.to_dict(), status)
-    times = [value[0] for key, value in status.reports if key == "direct"]
-    assert len(times) >= 2 and times == sorted(times) and not status
+    leaves the shared status when it ends (after its last line, the bar shows it finished, never running)."""
+    long = SHORT.replace(operation__injection_time=0.1)  # several seconds of wall time: several reports
     run_all([(tmp_path / "long", long)], workers=1)
     err = capsys.readouterr().err
-    assert "running long " in err and " s sim (" in err
+    times = [float(chunk.split("/")[0]) for chunk in err.split("running long ")[1:]]
+    assert len(times) >= 2 and times == sorted(times) and " s sim (" in err
+    assert "long: none" in err and "running long" not in err.rsplit("long: none", 1)[1]
 
 
 def test_in_flight_text_lists_the_runs_and_their_progress():
