@@ -24,7 +24,10 @@ seed of any held-out cell). Each held-out cell (design point) then gets:
 * the two-sided binomial p-value of k under Binomial(n, P)
   (:func:`scipy.stats.binomtest`);
 * whether the cell lies inside the training box (every design variable within
-  the training runs' range).
+  the training runs' range);
+* the P of the same candidate fitted on every run, the held-out cells included
+  (``fitted_with_cell_p``): far from k/n, the form cannot fit the cell even
+  when it sees it, and more runs of the same kind will not help.
 
 For the Fig. 14 study also the least loading at 1 and 2 kg/s (P = 0.5, with
 the refits' 95 % interval) against the direct study's logistic estimate.
@@ -79,7 +82,8 @@ def main() -> None:
 
     from fiberdesign import __version__
     from surrogate.dataset import gather, shipped_run_roots
-    from surrogate.training import CANDIDATES, SHIPPED_FAMILIES, train
+    from surrogate.model import Surrogate
+    from surrogate.training import CANDIDATES, SHIPPED_FAMILIES, feature_table, make_classifier, train
     from surrogate.variables import VARIABLES
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -119,6 +123,11 @@ def main() -> None:
         values = {v: cells[v].to_numpy(float) for v in names}
         p = model.probability(values)
         draws = model.member_probabilities(values)
+        # the same candidate fitted on every run, the cell's own included: can the form fit the cell at all?
+        spec = shipped[model.card["candidate"]]
+        with_cells = Surrogate(make_classifier(spec).fit(feature_table(table, spec["features"]),
+                                                         table.bridged.astype(int)), spec["features"], gathered.base)
+        p_with = with_cells.probability(values)
         for i, cell in enumerate(cells.itertuples()):
             low_k, high_k = predictive_interval(int(cell.n), draws[:, i])
             inside_box = all(box[v][0] * (1 - 1e-9) <= getattr(cell, v) <= box[v][1] * (1 + 1e-9) for v in names)
@@ -128,6 +137,7 @@ def main() -> None:
                 "bridged": int(cell.k), "runs": int(cell.n), "observed": cell.k / cell.n, "model_p": p[i],
                 "model_p_95_low": float(np.percentile(draws[:, i], 2.5)),
                 "model_p_95_high": float(np.percentile(draws[:, i], 97.5)),
+                "fitted_with_cell_p": float(p_with[i]),
                 "predictive_k_low": low_k, "predictive_k_high": high_k,
                 "inside_predictive": bool(low_k <= cell.k <= high_k),
                 "binomial_p_value": float(binomtest(int(cell.k), int(cell.n), float(np.clip(p[i], 1e-12, 1 - 1e-12))).pvalue),
@@ -160,7 +170,8 @@ def main() -> None:
               f"{line['inside_predictive']}/{line['cells']} cells inside the 95 % predictive interval "
               f"({line['in_box_inside_predictive']}/{line['cells_in_box']} of those inside the training box)")
         show = mine[["loading_g_per_L", "stiffness_MPa", "rate_kg_per_s", "viscosity_cP", "cohesion_J_per_m2",
-                     "bridged", "runs", "model_p", "model_p_95_low", "model_p_95_high", "predictive_k_low",
+                     "bridged", "runs", "model_p", "model_p_95_low", "model_p_95_high", "fitted_with_cell_p",
+                     "predictive_k_low",
                      "predictive_k_high", "binomial_p_value", "inside_training_box"]]
         print(show.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
     out = Path(args.out)

@@ -134,3 +134,20 @@ def test_cheapest_setting_runs_presets_by_name():
     fast = cheapest.with_setting(Scene(), "fast").numerics
     assert fast.preset == "fast" and fast.timestep_safety == PRESETS["fast"]["timestep_safety"]
     assert cheapest.with_setting(Scene(), "safety 0.3").numerics.timestep_safety == 0.3
+
+
+@pytest.mark.parametrize("n, p", [(12, 0.08), (30, 0.55), (30, 0.93), (5, 0.5)])
+def test_holdout_predictive_interval_of_one_refit_is_the_binomial_central_interval(n, p):
+    """Reference: scipy.stats.binom.interval(0.95, n, p), the central 95 % interval of k (exact, integers);
+    many refits at one P are one refit; refits spread over P widen it."""
+    import numpy as np
+    from scipy.stats import binom
+
+    holdout = _load("holdout")
+    low, high = binom.interval(0.95, n, p)
+    assert holdout.predictive_interval(n, np.array([p])) == (int(low), int(high))
+    assert holdout.predictive_interval(n, np.full(50, p)) == (int(low), int(high))
+    wide = holdout.predictive_interval(n, np.linspace(max(p - 0.3, 0.01), min(p + 0.3, 0.99), 50))
+    assert wide[0] <= low and wide[1] >= high
+    if n >= 12:  # five seeds have too few counts for a 0.3 spread of P to move both ends
+        assert wide != (int(low), int(high))
