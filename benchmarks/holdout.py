@@ -4,7 +4,7 @@ Usage::
 
     python benchmarks/holdout.py [--runs data/campaign data/campaign_* data/studies/*]
                                  [--hold-out fig14_zone ...] [--out benchmarks/results/holdout]
-                                 [--draws 200] [--repeats 3]
+                                 [--draws 200] [--repeats 3] [--with-trials]
 
 The runs are gathered as ``fiberdesign train`` gathers them
 (:func:`surrogate.dataset.gather`, the first folder's base scene; by default
@@ -83,7 +83,8 @@ def main() -> None:
     from fiberdesign import __version__
     from surrogate.dataset import gather, shipped_run_roots
     from surrogate.model import Surrogate
-    from surrogate.training import CANDIDATES, SHIPPED_FAMILIES, feature_table, make_classifier, train
+    from surrogate.training import (CANDIDATES, FORM_TRIALS, SHIPPED_FAMILIES, feature_table, make_classifier,
+                                    train)
     from surrogate.variables import VARIABLES
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -93,13 +94,16 @@ def main() -> None:
     parser.add_argument("--out", default="benchmarks/results/holdout")
     parser.add_argument("--draws", type=int, default=200, help="bootstrap refits per held-out model")
     parser.add_argument("--repeats", type=int, default=3, help="repeats of the selection's 5-fold CV")
+    parser.add_argument("--with-trials", action="store_true",
+                        help="add the forms tried but not yet in the selection (surrogate.training.FORM_TRIALS)")
     args = parser.parse_args()
     start = time.perf_counter()
     gathered = gather(args.runs)
     for line in gathered.left_out:
         print(f"note: {line}", file=sys.stderr)
     table = gathered.table[gathered.table.outcome != "failed"].reset_index(drop=True)
-    shipped = {k: v for k, v in CANDIDATES.items() if v["family"] in SHIPPED_FAMILIES}
+    shipped = {k: v for k, v in {**CANDIDATES, **(FORM_TRIALS if args.with_trials else {})}.items()
+               if v["family"] in SHIPPED_FAMILIES}
     names = list(VARIABLES)
     found = set(s for entry in table.studies for s in entry.split(";"))
     missing = [s for s in args.hold_out if s not in found]
