@@ -26,8 +26,9 @@ Candidate rules (longer confirm times; a plug confirmed only when no fiber
 passed while it held) are replayed on the same series, so they are compared on
 the same runs. Writes ``runs.csv`` (one row per rerun, both labels),
 ``rules.csv`` (agreement per rule), ``series.csv.gz`` (the columns the rules
-read, every rerun), ``study.json`` and ``rules.png``. Resumable: finished reruns
-are kept in RUNS.
+read, every rerun), ``study.json`` and ``rules.png``, after every finished rerun. Resumable: finished
+reruns are kept in RUNS, and a rerun the tables in ``--out`` already hold is not run again (the
+rerun folders may be lost with the machine; the committed tables are the study's checkpoint).
 """
 
 from __future__ import annotations
@@ -150,12 +151,8 @@ def rerun(folder: str, scene_dict: dict) -> str:
 def main() -> None:
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    import pandas as pd
     from tqdm import tqdm
 
-    from fiberdesign import __version__
-    from fiberdesign.outcome import OutcomeCriteria
-    from fiberdesign.run import RunResult
     from fiberdesign.scene import Scene
     from surrogate.dataset import build_dataset
     from surrogate.plan import SamplingPlan
@@ -189,8 +186,12 @@ def main() -> None:
         return
     shard, shards = (int(k) for k in args.shard.split("/"))
     order = picked.sort_values("estimated_s").run.tolist()  # cheapest first: the most reruns finish soonest
+    restored = restore(out)  # a rerun whose series the committed tables hold is not run again
     jobs = {str(root / run): scenes[run].to_dict() for i, run in enumerate(order) if i % shards == shard
+            and run not in restored
             and not ((root / run / "result.json").exists() or (root / run / "failed.json").exists())}
+    tables = dict(picked=picked, scenes=scenes, root=root, restored=restored, out=out, scales=scales,
+                  command="python studies/label_rule.py " + " ".join(sys.argv[1:]))
     if jobs and not args.tables_only:
         with ProcessPoolExecutor(max_workers=max(1, args.workers)) as pool:
             futures = {pool.submit(rerun, folder, scene): folder for folder, scene in jobs.items()}
@@ -198,7 +199,37 @@ def main() -> None:
             for future in as_completed(futures):
                 bar.set_postfix_str(f"{Path(futures[future]).name}: {future.result()}")
                 bar.update()
+                write_tables(**tables)  # after every rerun: an interrupted study keeps what finished
             bar.close()
+    print(write_tables(**tables).to_string(index=False))
+
+
+def restore(out: Path) -> dict:
+    """{run: (row, series)} of the reruns a previous write of ``out`` recorded (``runs.csv`` and
+    ``series.csv.gz``), so the study resumes from its committed tables when the rerun folders are gone."""
+    import pandas as pd
+
+    if not (out / "runs.csv").exists():
+        return {}
+    rows = pd.read_csv(out / "runs.csv", keep_default_na=False)
+    series = (pd.read_csv(out / "series.csv.gz") if (out / "series.csv.gz").exists()
+              else pd.DataFrame(columns=[*SERIES_COLUMNS, "run"]))
+    restored = {}
+    for row in rows.to_dict("records"):
+        own = series[series.run == row["run"]].drop(columns="run").reset_index(drop=True)
+        if row.get("failed") or not own.empty:
+            restored[row["run"]] = (row, own)
+    return restored
+
+
+def write_tables(picked, scenes, root: Path, restored: dict, out: Path, scales: dict, command: str):
+    """Write runs.csv, series.csv.gz, rules.csv, study.json and rules.png from every finished rerun (its
+    folder in ``root``, else the ``restored`` tables); returns the rules summary."""
+    import pandas as pd
+
+    from fiberdesign import __version__
+    from fiberdesign.outcome import OutcomeCriteria
+    from fiberdesign.run import RunResult
 
     base = OutcomeCriteria()
     rows, series_all, rules = [], [], {name: [] for name in RULES}
@@ -206,14 +237,18 @@ def main() -> None:
         folder = root / stored.run
         row = {"run": stored.run, "stored_outcome": stored.outcome, "stored_stop_s": stored.simulated_time_s,
                **{v: getattr(stored, v) for v in scales}, "injection_time_s": stored.injection_time_s}
-        if (folder / "failed.json").exists():
-            row["failed"] = json.loads((folder / "failed.json").read_text())["reason"]
+        if (folder / "failed.json").exists() or restored.get(stored.run, ({}, None))[0].get("failed"):
+            row["failed"] = (json.loads((folder / "failed.json").read_text())["reason"]
+                             if (folder / "failed.json").exists() else restored[stored.run][0]["failed"])
             rows.append(row)
             continue
-        if not (folder / "result.json").exists():  # not rerun yet
+        if (folder / "result.json").exists():
+            result = RunResult.load(folder)
+            series, scene, wall = result.series, result.scene, result.metadata["wall_time_s"]
+        elif stored.run in restored:
+            series, scene, wall = restored[stored.run][1], scenes[stored.run], restored[stored.run][0]["rerun_wall_s"]
+        else:  # not rerun yet
             continue
-        result = RunResult.load(folder)
-        series, scene = result.series, result.scene
         series_all.append(series[list(SERIES_COLUMNS)].assign(run=stored.run))
         early, decided_at = replay(series, scene, base)
         blocking = blocking_at_end(series, scene, base)
@@ -223,7 +258,7 @@ def main() -> None:
                     "passed_after_decision": (int(series.fibers_passed.iloc[-1]
                                                   - series.fibers_passed[series.time <= decided_at + 1e-9].iloc[-1])
                                               if decided_at is not None else None),
-                    "rerun_wall_s": result.metadata["wall_time_s"], "failed": ""})
+                    "rerun_wall_s": float(wall), "failed": ""})
         for name, (confirm, quiet) in RULES.items():
             label, at = replay(series, scene, replace(base, confirm_time=confirm), quiet_outlet=quiet)
             rules[name].append({"run": stored.run, "label": label, "decided_at_s": at, "end_blocking": blocking,
@@ -249,12 +284,13 @@ def main() -> None:
     summary = pd.DataFrame(summary)
     summary.to_csv(out / "rules.csv", index=False)
     (out / "study.json").write_text(json.dumps({
-        "command": "python studies/label_rule.py " + " ".join(sys.argv[1:]), "fiberdesign_version": __version__,
+        "command": command, "fiberdesign_version": __version__,
         "criteria": base.as_dict(), "window_fibers": WINDOW_FIBERS, "rules": RULES,
         "runs": len(table), "failed": int((table.get("failed", pd.Series(dtype=str)).fillna("") != "").sum())},
         indent=2))
-    print(summary.to_string(index=False))
-    _plot(summary, out / "rules.png")
+    if not summary.empty:
+        _plot(summary, out / "rules.png")
+    return summary
 
 
 def _plot(summary, path: Path) -> None:
