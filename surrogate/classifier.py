@@ -12,6 +12,8 @@ when ``X`` is a DataFrame. Families:
 * ``"hazard-pairwise"``: the same hazard with ln lambda linear in the standardised features and their
   pairwise products, monotone inside the training box by the corner constraints of ``"pairwise"``
   (:class:`MonotonePairwiseHazard`);
+* ``"hazard-gated"``: that hazard behind a logistic gate G(x), P = G (1 - exp(-n lambda)): the share of runs
+  that can plug at all caps P (:class:`GatedPairwiseHazard`), monotone inside the box;
 * ``"logistic"``: logistic regression on standardised features whose weights
   are bounded to the constraint's sign (L-BFGS-B; :class:`SignConstrainedLogisticRegression`),
   monotone by construction;
@@ -42,7 +44,7 @@ from sklearn.base import BaseEstimator, ClassifierMixin, clone
 from sklearn.utils.multiclass import type_of_target
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-FAMILIES = ("hazard", "hazard-pairwise", "logistic", "additive", "pairwise", "boosting", "gp")
+FAMILIES = ("hazard", "hazard-pairwise", "hazard-gated", "logistic", "additive", "pairwise", "boosting", "gp")
 CALIBRATIONS = ("sigmoid", "isotonic", None)
 
 
@@ -118,6 +120,28 @@ def _penalised_cloglog_loss(A, target, penalty, offset):
         value = -np.mean(target * np.log(p + 1e-300) - (1 - target) * rate) + 0.5 * penalty @ theta[1:] ** 2
         d_eta = rate * ((1 - target) - target * (1 - p) / np.maximum(p, 1e-300))  # d(-log-likelihood)/d eta
         return value, np.concatenate([[d_eta.mean()], A.T @ d_eta / n + penalty * theta[1:]])
+
+    return loss
+
+
+def _penalised_gated_loss(A, Z, target, penalty, gate_alpha, offset):
+    """theta = (hazard's b, w.., gate's c, g..) -> (mean negative log-likelihood of P = G (1 - exp(-exp(eta))),
+    eta = b + A w + offset, G = 1/(1 + exp(-(c + Z g))), + penalty/2 w² + gate_alpha/2 g², its gradient)."""
+    n, width = len(target), 1 + A.shape[1]
+
+    def loss(theta):
+        hazard, gate = theta[:width], theta[width:]
+        eta = hazard[0] + A @ hazard[1:] + offset
+        rate = np.exp(np.minimum(eta, 50.0))  # expected plugs
+        q = -np.expm1(-rate)
+        g = 1 / (1 + np.exp(-(gate[0] + Z @ gate[1:])))
+        p = np.clip(g * q, 1e-300, 1 - 1e-16)
+        value = (-np.mean(target * np.log(p) + (1 - target) * np.log1p(-p)) + 0.5 * penalty @ hazard[1:] ** 2
+                 + 0.5 * gate_alpha * gate[1:] @ gate[1:])
+        d_p = ((1 - target) / (1 - p) - target / p) / n  # d(-log-likelihood)/dp
+        d_eta, d_gate = d_p * g * rate * np.exp(-rate), d_p * q * g * (1 - g)
+        return value, np.concatenate([[d_eta.sum()], A.T @ d_eta + penalty * hazard[1:],
+                                      [d_gate.sum()], Z.T @ d_gate + gate_alpha * gate[1:]])
 
     return loss
 
@@ -330,21 +354,8 @@ class MonotonePairwiseLogistic(_Logit, ClassifierMixin, BaseEstimator):
         self.pairs_ = list(itertools.combinations_with_replacement(range(d), 2) if self.squares
                            else itertools.combinations(range(d), 2))
         A = self._design(X)
-        rows = []  # s_j * d logit / d z_j at each corner of the training box, as a row acting on theta
-        for corner in itertools.product(*zip(Z.min(axis=0), Z.max(axis=0))):
-            for j in np.flatnonzero(signs):
-                row = np.zeros(1 + A.shape[1])
-                row[1 + j] = signs[j]
-                for i, (a, b) in enumerate(self.pairs_):
-                    if a == b == j:
-                        row[1 + d + i] = signs[j] * 2 * corner[j]
-                    elif j in (a, b):
-                        row[1 + d + i] = signs[j] * corner[b if a == j else a]
-                rows.append(row)
-        constraints = []
-        if rows:
-            C = np.unique(np.array(rows), axis=0)
-            constraints = [{"type": "ineq", "fun": lambda theta: C @ theta, "jac": lambda theta: C}]
+        C = self._corner_rows(Z, signs, 1 + A.shape[1])
+        constraints = [{"type": "ineq", "fun": lambda theta: C @ theta, "jac": lambda theta: C}] if len(C) else []
         penalty = np.concatenate([np.full(d, self.alpha), np.full(len(self.pairs_), self.pair_alpha)])
         loss = (_penalised_log_loss(A, target, penalty) if offset is None
                 else _penalised_cloglog_loss(A, target, penalty, offset))
@@ -356,6 +367,24 @@ class MonotonePairwiseLogistic(_Logit, ClassifierMixin, BaseEstimator):
         self.pair_coef_ = result.x[1 + d:]
         self.n_iter_ = int(result.nit)
         return self
+
+    def _corner_rows(self, Z, signs, width: int) -> np.ndarray:
+        """Rows acting on theta = (b, w_j.., w_jk..) padded to ``width``: s_j * d logit / d z_j at each corner
+        of the training box (the constraints C theta >= 0), duplicates dropped."""
+        import itertools
+
+        d, rows = Z.shape[1], []
+        for corner in itertools.product(*zip(Z.min(axis=0), Z.max(axis=0))):
+            for j in np.flatnonzero(signs):
+                row = np.zeros(width)
+                row[1 + j] = signs[j]
+                for i, (a, b) in enumerate(self.pairs_):
+                    if a == b == j:
+                        row[1 + d + i] = signs[j] * 2 * corner[j]
+                    elif j in (a, b):
+                        row[1 + d + i] = signs[j] * corner[b if a == j else a]
+                rows.append(row)
+        return np.unique(np.array(rows), axis=0) if rows else np.zeros((0, width))
 
     def _split(self, X, signs):
         """(features, their signs, exposure column or None): the logistic form has no exposure."""
@@ -410,12 +439,77 @@ class MonotonePairwiseHazard(MonotonePairwiseLogistic):
         return _cloglog_probability(self.log_expected_plugs(X))
 
 
+class GatedPairwiseHazard(MonotonePairwiseHazard):
+    """The pairwise catch hazard behind a gate: a plug forms at the hazard per fiber pumped only in the share G
+    of the runs whose fibers can hold one at all,
+
+        P = G(x) (1 - exp(-n lambda(x))),   G = 1 / (1 + exp(-(c + sum_j g_j z_j))),
+
+    lambda as in :class:`MonotonePairwiseHazard`, G logistic in the same standardised features with each g_j
+    bounded to the sign s_j. G caps P below 1 where the seeds say a plug is not certain however many fibers
+    are pumped (soft fibers, fast flow: the Table 3 study at 150 MPa, where doubling the loading moved P
+    from 0.17 to 0.30 and doubling the stiffness to 0.93). Both factors are monotone along each signed
+    feature inside the box and positive, so their product is. Fitted from the ungated hazard's optimum by
+    maximum likelihood under both sets of constraints (SLSQP)."""
+
+    def __init__(self, signs=None, exposure: int = 0, alpha: float = 1e-3, pair_alpha: float = 0.03,
+                 squares: bool = False, gate_alpha: float = 1e-3):
+        super().__init__(signs=signs, exposure=exposure, alpha=alpha, pair_alpha=pair_alpha, squares=squares)
+        self.gate_alpha = gate_alpha
+
+    def fit(self, X, y):
+        from scipy.optimize import minimize
+
+        super().fit(X, y)  # the ungated optimum: the start, and the standardisation and pairs
+        X, y = validate_data(self, X, y, reset=False)
+        target = np.unique(y, return_inverse=True)[1]
+        features, signs, offset = self._split(X, _signs_for(self.signs, X.shape[1]))
+        A, Z = self._design(features), (features - self.mean_) / self.scale_
+        d, width = Z.shape[1], 1 + A.shape[1]
+        C = self._corner_rows(Z, signs, width + 1 + d)
+        gate_rows = np.zeros((int(np.count_nonzero(signs)), width + 1 + d))
+        for row, j in enumerate(np.flatnonzero(signs)):
+            gate_rows[row, width + 1 + j] = signs[j]  # s_j g_j >= 0
+        C = np.vstack([C, gate_rows])
+        penalty = np.concatenate([np.full(d, self.alpha), np.full(len(self.pairs_), self.pair_alpha)])
+        loss = _penalised_gated_loss(A, Z, target, penalty, self.gate_alpha, offset)
+        start = np.concatenate([[self.intercept_], self.coef_, self.pair_coef_, [4.0], np.zeros(d)])  # G ~ 0.98
+        result = minimize(loss, start, jac=True, method="SLSQP", options={"maxiter": 2000},
+                          constraints=[{"type": "ineq", "fun": lambda theta: C @ theta, "jac": lambda theta: C}])
+        self.intercept_, self.coef_, self.pair_coef_ = float(result.x[0]), result.x[1:1 + d], result.x[1 + d:width]
+        self.gate_intercept_, self.gate_coef_ = float(result.x[width]), result.x[width + 1:]
+        self.n_iter_ += int(result.nit)
+        return self
+
+    def _gate_logit(self, X):
+        keep = [j for j in range(X.shape[1]) if j != self.exposure]
+        return self.gate_intercept_ + ((X[:, keep] - self.mean_) / self.scale_) @ self.gate_coef_
+
+    def _log_not(self, X):
+        """ln(1 - P) = ln((1 - G) + G exp(-n lambda)), exact where P is near 1."""
+        z, plugs = self._gate_logit(X), np.exp(np.minimum(super().log_expected_plugs(X), 50.0))
+        return np.logaddexp(-np.logaddexp(0, z), -np.logaddexp(0, -z) - plugs)
+
+    def log_expected_plugs(self, X):
+        """ln(-ln(1 - P)): the expected plugs of the ungated hazard that gives the same P, so that
+        P = 1 - exp(-exp(this)) holds for this form too (the fast table tabulates it)."""
+        check_is_fitted(self)
+        X = validate_data(self, X, reset=False)
+        return np.log(np.maximum(-self._log_not(X), 1e-300))
+
+    def predict_proba(self, X):
+        check_is_fitted(self)
+        X = validate_data(self, X, reset=False)
+        not_p = np.exp(self._log_not(X))
+        return np.column_stack([not_p, 1 - not_p])
+
+
 class BridgingClassifier(ClassifierMixin, BaseEstimator):
     """P(bridge) with monotone constraints; see the module docstring.
 
     Parameters
     ----------
-    family : "hazard", "hazard-pairwise", "logistic", "additive", "pairwise", "boosting" or "gp"
+    family : "hazard", "hazard-pairwise", "hazard-gated", "logistic", "additive", "pairwise", "boosting" or "gp"
     monotone : sequence of -1/0/+1 per feature, a dict by column name, or None (no constraint)
     calibration : "sigmoid", "isotonic" or None; cross-validated with ``cv`` folds
     max_iter, learning_rate, max_leaf_nodes, min_samples_leaf, l2_regularization : boosting settings
@@ -462,15 +556,16 @@ class BridgingClassifier(ClassifierMixin, BaseEstimator):
     def _family(self, signs):
         if self.family == "logistic":
             return SignConstrainedLogisticRegression(signs=signs, alpha=self.alpha)
-        if self.family in ("hazard", "hazard-pairwise"):
+        if self.family in ("hazard", "hazard-pairwise", "hazard-gated"):
             from .features import EXPOSURES
 
             names = list(getattr(self, "feature_names_in_", []))
             exposure = next((names.index(name) for name in EXPOSURES if name in names), 0)
             if self.family == "hazard":
                 return MonotoneHazard(signs=signs, exposure=exposure, knots=self.knots, alpha=self.alpha)
-            return MonotonePairwiseHazard(signs=signs, exposure=exposure, alpha=self.alpha, pair_alpha=self.pair_alpha,
-                                          squares=self.squares)
+            hazard = GatedPairwiseHazard if self.family == "hazard-gated" else MonotonePairwiseHazard
+            return hazard(signs=signs, exposure=exposure, alpha=self.alpha, pair_alpha=self.pair_alpha,
+                          squares=self.squares)
         if self.family == "additive":
             return MonotoneAdditiveLogistic(signs=signs, knots=self.knots, alpha=self.alpha)
         if self.family == "pairwise":

@@ -38,6 +38,7 @@ ALLOWED_TYPES = {
     "surrogate.classifier.MonotonePairwiseLogistic",
     "surrogate.classifier.MonotoneHazard",
     "surrogate.classifier.MonotonePairwiseHazard",
+    "surrogate.classifier.GatedPairwiseHazard",
     "sklearn.calibration._CalibratedClassifier",
     "sklearn.calibration._SigmoidCalibration",
     "sklearn._loss.link.Interval",
@@ -63,7 +64,8 @@ ALLOWED_TYPES = {
 
 # the estimators a bootstrap refit of a shipped family is made of: stored as JSON (their fitted state), since
 # skops reads 200 small estimators one object at a time (about 7 s); only these classes are rebuilt from it
-MEMBER_CLASSES = ("BridgingClassifier", "MonotoneHazard", "MonotonePairwiseHazard", "MonotonePairwiseLogistic",
+MEMBER_CLASSES = ("BridgingClassifier", "MonotoneHazard", "MonotonePairwiseHazard", "GatedPairwiseHazard",
+                  "MonotonePairwiseLogistic",
                   "MonotoneAdditiveLogistic", "SignConstrainedLogisticRegression")
 
 

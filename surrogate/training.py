@@ -55,12 +55,15 @@ FORM_TRIALS = {
                                       pair_alpha=0.03, squares=True),
     "hazard-quadratic/volume": dict(family="hazard-pairwise", calibration=None, features="volume", alpha=1e-3,
                                     pair_alpha=0.03, squares=True),
+    # the share of runs that can plug at all as a gate (issue 21): soft fibers and fast flow cap P below 1
+    "hazard-gated/exposure": dict(family="hazard-gated", calibration=None, features="exposure", alpha=1e-3,
+                                  pair_alpha=0.03),
 }
-SIMPLICITY = ("hazard", "hazard-pairwise", "logistic", "additive", "pairwise", "boosting", "gp")  # the one-standard-error rule's order
+SIMPLICITY = ("hazard", "hazard-pairwise", "hazard-gated", "logistic", "additive", "pairwise", "boosting", "gp")  # the one-standard-error rule's order
 # families a shipped model may have: the catch hazard per fiber pumped is the one form that answers for another
 # pumped volume (P for a 10 m³ stage is not P for 1 L), and the forms without it, trained on the campaign, were
 # 2.5x too flat in the loading on the Fig. 14 study they never saw (issue 21); the others are scored beside it
-SHIPPED_FAMILIES = ("hazard", "hazard-pairwise")
+SHIPPED_FAMILIES = ("hazard", "hazard-pairwise", "hazard-gated")
 BOOTSTRAP_DRAWS = 200  # refits on design points drawn with replacement: the model's own uncertainty
 NOISE_DRAWS = 200  # parametric-bootstrap draws of the seed-spread test in training (studies/seed_noise.py: more)
 RULE_FEATURES = ("beta", "elastoviscous", "fibers_pumped", "reynolds_throat", "cohesion_number", "loading",

@@ -8,7 +8,7 @@ import pytest
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
 from fiberdesign import InputError, Scene
-from surrogate.classifier import (BridgingClassifier, MonotoneAdditiveLogistic, MonotoneHazard,
+from surrogate.classifier import (BridgingClassifier, GatedPairwiseHazard, MonotoneAdditiveLogistic, MonotoneHazard,
                                   MonotonePairwiseHazard, MonotonePairwiseLogistic, SignConstrainedLogisticRegression)
 from surrogate.model import Surrogate, load_model
 
@@ -18,7 +18,7 @@ from surrogate.model import Surrogate, load_model
                           BridgingClassifier(family="additive", calibration=None),
                           BridgingClassifier(family="pairwise", calibration=None), SignConstrainedLogisticRegression(),
                           MonotoneAdditiveLogistic(), MonotonePairwiseLogistic(), MonotoneHazard(),
-                          MonotonePairwiseHazard(), MonotonePairwiseHazard(squares=True)])
+                          MonotonePairwiseHazard(), MonotonePairwiseHazard(squares=True), GatedPairwiseHazard()])
 def test_scikit_learn_estimator_checks(estimator, check):
     check(estimator)
 
@@ -32,7 +32,7 @@ def _noisy(n=300, seed=0):
 
 
 @pytest.mark.parametrize("family, calibration", [("logistic", None), ("additive", None), ("pairwise", None),
-                                                 ("hazard", None), ("hazard-pairwise", None),
+                                                 ("hazard", None), ("hazard-pairwise", None), ("hazard-gated", None),
                                                  ("boosting", "sigmoid"), ("boosting", "isotonic")])
 def test_constrained_families_are_monotone_on_a_dense_line(family, calibration):
     X, y = _noisy()
@@ -114,6 +114,33 @@ def test_squares_follow_a_steepening_hazard_and_stay_monotone_in_the_box():
     assert loss[True] < loss[False] - 0.005 and loss[True] < log_loss(yt, pt) + 0.01, loss
     line = np.column_stack([np.full(401, 1.0), np.linspace(X[:, 1].min(), X[:, 1].max(), 401)])
     assert np.all(np.diff(fits[True].predict_proba(line)[:, 1]) >= -1e-12)
+
+
+def test_the_gate_recovers_a_capped_catch_chance_and_keeps_its_expected_plugs_exact():
+    """Reference: runs that can plug at all with chance G = 1/(1 + exp(-(0.5 + 1.5 x))), and then with the
+    constant catch chance per fiber of P = 1 - exp(-n lambda), ln lambda = -5 + 0.5 x: P = G (1 - exp(-n
+    lambda)), which stays below G however many fibers are pumped. From 4000 runs the gated hazard recovers P
+    within 0.08 over the box (measured 0.064; the ungated one misses by 0.39 where G caps it), its held-out
+    log-loss within 0.005 of the truth's (measured 0.5400 against 0.5402; ungated 0.611); P rises along x; and 1 - exp(-exp(log_expected_plugs)) is its P to
+    1e-12, what the fast table relies on."""
+    from sklearn.metrics import log_loss
+
+    def draw(count, seed):
+        rng = np.random.default_rng(seed)
+        n, x = np.exp(rng.uniform(np.log(20), np.log(2000), count)), rng.uniform(-1, 1, count)
+        p = -np.expm1(-n * np.exp(-5 + 0.5 * x)) / (1 + np.exp(-(0.5 + 1.5 * x)))
+        return np.column_stack([np.log(n), x]), (rng.uniform(size=count) < p).astype(int), p
+
+    X, y, _ = draw(4000, 0)
+    Xt, yt, pt = draw(6000, 1)
+    gated = GatedPairwiseHazard(signs=[0, 1], exposure=0, alpha=0.0, pair_alpha=0.0, gate_alpha=0.0).fit(X, y)
+    plain = MonotonePairwiseHazard(signs=[0, 1], exposure=0, alpha=0.0, pair_alpha=0.0).fit(X, y)
+    p_gated, p_plain = gated.predict_proba(Xt)[:, 1], plain.predict_proba(Xt)[:, 1]
+    assert np.abs(p_gated - pt).max() < 0.08 and np.abs(p_plain - pt).max() > 0.2
+    assert log_loss(yt, p_gated) < log_loss(yt, pt) + 0.005 < log_loss(yt, p_plain)
+    line = np.column_stack([np.full(401, np.log(500)), np.linspace(-1, 1, 401)])
+    assert np.all(np.diff(gated.predict_proba(line)[:, 1]) >= -1e-12)
+    assert np.allclose(-np.expm1(-np.exp(gated.log_expected_plugs(Xt))), p_gated, rtol=0, atol=1e-12)
 
 
 def test_monotone_by_column_name_and_clear_errors():
@@ -235,13 +262,13 @@ def test_bootstrap_refits_round_trip_as_json_and_no_other_class_is_built(tmp_pat
     X = pd.DataFrame(rng.normal(size=(120, len(names))), columns=names)
     y = (X.iloc[:, 1] + rng.normal(size=120) > 0).astype(int)
     members = [BridgingClassifier(family=f, calibration=None, monotone=MODEL_FEATURES["exposure"]).fit(X, y)
-               for f in ("hazard", "hazard-pairwise")]
+               for f in ("hazard", "hazard-pairwise", "hazard-gated")]
     back = decode_members(encode_members(members))
     assert all(np.array_equal(a.predict_proba(X), b.predict_proba(X)) for a, b in zip(members, back))
     model = Surrogate(members[0], "exposure", Scene(), card={"versions": {"scikit-learn": sklearn.__version__}},
                       members=members)
     path = model.save(tmp_path / "m.skops")
-    assert len(load_model(path).members) == 2
+    assert len(load_model(path).members) == 3
     forged = encode_members(members).replace('"estimator": "MonotoneHazard"', '"estimator": "Popen"')
     with pytest.raises(ValueError, match="unknown entry"):
         decode_members(forged)
