@@ -3,7 +3,7 @@
 Usage::
 
     python studies/seed_noise.py [--model data/bridging_model.skops] [--plan data/campaign/plan.toml]
-                                 [--draws 1000] [--out studies/results/seed_noise]
+                                 [--draws 1000] [--out studies/results/seed_noise] [--candidate NAME]
 
 Reads the runs the model was trained on (``<model>.dataset.csv``) and the
 model's family (its card), finds every design point with >= 5 seeds, and
@@ -37,6 +37,8 @@ def main() -> None:
     parser.add_argument("--plan", default="data/campaign/plan.toml")
     parser.add_argument("--draws", type=int, default=1000, help="parametric-bootstrap draws")
     parser.add_argument("--out", default="studies/results/seed_noise")
+    parser.add_argument("--candidate", help="score this form (surrogate.training CANDIDATES or FORM_TRIALS) on the "
+                        "model's runs instead of the model's own")
     args = parser.parse_args()
     import pandas as pd
 
@@ -44,13 +46,17 @@ def main() -> None:
 
     from surrogate.dataset import design_points, training_rows
     from surrogate.plan import SamplingPlan
-    from surrogate.training import CANDIDATES, bootstrap_verdict, noise_bootstrap, seed_spread, spread_summary
+    from surrogate.training import CANDIDATES, FORM_TRIALS, bootstrap_verdict, noise_bootstrap, seed_spread, spread_summary
     from surrogate.variables import VARIABLES
 
     stem = Path(args.model).with_suffix("")
     card = json.loads(Path(f"{stem}.card.json").read_text())
     data = training_rows(pd.read_csv(f"{stem}.dataset.csv"))
-    spec = CANDIDATES[card["candidate"]]
+    forms = {**CANDIDATES, **FORM_TRIALS}
+    name = args.candidate or card["candidate"]
+    if name not in forms:
+        raise SystemExit(f"--candidate must be one of {', '.join(forms)}; got {name!r}")
+    spec = forms[name]
     start = time.perf_counter()
     with threadpool_limits(limits=1):  # small problems: one thread each is fastest
         points, _ = seed_spread(data, spec)
@@ -87,9 +93,10 @@ def main() -> None:
     cells = [[f"{v:.3g}" if isinstance(v, float) else str(v) for v in row] for row in table[columns].to_numpy()]
     text = "\n".join("| " + " | ".join(r) + " |" for r in [columns, ["---"] * len(columns), *cells])
     (out / "README.md").write_text(
-        f"# Seed noise of the shipped model ({card['candidate']}, {card['runs']} runs)\n\n"
+        f"# Seed noise of {'the shipped model' if name == card['candidate'] else 'the form'} ({name}, "
+        f"{card['runs']} runs)\n\n"
         f"Made by `python studies/seed_noise.py --model {args.model} --plan {args.plan} --draws {args.draws} "
-        f"--out {args.out}` from `{stem}.dataset.csv` (training: {card['made_by']}, {card['trained_at']}); "
+        f"--out {args.out}{' --candidate ' + name if args.candidate else ''}` from `{stem}.dataset.csv` (training: {card['made_by']}, {card['trained_at']}); "
         f"{len(null)} bootstrap draws in {seconds:.0f} s.\n\n{text}\n\n"
         "noise_brier: the seeds' Brier floor, mean k(n-k)/(n(n-1)); model_brier: the model's, P cross-validated "
         "with the point held out; excess with its bootstrap 95 % interval over the points; calibration_p_value: "
