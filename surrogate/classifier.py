@@ -481,13 +481,18 @@ class GatedPairwiseHazard(MonotonePairwiseHazard):
         self.n_iter_ += int(result.nit)
         return self
 
-    def _gate_logit(self, X):
+    def gate_parts(self, X) -> tuple[np.ndarray, np.ndarray]:
+        """(ln(n lambda), the gate's logit c + sum g_j z_j) at each row: P = G (1 - exp(-exp(eta)))."""
+        check_is_fitted(self)
+        X = validate_data(self, X, reset=False)
         keep = [j for j in range(X.shape[1]) if j != self.exposure]
-        return self.gate_intercept_ + ((X[:, keep] - self.mean_) / self.scale_) @ self.gate_coef_
+        logit = self.gate_intercept_ + ((X[:, keep] - self.mean_) / self.scale_) @ self.gate_coef_
+        return super().log_expected_plugs(X), logit
 
     def _log_not(self, X):
         """ln(1 - P) = ln((1 - G) + G exp(-n lambda)), exact where P is near 1."""
-        z, plugs = self._gate_logit(X), np.exp(np.minimum(super().log_expected_plugs(X), 50.0))
+        eta, z = self.gate_parts(X)
+        plugs = np.exp(np.minimum(eta, 50.0))
         return np.logaddexp(-np.logaddexp(0, z), -np.logaddexp(0, -z) - plugs)
 
     def log_expected_plugs(self, X):
@@ -615,6 +620,14 @@ class BridgingClassifier(ClassifierMixin, BaseEstimator):
         if not hasattr(self.model_, "log_expected_plugs"):
             raise ValueError(f"the {self.family} family has no exposure form")
         return self.model_.log_expected_plugs(X)
+
+    def gate_parts(self, X) -> tuple[np.ndarray, np.ndarray]:
+        """(ln(n lambda), gate logit) of the hazard-gated family (:meth:`GatedPairwiseHazard.gate_parts`)."""
+        check_is_fitted(self)
+        X = validate_data(self, X, reset=False)
+        if not hasattr(self.model_, "gate_parts"):
+            raise ValueError(f"the {self.family} family has no gate")
+        return self.model_.gate_parts(X)
 
     def _iterations(self) -> int:
         """Iterations of the fitted family (largest over calibration folds): boosting rounds, L-BFGS or Laplace steps."""

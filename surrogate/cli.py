@@ -152,8 +152,9 @@ def cmd_envelope(args) -> int:
         raise InputError("--n", f"a whole number in [2, {MAX_GRID}]", args.n)
     final = Path(args.out)
     check_folder(final, "envelope", overwrite=args.overwrite, where="--out")
+    volume = _pumped_volume(args.pumped_volume)
     model = resolve_fast(args.model, fixed, exact=args.exact, labels={k: f"--fix {k}" for k in fixed})
-    env = envelope(model, args.x, args.y, fixed, n=args.n, volume=_pumped_volume(args.pumped_volume))
+    env = envelope(model, args.x, args.y, fixed, n=args.n, volume=volume)
     work = begin_folder(final, "envelope", overwrite=args.overwrite, where="--out", version=__version__)
     _, table = write_envelope(env, work, runs=model.run_columns)
     commit_folder(work, final)
@@ -228,6 +229,7 @@ def cmd_check(args) -> int:
             values[name] = value
     if not values:
         raise InputError("check", "a scene TOML or at least one of --loading, --rate, --viscosity, ...", "nothing")
+    volume = _pumped_volume(args.pumped_volume)
     model = resolve_fast(args.model, values, exact=args.exact, labels=labels)
     other_physics = []
     if args.scene:
@@ -238,7 +240,7 @@ def cmd_check(args) -> int:
             raise InputError(f"scene file {args.scene}", "a scene whose physics is the model's base scene apart "
                              "from the design variables (--other-scene answers anyway, with a warning)",
                              f"{len(other_physics)} other fields", hint="differs in " + "; ".join(other_physics))
-    result = check_design(model, values, runs=model.run_columns, labels=labels, volume=_pumped_volume(args.pumped_volume))
+    result = check_design(model, values, runs=model.run_columns, labels=labels, volume=volume)
     result.warnings[:0] = [f"the scene differs from the model's base scene in {d}: the model never simulated that "
                            "(--other-scene)" for d in other_physics]
     source = _answered_by(model)

@@ -177,7 +177,8 @@ def clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
 
 def has_band(model) -> bool:
     """True when ``model`` (a Surrogate or its table) carries the bootstrap refits' band."""
-    return bool(getattr(model, "members", None)) or getattr(model, "low", None) is not None
+    return (bool(getattr(model, "members", None)) or getattr(model, "low", None) is not None
+            or getattr(model, "member_eta", None) is not None)
 
 
 def write_envelope(env: Envelope, out, runs=None) -> tuple:
@@ -349,7 +350,8 @@ def check_design(model, values: dict, runs=None, nearest: int = 3, labels: dict 
     if checked is not None:
         warnings.append(f"P is for {checked:.4g} m³ pumped, {checked / model.pumped_volume:.3g} x the "
                         f"{model.pumped_volume * 1e3:.3g} L every training run pumped: it assumes the chance of a "
-                        "plug per fiber pumped stays what those runs measured (a constant hazard)")
+                        "plug per fiber pumped stays what those runs measured (a constant hazard), and a gated "
+                        "model's cap on P with it")
     re = float(throat_reynolds(full["rate"], full["viscosity"], full["restriction_diameter"]))
     if re > LAMINAR_THROAT_REYNOLDS:
         raise InputError("design point", f"a throat Reynolds number 4 m_dot / (pi D_t mu) <= "

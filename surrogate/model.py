@@ -170,6 +170,21 @@ class Surrogate:
         for ``volume`` m³ pumped (default :attr:`pumped_volume`; another volume needs the exposure form)."""
         return self.classifier.predict_proba(self.feature_table(values, self.checked_volume(volume)))[:, 1]
 
+    @property
+    def gated(self) -> bool:
+        """True for a gated hazard (classifier.GatedPairwiseHazard): P = G (1 - exp(-n lambda))."""
+        return getattr(self.classifier, "family", "") == "hazard-gated"
+
+    def gate_parts(self, values, volume: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(ln(n lambda), the gate's logit) at each point of a gated model: P = G (1 - exp(-exp(eta)))."""
+        return self.classifier.gate_parts(self.feature_table(values, self.checked_volume(volume)))
+
+    def member_gate_parts(self, values) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`gate_parts` of every bootstrap refit (each refits x points)."""
+        X = self.feature_table(values)
+        parts = [m.gate_parts(X) for m in self.members]
+        return np.stack([p[0] for p in parts]), np.stack([p[1] for p in parts])
+
     def log_expected_plugs(self, values, volume: float | None = None) -> np.ndarray:
         """ln of the expected plugs at each point (the exposure form): P = 1 - exp(-exp(this))."""
         return self.classifier.log_expected_plugs(self.feature_table(values, self.checked_volume(volume)))

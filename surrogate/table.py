@@ -41,7 +41,8 @@ from fiberdesign.errors import InputError
 
 from .variables import VARIABLES, check_design_arrays
 
-TABLE_FORMAT = 3  # 2: the base scene is in the table (design checks validate against it); 3: the 95 % band
+TABLE_FORMAT = 4  # 2: the base scene is in the table (design checks validate against it); 3: the 95 % band;
+# 4: a gated hazard's gate logit on its own grid
 
 
 def file_sha256(path) -> str:
@@ -67,6 +68,15 @@ class ProbabilityTable:
     made_by: dict = field(default_factory=dict)  # command and version that wrote the table
     low: np.ndarray | None = None  # 2.5 % and 97.5 % points of P over the bootstrap refits, on the same nodes
     high: np.ndarray | None = None
+    # a gated hazard (classifier.GatedPairwiseHazard): grid holds ln(n lambda) and gate the gate's logit, both
+    # multilinear in the log axes, so P = G (1 - exp(-exp(eta))) is exact between nodes up to float32
+    gate: np.ndarray | None = None
+    # a gated hazard's band: every refit's ln(n lambda) and gate logit at the 2^d corners of the box (refits x
+    # 2 x ... x 2); multilinear in the axes, so the corners give them exactly everywhere, and the band is the
+    # refits' percentiles of P at the point itself, as the model computes it (its percentile surfaces bend
+    # where refits cross, which no grid of a few MB resolves: 0.056 off at 17 nodes per axis)
+    member_eta: np.ndarray | None = None
+    member_gate: np.ndarray | None = None
 
     @functools.cached_property
     def base(self):
@@ -135,14 +145,36 @@ class ProbabilityTable:
 
     def band(self, values, volume: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The 95 % interval of P over the model's bootstrap refits, per point (as :meth:`probability`)."""
+        if self.member_eta is not None:
+            return self._refit_band(values, self.checked_volume(volume))
         if self.low is None:
             raise InputError("table", "a table of a model with bootstrap refits", "none",
                              hint="train the model again: fiberdesign train")
         return self._at(self.low, values, volume), self._at(self.high, values, volume)
 
+    def _refit_band(self, values, volume) -> tuple[np.ndarray, np.ndarray]:
+        """2.5 % and 97.5 % points of the refits' P = G (1 - exp(-exp(eta))) from their corner values."""
+        t = self._coordinates(values) / (np.array([len(n) for n in self.nodes]) - 1)  # 0..1 across each axis
+        weights = np.ones((len(t), 1))
+        for j in range(t.shape[1]):  # C order over the corners, the last axis fastest
+            weights = (weights[:, :, None] * np.stack([1 - t[:, j], t[:, j]], axis=1)[:, None, :]).reshape(len(t), -1)
+        members = len(self.member_eta)
+        eta = weights @ self.member_eta.reshape(members, -1).T
+        if volume is not None:
+            eta = eta + np.log(volume / self.pumped_volume)
+        # clipped to +-50: P then moves by < 1e-21, and exp's slow path for results below 1e-308 is never taken
+        logit = weights @ self.member_gate.reshape(members, -1).T
+        p = -np.expm1(-np.exp(np.clip(eta, -50.0, 50.0))) / (1 + np.exp(-np.clip(logit, -50.0, 50.0)))
+        low, high = np.percentile(p, [2.5, 97.5], axis=1)
+        return low, high
+
     def _at(self, grid, values, volume) -> np.ndarray:
         volume = self.checked_volume(volume)
         value = self._interpolate(grid, values)
+        if self.gate is not None:  # P = G (1 - exp(-exp(eta))); the expected plugs scale with the volume
+            if volume is not None:
+                value = value + np.log(volume / self.pumped_volume)
+            return -np.expm1(-np.exp(np.minimum(value, 50.0))) / (1 + np.exp(-self._interpolate(self.gate, values)))
         if self.link == "cloglog":  # the grid holds eta = ln(expected plugs): P = 1 - exp(-exp(eta))
             if volume is not None:
                 value = value + np.log(volume / self.pumped_volume)  # expected plugs scale with the volume
@@ -157,6 +189,10 @@ class ProbabilityTable:
         return self.error.get("link", "identity")
 
     def _interpolate(self, grid, values) -> np.ndarray:
+        return multilinear(grid, self._coordinates(values))
+
+    def _coordinates(self, values) -> np.ndarray:
+        """Fractional node indices (points x axes) of ``values``, checked to lie on the table's axes."""
         check_design_arrays(values)
         off = self.off_axis(values)
         beyond = self.outside(values)
@@ -174,7 +210,7 @@ class ProbabilityTable:
             log = VARIABLES[name].log_scaled(nodes[0])
             axis = np.log(nodes) if log else nodes
             coordinates.append(((np.log(x) if log else x) - axis[0]) / (axis[-1] - axis[0]) * (len(axis) - 1))
-        return multilinear(grid, np.stack(coordinates, axis=1))
+        return np.clip(np.stack(coordinates, axis=1), 0, np.array([len(n) for n in self.nodes]) - 1)
 
     def save(self, path) -> Path:
         path = Path(path)
@@ -187,6 +223,10 @@ class ProbabilityTable:
                          for k, v in self.runs.items()}}
         if self.low is not None:
             arrays.update(low=self.low.astype(np.float32), high=self.high.astype(np.float32))
+        if self.gate is not None:
+            arrays.update(gate=self.gate.astype(np.float32))
+        if self.member_eta is not None:
+            arrays.update(member_eta=self.member_eta, member_gate=self.member_gate)
         np.savez_compressed(tmp, grid=self.grid.astype(np.float32), meta=json.dumps(meta), **arrays)
         tmp.replace(path)
         return path
@@ -204,6 +244,9 @@ def load_table(path, model_sha256: str | None = None) -> ProbabilityTable:
             grid = data["grid"].astype(float)
             low = data["low"].astype(float) if "low" in data else None
             high = data["high"].astype(float) if "high" in data else None
+            gate = data["gate"].astype(float) if "gate" in data else None
+            member_eta = data["member_eta"].astype(float) if "member_eta" in data else None
+            member_gate = data["member_gate"].astype(float) if "member_gate" in data else None
         runs = {k: np.asarray(v) for k, v in meta["runs"].items()}
     except Exception as err:
         raise InputError(where, "a fiberdesign probability table (.npz)", "unreadable",
@@ -224,8 +267,16 @@ def load_table(path, model_sha256: str | None = None) -> ProbabilityTable:
                          hint=remedy)
     if low is not None and not (low.shape == high.shape == grid.shape and valid(low) and valid(high)):
         raise InputError(where, "interval grids in [0, 1] on its nodes", "a damaged grid", hint=remedy)
+    if gate is not None and not (gate.shape == grid.shape and np.all(np.isfinite(gate))):
+        raise InputError(where, "a finite gate logit on its nodes", "a damaged grid", hint=remedy)
+    corners = (2,) * len(nodes)
+    if (member_eta is None) != (member_gate is None) or member_eta is not None and not (
+            member_eta.shape == member_gate.shape and member_eta.shape[1:] == corners
+            and np.all(np.isfinite(member_eta)) and np.all(np.isfinite(member_gate))):
+        raise InputError(where, "the refits' finite corner values", "a damaged grid", hint=remedy)
     return ProbabilityTable(meta["names"], nodes, grid, meta["defaults"], meta["card"], runs,
-                            meta["error"], meta["model_sha256"], meta["base_scene"], meta.get("made_by", {}), low, high)
+                            meta["error"], meta["model_sha256"], meta["base_scene"], meta.get("made_by", {}), low, high,
+                            gate, member_eta, member_gate)
 
 
 def multilinear(grid: np.ndarray, coordinates: np.ndarray) -> np.ndarray:
@@ -266,7 +317,8 @@ def build_table(model, model_sha256: str = "", tolerance: float = 0.02, band_tol
     switch from refit to refit, so they are not smooth; the 2.5 % point of 200 refits has a sampling error of
     that size itself); the measured errors go into ``table.error``.
     An exposure-form model is tabulated as eta = ln(expected plugs), multilinear in the log axes for the
-    pairwise hazard (interpolated exactly up to float32)."""
+    pairwise hazard (interpolated exactly up to float32); a gated one as its hazard's eta and its gate's
+    logit (linear in the log axes), exact alike."""
     from scipy.stats import qmc
 
     names = list(model.ranges)
@@ -281,26 +333,37 @@ def build_table(model, model_sha256: str = "", tolerance: float = 0.02, band_tol
         mesh = np.meshgrid(*nodes, indexing="ij")
         flat = {name: m.ravel() for name, m in zip(names, mesh)}
         link = "cloglog" if model.exposure else "identity"
-        if link == "cloglog":  # eta itself: from P it would be lost where P rounds to 1
+        gate = None
+        if link == "cloglog" and model.gated:  # the hazard's eta and the gate's logit, each exact between nodes
+            eta, logit = model.gate_parts(flat)
+            grid, gate = (g.reshape(mesh[0].shape).astype(np.float32).astype(float) for g in (eta, logit))
+        elif link == "cloglog":  # eta itself: from P it would be lost where P rounds to 1
             grid = model.log_expected_plugs(flat).reshape(mesh[0].shape).astype(np.float32).astype(float)
         else:
             grid = _to_link(model.probability(flat).reshape(mesh[0].shape), link)
         table = ProbabilityTable(names, nodes, grid, defaults, model.card,
                                  runs, model_sha256=model_sha256, base_scene=model.base.to_dict(),
-                                 made_by=dict(made_by or {}), error={"link": link})
+                                 made_by=dict(made_by or {}), error={"link": link}, gate=gate)
         approx = table.probability(probe)
         diff = np.abs(approx - exact)
         # float32 nodes: |d value| <= 2^-24 |value| at a node, so at any point (a convex combination) P moves by
         # at most that times max dP/d value (1 for P, 1/e for eta) -- added to the measured error as its bound
         roundoff = 2.0**-24 * float(np.abs(grid).max()) * (1 / np.e if link == "cloglog" else 1.0)
-        table.error = {"link": link, "nodes_per_axis": n, "probes": probes, "max_abs": float(diff.max()),
+        if gate is not None:  # dP/d logit = P (1 - G) <= 1/4
+            roundoff += 2.0**-24 * float(np.abs(gate).max()) / 4
+        table.error = {"link": link, "gated": gate is not None, "nodes_per_axis": n, "probes": probes, "max_abs": float(diff.max()),
                        "bound": float(diff.max()) + roundoff, "roundoff_bound": roundoff,
                        "rms": float(np.sqrt(np.mean(diff**2))),
                        "verdict_agreement": float(np.mean((approx >= 0.5) == (exact >= 0.5))), "tolerance": tolerance,
                        "within_tolerance": bool(diff.max() <= tolerance)}
         band_ok = True
-        if model.members and diff.max() <= tolerance:  # the band, on the same nodes, to the same tolerance
+        if model.members and diff.max() <= tolerance and gate is not None:  # the refits' corner values
+            box = np.meshgrid(*[[axis[0], axis[-1]] for axis in nodes], indexing="ij")
+            eta, logit = model.member_gate_parts({name: m.ravel() for name, m in zip(names, box)})
+            table.member_eta, table.member_gate = (g.reshape(len(g), *box[0].shape) for g in (eta, logit))
+        elif model.members and diff.max() <= tolerance:  # the band, on the same nodes, to the same tolerance
             table.low, table.high = (_to_link(b.reshape(mesh[0].shape), link) for b in model.band(flat))
+        if model.members and diff.max() <= tolerance:
             if exact_band is None:
                 exact_band = model.band(probe)
             approx_band = table.band(probe)

@@ -34,6 +34,9 @@ CANDIDATES = {
     "hazard/physics": dict(family="hazard", calibration=None, features="exposure_physics", alpha=0.01, knots=3),
     "hazard-pairwise/exposure": dict(family="hazard-pairwise", calibration=None, features="exposure", alpha=1e-3,
                                      pair_alpha=0.03),
+    # the share of runs that can plug at all as a gate (issue 21): soft fibers and fast flow cap P below 1
+    "hazard-gated/exposure": dict(family="hazard-gated", calibration=None, features="exposure", alpha=1e-3,
+                                  pair_alpha=0.03),
     "logistic/physics": dict(family="logistic", calibration=None, features="physics"),
     "logistic/combined": dict(family="logistic", calibration=None, features="combined"),
     "logistic/raw": dict(family="logistic", calibration=None, features="raw"),
@@ -44,9 +47,9 @@ CANDIDATES = {
     "boosting/raw": dict(family="boosting", calibration="sigmoid", features="raw"),
     "gp/combined": dict(family="gp", calibration=None, features="combined"),
 }
-# Forms tried on the Table 3 study at 150 MPa and not yet in the selection (the shipped model was selected
-# without them; the next retraining, with the Table 3 box batch, scores them): the pumped volume as exposure,
-# and squares in the pairwise hazard (docs/surrogate.md, "Where it misses")
+# Forms tried on the Table 3 study at 150 MPa and left out of the selection (docs/surrogate.md, "Where it
+# missed"): the pumped volume as exposure, and squares in the pairwise hazard; scored beside the selection by
+# benchmarks/holdout.py --with-trials
 FORM_TRIALS = {
     "hazard/volume": dict(family="hazard", calibration=None, features="volume", alpha=0.01, knots=3),
     "hazard-pairwise/volume": dict(family="hazard-pairwise", calibration=None, features="volume", alpha=1e-3,
@@ -55,9 +58,6 @@ FORM_TRIALS = {
                                       pair_alpha=0.03, squares=True),
     "hazard-quadratic/volume": dict(family="hazard-pairwise", calibration=None, features="volume", alpha=1e-3,
                                     pair_alpha=0.03, squares=True),
-    # the share of runs that can plug at all as a gate (issue 21): soft fibers and fast flow cap P below 1
-    "hazard-gated/exposure": dict(family="hazard-gated", calibration=None, features="exposure", alpha=1e-3,
-                                  pair_alpha=0.03),
 }
 SIMPLICITY = ("hazard", "hazard-pairwise", "hazard-gated", "logistic", "additive", "pairwise", "boosting", "gp")  # the one-standard-error rule's order
 # families a shipped model may have: the catch hazard per fiber pumped is the one form that answers for another

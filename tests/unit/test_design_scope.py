@@ -178,23 +178,34 @@ def test_sample_dry_run_estimates_the_cost_and_runs_nothing(tmp_path, capsys):
 
 
 def test_the_pumped_volume_scales_the_expected_plugs_and_needs_the_exposure_form(capsys):
-    """Reference: with a constant hazard per fiber, P_V = 1 - (1 - P_V0)^(V/V0) (Poisson plugs over n fibers,
-    n proportional to the volume); tolerance 1e-9 between the table and that law, 1e-6 against the model."""
+    """Reference: with a constant hazard per fiber, plugs are Poisson over the n fibers pumped, n proportional
+    to the volume; behind the shipped model's gate G only that part compounds: P_V = G (1 - (1 - P_V0/G)^(V/V0))
+    (an ungated hazard has G = 1: P_V = 1 - (1 - P_V0)^(V/V0)). Tolerance 1e-9 between the table, the model and
+    that law; `check --pumped-volume` answers the same from the table and the model (1e-6, JSON rounding)."""
     import numpy as np
 
     from fiberdesign import InputError
     from surrogate.features import checked_volume
-    from surrogate.model import resolve_fast
+    from surrogate.model import default_model_path, load_model, resolve_fast
 
     table = resolve_fast(None)
+    model = load_model(default_model_path())
     point = {"loading": [12.0], "rate": [0.8], "viscosity": [0.06]}
     p0 = table.probability(point)[0]
     v0 = table.pumped_volume
-    assert table.probability(point, 3 * v0)[0] == pytest.approx(1 - (1 - p0) ** 3, abs=1e-9)
-    assert main(["check", "--loading", "12g/L", "--rate", "0.8kg/s", "--viscosity", "60cP", "--pumped-volume", "2L",
-                 "--exact", "--json"]) == 0
-    exact = json.loads(capsys.readouterr().out)
-    assert exact["probability"] == pytest.approx(1 - (1 - p0) ** (0.002 / v0), abs=1e-6)
+    cap = 1 / (1 + np.exp(-model.gate_parts(point)[1][0])) if model.gated else 1.0
+    law = cap * (1 - (1 - p0 / cap) ** 3)
+    assert table.probability(point, 3 * v0)[0] == pytest.approx(law, abs=1e-9)
+    assert model.probability(point, 3 * v0)[0] == pytest.approx(law, abs=1e-9)
+    answers = {}
+    for exact in ([], ["--exact"]):
+        assert main(["check", "--loading", "12g/L", "--rate", "0.8kg/s", "--viscosity", "60cP", "--pumped-volume",
+                     "2L", "--json", *exact]) == 0
+        answers[bool(exact)] = json.loads(capsys.readouterr().out)
+    assert answers[True]["probability"] == pytest.approx(cap * (1 - (1 - p0 / cap) ** (0.002 / v0)), abs=1e-6)
+    assert answers[False]["probability"] == pytest.approx(answers[True]["probability"], abs=1e-6)
+    assert answers[False]["interval_95"] == pytest.approx(answers[True]["interval_95"], abs=1e-6)
+    exact = answers[True]
     assert exact["pumped_volume_m3"] == pytest.approx(0.002) and any("constant hazard" in w for w in exact["warnings"])
     with pytest.raises(InputError, match="pumped volume must be the training runs' 1.083 L for a model without"):
         checked_volume(0.002, v0, exposure=False)

@@ -121,7 +121,8 @@ def test_the_gate_recovers_a_capped_catch_chance_and_keeps_its_expected_plugs_ex
     constant catch chance per fiber of P = 1 - exp(-n lambda), ln lambda = -5 + 0.5 x: P = G (1 - exp(-n
     lambda)), which stays below G however many fibers are pumped. From 4000 runs the gated hazard recovers P
     within 0.08 over the box (measured 0.064; the ungated one misses by 0.39 where G caps it), its held-out
-    log-loss within 0.005 of the truth's (measured 0.5400 against 0.5402; ungated 0.611); P rises along x; and 1 - exp(-exp(log_expected_plugs)) is its P to
+    log-loss within 0.005 of the truth's (measured 0.5400 against 0.5402; ungated 0.611); P rises along x;
+    twice the fibers pumped gives G (1 - (1 - P/G)²), below the cap G; and 1 - exp(-exp(log_expected_plugs)) is its P to
     1e-12, what the fast table relies on."""
     from sklearn.metrics import log_loss
 
@@ -141,6 +142,11 @@ def test_the_gate_recovers_a_capped_catch_chance_and_keeps_its_expected_plugs_ex
     line = np.column_stack([np.full(401, np.log(500)), np.linspace(-1, 1, 401)])
     assert np.all(np.diff(gated.predict_proba(line)[:, 1]) >= -1e-12)
     assert np.allclose(-np.expm1(-np.exp(gated.log_expected_plugs(Xt))), p_gated, rtol=0, atol=1e-12)
+    # twice the fibers pumped: the hazard's part compounds, the gate stays: P2 = G (1 - (1 - P1/G)²)
+    cap = 1 / (1 + np.exp(-(gated.gate_intercept_ + (line[:, 1:] - gated.mean_) / gated.scale_ @ gated.gate_coef_)))
+    one = gated.predict_proba(line)[:, 1]
+    two = gated.predict_proba(line + [np.log(2), 0])[:, 1]
+    assert np.allclose(two, cap * (1 - (1 - one / cap) ** 2), rtol=1e-9) and np.all(two < cap)
 
 
 def test_monotone_by_column_name_and_clear_errors():
