@@ -440,17 +440,16 @@ class MonotonePairwiseHazard(MonotonePairwiseLogistic):
 
 
 class GatedPairwiseHazard(MonotonePairwiseHazard):
-    """The pairwise catch hazard behind a gate: a plug forms at the hazard per fiber pumped only in the share G
+    """The pairwise catch hazard behind a gate: a plug forms at the hazard per fiber pumped only in a share G
     of the runs whose fibers can hold one at all,
 
         P = G(x) (1 - exp(-n lambda(x))),   G = 1 / (1 + exp(-(c + sum_j g_j z_j))),
 
     lambda as in :class:`MonotonePairwiseHazard`, G logistic in the same standardised features with each g_j
-    bounded to the sign s_j. G caps P below 1 where the seeds say a plug is not certain however many fibers
-    are pumped (soft fibers, fast flow: the Table 3 study at 150 MPa, where doubling the loading moved P
-    from 0.17 to 0.30 and doubling the stiffness to 0.93). Both factors are monotone along each signed
-    feature inside the box and positive, so their product is. Fitted from the ungated hazard's optimum by
-    maximum likelihood under both sets of constraints (SLSQP)."""
+    bounded to the sign s_j. G caps P below 1 where the runs say a plug is not certain however many fibers
+    are pumped (fitted on the shipped runs: mostly a dilute stream and a fast flow). Both factors are
+    monotone along each signed feature inside the box and positive, so their product is. Fitted from the
+    ungated hazard's optimum by maximum likelihood under both sets of constraints (SLSQP)."""
 
     def __init__(self, signs=None, exposure: int = 0, alpha: float = 1e-3, pair_alpha: float = 0.03,
                  squares: bool = False, gate_alpha: float = 1e-3):
@@ -497,7 +496,8 @@ class GatedPairwiseHazard(MonotonePairwiseHazard):
 
     def log_expected_plugs(self, X):
         """ln(-ln(1 - P)): the expected plugs of the ungated hazard that gives the same P, so that
-        P = 1 - exp(-exp(this)) holds for this form too (the fast table tabulates it)."""
+        P = 1 - exp(-exp(this)) holds for this form too (the fast table tabulates the two parts instead:
+        :meth:`gate_parts`)."""
         check_is_fitted(self)
         X = validate_data(self, X, reset=False)
         return np.log(np.maximum(-self._log_not(X), 1e-300))

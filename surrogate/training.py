@@ -34,7 +34,7 @@ CANDIDATES = {
     "hazard/physics": dict(family="hazard", calibration=None, features="exposure_physics", alpha=0.01, knots=3),
     "hazard-pairwise/exposure": dict(family="hazard-pairwise", calibration=None, features="exposure", alpha=1e-3,
                                      pair_alpha=0.03),
-    # the share of runs that can plug at all as a gate (issue 21): soft fibers and fast flow cap P below 1
+    # the pairwise hazard behind a logistic gate that caps P below 1 (issue 21; docs/surrogate.md)
     "hazard-gated/exposure": dict(family="hazard-gated", calibration=None, features="exposure", alpha=1e-3,
                                   pair_alpha=0.03),
     "logistic/physics": dict(family="logistic", calibration=None, features="physics"),

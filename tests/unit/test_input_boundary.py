@@ -151,6 +151,7 @@ def test_a_card_copy_that_differs_from_the_record_is_refused_by_every_path(shipp
 
     model_path = fresh(shipped_copy, tmp_path)
     card = json.loads(card_path(model_path).read_text())
+    runs = card["runs"]  # the record's own count, which the copy's forged one may not replace
     card["training_data_sha256"] = "0" * 64
     card["runs"] = 1
     card["versions"]["scikit-learn"] = "0.1.0"
@@ -164,8 +165,8 @@ def test_a_card_copy_that_differs_from_the_record_is_refused_by_every_path(shipp
     with pytest.raises(InputError, match="must be the JSON copy of the card inside the model; got 'unreadable'"):
         load_model(model_path)
     card_path(model_path).unlink()  # no copy: the record inside the model is enough
-    assert load_model(model_path).card["runs"] == 857
-    assert resolve_fast(model_path).card["runs"] == 857
+    assert load_model(model_path).card["runs"] == runs > 1
+    assert resolve_fast(model_path).card["runs"] == runs
 
 
 def test_a_table_that_is_not_this_models_is_refused_and_exact_answers_without_it(shipped_copy, tmp_path):

@@ -123,7 +123,7 @@ def test_the_gate_recovers_a_capped_catch_chance_and_keeps_its_expected_plugs_ex
     within 0.08 over the box (measured 0.064; the ungated one misses by 0.39 where G caps it), its held-out
     log-loss within 0.005 of the truth's (measured 0.5400 against 0.5402; ungated 0.611); P rises along x;
     twice the fibers pumped gives G (1 - (1 - P/G)²), below the cap G; and 1 - exp(-exp(log_expected_plugs)) is its P to
-    1e-12, what the fast table relies on."""
+    1e-12 (code that reads P from the expected plugs relies on it)."""
     from sklearn.metrics import log_loss
 
     def draw(count, seed):
