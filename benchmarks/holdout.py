@@ -223,6 +223,9 @@ def _plot_fig14(cells, model, point, path) -> None:
     ax.axvspan(9.3, 15.7, color="grey", alpha=0.15, label="direct least loading at 1 kg/s, 95 %")
     ax.axvline(15, color="k", ls="--", lw=1, label="experiment, 1 kg/s (paper Fig. 14)")
     ax.set_xscale("log")
+    ticks = [2, 5, 10, 20, 40]
+    ax.set_xticks(ticks, [str(t) for t in ticks])  # plain numbers, not 2x10^0
+    ax.set_xticks([], minor=True)
     ax.set_xlabel("fiber loading (g/L)")
     ax.set_ylabel("P(permanent plug)")
     ax.set_ylim(-0.03, 1.03)

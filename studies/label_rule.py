@@ -25,7 +25,8 @@ until its injection ends, and compares on each rerun's own series:
 Candidate rules (longer confirm times; a plug confirmed only when no fiber
 passed while it held) are replayed on the same series, so they are compared on
 the same runs. Writes ``runs.csv`` (one row per rerun, both labels),
-``rules.csv`` (agreement per rule), ``series.csv.gz`` (the columns the rules
+``rules.csv`` (agreement per rule), ``disagreements.csv`` (each rerun a rule labels otherwise than its
+end, per rule), ``series.csv.gz`` (the columns the rules
 read, every rerun), ``study.json`` and ``rules.png``, after every finished rerun. Resumable: finished
 reruns are kept in RUNS, and a rerun the tables in ``--out`` already hold is not run again (the
 rerun folders may be lost with the machine; the committed tables are the study's checkpoint).
@@ -283,6 +284,15 @@ def write_tables(picked, scenes, root: Path, restored: dict, out: Path, scales: 
                         "mean_saved_share": float(frame.saved_share.mean())})
     summary = pd.DataFrame(summary)
     summary.to_csv(out / "rules.csv", index=False)
+    # every rerun a rule labels otherwise than its end of injection, with what the end showed
+    wrong = [{"rule": name, **entry} for name, entries in rules.items() for entry in entries
+             if (entry["label"] == "permanent") != entry["end_blocking"]]
+    shown = table[[c for c in ("run", "held_at_end", "passed_after_decision", "injection_time_s", *scales)
+                   if c in table]] if len(table) else table
+    disagreements = pd.DataFrame(wrong, columns=["rule", "run", "label", "decided_at_s", "end_blocking",
+                                                 "saved_share"])
+    disagreements.drop(columns="saved_share").merge(shown, on="run", how="left").to_csv(
+        out / "disagreements.csv", index=False)
     (out / "study.json").write_text(json.dumps({
         "command": command, "fiberdesign_version": __version__,
         "criteria": base.as_dict(), "window_fibers": WINDOW_FIBERS, "rules": RULES,
