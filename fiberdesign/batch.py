@@ -109,7 +109,9 @@ class InFlight:
         self.status = self._manager.dict()
 
     def text(self, limit: int = 3) -> str:
-        items = sorted(dict(self.status).items())
+        # one call to the manager: dict(proxy) reads the keys, then each value, and a run that ends in between
+        # has popped its key (KeyError: it killed a 64-run campaign at run 58)
+        items = sorted(self.status.items())
         shown = [f"{name[:8]} {t:.2f}/{end:.2f} s sim ({injected} fibers, {held} held)"
                  for name, (t, end, injected, held) in items[:limit]]
         more = f" +{len(items) - limit}" if len(items) > limit else ""
