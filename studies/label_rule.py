@@ -238,10 +238,10 @@ def write_tables(picked, scenes, root: Path, restored: dict, out: Path, scales: 
         folder = root / stored.run
         row = {"run": stored.run, "stored_outcome": stored.outcome, "stored_stop_s": stored.simulated_time_s,
                **{v: getattr(stored, v) for v in scales}, "injection_time_s": stored.injection_time_s}
-        if (folder / "failed.json").exists() or restored.get(stored.run, ({}, None))[0].get("failed"):
-            row["failed"] = (json.loads((folder / "failed.json").read_text())["reason"]
-                             if (folder / "failed.json").exists() else restored[stored.run][0]["failed"])
-            rows.append(row)
+        failed = (json.loads((folder / "failed.json").read_text())["reason"] if (folder / "failed.json").exists()
+                  else restored.get(stored.run, ({}, None))[0].get("failed"))
+        if failed:
+            rows.append({**row, "failed": failed})
             continue
         if (folder / "result.json").exists():
             result = RunResult.load(folder)

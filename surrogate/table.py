@@ -162,22 +162,19 @@ class ProbabilityTable:
         eta = weights @ self.member_eta.reshape(members, -1).T
         if volume is not None:
             eta = eta + np.log(volume / self.pumped_volume)
-        # clipped to +-50: P then moves by < 1e-21, and exp's slow path for results below 1e-308 is never taken
-        logit = weights @ self.member_gate.reshape(members, -1).T
-        p = -np.expm1(-np.exp(np.clip(eta, -50.0, 50.0))) / (1 + np.exp(-np.clip(logit, -50.0, 50.0)))
+        p = gated_probability(eta, weights @ self.member_gate.reshape(members, -1).T)
         low, high = np.percentile(p, [2.5, 97.5], axis=1)
         return low, high
 
     def _at(self, grid, values, volume) -> np.ndarray:
         volume = self.checked_volume(volume)
-        value = self._interpolate(grid, values)
-        if self.gate is not None:  # P = G (1 - exp(-exp(eta))); the expected plugs scale with the volume
-            if volume is not None:
-                value = value + np.log(volume / self.pumped_volume)
-            return -np.expm1(-np.exp(np.minimum(value, 50.0))) / (1 + np.exp(-self._interpolate(self.gate, values)))
+        coordinates = self._coordinates(values)
+        value = multilinear(grid, coordinates)
         if self.link == "cloglog":  # the grid holds eta = ln(expected plugs): P = 1 - exp(-exp(eta))
             if volume is not None:
                 value = value + np.log(volume / self.pumped_volume)  # expected plugs scale with the volume
+            if self.gate is not None:  # P = G (1 - exp(-exp(eta))), the gate on the same coordinates
+                return gated_probability(value, multilinear(self.gate, coordinates))
             return -np.expm1(-np.exp(np.minimum(value, 50.0)))
         return value if volume is None else -np.expm1(volume / self.pumped_volume
                                                       * np.log1p(-np.minimum(value, 1 - 1e-16)))
@@ -187,9 +184,6 @@ class ProbabilityTable:
         """What the grid holds: "identity" (P) or "cloglog" (eta = ln(-ln(1 - P)), the ln of the expected
         plugs of an exposure-form model, which is smooth where P is steep and interpolates far better)."""
         return self.error.get("link", "identity")
-
-    def _interpolate(self, grid, values) -> np.ndarray:
-        return multilinear(grid, self._coordinates(values))
 
     def _coordinates(self, values) -> np.ndarray:
         """Fractional node indices (points x axes) of ``values``, checked to lie on the table's axes."""
@@ -279,6 +273,12 @@ def load_table(path, model_sha256: str | None = None) -> ProbabilityTable:
                             gate, member_eta, member_gate)
 
 
+def gated_probability(eta, logit) -> np.ndarray:
+    """P = G (1 - exp(-exp(eta))), G = 1 / (1 + exp(-logit)) (classifier.GatedPairwiseHazard); both clipped to
+    +-50, where P moves by < 1e-21 and exp never takes its slow path for results below 1e-308."""
+    return -np.expm1(-np.exp(np.clip(eta, -50.0, 50.0))) / (1 + np.exp(-np.clip(logit, -50.0, 50.0)))
+
+
 def multilinear(grid: np.ndarray, coordinates: np.ndarray) -> np.ndarray:
     """Multilinear interpolation of ``grid`` at fractional indices ``coordinates`` (points x axes),
     clamped to the grid: the sum over the 2^d corners of the cell of grid value x prod(weights)."""
@@ -357,13 +357,13 @@ def build_table(model, model_sha256: str = "", tolerance: float = 0.02, band_tol
                        "verdict_agreement": float(np.mean((approx >= 0.5) == (exact >= 0.5))), "tolerance": tolerance,
                        "within_tolerance": bool(diff.max() <= tolerance)}
         band_ok = True
-        if model.members and diff.max() <= tolerance and gate is not None:  # the refits' corner values
-            box = np.meshgrid(*[[axis[0], axis[-1]] for axis in nodes], indexing="ij")
-            eta, logit = model.member_gate_parts({name: m.ravel() for name, m in zip(names, box)})
-            table.member_eta, table.member_gate = (g.reshape(len(g), *box[0].shape) for g in (eta, logit))
-        elif model.members and diff.max() <= tolerance:  # the band, on the same nodes, to the same tolerance
-            table.low, table.high = (_to_link(b.reshape(mesh[0].shape), link) for b in model.band(flat))
-        if model.members and diff.max() <= tolerance:
+        if model.members and diff.max() <= tolerance:  # the band, to the same tolerance
+            if gate is not None:  # the refits' values at the box corners
+                box = np.meshgrid(*[[axis[0], axis[-1]] for axis in nodes], indexing="ij")
+                eta, logit = model.member_gate_parts({name: m.ravel() for name, m in zip(names, box)})
+                table.member_eta, table.member_gate = (g.reshape(len(g), *box[0].shape) for g in (eta, logit))
+            else:  # its percentile surfaces on the same nodes
+                table.low, table.high = (_to_link(b.reshape(mesh[0].shape), link) for b in model.band(flat))
             if exact_band is None:
                 exact_band = model.band(probe)
             approx_band = table.band(probe)
