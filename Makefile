@@ -6,6 +6,7 @@
 #                   the paper's scene size (one bridging run), check/envelope against one run, two-way against one-way,
 #                   a full bridging run per atom-step against bare LAMMPS (per preset)
 #   make fig14      the paper's Fig. 14 study (least bridging loading against rate; about 50 min on 2 cores)
+#   make ladders    loading ladders (7.5/15/30 g/L, 1 kg/s, 12 seeds) at E = 180 and 270 MPa beside Fig. 14 (about 25 min)
 #   make table3     the paper's Table 3 sweep (about 1 h on 2 cores; fig14 then reuses its shared runs)
 #   make table3-two-way  cohesion and viscosity with two-way coupled runs (32 runs, about 40 min on 2 cores)
 #   make table3-two-way-cohesion  cohesion, two-way, at 0.7 kg/s where half the runs bridge (60 runs, 30 seeds)
@@ -22,7 +23,7 @@ PY     := $(VENV)/bin/python
 # The stamp names a hash of pyproject.toml: editing the dependencies rebuilds the venv.
 STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | sha1sum | cut -c1-12)
 
-.PHONY: envelope test validate bench fig14 table3 table3-two-way table3-two-way-cohesion settings time-vs-error stability \
+.PHONY: envelope test validate bench fig14 ladders table3 table3-two-way table3-two-way-cohesion settings time-vs-error stability \
 	calibrate campaign model clean
 
 $(STAMP): pyproject.toml
@@ -57,6 +58,10 @@ bench: $(STAMP)
 fig14: $(STAMP)
 	$(PY) studies/fig14.py --base studies/zone_e220_base.toml --out out/fig14 --runs out/runs --rates 1 2 \
 		--loadings 5 7.5 10 15 20 30 --seeds 12
+
+ladders: $(STAMP)
+	for E in 180 270; do $(PY) studies/fig14.py --base studies/zone_e$${E}_base.toml --out out/ladder_e$$E --runs out/runs \
+		--rates 1 --loadings 7.5 15 30 --seeds 12 || exit 1; done
 
 table3: $(STAMP)
 	$(PY) studies/table3.py --base studies/zone_base.toml --out out/table3 --runs out/runs --seeds 30 --cohesion 100

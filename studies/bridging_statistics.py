@@ -8,6 +8,7 @@ fiber) and fits (logistic in ln x for the value where half the runs bridge).
 from __future__ import annotations
 
 import math
+import sys
 
 
 def proportion_error_bars(successes, trials, level: float = 0.95):
@@ -45,7 +46,9 @@ def logistic_half_point(values, bridged, resamples: int = 2000, seed: int = 0) -
     P(bridge) = 1 / (1 + exp(-(a + b ln x))), maximum likelihood (scikit-learn, no penalty); the
     half-chance value is exp(-a/b). 95 % interval: percentiles over ``resamples`` bootstrap
     resamples of the runs within each level. NaN when the fit does not rise with the value
-    (b <= 0) or every run has the same outcome. Keys: value, low, high, slope.
+    (b <= 0) or every run has the same outcome; infinite when it rises too slowly for exp(-a/b) to
+    be a float. The interval is taken over the resamples with a finite value, and NaN when they are
+    fewer than half. Keys: value, low, high, slope.
     """
     import numpy as np
     from sklearn.linear_model import LogisticRegression
@@ -57,7 +60,9 @@ def logistic_half_point(values, bridged, resamples: int = 2000, seed: int = 0) -
             return float("nan"), float("nan")
         model = LogisticRegression(C=math.inf, max_iter=1000).fit(c[:, None], y)
         a, b = float(model.intercept_[0]), float(model.coef_[0, 0])
-        return (math.exp(-a / b) if b > 0 else float("nan")), b
+        if b <= 0:
+            return float("nan"), b
+        return (math.exp(-a / b) if -a / b < math.log(sys.float_info.max) else math.inf), b
 
     half, slope = fit(c, y)
     rng = np.random.default_rng(seed)

@@ -40,6 +40,7 @@ family's score, so they keep the constraints. Binary targets only.
 from __future__ import annotations
 
 import numpy as np
+from scipy.special import expit  # the logistic without overflow warnings at large |z|
 from sklearn.base import BaseEstimator, ClassifierMixin, clone
 from sklearn.utils.multiclass import type_of_target
 from sklearn.utils.validation import check_is_fitted, validate_data
@@ -100,7 +101,7 @@ def _penalised_log_loss(A, target, penalty):
 
     def loss(theta):
         z = theta[0] + A @ theta[1:]
-        p = 1 / (1 + np.exp(-z))
+        p = expit(z)
         value = np.mean(np.logaddexp(0, z) - target * z) + 0.5 * penalty @ theta[1:] ** 2
         return value, np.concatenate([[np.mean(p - target)], A.T @ (p - target) / n + penalty * theta[1:]])
 
@@ -134,7 +135,7 @@ def _penalised_gated_loss(A, Z, target, penalty, gate_alpha, offset):
         eta = hazard[0] + A @ hazard[1:] + offset
         rate = np.exp(np.minimum(eta, 50.0))  # expected plugs
         q = -np.expm1(-rate)
-        g = 1 / (1 + np.exp(-(gate[0] + Z @ gate[1:])))
+        g = expit(gate[0] + Z @ gate[1:])
         p = np.clip(g * q, 1e-300, 1 - 1e-16)
         value = (-np.mean(target * np.log(p) + (1 - target) * np.log1p(-p)) + 0.5 * penalty @ hazard[1:] ** 2
                  + 0.5 * gate_alpha * gate[1:] @ gate[1:])
@@ -156,7 +157,7 @@ class _Logit:
     """P = 1 / (1 + exp(-decision_function(X))) and its verdict, binary only: shared by the logistic families."""
 
     def predict_proba(self, X):
-        p = 1 / (1 + np.exp(-self.decision_function(X)))
+        p = expit(self.decision_function(X))
         return np.column_stack([1 - p, p])
 
     def predict(self, X):

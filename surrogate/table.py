@@ -143,6 +143,12 @@ class ProbabilityTable:
         ``volume`` m³ pumped: with a constant hazard per fiber, P_V = 1 - (1 - P_V0)^(V/V0) exactly."""
         return self._at(self.grid, values, volume)
 
+    def cap(self, values) -> np.ndarray:
+        """The gate G at each point, the P that no pumped volume exceeds (1 for an ungated model)."""
+        if self.gate is None:
+            return np.ones(len(self._coordinates(values)))
+        return gated_probability(np.full(1, 50.0), multilinear(self.gate, self._coordinates(values)))
+
     def band(self, values, volume: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The 95 % interval of P over the model's bootstrap refits, per point (as :meth:`probability`)."""
         if self.member_eta is not None:

@@ -180,8 +180,9 @@ def test_sample_dry_run_estimates_the_cost_and_runs_nothing(tmp_path, capsys):
 def test_the_pumped_volume_scales_the_expected_plugs_and_needs_the_exposure_form(capsys):
     """Reference: with a constant hazard per fiber, plugs are Poisson over the n fibers pumped, n proportional
     to the volume; behind the shipped model's gate G only that part compounds: P_V = G (1 - (1 - P_V0/G)^(V/V0))
-    (an ungated hazard has G = 1: P_V = 1 - (1 - P_V0)^(V/V0)). Tolerance 1e-9 between the table, the model and
-    that law; `check --pumped-volume` answers the same from the table and the model (1e-6, JSON rounding)."""
+    (an ungated hazard has G = 1: P_V = 1 - (1 - P_V0)^(V/V0)). The table and the model each follow that law from
+    their own P_V0 and G within 1e-9 (the table's gate is float32, so its G is the model's within the table's
+    measured error, and the two P_V within 3 times it); `check --pumped-volume` answers the same from the table and the model (1e-6, JSON rounding)."""
     import numpy as np
 
     from fiberdesign import InputError
@@ -195,8 +196,11 @@ def test_the_pumped_volume_scales_the_expected_plugs_and_needs_the_exposure_form
     v0 = table.pumped_volume
     cap = 1 / (1 + np.exp(-model.gate_parts(point)[1][0])) if model.gated else 1.0
     law = cap * (1 - (1 - p0 / cap) ** 3)
-    assert table.probability(point, 3 * v0)[0] == pytest.approx(law, abs=1e-9)
-    assert model.probability(point, 3 * v0)[0] == pytest.approx(law, abs=1e-9)
+    table_cap, model_p0 = table.cap(point)[0], model.probability(point)[0]
+    assert table_cap == pytest.approx(cap, abs=table.error["max_abs"])  # the table's gate is the model's, tabulated
+    assert table.probability(point, 3 * v0)[0] == pytest.approx(table_cap * (1 - (1 - p0 / table_cap) ** 3), abs=1e-9)
+    assert model.probability(point, 3 * v0)[0] == pytest.approx(cap * (1 - (1 - model_p0 / cap) ** 3), abs=1e-9)
+    assert table.probability(point, 3 * v0)[0] == pytest.approx(law, abs=3 * table.error["max_abs"])
     answers = {}
     for exact in ([], ["--exact"]):
         assert main(["check", "--loading", "12g/L", "--rate", "0.8kg/s", "--viscosity", "60cP", "--pumped-volume",

@@ -104,6 +104,15 @@ def test_logistic_half_point_recovers_the_loading_where_half_bridge():
     assert math.isnan(statistics.logistic_half_point([5, 10], [True, True], resamples=10)["value"])
 
 
+def test_logistic_half_point_survives_resamples_too_flat_for_a_float():
+    """The E = 180 MPa ladder (4/12, 2/12, 8/12 at 7.5/15/30 g/L): some of its 2000 resamples fit a
+    slope so small that exp(-a/b) overflows (it raised OverflowError); they count as out of reach."""
+    loadings = [7.5] * 12 + [15.0] * 12 + [30.0] * 12
+    bridged = [True] * 4 + [False] * 8 + [True] * 2 + [False] * 10 + [True] * 8 + [False] * 4
+    fit = statistics.logistic_half_point(loadings, bridged)
+    assert 15.0 < fit["value"] < 30.0 and fit["low"] < fit["value"] < fit["high"]
+
+
 def test_proportion_error_bars_are_the_exact_interval():
     """Clopper-Pearson for 0/10: [0, 0.308] (standard table value); 5/10: [0.187, 0.813]; n = 0 gives no bar."""
     lower, upper = statistics.proportion_error_bars([0, 5, 0], [10, 10, 0])
