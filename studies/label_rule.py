@@ -73,9 +73,11 @@ def blocking_at_end(series, scene, criteria) -> bool:
     return bool(window.fibers_passed.iloc[-1] == window.fibers_passed.iloc[0])
 
 
-def replay(series, scene, criteria, quiet_outlet: bool = False) -> tuple[str, float | None]:
+def replay(series, scene, criteria, quiet_outlet: bool = False, quiet_end: bool = False) -> tuple[str, float | None]:
     """(label, time decided) of the outcome rule ``criteria`` replayed on a series; with ``quiet_outlet``
-    a plug is confirmed only when no fiber passed during the confirm time as well."""
+    a plug is confirmed only when no fiber passed during the confirm time as well; with ``quiet_end`` a run
+    still undecided when its injection ends is permanent only when its plug blocks then
+    (:func:`blocking_at_end`, the definition; else temporary or none), not merely when fibers are held."""
     from fiberdesign.outcome import OutcomeTracker
 
     tracker = OutcomeTracker(criteria)
@@ -89,18 +91,26 @@ def replay(series, scene, criteria, quiet_outlet: bool = False) -> tuple[str, fl
                 tracker.confirmed = tracker.decided = False
         if tracker.decided:
             return tracker.outcome, float(row.time)
+    if quiet_end and tracker.outcome == "permanent" and not blocking_at_end(series, scene, criteria):
+        return ("temporary" if tracker.bridged_at is not None else "none"), None
     return tracker.outcome, None
 
 
-RULES = {  # name -> (confirm time s, quiet outlet)
-    "campaign rule (0.1 s)": (0.1, False),
-    "0.2 s": (0.2, False),
-    "0.3 s": (0.3, False),
-    "0.5 s": (0.5, False),
-    "0.1 s, quiet outlet": (0.1, True),
-    "0.2 s, quiet outlet": (0.2, True),
-    "0.3 s, quiet outlet": (0.3, True),
+RULES = {  # name -> (confirm time s, quiet outlet, quiet end)
+    "campaign rule (0.1 s)": (0.1, False, False),
+    "0.2 s": (0.2, False, False),
+    "0.3 s": (0.3, False, False),
+    "0.5 s": (0.5, False, False),
+    "0.1 s, quiet outlet": (0.1, True, False),
+    "0.2 s, quiet outlet": (0.2, True, False),
+    "0.3 s, quiet outlet": (0.3, True, False),
+    # added after 38 reruns (SEEN_AT_DESIGN): their disagreements were all plugs held at the end of injection
+    # that a fiber had passed, so the end of a run undecided until then is read by the definition itself
+    "0.1 s, quiet outlet and end": (0.1, True, True),
+    "0.2 s, quiet outlet and end": (0.2, True, True),
+    "0.3 s, quiet outlet and end": (0.3, True, True),
 }
+SEEN_AT_DESIGN = "seen_at_rule_design.csv"  # the reruns finished when the "and end" rules were added
 
 
 def choose(dataset, scales: dict, count: int, budget: float):
@@ -260,8 +270,9 @@ def write_tables(picked, scenes, root: Path, restored: dict, out: Path, scales: 
                                                   - series.fibers_passed[series.time <= decided_at + 1e-9].iloc[-1])
                                               if decided_at is not None else None),
                     "rerun_wall_s": float(wall), "failed": ""})
-        for name, (confirm, quiet) in RULES.items():
-            label, at = replay(series, scene, replace(base, confirm_time=confirm), quiet_outlet=quiet)
+        for name, (confirm, quiet, quiet_end) in RULES.items():
+            label, at = replay(series, scene, replace(base, confirm_time=confirm), quiet_outlet=quiet,
+                               quiet_end=quiet_end)
             rules[name].append({"run": stored.run, "label": label, "decided_at_s": at, "end_blocking": blocking,
                                 "saved_share": (1 - at / scene.operation.injection_time) if at is not None else 0.0})
         rows.append(row)
@@ -270,15 +281,19 @@ def write_tables(picked, scenes, root: Path, restored: dict, out: Path, scales: 
     table.to_csv(out / "runs.csv", index=False)
     if series_all:
         pd.concat(series_all).to_csv(out / "series.csv.gz", index=False)
+    seen = set(pd.read_csv(out / SEEN_AT_DESIGN).run) if (out / SEEN_AT_DESIGN).exists() else set()
     summary = []
     for name, entries in rules.items():
         frame = pd.DataFrame(entries)
         if frame.empty:
             continue
         permanent = frame.label == "permanent"
+        later = ~frame.run.isin(seen)  # reruns that finished after the last rules were written
         summary.append({"rule": name, "runs": len(frame),
                         "agree": int((permanent == frame.end_blocking).sum()),
                         "agreement": float((permanent == frame.end_blocking).mean()),
+                        "later_runs": int(later.sum()),
+                        "later_agree": int(((permanent == frame.end_blocking) & later).sum()),
                         "permanent_not_blocking": int((permanent & ~frame.end_blocking).sum()),
                         "blocking_not_permanent": int((~permanent & frame.end_blocking).sum()),
                         "mean_saved_share": float(frame.saved_share.mean())})
@@ -309,7 +324,7 @@ def _plot(summary, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 3.6))
+    fig, ax = plt.subplots(figsize=(7, 1.2 + 0.35 * len(summary)))
     ax.barh(summary.rule, summary.agreement * 100, color="tab:blue")
     ax.axvline(95, color="k", ls="--", lw=1, label="95 % target")
     for y, (a, s) in enumerate(zip(summary.agreement, summary.mean_saved_share)):

@@ -119,3 +119,39 @@ def test_proportion_error_bars_are_the_exact_interval():
     assert lower[0] == 0.0 and upper[0] == pytest.approx(0.308, abs=1e-3)
     assert 0.5 - lower[1] == pytest.approx(0.187, abs=1e-3) and 0.5 + upper[1] == pytest.approx(0.813, abs=1e-3)
     assert lower[2] == upper[2] == 0.0
+
+
+def _plug_series(end: float, passed_at: list[float], cleared_at: float | None = None, dt: float = 0.001):
+    """A run observed every ``dt``: a plug of 12 held fibers from 0.3 s (to ``cleared_at``), fibers passing at
+    ``passed_at``; the columns the label study reads."""
+    import numpy as np
+
+    time = np.arange(0, end + dt / 2, dt)
+    held = np.where((time >= 0.3) & ((time < cleared_at) if cleared_at else True), 12, 0)
+    passed = np.array([sum(t >= p for p in passed_at) for t in time])
+    return pd.DataFrame({"time": time, "fibers_injected": (time * 200).astype(int), "fibers_passed": passed,
+                         "fibers_present": 20, "fibers_held": held})
+
+
+def test_label_rules_read_a_leaking_plug_as_the_definition_does():
+    """Definition (issue 21): permanent = at the end of injection a plug is held and no fiber passes. A plug
+    held from 0.3 s to the end (1 s) that a fiber passes every 0.2 s: the campaign rule (held 0.1 s while
+    injecting) calls it permanent at 0.4 s; a 0.3 s quiet-outlet rule never confirms it, but still calls it
+    permanent for the fibers held at the end; with "and end" that end is read as the definition reads it.
+    A plug that holds with a quiet outlet is permanent under every rule."""
+    from fiberdesign.outcome import OutcomeCriteria
+    from fiberdesign.scene import Scene
+
+    label_rule = _load("label_rule")
+    scene = Scene().replace(operation__injection_time=1.0)
+    base = OutcomeCriteria()
+    leaking = _plug_series(1.0, passed_at=[0.35, 0.55, 0.75, 0.95])  # a fiber through every 0.2 s
+    assert not label_rule.blocking_at_end(leaking, scene, base)
+    assert label_rule.replay(leaking, scene, base) == ("permanent", pytest.approx(0.4, abs=2e-3))
+    longer = OutcomeCriteria(confirm_time=0.3)
+    assert label_rule.replay(leaking, scene, longer, quiet_outlet=True) == ("permanent", None)  # held at the end
+    assert label_rule.replay(leaking, scene, longer, quiet_outlet=True, quiet_end=True) == ("temporary", None)
+    holding = _plug_series(1.0, passed_at=[0.1])
+    assert label_rule.blocking_at_end(holding, scene, base)
+    for quiet_end in (False, True):
+        assert label_rule.replay(holding, scene, longer, quiet_outlet=True, quiet_end=quiet_end)[0] == "permanent"
