@@ -14,6 +14,16 @@ Criteria (:class:`OutcomeCriteria`, recorded in every result):
   injection) while every fiber left in the pipe is held in it (the run may
   stop there); **temporary**: it bridged and cleared and did not bridge again to
   the end; **none**: it never bridged.
+* a plug **blocks at the end of injection** (:attr:`OutcomeTracker.blocking_at_end`,
+  the definition of a permanent plug that issue 21 measures the rules
+  against) when it is bridged then and no fiber has passed since it formed or
+  over the end window (:func:`end_window`), whichever is shorter.
+* two stricter readings, off by default (``studies/label_rule.py`` scores
+  them against that definition): with ``quiet_outlet`` a plug is confirmed
+  only when no fiber passed during its ``confirm_time`` either; with
+  ``quiet_end`` a run still unconfirmed when injection ends is permanent only
+  if its plug blocks then (else temporary when it bridged, or none), and is
+  decided there.
 
 A run's outcome is decided early (``decided``) when it is permanent as above,
 or when injection is over and no fiber is left in the pipe.
@@ -21,12 +31,21 @@ or when injection is over and no fiber is left in the pipe.
 
 from __future__ import annotations
 
+from bisect import bisect_left
 from dataclasses import asdict, dataclass
 
 from .errors import InputError
 
 
 BRIDGED = ("temporary", "permanent")  # outcomes in which the run bridged
+WINDOW_FIBERS = 10  # the end window spans at least the time in which this many fibers are injected
+
+
+def end_window(injection_time: float, fiber_injection_rate: float, confirm_time: float) -> float:
+    """Seconds at the end of injection over which no fiber may pass for a plug to block: ``confirm_time``,
+    or the time WINDOW_FIBERS fibers take to be injected when longer (a quiet outlet means nothing when no
+    fiber could reach it), at most the injection itself."""
+    return min(injection_time, max(confirm_time, WINDOW_FIBERS / fiber_injection_rate))
 
 
 @dataclass(frozen=True)
@@ -36,16 +55,28 @@ class OutcomeCriteria:
     hold_time: float = 0.02  # s
     clear_time: float = 0.02  # s
     confirm_time: float = 0.1  # s
+    quiet_outlet: bool = False  # confirm a plug only when no fiber passed while it held for confirm_time
+    quiet_end: bool = False  # unconfirmed at the end of injection: permanent only if the plug blocks then
 
     def as_dict(self) -> dict:
         return asdict(self)
 
 
 class OutcomeTracker:
-    """Feeds on (time, held fibers, injecting?, fibers present); knows the outcome so far."""
+    """Feeds on (time, held fibers, injecting?, fibers present, fibers passed so far); knows the outcome so far.
 
-    def __init__(self, criteria: OutcomeCriteria):
+    ``end_window`` (s, :func:`end_window`) and the fibers passed at each update let it tell whether the plug
+    blocks at the end of injection (:attr:`blocking_at_end`); the quiet criteria need both."""
+
+    def __init__(self, criteria: OutcomeCriteria, end_window: float | None = None):
+        if (criteria.quiet_outlet or criteria.quiet_end) and end_window is None:
+            raise InputError("end_window", "seconds at the end of injection for a quiet-outlet rule", "none")
         self.c = criteria
+        self.end_window = end_window
+        self.times: list[float] = []  # of the updates that fed the fibers passed
+        self.passed: list[int] = []  # fibers passed so far, at those times
+        self.blocking_at_end: bool | None = None  # set at the first update after injection, when passed is fed
+        self.open_at_end = False  # quiet_end: injection ended without a blocking plug
         self.plug_since: float | None = None  # start of the current uninterrupted plug
         self.absent_since: float | None = None
         self.bridged_at: float | None = None  # time to bridge (start of the confirming plug)
@@ -56,8 +87,29 @@ class OutcomeTracker:
         self.decided = False
         self.confirmed = False
 
-    def update(self, time: float, held: int, injecting: bool, present: int) -> None:
+    def passed_since(self, start: float) -> int:
+        """Fibers passed from the first update at or after ``start`` (s) to the last (0 if none is)."""
+        first = bisect_left(self.times, start - 1e-9)
+        return self.passed[-1] - self.passed[first] if first < len(self.times) else 0
+
+    def end_injection(self, time: float) -> None:
+        """Read the state at the end of injection (``time``, s): :attr:`blocking_at_end`, and with
+        ``quiet_end`` the outcome of a run not confirmed before. Called by the first update after injection;
+        call it directly when the observations stop before one."""
+        if self.blocking_at_end is not None or not self.times or self.end_window is None:
+            return
+        self.blocking_at_end = bool(self.bridged and self.plug_since is not None
+                                    and self.passed_since(max(self.plug_since, time - self.end_window)) == 0)
+        if self.c.quiet_end and not self.confirmed:
+            self.confirmed, self.open_at_end, self.decided = self.blocking_at_end, not self.blocking_at_end, True
+
+    def update(self, time: float, held: int, injecting: bool, present: int, passed: int | None = None) -> None:
         c = self.c
+        if passed is not None:
+            self.times.append(time)
+            self.passed.append(passed)
+        elif c.quiet_outlet or c.quiet_end:
+            raise InputError("passed", "the fibers passed at every update for a quiet-outlet rule", "none")
         if held >= c.plug_fibers:
             self.absent_since = None
             if self.plug_since is None:
@@ -70,7 +122,8 @@ class OutcomeTracker:
             if self.bridged:
                 self.fibers_in_plug = max(self.fibers_in_plug, held)
                 settled = injecting or held >= present  # nothing left that could still move
-                if settled and time - self.plug_since >= c.confirm_time:
+                quiet = not c.quiet_outlet or self.passed_since(self.plug_since) == 0
+                if settled and time - self.plug_since >= c.confirm_time and quiet:
                     self.confirmed = self.decided = True
         else:
             self.plug_since = None
@@ -80,11 +133,15 @@ class OutcomeTracker:
                 self.bridged = False
                 self.cleared_at = self.absent_since
                 self.events.append(("cleared", self.absent_since))
+        if not injecting:
+            self.end_injection(time)
         if not injecting and present == 0:
             self.decided = True
 
     @property
     def outcome(self) -> str:
+        if self.open_at_end:
+            return "temporary" if self.bridged_at is not None else "none"
         if self.confirmed or self.bridged:
             return "permanent"
         if self.bridged_at is not None:

@@ -33,7 +33,7 @@ import numpy as np
 
 from .errors import InputError
 from .outputs import begin_folder, check_folder, commit_folder, write_atomic
-from .outcome import OutcomeCriteria, OutcomeTracker
+from .outcome import OutcomeCriteria, OutcomeTracker, end_window
 from .scene import Scene
 
 RESULT_VERSION = 1
@@ -178,7 +178,8 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
 
         workdir = Path(tempfile.mkdtemp(prefix="fiberdesign-run-"))
     rng = np.random.default_rng(scene.seed)
-    tracker = OutcomeTracker(criteria)
+    tracker = OutcomeTracker(criteria, end_window(op.injection_time, scene.fiber_injection_rate,
+                                                  criteria.confirm_time))
     rows: list[dict] = []
     atom_steps = 0
     provider = HydrodynamicForces.for_scene(scene, OutletJet(flow, g.length, g.restriction_diameter / 2),
@@ -242,7 +243,8 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
             row["kinetic_energy"] = diag["kinetic_energy"] + diag["rotational_energy"]
             row["pressure_drop_Pa"] = (coupled.field if coupled is not None else flow).pressure_drop
             rows.append(row)
-            tracker.update(t, row["fibers_held"], injecting=t < op.injection_time, present=row["fibers_present"])
+            tracker.update(t, row["fibers_held"], injecting=t < op.injection_time, present=row["fibers_present"],
+                           passed=passed)
             row["plug"] = bool(tracker.bridged)
             observing += time.perf_counter() - mark
             if progress is not None:
@@ -266,7 +268,8 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
             "atom_steps": atom_steps, "timings": timings,
             "fibers_injected": injector.injected, "fibers_passed": passed, "fibers_lost_upstream": lost,
             "fiber_injection_rate_per_s": scene.fiber_injection_rate, "events": tracker.events,
-            "cleared_at_s": tracker.cleared_at, "criteria": criteria.as_dict(), "coupling": numerics.coupling,
+            "cleared_at_s": tracker.cleared_at, "blocking_at_end_of_injection": tracker.blocking_at_end,
+            "criteria": criteria.as_dict(), "coupling": numerics.coupling,
             "domain_start_m": scene.domain_start, "flow": _flow_summary(flow), **system_meta,
             "injection_mode": op.injection_mode, "floc_size": injector.floc_size,
             "floc_diameter_m": scene.floc_diameter, "crowding_number": scene.crowding_number,

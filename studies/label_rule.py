@@ -20,11 +20,14 @@ until its injection ends, and compares on each rerun's own series:
   and no fiber has passed since it formed or over the last ``window``,
   whichever is shorter (``window``: ``confirm_time``, or longer when fewer
   than :data:`WINDOW_FIBERS` fibers are injected in it: a quiet outlet means
-  nothing when no fiber could reach it).
+  nothing when no fiber could reach it); the definition is
+  :attr:`fiberdesign.outcome.OutcomeTracker.blocking_at_end`.
 
-Candidate rules (longer confirm times; a plug confirmed only when no fiber
-passed while it held) are replayed on the same series, so they are compared on
-the same runs. Writes ``runs.csv`` (one row per rerun, both labels),
+Candidate rules (longer confirm times; ``quiet_outlet``: a plug confirmed
+only when no fiber passed while it held; ``quiet_end``: a run undecided at
+the end of injection read by the definition;
+:class:`fiberdesign.outcome.OutcomeCriteria`) are replayed on the same series
+by the outcome tracker itself, so they are compared on the same runs. Writes ``runs.csv`` (one row per rerun, both labels),
 ``rules.csv`` (agreement per rule), ``disagreements.csv`` (each rerun a rule labels otherwise than its
 end, per rule), ``series.csv.gz`` (the columns the rules
 read, every rerun), ``study.json`` and ``rules.png``, after every finished rerun. Resumable: finished
@@ -43,57 +46,48 @@ from pathlib import Path
 
 import numpy as np
 
-WINDOW_FIBERS = 10  # the end window spans at least the time in which this many fibers are injected
+from fiberdesign.outcome import WINDOW_FIBERS  # the study reads the end window as the outcome module does
+
 SERIES_COLUMNS = ("time", "fibers_injected", "fibers_passed", "fibers_present", "fibers_held")
 
 
 def end_window(scene, confirm_time: float) -> float:
     """Seconds at the end of injection over which no fiber may pass for the plug to count as blocking."""
-    return min(scene.operation.injection_time, max(confirm_time, WINDOW_FIBERS / scene.fiber_injection_rate))
+    from fiberdesign.outcome import end_window as window
+
+    return window(scene.operation.injection_time, scene.fiber_injection_rate, confirm_time)
+
+
+def _feed(series, scene, criteria, until_decided: bool = True):
+    """An OutcomeTracker fed the series up to the end of injection (until it decides, if ``until_decided``),
+    and the time it decided."""
+    from fiberdesign.outcome import OutcomeTracker
+
+    tracker = OutcomeTracker(criteria, end_window(scene, criteria.confirm_time))
+    end = scene.operation.injection_time
+    until = series[series.time <= end + 1e-9]
+    for row in until.itertuples():
+        tracker.update(row.time, row.fibers_held, injecting=row.time < end, present=row.fibers_present,
+                       passed=row.fibers_passed)
+        if until_decided and tracker.decided:
+            return tracker, float(row.time)
+    if len(until):
+        tracker.end_injection(float(until.time.iloc[-1]))  # the observations stopped just before the end
+    return tracker, None
 
 
 def blocking_at_end(series, scene, criteria) -> bool:
-    """True when the plug still blocks at the end of injection (module docstring): the outcome tracker,
-    fed the series up to the end of injection, is in a bridged plug then (at least ``plug_fibers`` held for
-    at least ``hold_time``), and no fiber has passed since that plug formed or over the end window, whichever
-    is shorter."""
-    from fiberdesign.outcome import OutcomeTracker
-
-    end = scene.operation.injection_time
-    until = series[series.time <= end + 1e-9]
-    if until.empty:
-        return False
-    tracker = OutcomeTracker(criteria)
-    for row in until.itertuples():
-        tracker.update(row.time, row.fibers_held, injecting=row.time < end, present=row.fibers_present)
-    if not tracker.bridged or tracker.plug_since is None:
-        return False
-    since = max(tracker.plug_since, until.time.iloc[-1] - end_window(scene, criteria.confirm_time))
-    window = until[until.time >= since - 1e-9]
-    return bool(window.fibers_passed.iloc[-1] == window.fibers_passed.iloc[0])
+    """True when the plug still blocks at the end of injection
+    (:attr:`fiberdesign.outcome.OutcomeTracker.blocking_at_end`, the definition)."""
+    tracker, _ = _feed(series, scene, criteria, until_decided=False)
+    return bool(tracker.blocking_at_end)
 
 
-def replay(series, scene, criteria, quiet_outlet: bool = False, quiet_end: bool = False) -> tuple[str, float | None]:
-    """(label, time decided) of the outcome rule ``criteria`` replayed on a series; with ``quiet_outlet``
-    a plug is confirmed only when no fiber passed during the confirm time as well; with ``quiet_end`` a run
-    still undecided when its injection ends is permanent only when its plug blocks then
-    (:func:`blocking_at_end`, the definition; else temporary or none), not merely when fibers are held."""
-    from fiberdesign.outcome import OutcomeTracker
-
-    tracker = OutcomeTracker(criteria)
-    end = scene.operation.injection_time
-    times, passed = series.time.to_numpy(), series.fibers_passed.to_numpy()
-    for i, row in enumerate(series.itertuples()):
-        tracker.update(row.time, row.fibers_held, injecting=row.time < end, present=row.fibers_present)
-        if quiet_outlet and tracker.confirmed:
-            since = np.searchsorted(times, tracker.plug_since - 1e-9)
-            if passed[i] != passed[since]:  # fibers got past the plug while it "held"
-                tracker.confirmed = tracker.decided = False
-        if tracker.decided:
-            return tracker.outcome, float(row.time)
-    if quiet_end and tracker.outcome == "permanent" and not blocking_at_end(series, scene, criteria):
-        return ("temporary" if tracker.bridged_at is not None else "none"), None
-    return tracker.outcome, None
+def replay(series, scene, criteria) -> tuple[str, float | None]:
+    """(label, time decided) of the outcome rule ``criteria`` (its quiet_outlet and quiet_end included,
+    :class:`fiberdesign.outcome.OutcomeCriteria`) replayed on a series to the end of injection."""
+    tracker, decided_at = _feed(series, scene, criteria)
+    return tracker.outcome, decided_at
 
 
 RULES = {  # name -> (confirm time s, quiet outlet, quiet end)
@@ -271,8 +265,8 @@ def write_tables(picked, scenes, root: Path, restored: dict, out: Path, scales: 
                                               if decided_at is not None else None),
                     "rerun_wall_s": float(wall), "failed": ""})
         for name, (confirm, quiet, quiet_end) in RULES.items():
-            label, at = replay(series, scene, replace(base, confirm_time=confirm), quiet_outlet=quiet,
-                               quiet_end=quiet_end)
+            label, at = replay(series, scene, replace(base, confirm_time=confirm, quiet_outlet=quiet,
+                                                      quiet_end=quiet_end))
             rules[name].append({"run": stored.run, "label": label, "decided_at_s": at, "end_blocking": blocking,
                                 "saved_share": (1 - at / scene.operation.injection_time) if at is not None else 0.0})
         rows.append(row)

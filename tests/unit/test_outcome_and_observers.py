@@ -65,6 +65,59 @@ def test_a_plug_with_fibers_still_moving_after_injection_waits_for_the_end():
     assert not tracker.decided and tracker.outcome == "permanent" and t == pytest.approx(1.0, abs=DT)
 
 
+def _feed_passing(criteria, held_of_t, passed_of_t, t_end=1.0, injection_time=1.0, window=0.1):
+    tracker = OutcomeTracker(criteria, end_window=window)
+    t = 0.0
+    while t < t_end - 1e-12:
+        t += DT
+        tracker.update(t, held_of_t(t), injecting=t < injection_time - 1e-12, present=20, passed=passed_of_t(t))
+        if tracker.decided:
+            break
+    return tracker, t
+
+
+def test_a_quiet_outlet_rule_confirms_only_a_plug_that_nothing_passes():
+    """A plug held 0.2-0.35 s that a fiber passes at 0.25 s, and another from 0.4 s that nothing passes: the
+    default rule confirms the first at 0.3 s; with quiet_outlet only the second, at 0.5 s (0.1 s held)."""
+    def held(t):
+        return 5 if 0.2 <= t < 0.35 or t >= 0.4 else 0
+
+    def passed(t):
+        return int(t >= 0.25)
+
+    default, t_default = _feed_passing(C, held, passed)
+    quiet, t_quiet = _feed_passing(OutcomeCriteria(**{**C.as_dict(), "quiet_outlet": True}), held, passed)
+    assert default.outcome == quiet.outcome == "permanent"
+    assert t_default == pytest.approx(0.3, abs=2 * DT) and t_quiet == pytest.approx(0.5, abs=2 * DT)
+
+
+def test_the_end_of_injection_reads_a_leaking_plug_as_not_blocking():
+    """The definition (issue 21): at the end of injection a plug blocks when it is bridged and no fiber passed
+    over the end window (0.1 s here). A plug held from 0.5 s to the end that a fiber passes at 0.95 s does not
+    block: the default rule still calls it permanent (confirmed at 0.6 s, but fed to the end here with a
+    confirm time longer than the run); quiet_end calls it temporary, decided at the end of injection."""
+    def held(t):
+        return 0 if t < 0.5 else 8
+
+    never = OutcomeCriteria(**{**C.as_dict(), "confirm_time": 5.0})
+    tracker, _ = _feed_passing(never, held, lambda t: int(t >= 0.95))
+    assert tracker.blocking_at_end is False and tracker.outcome == "permanent"
+    strict, t = _feed_passing(OutcomeCriteria(**{**never.as_dict(), "quiet_end": True}), held, lambda t: int(t >= 0.95))
+    assert strict.outcome == "temporary" and strict.decided and t == pytest.approx(1.0, abs=DT)
+    quiet, _ = _feed_passing(OutcomeCriteria(**{**never.as_dict(), "quiet_end": True}), held, lambda t: int(t >= 0.85))
+    assert quiet.blocking_at_end is True and quiet.outcome == "permanent"  # passed before the window
+
+
+def test_a_quiet_rule_needs_the_fibers_passed_and_the_end_window():
+    from fiberdesign import InputError
+
+    quiet = OutcomeCriteria(quiet_outlet=True)
+    with pytest.raises(InputError, match="end_window"):
+        OutcomeTracker(quiet)
+    with pytest.raises(InputError, match="passed"):
+        OutcomeTracker(quiet, end_window=0.1).update(0.1, 5, injecting=True, present=5)
+
+
 def _chain(start, direction, n=5, spacing=1.0):
     return np.asarray(start) + np.arange(n)[:, None] * spacing * np.asarray(direction, float)
 
