@@ -132,8 +132,9 @@ def accumulating_cost(scene, timestep: float) -> float:
     return steps * (21e-6 + 0.55e-6 * spheres)
 
 
-def rerun(folder: str, scene_dict: dict) -> str:
-    """Run a scene to the end of its injection without stopping early; a failure is recorded."""
+def rerun(folder: str, scene_dict: dict, criteria: dict | None = None) -> str:
+    """Run a scene to the end of its injection, without stopping early or (``criteria``: the fields of an
+    OutcomeCriteria) until that rule decides; a failure is recorded."""
     import warnings
 
     warnings.simplefilter("ignore")
@@ -141,10 +142,14 @@ def rerun(folder: str, scene_dict: dict) -> str:
     from fiberdesign.run import simulate
     from fiberdesign.scene import Scene
 
+    from fiberdesign.outcome import OutcomeCriteria
+
     scene = Scene.from_dict(scene_dict)
     path = Path(folder)
+    rule = {} if criteria is None else {"criteria": OutcomeCriteria(**criteria), "early_stop": True}
     try:
-        simulate(scene, path, early_stop=False, max_time=scene.operation.injection_time, plot=False, overwrite=True)
+        simulate(scene, path, **({"early_stop": False} | rule), max_time=scene.operation.injection_time, plot=False,
+                 overwrite=True)
         return "done"
     except Exception as err:  # recorded, never dropped
         path.mkdir(parents=True, exist_ok=True)

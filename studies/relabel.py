@@ -1,0 +1,157 @@
+"""Rerun every permanent training run under a stricter outcome rule, so that any candidate rule can relabel it.
+
+Usage::
+
+    python studies/relabel.py --runs RUNS [--workers 2] [--dry-run] [--shard K/N] [--tables-only]
+
+The label study (``studies/label_rule.py``) measures the early "permanent"
+decision against the end of injection. When the rule changes, every run the
+old rule called permanent must be read again (a run it called none or
+temporary never had a plug that held while fibers were injected, so a
+stricter rule leaves it alone). The shipped runs stopped at the old decision,
+so each is rerun (the same scene and seed, today's code) until the strictest
+candidate decides (:data:`STRICTEST`: a plug held 0.3 s with nothing passing,
+else the end of injection read by the definition). A series stopped there
+also holds every laxer candidate's decision, so :data:`label_rule.RULES` are
+all replayed on it. Writes ``runs.csv`` (one row per rerun: the stored
+outcome and each rule's label and decision time), ``series.csv.gz`` (the
+columns the rules read), ``rules.csv`` (per rule: how many stored permanents
+it keeps) and ``study.json`` into ``--out`` after every rerun; resumable like
+the label study (the committed tables are its checkpoint). Nothing in
+``data/`` is changed: applying a rule is a later, separate step.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+from label_rule import RULES, SERIES_COLUMNS, accumulating_cost, blocking_at_end, replay, rerun
+
+STRICTEST = {"confirm_time": 0.3, "quiet_outlet": True, "quiet_end": True}  # s; covers every rule in RULES
+
+
+def permanent_runs(roots):
+    """The permanent runs of the shipped folders, one row per scene (studies share runs), with their scenes."""
+    from fiberdesign.scene import Scene
+    from surrogate.dataset import build_dataset
+
+    data = build_dataset(roots)
+    permanent = data[data.outcome == "permanent"]
+    studies = permanent.groupby("run").folder.apply(lambda f: ";".join(sorted({Path(x).parents[1].name for x in f})))
+    permanent = permanent.drop_duplicates("run").set_index("run").assign(studies=studies).reset_index()
+    scenes = {row.run: Scene.from_toml(Path(row.folder) / "scene.toml") for row in permanent.itertuples()}
+    permanent["estimated_s"] = [accumulating_cost(scenes[r], t) for r, t in zip(permanent.run, permanent.timestep_s)]
+    return permanent, scenes
+
+
+def write_tables(permanent, scenes, root: Path, out: Path, command: str):
+    """runs.csv, series.csv.gz, rules.csv and study.json from every finished rerun (its folder in ``root``, else
+    the committed tables in ``out``); returns the rules summary."""
+    import pandas as pd
+
+    from fiberdesign import __version__
+    from fiberdesign.outcome import OutcomeCriteria
+    from fiberdesign.run import RunResult
+
+    old = pd.read_csv(out / "runs.csv", keep_default_na=False) if (out / "runs.csv").exists() else None
+    old_series = pd.read_csv(out / "series.csv.gz") if (out / "series.csv.gz").exists() else None
+    base = OutcomeCriteria()
+    rows, series_all = [], []
+    for stored in permanent.itertuples():
+        folder = root / stored.run
+        row = {"run": stored.run, "studies": stored.studies, "stored_outcome": stored.outcome,
+               "stored_stop_s": stored.simulated_time_s, "injection_time_s": scenes[stored.run].operation.injection_time}
+        if (folder / "failed.json").exists():
+            rows.append({**row, "failed": json.loads((folder / "failed.json").read_text())["reason"]})
+            continue
+        if (folder / "result.json").exists():
+            result = RunResult.load(folder)
+            series, wall = result.series[list(SERIES_COLUMNS)], result.metadata["wall_time_s"]
+        elif old is not None and stored.run in set(old.run) and old_series is not None:
+            series = old_series[old_series.run == stored.run].drop(columns="run").reset_index(drop=True)
+            wall = float(old.set_index("run").loc[stored.run, "rerun_wall_s"])
+            if series.empty:
+                continue
+        else:
+            continue
+        scene = scenes[stored.run]
+        row.update({"end_blocking": blocking_at_end(series, scene, base), "rerun_stop_s": float(series.time.iloc[-1]),
+                    "rerun_wall_s": wall, "failed": ""})
+        for name, (confirm, quiet, quiet_end) in RULES.items():
+            label, at = replay(series, scene, replace(base, confirm_time=confirm, quiet_outlet=quiet,
+                                                      quiet_end=quiet_end))
+            row[f"label: {name}"], row[f"decided: {name}"] = label, at
+        series_all.append(series.assign(run=stored.run))
+        rows.append(row)
+    table = pd.DataFrame(rows)
+    out.mkdir(parents=True, exist_ok=True)
+    table.to_csv(out / "runs.csv", index=False)
+    if series_all:
+        pd.concat(series_all).to_csv(out / "series.csv.gz", index=False)
+    done = table[table.get("failed", pd.Series("", index=table.index)) == ""] if len(table) else table
+    summary = pd.DataFrame([{"rule": name, "reruns": len(done),
+                             "still_permanent": int((done[f"label: {name}"] == "permanent").sum()),
+                             "relabelled": int((done[f"label: {name}"] != "permanent").sum())}
+                            for name in RULES if f"label: {name}" in done])
+    summary.to_csv(out / "rules.csv", index=False)
+    (out / "study.json").write_text(json.dumps({
+        "command": command, "fiberdesign_version": __version__, "rerun_rule": STRICTEST, "rules": RULES,
+        "permanent_runs": len(permanent), "reruns": len(table)}, indent=2))
+    return summary
+
+
+def main() -> None:
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    from tqdm import tqdm
+
+    from surrogate.dataset import shipped_run_roots
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="studies/results/relabel")
+    parser.add_argument("--runs", required=True, help="folder for the reruns (kept; a rerun resumes)")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--dry-run", action="store_true", help="print the runs and their estimated cost only")
+    parser.add_argument("--shard", default="0/1", help="K/N: rerun every N-th run from the K-th")
+    parser.add_argument("--tables-only", action="store_true", help="write the tables from the finished reruns")
+    args = parser.parse_args()
+
+    out, root = Path(args.out), Path(args.runs)
+    permanent, scenes = permanent_runs(shipped_run_roots())
+    print(f"{len(permanent)} permanent runs (one per scene); stored runs took {permanent.wall_time_s.sum() / 3600:.1f} "
+          f"core-hours; rerun to the end of injection at most {permanent.estimated_s.sum() / 3600:.1f} "
+          f"(accumulating_cost)", file=sys.stderr)
+    if args.dry_run:
+        print(permanent.groupby(permanent.studies.str.split(";").str[0]).agg(
+            runs=("run", "size"), stored_core_h=("wall_time_s", lambda w: w.sum() / 3600)).round(2).to_string())
+        return
+    shard, shards = (int(k) for k in args.shard.split("/"))
+    done = set()
+    if (out / "runs.csv").exists():
+        import pandas as pd
+
+        done = set(pd.read_csv(out / "runs.csv").run)
+    order = permanent.sort_values("estimated_s").run.tolist()  # cheapest first
+    jobs = {str(root / run): scenes[run].to_dict() for i, run in enumerate(order) if i % shards == shard
+            and run not in done
+            and not ((root / run / "result.json").exists() or (root / run / "failed.json").exists())}
+    command = "python studies/relabel.py " + " ".join(sys.argv[1:])
+    if jobs and not args.tables_only:
+        with ProcessPoolExecutor(max_workers=max(1, args.workers)) as pool:
+            futures = {pool.submit(rerun, folder, scene, STRICTEST): folder for folder, scene in jobs.items()}
+            bar = tqdm(total=len(permanent), initial=len(permanent) - len(jobs), desc="reruns", unit="run",
+                       file=sys.stderr)
+            for future in as_completed(futures):
+                bar.set_postfix_str(f"{Path(futures[future]).name}: {future.result()}")
+                bar.update()
+                write_tables(permanent, scenes, root, out, command)  # an interrupted study keeps what finished
+            bar.close()
+    print(write_tables(permanent, scenes, root, out, command).to_string(index=False))
+
+
+if __name__ == "__main__":
+    main()
