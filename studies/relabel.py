@@ -17,7 +17,9 @@ all replayed on it. Writes ``runs.csv`` (one row per rerun: the stored
 outcome and each rule's label and decision time), ``series.csv.gz`` (the
 columns the rules read), ``rules.csv`` (per rule: how many stored permanents
 it keeps) and ``study.json`` into ``--out`` after every rerun; resumable like
-the label study (the committed tables are its checkpoint). Nothing in
+the label study (the committed tables are its checkpoint); a run the label
+study already reran to the end of its injection is read from that study's
+tables instead of being run again. Nothing in
 ``data/`` is changed: applying a rule is a later, separate step.
 """
 
@@ -29,7 +31,9 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from label_rule import RULES, SERIES_COLUMNS, accumulating_cost, blocking_at_end, replay, rerun
+from label_rule import RULES, SERIES_COLUMNS, accumulating_cost, blocking_at_end, replay, rerun, restore
+
+LABEL_STUDY = Path("studies/results/label_rule")  # its reruns ran to the end of injection: each serves here too
 
 STRICTEST = {"confirm_time": 0.3, "quiet_outlet": True, "quiet_end": True}  # s; covers every rule in RULES
 
@@ -48,9 +52,10 @@ def permanent_runs(roots):
     return permanent, scenes
 
 
-def write_tables(permanent, scenes, root: Path, out: Path, command: str):
+def write_tables(permanent, scenes, root: Path, out: Path, command: str, borrowed: dict | None = None):
     """runs.csv, series.csv.gz, rules.csv and study.json from every finished rerun (its folder in ``root``, else
-    the committed tables in ``out``); returns the rules summary."""
+    the committed tables in ``out``, else the label study's rerun in ``borrowed``, :func:`label_rule.restore`);
+    returns the rules summary."""
     import pandas as pd
 
     from fiberdesign import __version__
@@ -64,23 +69,28 @@ def write_tables(permanent, scenes, root: Path, out: Path, command: str):
     for stored in permanent.itertuples():
         folder = root / stored.run
         row = {"run": stored.run, "studies": stored.studies, "stored_outcome": stored.outcome,
-               "stored_stop_s": stored.simulated_time_s, "injection_time_s": scenes[stored.run].operation.injection_time}
+               "stored_stop_s": stored.simulated_time_s,
+               "injection_time_s": scenes[stored.run].operation.injection_time}
         if (folder / "failed.json").exists():
             rows.append({**row, "failed": json.loads((folder / "failed.json").read_text())["reason"]})
             continue
         if (folder / "result.json").exists():
             result = RunResult.load(folder)
-            series, wall = result.series[list(SERIES_COLUMNS)], result.metadata["wall_time_s"]
+            series, wall, source = result.series[list(SERIES_COLUMNS)], result.metadata["wall_time_s"], "rerun"
         elif old is not None and stored.run in set(old.run) and old_series is not None:
             series = old_series[old_series.run == stored.run].drop(columns="run").reset_index(drop=True)
             wall = float(old.set_index("run").loc[stored.run, "rerun_wall_s"])
+            source = old.set_index("run").loc[stored.run].get("source", "rerun")
             if series.empty:
                 continue
+        elif borrowed and stored.run in borrowed and not borrowed[stored.run][0].get("failed"):
+            row_b, series = borrowed[stored.run]
+            series, wall, source = series[list(SERIES_COLUMNS)], float(row_b["rerun_wall_s"]), "label study"
         else:
             continue
         scene = scenes[stored.run]
         row.update({"end_blocking": blocking_at_end(series, scene, base), "rerun_stop_s": float(series.time.iloc[-1]),
-                    "rerun_wall_s": wall, "failed": ""})
+                    "rerun_wall_s": wall, "source": source, "failed": ""})
         for name, (confirm, quiet, quiet_end) in RULES.items():
             label, at = replay(series, scene, replace(base, confirm_time=confirm, quiet_outlet=quiet,
                                                       quiet_end=quiet_end))
@@ -135,7 +145,8 @@ def main() -> None:
         import pandas as pd
 
         done = set(pd.read_csv(out / "runs.csv").run)
-    order = permanent.sort_values("estimated_s").run.tolist()  # cheapest first
+    borrowed = restore(LABEL_STUDY)
+    order = permanent[~permanent.run.isin(list(borrowed))].sort_values("estimated_s").run.tolist()  # cheapest first
     jobs = {str(root / run): scenes[run].to_dict() for i, run in enumerate(order) if i % shards == shard
             and run not in done
             and not ((root / run / "result.json").exists() or (root / run / "failed.json").exists())}
@@ -148,9 +159,9 @@ def main() -> None:
             for future in as_completed(futures):
                 bar.set_postfix_str(f"{Path(futures[future]).name}: {future.result()}")
                 bar.update()
-                write_tables(permanent, scenes, root, out, command)  # an interrupted study keeps what finished
+                write_tables(permanent, scenes, root, out, command, borrowed)  # an interruption keeps what finished
             bar.close()
-    print(write_tables(permanent, scenes, root, out, command).to_string(index=False))
+    print(write_tables(permanent, scenes, root, out, command, borrowed).to_string(index=False))
 
 
 if __name__ == "__main__":
