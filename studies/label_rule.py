@@ -10,8 +10,9 @@ decided it (permanent after a plug held ``confirm_time`` while fibers are
 injected). This study picks ``--count`` of the campaign's early-stopped
 permanent runs, spread over the design box (greedy maximin in the unit cube of
 the plan's scales, among the runs whose estimated cost to the end of
-injection, :func:`accumulating_cost`, is at most ``--budget`` CPU seconds; rerun cheapest first), reruns each scene with today's code **without** stopping
-until its injection ends, and compares on each rerun's own series:
+injection, :func:`accumulating_cost`, is at most ``--budget`` CPU seconds;
+rerun cheapest first), reruns each scene with today's code **without**
+stopping until its injection ends, and compares on each rerun's own series:
 
 * the **early label**: the tracker's outcome at the time it decided (the
   label a campaign run gets), or at the end when it never decided early;
@@ -27,12 +28,14 @@ Candidate rules (longer confirm times; ``quiet_outlet``: a plug confirmed
 only when no fiber passed while it held; ``quiet_end``: a run undecided at
 the end of injection read by the definition;
 :class:`fiberdesign.outcome.OutcomeCriteria`) are replayed on the same series
-by the outcome tracker itself, so they are compared on the same runs. Writes ``runs.csv`` (one row per rerun, both labels),
-``rules.csv`` (agreement per rule), ``disagreements.csv`` (each rerun a rule labels otherwise than its
-end, per rule), ``series.csv.gz`` (the columns the rules
-read, every rerun), ``study.json`` and ``rules.png``, after every finished rerun. Resumable: finished
-reruns are kept in RUNS, and a rerun the tables in ``--out`` already hold is not run again (the
-rerun folders may be lost with the machine; the committed tables are the study's checkpoint).
+by the outcome tracker itself, so they are compared on the same runs. Writes
+``runs.csv`` (one row per rerun, both labels), ``rules.csv`` (agreement per
+rule), ``disagreements.csv`` (each rerun a rule labels otherwise than its
+end, per rule), ``series.csv.gz`` (the columns the rules read, every rerun),
+``study.json`` and ``rules.png``, after every finished rerun. Resumable:
+finished reruns are kept in RUNS, and a rerun the tables in ``--out`` already
+hold is not run again (the rerun folders may be lost with the machine; the
+committed tables are the study's checkpoint).
 """
 
 from __future__ import annotations
@@ -105,6 +108,23 @@ RULES = {  # name -> (confirm time s, quiet outlet, quiet end)
     "0.3 s, quiet outlet and end": (0.3, True, True),
 }
 SEEN_AT_DESIGN = "seen_at_rule_design.csv"  # the reruns finished when the "and end" rules were added
+
+
+def replay_rules(series, scene, base) -> dict:
+    """{rule name: (label, time decided)} of every rule in RULES replayed on a series (``base``: the
+    OutcomeCriteria they vary)."""
+    return {name: replay(series, scene, replace(base, confirm_time=confirm, quiet_outlet=quiet, quiet_end=end))
+            for name, (confirm, quiet, end) in RULES.items()}
+
+
+def save_runs(out: Path, table, series_all: list) -> None:
+    """``runs.csv`` (one row per rerun) and ``series.csv.gz`` (the columns the rules read, every rerun)."""
+    import pandas as pd
+
+    out.mkdir(parents=True, exist_ok=True)
+    table.to_csv(out / "runs.csv", index=False)
+    if series_all:
+        pd.concat(series_all).to_csv(out / "series.csv.gz", index=False)
 
 
 def choose(dataset, scales: dict, count: int, budget: float):
@@ -269,17 +289,12 @@ def write_tables(picked, scenes, root: Path, restored: dict, out: Path, scales: 
                                                   - series.fibers_passed[series.time <= decided_at + 1e-9].iloc[-1])
                                               if decided_at is not None else None),
                     "rerun_wall_s": float(wall), "failed": ""})
-        for name, (confirm, quiet, quiet_end) in RULES.items():
-            label, at = replay(series, scene, replace(base, confirm_time=confirm, quiet_outlet=quiet,
-                                                      quiet_end=quiet_end))
+        for name, (label, at) in replay_rules(series, scene, base).items():
             rules[name].append({"run": stored.run, "label": label, "decided_at_s": at, "end_blocking": blocking,
                                 "saved_share": (1 - at / scene.operation.injection_time) if at is not None else 0.0})
         rows.append(row)
     table = pd.DataFrame(rows)
-    out.mkdir(parents=True, exist_ok=True)
-    table.to_csv(out / "runs.csv", index=False)
-    if series_all:
-        pd.concat(series_all).to_csv(out / "series.csv.gz", index=False)
+    save_runs(out, table, series_all)
     seen = set(pd.read_csv(out / SEEN_AT_DESIGN).run) if (out / SEEN_AT_DESIGN).exists() else set()
     summary = []
     for name, entries in rules.items():

@@ -28,10 +28,10 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from dataclasses import replace
 from pathlib import Path
 
-from label_rule import RULES, SERIES_COLUMNS, accumulating_cost, blocking_at_end, replay, rerun, restore
+from label_rule import (RULES, SERIES_COLUMNS, accumulating_cost, blocking_at_end, replay_rules, rerun, restore,
+                        save_runs)
 
 LABEL_STUDY = Path("studies/results/label_rule")  # its reruns ran to the end of injection: each serves here too
 
@@ -91,17 +91,12 @@ def write_tables(permanent, scenes, root: Path, out: Path, command: str, borrowe
         scene = scenes[stored.run]
         row.update({"end_blocking": blocking_at_end(series, scene, base), "rerun_stop_s": float(series.time.iloc[-1]),
                     "rerun_wall_s": wall, "source": source, "failed": ""})
-        for name, (confirm, quiet, quiet_end) in RULES.items():
-            label, at = replay(series, scene, replace(base, confirm_time=confirm, quiet_outlet=quiet,
-                                                      quiet_end=quiet_end))
+        for name, (label, at) in replay_rules(series, scene, base).items():
             row[f"label: {name}"], row[f"decided: {name}"] = label, at
         series_all.append(series.assign(run=stored.run))
         rows.append(row)
     table = pd.DataFrame(rows)
-    out.mkdir(parents=True, exist_ok=True)
-    table.to_csv(out / "runs.csv", index=False)
-    if series_all:
-        pd.concat(series_all).to_csv(out / "series.csv.gz", index=False)
+    save_runs(out, table, series_all)
     done = table[table.get("failed", pd.Series("", index=table.index)) == ""] if len(table) else table
     summary = pd.DataFrame([{"rule": name, "reruns": len(done),
                              "still_permanent": int((done[f"label: {name}"] == "permanent").sum()),
