@@ -329,7 +329,74 @@ def write_tables(picked, scenes, root: Path, restored: dict, out: Path, scales: 
         indent=2))
     if not summary.empty:
         _plot(summary, out / "rules.png")
+        write_readme(out, summary, table, pd.read_csv(out / "disagreements.csv"), len(picked))
     return summary
+
+
+TARGET = 0.95  # the share of reruns a rule must label as their end does (issue 21)
+
+
+def write_readme(out: Path, summary, table, disagreements, count: int) -> None:
+    """README.md of the study from its tables: the agreement of each rule, the campaign rule's disagreements."""
+    lines = ["| rule | agree | permanent but not blocking | blocking but not permanent | later reruns agree | "
+             "injection saved |", "| --- | --- | --- | --- | --- | --- |"]
+    for r in summary.itertuples():
+        later = f"{r.later_agree}/{r.later_runs}" if r.later_runs else "-"
+        lines.append(f"| {r.rule} | {r.agree}/{r.runs} ({100 * r.agreement:.0f} %) | {r.permanent_not_blocking} | "
+                     f"{r.blocking_not_permanent} | {later} | {100 * r.mean_saved_share:.0f} % |")
+    campaign = disagreements[disagreements.rule == "campaign rule (0.1 s)"]
+    done, wall = len(table), table.rerun_wall_s
+    reach = (done - len(campaign) + (count - done)) / count  # if every rerun still to come agreed
+    verdict = (f"**The campaign rule fails the target**: {len(campaign)} of {done} disagree, so even if every rerun "
+               f"left agreed it would end at {100 * reach:.1f} % of {count}, below {100 * TARGET:.0f} %."
+               if reach < TARGET else f"The campaign rule: {len(campaign)} of {done} disagree.")
+    missed = "\n".join(f"* `{r.run}`: decided at {r.decided_at_s:.2f} s of {r.injection_time_s:.2f} s; at the end "
+                        f"{r.held_at_end:.0f} fibers held, {r.passed_after_decision:.0f} passed after the decision"
+                        for r in campaign.itertuples())
+    status = "complete" if done >= count else f"interim: {done} of {count} reruns"
+    text = f"""# The early "permanent" decision against running to the end of injection (issue 21, item 7): {status}
+
+Made by `python studies/label_rule.py --runs RUNS --count {count} --budget 2000 --workers 2` (this README
+and the tables after every rerun; `--tables-only` rewrites them from the finished reruns; `study.json`).
+The study picks {count} of the campaign's early-stopped permanent runs spread over the design box (greedy
+maximin in the plan's unit cube among the runs whose estimated rerun cost is at most 2000 core-seconds,
+rerun cheapest first) and reruns each scene with today's code **without** stopping until its injection
+ends. On each rerun's own series it compares the label each rule gives with the definition at the end of
+injection: *blocking* when a plug is there (at least 3 fibers held for at least 0.02 s) and no fiber has
+passed since it formed or over the end window (0.1 s, or the time 10 fibers take to be injected),
+whichever is shorter (`fiberdesign.outcome.OutcomeTracker.blocking_at_end`). The target: at least 50
+reruns, a rule that agrees on at least {100 * TARGET:.0f} %.
+
+Agreement of each rule with the end of injection (`rules.csv`, `rules.png`; every disagreement, per rule,
+in `disagreements.csv`; "injection saved": the mean share of the injection a run stopped at the rule's
+decision would not simulate):
+
+{chr(10).join(lines)}
+
+{verdict} Its disagreements, each a plug it calls permanent that does not block at the end of injection:
+
+{missed}
+
+A plug still holding fibers at the end that lets one or two through is a leaking plug: no rule that reads
+only the held fibers can tell it, since a run still undecided when its injection ends is called permanent
+for the fibers it holds.
+
+**Rules added after 38 reruns.** The "quiet outlet and end" rules (confirm a plug only when nothing passed
+while it held; a run undecided at the end of injection read by the definition itself) were written after the
+first 38 reruns (`{SEEN_AT_DESIGN}`) had shown such disagreements, so on those 38 they agree by design where
+the end decides; "later reruns agree" scores every rule on the reruns that finished after, the fair test.
+The rules live in `fiberdesign.outcome` (`OutcomeCriteria.quiet_outlet`, `quiet_end`; off by default: the
+shipped labels are the campaign rule's) and the study replays them through the tracker itself. A rule change
+relabels every permanent training run (a run the campaign rule called none or temporary has no plug a
+stricter rule could keep): `studies/relabel.py` reruns them until the strictest candidate decides, so that
+any of these rules can be read from its series (`studies/results/relabel/`).
+
+A stored permanent label can also fail to repeat: the stored label belongs to the code that made it, and a
+rerun with today's code may never hold a plug (every rule then calls it none or temporary, as its end
+does). The reruns took {wall.min():.0f}-{wall.max():.0f} s each on one core (median {wall.median():.0f} s;
+some longer because a worker was paused or shared its core).
+"""
+    (out / "README.md").write_text(text)
 
 
 def _plot(summary, path: Path) -> None:
