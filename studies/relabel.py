@@ -103,6 +103,23 @@ def write_tables(permanent, scenes, root: Path, out: Path, command: str, borrowe
                              "relabelled": int((done[f"label: {name}"] != "permanent").sum())}
                             for name in RULES if f"label: {name}" in done])
     summary.to_csv(out / "rules.csv", index=False)
+    rows_md = "\n".join(f"| {r.rule} | {r.still_permanent} | {r.relabelled} |" for r in summary.itertuples())
+    (out / "README.md").write_text(f"""# Relabel: every permanent training run rerun under a stricter rule (issue 21)
+
+Made by `python studies/relabel.py --runs RUNS --workers 2` (this README and the tables after every rerun;
+`--tables-only` rewrites them; `study.json`). {len(permanent)} permanent runs (one per scene) of the shipped
+folders; {len(done)} read so far ({int((done.source == "label study").sum()) if len(done) else 0} from the
+label study's reruns to the end of injection, `studies/results/label_rule/`). Each is rerun until the
+strictest candidate decides (a plug held 0.3 s with nothing passing, else the end of injection read by the
+definition); every candidate of the label study is replayed on the series. Per rule, of the runs read so far:
+
+| rule | still permanent | relabelled (temporary or none) |
+| --- | --- | --- |
+{rows_md}
+
+Nothing in `data/` has been changed: the shipped labels stay the campaign rule's until a rule is chosen on
+the complete label study and every permanent run is read.
+""")
     (out / "study.json").write_text(json.dumps({
         "command": command, "fiberdesign_version": __version__, "rerun_rule": STRICTEST, "rules": RULES,
         "permanent_runs": len(permanent), "reruns": len(table)}, indent=2))
