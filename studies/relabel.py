@@ -74,17 +74,15 @@ def write_tables(permanent, scenes, root: Path, out: Path, command: str, borrowe
         if (folder / "failed.json").exists():
             rows.append({**row, "failed": json.loads((folder / "failed.json").read_text())["reason"]})
             continue
+        kept = (old_series[old_series.run == stored.run].drop(columns="run").reset_index(drop=True)
+                if old_series is not None else None)
         if (folder / "result.json").exists():
             result = RunResult.load(folder)
             series, wall, source = result.series[list(SERIES_COLUMNS)], result.metadata["wall_time_s"], "rerun"
-        elif old is not None and stored.run in set(old.run) and old_series is not None:
-            series = old_series[old_series.run == stored.run].drop(columns="run").reset_index(drop=True)
-            wall = float(old.set_index("run").loc[stored.run, "rerun_wall_s"])
-            source = old.set_index("run").loc[stored.run].get("source", "rerun")
-            if series.empty:
-                continue
+        elif kept is not None and not kept.empty:  # a rerun of this study whose folder is gone
+            series, wall, source = kept, float(old.set_index("run").loc[stored.run, "rerun_wall_s"]), "rerun"
         elif borrowed and stored.run in borrowed and not borrowed[stored.run][0].get("failed"):
-            row_b, series = borrowed[stored.run]
+            row_b, series = borrowed[stored.run]  # its series stays in the label study's tables
             series, wall, source = series[list(SERIES_COLUMNS)], float(row_b["rerun_wall_s"]), "label study"
         else:
             continue
@@ -93,7 +91,8 @@ def write_tables(permanent, scenes, root: Path, out: Path, command: str, borrowe
                     "rerun_wall_s": wall, "source": source, "failed": ""})
         for name, (label, at) in replay_rules(series, scene, base).items():
             row[f"label: {name}"], row[f"decided: {name}"] = label, at
-        series_all.append(series.assign(run=stored.run))
+        if source == "rerun":
+            series_all.append(series.assign(run=stored.run))
         rows.append(row)
     table = pd.DataFrame(rows)
     save_runs(out, table, series_all)
