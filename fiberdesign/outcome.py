@@ -135,8 +135,8 @@ class OutcomeTracker:
                 self.events.append(("cleared", self.absent_since))
         if not injecting:
             self.end_injection(time)
-        if not injecting and present == 0:
-            self.decided = True
+            if present == 0:
+                self.decided = True
 
     @property
     def outcome(self) -> str:

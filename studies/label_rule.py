@@ -108,6 +108,7 @@ RULES = {  # name -> (confirm time s, quiet outlet, quiet end)
     "0.3 s, quiet outlet and end": (0.3, True, True),
 }
 SEEN_AT_DESIGN = "seen_at_rule_design.csv"  # the reruns finished when the "and end" rules were added
+TARGET = 0.95  # the share of reruns a rule must label as their end does (issue 21)
 
 
 def replay_rules(series, scene, base) -> dict:
@@ -159,17 +160,15 @@ def rerun(folder: str, scene_dict: dict, criteria: dict | None = None) -> str:
 
     warnings.simplefilter("ignore")
     from fiberdesign.outputs import mark_folder, write_atomic
+    from fiberdesign.outcome import OutcomeCriteria
     from fiberdesign.run import simulate
     from fiberdesign.scene import Scene
 
-    from fiberdesign.outcome import OutcomeCriteria
-
     scene = Scene.from_dict(scene_dict)
     path = Path(folder)
-    rule = {} if criteria is None else {"criteria": OutcomeCriteria(**criteria), "early_stop": True}
     try:
-        simulate(scene, path, **({"early_stop": False} | rule), max_time=scene.operation.injection_time, plot=False,
-                 overwrite=True)
+        simulate(scene, path, criteria=OutcomeCriteria(**(criteria or {})), early_stop=criteria is not None,
+                 max_time=scene.operation.injection_time, plot=False, overwrite=True)
         return "done"
     except Exception as err:  # recorded, never dropped
         path.mkdir(parents=True, exist_ok=True)
@@ -319,9 +318,9 @@ def write_tables(picked, scenes, root: Path, restored: dict, out: Path, scales: 
     shown = table[[c for c in ("run", "held_at_end", "passed_after_decision", "injection_time_s", *scales)
                    if c in table]] if len(table) else table
     disagreements = pd.DataFrame(wrong, columns=["rule", "run", "label", "decided_at_s", "end_blocking",
-                                                 "saved_share"])
-    disagreements.drop(columns="saved_share").merge(shown, on="run", how="left").to_csv(
-        out / "disagreements.csv", index=False)
+                                                 "saved_share"]).drop(columns="saved_share")
+    disagreements = disagreements.merge(shown, on="run", how="left")
+    disagreements.to_csv(out / "disagreements.csv", index=False)
     (out / "study.json").write_text(json.dumps({
         "command": command, "fiberdesign_version": __version__,
         "criteria": base.as_dict(), "window_fibers": WINDOW_FIBERS, "rules": RULES,
@@ -329,11 +328,8 @@ def write_tables(picked, scenes, root: Path, restored: dict, out: Path, scales: 
         indent=2))
     if not summary.empty:
         _plot(summary, out / "rules.png")
-        write_readme(out, summary, table, pd.read_csv(out / "disagreements.csv"), len(picked))
+        write_readme(out, summary, table, disagreements, len(picked))
     return summary
-
-
-TARGET = 0.95  # the share of reruns a rule must label as their end does (issue 21)
 
 
 def write_readme(out: Path, summary, table, disagreements, count: int) -> None:
@@ -407,7 +403,7 @@ def _plot(summary, path: Path) -> None:
 
     fig, ax = plt.subplots(figsize=(7, 1.2 + 0.35 * len(summary)))
     ax.barh(summary.rule, summary.agreement * 100, color="tab:blue")
-    ax.axvline(95, color="k", ls="--", lw=1, label="95 % target")
+    ax.axvline(100 * TARGET, color="k", ls="--", lw=1, label=f"{100 * TARGET:.0f} % target")
     for y, (a, s) in enumerate(zip(summary.agreement, summary.mean_saved_share)):
         ax.text(a * 100 + 0.5, y, f"{a * 100:.0f} %, saves {s * 100:.0f} % of injection", va="center", fontsize=8)
     ax.set_xlim(0, 130)

@@ -145,9 +145,10 @@ class ProbabilityTable:
 
     def cap(self, values) -> np.ndarray:
         """The gate G at each point, the P that no pumped volume exceeds (1 for an ungated model)."""
+        coordinates = self._coordinates(values)
         if self.gate is None:
-            return np.ones(len(self._coordinates(values)))
-        return gated_probability(np.full(1, 50.0), multilinear(self.gate, self._coordinates(values)))
+            return np.ones(len(coordinates))
+        return 1 / (1 + np.exp(-np.clip(multilinear(self.gate, coordinates), -50.0, 50.0)))  # as gated_probability
 
     def band(self, values, volume: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The 95 % interval of P over the model's bootstrap refits, per point (as :meth:`probability`)."""

@@ -182,7 +182,8 @@ def test_the_pumped_volume_scales_the_expected_plugs_and_needs_the_exposure_form
     to the volume; behind the shipped model's gate G only that part compounds: P_V = G (1 - (1 - P_V0/G)^(V/V0))
     (an ungated hazard has G = 1: P_V = 1 - (1 - P_V0)^(V/V0)). The table and the model each follow that law from
     their own P_V0 and G within 1e-9 (the table's gate is float32, so its G is the model's within the table's
-    measured error, and the two P_V within 3 times it); `check --pumped-volume` answers the same from the table and the model (1e-6, JSON rounding)."""
+    measured error, and the two P_V within 3 times it); `check --pumped-volume` answers the same from the table
+    and the model (1e-6, JSON rounding)."""
     import numpy as np
 
     from fiberdesign import InputError

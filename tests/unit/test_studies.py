@@ -121,13 +121,13 @@ def test_proportion_error_bars_are_the_exact_interval():
     assert lower[2] == upper[2] == 0.0
 
 
-def _plug_series(end: float, passed_at: list[float], cleared_at: float | None = None, dt: float = 0.001):
-    """A run observed every ``dt``: a plug of 12 held fibers from 0.3 s (to ``cleared_at``), fibers passing at
+def _plug_series(end: float, passed_at: list[float], dt: float = 0.001):
+    """A run observed every ``dt``: a plug of 12 held fibers from 0.3 s to the end, fibers passing at
     ``passed_at``; the columns the label study reads."""
     import numpy as np
 
     time = np.arange(0, end + dt / 2, dt)
-    held = np.where((time >= 0.3) & ((time < cleared_at) if cleared_at else True), 12, 0)
+    held = np.where(time >= 0.3, 12, 0)
     passed = np.array([sum(t >= p for p in passed_at) for t in time])
     return pd.DataFrame({"time": time, "fibers_injected": (time * 200).astype(int), "fibers_passed": passed,
                          "fibers_present": 20, "fibers_held": held})
