@@ -49,7 +49,9 @@ from pathlib import Path
 
 import numpy as np
 
-from fiberdesign.outcome import WINDOW_FIBERS  # the study reads the end window as the outcome module does
+from fiberdesign.outcome import WINDOW_FIBERS, OutcomeCriteria  # the end window as the outcome module reads it
+
+CAMPAIGN_RULE = OutcomeCriteria(confirm_time=0.1, quiet_outlet=False, quiet_end=False)  # the shipped labels' rule
 
 SERIES_COLUMNS = ("time", "fibers_injected", "fibers_passed", "fibers_present", "fibers_held")
 
@@ -84,6 +86,24 @@ def blocking_at_end(series, scene, criteria) -> bool:
     (:attr:`fiberdesign.outcome.OutcomeTracker.blocking_at_end`, the definition)."""
     tracker, _ = _feed(series, scene, criteria, until_decided=False)
     return bool(tracker.blocking_at_end)
+
+
+def read_outcome(series, scene, criteria) -> dict:
+    """What a run folder records of a series read by ``criteria`` to the end of injection: outcome, time to
+    bridge (s, None if it never bridged), fibers in the plug, the time decided (s, None: at the end) and the
+    fibers injected before the (permanent) plug formed, as the studies count them (all fibers injected when
+    there is none)."""
+    tracker, decided_at = _feed(series, scene, criteria)
+    seen = series[series.time <= (decided_at if decided_at is not None else scene.operation.injection_time) + 1e-9]
+
+    def injected_before(time):
+        return int(seen.fibers_injected[seen.time <= time + 1e-9].iloc[-1]) if time is not None else total
+
+    total = int(seen.fibers_injected.iloc[-1])
+    outcome = tracker.outcome
+    return {"outcome": outcome, "time_to_bridge_s": tracker.bridged_at, "fibers_in_plug": tracker.fibers_in_plug,
+            "decided_at_s": decided_at, "fibers_before_bridging": injected_before(tracker.bridged_at),
+            "fibers_before_permanent": injected_before(tracker.bridged_at if outcome == "permanent" else None)}
 
 
 def replay(series, scene, criteria) -> tuple[str, float | None]:
@@ -160,14 +180,14 @@ def rerun(folder: str, scene_dict: dict, criteria: dict | None = None) -> str:
 
     warnings.simplefilter("ignore")
     from fiberdesign.outputs import mark_folder, write_atomic
-    from fiberdesign.outcome import OutcomeCriteria
     from fiberdesign.run import simulate
     from fiberdesign.scene import Scene
 
     scene = Scene.from_dict(scene_dict)
     path = Path(folder)
     try:
-        simulate(scene, path, criteria=OutcomeCriteria(**(criteria or {})), early_stop=criteria is not None,
+        simulate(scene, path, criteria=OutcomeCriteria(**criteria) if criteria else CAMPAIGN_RULE,
+                 early_stop=criteria is not None,
                  max_time=scene.operation.injection_time, plot=False, overwrite=True)
         return "done"
     except Exception as err:  # recorded, never dropped
@@ -257,10 +277,9 @@ def write_tables(picked, scenes, root: Path, restored: dict, out: Path, scales: 
     import pandas as pd
 
     from fiberdesign import __version__
-    from fiberdesign.outcome import OutcomeCriteria
     from fiberdesign.run import RunResult
 
-    base = OutcomeCriteria()
+    base = CAMPAIGN_RULE
     rows, series_all, rules = [], [], {name: [] for name in RULES}
     for stored in picked.itertuples():
         folder = root / stored.run

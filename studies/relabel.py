@@ -6,9 +6,11 @@ Usage::
 
 The label study (``studies/label_rule.py``) measures the early "permanent"
 decision against the end of injection. When the rule changes, every run the
-old rule called permanent must be read again (a run it called none or
-temporary never had a plug that held while fibers were injected, so a
-stricter rule leaves it alone). The shipped runs stopped at the old decision,
+old rule called permanent must be read again, and so must a temporary
+run that may have been bridged at the end of injection (the quiet-end rules
+decide there; :func:`may_block_at_end`). A run it called none never bridged,
+and a temporary run whose plug cleared before the end of injection cannot
+block then, so a stricter rule leaves both alone. The shipped runs stopped at the old decision,
 so each is rerun (the same scene and seed, today's code) until the strictest
 candidate decides (:data:`STRICTEST`: a plug held 0.3 s with nothing passing,
 else the end of injection read by the definition). A series stopped there
@@ -30,43 +32,59 @@ import json
 import sys
 from pathlib import Path
 
-from label_rule import (RULES, SERIES_COLUMNS, accumulating_cost, blocking_at_end, replay_rules, rerun, restore,
-                        save_runs)
+from label_rule import (CAMPAIGN_RULE, RULES, SERIES_COLUMNS, accumulating_cost, blocking_at_end, replay_rules,
+                        rerun, restore, save_runs)
 
 LABEL_STUDY = Path("studies/results/label_rule")  # its reruns ran to the end of injection: each serves here too
 
 STRICTEST = {"confirm_time": 0.3, "quiet_outlet": True, "quiet_end": True}  # s; covers every rule in RULES
 
 
-def permanent_runs(roots):
-    """The permanent runs of the shipped folders, one row per scene (studies share runs), with their scenes."""
+def may_block_at_end(folder: Path, injection_time: float) -> bool:
+    """True unless the run's stored events show that its last plug before the end of injection (s) had
+    cleared by then: exported study runs carry no events, so they may."""
+    events = json.loads((Path(folder) / "result.json").read_text())["metadata"].get("events")
+    if events is None:
+        return True
+    bridged = False
+    for name, time in events:
+        if time <= injection_time:
+            bridged = name == "bridged"
+    return bridged
+
+
+def runs_to_read(roots):
+    """The runs a stricter rule may relabel (permanent, and temporary where :func:`may_block_at_end`), one row
+    per scene (studies share runs), with their scenes."""
     from fiberdesign.scene import Scene
     from surrogate.dataset import build_dataset
 
     data = build_dataset(roots)
-    permanent = data[data.outcome == "permanent"]
-    studies = permanent.groupby("run").folder.apply(lambda f: ";".join(sorted({Path(x).parents[1].name for x in f})))
-    permanent = permanent.drop_duplicates("run").set_index("run").assign(studies=studies).reset_index()
-    scenes = {row.run: Scene.from_toml(Path(row.folder) / "scene.toml") for row in permanent.itertuples()}
-    permanent["estimated_s"] = [accumulating_cost(scenes[r], t) for r, t in zip(permanent.run, permanent.timestep_s)]
-    return permanent, scenes
+    scenes = {row.run: Scene.from_toml(Path(row.folder) / "scene.toml") for row in data.itertuples()
+              if row.outcome in ("permanent", "temporary")}
+    read = data[[outcome == "permanent" or (outcome == "temporary" and may_block_at_end(
+        folder, scenes[run].operation.injection_time))
+        for outcome, folder, run in zip(data.outcome, data.folder, data.run)]]
+    studies = read.groupby("run").folder.apply(lambda f: ";".join(sorted({Path(x).parents[1].name for x in f})))
+    read = read.drop_duplicates("run").set_index("run").assign(studies=studies).reset_index()
+    read["estimated_s"] = [accumulating_cost(scenes[r], t) for r, t in zip(read.run, read.timestep_s)]
+    return read, {run: scenes[run] for run in read.run}
 
 
-def write_tables(permanent, scenes, root: Path, out: Path, command: str, borrowed: dict | None = None):
+def write_tables(to_read, scenes, root: Path, out: Path, command: str, borrowed: dict | None = None):
     """runs.csv, series.csv.gz, rules.csv and study.json from every finished rerun (its folder in ``root``, else
     the committed tables in ``out``, else the label study's rerun in ``borrowed``, :func:`label_rule.restore`);
     returns the rules summary."""
     import pandas as pd
 
     from fiberdesign import __version__
-    from fiberdesign.outcome import OutcomeCriteria
     from fiberdesign.run import RunResult
 
     old = pd.read_csv(out / "runs.csv", keep_default_na=False) if (out / "runs.csv").exists() else None
     old_series = pd.read_csv(out / "series.csv.gz") if (out / "series.csv.gz").exists() else None
-    base = OutcomeCriteria()
+    base = CAMPAIGN_RULE
     rows, series_all = [], []
-    for stored in permanent.itertuples():
+    for stored in to_read.itertuples():
         folder = root / stored.run
         row = {"run": stored.run, "studies": stored.studies, "stored_outcome": stored.outcome,
                "stored_stop_s": stored.simulated_time_s,
@@ -97,23 +115,28 @@ def write_tables(permanent, scenes, root: Path, out: Path, command: str, borrowe
     table = pd.DataFrame(rows)
     save_runs(out, table, series_all)
     done = table[table.get("failed", pd.Series("", index=table.index)) == ""] if len(table) else table
-    summary = pd.DataFrame([{"rule": name, "reruns": len(done),
-                             "still_permanent": int((done[f"label: {name}"] == "permanent").sum()),
-                             "relabelled": int((done[f"label: {name}"] != "permanent").sum())}
+    summary = pd.DataFrame([{"rule": name, "read": len(done),
+                             **{outcome: int((done[f"label: {name}"] == outcome).sum())
+                                for outcome in ("permanent", "temporary", "none")},
+                             "moved": int((done[f"label: {name}"] != done.stored_outcome).sum())}
                             for name in RULES if f"label: {name}" in done])
     summary.to_csv(out / "rules.csv", index=False)
-    rows_md = "\n".join(f"| {r.rule} | {r.still_permanent} | {r.relabelled} |" for r in summary.itertuples())
+    rows_md = "\n".join(f"| {r.rule} | {r.permanent} | {r.temporary} | {r.none} | {r.moved} |"
+                        for r in summary.itertuples())
+    borrowed_n = int((done.source == "label study").sum()) if len(done) else 0
+    kinds = {outcome: int((to_read.outcome == outcome).sum()) for outcome in ("permanent", "temporary")}
     (out / "README.md").write_text(f"""# Relabel: every permanent training run rerun under a stricter rule (issue 21)
 
 Made by `python studies/relabel.py --runs RUNS --workers 2` (this README and the tables after every rerun;
-`--tables-only` rewrites them; `study.json`). {len(permanent)} permanent runs (one per scene) of the shipped
-folders; {len(done)} read so far ({int((done.source == "label study").sum()) if len(done) else 0} from the
-label study's reruns to the end of injection, `studies/results/label_rule/`). Each is rerun until the
-strictest candidate decides (a plug held 0.3 s with nothing passing, else the end of injection read by the
-definition); every candidate of the label study is replayed on the series. Per rule, of the runs read so far:
+`--tables-only` rewrites them; `study.json`). {len(to_read)} runs of the shipped folders (one per scene:
+{kinds["permanent"]} permanent, {kinds["temporary"]} temporary that may have been bridged at the end of
+injection, which the quiet-end rules read there); {len(done)} read so far ({borrowed_n} from the label study's
+reruns to the end of injection, `studies/results/label_rule/`). Each is rerun until the strictest candidate
+decides (a plug held 0.3 s with nothing passing, else the end of injection read by the definition); every
+candidate of the label study is replayed on the series. Per rule, of the runs read so far:
 
-| rule | still permanent | relabelled (temporary or none) |
-| --- | --- | --- |
+| rule | permanent | temporary | none | label moved from the stored one |
+| --- | --- | --- | --- | --- |
 {rows_md}
 
 Nothing in `data/` has been changed: the shipped labels stay the campaign rule's until a rule is chosen on
@@ -121,7 +144,7 @@ the complete label study and every permanent run is read.
 """)
     (out / "study.json").write_text(json.dumps({
         "command": command, "fiberdesign_version": __version__, "rerun_rule": STRICTEST, "rules": RULES,
-        "permanent_runs": len(permanent), "reruns": len(table)}, indent=2))
+        "runs_to_read": len(to_read), "reruns": len(table)}, indent=2))
     return summary
 
 
@@ -142,12 +165,14 @@ def main() -> None:
     args = parser.parse_args()
 
     out, root = Path(args.out), Path(args.runs)
-    permanent, scenes = permanent_runs(shipped_run_roots())
-    print(f"{len(permanent)} permanent runs (one per scene); stored runs took {permanent.wall_time_s.sum() / 3600:.1f} "
-          f"core-hours; rerun to the end of injection at most {permanent.estimated_s.sum() / 3600:.1f} "
-          f"(accumulating_cost)", file=sys.stderr)
+    to_read, scenes = runs_to_read(shipped_run_roots())
+    kinds = to_read.outcome.value_counts()
+    print(f"{len(to_read)} runs to read (one per scene: {kinds.get('permanent', 0)} permanent, "
+          f"{kinds.get('temporary', 0)} temporary that may block at the end of injection); stored runs took "
+          f"{to_read.wall_time_s.sum() / 3600:.1f} core-hours; rerun to the end of injection at most "
+          f"{to_read.estimated_s.sum() / 3600:.1f} (accumulating_cost)", file=sys.stderr)
     if args.dry_run:
-        print(permanent.groupby(permanent.studies.str.split(";").str[0]).agg(
+        print(to_read.groupby(to_read.studies.str.split(";").str[0]).agg(
             runs=("run", "size"), stored_core_h=("wall_time_s", lambda w: w.sum() / 3600)).round(2).to_string())
         return
     shard, shards = (int(k) for k in args.shard.split("/"))
@@ -157,7 +182,7 @@ def main() -> None:
 
         done = set(pd.read_csv(out / "runs.csv").run)
     borrowed = restore(LABEL_STUDY)
-    order = permanent[~permanent.run.isin(list(borrowed))].sort_values("estimated_s").run.tolist()  # cheapest first
+    order = to_read[~to_read.run.isin(list(borrowed))].sort_values("estimated_s").run.tolist()  # cheapest first
     jobs = {str(root / run): scenes[run].to_dict() for i, run in enumerate(order) if i % shards == shard
             and run not in done
             and not ((root / run / "result.json").exists() or (root / run / "failed.json").exists())}
@@ -165,14 +190,14 @@ def main() -> None:
     if jobs and not args.tables_only:
         with ProcessPoolExecutor(max_workers=max(1, args.workers)) as pool:
             futures = {pool.submit(rerun, folder, scene, STRICTEST): folder for folder, scene in jobs.items()}
-            bar = tqdm(total=len(permanent), initial=len(permanent) - len(jobs), desc="reruns", unit="run",
+            bar = tqdm(total=len(to_read), initial=len(to_read) - len(jobs), desc="reruns", unit="run",
                        file=sys.stderr)
             for future in as_completed(futures):
                 bar.set_postfix_str(f"{Path(futures[future]).name}: {future.result()}")
                 bar.update()
-                write_tables(permanent, scenes, root, out, command, borrowed)  # an interruption keeps what finished
+                write_tables(to_read, scenes, root, out, command, borrowed)  # an interruption keeps what finished
             bar.close()
-    print(write_tables(permanent, scenes, root, out, command, borrowed).to_string(index=False))
+    print(write_tables(to_read, scenes, root, out, command, borrowed).to_string(index=False))
 
 
 if __name__ == "__main__":

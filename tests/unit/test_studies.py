@@ -1,7 +1,9 @@
 """The study scripts' bookkeeping on synthetic runs: Table 3 trend signs, Fig. 14 least loading."""
 
 import importlib.util
+import json
 import math
+import shutil
 import sys
 from pathlib import Path
 
@@ -144,7 +146,7 @@ def test_label_rules_read_a_leaking_plug_as_the_definition_does():
 
     label_rule = _load("label_rule")
     scene = Scene().replace(operation__injection_time=1.0)
-    base = OutcomeCriteria()
+    base = label_rule.CAMPAIGN_RULE
     leaking = _plug_series(1.0, passed_at=[0.35, 0.55, 0.75, 0.95])  # a fiber through every 0.2 s
     assert not label_rule.blocking_at_end(leaking, scene, base)
     assert label_rule.replay(leaking, scene, base) == ("permanent", pytest.approx(0.4, abs=2e-3))
@@ -156,3 +158,72 @@ def test_label_rules_read_a_leaking_plug_as_the_definition_does():
     assert label_rule.blocking_at_end(holding, scene, base)
     for criteria in (quiet, quiet_end):
         assert label_rule.replay(holding, scene, criteria) == ("permanent", pytest.approx(0.6, abs=2e-3))
+
+
+def _shipped_copy(tmp_path, outcomes):
+    """A data folder with one shipped campaign run of each stored outcome in ``outcomes`` (copied)."""
+    repository = STUDIES.parent / "data" / "campaign" / "runs"
+    data = tmp_path / "data"
+    picked = {}
+    for folder in sorted(repository.iterdir()):
+        outcome = (json.loads((folder / "result.json").read_text())["outcome"]
+                   if (folder / "result.json").exists() else None)
+        if outcome in outcomes and outcomes.count(outcome) > list(picked.values()).count(outcome):
+            shutil.copytree(folder, data / "campaign" / "runs" / folder.name)
+            picked[folder.name] = outcome
+        if len(picked) == len(outcomes):
+            return data, picked
+    raise AssertionError("the shipped campaign lacks the outcomes asked for")
+
+
+def test_apply_labels_writes_the_rule_of_new_runs_and_keeps_the_stored_values(tmp_path, monkeypatch):
+    """studies/apply_labels.py: a stored permanent run whose rerun leaks gets the label of the rule that new
+    runs use (read as label_rule.read_outcome reads it), keeps its stored values under metadata.relabelled
+    (the first ones, on a second apply), and a run with no rerun refuses the whole apply before any write;
+    another rule than the defaults is refused; the stored none run is not touched."""
+    from fiberdesign.outcome import OutcomeCriteria
+    from fiberdesign.scene import Scene
+
+    label_rule, apply_labels = _load("label_rule"), _load("apply_labels")
+    data, picked = _shipped_copy(tmp_path, ["permanent", "permanent", "none"])
+    permanent = [run for run, outcome in picked.items() if outcome == "permanent"]
+    none = next(run for run, outcome in picked.items() if outcome == "none")
+    folder = data / "campaign" / "runs" / permanent[0]
+    scene = Scene.from_toml(folder / "scene.toml")
+    end = scene.operation.injection_time
+    leaking = _plug_series(end, passed_at=[end * f for f in (0.4, 0.6, 0.8, 0.95)]).assign(run=permanent[0])
+    relabel = tmp_path / "relabel"
+    relabel.mkdir()
+    leaking.to_csv(relabel / "series.csv.gz", index=False)
+    pd.DataFrame([{"run": permanent[0], "source": "rerun", "failed": "", "rerun_wall_s": 12.0}]).to_csv(
+        relabel / "runs.csv", index=False)
+    default = next(name for name in label_rule.RULES if apply_labels.rule_criteria(name) == OutcomeCriteria())
+    other = next(name for name in label_rule.RULES if name != default)
+
+    def apply(rule):
+        monkeypatch.setattr(sys, "argv", ["apply_labels.py", "--rule", rule, "--data", str(data), "--relabel",
+                                          str(relabel), "--label-study", str(tmp_path / "none"), "--out",
+                                          str(tmp_path / "out")])
+        apply_labels.main()
+
+    before = {run: (data / "campaign" / "runs" / run / "result.json").read_bytes() for run in picked}
+    with pytest.raises(SystemExit, match="finish studies/relabel.py"):  # the second permanent has no rerun
+        apply(default)
+    assert all((data / "campaign" / "runs" / r / "result.json").read_bytes() == b for r, b in before.items())
+    shutil.rmtree(data / "campaign" / "runs" / permanent[1])
+    with pytest.raises(SystemExit, match="OutcomeCriteria's defaults"):
+        apply(other)
+    apply(default)
+    apply(default)  # again: the stored values stay the first ones
+    record = json.loads((folder / "result.json").read_text())
+    expected = label_rule.read_outcome(leaking.drop(columns="run"), scene, OutcomeCriteria())
+    assert record["outcome"] == expected["outcome"]
+    assert record["time_to_bridge_s"] == pytest.approx(expected["time_to_bridge_s"])
+    assert record["metadata"]["criteria"] == OutcomeCriteria().as_dict()
+    stored = record["metadata"]["relabelled"]["stored"]
+    assert stored["outcome"] == "permanent" and stored["criteria"] == json.loads(before[permanent[0]])[
+        "metadata"]["criteria"]
+    assert record["metadata"]["relabelled"]["rule"] == default
+    assert (data / "campaign" / "runs" / none / "result.json").read_bytes() == before[none]
+    moved = pd.read_csv(tmp_path / "out" / "moved.csv")
+    assert moved.run.tolist() == [permanent[0]] and moved.moved.tolist() == [expected["outcome"] != "permanent"]
