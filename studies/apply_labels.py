@@ -13,10 +13,13 @@ and the exported studies): outcome, time to bridge and fibers in the plug
 become the rerun's under the rule, ``metadata.criteria`` the rule's, and
 ``metadata.relabelled`` records the command, the version, the rule, the
 stored values and the rerun's own (source, stop, wall time); the rest of the
-metadata stays the stored run's. A folder already relabelled keeps its
-first stored values, so the step can be repeated. The other runs (none, or
-temporary with a plug cleared before the end of injection) keep their labels:
-no stricter rule changes them.
+metadata stays the stored run's. The other runs (none, or temporary with a
+plug cleared before the end of injection) keep their labels, which no
+stricter rule changes, and are stamped the same way (``metadata.criteria``
+the rule's, the stored values under ``metadata.relabelled``), so every
+shipped label names the rule that :func:`surrogate.dataset.gather` checks. A
+folder already relabelled keeps its first stored values, so the step can be
+repeated.
 
 It refuses, before writing anything, unless every run to read has been read
 without failure, and unless the rule is the one new runs use (the defaults of
@@ -69,21 +72,27 @@ def new_labels(relabel: Path, label_study: Path, scenes: dict, criteria) -> dict
     return labels
 
 
-def relabelled_record(record: dict, new: dict, rule: str, criteria, command: str, version: str) -> dict:
-    """A result.json record with the rule's label of the rerun, the stored values kept under
-    ``metadata.relabelled.stored`` (the first ones, when the record was relabelled before)."""
+def relabelled_record(record: dict, new: dict | None, rule: str, criteria, command: str, version: str) -> dict:
+    """A result.json record under the rule: with ``new`` (a rerun's reading, :func:`new_labels`) its label,
+    else the stored label, which the rule repeats (a run that never bridged, or whose plug cleared before
+    the end of injection). The stored values stay under ``metadata.relabelled.stored`` (the first ones, when
+    the record was relabelled before) and ``metadata.criteria`` becomes the rule's."""
     meta = dict(record["metadata"])
     stored = meta.get("relabelled", {}).get("stored") or {
         "outcome": record["outcome"], "time_to_bridge_s": record["time_to_bridge_s"],
         "fibers_in_plug": record["fibers_in_plug"], "criteria": meta.get("criteria"),
         "simulated_time_s": meta.get("simulated_time_s")}
     meta["criteria"] = criteria.as_dict()
-    meta["relabelled"] = {
-        "command": command, "fiberdesign_version": version, "rule": rule, "stored": stored,
-        "rerun": {"source": new["source"], "stop_s": new["rerun_stop_s"], "wall_time_s": new["rerun_wall_s"],
-                  "decided_at_s": new["decided_at_s"]},
-        "meaning": "the outcome of a rerun of this scene and seed with the code of the relabel study, read by "
-                   "the rule; the rest of the metadata is the stored run's"}
+    meta["relabelled"] = {"command": command, "fiberdesign_version": version, "rule": rule, "stored": stored}
+    if new is None:
+        meta["relabelled"]["meaning"] = ("the stored label, which the rule gives too: the run never bridged, or "
+                                         "its plug had cleared before the end of injection")
+        return {**record, "outcome": stored["outcome"], "time_to_bridge_s": stored["time_to_bridge_s"],
+                "fibers_in_plug": stored["fibers_in_plug"], "metadata": meta}
+    meta["relabelled"]["rerun"] = {"source": new["source"], "stop_s": new["rerun_stop_s"],
+                                   "wall_time_s": new["rerun_wall_s"], "decided_at_s": new["decided_at_s"]}
+    meta["relabelled"]["meaning"] = ("the outcome of a rerun of this scene and seed with the code of the "
+                                     "relabel study, read by the rule; the rest of the metadata is the stored run's")
     return {**record, "outcome": new["outcome"], "time_to_bridge_s": new["time_to_bridge_s"],
             "fibers_in_plug": int(new["fibers_in_plug"]), "metadata": meta}
 
@@ -216,16 +225,19 @@ def main() -> None:
     if missing and not args.dry_run:
         sys.exit(f"apply_labels: every run to read must have a finished rerun; {len(missing)} of {len(to_read)} "
                  f"have none (e.g. {missing[0]}): finish studies/relabel.py first")
-    moved = []
+    moved, kept = [], 0
     for folder in run_folders(shipped_run_roots(data)):
-        if folder.name not in labels or not (folder / "result.json").exists():
-            continue
+        if not (folder / "result.json").exists():
+            continue  # failed: no label
         record = json.loads((folder / "result.json").read_text())
-        new = relabelled_record(record, labels[folder.name], args.rule, criteria, command, __version__)
-        stored = new["metadata"]["relabelled"]["stored"]["outcome"]
-        moved.append({"study": folder.parents[1].name, "run": folder.name, "stored_outcome": stored,
-                      "outcome": new["outcome"], "moved": stored != new["outcome"],
-                      "source": labels[folder.name]["source"]})
+        new = relabelled_record(record, labels.get(folder.name), args.rule, criteria, command, __version__)
+        if folder.name in labels:
+            stored = new["metadata"]["relabelled"]["stored"]["outcome"]
+            moved.append({"study": folder.parents[1].name, "run": folder.name, "stored_outcome": stored,
+                          "outcome": new["outcome"], "moved": stored != new["outcome"],
+                          "source": labels[folder.name]["source"]})
+        else:
+            kept += 1
         if not args.dry_run:
             write_atomic(folder / "result.json", json.dumps(new, indent=2))
     moved = pd.DataFrame(moved, columns=["study", "run", "stored_outcome", "outcome", "moved", "source"])
@@ -233,9 +245,10 @@ def main() -> None:
     (Path(args.out) / "applied.json").write_text(json.dumps({
         "command": command, "fiberdesign_version": __version__, "rule": args.rule, "criteria": criteria.as_dict(),
         "applied": not args.dry_run, "runs_to_read": len(to_read), "read": len(labels),
-        "folders": len(moved), "moved": int(moved.moved.sum())}, indent=2))
+        "folders": len(moved), "moved": int(moved.moved.sum()), "kept": kept}, indent=2))
     print(f"{len(moved)} shipped folders of {len(labels)} reruns read ({len(to_read)} to read): "
-          f"{int(moved.moved.sum())} labels {'moved' if not args.dry_run else 'would move'}; report in {args.out}")
+          f"{int(moved.moved.sum())} labels {'moved' if not args.dry_run else 'would move'}; {kept} other folders "
+          f"keep theirs under the rule; report in {args.out}")
 
 
 if __name__ == "__main__":

@@ -71,7 +71,7 @@ def _read_row(folder: Path, base=None) -> dict:
                    fibers_in_plug=record["fibers_in_plug"], fibers_injected=meta.get("fibers_injected"),
                    wall_time_s=meta.get("wall_time_s"), simulated_time_s=meta.get("simulated_time_s"),
                    timestep_s=meta.get("timestep_s"), fiberdesign_version=meta.get("fiberdesign_version"),
-                   reason="")
+                   reason="", rule_differences="; ".join(rule_differences(meta.get("criteria"))))
     else:
         failed = json.loads((folder / FAILED).read_text())
         row.update(outcome="failed", reason=failed.get("reason", ""))
@@ -142,6 +142,20 @@ def numerics_differences(scene, base) -> list[str]:
     return scene_differences(base_scene(scene), base_scene(base), parts=("numerics",))
 
 
+def rule_differences(criteria: dict | None) -> list[str]:
+    """The fields in which the outcome rule a run was labelled by (``metadata.criteria`` of its result)
+    differs from the rule new runs use (:class:`fiberdesign.outcome.OutcomeCriteria`'s defaults): a label
+    by another rule means another thing ("permanent" after 0.1 s is not "permanent" at the end of
+    injection). Nothing when the run records no rule (exports that predate the record)."""
+    from fiberdesign.outcome import OutcomeCriteria
+
+    if criteria is None:
+        return []
+    rule = OutcomeCriteria().as_dict()
+    return [f"{name} {criteria.get(name)!r} vs {value!r}" for name, value in rule.items()
+            if _canonical(criteria.get(name)) != _canonical(value)]
+
+
 def in_base_terms(scene, base):
     """``scene`` with its fiber modulus expressed in ``base``'s stiffness calibration: Young's modulus
     E' = E x c / c_base and c' = c_base, so the bond modulus E' c' = E c is unchanged. The simulation reads
@@ -208,6 +222,13 @@ def gather(roots, base=None, accept_numerics: bool = False) -> Gathered:
     if table.empty:
         raise InputError("run folders", "runs of the base scene's physics", "none",
                          hint=" | ".join(left_out[:3]))
+    relabel = table[table.get("rule_differences", pd.Series("", index=table.index)).fillna("") != ""]
+    if len(relabel):
+        first = relabel.iloc[0]
+        raise InputError("run folders", "labels made by the outcome rule new runs use (OutcomeCriteria's "
+                         "defaults)", f"{len(relabel)} runs by another rule (e.g. {first.study} {first.run})",
+                         hint=f"their rule: {first.rule_differences}; rerun them (studies/relabel.py, then "
+                         "studies/apply_labels.py) or run them again")
     table = table.reset_index(drop=True)
     table["bridged"] = table.outcome == "permanent"
     table["design_point"] = design_points(table)

@@ -54,11 +54,11 @@ def test_a_point_beyond_the_laminar_flow_model_gets_no_probability(capsys):
     assert main(["check", "--rate", "0.8 kg/s", "--viscosity", "60 cP"]) == 0  # Re_t 2.2e3: answered
 
 
-def run_folder(folder, scene, outcome="none"):
+def run_folder(folder, scene, outcome="none", criteria=None):
     folder.mkdir(parents=True)
     scene.to_toml(folder / "scene.toml")
     record = {"result_version": 1, "outcome": outcome, "time_to_bridge_s": None, "fibers_in_plug": 0,
-              "metadata": {"fibers_injected": 10}}
+              "metadata": {"fibers_injected": 10, **({"criteria": criteria} if criteria else {})}}
     (folder / "result.json").write_text(json.dumps(record))
 
 
@@ -215,3 +215,27 @@ def test_the_pumped_volume_scales_the_expected_plugs_and_needs_the_exposure_form
     with pytest.raises(InputError, match="pumped volume must be the training runs' 1.083 L for a model without"):
         checked_volume(0.002, v0, exposure=False)
     assert checked_volume(v0, v0, exposure=False) is None and np.isfinite(p0)
+
+
+def test_train_refuses_labels_made_by_another_outcome_rule_naming_its_fields(tmp_path, capsys):
+    """A label means what the rule new runs use says (issue 21, item 7): runs labelled by another rule
+    (here the campaign's 0.1 s rule against today's defaults, or the other way round) are refused, naming
+    the fields; runs that record the defaults, or no rule at all (old exports), are gathered."""
+    from dataclasses import replace
+
+    from fiberdesign.outcome import OutcomeCriteria
+
+    base = Scene().replace(numerics__preset="balanced")
+    rule = OutcomeCriteria()
+    other = replace(rule, confirm_time=rule.confirm_time + 0.2, quiet_end=not rule.quiet_end)
+    for i in range(3):
+        run_folder(tmp_path / "a" / f"a{i}", base.replace(seed=i + 1, operation__fiber_loading=5.0 + i),
+                   criteria=rule.as_dict() if i else None)
+    run_folder(tmp_path / "b" / "b0", base.replace(seed=9), outcome="permanent", criteria=other.as_dict())
+    assert len(gather([tmp_path / "a"]).table) == 3
+    code = main(["train", str(tmp_path / "a"), str(tmp_path / "b"), "--out", str(tmp_path / "model")])
+    err = capsys.readouterr().err
+    assert code == 2 and "labels made by the outcome rule new runs use" in err and "b b0" in err
+    assert f"confirm_time {other.confirm_time!r} vs {rule.confirm_time!r}" in err
+    assert f"quiet_end {other.quiet_end!r} vs {rule.quiet_end!r}" in err and "\n" not in err.strip()
+    assert not list(tmp_path.glob("model*"))

@@ -180,7 +180,7 @@ def test_apply_labels_writes_the_rule_of_new_runs_and_keeps_the_stored_values(tm
     """studies/apply_labels.py: a stored permanent run whose rerun leaks gets the label of the rule that new
     runs use (read as label_rule.read_outcome reads it), keeps its stored values under metadata.relabelled
     (the first ones, on a second apply), and a run with no rerun refuses the whole apply before any write;
-    another rule than the defaults is refused; the stored none run is not touched."""
+    another rule than the defaults is refused; the stored none run keeps its label, stamped with the rule."""
     from fiberdesign.outcome import OutcomeCriteria
     from fiberdesign.scene import Scene
 
@@ -224,6 +224,9 @@ def test_apply_labels_writes_the_rule_of_new_runs_and_keeps_the_stored_values(tm
     assert stored["outcome"] == "permanent" and stored["criteria"] == json.loads(before[permanent[0]])[
         "metadata"]["criteria"]
     assert record["metadata"]["relabelled"]["rule"] == default
-    assert (data / "campaign" / "runs" / none / "result.json").read_bytes() == before[none]
+    unchanged = json.loads((data / "campaign" / "runs" / none / "result.json").read_text())
+    assert unchanged["outcome"] == "none" and unchanged["metadata"]["criteria"] == OutcomeCriteria().as_dict()
+    assert unchanged["metadata"]["relabelled"]["stored"]["criteria"] == json.loads(before[none])["metadata"][
+        "criteria"] and "never bridged" in unchanged["metadata"]["relabelled"]["meaning"]
     moved = pd.read_csv(tmp_path / "out" / "moved.csv")
     assert moved.run.tolist() == [permanent[0]] and moved.moved.tolist() == [expected["outcome"] != "permanent"]
