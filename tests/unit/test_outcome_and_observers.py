@@ -8,7 +8,8 @@ from fiberdesign.injection import CLEARANCE, Injector
 from fiberdesign.observers import clusters, fiber_state, observe
 from fiberdesign.outcome import OutcomeCriteria, OutcomeTracker
 
-C = OutcomeCriteria(plug_fibers=3, hold_time=0.02, clear_time=0.02, confirm_time=0.1)
+C = OutcomeCriteria(plug_fibers=3, hold_time=0.02, clear_time=0.02, confirm_time=0.1, quiet_outlet=False,
+                     quiet_end=False)  # the campaign rule; the quiet readings are switched on where tested
 DT = 0.001
 
 
