@@ -43,6 +43,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import shlex
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -129,6 +130,7 @@ RULES = {  # name -> (confirm time s, quiet outlet, quiet end)
 }
 SEEN_AT_DESIGN = "seen_at_rule_design.csv"  # the reruns finished when the "and end" rules were added
 TARGET = 0.95  # the share of reruns a rule must label as their end does (issue 21)
+MINIMUM_RUNS = 50  # reruns the measurement needs (issue 21)
 
 
 def replay_rules(series, scene, base) -> dict:
@@ -240,7 +242,8 @@ def main() -> None:
             and run not in restored
             and not ((root / run / "result.json").exists() or (root / run / "failed.json").exists())}
     tables = dict(picked=picked, scenes=scenes, root=root, restored=restored, out=out, scales=scales,
-                  command="python studies/label_rule.py " + " ".join(sys.argv[1:]))
+                  command=shlex.join(["python", "studies/label_rule.py",
+                                      *(a for a in sys.argv[1:] if a != "--tables-only")]))
     if jobs and not args.tables_only:
         with ProcessPoolExecutor(max_workers=max(1, args.workers)) as pool:
             futures = {pool.submit(rerun, folder, scene): folder for folder, scene in jobs.items()}
@@ -368,7 +371,11 @@ def write_readme(out: Path, summary, table, disagreements, count: int) -> None:
     missed = "\n".join(f"* `{r.run}`: decided at {r.decided_at_s:.2f} s of {r.injection_time_s:.2f} s; at the end "
                         f"{r.held_at_end:.0f} fibers held, {r.passed_after_decision:.0f} passed after the decision"
                         for r in campaign.itertuples())
-    status = "complete" if done >= count else f"interim: {done} of {count} reruns"
+    status = ("complete" if done >= count else f"{done} of {count} reruns" if done >= MINIMUM_RUNS
+              else f"interim: {done} of {count} reruns")
+    stopped = (f" It was stopped at {done} reruns, past the target's {MINIMUM_RUNS}: the {count - done} left are the "
+               "costliest (cheapest first), and `studies/relabel.py` reruns their scenes under the chosen rule."
+               if MINIMUM_RUNS <= done < count else "")
     text = f"""# The early "permanent" decision against running to the end of injection (issue 21, item 7): {status}
 
 Made by `python studies/label_rule.py --runs RUNS --count {count} --budget 2000 --workers 2` (this README
@@ -379,8 +386,8 @@ rerun cheapest first) and reruns each scene with today's code **without** stoppi
 ends. On each rerun's own series it compares the label each rule gives with the definition at the end of
 injection: *blocking* when a plug is there (at least 3 fibers held for at least 0.02 s) and no fiber has
 passed since it formed or over the end window (0.1 s, or the time 10 fibers take to be injected),
-whichever is shorter (`fiberdesign.outcome.OutcomeTracker.blocking_at_end`). The target: at least 50
-reruns, a rule that agrees on at least {100 * TARGET:.0f} %.
+whichever is shorter (`fiberdesign.outcome.OutcomeTracker.blocking_at_end`). The target: at least
+{MINIMUM_RUNS} reruns, a rule that agrees on at least {100 * TARGET:.0f} %.{stopped}
 
 Agreement of each rule with the end of injection (`rules.csv`, `rules.png`; every disagreement, per rule,
 in `disagreements.csv`; "injection saved": the mean share of the injection a run stopped at the rule's

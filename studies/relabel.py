@@ -21,7 +21,8 @@ columns the rules read), ``rules.csv`` (per rule: how many stored permanents
 it keeps) and ``study.json`` into ``--out`` after every rerun; resumable like
 the label study (the committed tables are its checkpoint); a run the label
 study already reran to the end of its injection is read from that study's
-tables instead of being run again. Nothing in
+tables instead of being run again. Reruns go study by study (:data:`PRIORITY`, the Fig. 14 and Table 3
+studies first), cheapest first within each. Nothing in
 ``data/`` is changed: applying a rule is a later, separate step.
 """
 
@@ -29,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 from pathlib import Path
 
@@ -36,6 +38,11 @@ from label_rule import (CAMPAIGN_RULE, RULES, SERIES_COLUMNS, accumulating_cost,
                         rerun, restore, save_runs)
 
 LABEL_STUDY = Path("studies/results/label_rule")  # its reruns ran to the end of injection: each serves here too
+
+# whole studies first, so that an interrupted relabel leaves complete studies (the held-out checks read them
+# study by study); within a study cheapest first
+PRIORITY = ("fig14_zone", "table3_zone", "table3_zone30", "table3_zone220", "ladder_e180", "ladder_e270",
+            "campaign_table3_box", "campaign")
 
 STRICTEST = {"confirm_time": 0.3, "quiet_outlet": True, "quiet_end": True}  # s; covers every rule in RULES
 
@@ -124,6 +131,14 @@ def write_tables(to_read, scenes, root: Path, out: Path, command: str, borrowed:
     rows_md = "\n".join(f"| {r.rule} | {r.permanent} | {r.temporary} | {r.none} | {r.moved} |"
                         for r in summary.itertuples())
     borrowed_n = int((done.source == "label study").sum()) if len(done) else 0
+    stored_wall = to_read.set_index("run").wall_time_s
+    own = done[done.source == "rerun"] if len(done) else done
+    ratio = own.rerun_wall_s.sum() / stored_wall[own.run].sum() if len(own) else float("nan")
+    left = stored_wall.drop(index=list(done.run) if len(done) else [])
+    cost = (f"Its own {len(own)} reruns took {own.rerun_wall_s.sum() / 3600:.1f} core-hours, {ratio:.1f} times "
+            f"what the same runs took as stored; the {len(left)} left took {left.sum() / 3600:.1f} core-hours as "
+            f"stored, so about {ratio * left.sum() / 3600:.0f} more at that ratio (cheapest first within a study, "
+            "so the later ones cost more)." if len(own) else "")
     kinds = {outcome: int((to_read.outcome == outcome).sum()) for outcome in ("permanent", "temporary")}
     (out / "README.md").write_text(f"""# Relabel: every permanent training run rerun under a stricter rule (issue 21)
 
@@ -133,7 +148,7 @@ Made by `python studies/relabel.py --runs RUNS --workers 2` (this README and the
 injection, which the quiet-end rules read there); {len(done)} read so far ({borrowed_n} from the label study's
 reruns to the end of injection, `studies/results/label_rule/`). Each is rerun until the strictest candidate
 decides (a plug held 0.3 s with nothing passing, else the end of injection read by the definition); every
-candidate of the label study is replayed on the series. Per rule, of the runs read so far:
+candidate of the label study is replayed on the series. {cost} Per rule, of the runs read so far:
 
 | rule | permanent | temporary | none | label moved from the stored one |
 | --- | --- | --- | --- | --- |
@@ -182,11 +197,14 @@ def main() -> None:
 
         done = set(pd.read_csv(out / "runs.csv").run)
     borrowed = restore(LABEL_STUDY)
-    order = to_read[~to_read.run.isin(list(borrowed))].sort_values("estimated_s").run.tolist()  # cheapest first
+    left = to_read[~to_read.run.isin(list(borrowed))]
+    rank = left.studies.map(lambda names: min(PRIORITY.index(n) if n in PRIORITY else len(PRIORITY)
+                                              for n in names.split(";")))
+    order = left.assign(rank=rank).sort_values(["rank", "estimated_s"]).run.tolist()
     jobs = {str(root / run): scenes[run].to_dict() for i, run in enumerate(order) if i % shards == shard
             and run not in done
             and not ((root / run / "result.json").exists() or (root / run / "failed.json").exists())}
-    command = "python studies/relabel.py " + " ".join(sys.argv[1:])
+    command = shlex.join(["python", "studies/relabel.py", *(a for a in sys.argv[1:] if a != "--tables-only")])
     if jobs and not args.tables_only:
         with ProcessPoolExecutor(max_workers=max(1, args.workers)) as pool:
             futures = {pool.submit(rerun, folder, scene, STRICTEST): folder for folder, scene in jobs.items()}
