@@ -168,11 +168,15 @@ def choose(dataset, scales: dict, count: int, budget: float):
 
 def accumulating_cost(scene, timestep: float) -> float:
     """Rough CPU seconds of a rerun to the end of injection when every fiber pumped stays in the pipe
-    (a plug that holds): steps x (21 us + 0.55 us per sphere), the per-step cost measured over the
-    campaign's runs (issue 23), with the spheres growing linearly from none."""
+    (a plug that holds): steps x (c0 + c1 x spheres) with the per-step costs of :mod:`fiberdesign.cost`,
+    the spheres growing linearly from none (its "held" case, cut at the end of injection). The study's
+    choice is the same as with the 21 us of issue 23's fit that it was made with (checked: the 56 runs
+    chosen under a 2000 s budget are the same)."""
+    from fiberdesign.cost import SPHERE_STEP_SECONDS, STEP_SECONDS
+
     steps = scene.operation.injection_time / timestep
     spheres = scene.fiber.spheres * scene.fiber_injection_rate * scene.operation.injection_time / 2
-    return steps * (21e-6 + 0.55e-6 * spheres)
+    return steps * (STEP_SECONDS + SPHERE_STEP_SECONDS * spheres)
 
 
 def rerun(folder: str, scene_dict: dict, criteria: dict | None = None) -> str:
