@@ -154,8 +154,8 @@ candidate of the label study is replayed on the series. {cost} Per rule, of the 
 | --- | --- | --- | --- | --- |
 {rows_md}
 
-Nothing in `data/` has been changed: the shipped labels stay the campaign rule's until a rule is chosen on
-the complete label study and every permanent run is read.
+Nothing in `data/` has been changed: the shipped labels stay the campaign rule's until every run is read;
+then `studies/apply_labels.py --rule NAME` writes the chosen rule's labels (`applied/`).
 """)
     (out / "study.json").write_text(json.dumps({
         "command": command, "fiberdesign_version": __version__, "rerun_rule": STRICTEST, "rules": RULES,
