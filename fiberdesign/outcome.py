@@ -61,6 +61,12 @@ class OutcomeCriteria:
     def as_dict(self) -> dict:
         return asdict(self)
 
+    @classmethod
+    def from_record(cls, record: dict) -> "OutcomeCriteria":
+        """The criteria a result recorded (``metadata.criteria``); a record written before the quiet readings
+        existed lacks them, and they were off."""
+        return cls(**{"quiet_outlet": False, "quiet_end": False, **record})
+
 
 class OutcomeTracker:
     """Feeds on (time, held fibers, injecting?, fibers present, fibers passed so far); knows the outcome so far.

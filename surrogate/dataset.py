@@ -151,9 +151,9 @@ def rule_differences(criteria: dict | None) -> list[str]:
 
     if criteria is None:
         return []
-    rule = OutcomeCriteria().as_dict()
-    return [f"{name} {criteria.get(name)!r} vs {value!r}" for name, value in rule.items()
-            if _canonical(criteria.get(name)) != _canonical(value)]
+    rule, theirs = OutcomeCriteria().as_dict(), OutcomeCriteria.from_record(criteria).as_dict()
+    return [f"{name} {theirs[name]!r} vs {value!r}" for name, value in rule.items()
+            if _canonical(theirs[name]) != _canonical(value)]
 
 
 def in_base_terms(scene, base):
