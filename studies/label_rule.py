@@ -96,11 +96,11 @@ def read_outcome(series, scene, criteria) -> dict:
     there is none)."""
     tracker, decided_at = _feed(series, scene, criteria)
     seen = series[series.time <= (decided_at if decided_at is not None else scene.operation.injection_time) + 1e-9]
+    total = int(seen.fibers_injected.iloc[-1])
 
     def injected_before(time):
         return int(seen.fibers_injected[seen.time <= time + 1e-9].iloc[-1]) if time is not None else total
 
-    total = int(seen.fibers_injected.iloc[-1])
     outcome = tracker.outcome
     return {"outcome": outcome, "time_to_bridge_s": tracker.bridged_at, "fibers_in_plug": tracker.fibers_in_plug,
             "decided_at_s": decided_at, "fibers_before_bridging": injected_before(tracker.bridged_at),

@@ -148,7 +148,7 @@ class ProbabilityTable:
         coordinates = self._coordinates(values)
         if self.gate is None:
             return np.ones(len(coordinates))
-        return 1 / (1 + np.exp(-np.clip(multilinear(self.gate, coordinates), -50.0, 50.0)))  # as gated_probability
+        return gate_probability(multilinear(self.gate, coordinates))
 
     def band(self, values, volume: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The 95 % interval of P over the model's bootstrap refits, per point (as :meth:`probability`)."""
@@ -280,10 +280,16 @@ def load_table(path, model_sha256: str | None = None) -> ProbabilityTable:
                             gate, member_eta, member_gate)
 
 
+def gate_probability(logit) -> np.ndarray:
+    """G = 1 / (1 + exp(-logit)) (classifier.GatedPairwiseHazard's gate), the logit clipped to +-50 (G moves by
+    < 1e-21 there)."""
+    return 1 / (1 + np.exp(-np.clip(logit, -50.0, 50.0)))
+
+
 def gated_probability(eta, logit) -> np.ndarray:
-    """P = G (1 - exp(-exp(eta))), G = 1 / (1 + exp(-logit)) (classifier.GatedPairwiseHazard); both clipped to
-    +-50, where P moves by < 1e-21 and exp never takes its slow path for results below 1e-308."""
-    return -np.expm1(-np.exp(np.clip(eta, -50.0, 50.0))) / (1 + np.exp(-np.clip(logit, -50.0, 50.0)))
+    """P = G (1 - exp(-exp(eta))), G = :func:`gate_probability` (classifier.GatedPairwiseHazard); eta clipped to
+    +-50 as well, where P moves by < 1e-21 and exp never takes its slow path for results below 1e-308."""
+    return -np.expm1(-np.exp(np.clip(eta, -50.0, 50.0))) * gate_probability(logit)
 
 
 def multilinear(grid: np.ndarray, coordinates: np.ndarray) -> np.ndarray:
