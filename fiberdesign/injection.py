@@ -6,7 +6,8 @@ one fiber length long at the start of the simulated pipe, with a uniformly
 random orientation and position such that every sphere lies inside the pipe
 and clear of every other sphere (rejection sampling); it starts with the
 fluid's velocity at its centre. A fiber that finds no room waits for the next
-injection (the backlog is reported), so fibers never overlap.
+injection, and so do the fibers due after it (the backlog is reported), so
+fibers never overlap.
 
 With ``Operation.injection_mode = "flocs"`` the fibers arrive as pre-formed
 flocs: the fibers whose centres lie in a sphere of the paper's floc diameter
@@ -110,7 +111,8 @@ class Injector:
     def _fill(self, draw_centre, count: int | None, existing: np.ndarray, x_near: float):
         """Fibers at random orientations and centres from ``draw_centre``, each tried ATTEMPTS times:
         every sphere inside the pipe, downstream of the entrance and clear of ``existing`` (sphere
-        centres closer than x_near matter) and of the fibers placed here. ``count`` None: until one fails."""
+        centres closer than x_near matter) and of the fibers placed here; up to ``count`` (None: any number), and
+        none after the first that finds no room."""
         d = self.scene.fiber.diameter * CLEARANCE
         near = existing[existing[:, 0] < x_near] if len(existing) else existing
         tree = cKDTree(near) if len(near) else None
@@ -133,7 +135,8 @@ class Injector:
                 directions.append(direction)
                 break
             else:
-                if count is None:
-                    break
-                count -= 1  # this fiber found no room: it waits for the next injection
+                # this fiber found no room in ATTEMPTS tries: the slab is full, so it and every fiber after it
+                # wait for the next injection (trying each of a backlog of hundreds behind a plug that reaches
+                # the entrance cost up to half a run's time, for nothing)
+                break
         return np.array(centres).reshape(-1, 3), np.array(directions).reshape(-1, 3)

@@ -168,6 +168,37 @@ def test_injector_places_fibers_inside_the_pipe_without_overlap():
     assert injector.due(5.0) == int(scene.fiber_injection_rate * scene.operation.injection_time) - 8
 
 
+def test_a_full_entrance_makes_every_due_fiber_wait_after_the_first_without_room():
+    """Behind a plug that reaches the entrance the slab is full: the first fiber that finds no room in
+    ATTEMPTS tries ends the injection, the rest wait (backlog), and no further placement is tried."""
+    from fiberdesign.injection import ATTEMPTS
+
+    scene = Scene()
+    injector = Injector(scene, np.random.default_rng(0))
+    d = scene.fiber.diameter
+    R = scene.geometry.pipe_diameter / 2
+    g = np.arange(-R, R + d, d / 2)
+    xs = np.arange(scene.domain_start, scene.domain_start + 2 * scene.fiber.length, d / 2)
+    full = np.array(np.meshgrid(xs, g, g, indexing="ij")).reshape(3, -1).T
+    full = full[np.hypot(full[:, 1], full[:, 2]) <= R]
+
+    class Counting:  # the generator, counting the orientations drawn (one per placement tried)
+        def __init__(self, rng):
+            self.rng, self.orientations = rng, 0
+
+        def normal(self, *args, **kwargs):
+            self.orientations += 1
+            return self.rng.normal(*args, **kwargs)
+
+        def __getattr__(self, name):
+            return getattr(self.rng, name)
+
+    injector.rng = Counting(injector.rng)
+    centres, _ = injector.place(50, full)
+    assert len(centres) == 0 and injector.backlog == 50 and injector.injected == 0
+    assert injector.rng.orientations == ATTEMPTS  # one fiber's tries, not fifty's
+
+
 def test_flocs_pack_fibers_in_the_paper_floc_diameter_without_overlap():
     """Eq. 8 (Switzer): D_floc = L/2 (1 + N/c), N = 2/3 phi c²; fibers' centres inside it, no overlaps."""
     scene = Scene().replace(operation__injection_mode="flocs")
