@@ -22,7 +22,7 @@ it keeps) and ``study.json`` into ``--out`` after every rerun; resumable like
 the label study (the committed tables are its checkpoint); a run the label
 study already reran to the end of its injection is read from that study's
 tables instead of being run again. Reruns go study by study (:data:`PRIORITY`, the Fig. 14 and Table 3
-studies first), cheapest first within each. Nothing in
+studies first), cheapest first within each, and the campaigns in run-hash order (:func:`rerun_order`). Nothing in
 ``data/`` is changed: applying a rule is a later, separate step.
 """
 
@@ -43,6 +43,10 @@ LABEL_STUDY = Path("studies/results/label_rule")  # its reruns ran to the end of
 # study by study); within a study cheapest first
 PRIORITY = ("fig14_zone", "table3_zone", "table3_zone30", "table3_zone220", "ladder_e180", "ladder_e270",
             "campaign_table3_box", "campaign")
+# campaigns are read in run-hash order instead: a run's hash is a digest of its scene, so that order is a
+# random permutation of the design points that knows nothing of their outcomes, and the scenes sorting before
+# the first unread one are an unbiased sample of the campaign at any point of an interrupted relabel
+HASH_ORDER = ("campaign_table3_box", "campaign")
 
 STRICTEST = {"confirm_time": 0.3, "quiet_outlet": True, "quiet_end": True}  # s; covers every rule in RULES
 
@@ -163,6 +167,19 @@ then `studies/apply_labels.py --rule NAME` writes the chosen rule's labels (`app
     return summary
 
 
+def rerun_order(left) -> list[str]:
+    """Runs (rows with ``run``, ``studies``, ``estimated_s``, ``wall_time_s``) in the order they are rerun:
+    study by study in :data:`PRIORITY` (a run in several studies goes with the first), cheapest first within a
+    study (estimated, else stored wall time: exported study runs record no time step), and in run-hash order
+    within the :data:`HASH_ORDER` campaigns."""
+    rank = left.studies.map(lambda names: min(PRIORITY.index(n) if n in PRIORITY else len(PRIORITY)
+                                              for n in names.split(";")))
+    hashed = {PRIORITY.index(name) for name in HASH_ORDER}
+    digest = [run if r in hashed else "" for r, run in zip(rank, left.run)]
+    return left.assign(rank=rank, digest=digest).sort_values(
+        ["rank", "digest", "estimated_s", "wall_time_s"]).run.tolist()
+
+
 def main() -> None:
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
@@ -198,9 +215,7 @@ def main() -> None:
         done = set(pd.read_csv(out / "runs.csv").run)
     borrowed = restore(LABEL_STUDY)
     left = to_read[~to_read.run.isin(list(borrowed))]
-    rank = left.studies.map(lambda names: min(PRIORITY.index(n) if n in PRIORITY else len(PRIORITY)
-                                              for n in names.split(";")))
-    order = left.assign(rank=rank).sort_values(["rank", "estimated_s"]).run.tolist()
+    order = rerun_order(left)
     jobs = {str(root / run): scenes[run].to_dict() for i, run in enumerate(order) if i % shards == shard
             and run not in done
             and not ((root / run / "result.json").exists() or (root / run / "failed.json").exists())}

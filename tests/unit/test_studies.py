@@ -230,3 +230,15 @@ def test_apply_labels_writes_the_rule_of_new_runs_and_keeps_the_stored_values(tm
         "criteria"] and "never bridged" in unchanged["metadata"]["relabelled"]["meaning"]
     moved = pd.read_csv(tmp_path / "out" / "moved.csv")
     assert moved.run.tolist() == [permanent[0]] and moved.moved.tolist() == [expected["outcome"] != "permanent"]
+
+
+def test_relabel_reads_studies_first_cheapest_first_and_campaigns_in_hash_order():
+    """Studies in PRIORITY order, cheapest first (estimate, else stored time); campaign scenes in run-hash
+    order whatever they cost, so that an interrupted relabel leaves an outcome-blind sample of the campaign."""
+    rerun_order = _load("relabel").rerun_order
+    left = pd.DataFrame({
+        "run": ["ff", "aa", "cc", "bb", "dd", "ee"],
+        "studies": ["campaign", "campaign", "table3_zone", "fig14_zone;table3_zone", "fig14_zone", "table3_zone"],
+        "estimated_s": [1.0, 9.0, float("nan"), float("nan"), float("nan"), float("nan")],
+        "wall_time_s": [5.0, 5.0, 30.0, 50.0, 40.0, 10.0]})
+    assert rerun_order(left) == ["dd", "bb", "ee", "cc", "aa", "ff"]
