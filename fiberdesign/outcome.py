@@ -38,14 +38,17 @@ from .errors import InputError
 
 
 BRIDGED = ("temporary", "permanent")  # outcomes in which the run bridged
-WINDOW_FIBERS = 10  # the end window spans at least the time in which this many fibers are injected
+END_QUIET_TIME = 0.1  # s: the end window spans at least this long ...
+WINDOW_FIBERS = 10  # ... and at least the time in which this many fibers are injected
 
 
-def end_window(injection_time: float, fiber_injection_rate: float, confirm_time: float) -> float:
-    """Seconds at the end of injection over which no fiber may pass for a plug to block: ``confirm_time``,
-    or the time WINDOW_FIBERS fibers take to be injected when longer (a quiet outlet means nothing when no
-    fiber could reach it), at most the injection itself."""
-    return min(injection_time, max(confirm_time, WINDOW_FIBERS / fiber_injection_rate))
+def end_window(scene) -> float:
+    """Seconds at the end of injection over which no fiber may pass for a plug to block: END_QUIET_TIME, or
+    the time WINDOW_FIBERS fibers take to be injected when longer (a quiet outlet means nothing when no fiber
+    could reach it), at most the injection itself. It belongs to the definition, not to a rule: every rule,
+    whatever its ``confirm_time``, reads the end of injection with it (the label study measured the rules
+    against it)."""
+    return min(scene.operation.injection_time, max(END_QUIET_TIME, WINDOW_FIBERS / scene.fiber_injection_rate))
 
 
 @dataclass(frozen=True)

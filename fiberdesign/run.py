@@ -178,8 +178,7 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
 
         workdir = Path(tempfile.mkdtemp(prefix="fiberdesign-run-"))
     rng = np.random.default_rng(scene.seed)
-    tracker = OutcomeTracker(criteria, end_window(op.injection_time, scene.fiber_injection_rate,
-                                                  criteria.confirm_time))
+    tracker = OutcomeTracker(criteria, end_window(scene))
     rows: list[dict] = []
     atom_steps = 0
     provider = HydrodynamicForces.for_scene(scene, OutletJet(flow, g.length, g.restriction_diameter / 2),

@@ -18,11 +18,12 @@ stopping until its injection ends, and compares on each rerun's own series:
   label a campaign run gets), or at the end when it never decided early;
 * the **end label**: *blocking* when at the end of injection a plug is
   there (at least ``plug_fibers`` fibers held, for at least ``hold_time``)
-  and no fiber has passed since it formed or over the last ``window``,
-  whichever is shorter (``window``: ``confirm_time``, or longer when fewer
-  than :data:`WINDOW_FIBERS` fibers are injected in it: a quiet outlet means
-  nothing when no fiber could reach it); the definition is
-  :attr:`fiberdesign.outcome.OutcomeTracker.blocking_at_end`.
+  and no fiber has passed since it formed or over the last window,
+  whichever is shorter (:func:`fiberdesign.outcome.end_window`:
+  ``END_QUIET_TIME``, or longer when fewer than ``WINDOW_FIBERS`` fibers are
+  injected in it: a quiet outlet means nothing when no fiber could reach it;
+  one window for every rule); the
+  definition is :attr:`fiberdesign.outcome.OutcomeTracker.blocking_at_end`.
 
 Candidate rules (longer confirm times; ``quiet_outlet``: a plug confirmed
 only when no fiber passed while it held; ``quiet_end``: a run undecided at
@@ -50,18 +51,11 @@ from pathlib import Path
 
 import numpy as np
 
-from fiberdesign.outcome import WINDOW_FIBERS, OutcomeCriteria  # the end window as the outcome module reads it
+from fiberdesign.outcome import END_QUIET_TIME, WINDOW_FIBERS, OutcomeCriteria, end_window
 
 CAMPAIGN_RULE = OutcomeCriteria(confirm_time=0.1, quiet_outlet=False, quiet_end=False)  # the shipped labels' rule
 
 SERIES_COLUMNS = ("time", "fibers_injected", "fibers_passed", "fibers_present", "fibers_held")
-
-
-def end_window(scene, confirm_time: float) -> float:
-    """Seconds at the end of injection over which no fiber may pass for the plug to count as blocking."""
-    from fiberdesign.outcome import end_window as window
-
-    return window(scene.operation.injection_time, scene.fiber_injection_rate, confirm_time)
 
 
 def _feed(series, scene, criteria, until_decided: bool = True):
@@ -69,7 +63,7 @@ def _feed(series, scene, criteria, until_decided: bool = True):
     and the time it decided."""
     from fiberdesign.outcome import OutcomeTracker
 
-    tracker = OutcomeTracker(criteria, end_window(scene, criteria.confirm_time))
+    tracker = OutcomeTracker(criteria, end_window(scene))
     end = scene.operation.injection_time
     until = series[series.time <= end + 1e-9]
     for row in until.itertuples():
@@ -308,7 +302,7 @@ def write_tables(picked, scenes, root: Path, restored: dict, out: Path, scales: 
         early, decided_at = replay(series, scene, base)
         blocking = blocking_at_end(series, scene, base)
         row.update({"early_label": early, "decided_at_s": decided_at, "end_blocking": blocking,
-                    "end_window_s": end_window(scene, base.confirm_time),
+                    "end_window_s": end_window(scene),
                     "held_at_end": int(series.fibers_held.iloc[-1]),
                     "passed_after_decision": (int(series.fibers_passed.iloc[-1]
                                                   - series.fibers_passed[series.time <= decided_at + 1e-9].iloc[-1])
@@ -349,7 +343,8 @@ def write_tables(picked, scenes, root: Path, restored: dict, out: Path, scales: 
     disagreements.to_csv(out / "disagreements.csv", index=False)
     (out / "study.json").write_text(json.dumps({
         "command": command, "fiberdesign_version": __version__,
-        "criteria": base.as_dict(), "window_fibers": WINDOW_FIBERS, "rules": RULES,
+        "criteria": base.as_dict(), "end_window": {"quiet_time_s": END_QUIET_TIME, "window_fibers": WINDOW_FIBERS},
+        "rules": RULES,
         "runs": len(table), "failed": int((table.get("failed", pd.Series(dtype=str)).fillna("") != "").sum())},
         indent=2))
     if not summary.empty:

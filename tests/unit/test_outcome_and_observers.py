@@ -109,6 +109,22 @@ def test_the_end_of_injection_reads_a_leaking_plug_as_not_blocking():
     assert quiet.blocking_at_end is True and quiet.outcome == "permanent"  # passed before the window
 
 
+def test_the_end_window_belongs_to_the_definition_not_to_the_rule():
+    """One window for every rule (the label study measured the rules against it): END_QUIET_TIME, or the
+    time WINDOW_FIBERS fibers take to be injected when longer, at most the injection; it takes the scene
+    only, so a 0.3 s rule reads a run's end with the same window as the 0.1 s one."""
+    from fiberdesign.outcome import END_QUIET_TIME, WINDOW_FIBERS, end_window
+
+    scene = Scene()
+    rate, injection = scene.fiber_injection_rate, scene.operation.injection_time
+    assert end_window(scene) == pytest.approx(min(injection, max(END_QUIET_TIME, WINDOW_FIBERS / rate)))
+    slow = scene.replace(operation__fiber_loading=scene.operation.fiber_loading * 20 / rate)  # 20 fibers/s
+    assert slow.fiber_injection_rate == pytest.approx(20, rel=1e-6)
+    assert end_window(slow) == pytest.approx(min(slow.operation.injection_time, WINDOW_FIBERS / 20))
+    brief = scene.replace(operation__injection_time=0.05)
+    assert end_window(brief) == pytest.approx(0.05)
+
+
 def test_a_quiet_rule_needs_the_fibers_passed_and_the_end_window():
     from fiberdesign import InputError
 
