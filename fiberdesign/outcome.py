@@ -18,12 +18,16 @@ Criteria (:class:`OutcomeCriteria`, recorded in every result):
   the definition of a permanent plug that issue 21 measures the rules
   against) when it is bridged then and no fiber has passed since it formed or
   over the end window (:func:`end_window`), whichever is shorter.
-* two stricter readings, off by default (``studies/label_rule.py`` scores
+* three further readings, off by default (``studies/label_rule.py`` scores
   them against that definition): with ``quiet_outlet`` a plug is confirmed
   only when no fiber passed during its ``confirm_time`` either; with
   ``quiet_end`` a run still unconfirmed when injection ends is permanent only
   if its plug blocks then (else temporary when it bridged, or none), and is
-  decided there.
+  decided there; with ``full_pipe`` a bridged plug is confirmed as soon as
+  the simulated pipe behind it is full: a fiber due at an injection finds no
+  room at the entrance. From then on the run no longer injects at the design
+  loading (its fibers wait), so a later reading is of a system that the scene
+  does not describe; the label study checks it against the end of injection.
 
 A run's outcome is decided early (``decided``) when it is permanent as above,
 or when injection is over and no fiber is left in the pipe.
@@ -60,15 +64,16 @@ class OutcomeCriteria:
     confirm_time: float = 0.1  # s
     quiet_outlet: bool = False  # confirm a plug only when no fiber passed while it held for confirm_time
     quiet_end: bool = False  # unconfirmed at the end of injection: permanent only if the plug blocks then
+    full_pipe: bool = False  # confirm a bridged plug once the simulated pipe is full: a fiber due finds no room
 
     def as_dict(self) -> dict:
         return asdict(self)
 
     @classmethod
     def from_record(cls, record: dict) -> "OutcomeCriteria":
-        """The criteria a result recorded (``metadata.criteria``); a record written before the quiet readings
-        existed lacks them, and they were off."""
-        return cls(**{"quiet_outlet": False, "quiet_end": False, **record})
+        """The criteria a result recorded (``metadata.criteria``); a record written before the quiet and
+        full-pipe readings existed lacks them, and they were off."""
+        return cls(**{"quiet_outlet": False, "quiet_end": False, "full_pipe": False, **record})
 
 
 class OutcomeTracker:
@@ -112,13 +117,19 @@ class OutcomeTracker:
         if self.c.quiet_end and not self.confirmed:
             self.confirmed, self.open_at_end, self.decided = self.blocking_at_end, not self.blocking_at_end, True
 
-    def update(self, time: float, held: int, injecting: bool, present: int, passed: int | None = None) -> None:
+    def update(self, time: float, held: int, injecting: bool, present: int, passed: int | None = None,
+               backlog: int | None = None) -> None:
+        """One observation at ``time`` (s): fibers ``held`` in the plug zone and ``present`` in the pipe,
+        whether fibers are still ``injecting``, the fibers ``passed`` so far (the quiet readings need it) and
+        the fibers due that found no room at the last injection (``backlog``; the full-pipe reading needs it)."""
         c = self.c
         if passed is not None:
             self.times.append(time)
             self.passed.append(passed)
         elif c.quiet_outlet or c.quiet_end:
             raise InputError("passed", "the fibers passed at every update for a quiet-outlet rule", "none")
+        if c.full_pipe and backlog is None:
+            raise InputError("backlog", "the injection backlog at every update for a full-pipe rule", "none")
         if held >= c.plug_fibers:
             self.absent_since = None
             if self.plug_since is None:
@@ -133,6 +144,8 @@ class OutcomeTracker:
                 settled = injecting or held >= present  # nothing left that could still move
                 quiet = not c.quiet_outlet or self.passed_since(self.plug_since) == 0
                 if settled and time - self.plug_since >= c.confirm_time and quiet:
+                    self.confirmed = self.decided = True
+                if c.full_pipe and injecting and backlog > 0:
                     self.confirmed = self.decided = True
         else:
             self.plug_since = None

@@ -243,7 +243,7 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
             row["pressure_drop_Pa"] = (coupled.field if coupled is not None else flow).pressure_drop
             rows.append(row)
             tracker.update(t, row["fibers_held"], injecting=t < op.injection_time, present=row["fibers_present"],
-                           passed=passed)
+                           passed=passed, backlog=injector.backlog)
             row["plug"] = bool(tracker.bridged)
             observing += time.perf_counter() - mark
             if progress is not None:

@@ -40,19 +40,12 @@ import json
 import math
 import shlex
 import sys
-from dataclasses import replace
 from pathlib import Path
 
-from label_rule import CAMPAIGN_RULE, RULES, read_outcome, restore
+from label_rule import RULES, read_outcome, restore, rule_criteria
 
 RELABEL = Path("studies/results/relabel")
 LABEL_STUDY = Path("studies/results/label_rule")
-
-
-def rule_criteria(name: str):
-    """The OutcomeCriteria of a rule of :data:`label_rule.RULES` (the campaign rule's other fields)."""
-    confirm, quiet_outlet, quiet_end = RULES[name]
-    return replace(CAMPAIGN_RULE, confirm_time=confirm, quiet_outlet=quiet_outlet, quiet_end=quiet_end)
 
 
 def new_labels(relabel: Path, label_study: Path, scenes: dict, criteria) -> dict:

@@ -55,7 +55,34 @@ from fiberdesign.outcome import END_QUIET_TIME, WINDOW_FIBERS, OutcomeCriteria, 
 
 CAMPAIGN_RULE = OutcomeCriteria(confirm_time=0.1, quiet_outlet=False, quiet_end=False)  # the shipped labels' rule
 
-SERIES_COLUMNS = ("time", "fibers_injected", "fibers_passed", "fibers_present", "fibers_held")
+SERIES_COLUMNS = ("time", "fibers_injected", "fibers_passed", "fibers_present", "fibers_held", "injection_backlog")
+
+
+def injection_backlog(series, scene):
+    """The fibers due that found no room at each observation's injection (``injection_backlog`` of the run's
+    series): recorded by every run, and rebuilt for a committed table written before it kept that column from
+    what it kept, due (rate x time of the injection, one observation interval earlier) less injected (the
+    same numbers on every rerun that kept both; tests)."""
+    import numpy as np
+
+    if "injection_backlog" in series and series.injection_backlog.notna().all():
+        return series.injection_backlog.to_numpy()
+    time = series.time.to_numpy()
+    interval = float(np.median(np.diff(time))) if len(time) > 1 else float(time[0])
+    injected_at = np.minimum(np.clip(time - interval, 0.0, None), scene.operation.injection_time)
+    due = np.floor(scene.fiber_injection_rate * injected_at + 1e-9)
+    return np.clip(due - series.fibers_injected.to_numpy(), 0, None)
+
+
+def series_columns(series, scene):
+    """The columns of a series that the rules read (:data:`SERIES_COLUMNS`), the backlog rebuilt where a
+    committed table lacks it (:func:`injection_backlog`)."""
+    return series.assign(injection_backlog=injection_backlog(series, scene))[list(SERIES_COLUMNS)]
+
+
+def reaches_end(series, scene) -> bool:
+    """Whether a series was observed to the end of injection (a rerun stopped by an early decision was not)."""
+    return bool(len(series)) and float(series.time.iloc[-1]) >= scene.operation.injection_time - 1e-9
 
 
 def _feed(series, scene, criteria, until_decided: bool = True):
@@ -65,10 +92,11 @@ def _feed(series, scene, criteria, until_decided: bool = True):
 
     tracker = OutcomeTracker(criteria, end_window(scene))
     end = scene.operation.injection_time
-    until = series[series.time <= end + 1e-9]
-    for row in until.itertuples():
+    within = (series.time <= end + 1e-9).to_numpy()
+    until = series[within]
+    for row, backlog in zip(until.itertuples(), injection_backlog(series, scene)[within]):
         tracker.update(row.time, row.fibers_held, injecting=row.time < end, present=row.fibers_present,
-                       passed=row.fibers_passed)
+                       passed=row.fibers_passed, backlog=int(backlog))
         if until_decided and tracker.decided:
             return tracker, float(row.time)
     if len(until):
@@ -76,9 +104,12 @@ def _feed(series, scene, criteria, until_decided: bool = True):
     return tracker, None
 
 
-def blocking_at_end(series, scene, criteria) -> bool:
+def blocking_at_end(series, scene, criteria) -> bool | None:
     """True when the plug still blocks at the end of injection
-    (:attr:`fiberdesign.outcome.OutcomeTracker.blocking_at_end`, the definition)."""
+    (:attr:`fiberdesign.outcome.OutcomeTracker.blocking_at_end`, the definition); None for a series that
+    stopped before it (:func:`reaches_end`)."""
+    if not reaches_end(series, scene):
+        return None
     tracker, _ = _feed(series, scene, criteria, until_decided=False)
     return bool(tracker.blocking_at_end)
 
@@ -89,6 +120,9 @@ def read_outcome(series, scene, criteria) -> dict:
     fibers injected before the (permanent) plug formed, as the studies count them (all fibers injected when
     there is none)."""
     tracker, decided_at = _feed(series, scene, criteria)
+    if decided_at is None and not reaches_end(series, scene):
+        raise ValueError(f"the series stops at {float(series.time.iloc[-1]):.3g} s, before the rule decides and "
+                         "before the end of injection")
     seen = series[series.time <= (decided_at if decided_at is not None else scene.operation.injection_time) + 1e-9]
     total = int(seen.fibers_injected.iloc[-1])
 
@@ -101,28 +135,36 @@ def read_outcome(series, scene, criteria) -> dict:
             "fibers_before_permanent": injected_before(tracker.bridged_at if outcome == "permanent" else None)}
 
 
-def replay(series, scene, criteria) -> tuple[str, float | None]:
-    """(label, time decided) of the outcome rule ``criteria`` (its quiet_outlet and quiet_end included,
-    :class:`fiberdesign.outcome.OutcomeCriteria`) replayed on a series to the end of injection."""
+def replay(series, scene, criteria) -> tuple[str | None, float | None]:
+    """(label, time decided) of the outcome rule ``criteria`` (its quiet, end and full-pipe readings included,
+    :class:`fiberdesign.outcome.OutcomeCriteria`) replayed on a series to the end of injection; (None, None)
+    when the series stopped (at another rule's decision) before this rule decided and before the end."""
     tracker, decided_at = _feed(series, scene, criteria)
+    if decided_at is None and not reaches_end(series, scene):
+        return None, None
     return tracker.outcome, decided_at
 
 
-RULES = {  # name -> (confirm time s, quiet outlet, quiet end)
-    "campaign rule (0.1 s)": (0.1, False, False),
-    "0.2 s": (0.2, False, False),
-    "0.3 s": (0.3, False, False),
-    "0.5 s": (0.5, False, False),
-    "0.1 s, quiet outlet": (0.1, True, False),
-    "0.2 s, quiet outlet": (0.2, True, False),
-    "0.3 s, quiet outlet": (0.3, True, False),
+RULES = {  # name -> (confirm time s, quiet outlet, quiet end, full pipe)
+    "campaign rule (0.1 s)": (0.1, False, False, False),
+    "0.2 s": (0.2, False, False, False),
+    "0.3 s": (0.3, False, False, False),
+    "0.5 s": (0.5, False, False, False),
+    "0.1 s, quiet outlet": (0.1, True, False, False),
+    "0.2 s, quiet outlet": (0.2, True, False, False),
+    "0.3 s, quiet outlet": (0.3, True, False, False),
     # added after 38 reruns (SEEN_AT_DESIGN): their disagreements were all plugs held at the end of injection
     # that a fiber had passed, so the end of a run undecided until then is read by the definition itself
-    "0.1 s, quiet outlet and end": (0.1, True, True),
-    "0.2 s, quiet outlet and end": (0.2, True, True),
-    "0.3 s, quiet outlet and end": (0.3, True, True),
+    "0.1 s, quiet outlet and end": (0.1, True, True, False),
+    "0.2 s, quiet outlet and end": (0.2, True, True, False),
+    "0.3 s, quiet outlet and end": (0.3, True, True, False),
+    # added after all 50 reruns of this study and 41 of the relabel: a plug that fills the simulated pipe to
+    # its entrance leaves the scene's loading behind (fibers wait), and running such a rerun to the end of
+    # injection cost up to 40x the stored run; the relabel checks it blind on a quarter of its reruns
+    "0.3 s, quiet outlet and end, or a full pipe": (0.3, True, True, True),
 }
 SEEN_AT_DESIGN = "seen_at_rule_design.csv"  # the reruns finished when the "and end" rules were added
+WRITTEN_AFTER_STUDY = ("0.3 s, quiet outlet and end, or a full pipe",)  # every rerun here was seen before it
 TARGET = 0.95  # the share of reruns a rule must label as their end does (issue 21)
 MINIMUM_RUNS = 50  # reruns the measurement needs (issue 21)
 
@@ -130,8 +172,13 @@ MINIMUM_RUNS = 50  # reruns the measurement needs (issue 21)
 def replay_rules(series, scene, base) -> dict:
     """{rule name: (label, time decided)} of every rule in RULES replayed on a series (``base``: the
     OutcomeCriteria they vary)."""
-    return {name: replay(series, scene, replace(base, confirm_time=confirm, quiet_outlet=quiet, quiet_end=end))
-            for name, (confirm, quiet, end) in RULES.items()}
+    return {name: replay(series, scene, rule_criteria(name, base)) for name in RULES}
+
+
+def rule_criteria(name: str, base=CAMPAIGN_RULE):
+    """The OutcomeCriteria of a rule of :data:`RULES` (``base``'s other fields)."""
+    confirm, quiet_outlet, quiet_end, full_pipe = RULES[name]
+    return replace(base, confirm_time=confirm, quiet_outlet=quiet_outlet, quiet_end=quiet_end, full_pipe=full_pipe)
 
 
 def save_runs(out: Path, table, series_all: list) -> None:
@@ -298,7 +345,7 @@ def write_tables(picked, scenes, root: Path, restored: dict, out: Path, scales: 
             series, scene, wall = restored[stored.run][1], scenes[stored.run], restored[stored.run][0]["rerun_wall_s"]
         else:  # not rerun yet
             continue
-        series_all.append(series[list(SERIES_COLUMNS)].assign(run=stored.run))
+        series_all.append(series_columns(series, scene).assign(run=stored.run))
         early, decided_at = replay(series, scene, base)
         blocking = blocking_at_end(series, scene, base)
         row.update({"early_label": early, "decided_at_s": decided_at, "end_blocking": blocking,
@@ -321,7 +368,7 @@ def write_tables(picked, scenes, root: Path, restored: dict, out: Path, scales: 
         if frame.empty:
             continue
         permanent = frame.label == "permanent"
-        later = ~frame.run.isin(seen)  # reruns that finished after the last rules were written
+        later = ~frame.run.isin(seen) & (name not in WRITTEN_AFTER_STUDY)  # finished after the rule was written
         summary.append({"rule": name, "runs": len(frame),
                         "agree": int((permanent == frame.end_blocking).sum()),
                         "agreement": float((permanent == frame.end_blocking).mean()),

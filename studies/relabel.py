@@ -11,11 +11,13 @@ run that may have been bridged at the end of injection (the quiet-end rules
 decide there; :func:`may_block_at_end`). A run it called none never bridged,
 and a temporary run whose plug cleared before the end of injection cannot
 block then, so a stricter rule leaves both alone. The shipped runs stopped at the old decision,
-so each is rerun (the same scene and seed, today's code) until the strictest
-candidate decides (:data:`STRICTEST`: a plug held 0.3 s with nothing passing,
-else the end of injection read by the definition). A series stopped there
-also holds every laxer candidate's decision, so :data:`label_rule.RULES` are
-all replayed on it. Writes ``runs.csv`` (one row per rerun: the stored
+so each is rerun (the same scene and seed, today's code) until the chosen rule
+decides (:data:`FULL_PIPE`: a plug held 0.3 s with nothing passing, or one that
+fills the pipe to its entrance, else the end of injection read by the
+definition); one rerun in :data:`CHECK_EVERY` goes on past a full pipe
+(:func:`rerun_rule`), so the full-pipe reading is checked against the end of
+injection (``full_pipe_check.csv``). :data:`label_rule.RULES` are all
+replayed on each series; a rule not decided where it stopped is unread there. Writes ``runs.csv`` (one row per rerun: the stored
 outcome and each rule's label and decision time), ``series.csv.gz`` (the
 columns the rules read), ``rules.csv`` (per rule: how many stored permanents
 it keeps) and ``study.json`` into ``--out`` after every rerun; resumable like
@@ -34,7 +36,7 @@ import shlex
 import sys
 from pathlib import Path
 
-from label_rule import (CAMPAIGN_RULE, RULES, SERIES_COLUMNS, accumulating_cost, blocking_at_end, replay_rules,
+from label_rule import (CAMPAIGN_RULE, RULES, accumulating_cost, blocking_at_end, replay_rules, series_columns,
                         rerun, restore, save_runs)
 
 LABEL_STUDY = Path("studies/results/label_rule")  # its reruns ran to the end of injection: each serves here too
@@ -48,7 +50,17 @@ PRIORITY = ("fig14_zone", "table3_zone", "table3_zone30", "table3_zone220", "lad
 # the first unread one are an unbiased sample of the campaign at any point of an interrupted relabel
 HASH_ORDER = ("campaign_table3_box", "campaign")
 
-STRICTEST = {"confirm_time": 0.3, "quiet_outlet": True, "quiet_end": True}  # s; covers every rule in RULES
+# s; every quiet rule of RULES decides on a series stopped here (the plain 0.5 s rule may not: unread there)
+STRICTEST = {"confirm_time": 0.3, "quiet_outlet": True, "quiet_end": True}
+FULL_PIPE = {**STRICTEST, "full_pipe": True}  # also stops where a plug fills the pipe (the chosen rule)
+CHECK_EVERY = 4  # one rerun in this many (by run hash, blind to the outcome) runs on past a full pipe
+
+
+def rerun_rule(run: str) -> dict:
+    """The criteria a rerun stops by: :data:`FULL_PIPE`, except one in :data:`CHECK_EVERY` (by run hash)
+    and the reruns made before it existed, which go on to :data:`STRICTEST`'s decision, so that the
+    full-pipe reading is checked against the end of injection on runs it was not written from."""
+    return STRICTEST if int(run, 16) % CHECK_EVERY == 0 else FULL_PIPE
 
 
 def may_block_at_end(folder: Path, injection_time: float) -> bool:
@@ -107,29 +119,31 @@ def write_tables(to_read, scenes, root: Path, out: Path, command: str, borrowed:
                 if old_series is not None else None)
         if (folder / "result.json").exists():
             result = RunResult.load(folder)
-            series, wall, source = result.series[list(SERIES_COLUMNS)], result.metadata["wall_time_s"], "rerun"
+            series, wall, source = result.series, result.metadata["wall_time_s"], "rerun"
         elif kept is not None and not kept.empty:  # a rerun of this study whose folder is gone
             series, wall, source = kept, float(old.set_index("run").loc[stored.run, "rerun_wall_s"]), "rerun"
         elif borrowed and stored.run in borrowed and not borrowed[stored.run][0].get("failed"):
             row_b, series = borrowed[stored.run]  # its series stays in the label study's tables
-            series, wall, source = series[list(SERIES_COLUMNS)], float(row_b["rerun_wall_s"]), "label study"
+            wall, source = float(row_b["rerun_wall_s"]), "label study"
         else:
             continue
         scene = scenes[stored.run]
+        series = series_columns(series, scene)
         row.update({"end_blocking": blocking_at_end(series, scene, base), "rerun_stop_s": float(series.time.iloc[-1]),
                     "rerun_wall_s": wall, "source": source, "failed": ""})
         for name, (label, at) in replay_rules(series, scene, base).items():
-            row[f"label: {name}"], row[f"decided: {name}"] = label, at
+            row[f"label: {name}"], row[f"decided: {name}"] = label or "", at  # "": stopped before it decided
         if source == "rerun":
             series_all.append(series.assign(run=stored.run))
         rows.append(row)
     table = pd.DataFrame(rows)
     save_runs(out, table, series_all)
     done = table[table.get("failed", pd.Series("", index=table.index)) == ""] if len(table) else table
-    summary = pd.DataFrame([{"rule": name, "read": len(done),
+    summary = pd.DataFrame([{"rule": name, "read": int((done[f"label: {name}"] != "").sum()),
                              **{outcome: int((done[f"label: {name}"] == outcome).sum())
                                 for outcome in ("permanent", "temporary", "none")},
-                             "moved": int((done[f"label: {name}"] != done.stored_outcome).sum())}
+                             "moved": int(((done[f"label: {name}"] != done.stored_outcome)
+                                           & (done[f"label: {name}"] != "")).sum())}
                             for name in RULES if f"label: {name}" in done])
     summary.to_csv(out / "rules.csv", index=False)
     rows_md = "\n".join(f"| {r.rule} | {r.permanent} | {r.temporary} | {r.none} | {r.moved} |"
@@ -144,15 +158,22 @@ def write_tables(to_read, scenes, root: Path, out: Path, command: str, borrowed:
             f"stored, so about {ratio * left.sum() / 3600:.0f} more at that ratio (cheapest first within a study, "
             "so the later ones cost more)." if len(own) else "")
     kinds = {outcome: int((to_read.outcome == outcome).sum()) for outcome in ("permanent", "temporary")}
+    seen = set(pd.read_csv(out / SEEN_AT_FULL_PIPE).run) if (out / SEEN_AT_FULL_PIPE).exists() else set()
+    check = full_pipe_check(done, scenes, seen)
+    check_text = (f"it agrees on {int(check.agree.sum())} of {len(check)} reruns it decided, "
+                  f"{int((check.agree & check.blind).sum())} of {int(check.blind.sum())} read after it was written")
     (out / "README.md").write_text(f"""# Relabel: every permanent training run rerun under a stricter rule (issue 21)
 
 Made by `python studies/relabel.py --runs RUNS --workers 2` (this README and the tables after every rerun;
 `--tables-only` rewrites them; `study.json`). {len(to_read)} runs of the shipped folders (one per scene:
 {kinds["permanent"]} permanent, {kinds["temporary"]} temporary that may have been bridged at the end of
 injection, which the quiet-end rules read there); {len(done)} read so far ({borrowed_n} from the label study's
-reruns to the end of injection, `studies/results/label_rule/`). Each is rerun until the strictest candidate
-decides (a plug held 0.3 s with nothing passing, else the end of injection read by the definition); every
-candidate of the label study is replayed on the series. {cost} Per rule, of the runs read so far:
+reruns to the end of injection, `studies/results/label_rule/`). Each is rerun until a plug has held 0.3 s
+with nothing passing, or has filled the pipe to its entrance (a fiber due finds no room), else to the end of
+injection; one rerun in {CHECK_EVERY} (by run hash) and those made before the full-pipe reading existed go on
+past a full pipe, so that it is checked against the end of injection (`full_pipe_check.csv`: {check_text}).
+Every candidate of the label study is replayed on the series (a rule that had not decided where a rerun
+stopped is unread there). {cost} Per rule, of the runs read so far:
 
 | rule | permanent | temporary | none | label moved from the stored one |
 | --- | --- | --- | --- | --- |
@@ -161,10 +182,39 @@ candidate of the label study is replayed on the series. {cost} Per rule, of the 
 Nothing in `data/` has been changed: the shipped labels stay the campaign rule's until every run is read;
 then `studies/apply_labels.py --rule NAME` writes the chosen rule's labels (`applied/`).
 """)
+    check.to_csv(out / "full_pipe_check.csv", index=False)
     (out / "study.json").write_text(json.dumps({
-        "command": command, "fiberdesign_version": __version__, "rerun_rule": STRICTEST, "rules": RULES,
-        "runs_to_read": len(to_read), "reruns": len(table)}, indent=2))
+        "command": command, "fiberdesign_version": __version__, "rerun_rules": {
+            "full_pipe": FULL_PIPE, "check": STRICTEST, "check_every": CHECK_EVERY}, "rules": RULES,
+        "runs_to_read": len(to_read), "reruns": len(table),
+        "full_pipe_check": {"runs": len(check), "agree": int(check.agree.sum()) if len(check) else 0,
+                            "blind_runs": int(check.blind.sum()) if len(check) else 0,
+                            "blind_agree": int((check.agree & check.blind).sum()) if len(check) else 0}},
+        indent=2))
     return summary
+
+
+SEEN_AT_FULL_PIPE = "seen_at_full_pipe_design.csv"  # the reruns read when the full-pipe rule was written
+
+
+def full_pipe_check(done, scenes, seen: set = frozenset()):
+    """The reruns observed to the end of injection in which a plug filled the pipe first (the full-pipe
+    reading decided them), with that reading's label against the end of injection (``agree``) and whether
+    the rule was written after the rerun was read (``blind``: not in ``seen``)."""
+    import pandas as pd
+
+    name = "0.3 s, quiet outlet and end, or a full pipe"
+    if not len(done):
+        return pd.DataFrame(columns=["run", "studies", "full_pipe_at_s", "end_blocking", "agree", "blind"])
+    strict = done["decided: 0.3 s, quiet outlet and end"]
+    filled = done[f"decided: {name}"]
+    reached = done.end_blocking.map(lambda b: b is not None and b != "" and not pd.isna(b))
+    by_fill = reached & filled.notna() & (strict.isna() | (filled < strict - 1e-9))
+    rows = done[by_fill]
+    return pd.DataFrame({"run": rows.run, "studies": rows.studies, "full_pipe_at_s": filled[by_fill],
+                         "end_blocking": rows.end_blocking.astype(bool),
+                         "agree": (rows[f"label: {name}"] == "permanent") == rows.end_blocking.astype(bool),
+                         "blind": ~rows.run.isin(list(seen))})
 
 
 def rerun_order(left) -> list[str]:
@@ -222,7 +272,8 @@ def main() -> None:
     command = shlex.join(["python", "studies/relabel.py", *(a for a in sys.argv[1:] if a != "--tables-only")])
     if jobs and not args.tables_only:
         with ProcessPoolExecutor(max_workers=max(1, args.workers)) as pool:
-            futures = {pool.submit(rerun, folder, scene, STRICTEST): folder for folder, scene in jobs.items()}
+            futures = {pool.submit(rerun, folder, scene, rerun_rule(Path(folder).name)): folder
+                       for folder, scene in jobs.items()}
             bar = tqdm(total=len(to_read), initial=len(to_read) - len(jobs), desc="reruns", unit="run",
                        file=sys.stderr)
             for future in as_completed(futures):

@@ -125,6 +125,23 @@ def test_the_end_window_belongs_to_the_definition_not_to_the_rule():
     assert end_window(brief) == pytest.approx(0.05)
 
 
+def test_a_full_pipe_confirms_a_bridged_plug_at_once_and_only_a_bridged_one():
+    """With full_pipe, a bridged plug is confirmed at the first observation at which a fiber due found no room
+    (backlog > 0) while injecting, long before confirm_time; a backlog with no plug confirms nothing; the
+    rule needs the backlog at every update."""
+    from fiberdesign import InputError
+
+    rule = OutcomeCriteria(**{**C.as_dict(), "confirm_time": 5.0, "full_pipe": True})
+    tracker, t = OutcomeTracker(rule), 0.0
+    while not tracker.decided and t < 1.0:
+        t += DT
+        tracker.update(t, 0 if t < 0.3 else 8, injecting=True, present=20, backlog=int(t >= 0.2 and t < 0.25
+                                                                                         or t >= 0.5))
+    assert tracker.decided and tracker.outcome == "permanent" and t == pytest.approx(0.5, abs=DT)
+    with pytest.raises(InputError, match="backlog"):
+        OutcomeTracker(rule).update(0.1, 5, injecting=True, present=5)
+
+
 def test_a_quiet_rule_needs_the_fibers_passed_and_the_end_window():
     from fiberdesign import InputError
 

@@ -160,6 +160,47 @@ def test_label_rules_read_a_leaking_plug_as_the_definition_does():
         assert label_rule.replay(holding, scene, criteria) == ("permanent", pytest.approx(0.6, abs=2e-3))
 
 
+def test_a_full_pipe_decides_where_the_injection_stalls_and_other_rules_stay_unread_before_they_decide():
+    """A plug from 0.3 s that fibers pass at 0.35 and 0.55 s fills the pipe at 0.5 s: from then on the fibers
+    due find no room (the injected count stalls). The full-pipe rule calls it permanent at the first
+    observation with a backlog; the backlog rebuilt from the injected count (a committed table without the
+    column) is the recorded one, row for row. Stopped there, the series cannot tell the 0.3 s quiet rule's
+    label (fibers passed since the plug formed, so it reads the end of injection): unread, and read_outcome
+    refuses it."""
+    import numpy as np
+
+    from fiberdesign.scene import Scene
+
+    label_rule = _load("label_rule")
+    scene = Scene().replace(operation__injection_time=1.0)
+    dt, rate = 0.001, scene.fiber_injection_rate
+    series = _plug_series(1.0, passed_at=[0.35, 0.55], dt=dt)
+    due = np.floor(rate * np.clip(series.time - dt, 0, 1.0) + 1e-9)
+    injected = np.minimum(due, np.floor(rate * 0.5))  # run.py: the injection at t - dt, recorded at t
+    series = series.assign(fibers_injected=injected.astype(int), injection_backlog=(due - injected).astype(int))
+    rebuilt = label_rule.injection_backlog(series.drop(columns="injection_backlog"), scene)
+    assert (rebuilt == series.injection_backlog.to_numpy()).all() and series.injection_backlog.max() > 0
+    full_pipe = label_rule.rule_criteria("0.3 s, quiet outlet and end, or a full pipe")
+    quiet_end = label_rule.rule_criteria("0.3 s, quiet outlet and end")
+    first_backlog = float(series.time[series.injection_backlog > 0].iloc[0])
+    assert 0.5 < first_backlog <= 0.5 + dt + 1 / rate + 1e-9  # the next fiber due after the stall
+    assert label_rule.replay(series, scene, full_pipe) == ("permanent", pytest.approx(first_backlog))
+    assert label_rule.replay(series, scene, quiet_end) == ("permanent", pytest.approx(1.0))  # passed since 0.3 s
+    stopped = series[series.time <= 0.6]
+    assert label_rule.replay(stopped, scene, full_pipe) == ("permanent", pytest.approx(first_backlog))
+    assert label_rule.replay(stopped, scene, quiet_end) == (None, None)
+    assert label_rule.blocking_at_end(stopped, scene, label_rule.CAMPAIGN_RULE) is None
+    with pytest.raises(ValueError, match="before the rule decides"):
+        label_rule.read_outcome(stopped, scene, quiet_end)
+
+
+def test_one_relabel_rerun_in_four_goes_on_past_a_full_pipe_chosen_by_run_hash():
+    relabel = _load("relabel")
+    runs = [f"{k:012x}" for k in range(400)]
+    checked = [run for run in runs if relabel.rerun_rule(run) == relabel.STRICTEST]
+    assert len(checked) == 100 and all(relabel.rerun_rule(r)["full_pipe"] for r in runs if r not in checked)
+
+
 def _shipped_copy(tmp_path, outcomes):
     """A data folder with one shipped campaign run of each stored outcome in ``outcomes`` (copied)."""
     repository = STUDIES.parent / "data" / "campaign" / "runs"
