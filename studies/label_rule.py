@@ -456,8 +456,15 @@ the end decides; "later reruns agree" scores every rule on the reruns that finis
 The rules live in `fiberdesign.outcome` (`OutcomeCriteria.quiet_outlet`, `quiet_end`; off by default: the
 shipped labels are the campaign rule's) and the study replays them through the tracker itself. A rule change
 relabels every permanent training run (a run the campaign rule called none or temporary has no plug a
-stricter rule could keep): `studies/relabel.py` reruns them until the strictest candidate decides, so that
-any of these rules can be read from its series (`studies/results/relabel/`).
+stricter rule could keep): `studies/relabel.py` reruns them (`studies/results/relabel/`).
+
+**The chosen rule: "0.3 s, quiet outlet and end, or a full pipe".** Written after all 50 reruns here had been
+seen (so it has no later reruns in this table), when the relabel's reruns of the Fig. 14 study showed where
+their time went: a plug that backs the fibers up to the entrance of the simulated pipe leaves every fiber due
+after it waiting (the run no longer injects at the scene's loading), and running such a rerun on to the end
+of injection cost up to 40 times the stored run. Its full-pipe reading confirms a bridged plug there; its
+check against the end of injection is the relabel's (`full_pipe_check.csv`, which also counts the reruns
+here that it decides that way; one relabel rerun in four, by run hash, goes on past a full pipe).
 
 A stored permanent label can also fail to repeat: the stored label belongs to the code that made it, and a
 rerun with today's code may never hold a plug (every rule then calls it none or temporary, as its end
