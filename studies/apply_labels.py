@@ -4,22 +4,19 @@ Usage::
 
     python studies/apply_labels.py --rule "0.3 s, quiet outlet and end" [--data data] [--dry-run]
 
-``studies/relabel.py`` reran every shipped run a stricter rule may relabel
-(same scene and seed, today's code) and kept the columns the rules read. For
-the rule ``--rule`` (a name of :data:`label_rule.RULES`), this step replays it
-on each rerun's series (:func:`label_rule.read_outcome`) and rewrites the
-``result.json`` of every shipped folder of that scene (campaign, its batches
-and the exported studies): outcome, time to bridge and fibers in the plug
-become the rerun's under the rule, ``metadata.criteria`` the rule's, and
-``metadata.relabelled`` records the command, the version, the rule, the
-stored values and the rerun's own (source, stop, wall time); the rest of the
-metadata stays the stored run's. The other runs (none, or temporary with a
-plug cleared before the end of injection) keep their labels, which no
-stricter rule changes, and are stamped the same way (``metadata.criteria``
-the rule's, the stored values under ``metadata.relabelled``), so every
-shipped label names the rule that :func:`surrogate.dataset.gather` checks. A
-folder already relabelled keeps its first stored values, so the step can be
-repeated.
+``studies/relabel.py`` reran every shipped run (same scene and seed, today's
+code; a rerun is a fresh draw, so every scene, whatever its stored outcome)
+and kept the columns the rules read. For the rule ``--rule`` (a name of
+:data:`label_rule.RULES`), this step replays it on each rerun's series
+(:func:`label_rule.read_outcome`) and rewrites the ``result.json`` of every
+shipped folder of that scene (campaign, its batches and the exported
+studies): outcome, time to bridge and fibers in the plug become the rerun's
+under the rule, ``metadata.criteria`` the rule's, and ``metadata.relabelled``
+records the command, the version, the rule, the stored values and the
+rerun's own (source, stop, wall time); the rest of the metadata stays the
+stored run's, so every shipped label names the rule that
+:func:`surrogate.dataset.gather` checks. A folder already relabelled keeps its
+first stored values, so the step can be repeated.
 
 It refuses, before writing anything, unless every run to read has been read
 without failure, and unless the rule is the one new runs use (the defaults of
@@ -65,11 +62,10 @@ def new_labels(relabel: Path, label_study: Path, scenes: dict, criteria) -> dict
     return labels
 
 
-def relabelled_record(record: dict, new: dict | None, rule: str, criteria, command: str, version: str) -> dict:
-    """A result.json record under the rule: with ``new`` (a rerun's reading, :func:`new_labels`) its label,
-    else the stored label, which the rule repeats (a run that never bridged, or whose plug cleared before
-    the end of injection). The stored values stay under ``metadata.relabelled.stored`` (the first ones, when
-    the record was relabelled before) and ``metadata.criteria`` becomes the rule's."""
+def relabelled_record(record: dict, new: dict, rule: str, criteria, command: str, version: str) -> dict:
+    """A result.json record with the label of its rerun under the rule (``new``, :func:`new_labels`). The
+    stored values stay under ``metadata.relabelled.stored`` (the first ones, when the record was relabelled
+    before) and ``metadata.criteria`` becomes the rule's."""
     meta = dict(record["metadata"])
     stored = meta.get("relabelled", {}).get("stored") or {
         "outcome": record["outcome"], "time_to_bridge_s": record["time_to_bridge_s"],
@@ -77,11 +73,6 @@ def relabelled_record(record: dict, new: dict | None, rule: str, criteria, comma
         "simulated_time_s": meta.get("simulated_time_s")}
     meta["criteria"] = criteria.as_dict()
     meta["relabelled"] = {"command": command, "fiberdesign_version": version, "rule": rule, "stored": stored}
-    if new is None:
-        meta["relabelled"]["meaning"] = ("the stored label, which the rule gives too: the run never bridged, or "
-                                         "its plug had cleared before the end of injection")
-        return {**record, "outcome": stored["outcome"], "time_to_bridge_s": stored["time_to_bridge_s"],
-                "fibers_in_plug": stored["fibers_in_plug"], "metadata": meta}
     meta["relabelled"]["rerun"] = {"source": new["source"], "stop_s": new["rerun_stop_s"],
                                    "wall_time_s": new["rerun_wall_s"], "decided_at_s": new["decided_at_s"]}
     meta["relabelled"]["meaning"] = ("the outcome of a rerun of this scene and seed with the code of the "
@@ -218,19 +209,16 @@ def main() -> None:
     if missing and not args.dry_run:
         sys.exit(f"apply_labels: every run to read must have a finished rerun; {len(missing)} of {len(to_read)} "
                  f"have none (e.g. {missing[0]}): finish studies/relabel.py first")
-    moved, kept = [], 0
+    moved = []
     for folder in run_folders(shipped_run_roots(data)):
-        if not (folder / "result.json").exists():
-            continue  # failed: no label
+        if not (folder / "result.json").exists() or folder.name not in labels:
+            continue  # failed as stored (no label to replace), or not read yet (a dry run)
         record = json.loads((folder / "result.json").read_text())
-        new = relabelled_record(record, labels.get(folder.name), args.rule, criteria, command, __version__)
-        if folder.name in labels:
-            stored = new["metadata"]["relabelled"]["stored"]["outcome"]
-            moved.append({"study": folder.parents[1].name, "run": folder.name, "stored_outcome": stored,
-                          "outcome": new["outcome"], "moved": stored != new["outcome"],
-                          "source": labels[folder.name]["source"]})
-        else:
-            kept += 1
+        new = relabelled_record(record, labels[folder.name], args.rule, criteria, command, __version__)
+        stored = new["metadata"]["relabelled"]["stored"]["outcome"]
+        moved.append({"study": folder.parents[1].name, "run": folder.name, "stored_outcome": stored,
+                      "outcome": new["outcome"], "moved": stored != new["outcome"],
+                      "source": labels[folder.name]["source"]})
         if not args.dry_run:
             write_atomic(folder / "result.json", json.dumps(new, indent=2))
     moved = pd.DataFrame(moved, columns=["study", "run", "stored_outcome", "outcome", "moved", "source"])
@@ -238,10 +226,9 @@ def main() -> None:
     (Path(args.out) / "applied.json").write_text(json.dumps({
         "command": command, "fiberdesign_version": __version__, "rule": args.rule, "criteria": criteria.as_dict(),
         "applied": not args.dry_run, "runs_to_read": len(to_read), "read": len(labels),
-        "folders": len(moved), "moved": int(moved.moved.sum()), "kept": kept}, indent=2))
+        "folders": len(moved), "moved": int(moved.moved.sum())}, indent=2))
     print(f"{len(moved)} shipped folders of {len(labels)} reruns read ({len(to_read)} to read): "
-          f"{int(moved.moved.sum())} labels {'moved' if not args.dry_run else 'would move'}; {kept} other folders "
-          f"keep theirs under the rule; report in {args.out}")
+          f"{int(moved.moved.sum())} labels {'moved' if not args.dry_run else 'would move'}; report in {args.out}")
 
 
 if __name__ == "__main__":

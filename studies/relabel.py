@@ -1,31 +1,35 @@
-"""Rerun every permanent training run under a stricter outcome rule, so that any candidate rule can relabel it.
+"""Rerun every training run with today's code under the chosen outcome rule, so that every label is read alike.
 
 Usage::
 
     python studies/relabel.py --runs RUNS [--workers 2] [--dry-run] [--shard K/N] [--tables-only]
 
 The label study (``studies/label_rule.py``) measures the early "permanent"
-decision against the end of injection. When the rule changes, every run the
-old rule called permanent must be read again, and so must a temporary
-run that may have been bridged at the end of injection (the quiet-end rules
-decide there; :func:`may_block_at_end`). A run it called none never bridged,
-and a temporary run whose plug cleared before the end of injection cannot
-block then, so a stricter rule leaves both alone. The shipped runs stopped at the old decision,
-so each is rerun (the same scene and seed, today's code) until the chosen rule
-decides (:data:`FULL_PIPE`: a plug held 0.3 s with nothing passing, or one that
-fills the pipe to its entrance, else the end of injection read by the
-definition); one rerun in :data:`CHECK_EVERY` goes on past a full pipe
-(:func:`rerun_rule`), so the full-pipe reading is checked against the end of
-injection (``full_pipe_check.csv``). :data:`label_rule.RULES` are all
-replayed on each series; a rule not decided where it stopped is unread there. Writes ``runs.csv`` (one row per rerun: the stored
-outcome and each rule's label and decision time), ``series.csv.gz`` (the
-columns the rules read), ``rules.csv`` (per rule: how many stored permanents
-it keeps) and ``study.json`` into ``--out`` after every rerun; resumable like
-the label study (the committed tables are its checkpoint); a run the label
-study already reran to the end of its injection is read from that study's
-tables instead of being run again. Reruns go study by study (:data:`PRIORITY`, the Fig. 14 and Table 3
-studies first), cheapest first within each, and the campaigns in run-hash order (:func:`rerun_order`). Nothing in
-``data/`` is changed: applying a rule is a later, separate step.
+decision against the end of injection. When the rule changes, the shipped
+labels must be read again under it. A rerun (the same scene and seed, today's
+code) does not repeat the stored trajectory: the code changed since the
+shipped runs, and a bridging run amplifies any difference (``runs.csv``,
+``stored_trajectory``: whether the stored rule decides the rerun within one
+observation of the stored stop). A rerun is therefore a fresh draw, and
+rerunning only the stored permanents would bias the labels towards none (a
+stored none never gets its fresh chance to bridge): **every** shipped scene is
+rerun, whatever its stored outcome. Each goes until the chosen rule decides
+(:data:`FULL_PIPE`: a plug held 0.3 s with nothing passing, or one that fills
+the pipe to its entrance, else the end of injection read by the definition);
+one rerun in :data:`CHECK_EVERY` goes on past a full pipe (:func:`rerun_rule`),
+so the full-pipe reading is checked against the end of injection
+(``full_pipe_check.csv``). :data:`label_rule.RULES` are all replayed on each
+series; a rule not decided where it stopped is unread there. Writes
+``runs.csv`` (one row per rerun: the stored outcome and each rule's label and
+decision time), ``series.csv.gz`` (the columns the rules read), ``rules.csv``
+(per rule: the labels and how many moved) and ``study.json`` into ``--out``
+after every rerun; resumable like the label study (the committed tables are
+its checkpoint); a run the label study already reran to the end of its
+injection is read from that study's tables instead of being run again. Reruns
+go study by study (:data:`PRIORITY`, the Fig. 14 and Table 3 studies first),
+cheapest first within each, and the campaigns in run-hash order
+(:func:`rerun_order`). Nothing in ``data/`` is changed: applying a rule is a
+later, separate step.
 """
 
 from __future__ import annotations
@@ -63,31 +67,14 @@ def rerun_rule(run: str) -> dict:
     return STRICTEST if int(run, 16) % CHECK_EVERY == 0 else FULL_PIPE
 
 
-def may_block_at_end(folder: Path, injection_time: float) -> bool:
-    """True unless the run's stored events show that its last plug before the end of injection (s) had
-    cleared by then: exported study runs carry no events, so they may."""
-    events = json.loads((Path(folder) / "result.json").read_text())["metadata"].get("events")
-    if events is None:
-        return True
-    bridged = False
-    for name, time in events:
-        if time <= injection_time:
-            bridged = name == "bridged"
-    return bridged
-
-
 def runs_to_read(roots):
-    """The runs a stricter rule may relabel (permanent, and temporary where :func:`may_block_at_end`), one row
-    per scene (studies share runs), with their scenes."""
+    """Every shipped run (whatever its stored outcome: a rerun is a fresh draw), one row per scene (studies
+    share runs), with their scenes."""
     from fiberdesign.scene import Scene
     from surrogate.dataset import build_dataset
 
-    data = build_dataset(roots)
-    scenes = {row.run: Scene.from_toml(Path(row.folder) / "scene.toml") for row in data.itertuples()
-              if row.outcome in ("permanent", "temporary")}
-    read = data[[outcome == "permanent" or (outcome == "temporary" and may_block_at_end(
-        folder, scenes[run].operation.injection_time))
-        for outcome, folder, run in zip(data.outcome, data.folder, data.run)]]
+    read = build_dataset(roots)
+    scenes = {row.run: Scene.from_toml(Path(row.folder) / "scene.toml") for row in read.itertuples()}
     studies = read.groupby("run").folder.apply(lambda f: ";".join(sorted({Path(x).parents[1].name for x in f})))
     read = read.drop_duplicates("run").set_index("run").assign(studies=studies).reset_index()
     read["estimated_s"] = [accumulating_cost(scenes[r], t) for r, t in zip(read.run, read.timestep_s)]
@@ -120,19 +107,24 @@ def write_tables(to_read, scenes, root: Path, out: Path, command: str, borrowed:
         if (folder / "result.json").exists():
             result = RunResult.load(folder)
             series, wall, source = result.series, result.metadata["wall_time_s"], "rerun"
+            full_pipe = bool(result.metadata["criteria"].get("full_pipe", False))
         elif kept is not None and not kept.empty:  # a rerun of this study whose folder is gone
-            series, wall, source = kept, float(old.set_index("run").loc[stored.run, "rerun_wall_s"]), "rerun"
+            previous = old.set_index("run").loc[stored.run]
+            series, wall, source = kept, float(previous["rerun_wall_s"]), "rerun"
+            full_pipe = str(previous.get("stopped_at_full_pipe", "")) == "True"
         elif borrowed and stored.run in borrowed and not borrowed[stored.run][0].get("failed"):
             row_b, series = borrowed[stored.run]  # its series stays in the label study's tables
-            wall, source = float(row_b["rerun_wall_s"]), "label study"
+            wall, source, full_pipe = float(row_b["rerun_wall_s"]), "label study", False
         else:
             continue
+        row["stopped_at_full_pipe"] = full_pipe  # the rule the rerun stopped by (rerun_rule) had the reading
         scene = scenes[stored.run]
         series = series_columns(series, scene)
         row.update({"end_blocking": blocking_at_end(series, scene, base), "rerun_stop_s": float(series.time.iloc[-1]),
                     "rerun_wall_s": wall, "source": source, "failed": ""})
         for name, (label, at) in replay_rules(series, scene, base).items():
             row[f"label: {name}"], row[f"decided: {name}"] = label or "", at  # "": stopped before it decided
+        row["stored_trajectory"] = repeats_stored(series, row, stored)
         if source == "rerun":
             series_all.append(series.assign(run=stored.run))
         rows.append(row)
@@ -152,23 +144,32 @@ def write_tables(to_read, scenes, root: Path, out: Path, command: str, borrowed:
     stored_wall = to_read.set_index("run").wall_time_s
     own = done[done.source == "rerun"] if len(done) else done
     ratio = own.rerun_wall_s.sum() / stored_wall[own.run].sum() if len(own) else float("nan")
+    now = own[own.stopped_at_full_pipe.astype(str) == "True"] if len(own) else own  # today's rerun rule
+    ratio_now = now.rerun_wall_s.sum() / stored_wall[now.run].sum() if len(now) else float("nan")
     left = stored_wall.drop(index=list(done.run) if len(done) else [])
     cost = (f"Its own {len(own)} reruns took {own.rerun_wall_s.sum() / 3600:.1f} core-hours, {ratio:.1f} times "
-            f"what the same runs took as stored; the {len(left)} left took {left.sum() / 3600:.1f} core-hours as "
-            f"stored, so about {ratio * left.sum() / 3600:.0f} more at that ratio (cheapest first within a study, "
+            f"what the same runs took as stored ({len(now)} stopped by today's rule with its full-pipe reading: "
+            f"{ratio_now:.1f} times); the {len(left)} left took {left.sum() / 3600:.1f} core-hours as stored, so "
+            f"about {ratio_now * left.sum() / 3600:.0f} more at the latter ratio (cheapest first within a study, "
             "so the later ones cost more)." if len(own) else "")
-    kinds = {outcome: int((to_read.outcome == outcome).sum()) for outcome in ("permanent", "temporary")}
+    kinds = {outcome: int((to_read.outcome == outcome).sum()) for outcome in ("permanent", "temporary", "none")}
+    repeated = {outcome: (int(group.stored_trajectory.sum()), len(group))
+                for outcome, group in done.groupby("stored_outcome")} if len(done) else {}
+    repeat_text = ", ".join(f"{k} of {n} stored {outcome}" for outcome, (k, n) in repeated.items())
     seen = set(pd.read_csv(out / SEEN_AT_FULL_PIPE).run) if (out / SEEN_AT_FULL_PIPE).exists() else set()
     check = full_pipe_check(done, scenes, seen)
     check_text = (f"it agrees on {int(check.agree.sum())} of {len(check)} reruns it decided, "
                   f"{int((check.agree & check.blind).sum())} of {int(check.blind.sum())} read after it was written")
-    (out / "README.md").write_text(f"""# Relabel: every permanent training run rerun under a stricter rule (issue 21)
+    (out / "README.md").write_text(f"""# Relabel: every training run rerun with today's code under the chosen rule (issue 21)
 
 Made by `python studies/relabel.py --runs RUNS --workers 2` (this README and the tables after every rerun;
 `--tables-only` rewrites them; `study.json`). {len(to_read)} runs of the shipped folders (one per scene:
-{kinds["permanent"]} permanent, {kinds["temporary"]} temporary that may have been bridged at the end of
-injection, which the quiet-end rules read there); {len(done)} read so far ({borrowed_n} from the label study's
-reruns to the end of injection, `studies/results/label_rule/`). Each is rerun until a plug has held 0.3 s
+{kinds["permanent"]} permanent, {kinds["temporary"]} temporary, {kinds["none"]} none as stored); {len(done)}
+read so far ({borrowed_n} from the label study's reruns to the end of injection, `studies/results/label_rule/`).
+A rerun is a fresh draw, not its stored run continued: the stored rule, replayed on the reruns, repeats the
+stored label (and a permanent's stop within two observations) on {repeat_text} (`stored_trajectory`), so
+every scene is rerun, whatever its stored outcome (rerunning only the permanent ones would leave each stored
+none without its fresh chance to bridge, and bias the labels towards none). Each is rerun until a plug has held 0.3 s
 with nothing passing, or has filled the pipe to its entrance (a fiber due finds no room), else to the end of
 injection; one rerun in {CHECK_EVERY} (by run hash) and those made before the full-pipe reading existed go on
 past a full pipe, so that it is checked against the end of injection (`full_pipe_check.csv`: {check_text}).
@@ -217,6 +218,20 @@ def full_pipe_check(done, scenes, seen: set = frozenset()):
                          "blind": ~rows.run.isin(list(seen))})
 
 
+def repeats_stored(series, row: dict, stored) -> bool:
+    """Whether a rerun repeats its stored run: the stored (campaign) rule gives it the stored label, and a
+    permanent one within two observations of the stored stop."""
+    import numpy as np
+
+    label, at = row["label: campaign rule (0.1 s)"], row["decided: campaign rule (0.1 s)"]
+    if label != stored.outcome:
+        return False
+    if stored.outcome != "permanent":
+        return True
+    interval = float(np.median(np.diff(series.time))) if len(series) > 1 else 0.0
+    return at is not None and abs(at - stored.simulated_time_s) <= 2 * interval + 1e-9
+
+
 def rerun_order(left) -> list[str]:
     """Runs (rows with ``run``, ``studies``, ``estimated_s``, ``wall_time_s``) in the order they are rerun:
     study by study in :data:`PRIORITY` (a run in several studies goes with the first), cheapest first within a
@@ -250,7 +265,7 @@ def main() -> None:
     to_read, scenes = runs_to_read(shipped_run_roots())
     kinds = to_read.outcome.value_counts()
     print(f"{len(to_read)} runs to read (one per scene: {kinds.get('permanent', 0)} permanent, "
-          f"{kinds.get('temporary', 0)} temporary that may block at the end of injection); stored runs took "
+          f"{kinds.get('temporary', 0)} temporary, {kinds.get('none', 0)} none as stored); stored runs took "
           f"{to_read.wall_time_s.sum() / 3600:.1f} core-hours; rerun to the end of injection at most "
           f"{to_read.estimated_s.sum() / 3600:.1f} (accumulating_cost)", file=sys.stderr)
     if args.dry_run:

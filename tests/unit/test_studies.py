@@ -221,7 +221,8 @@ def test_apply_labels_writes_the_rule_of_new_runs_and_keeps_the_stored_values(tm
     """studies/apply_labels.py: a stored permanent run whose rerun leaks gets the label of the rule that new
     runs use (read as label_rule.read_outcome reads it), keeps its stored values under metadata.relabelled
     (the first ones, on a second apply), and a run with no rerun refuses the whole apply before any write;
-    another rule than the defaults is refused; the stored none run keeps its label, stamped with the rule."""
+    another rule than the defaults is refused; a stored none run gets its rerun's label too (a rerun is a
+    fresh draw: here one that never bridged), stamped with the rule."""
     from fiberdesign.outcome import OutcomeCriteria
     from fiberdesign.scene import Scene
 
@@ -233,11 +234,13 @@ def test_apply_labels_writes_the_rule_of_new_runs_and_keeps_the_stored_values(tm
     scene = Scene.from_toml(folder / "scene.toml")
     end = scene.operation.injection_time
     leaking = _plug_series(end, passed_at=[end * f for f in (0.4, 0.6, 0.8, 0.95)]).assign(run=permanent[0])
+    none_end = Scene.from_toml(data / "campaign" / "runs" / none / "scene.toml").operation.injection_time
+    open_pipe = _plug_series(none_end, passed_at=[0.1]).assign(fibers_held=0, run=none)
     relabel = tmp_path / "relabel"
     relabel.mkdir()
-    leaking.to_csv(relabel / "series.csv.gz", index=False)
-    pd.DataFrame([{"run": permanent[0], "source": "rerun", "failed": "", "rerun_wall_s": 12.0}]).to_csv(
-        relabel / "runs.csv", index=False)
+    pd.concat([leaking, open_pipe]).to_csv(relabel / "series.csv.gz", index=False)
+    pd.DataFrame([{"run": run, "source": "rerun", "failed": "", "rerun_wall_s": 12.0}
+                  for run in (permanent[0], none)]).to_csv(relabel / "runs.csv", index=False)
     default = next(name for name in label_rule.RULES if apply_labels.rule_criteria(name) == OutcomeCriteria())
     other = next(name for name in label_rule.RULES if name != default)
 
@@ -265,12 +268,13 @@ def test_apply_labels_writes_the_rule_of_new_runs_and_keeps_the_stored_values(tm
     assert stored["outcome"] == "permanent" and stored["criteria"] == json.loads(before[permanent[0]])[
         "metadata"]["criteria"]
     assert record["metadata"]["relabelled"]["rule"] == default
-    unchanged = json.loads((data / "campaign" / "runs" / none / "result.json").read_text())
-    assert unchanged["outcome"] == "none" and unchanged["metadata"]["criteria"] == OutcomeCriteria().as_dict()
-    assert unchanged["metadata"]["relabelled"]["stored"]["criteria"] == json.loads(before[none])["metadata"][
-        "criteria"] and "never bridged" in unchanged["metadata"]["relabelled"]["meaning"]
-    moved = pd.read_csv(tmp_path / "out" / "moved.csv")
-    assert moved.run.tolist() == [permanent[0]] and moved.moved.tolist() == [expected["outcome"] != "permanent"]
+    reread = json.loads((data / "campaign" / "runs" / none / "result.json").read_text())
+    assert reread["outcome"] == "none" and reread["metadata"]["criteria"] == OutcomeCriteria().as_dict()
+    assert reread["metadata"]["relabelled"]["stored"]["criteria"] == json.loads(before[none])["metadata"][
+        "criteria"] and reread["metadata"]["relabelled"]["rerun"]["source"] == "rerun"
+    moved = pd.read_csv(tmp_path / "out" / "moved.csv").set_index("run")
+    assert sorted(moved.index) == sorted([permanent[0], none])
+    assert moved.moved[permanent[0]] == (expected["outcome"] != "permanent") and not moved.moved[none]
 
 
 def test_relabel_reads_studies_first_cheapest_first_and_campaigns_in_hash_order():
