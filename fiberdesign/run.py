@@ -329,13 +329,29 @@ def _versions() -> dict[str, str]:
     import platform
     from importlib.metadata import PackageNotFoundError, version
 
-    out = {"python": platform.python_version()}
+    out = {"python": platform.python_version(), "fiberdesign_source": _source_revision()}
     for package in ("lammps", "numpy", "scipy", "numba", "fipy"):
         try:
             out[package] = version(package)
         except PackageNotFoundError:
             out[package] = "not installed"
     return out
+
+
+def _source_revision() -> str:
+    """The git commit of the fiberdesign source a run used ("+changes" when its files differ from it), or
+    "unknown" outside a git checkout: the package version alone does not tell two labels' code apart."""
+    import subprocess
+
+    here = Path(__file__).resolve().parent
+    try:
+        commit = subprocess.run(["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True, text=True,
+                                timeout=10, check=True).stdout.strip()
+        changed = subprocess.run(["git", "-C", str(here.parent), "status", "--porcelain", "--", "fiberdesign",
+                                  "flowfield"], capture_output=True, text=True, timeout=10, check=True).stdout
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return commit + ("+changes" if changed.strip() else "")
 
 
 def _flow_summary(flow) -> dict:

@@ -108,16 +108,20 @@ def write_tables(to_read, scenes, root: Path, out: Path, command: str, borrowed:
             result = RunResult.load(folder)
             series, wall, source = result.series, result.metadata["wall_time_s"], "rerun"
             full_pipe = bool(result.metadata["criteria"].get("full_pipe", False))
+            source_code = result.metadata["versions"].get("fiberdesign_source", "not recorded")
         elif kept is not None and not kept.empty:  # a rerun of this study whose folder is gone
             previous = old.set_index("run").loc[stored.run]
             series, wall, source = kept, float(previous["rerun_wall_s"]), "rerun"
             full_pipe = str(previous.get("stopped_at_full_pipe", "")) == "True"
+            source_code = str(previous.get("rerun_source", "not recorded") or "not recorded")
         elif borrowed and stored.run in borrowed and not borrowed[stored.run][0].get("failed"):
             row_b, series = borrowed[stored.run]  # its series stays in the label study's tables
             wall, source, full_pipe = float(row_b["rerun_wall_s"]), "label study", False
+            source_code = "not recorded"
         else:
             continue
         row["stopped_at_full_pipe"] = full_pipe  # the rule the rerun stopped by (rerun_rule) had the reading
+        row["rerun_source"] = source_code  # the git commit of the code that reran it (run metadata)
         scene = scenes[stored.run]
         series = series_columns(series, scene)
         row.update({"end_blocking": blocking_at_end(series, scene, base), "rerun_stop_s": float(series.time.iloc[-1]),

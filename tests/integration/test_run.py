@@ -1,6 +1,7 @@
 """Bridging runs end to end: folder, result, determinism, outcome detection, CLI."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -35,6 +36,13 @@ def test_short_run_folder_result_and_reload(tmp_path):
     assert m["fibers_passed"] == m["fibers_injected"] and m["stopped_early"]  # all left: decided
     assert m["timestep_s"] > 0 and m["atom_steps_per_s"] > 0 and m["criteria"]["plug_fibers"] == 3
     assert m["versions"]["lammps"].startswith("2025.") and m["fiberdesign_version"] == fiberdesign.__version__
+    import re
+    import subprocess
+
+    head = subprocess.run(["git", "-C", str(Path(fiberdesign.__file__).parent), "rev-parse", "HEAD"],
+                          capture_output=True, text=True).stdout.strip()
+    source = m["versions"]["fiberdesign_source"]  # the code a label came from (a checkout here, as in CI)
+    assert source == "unknown" if not head else re.fullmatch(head + r"(\+changes)?", source)
     back = RunResult.load(folder)
     assert back.outcome == result.outcome and back.scene == SHORT
     pd.testing.assert_frame_equal(back.series, result.series, check_dtype=False)
