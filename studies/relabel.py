@@ -55,7 +55,7 @@ PRIORITY = ("fig14_zone", "table3_zone", "table3_zone30", "table3_zone220", "lad
 HASH_ORDER = ("campaign_table3_box", "campaign")
 
 # s; every quiet rule of RULES decides on a series stopped here (the plain 0.5 s rule may not: unread there)
-STRICTEST = {"confirm_time": 0.3, "quiet_outlet": True, "quiet_end": True}
+STRICTEST = {"confirm_time": 0.3, "quiet_outlet": True, "quiet_end": True, "full_pipe": False}
 FULL_PIPE = {**STRICTEST, "full_pipe": True}  # also stops where a plug fills the pipe (the chosen rule)
 CHECK_EVERY = 4  # one rerun in this many (by run hash, blind to the outcome) runs on past a full pipe
 

@@ -9,7 +9,7 @@ from fiberdesign.observers import clusters, fiber_state, observe
 from fiberdesign.outcome import OutcomeCriteria, OutcomeTracker
 
 C = OutcomeCriteria(plug_fibers=3, hold_time=0.02, clear_time=0.02, confirm_time=0.1, quiet_outlet=False,
-                     quiet_end=False)  # the campaign rule; the quiet readings are switched on where tested
+                     quiet_end=False, full_pipe=False)  # the campaign rule; the other readings on where tested
 DT = 0.001
 
 
@@ -145,7 +145,7 @@ def test_a_full_pipe_confirms_a_bridged_plug_at_once_and_only_a_bridged_one():
 def test_a_quiet_rule_needs_the_fibers_passed_and_the_end_window():
     from fiberdesign import InputError
 
-    quiet = OutcomeCriteria(quiet_outlet=True)
+    quiet = OutcomeCriteria(quiet_outlet=True, full_pipe=False)
     with pytest.raises(InputError, match="end_window"):
         OutcomeTracker(quiet)
     with pytest.raises(InputError, match="passed"):

@@ -150,9 +150,9 @@ def test_label_rules_read_a_leaking_plug_as_the_definition_does():
     leaking = _plug_series(1.0, passed_at=[0.35, 0.55, 0.75, 0.95])  # a fiber through every 0.2 s
     assert not label_rule.blocking_at_end(leaking, scene, base)
     assert label_rule.replay(leaking, scene, base) == ("permanent", pytest.approx(0.4, abs=2e-3))
-    quiet = OutcomeCriteria(confirm_time=0.3, quiet_outlet=True, quiet_end=False)
+    quiet = OutcomeCriteria(confirm_time=0.3, quiet_outlet=True, quiet_end=False, full_pipe=False)
     assert label_rule.replay(leaking, scene, quiet) == ("permanent", None)  # never confirmed, held at the end
-    quiet_end = OutcomeCriteria(confirm_time=0.3, quiet_outlet=True, quiet_end=True)
+    quiet_end = OutcomeCriteria(confirm_time=0.3, quiet_outlet=True, quiet_end=True, full_pipe=False)
     assert label_rule.replay(leaking, scene, quiet_end) == ("temporary", pytest.approx(1.0))  # decided at the end
     holding = _plug_series(1.0, passed_at=[0.1])
     assert label_rule.blocking_at_end(holding, scene, base)
