@@ -140,7 +140,7 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
     if out is not None and rank == 0:
         check_folder(out, "run", overwrite=overwrite)
     g, fiber, numerics, op = scene.geometry, scene.fiber, scene.numerics, scene.operation
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     # fibers that left are removed by sinks every SINK_EVERY steps (fewer when the step is long, a
     # multiple of the drag interval): the box reaches past the removal line by what the fastest
     # sphere travels in that time
@@ -253,7 +253,7 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
                 break
         loop = time.perf_counter() - loop_start
         system_meta = system.metadata()
-        wall = time.perf_counter() - start
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
         lammps = engine.timings["run_s"] - engine.timings["hook_s"]
         timings = {"setup_s": wall - loop, "stepping_s": loop, "lammps_s": lammps,
                    "hook_s": engine.timings["hook_s"], "injection_s": injecting, "observation_s": observing,
@@ -261,7 +261,8 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
                    "overhead_per_atom_step": (loop - lammps) / lammps if lammps > 0 else None}
         meta = {
             "fiberdesign_version": __version__, "versions": _versions(), "seed": scene.seed,
-            "wall_time_s": wall, "ranks": engine.nranks,
+            "wall_time_s": wall, "cpu_time_s": cpu, "ranks": engine.nranks,  # cpu: this rank's, whatever else
+            # shared its core (a paused or crowded run's wall time is not its cost)
             "simulated_time_s": t, "max_time_s": max_time, "stopped_early": bool(early_stop and tracker.decided),
             "atom_steps_per_s": atom_steps / wall if wall > 0 else None, "steps_per_observation": steps,
             "atom_steps": atom_steps, "timings": timings,

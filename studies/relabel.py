@@ -107,11 +107,13 @@ def write_tables(to_read, scenes, root: Path, out: Path, command: str, borrowed:
         if (folder / "result.json").exists():
             result = RunResult.load(folder)
             series, wall, source = result.series, result.metadata["wall_time_s"], "rerun"
+            row["rerun_cpu_s"] = result.metadata.get("cpu_time_s")  # None: a rerun made before it was recorded
             full_pipe = bool(result.metadata["criteria"].get("full_pipe", False))
             source_code = result.metadata["versions"].get("fiberdesign_source", "not recorded")
         elif kept is not None and not kept.empty:  # a rerun of this study whose folder is gone
             previous = old.set_index("run").loc[stored.run]
             series, wall, source = kept, float(previous["rerun_wall_s"]), "rerun"
+            row["rerun_cpu_s"] = previous.get("rerun_cpu_s")
             full_pipe = str(previous.get("stopped_at_full_pipe", "")) == "True"
             source_code = str(previous.get("rerun_source", "not recorded") or "not recorded")
         elif borrowed and stored.run in borrowed and not borrowed[stored.run][0].get("failed"):
@@ -149,11 +151,15 @@ def write_tables(to_read, scenes, root: Path, out: Path, command: str, borrowed:
     own = done[done.source == "rerun"] if len(done) else done
     ratio = own.rerun_wall_s.sum() / stored_wall[own.run].sum() if len(own) else float("nan")
     now = own[own.stopped_at_full_pipe.astype(str) == "True"] if len(own) else own  # today's rerun rule
-    ratio_now = now.rerun_wall_s.sum() / stored_wall[now.run].sum() if len(now) else float("nan")
+    if len(now) and "rerun_cpu_s" in now and pd.to_numeric(now.rerun_cpu_s, errors="coerce").notna().any():
+        now = now[pd.to_numeric(now.rerun_cpu_s, errors="coerce").notna()]  # their CPU time: no pause or crowd
+        ratio_now = pd.to_numeric(now.rerun_cpu_s).sum() / stored_wall[now.run].sum()
+    else:
+        ratio_now = now.rerun_wall_s.sum() / stored_wall[now.run].sum() if len(now) else float("nan")
     left = stored_wall.drop(index=list(done.run) if len(done) else [])
     cost = (f"Its own {len(own)} reruns took {own.rerun_wall_s.sum() / 3600:.1f} core-hours, {ratio:.1f} times "
-            f"what the same runs took as stored ({len(now)} stopped by today's rule with its full-pipe reading: "
-            f"{ratio_now:.1f} times); the {len(left)} left took {left.sum() / 3600:.1f} core-hours as stored, so "
+            f"what the same runs took as stored, wall time with other work sharing the cores ({len(now)} stopped "
+            f"by today's rule with its full-pipe reading, in CPU time where recorded: {ratio_now:.1f} times); the {len(left)} left took {left.sum() / 3600:.1f} core-hours as stored, so "
             f"about {ratio_now * left.sum() / 3600:.0f} more at the latter ratio (cheapest first within a study, "
             "so the later ones cost more)." if len(own) else "")
     kinds = {outcome: int((to_read.outcome == outcome).sum()) for outcome in ("permanent", "temporary", "none")}

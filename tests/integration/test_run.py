@@ -35,6 +35,7 @@ def test_short_run_folder_result_and_reload(tmp_path):
     assert m["fibers_injected"] == int(SHORT.fiber_injection_rate * 0.02)
     assert m["fibers_passed"] == m["fibers_injected"] and m["stopped_early"]  # all left: decided
     assert m["timestep_s"] > 0 and m["atom_steps_per_s"] > 0 and m["criteria"]["plug_fibers"] == 3
+    assert 0 < m["cpu_time_s"] <= m["wall_time_s"] * 1.05 + 0.5  # one rank, one thread: CPU within the wall
     assert m["versions"]["lammps"].startswith("2025.") and m["fiberdesign_version"] == fiberdesign.__version__
     import re
     import subprocess
