@@ -27,7 +27,8 @@ Criteria (:class:`OutcomeCriteria`, recorded in every result):
   the simulated pipe behind it is full: a fiber due at an injection finds no
   room at the entrance. From then on the run no longer injects at the design
   loading (its fibers wait), so a later reading is of a system that the scene
-  does not describe; the label study checks it against the end of injection.
+  does not describe; ``studies/relabel.py`` checks it against the end of
+  injection (``full_pipe_check.csv``).
 
 A run's outcome is decided early (``decided``) when it is permanent as above,
 or when injection is over and no fiber is left in the pipe.
