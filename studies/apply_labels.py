@@ -2,7 +2,7 @@
 
 Usage::
 
-    python studies/apply_labels.py --rule "0.3 s, quiet outlet and end" [--data data] [--dry-run]
+    python studies/apply_labels.py --rule "0.3 s, quiet outlet and end, or a full pipe" [--data data] [--dry-run]
 
 ``studies/relabel.py`` reran every shipped run (same scene and seed, today's
 code; a rerun is a fresh draw, so every scene, whatever its stored outcome)

@@ -164,8 +164,10 @@ RULES = {  # name -> (confirm time s, quiet outlet, quiet end, full pipe)
     # injection cost up to 40x the stored run; the relabel checks it blind on a quarter of its reruns
     "0.3 s, quiet outlet and end, or a full pipe": (0.3, True, True, True),
 }
+CHOSEN_RULE = "0.3 s, quiet outlet and end, or a full pipe"  # the rule the relabel applies (issue 21)
+STRICT_RULE = "0.3 s, quiet outlet and end"  # the chosen rule without its full-pipe reading
 SEEN_AT_DESIGN = "seen_at_rule_design.csv"  # the reruns finished when the "and end" rules were added
-WRITTEN_AFTER_STUDY = ("0.3 s, quiet outlet and end, or a full pipe",)  # every rerun here was seen before it
+WRITTEN_AFTER_STUDY = (CHOSEN_RULE,)  # every rerun here was seen before it
 TARGET = 0.95  # the share of reruns a rule must label as their end does (issue 21)
 MINIMUM_RUNS = 50  # reruns the measurement needs (issue 21)
 
@@ -456,8 +458,8 @@ first 38 reruns (`{SEEN_AT_DESIGN}`) had shown such disagreements, so on those 3
 the end decides; "later reruns agree" scores every rule on the reruns that finished after, the fair test.
 The rules live in `fiberdesign.outcome` (`OutcomeCriteria.quiet_outlet`, `quiet_end`; off by default: the
 shipped labels are the campaign rule's) and the study replays them through the tracker itself. A rule change
-relabels every permanent training run (a run the campaign rule called none or temporary has no plug a
-stricter rule could keep): `studies/relabel.py` reruns them (`studies/results/relabel/`).
+relabels the training runs: `studies/relabel.py` reruns every shipped scene, whatever its stored outcome (a
+rerun with today's code is a fresh draw, not its stored run continued; `studies/results/relabel/`).
 
 **The chosen rule: "0.3 s, quiet outlet and end, or a full pipe".** Written after all 50 reruns here had been
 seen (so it has no later reruns in this table), when the relabel's reruns of the Fig. 14 study showed where

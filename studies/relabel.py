@@ -9,8 +9,8 @@ decision against the end of injection. When the rule changes, the shipped
 labels must be read again under it. A rerun (the same scene and seed, today's
 code) does not repeat the stored trajectory: the code changed since the
 shipped runs, and a bridging run amplifies any difference (``runs.csv``,
-``stored_trajectory``: whether the stored rule decides the rerun within one
-observation of the stored stop). A rerun is therefore a fresh draw, and
+``stored_trajectory``: whether the stored rule gives the rerun the stored
+label, a permanent one within two observations of the stored stop). A rerun is therefore a fresh draw, and
 rerunning only the stored permanents would bias the labels towards none (a
 stored none never gets its fresh chance to bridge): **every** shipped scene is
 rerun, whatever its stored outcome. Each goes until the chosen rule decides
@@ -40,8 +40,8 @@ import shlex
 import sys
 from pathlib import Path
 
-from label_rule import (CAMPAIGN_RULE, RULES, accumulating_cost, blocking_at_end, replay_rules, series_columns,
-                        rerun, restore, save_runs)
+from label_rule import (CAMPAIGN_RULE, CHOSEN_RULE, RULES, STRICT_RULE, accumulating_cost, blocking_at_end,
+                        replay_rules, rerun, restore, rule_criteria, save_runs, series_columns)
 
 LABEL_STUDY = Path("studies/results/label_rule")  # its reruns ran to the end of injection: each serves here too
 
@@ -54,16 +54,16 @@ PRIORITY = ("fig14_zone", "table3_zone", "table3_zone30", "table3_zone220", "lad
 # the first unread one are an unbiased sample of the campaign at any point of an interrupted relabel
 HASH_ORDER = ("campaign_table3_box", "campaign")
 
-# s; every quiet rule of RULES decides on a series stopped here (the plain 0.5 s rule may not: unread there)
-STRICTEST = {"confirm_time": 0.3, "quiet_outlet": True, "quiet_end": True, "full_pipe": False}
-FULL_PIPE = {**STRICTEST, "full_pipe": True}  # also stops where a plug fills the pipe (the chosen rule)
+# every quiet rule of RULES decides on a series stopped by STRICTEST (the plain 0.5 s rule may not: unread there)
+STRICTEST = rule_criteria(STRICT_RULE).as_dict()
+FULL_PIPE = rule_criteria(CHOSEN_RULE).as_dict()  # also stops where a plug fills the pipe
 CHECK_EVERY = 4  # one rerun in this many (by run hash, blind to the outcome) runs on past a full pipe
 
 
 def rerun_rule(run: str) -> dict:
-    """The criteria a rerun stops by: :data:`FULL_PIPE`, except one in :data:`CHECK_EVERY` (by run hash)
-    and the reruns made before it existed, which go on to :data:`STRICTEST`'s decision, so that the
-    full-pipe reading is checked against the end of injection on runs it was not written from."""
+    """The criteria a rerun stops by: :data:`FULL_PIPE`, except one in :data:`CHECK_EVERY` (by run hash),
+    which goes on to :data:`STRICTEST`'s decision (as the reruns made before the full-pipe reading did), so
+    that the full-pipe reading is checked against the end of injection on runs it was not written from."""
     return STRICTEST if int(run, 16) % CHECK_EVERY == 0 else FULL_PIPE
 
 
@@ -167,7 +167,7 @@ def write_tables(to_read, scenes, root: Path, out: Path, command: str, borrowed:
                 for outcome, group in done.groupby("stored_outcome")} if len(done) else {}
     repeat_text = ", ".join(f"{k} of {n} stored {outcome}" for outcome, (k, n) in repeated.items())
     seen = set(pd.read_csv(out / SEEN_AT_FULL_PIPE).run) if (out / SEEN_AT_FULL_PIPE).exists() else set()
-    check = full_pipe_check(done, scenes, seen)
+    check = full_pipe_check(done, seen)
     check_text = (f"it agrees on {int(check.agree.sum())} of {len(check)} reruns it decided, "
                   f"{int((check.agree & check.blind).sum())} of {int(check.blind.sum())} read after it was written")
     (out / "README.md").write_text(f"""# Relabel: every training run rerun with today's code under the chosen rule (issue 21)
@@ -208,23 +208,22 @@ then `studies/apply_labels.py --rule NAME` writes the chosen rule's labels (`app
 SEEN_AT_FULL_PIPE = "seen_at_full_pipe_design.csv"  # the reruns read when the full-pipe rule was written
 
 
-def full_pipe_check(done, scenes, seen: set = frozenset()):
+def full_pipe_check(done, seen: set = frozenset()):
     """The reruns observed to the end of injection in which a plug filled the pipe first (the full-pipe
     reading decided them), with that reading's label against the end of injection (``agree``) and whether
     the rule was written after the rerun was read (``blind``: not in ``seen``)."""
     import pandas as pd
 
-    name = "0.3 s, quiet outlet and end, or a full pipe"
     if not len(done):
         return pd.DataFrame(columns=["run", "studies", "full_pipe_at_s", "end_blocking", "agree", "blind"])
-    strict = done["decided: 0.3 s, quiet outlet and end"]
-    filled = done[f"decided: {name}"]
+    strict = done[f"decided: {STRICT_RULE}"]
+    filled = done[f"decided: {CHOSEN_RULE}"]
     reached = done.end_blocking.map(lambda b: b is not None and b != "" and not pd.isna(b))
     by_fill = reached & filled.notna() & (strict.isna() | (filled < strict - 1e-9))
     rows = done[by_fill]
     return pd.DataFrame({"run": rows.run, "studies": rows.studies, "full_pipe_at_s": filled[by_fill],
                          "end_blocking": rows.end_blocking.astype(bool),
-                         "agree": (rows[f"label: {name}"] == "permanent") == rows.end_blocking.astype(bool),
+                         "agree": (rows[f"label: {CHOSEN_RULE}"] == "permanent") == rows.end_blocking.astype(bool),
                          "blind": ~rows.run.isin(list(seen))})
 
 
