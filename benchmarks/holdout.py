@@ -96,9 +96,11 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3, help="repeats of the selection's 5-fold CV")
     parser.add_argument("--with-trials", action="store_true",
                         help="add the forms tried but not yet in the selection (surrogate.training.FORM_TRIALS)")
+    parser.add_argument("--leave-out-other-rules", action="store_true",
+                        help="leave out (and name) runs labelled by another outcome rule, as `make model` does")
     args = parser.parse_args()
     start = time.perf_counter()
-    gathered = gather(args.runs)
+    gathered = gather(args.runs, leave_out_other_rules=args.leave_out_other_rules)
     for line in gathered.left_out:
         print(f"note: {line}", file=sys.stderr)
     table = gathered.table[gathered.table.outcome != "failed"].reset_index(drop=True)

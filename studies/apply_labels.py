@@ -2,7 +2,8 @@
 
 Usage::
 
-    python studies/apply_labels.py --rule "0.3 s, quiet outlet and end, or a full pipe" [--data data] [--dry-run]
+    python studies/apply_labels.py --rule "0.3 s, quiet outlet and end, or a full pipe" [--data data]
+        [--read-prefix] [--dry-run]
 
 ``studies/relabel.py`` reran every shipped run (same scene and seed, today's
 code; a rerun is a fresh draw, so every scene, whatever its stored outcome)
@@ -28,6 +29,13 @@ Table 3 verdicts and Fig. 14 cells and least loading of every exported
 study, on the stored labels and on the applied ones) and ``applied.json``.
 ``--dry-run`` writes the same tables into ``--out`` from what has been read so
 far and leaves ``data/`` alone.
+
+``--read-prefix`` applies the labels to the relabel's read prefix only
+(:func:`relabel.read_prefix`: the Fig. 14 study, then every run in run-hash
+order up to the first unread one, an outcome-blind sample of every study)
+while the rest is still being read; the other folders keep their stored
+labels, which ``fiberdesign train --leave-out-other-rules`` leaves out by
+name, and the verdicts are those of the prefix's runs, stored and applied.
 """
 
 from __future__ import annotations
@@ -103,8 +111,9 @@ def with_labels(runs, labels: dict):
     return runs
 
 
-def verdicts(data: Path, labels: dict):
-    """One row per Table 3 factor and Fig. 14 rate of every exported study: stored against applied."""
+def verdicts(data: Path, labels: dict, only_labelled: bool = False):
+    """One row per Table 3 factor and Fig. 14 rate of every exported study: stored against applied (on the
+    runs ``labels`` holds alone, stored and applied, with ``only_labelled``)."""
     import pandas as pd
 
     from bridging_statistics import logistic_half_point
@@ -112,6 +121,10 @@ def verdicts(data: Path, labels: dict):
 
     rows = []
     for study, kind, runs in study_rows(data):
+        if only_labelled:
+            runs = runs[runs.run.isin(list(labels))].reset_index(drop=True)
+            if runs.empty:
+                continue
         after = with_labels(runs, labels)
         if kind == "table3":
             for (_, b), (_, a) in zip(trend_table(runs).iterrows(), trend_table(after).iterrows()):
@@ -135,7 +148,8 @@ def verdicts(data: Path, labels: dict):
     return pd.DataFrame(rows)
 
 
-def write_report(out: Path, moved, table, rule: str, command: str, applied: bool) -> None:
+def write_report(out: Path, moved, table, rule: str, command: str, applied: bool, prefix: int | None = None,
+                 runs: int = 0) -> None:
     """README.md of the applied labels: what moved, per study, and the verdicts before and after."""
     out.mkdir(parents=True, exist_ok=True)
     moved.to_csv(out / "moved.csv", index=False)
@@ -157,6 +171,10 @@ def write_report(out: Path, moved, table, rule: str, command: str, applied: bool
                  for r in f14.itertuples()]
     state = ("applied to `data/`" if applied else
              "**not applied** (`--dry-run`: what applying would do, from the reruns read so far)")
+    if prefix is not None:
+        state += (f", on the relabel's read prefix only: {prefix} of {runs} runs (the Fig. 14 study, then run-hash "
+                  "order: an outcome-blind sample); the other folders keep their stored labels, and the "
+                  "verdicts below are those of the prefix's runs")
     (out / "README.md").write_text(f"""# Labels of the rule "{rule}" on the shipped runs (issue 21)
 
 Made by `{command}`: {state}. Per shipped folder (`moved.csv`; a scene shared by two studies counts in each):
@@ -186,7 +204,7 @@ def main() -> None:
     from fiberdesign import __version__
     from fiberdesign.outcome import OutcomeCriteria
     from fiberdesign.outputs import write_atomic
-    from relabel import runs_to_read
+    from relabel import read_prefix, rerun_order, runs_to_read
     from surrogate.dataset import run_folders, shipped_run_roots
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -195,6 +213,8 @@ def main() -> None:
     parser.add_argument("--relabel", default=str(RELABEL), help="the relabel study's tables")
     parser.add_argument("--label-study", default=str(LABEL_STUDY), help="the label study's tables")
     parser.add_argument("--out", default=str(RELABEL / "applied"))
+    parser.add_argument("--read-prefix", action="store_true", help="apply to the relabel's read prefix only (an "
+                        "outcome-blind sample) while the rest is read; the other folders keep their labels")
     parser.add_argument("--dry-run", action="store_true", help="write the report from the reruns read so far; "
                         "leave data/ alone")
     args = parser.parse_args()
@@ -205,8 +225,12 @@ def main() -> None:
                  f"{OutcomeCriteria().as_dict()}); got {args.rule!r} = {criteria.as_dict()}")
     to_read, scenes = runs_to_read(shipped_run_roots(data))
     labels = new_labels(Path(args.relabel), Path(args.label_study), scenes, criteria)
+    if args.read_prefix:  # the blind part; a rerun read out of turn (or failed) waits for the prefix to reach it
+        read = pd.read_csv(Path(args.relabel) / "runs.csv").run
+        prefix = set(read_prefix(rerun_order(to_read), read))
+        labels = {run: label for run, label in labels.items() if run in prefix}
     missing = sorted(set(to_read.run) - set(labels))
-    if missing and not args.dry_run:
+    if missing and not args.dry_run and not args.read_prefix:
         sys.exit(f"apply_labels: every run to read must have a finished rerun; {len(missing)} of {len(to_read)} "
                  f"have none (e.g. {missing[0]}): finish studies/relabel.py first")
     moved = []
@@ -222,10 +246,12 @@ def main() -> None:
         if not args.dry_run:
             write_atomic(folder / "result.json", json.dumps(new, indent=2))
     moved = pd.DataFrame(moved, columns=["study", "run", "stored_outcome", "outcome", "moved", "source"])
-    write_report(Path(args.out), moved, verdicts(data, labels), args.rule, command, applied=not args.dry_run)
+    write_report(Path(args.out), moved, verdicts(data, labels, only_labelled=args.read_prefix), args.rule, command,
+                 applied=not args.dry_run, prefix=len(labels) if args.read_prefix else None, runs=len(to_read))
     (Path(args.out) / "applied.json").write_text(json.dumps({
         "command": command, "fiberdesign_version": __version__, "rule": args.rule, "criteria": criteria.as_dict(),
-        "applied": not args.dry_run, "runs_to_read": len(to_read), "read": len(labels),
+        "applied": not args.dry_run, "read_prefix": args.read_prefix, "runs_to_read": len(to_read),
+        "read": len(labels),
         "folders": len(moved), "moved": int(moved.moved.sum())}, indent=2))
     print(f"{len(moved)} shipped folders of {len(labels)} reruns read ({len(to_read)} to read): "
           f"{int(moved.moved.sum())} labels {'moved' if not args.dry_run else 'would move'}; report in {args.out}")

@@ -25,11 +25,17 @@ decision time), ``series.csv.gz`` (the columns the rules read), ``rules.csv``
 (per rule: the labels and how many moved) and ``study.json`` into ``--out``
 after every rerun; resumable like the label study (the committed tables are
 its checkpoint); a run the label study already reran to the end of its
-injection is read from that study's tables instead of being run again. Reruns
-go study by study (:data:`PRIORITY`, the Fig. 14 and Table 3 studies first),
-cheapest first within each, and the campaigns in run-hash order
-(:func:`rerun_order`). Nothing in ``data/`` is changed: applying a rule is a
-later, separate step.
+injection is read from that study's tables instead of being run again.
+
+Reruns go in :func:`rerun_order`: the Fig. 14 study whole first (the
+reference slice), then every other run in run-hash order. A run's hash is a
+digest of its scene, so that order knows nothing of the outcomes, and the
+runs before the first unread one (:func:`read_prefix`) are an outcome-blind
+sample of every study and campaign at any point of the relabel: that prefix
+is what ``studies/apply_labels.py --read-prefix`` applies while the rest is
+still being read (the whole relabel costs about 70 core-hours: a permanent
+rerun, decided 0.3 s after its plug formed, costs about 5x its stored run).
+Nothing in ``data/`` is changed: applying a rule is a later, separate step.
 """
 
 from __future__ import annotations
@@ -45,14 +51,8 @@ from label_rule import (CAMPAIGN_RULE, CHOSEN_RULE, RULES, STRICT_RULE, accumula
 
 LABEL_STUDY = Path("studies/results/label_rule")  # its reruns ran to the end of injection: each serves here too
 
-# whole studies first, so that an interrupted relabel leaves complete studies (the held-out checks read them
-# study by study); within a study cheapest first
-PRIORITY = ("fig14_zone", "table3_zone", "table3_zone30", "table3_zone220", "ladder_e180", "ladder_e270",
-            "campaign_table3_box", "campaign")
-# campaigns are read in run-hash order instead: a run's hash is a digest of its scene, so that order is a
-# random permutation of the design points that knows nothing of their outcomes, and the scenes sorting before
-# the first unread one are an unbiased sample of the campaign at any point of an interrupted relabel
-HASH_ORDER = ("campaign_table3_box", "campaign")
+# read whole before the rest: the paper's reference slice (whose held-out check is the first must-show)
+WHOLE_FIRST = ("fig14_zone",)
 
 # every quiet rule of RULES decides on a series stopped by STRICTEST (the plain 0.5 s rule may not: unread there)
 STRICTEST = rule_criteria(STRICT_RULE).as_dict()
@@ -67,13 +67,23 @@ def rerun_rule(run: str) -> dict:
     return STRICTEST if int(run, 16) % CHECK_EVERY == 0 else FULL_PIPE
 
 
+def stored_outcome(folder: Path, outcome: str) -> str:
+    """The outcome a run folder was stored with: ``outcome`` unless ``studies/apply_labels.py`` relabelled it
+    (then its first stored one, ``metadata.relabelled.stored``)."""
+    if outcome == "failed":
+        return outcome
+    meta = json.loads((folder / "result.json").read_text())["metadata"]
+    return meta.get("relabelled", {}).get("stored", {}).get("outcome", outcome)
+
+
 def runs_to_read(roots):
     """Every shipped run (whatever its stored outcome: a rerun is a fresh draw), one row per scene (studies
-    share runs), with their scenes."""
+    share runs), with their scenes; ``outcome`` is the stored one (:func:`stored_outcome`)."""
     from fiberdesign.scene import Scene
     from surrogate.dataset import build_dataset
 
     read = build_dataset(roots)
+    read["outcome"] = [stored_outcome(Path(f), o) for f, o in zip(read.folder, read.outcome)]
     scenes = {row.run: Scene.from_toml(Path(row.folder) / "scene.toml") for row in read.itertuples()}
     studies = read.groupby("run").folder.apply(lambda f: ";".join(sorted({Path(x).parents[1].name for x in f})))
     read = read.drop_duplicates("run").set_index("run").assign(studies=studies).reset_index()
@@ -160,8 +170,9 @@ def write_tables(to_read, scenes, root: Path, out: Path, command: str, borrowed:
     cost = (f"Its own {len(own)} reruns took {own.rerun_wall_s.sum() / 3600:.1f} core-hours, {ratio:.1f} times "
             f"what the same runs took as stored, wall time with other work sharing the cores ({len(now)} stopped "
             f"by today's rule with its full-pipe reading, in CPU time where recorded: {ratio_now:.1f} times); the {len(left)} left took {left.sum() / 3600:.1f} core-hours as stored, so "
-            f"about {ratio_now * left.sum() / 3600:.0f} more at the latter ratio (cheapest first within a study, "
-            "so the later ones cost more)." if len(own) else "")
+            f"about {ratio_now * left.sum() / 3600:.0f} more at the latter ratio." if len(own) else "")
+    prefix = read_prefix(rerun_order(to_read), done.run if len(done) else [])
+    whole = [name for name in WHOLE_FIRST if to_read.studies.str.contains(name).any()]
     kinds = {outcome: int((to_read.outcome == outcome).sum()) for outcome in ("permanent", "temporary", "none")}
     repeated = {outcome: (int(group.stored_trajectory.sum()), len(group))
                 for outcome, group in done.groupby("stored_outcome")} if len(done) else {}
@@ -190,14 +201,17 @@ stopped is unread there). {cost} Per rule, of the runs read so far:
 | --- | --- | --- | --- | --- |
 {rows_md}
 
-Nothing in `data/` has been changed: the shipped labels stay the campaign rule's until every run is read;
-then `studies/apply_labels.py --rule NAME` writes the chosen rule's labels (`applied/`).
+Reruns go in `rerun_order`: {", ".join(whole)} whole first, then every other run in run-hash order, so that
+the runs before the first unread one are an outcome-blind sample of every study: that read prefix holds
+{len(prefix)} of the {len(to_read)} runs now (runs read out of turn, such as the label study's, wait for
+theirs). Nothing in `data/` is changed here: `studies/apply_labels.py --rule NAME` writes the chosen rule's
+labels once every run is read, and `--read-prefix` writes them on the read prefix alone (`applied/`).
 """)
     check.to_csv(out / "full_pipe_check.csv", index=False)
     (out / "study.json").write_text(json.dumps({
         "command": command, "fiberdesign_version": __version__, "rerun_rules": {
             "full_pipe": FULL_PIPE, "check": STRICTEST, "check_every": CHECK_EVERY}, "rules": RULES,
-        "runs_to_read": len(to_read), "reruns": len(table),
+        "runs_to_read": len(to_read), "reruns": len(table), "read_prefix": len(prefix),
         "full_pipe_check": {"runs": len(check), "agree": int(check.agree.sum()) if len(check) else 0,
                             "blind_runs": int(check.blind.sum()) if len(check) else 0,
                             "blind_agree": int((check.agree & check.blind).sum()) if len(check) else 0}},
@@ -241,17 +255,22 @@ def repeats_stored(series, row: dict, stored) -> bool:
     return at is not None and abs(at - stored.simulated_time_s) <= 2 * interval + 1e-9
 
 
-def rerun_order(left) -> list[str]:
-    """Runs (rows with ``run``, ``studies``, ``estimated_s``, ``wall_time_s``) in the order they are rerun:
-    study by study in :data:`PRIORITY` (a run in several studies goes with the first), cheapest first within a
-    study (estimated, else stored wall time: exported study runs record no time step), and in run-hash order
-    within the :data:`HASH_ORDER` campaigns."""
-    rank = left.studies.map(lambda names: min(PRIORITY.index(n) if n in PRIORITY else len(PRIORITY)
-                                              for n in names.split(";")))
-    hashed = {PRIORITY.index(name) for name in HASH_ORDER}
-    digest = [run if r in hashed else "" for r, run in zip(rank, left.run)]
-    return left.assign(rank=rank, digest=digest).sort_values(
-        ["rank", "digest", "estimated_s", "wall_time_s"]).run.tolist()
+def rerun_order(runs) -> list[str]:
+    """Runs (rows with ``run`` and ``studies``, ";"-joined) in the order they are rerun: those of
+    :data:`WHOLE_FIRST` studies first, then the rest, each part in run-hash order (a random permutation that
+    knows nothing of the outcomes, so that every prefix is an outcome-blind sample)."""
+    later = runs.studies.map(lambda names: not set(names.split(";")) & set(WHOLE_FIRST))
+    return runs.assign(later=later).sort_values(["later", "run"]).run.tolist()
+
+
+def read_prefix(order: list[str], read) -> list[str]:
+    """The runs of ``order`` (:func:`rerun_order` of every run to read) before the first one not in ``read``:
+    the part of the relabel that is an outcome-blind sample (a run read out of turn waits for its turn)."""
+    read = set(read)
+    for i, run in enumerate(order):
+        if run not in read:
+            return order[:i]
+    return list(order)
 
 
 def main() -> None:

@@ -100,7 +100,8 @@ def cmd_train(args) -> int:
     out = Path(args.out)
     for path in trained_files(out):  # every file train writes, before any work
         check_file(path, overwrite=args.overwrite, where="--out")
-    gathered = gather(args.runs, accept_numerics=args.accept_numerics)
+    gathered = gather(args.runs, accept_numerics=args.accept_numerics,
+                      leave_out_other_rules=args.leave_out_other_rules)
     for line in gathered.left_out + gathered.accepted_numerics:
         print(f"note: {line}", file=sys.stderr)
     table, base = gathered.table, gathered.base
@@ -109,6 +110,7 @@ def cmd_train(args) -> int:
           f"({args.repeats} x 5-fold cross-validation)...", file=sys.stderr, flush=True)
     model, comparison, curve = train(table, base, repeats=args.repeats, command=command,
                                      bootstrap_draws=args.bootstrap)
+    model.card["left_out"] = gathered.left_out  # what the model has not seen, and why
     path, table_error = save_trained(model, table, comparison, curve, out)
     stem = path.with_suffix("")
     if args.json:
@@ -387,6 +389,8 @@ def add_commands(sub) -> None:
     p.add_argument("--out", required=True, help="model file to write (.skops; card, dataset and plots beside it)")
     p.add_argument("--accept-numerics", action="store_true", help="train on runs whose numerics (time-step "
                    "safety, drag interval, ...) differ from the base's too (they are named; refused without this)")
+    p.add_argument("--leave-out-other-rules", action="store_true", help="leave out (and name) runs labelled by "
+                   "another outcome rule than new runs use (refused without this)")
     p.add_argument("--repeats", type=int, default=3, help="repeats of the 5-fold cross-validation (default 3)")
     p.add_argument("--bootstrap", type=int, default=200, help="refits on resampled design points, the interval "
                    "of every answer (default 200; 0: none)")

@@ -180,13 +180,15 @@ class Gathered:
     accepted_numerics: list[str]
 
 
-def gather(roots, base=None, accept_numerics: bool = False) -> Gathered:
+def gather(roots, base=None, accept_numerics: bool = False, leave_out_other_rules: bool = False) -> Gathered:
     """Every run under ``roots`` whose physics is ``base``'s apart from the design variables (default base:
     the scene of the first root's first run, less its design variables).
 
     A run is in ``base``'s terms first (:func:`in_base_terms`). Runs whose physics differs are left out,
     and ``left_out`` names, per root and field by field, what differs. Runs whose numerics differ are an
-    InputError naming the fields, unless ``accept_numerics``. A scene found under several roots (studies
+    InputError naming the fields, unless ``accept_numerics``. Runs labelled by another outcome rule
+    (:func:`rule_differences`) are an InputError, or left out and named with ``leave_out_other_rules`` (while
+    ``studies/apply_labels.py --read-prefix`` has relabelled only part of them). A scene found under several roots (studies
     that share runs name them by scene) is one row; ``study`` names the first root it is found under,
     ``studies`` all of them.
     """
@@ -222,13 +224,21 @@ def gather(roots, base=None, accept_numerics: bool = False) -> Gathered:
     if table.empty:
         raise InputError("run folders", "runs of the base scene's physics", "none",
                          hint=" | ".join(left_out[:3]))
-    relabel = table[table.get("rule_differences", pd.Series("", index=table.index)).fillna("") != ""]
-    if len(relabel):
+    rules = table.get("rule_differences", pd.Series("", index=table.index)).fillna("")
+    relabel = table[rules != ""]
+    if len(relabel) and not leave_out_other_rules:
         first = relabel.iloc[0]
         raise InputError("run folders", "labels made by the outcome rule new runs use (OutcomeCriteria's "
                          "defaults)", f"{len(relabel)} runs by another rule (e.g. {first.study} {first.run})",
                          hint=f"their rule: {first.rule_differences}; rerun them (studies/relabel.py, then "
-                         "studies/apply_labels.py) or run them again")
+                         "studies/apply_labels.py), run them again, or leave them out (--leave-out-other-rules)")
+    for (study, differs), group in relabel.groupby(["study", "rule_differences"]):
+        left_out.append(f"{len(group)} runs of {study} (e.g. {group.run.iloc[0]}) left out: labelled by another "
+                        f"outcome rule: {differs}")
+    table = table[rules == ""]
+    if table.empty:
+        raise InputError("run folders", "runs labelled by the outcome rule new runs use", "none",
+                         hint=" | ".join(left_out[:3]))
     table = table.reset_index(drop=True)
     table["bridged"] = table.outcome == "permanent"
     table["design_point"] = design_points(table)

@@ -16,6 +16,7 @@ import pytest
 
 from fiberdesign import Scene
 from fiberdesign.cli import main
+from fiberdesign.errors import InputError
 from surrogate.dataset import gather, physics_differences
 
 
@@ -242,3 +243,9 @@ def test_train_refuses_labels_made_by_another_outcome_rule_naming_its_fields(tmp
     assert f"confirm_time {other.confirm_time!r} vs {rule.confirm_time!r}" in err
     assert f"quiet_end {other.quiet_end!r} vs {rule.quiet_end!r}" in err and "\n" not in err.strip()
     assert not list(tmp_path.glob("model*"))
+    kept = gather([tmp_path / "a", tmp_path / "b"], leave_out_other_rules=True)  # asked for: left out, named
+    assert sorted(kept.table.run) == ["a0", "a1", "a2"] and len(kept.left_out) == 1
+    assert kept.left_out[0].startswith("1 runs of b (e.g. b0) left out: labelled by another outcome rule")
+    assert f"confirm_time {other.confirm_time!r} vs {rule.confirm_time!r}" in kept.left_out[0]
+    with pytest.raises(InputError, match="runs labelled by the outcome rule new runs use"):
+        gather([tmp_path / "b"], leave_out_other_rules=True)  # nothing left

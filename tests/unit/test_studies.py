@@ -277,13 +277,49 @@ def test_apply_labels_writes_the_rule_of_new_runs_and_keeps_the_stored_values(tm
     assert moved.moved[permanent[0]] == (expected["outcome"] != "permanent") and not moved.moved[none]
 
 
-def test_relabel_reads_studies_first_cheapest_first_and_campaigns_in_hash_order():
-    """Studies in PRIORITY order, cheapest first (estimate, else stored time); campaign scenes in run-hash
-    order whatever they cost, so that an interrupted relabel leaves an outcome-blind sample of the campaign."""
-    rerun_order = _load("relabel").rerun_order
+def test_apply_labels_on_the_read_prefix_relabels_only_the_runs_before_the_first_unread_one(tmp_path, monkeypatch):
+    """--read-prefix: of three campaign runs (run-hash order) whose first and third are reread, only the
+    first is relabelled (the third waits for the second: an outcome-blind prefix), and the relabel still
+    reads the first one's stored outcome, not its applied label."""
+    from fiberdesign.outcome import OutcomeCriteria
+    from fiberdesign.scene import Scene
+
+    label_rule, apply_labels, relabel = _load("label_rule"), _load("apply_labels"), _load("relabel")
+    data, picked = _shipped_copy(tmp_path, ["permanent", "permanent", "permanent"])
+    first, second, third = sorted(picked)
+    series, rows = [], []
+    for run in (first, third):
+        end = Scene.from_toml(data / "campaign" / "runs" / run / "scene.toml").operation.injection_time
+        series.append(_plug_series(end, passed_at=[0.1]).assign(fibers_held=0, run=run))  # never bridged
+        rows.append({"run": run, "source": "rerun", "failed": "", "rerun_wall_s": 12.0})
+    tables = tmp_path / "relabel"
+    tables.mkdir()
+    pd.concat(series).to_csv(tables / "series.csv.gz", index=False)
+    pd.DataFrame(rows).to_csv(tables / "runs.csv", index=False)
+    default = next(name for name in label_rule.RULES if apply_labels.rule_criteria(name) == OutcomeCriteria())
+    before = {run: (data / "campaign" / "runs" / run / "result.json").read_bytes() for run in picked}
+    monkeypatch.setattr(sys, "argv", ["apply_labels.py", "--rule", default, "--data", str(data), "--relabel",
+                                      str(tables), "--label-study", str(tmp_path / "none"), "--out",
+                                      str(tmp_path / "out"), "--read-prefix"])
+    apply_labels.main()
+    record = json.loads((data / "campaign" / "runs" / first / "result.json").read_text())
+    assert record["outcome"] == "none" and record["metadata"]["relabelled"]["stored"]["outcome"] == "permanent"
+    assert all((data / "campaign" / "runs" / r / "result.json").read_bytes() == before[r] for r in (second, third))
+    assert json.loads((tmp_path / "out" / "applied.json").read_text())["read"] == 1
+    assert "read prefix only: 1 of 3 runs" in (tmp_path / "out" / "README.md").read_text()
+    to_read, _ = relabel.runs_to_read([data / "campaign"])
+    assert set(to_read.outcome) == {"permanent"}  # the stored outcomes, the applied label aside
+
+
+def test_relabel_reads_the_fig14_study_first_then_every_run_in_hash_order_and_its_prefix_is_outcome_blind():
+    """The Fig. 14 study whole first, then every other run in run-hash order whatever it costs or its study;
+    the read prefix stops at the first unread run, so that a run read out of turn waits for its turn."""
+    relabel = _load("relabel")
     left = pd.DataFrame({
         "run": ["ff", "aa", "cc", "bb", "dd", "ee"],
         "studies": ["campaign", "campaign", "table3_zone", "fig14_zone;table3_zone", "fig14_zone", "table3_zone"],
-        "estimated_s": [1.0, 9.0, float("nan"), float("nan"), float("nan"), float("nan")],
-        "wall_time_s": [5.0, 5.0, 30.0, 50.0, 40.0, 10.0]})
-    assert rerun_order(left) == ["dd", "bb", "ee", "cc", "aa", "ff"]
+        "wall_time_s": [5.0, 500.0, 30.0, 50.0, 40.0, 10.0]})
+    order = relabel.rerun_order(left)
+    assert order == ["bb", "dd", "aa", "cc", "ee", "ff"]
+    assert relabel.read_prefix(order, {"bb", "dd", "aa", "ee"}) == ["bb", "dd", "aa"]  # ee waits for cc
+    assert relabel.read_prefix(order, {"dd", "aa"}) == [] and relabel.read_prefix(order, set(order)) == order
