@@ -77,6 +77,11 @@ class OutcomeCriteria:
         return cls(**{"quiet_outlet": False, "quiet_end": False, "full_pipe": False, **record})
 
 
+# the rule every shipped label was first made by (the campaign's): a result that records no rule (an export
+# that predates the record) was labelled by it
+FIRST_RULE = OutcomeCriteria(confirm_time=0.1, quiet_outlet=False, quiet_end=False, full_pipe=False)
+
+
 class OutcomeTracker:
     """Feeds on (time, held fibers, injecting?, fibers present, fibers passed so far); knows the outcome so far.
 

@@ -51,10 +51,9 @@ from pathlib import Path
 
 import numpy as np
 
-from fiberdesign.outcome import END_QUIET_TIME, WINDOW_FIBERS, OutcomeCriteria, end_window
+from fiberdesign.outcome import END_QUIET_TIME, FIRST_RULE, WINDOW_FIBERS, OutcomeCriteria, end_window
 
-CAMPAIGN_RULE = OutcomeCriteria(confirm_time=0.1, quiet_outlet=False, quiet_end=False,
-                                full_pipe=False)  # the shipped labels' rule (every reading named: the defaults move)
+CAMPAIGN_RULE = FIRST_RULE  # the shipped labels' rule
 
 SERIES_COLUMNS = ("time", "fibers_injected", "fibers_passed", "fibers_present", "fibers_held", "injection_backlog")
 

@@ -146,12 +146,12 @@ def rule_differences(criteria: dict | None) -> list[str]:
     """The fields in which the outcome rule a run was labelled by (``metadata.criteria`` of its result)
     differs from the rule new runs use (:class:`fiberdesign.outcome.OutcomeCriteria`'s defaults): a label
     by another rule means another thing ("permanent" after 0.1 s is not "permanent" at the end of
-    injection). Nothing when the run records no rule (exports that predate the record)."""
-    from fiberdesign.outcome import OutcomeCriteria
+    injection). A run that records no rule (an export that predates the record) was labelled by
+    :data:`fiberdesign.outcome.FIRST_RULE`."""
+    from fiberdesign.outcome import FIRST_RULE, OutcomeCriteria
 
-    if criteria is None:
-        return []
-    rule, theirs = OutcomeCriteria().as_dict(), OutcomeCriteria.from_record(criteria).as_dict()
+    rule = OutcomeCriteria().as_dict()
+    theirs = (OutcomeCriteria.from_record(criteria) if criteria is not None else FIRST_RULE).as_dict()
     return [f"{name} {theirs[name]!r} vs {value!r}" for name, value in rule.items()
             if _canonical(theirs[name]) != _canonical(value)]
 

@@ -221,20 +221,22 @@ def test_the_pumped_volume_scales_the_expected_plugs_and_needs_the_exposure_form
 def test_train_refuses_labels_made_by_another_outcome_rule_naming_its_fields(tmp_path, capsys):
     """A label means what the rule new runs use says (issue 21, item 7): runs labelled by another rule
     (here the campaign's 0.1 s rule against today's defaults, or the other way round) are refused, naming
-    the fields; runs that record the defaults, or no rule at all (old exports), are gathered; a record made
-    before the quiet readings existed had them off."""
+    the fields; runs that record the defaults are gathered; a run that records no rule (an old export) was
+    labelled by the first rule; a record made before the quiet readings existed had them off."""
     from dataclasses import replace
 
-    from fiberdesign.outcome import OutcomeCriteria
+    from fiberdesign.outcome import FIRST_RULE, OutcomeCriteria
+    from surrogate.dataset import rule_differences
 
     base = Scene().replace(numerics__preset="balanced")
     rule = OutcomeCriteria()
     other = replace(rule, confirm_time=rule.confirm_time + 0.2, quiet_end=not rule.quiet_end)
     for i in range(3):
         run_folder(tmp_path / "a" / f"a{i}", base.replace(seed=i + 1, operation__fiber_loading=5.0 + i),
-                   criteria=rule.as_dict() if i else None)
+                   criteria=rule.as_dict())
     run_folder(tmp_path / "b" / "b0", base.replace(seed=9), outcome="permanent", criteria=other.as_dict())
     assert len(gather([tmp_path / "a"]).table) == 3
+    assert rule_differences(None) == rule_differences(FIRST_RULE.as_dict())
     old = {name: value for name, value in rule.as_dict().items() if not name.startswith("quiet")}  # before them
     assert OutcomeCriteria.from_record(old) == replace(rule, quiet_outlet=False, quiet_end=False)
     code = main(["train", str(tmp_path / "a"), str(tmp_path / "b"), "--out", str(tmp_path / "model")])
