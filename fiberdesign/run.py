@@ -37,7 +37,10 @@ from .outcome import OutcomeCriteria, OutcomeTracker, end_window
 from .scene import Scene
 
 RESULT_VERSION = 1
-SINK_EVERY = 10  # steps between removals of the fibers that left
+# steps between removals of the fibers that left (at most; fewer when a fiber would travel half its length):
+# every removal forces LAMMPS to rebuild its neighbor lists, and at 10 steps those rebuilds were 42 % of the
+# LAMMPS time of an open pipe (a natural rebuild came every ~700 steps); at 100, 10 %
+SINK_EVERY = 100
 
 
 @dataclass

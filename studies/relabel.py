@@ -91,10 +91,12 @@ def runs_to_read(roots):
     return read, {run: scenes[run] for run in read.run}
 
 
-def write_tables(to_read, scenes, root: Path, out: Path, command: str, borrowed: dict | None = None):
+def write_tables(to_read, scenes, root: Path, out: Path, command: str, borrowed: dict | None = None,
+                 read: dict | None = None):
     """runs.csv, series.csv.gz, rules.csv and study.json from every finished rerun (its folder in ``root``, else
     the committed tables in ``out``, else the label study's rerun in ``borrowed``, :func:`label_rule.restore`);
-    returns the rules summary."""
+    returns the rules summary. ``read`` ({run: (row, series)}, filled here) keeps each rerun's replayed row
+    between calls: replaying every rule on every series after each rerun took a quarter of a core."""
     import pandas as pd
 
     from fiberdesign import __version__
@@ -104,13 +106,21 @@ def write_tables(to_read, scenes, root: Path, out: Path, command: str, borrowed:
     old_series = pd.read_csv(out / "series.csv.gz") if (out / "series.csv.gz").exists() else None
     base = CAMPAIGN_RULE
     rows, series_all = [], []
+    read = {} if read is None else read
     for stored in to_read.itertuples():
+        if stored.run in read:
+            row, series = read[stored.run]
+            rows.append(row)
+            if series is not None:
+                series_all.append(series)
+            continue
         folder = root / stored.run
         row = {"run": stored.run, "studies": stored.studies, "stored_outcome": stored.outcome,
                "stored_stop_s": stored.simulated_time_s,
                "injection_time_s": scenes[stored.run].operation.injection_time}
         if (folder / "failed.json").exists():
             rows.append({**row, "failed": json.loads((folder / "failed.json").read_text())["reason"]})
+            read[stored.run] = (rows[-1], None)
             continue
         kept = (old_series[old_series.run == stored.run].drop(columns="run").reset_index(drop=True)
                 if old_series is not None else None)
@@ -144,6 +154,7 @@ def write_tables(to_read, scenes, root: Path, out: Path, command: str, borrowed:
         if source == "rerun":
             series_all.append(series.assign(run=stored.run))
         rows.append(row)
+        read[stored.run] = (row, series_all[-1] if source == "rerun" else None)
     table = pd.DataFrame(rows)
     save_runs(out, table, series_all)
     done = table[table.get("failed", pd.Series("", index=table.index)) == ""] if len(table) else table
@@ -314,6 +325,7 @@ def main() -> None:
             and not ((root / run / "result.json").exists() or (root / run / "failed.json").exists())}
     command = shlex.join(["python", "studies/relabel.py", *(a for a in sys.argv[1:] if a != "--tables-only")])
     if jobs and not args.tables_only:
+        read = {}  # the rows replayed so far, kept between the writes
         with ProcessPoolExecutor(max_workers=max(1, args.workers)) as pool:
             futures = {pool.submit(rerun, folder, scene, rerun_rule(Path(folder).name)): folder
                        for folder, scene in jobs.items()}
@@ -322,7 +334,7 @@ def main() -> None:
             for future in as_completed(futures):
                 bar.set_postfix_str(f"{Path(futures[future]).name}: {future.result()}")
                 bar.update()
-                write_tables(to_read, scenes, root, out, command, borrowed)  # an interruption keeps what finished
+                write_tables(to_read, scenes, root, out, command, borrowed, read)  # an interruption keeps them
             bar.close()
     print(write_tables(to_read, scenes, root, out, command, borrowed).to_string(index=False))
 
