@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import math
 import shlex
 import sys
@@ -188,9 +189,13 @@ def save_runs(out: Path, table, series_all: list) -> None:
     import pandas as pd
 
     out.mkdir(parents=True, exist_ok=True)
-    table.to_csv(out / "runs.csv", index=False)
+    # through a temporary file renamed over the table: they are the study's checkpoint, and a write cut short
+    # (an interruption, a commit of the folder meanwhile) must leave the previous one whole
+    table.to_csv(out / "runs.csv.tmp", index=False)
+    os.replace(out / "runs.csv.tmp", out / "runs.csv")
     if series_all:
-        pd.concat(series_all).to_csv(out / "series.csv.gz", index=False)
+        pd.concat(series_all).to_csv(out / "series.csv.gz.tmp", index=False, compression="gzip")
+        os.replace(out / "series.csv.gz.tmp", out / "series.csv.gz")
 
 
 def choose(dataset, scales: dict, count: int, budget: float):

@@ -102,11 +102,21 @@ def write_tables(to_read, scenes, root: Path, out: Path, command: str, borrowed:
     from fiberdesign import __version__
     from fiberdesign.run import RunResult
 
-    old = pd.read_csv(out / "runs.csv", keep_default_na=False) if (out / "runs.csv").exists() else None
-    old_series = pd.read_csv(out / "series.csv.gz") if (out / "series.csv.gz").exists() else None
+    committed = {}  # the committed tables, read once a rerun's folder is found gone
+
+    def kept_series(run: str):
+        if not committed:
+            committed["runs"] = (pd.read_csv(out / "runs.csv", keep_default_na=False)
+                                 if (out / "runs.csv").exists() else None)
+            committed["series"] = pd.read_csv(out / "series.csv.gz") if (out / "series.csv.gz").exists() else None
+        series = committed["series"]
+        return committed["runs"], (series[series.run == run].drop(columns="run").reset_index(drop=True)
+                                   if series is not None else None)
+
     base = CAMPAIGN_RULE
     rows, series_all = [], []
     read = {} if read is None else read
+    first = not read  # later writes find every committed rerun in ``read`` already
     for stored in to_read.itertuples():
         if stored.run in read:
             row, series = read[stored.run]
@@ -122,8 +132,7 @@ def write_tables(to_read, scenes, root: Path, out: Path, command: str, borrowed:
             rows.append({**row, "failed": json.loads((folder / "failed.json").read_text())["reason"]})
             read[stored.run] = (rows[-1], None)
             continue
-        kept = (old_series[old_series.run == stored.run].drop(columns="run").reset_index(drop=True)
-                if old_series is not None else None)
+        old, kept = kept_series(stored.run) if first and not (folder / "result.json").exists() else (None, None)
         if (folder / "result.json").exists():
             result = RunResult.load(folder)
             series, wall, source = result.series, result.metadata["wall_time_s"], "rerun"
