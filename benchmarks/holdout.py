@@ -80,7 +80,7 @@ def main() -> None:
     from scipy.stats import binomtest
     from threadpoolctl import threadpool_limits
 
-    from fiberdesign import __version__
+    from fiberdesign import InputError, __version__
     from surrogate.dataset import gather, shipped_run_roots
     from surrogate.model import Surrogate
     from surrogate.training import (CANDIDATES, FORM_TRIALS, SHIPPED_FAMILIES, feature_table, make_classifier,
@@ -119,9 +119,15 @@ def main() -> None:
         held = table[table.design_point.isin(held_points)]
         training = table[~table.design_point.isin(held_points)].reset_index(drop=True)
         fit_start = time.perf_counter()
-        with threadpool_limits(limits=1):
-            model, _, _ = train(training, gathered.base, candidates=shipped, repeats=args.repeats, noise_draws=0,
-                                bootstrap_draws=args.draws, command=f"holdout without {study}")
+        try:
+            with threadpool_limits(limits=1):
+                model, _, _ = train(training, gathered.base, candidates=shipped, repeats=args.repeats,
+                                    noise_draws=0, bootstrap_draws=args.draws, command=f"holdout without {study}")
+        except InputError as err:  # too few runs left without it: the study is reported unchecked, not dropped
+            summary.append({"study": study, "cells": held.design_point.nunique(), "runs": len(held),
+                            "training_runs": len(training), "unchecked": str(err)})
+            print(f"\n{study}: NOT CHECKED: {err}")
+            continue
         fit_s = time.perf_counter() - fit_start
         box = {v: (training[v].min(), training[v].max()) for v in names}
         cells = held.groupby("design_point").agg(k=("bridged", "sum"), n=("bridged", "size"),
@@ -187,17 +193,21 @@ def main() -> None:
     summary_table.to_csv(out / "summary.csv", index=False)
     least = pd.DataFrame(least_rows)
     least.to_csv(out / "least_loading.csv", index=False)
-    total = int(cells_table.inside_predictive.sum())
+    total = int(cells_table.inside_predictive.sum()) if len(cells_table) else 0
+    unchecked = [row["study"] for row in summary if row.get("unchecked")]
     print("\n" + summary_table.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
     if len(least):
         print("\n" + least.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
     print(f"\nsummary: {total}/{len(cells_table)} held-out cells inside their 95 % predictive interval over "
-          f"{len(studies)} studies ({int(cells_table.runs.sum())} runs); "
-          f"{(cells_table.binomial_p_value < 0.05).sum()} cells with binomial p < 0.05; {time.perf_counter() - start:.0f} s")
+          f"{len(studies)} studies ({int(cells_table.runs.sum()) if len(cells_table) else 0} runs); "
+          f"{(cells_table.binomial_p_value < 0.05).sum() if len(cells_table) else 0} cells with binomial p < 0.05"
+          f"{'; NOT CHECKED (too few training runs without them): ' + ', '.join(unchecked) if unchecked else ''}; "
+          f"{time.perf_counter() - start:.0f} s")
     (out / "holdout.json").write_text(json.dumps({
         "command": "python benchmarks/holdout.py " + " ".join(sys.argv[1:]), "fiberdesign_version": __version__,
         "runs": args.runs, "draws": args.draws, "repeats": args.repeats, "left_out": gathered.left_out,
-        "cells": len(cells_table), "inside_predictive": total, "wall_s": time.perf_counter() - start}, indent=2))
+        "cells": len(cells_table), "inside_predictive": total, "unchecked": unchecked,
+        "wall_s": time.perf_counter() - start}, indent=2))
     if len(least):
         _plot_fig14(cells_table[cells_table.study == FIG14], *fig14_model, out / "fig14.png")
 
