@@ -57,7 +57,10 @@ WHOLE_FIRST = ("fig14_zone",)
 # every quiet rule of RULES decides on a series stopped by STRICTEST (the plain 0.5 s rule may not: unread there)
 STRICTEST = rule_criteria(STRICT_RULE).as_dict()
 FULL_PIPE = rule_criteria(CHOSEN_RULE).as_dict()  # also stops where a plug fills the pipe
-CHECK_EVERY = 4  # one rerun in this many (by run hash, blind to the outcome) runs on past a full pipe
+# one rerun in this many (by run hash, blind to the outcome) runs on past a full pipe: 4 until 262 runs were read
+# reruns; then 8 (a subset of those, so still blind), when those checks turned out to be nearly half of what
+# was left to rerun: a stored permanent whose pipe fills costs 5.7x its stored run when run on, 1.3x when not
+CHECK_EVERY = 8
 
 
 def rerun_rule(run: str) -> dict:
@@ -212,7 +215,7 @@ stored label (and a permanent's stop within two observations) on {repeat_text} (
 every scene is rerun, whatever its stored outcome (rerunning only the permanent ones would leave each stored
 none without its fresh chance to bridge, and bias the labels towards none). Each is rerun until a plug has held 0.3 s
 with nothing passing, or has filled the pipe to its entrance (a fiber due finds no room), else to the end of
-injection; one rerun in {CHECK_EVERY} (by run hash) and those made before the full-pipe reading existed go on
+injection; one rerun in {CHECK_EVERY} (by run hash; one in 4 until 262 runs were read) and those made before the full-pipe reading existed go on
 past a full pipe, so that it is checked against the end of injection (`full_pipe_check.csv`: {check_text}).
 Every candidate of the label study is replayed on the series (a rule that had not decided where a rerun
 stopped is unread there). {cost} Per rule, of the runs read so far:

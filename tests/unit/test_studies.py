@@ -194,11 +194,13 @@ def test_a_full_pipe_decides_where_the_injection_stalls_and_other_rules_stay_unr
         label_rule.read_outcome(stopped, scene, quiet_end)
 
 
-def test_one_relabel_rerun_in_four_goes_on_past_a_full_pipe_chosen_by_run_hash():
+def test_one_relabel_rerun_in_eight_goes_on_past_a_full_pipe_chosen_by_run_hash():
+    """One in 8 by run hash, a subset of the one in 4 of the first reruns (so those stay blind checks)."""
     relabel = _load("relabel")
     runs = [f"{k:012x}" for k in range(400)]
     checked = [run for run in runs if relabel.rerun_rule(run) == relabel.STRICTEST]
-    assert len(checked) == 100 and all(relabel.rerun_rule(r)["full_pipe"] for r in runs if r not in checked)
+    assert len(checked) == 50 and all(relabel.rerun_rule(r)["full_pipe"] for r in runs if r not in checked)
+    assert all(int(run, 16) % 4 == 0 for run in checked)
 
 
 def _shipped_copy(tmp_path, outcomes):
