@@ -33,8 +33,8 @@ digest of its scene, so that order knows nothing of the outcomes, and the
 runs before the first unread one (:func:`read_prefix`) are an outcome-blind
 sample of every study and campaign at any point of the relabel: that prefix
 is what ``studies/apply_labels.py --read-prefix`` applies while the rest is
-still being read (the whole relabel costs about 70 core-hours: a permanent
-rerun, decided 0.3 s after its plug formed, costs about 5x its stored run).
+still being read (at 262 read, about 30 core-hours were left: in CPU time a
+rerun costs 1.0-1.3x its stored run, one that goes on past a full pipe 5.7x).
 Nothing in ``data/`` is changed: applying a rule is a later, separate step.
 """
 
