@@ -204,15 +204,23 @@ def test_one_relabel_rerun_in_eight_goes_on_past_a_full_pipe_chosen_by_run_hash(
 
 
 def _shipped_copy(tmp_path, outcomes):
-    """A data folder with one shipped campaign run of each stored outcome in ``outcomes`` (copied)."""
+    """A data folder with one shipped campaign run of each stored outcome in ``outcomes`` (copied, as stored:
+    a folder relabelled by studies/apply_labels.py gets its stored label back in the copy)."""
     repository = STUDIES.parent / "data" / "campaign" / "runs"
     data = tmp_path / "data"
     picked = {}
     for folder in sorted(repository.iterdir()):
-        outcome = (json.loads((folder / "result.json").read_text())["outcome"]
-                   if (folder / "result.json").exists() else None)
+        if not (folder / "result.json").exists():
+            continue
+        record = json.loads((folder / "result.json").read_text())
+        stored = record["metadata"].pop("relabelled", {}).get("stored")
+        if stored:
+            record.update({k: stored[k] for k in ("outcome", "time_to_bridge_s", "fibers_in_plug")})
+            record["metadata"]["criteria"] = stored["criteria"]
+        outcome = record["outcome"]
         if outcome in outcomes and outcomes.count(outcome) > list(picked.values()).count(outcome):
             shutil.copytree(folder, data / "campaign" / "runs" / folder.name)
+            (data / "campaign" / "runs" / folder.name / "result.json").write_text(json.dumps(record, indent=2))
             picked[folder.name] = outcome
         if len(picked) == len(outcomes):
             return data, picked
