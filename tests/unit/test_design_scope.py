@@ -56,10 +56,13 @@ def test_a_point_beyond_the_laminar_flow_model_gets_no_probability(capsys):
 
 
 def run_folder(folder, scene, outcome="none", criteria=None):
+    """A finished run's folder, labelled by ``criteria`` (default: the rule new runs use)."""
+    from fiberdesign.outcome import OutcomeCriteria
+
     folder.mkdir(parents=True)
     scene.to_toml(folder / "scene.toml")
     record = {"result_version": 1, "outcome": outcome, "time_to_bridge_s": None, "fibers_in_plug": 0,
-              "metadata": {"fibers_injected": 10, **({"criteria": criteria} if criteria else {})}}
+              "metadata": {"fibers_injected": 10, "criteria": criteria or OutcomeCriteria().as_dict()}}
     (folder / "result.json").write_text(json.dumps(record))
 
 
