@@ -8,6 +8,7 @@ import pytest
 
 from fiberdesign import InputError, Scene
 from fiberdesign.cli import main
+from fiberdesign.outcome import OutcomeCriteria
 from fiberdesign.run import RunResult
 from surrogate.dataset import build_dataset, dataset_hash
 from surrogate.envelope import check_design, envelope
@@ -41,7 +42,7 @@ def campaign(tmp_path_factory):
         p = float(_truth(physics_features(values, BASE).assign(cohesion=scene.fiber.cohesion)).iloc[0])
         outcome = "permanent" if rng.uniform() < p else "none"
         meta = {"fibers_injected": 100, "wall_time_s": 1.0, "simulated_time_s": 0.5, "timestep_s": 1e-7,
-                "fiberdesign_version": "test"}
+                "fiberdesign_version": "test", "criteria": OutcomeCriteria().as_dict()}
         if i == 7:
             (root / f"run{i:03d}").mkdir(parents=True)
             scene.to_toml(root / f"run{i:03d}" / "scene.toml")
@@ -316,7 +317,7 @@ def _fake_runs(scenes, out, **_):
         p = float(_truth(physics_features(values, BASE).assign(cohesion=scene.fiber.cohesion)).iloc[0])
         outcome = "permanent" if np.random.default_rng(scene.seed).uniform() < p else "none"
         meta = {"fibers_injected": 100, "wall_time_s": 1.0, "simulated_time_s": 0.5, "timestep_s": 1e-7,
-                "fiberdesign_version": "test"}
+                "fiberdesign_version": "test", "criteria": OutcomeCriteria().as_dict()}
         folder = out / "runs" / scene_key(scene)
         if not folder.exists():
             RunResult(outcome, None, 0, pd.DataFrame(), scene, meta).save(folder)
