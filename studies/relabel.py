@@ -57,9 +57,9 @@ WHOLE_FIRST = ("fig14_zone",)
 # every quiet rule of RULES decides on a series stopped by STRICTEST (the plain 0.5 s rule may not: unread there)
 STRICTEST = rule_criteria(STRICT_RULE).as_dict()
 FULL_PIPE = rule_criteria(CHOSEN_RULE).as_dict()  # also stops where a plug fills the pipe
-# one rerun in this many (by run hash, blind to the outcome) runs on past a full pipe: 4 until 262 runs were read
-# reruns; then 8 (a subset of those, so still blind), when those checks turned out to be nearly half of what
-# was left to rerun: a stored permanent whose pipe fills costs 5.7x its stored run when run on, 1.3x when not
+# one rerun in this many (by run hash, blind to the outcome) runs on past a full pipe: 4 until 262 runs were
+# read, then 8 (a subset of those, so still blind), when those checks turned out to be nearly half of what was
+# left to rerun: a stored permanent whose pipe fills costs 5.7x its stored run when run on, 1.3x when not
 CHECK_EVERY = 8
 
 
@@ -194,7 +194,7 @@ def write_tables(to_read, scenes, root: Path, out: Path, command: str, borrowed:
             f"what the same runs took as stored, wall time with other work sharing the cores ({len(now)} stopped "
             f"by today's rule with its full-pipe reading, in CPU time where recorded: {ratio_now:.1f} times); the {len(left)} left took {left.sum() / 3600:.1f} core-hours as stored, so "
             f"about {ratio_now * left.sum() / 3600:.0f} more at the latter ratio." if len(own) else "")
-    prefix = read_prefix(rerun_order(to_read), done.run if len(done) else [])
+    prefix = read_prefix(rerun_order(to_read), table.run if len(table) else [])  # a failed rerun is read too
     whole = [name for name in WHOLE_FIRST if to_read.studies.str.contains(name).any()]
     kinds = {outcome: int((to_read.outcome == outcome).sum()) for outcome in ("permanent", "temporary", "none")}
     repeated = {outcome: (int(group.stored_trajectory.sum()), len(group))
