@@ -39,7 +39,8 @@ from .scene import Scene
 RESULT_VERSION = 1
 # steps between removals of the fibers that left (at most; fewer when a fiber would travel half its length):
 # every removal forces LAMMPS to rebuild its neighbor lists, and at 10 steps those rebuilds were 42 % of the
-# LAMMPS time of an open pipe (a natural rebuild came every ~700 steps); at 100, 10 %
+# LAMMPS time of an open pipe (a natural rebuild came every ~700 steps); at 100, 10 %, and the open pipe steps
+# 1.75x faster (benchmarks/sink_interval.py)
 SINK_EVERY = 100
 
 
