@@ -43,8 +43,8 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import math
+import os
 import shlex
 import sys
 from dataclasses import replace
@@ -188,12 +188,13 @@ def save_runs(out: Path, table, series_all: list) -> None:
     """``runs.csv`` (one row per rerun) and ``series.csv.gz`` (the columns the rules read, every rerun)."""
     import pandas as pd
 
+    from fiberdesign.outputs import write_atomic
+
     out.mkdir(parents=True, exist_ok=True)
     # through a temporary file renamed over the table: they are the study's checkpoint, and a write cut short
     # (an interruption, a commit of the folder meanwhile) must leave the previous one whole
-    table.to_csv(out / "runs.csv.tmp", index=False)
-    os.replace(out / "runs.csv.tmp", out / "runs.csv")
-    if series_all:
+    write_atomic(out / "runs.csv", table.to_csv(index=False))
+    if series_all:  # gzip bytes: write_atomic writes text
         pd.concat(series_all).to_csv(out / "series.csv.gz.tmp", index=False, compression="gzip")
         os.replace(out / "series.csv.gz.tmp", out / "series.csv.gz")
 

@@ -44,6 +44,7 @@ import argparse
 import json
 import shlex
 import sys
+from itertools import takewhile
 from pathlib import Path
 
 from label_rule import (CAMPAIGN_RULE, CHOSEN_RULE, RULES, STRICT_RULE, accumulating_cost, blocking_at_end,
@@ -105,21 +106,15 @@ def write_tables(to_read, scenes, root: Path, out: Path, command: str, borrowed:
     from fiberdesign import __version__
     from fiberdesign.run import RunResult
 
-    committed = {}  # the committed tables, read once a rerun's folder is found gone
-
-    def kept_series(run: str):
-        if not committed:
-            committed["runs"] = (pd.read_csv(out / "runs.csv", keep_default_na=False)
-                                 if (out / "runs.csv").exists() else None)
-            committed["series"] = pd.read_csv(out / "series.csv.gz") if (out / "series.csv.gz").exists() else None
-        series = committed["series"]
-        return committed["runs"], (series[series.run == run].drop(columns="run").reset_index(drop=True)
-                                   if series is not None else None)
-
+    read = {} if read is None else read
+    old = old_series = None
+    if not read:  # the first write: a rerun whose folder is gone is in the committed tables (later: in ``read``)
+        if (out / "runs.csv").exists():
+            old = pd.read_csv(out / "runs.csv", keep_default_na=False).set_index("run")
+        if (out / "series.csv.gz").exists():
+            old_series = pd.read_csv(out / "series.csv.gz")
     base = CAMPAIGN_RULE
     rows, series_all = [], []
-    read = {} if read is None else read
-    first = not read  # later writes find every committed rerun in ``read`` already
     for stored in to_read.itertuples():
         if stored.run in read:
             row, series = read[stored.run]
@@ -135,7 +130,8 @@ def write_tables(to_read, scenes, root: Path, out: Path, command: str, borrowed:
             rows.append({**row, "failed": json.loads((folder / "failed.json").read_text())["reason"]})
             read[stored.run] = (rows[-1], None)
             continue
-        old, kept = kept_series(stored.run) if first and not (folder / "result.json").exists() else (None, None)
+        kept = (old_series[old_series.run == stored.run].drop(columns="run").reset_index(drop=True)
+                if old_series is not None and not (folder / "result.json").exists() else None)
         if (folder / "result.json").exists():
             result = RunResult.load(folder)
             series, wall, source = result.series, result.metadata["wall_time_s"], "rerun"
@@ -143,7 +139,7 @@ def write_tables(to_read, scenes, root: Path, out: Path, command: str, borrowed:
             full_pipe = bool(result.metadata["criteria"].get("full_pipe", False))
             source_code = result.metadata["versions"].get("fiberdesign_source", "not recorded")
         elif kept is not None and not kept.empty:  # a rerun of this study whose folder is gone
-            previous = old.set_index("run").loc[stored.run]
+            previous = old.loc[stored.run]
             series, wall, source = kept, float(previous["rerun_wall_s"]), "rerun"
             row["rerun_cpu_s"] = previous.get("rerun_cpu_s")
             full_pipe = str(previous.get("stopped_at_full_pipe", "")) == "True"
@@ -290,10 +286,7 @@ def read_prefix(order: list[str], read) -> list[str]:
     """The runs of ``order`` (:func:`rerun_order` of every run to read) before the first one not in ``read``:
     the part of the relabel that is an outcome-blind sample (a run read out of turn waits for its turn)."""
     read = set(read)
-    for i, run in enumerate(order):
-        if run not in read:
-            return order[:i]
-    return list(order)
+    return list(takewhile(lambda run: run in read, order))
 
 
 def main() -> None:
@@ -336,8 +329,8 @@ def main() -> None:
             and run not in done
             and not ((root / run / "result.json").exists() or (root / run / "failed.json").exists())}
     command = shlex.join(["python", "studies/relabel.py", *(a for a in sys.argv[1:] if a != "--tables-only")])
+    read = {}  # the rows replayed so far, kept between the writes
     if jobs and not args.tables_only:
-        read = {}  # the rows replayed so far, kept between the writes
         with ProcessPoolExecutor(max_workers=max(1, args.workers)) as pool:
             futures = {pool.submit(rerun, folder, scene, rerun_rule(Path(folder).name)): folder
                        for folder, scene in jobs.items()}
@@ -348,7 +341,7 @@ def main() -> None:
                 bar.update()
                 write_tables(to_read, scenes, root, out, command, borrowed, read)  # an interruption keeps them
             bar.close()
-    print(write_tables(to_read, scenes, root, out, command, borrowed).to_string(index=False))
+    print(write_tables(to_read, scenes, root, out, command, borrowed, read).to_string(index=False))
 
 
 if __name__ == "__main__":
