@@ -17,10 +17,13 @@ records the command, the version, the rule, the stored values and the
 rerun's own (source, stop, wall time); the rest of the metadata stays the
 stored run's, so every shipped label names the rule that
 :func:`surrogate.dataset.gather` checks. A folder already relabelled keeps its
-first stored values, so the step can be repeated.
+first stored values, so the step can be repeated. A scene whose rerun failed
+(unstable with today's code) is labelled "failed", with the cause in
+``metadata.relabelled.failed``: it is reported and left out of training, never
+given its stored label as if today's code had confirmed it.
 
-It refuses, before writing anything, unless every run to read has been read
-without failure, and unless the rule is the one new runs use (the defaults of
+It refuses, before writing anything, unless every run to read has been
+rerun, and unless the rule is the one new runs use (the defaults of
 :class:`fiberdesign.outcome.OutcomeCriteria`), so that shipped and new labels
 mean the same. Writes into ``--out`` (default
 ``studies/results/relabel/applied``): ``moved.csv`` (one row per shipped
@@ -55,14 +58,19 @@ LABEL_STUDY = Path("studies/results/label_rule")
 
 def new_labels(relabel: Path, label_study: Path, scenes: dict, criteria) -> dict:
     """{run: read_outcome(...) plus source, rerun stop and wall time} of every rerun the relabel study
-    recorded (its own series, or the label study's for the runs it borrowed)."""
+    recorded (its own series, or the label study's for the runs it borrowed); a rerun that failed (unstable
+    with today's code) has outcome "failed" and its reason under ``failed``."""
     import pandas as pd
 
     own, borrowed = restore(relabel), restore(label_study)
     labels = {}
     for row in pd.read_csv(relabel / "runs.csv", keep_default_na=False).to_dict("records"):
         run = row["run"]
-        if row.get("failed"):
+        if row.get("failed"):  # unstable under today's code: no label, its cause instead (never a result)
+            labels[run] = {"outcome": "failed", "failed": row["failed"], "time_to_bridge_s": None,
+                           "fibers_in_plug": 0, "decided_at_s": None, "fibers_before_bridging": math.nan,
+                           "fibers_before_permanent": math.nan, "source": "rerun", "rerun_stop_s": None,
+                           "rerun_wall_s": None}
             continue
         series = (borrowed if row["source"] == "label study" else own)[run][1]
         labels[run] = {**read_outcome(series, scenes[run], criteria), "source": row["source"],
@@ -73,7 +81,8 @@ def new_labels(relabel: Path, label_study: Path, scenes: dict, criteria) -> dict
 def relabelled_record(record: dict, new: dict, rule: str, criteria, command: str, version: str) -> dict:
     """A result.json record with the label of its rerun under the rule (``new``, :func:`new_labels`). The
     stored values stay under ``metadata.relabelled.stored`` (the first ones, when the record was relabelled
-    before) and ``metadata.criteria`` becomes the rule's."""
+    before) and ``metadata.criteria`` becomes the rule's. A failed rerun gives outcome "failed" with its
+    cause in ``metadata.relabelled.failed``: training leaves it out and says why."""
     meta = dict(record["metadata"])
     stored = meta.get("relabelled", {}).get("stored") or {
         "outcome": record["outcome"], "time_to_bridge_s": record["time_to_bridge_s"],
@@ -85,6 +94,11 @@ def relabelled_record(record: dict, new: dict, rule: str, criteria, command: str
                                    "wall_time_s": new["rerun_wall_s"], "decided_at_s": new["decided_at_s"]}
     meta["relabelled"]["meaning"] = ("the outcome of a rerun of this scene and seed with the code of the "
                                      "relabel study, read by the rule; the rest of the metadata is the stored run's")
+    if new["outcome"] == "failed":  # the rerun went unstable: this scene has no label under today's code
+        meta["relabelled"]["failed"] = new["failed"]
+        meta["relabelled"]["meaning"] = ("a rerun of this scene and seed with the code of the relabel study "
+                                         "failed (relabelled.failed: its cause), so the scene has no label under "
+                                         "the rule; the stored values are under relabelled.stored")
     return {**record, "outcome": new["outcome"], "time_to_bridge_s": new["time_to_bridge_s"],
             "fibers_in_plug": int(new["fibers_in_plug"]), "metadata": meta}
 
@@ -169,6 +183,12 @@ def write_report(out: Path, moved, table, rule: str, command: str, applied: bool
                  f"({r.stored_half_loading_95}) | {r.applied_cells} | {r.applied_half_loading:.1f} "
                  f"({r.applied_half_loading_95}) |"
                  for r in f14.itertuples()]
+    failed = moved[moved.outcome == "failed"] if len(moved) else moved
+    failed_text = ("" if not len(failed) else
+                   f" {failed.run.nunique()} scene(s) failed when rerun with today's code and are labelled "
+                   "\"failed\" (left out of training, their cause in `metadata.relabelled.failed`): "
+                   + "; ".join(f"{r.run} ({r.study}, stored {r.stored_outcome}): {r.reason}"
+                               for r in failed.drop_duplicates("run").itertuples()) + ".")
     state = ("applied to `data/`" if applied else
              "**not applied** (`--dry-run`: what applying would do, from the reruns read so far)")
     if prefix is not None:
@@ -177,7 +197,8 @@ def write_report(out: Path, moved, table, rule: str, command: str, applied: bool
                   "verdicts below are those of the prefix's runs")
     (out / "README.md").write_text(f"""# Labels of the rule "{rule}" on the shipped runs (issue 21)
 
-Made by `{command}`: {state}. Per shipped folder (`moved.csv`; a scene shared by two studies counts in each):
+Made by `{command}`: {state}.{failed_text} Per shipped folder (`moved.csv`; a scene shared by two studies
+counts in each):
 
 | study | read | permanent, stored | permanent, applied | label moved |
 | --- | --- | --- | --- | --- |
@@ -231,8 +252,8 @@ def main() -> None:
         labels = {run: label for run, label in labels.items() if run in prefix}
     missing = sorted(set(to_read.run) - set(labels))
     if missing and not args.dry_run and not args.read_prefix:
-        sys.exit(f"apply_labels: every run to read must have a finished rerun; {len(missing)} of {len(to_read)} "
-                 f"have none (e.g. {missing[0]}): finish studies/relabel.py first")
+        sys.exit(f"apply_labels: every run to read must have been rerun (finished or failed); {len(missing)} of "
+                 f"{len(to_read)} have not (e.g. {missing[0]}): finish studies/relabel.py first")
     moved = []
     for folder in run_folders(shipped_run_roots(data)):
         if not (folder / "result.json").exists() or folder.name not in labels:
@@ -242,10 +263,10 @@ def main() -> None:
         stored = new["metadata"]["relabelled"]["stored"]["outcome"]
         moved.append({"study": folder.parents[1].name, "run": folder.name, "stored_outcome": stored,
                       "outcome": new["outcome"], "moved": stored != new["outcome"],
-                      "source": labels[folder.name]["source"]})
+                      "source": labels[folder.name]["source"], "reason": labels[folder.name].get("failed", "")})
         if not args.dry_run:
             write_atomic(folder / "result.json", json.dumps(new, indent=2))
-    moved = pd.DataFrame(moved, columns=["study", "run", "stored_outcome", "outcome", "moved", "source"])
+    moved = pd.DataFrame(moved, columns=["study", "run", "stored_outcome", "outcome", "moved", "source", "reason"])
     write_report(Path(args.out), moved, verdicts(data, labels, only_labelled=args.read_prefix), args.rule, command,
                  applied=not args.dry_run, prefix=len(labels) if args.read_prefix else None, runs=len(to_read))
     (Path(args.out) / "applied.json").write_text(json.dumps({

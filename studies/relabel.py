@@ -74,7 +74,7 @@ def rerun_rule(run: str) -> dict:
 def stored_outcome(folder: Path, outcome: str) -> str:
     """The outcome a run folder was stored with: ``outcome`` unless ``studies/apply_labels.py`` relabelled it
     (then its first stored one, ``metadata.relabelled.stored``)."""
-    if outcome == "failed":
+    if not (folder / "result.json").exists():  # failed as stored
         return outcome
     meta = json.loads((folder / "result.json").read_text())["metadata"]
     return meta.get("relabelled", {}).get("stored", {}).get("outcome", outcome)
@@ -126,8 +126,11 @@ def write_tables(to_read, scenes, root: Path, out: Path, command: str, borrowed:
         row = {"run": stored.run, "studies": stored.studies, "stored_outcome": stored.outcome,
                "stored_stop_s": stored.simulated_time_s,
                "injection_time_s": scenes[stored.run].operation.injection_time}
-        if (folder / "failed.json").exists():
-            rows.append({**row, "failed": json.loads((folder / "failed.json").read_text())["reason"]})
+        failed = (json.loads((folder / "failed.json").read_text())["reason"] if (folder / "failed.json").exists()
+                  else old.loc[stored.run, "failed"] if old is not None and stored.run in old.index
+                  and not (folder / "result.json").exists() else "")  # a failed rerun whose folder is gone
+        if failed:
+            rows.append({**row, "failed": failed})
             read[stored.run] = (rows[-1], None)
             continue
         kept = (old_series[old_series.run == stored.run].drop(columns="run").reset_index(drop=True)

@@ -8,7 +8,8 @@ an id of the base scene (``base_scene``: the scene less its design variables
 and seed), the outcome (``bridged`` = ended with a permanent plug, the rule of the
 Table 3 and Fig. 14 studies), time to bridge, fibers in the plug, cost and
 provenance. Failed runs stay in the table (``outcome = "failed"``, with the
-reason) and are left out of training. Reads ``scene.toml`` and
+reason; a relabelled scene whose rerun failed gives its cause from
+``metadata.relabelled.failed``) and are left out of training. Reads ``scene.toml`` and
 ``result.json`` only, so a folder pruned of its time series and LAMMPS log
 still counts.
 """
@@ -71,7 +72,8 @@ def _read_row(folder: Path, base=None) -> dict:
                    fibers_in_plug=record["fibers_in_plug"], fibers_injected=meta.get("fibers_injected"),
                    wall_time_s=meta.get("wall_time_s"), simulated_time_s=meta.get("simulated_time_s"),
                    timestep_s=meta.get("timestep_s"), fiberdesign_version=meta.get("fiberdesign_version"),
-                   reason="", rule_differences="; ".join(rule_differences(meta.get("criteria"))))
+                   reason=meta.get("relabelled", {}).get("failed", "") if record["outcome"] == "failed" else "",
+                   rule_differences="; ".join(rule_differences(meta.get("criteria"))))
     else:
         failed = json.loads((folder / FAILED).read_text())
         row.update(outcome="failed", reason=failed.get("reason", ""))

@@ -333,3 +333,63 @@ def test_relabel_reads_the_fig14_study_first_then_every_run_in_hash_order_and_it
     assert order == ["bb", "dd", "aa", "cc", "ee", "ff"]
     assert relabel.read_prefix(order, {"bb", "dd", "aa", "ee"}) == ["bb", "dd", "aa"]  # ee waits for cc
     assert relabel.read_prefix(order, {"dd", "aa"}) == [] and relabel.read_prefix(order, set(order)) == order
+
+
+def test_a_scene_whose_rerun_failed_is_labelled_failed_with_its_cause_and_left_out_of_training(tmp_path,
+                                                                                               monkeypatch):
+    """A rerun that went unstable with today's code gives its shipped folder no label: outcome "failed", the
+    cause under metadata.relabelled.failed, the stored values kept; the full apply goes ahead (every run was
+    rerun), the report names the cause, the relabel still reads the stored outcome, and the dataset keeps the
+    cause as the run's reason while training leaves it out (not as "labelled by another rule")."""
+    from fiberdesign.outcome import OutcomeCriteria
+    from fiberdesign.scene import Scene
+    from surrogate.dataset import build_dataset, training_rows
+
+    label_rule, apply_labels, relabel = _load("label_rule"), _load("apply_labels"), _load("relabel")
+    data, picked = _shipped_copy(tmp_path, ["none", "permanent"])
+    broke = next(run for run, outcome in picked.items() if outcome == "none")
+    kept = next(run for run, outcome in picked.items() if outcome == "permanent")
+    end = Scene.from_toml(data / "campaign" / "runs" / kept / "scene.toml").operation.injection_time
+    tables = tmp_path / "relabel"
+    tables.mkdir()
+    _plug_series(end, passed_at=[0.1]).assign(fibers_held=0, run=kept).to_csv(tables / "series.csv.gz", index=False)
+    cause = "SimulationUnstable: simulation unstable at step 843210: 7 bond(s) broke"
+    pd.DataFrame([{"run": kept, "source": "rerun", "failed": "", "rerun_wall_s": 12.0},
+                  {"run": broke, "source": "", "failed": cause, "rerun_wall_s": ""}]).to_csv(
+        tables / "runs.csv", index=False)
+    default = next(name for name in label_rule.RULES if apply_labels.rule_criteria(name) == OutcomeCriteria())
+    before = json.loads((data / "campaign" / "runs" / broke / "result.json").read_text())
+    monkeypatch.setattr(sys, "argv", ["apply_labels.py", "--rule", default, "--data", str(data), "--relabel",
+                                      str(tables), "--label-study", str(tmp_path / "none"), "--out",
+                                      str(tmp_path / "out")])
+    apply_labels.main()
+    record = json.loads((data / "campaign" / "runs" / broke / "result.json").read_text())
+    assert record["outcome"] == "failed" and record["metadata"]["relabelled"]["failed"] == cause
+    assert record["metadata"]["relabelled"]["stored"]["outcome"] == before["outcome"] == "none"
+    assert cause in (tmp_path / "out" / "README.md").read_text()
+    to_read, _ = relabel.runs_to_read([data / "campaign"])
+    assert to_read.set_index("run").outcome[broke] == "none"  # the stored outcome, for the relabel
+    table = build_dataset([data / "campaign"]).set_index("run")
+    assert table.outcome[broke] == "failed" and table.reason[broke] == cause
+    assert table.rule_differences[broke] == table.rule_differences[kept] == ""
+    assert broke not in set(training_rows(table.reset_index()).run) and kept in set(training_rows(
+        table.reset_index()).run)
+
+
+def test_relabel_tables_keep_a_failed_rerun_whose_folder_is_gone(tmp_path):
+    """Resuming from the committed tables with a fresh reruns folder: a failed rerun's row (and cause) stays,
+    so it is still read (and the read prefix does not wait for it)."""
+    relabel = _load("relabel")
+    data, picked = _shipped_copy(tmp_path, ["none"])
+    run = next(iter(picked))
+    to_read, scenes = relabel.runs_to_read([data / "campaign"])
+    out, root = tmp_path / "tables", tmp_path / "reruns"
+    (root / run).mkdir(parents=True)
+    (root / run / "failed.json").write_text(json.dumps({"reason": "SimulationUnstable: bonds broke"}))
+    relabel.write_tables(to_read, scenes, root, out, "python studies/relabel.py")
+    shutil.rmtree(root)
+    root.mkdir()
+    relabel.write_tables(to_read, scenes, root, out, "python studies/relabel.py")
+    table = pd.read_csv(out / "runs.csv", keep_default_na=False)
+    assert table.set_index("run").failed[run] == "SimulationUnstable: bonds broke"
+    assert json.loads((out / "study.json").read_text())["read_prefix"] == 1
