@@ -70,6 +70,17 @@ class OutcomeCriteria:
     def as_dict(self) -> dict:
         return asdict(self)
 
+    def meaning(self) -> str:
+        """What a "permanent" label means under these criteria, in one line (``check`` prints it beside P)."""
+        quiet = " with none passing" if self.quiet_outlet else ""
+        readings = [f"held {self.confirm_time:g} s while fibers were injected{quiet}"]
+        if self.full_pipe:
+            readings.append("filled the pipe to its entrance")
+        readings.append("blocks at the end of injection (no fiber passing then)" if self.quiet_end
+                        else "is still there at the end of injection")
+        return (f"a permanent plug ({self.plug_fibers} or more fibers held for {self.hold_time:g} s) that "
+                + ", or ".join(readings))
+
     @classmethod
     def from_record(cls, record: dict) -> "OutcomeCriteria":
         """The criteria a result recorded (``metadata.criteria``); a record written before the quiet and

@@ -111,6 +111,7 @@ def cmd_train(args) -> int:
     model, comparison, curve = train(table, base, repeats=args.repeats, command=command,
                                      bootstrap_draws=args.bootstrap)
     model.card["left_out"] = gathered.left_out  # what the model has not seen, and why
+    model.card["label_rule"] = gathered.label_rule  # what its "bridged" (a permanent plug) means
     path, table_error = save_trained(model, table, comparison, curve, out)
     stem = path.with_suffix("")
     if args.json:
@@ -254,6 +255,7 @@ def cmd_check(args) -> int:
     interval = (f" (95 % interval {result.interval[0]:.2f}-{result.interval[1]:.2f}, the model's own uncertainty)"
                 if result.interval is not None else "")
     print(f"  P(bridge) = {result.probability:.2f}{interval}: {result.verdict}")
+    print(f"  bridge: {result.bridge_means}")
     print(f"  for {_volume_text(result.pumped_volume_m3, model)}")
     least = result.least_loading_p90
     print("  least loading for P >= 0.9 here: " + (f"{least:.3g} g/L" if least is not None else

@@ -180,6 +180,7 @@ class Gathered:
     base: "object"  # fiberdesign.Scene
     left_out: list[str]
     accepted_numerics: list[str]
+    label_rule: dict  # the outcome rule every label in the table follows (OutcomeCriteria.as_dict)
 
 
 def gather(roots, base=None, accept_numerics: bool = False, leave_out_other_rules: bool = False) -> Gathered:
@@ -244,7 +245,9 @@ def gather(roots, base=None, accept_numerics: bool = False, leave_out_other_rule
     table = table.reset_index(drop=True)
     table["bridged"] = table.outcome == "permanent"
     table["design_point"] = design_points(table)
-    return Gathered(table, base, left_out, accepted)
+    from fiberdesign.outcome import OutcomeCriteria
+
+    return Gathered(table, base, left_out, accepted, OutcomeCriteria().as_dict())  # the others are refused or left out
 
 
 def shipped_run_roots(data: str | Path | None = None) -> list[Path]:

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fiberdesign.errors import InputError
+from fiberdesign.outcome import OutcomeCriteria
 
 from .variables import VARIABLES, checked_point, variable
 
@@ -279,9 +280,10 @@ class DesignCheck:
     warnings: list = field(default_factory=list)
     interval: tuple | None = None  # 95 % of P over the model's bootstrap refits
     pumped_volume_m3: float | None = None  # the volume P is for
+    bridge_means: str = ""  # what the model's labels call bridged (OutcomeCriteria.meaning of its label rule)
 
     def as_dict(self) -> dict:
-        return {"probability": self.probability,
+        return {"probability": self.probability, "bridge_means": self.bridge_means,
                 "interval_95": list(self.interval) if self.interval is not None else None,
                 "pumped_volume_m3": self.pumped_volume_m3, "verdict": self.verdict,
                 "least_loading_p90_g_per_L": self.least_loading_p90,
@@ -372,5 +374,19 @@ def check_design(model, values: dict, runs=None, nearest: int = 3, labels: dict 
         for i in np.argsort(distance)[:nearest]:
             near.append({"run": str(runs["run"][i]), "outcome": str(runs["outcome"][i]), "distance": float(distance[i]),
                          **{k: VARIABLES[k].format(float(runs[k][i])) for k in model.ranges}})
+    rule = label_rule(model.card)
+    if rule != OutcomeCriteria():
+        warnings.append(f"the model's labels follow another outcome rule than new runs do ({rule.meaning()}; new "
+                        f"runs: {OutcomeCriteria().meaning()}): retrain it on runs labelled by today's rule")
     return DesignCheck(p, verdict(p), least, full, near, warnings, interval,
-                       model.pumped_volume if checked is None else checked)
+                       model.pumped_volume if checked is None else checked, rule.meaning())
+
+
+def label_rule(card: dict):
+    """The outcome rule a model's labels follow (``card["label_rule"]``, :class:`fiberdesign.outcome.OutcomeCriteria`).
+    A card without one predates the record, when training took only the first rule's labels
+    (:data:`fiberdesign.outcome.FIRST_RULE`)."""
+    from fiberdesign.outcome import FIRST_RULE
+
+    recorded = card.get("label_rule")
+    return OutcomeCriteria.from_record(recorded) if recorded is not None else FIRST_RULE

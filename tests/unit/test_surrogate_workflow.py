@@ -91,6 +91,10 @@ def test_train_then_envelope_and_check_from_the_cli(trained, tmp_path, capsys):
                  str(model_path), "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert 0 <= result["probability"] <= 1 and len(result["nearest_runs"]) == 3
+    # what "bridge" means is the rule the labels followed, recorded in the card at training
+    assert card["label_rule"] == OutcomeCriteria().as_dict()
+    assert result["bridge_means"] == OutcomeCriteria().meaning()
+    assert not any("another outcome rule" in w for w in result["warnings"])
     assert main(["check", "--loading", "12 furlongs", "--model", str(model_path)]) == 2
     assert "--loading" in capsys.readouterr().err
 
@@ -113,6 +117,24 @@ def test_the_fitted_model_keeps_table3_on_a_grid_and_checks_a_design(trained):
         check_design(model, {"loading": 60.0, "rate": 5.0, "viscosity": 0.001})
     with pytest.raises(InputError, match="--y must be a variable other than --x"):
         envelope(model, "loading", "loading")
+
+
+def test_a_model_whose_labels_follow_another_rule_says_so_beside_its_answer(trained):
+    """A card recording another label rule than new runs use (or none: a model trained before the record,
+    on the first rule's labels) gives that rule's meaning with P and a warning naming both rules."""
+    from fiberdesign.outcome import FIRST_RULE
+
+    model = load_model(trained)
+    other = OutcomeCriteria(confirm_time=0.5, quiet_outlet=True, quiet_end=True, full_pipe=True)
+    for recorded, rule in ((other.as_dict(), other), (None, FIRST_RULE)):
+        model.card = {k: v for k, v in model.card.items() if k != "label_rule"}
+        if recorded is not None:
+            model.card["label_rule"] = recorded
+        check = check_design(model, {"loading": 12.0, "rate": 0.8, "viscosity": 0.06})
+        assert check.bridge_means == rule.meaning() and "held 0.5 s" in other.meaning()
+        warned = [w for w in check.warnings if "another outcome rule" in w]
+        assert bool(warned) == (rule != OutcomeCriteria())
+        assert all(rule.meaning() in w and OutcomeCriteria().meaning() in w for w in warned)
 
 
 def test_adaptive_proposals_sit_where_the_interval_is_widest_and_spread_out(trained):
