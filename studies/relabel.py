@@ -16,9 +16,11 @@ stored none never gets its fresh chance to bridge): **every** shipped scene is
 rerun, whatever its stored outcome. Each goes until the chosen rule decides
 (:data:`FULL_PIPE`: a plug held 0.3 s with nothing passing, or one that fills
 the pipe to its entrance, else the end of injection read by the definition);
-one rerun in :data:`CHECK_EVERY` goes on past a full pipe (:func:`rerun_rule`),
-so the full-pipe reading is checked against the end of injection
-(``full_pipe_check.csv``). :data:`label_rule.RULES` are all replayed on each
+one rerun in :data:`CHECK_EVERY` goes on to the end of injection
+(:func:`rerun_rule`), so the chosen rule's early decisions are checked against
+the end of injection on reruns read after it was written
+(``early_decision_check.csv``; ``full_pipe_check.csv`` for the full-pipe
+reading alone). :data:`label_rule.RULES` are all replayed on each
 series; a rule not decided where it stopped is unread there. Writes
 ``runs.csv`` (one row per rerun: the stored outcome and each rule's label and
 decision time), ``series.csv.gz`` (the columns the rules read), ``rules.csv``
@@ -58,17 +60,24 @@ WHOLE_FIRST = ("fig14_zone",)
 # every quiet rule of RULES decides on a series stopped by STRICTEST (the plain 0.5 s rule may not: unread there)
 STRICTEST = rule_criteria(STRICT_RULE).as_dict()
 FULL_PIPE = rule_criteria(CHOSEN_RULE).as_dict()  # also stops where a plug fills the pipe
-# one rerun in this many (by run hash, blind to the outcome) runs on past a full pipe: 4 until 262 runs were
-# read, then 8 (a subset of those, so still blind), when those checks turned out to be nearly half of what was
-# left to rerun: a stored permanent whose pipe fills costs 5.7x its stored run when run on, 1.3x when not
-CHECK_EVERY = 8
+# one rerun in this many (by run hash, blind to the outcome) runs on past the chosen rule's decision: 4 until
+# 262 runs were read, then 8 (a subset of those, so still blind) until CHECKED_TO_THE_END_FROM, then 4 again
+CHECK_EVERY = 4
+# Until this many runs were read, a check rerun went on to STRICTEST's decision, which checks the full-pipe
+# reading alone (and, when those checks were nearly half of what was left to rerun, one in 8 was checked: a
+# stored permanent whose pipe fills costs 5.7x its stored run when run on, 1.3x when not). From then on, a
+# check rerun goes on to the end of injection: that checks every early decision of the chosen rule (its 0.3 s
+# quiet reading too) against the end, on reruns made after the rule was written; one in 4 gives about 50 such
+# decisions over the runs left (31 % of the first 331 reruns were decided early), the must-show's count.
+CHECKED_TO_THE_END_FROM = 333
 
 
-def rerun_rule(run: str) -> dict:
+def rerun_rule(run: str) -> dict | None:
     """The criteria a rerun stops by: :data:`FULL_PIPE`, except one in :data:`CHECK_EVERY` (by run hash),
-    which goes on to :data:`STRICTEST`'s decision (as the reruns made before the full-pipe reading did), so
-    that the full-pipe reading is checked against the end of injection on runs it was not written from."""
-    return STRICTEST if int(run, 16) % CHECK_EVERY == 0 else FULL_PIPE
+    which runs to the end of its injection (None; before :data:`CHECKED_TO_THE_END_FROM` runs were read, to
+    :data:`STRICTEST`'s decision), so that the chosen rule's early decisions are checked against the end of
+    injection on runs it was not written from (:func:`early_decision_check`)."""
+    return None if int(run, 16) % CHECK_EVERY == 0 else FULL_PIPE
 
 
 def stored_outcome(folder: Path, outcome: str) -> str:
@@ -203,6 +212,17 @@ def write_tables(to_read, scenes, root: Path, out: Path, command: str, borrowed:
     check = full_pipe_check(done, seen)
     check_text = (f"it agrees on {int(check.agree.sum())} of {len(check)} reruns it decided, "
                   f"{int((check.agree & check.blind).sum())} of {int(check.blind.sum())} read after it was written")
+    seen_quiet = set(pd.read_csv(SEEN_AT_QUIET).run) if SEEN_AT_QUIET.exists() else set()
+    early = early_decision_check(done, seen, seen_quiet)
+    blind = early[early.blind.astype(bool)]
+    early_text = (f"{int(early.agree.sum())} of {len(early)} agree, {int(blind.agree.sum())} of {len(blind)} of "
+                  f"those read after the reading that decided them was written "
+                  f"({int((blind.reading == '0.3 s quiet outlet').sum())} by the 0.3 s quiet reading, "
+                  f"{int((blind.reading == 'full pipe').sum())} by a full pipe)")
+    wrong = early[~early.agree.astype(bool)]
+    wrong_text = ("" if wrong.empty else " Disagreements: " + "; ".join(
+        f"`{r.run}` ({r.reading} at {r.decided_at_s:.2f} s of {r.injection_time_s:.2f} s; blocking at the end: "
+        f"{r.end_blocking})" for r in wrong.itertuples()) + ".")
     (out / "README.md").write_text(f"""# Relabel: every training run rerun with today's code under the chosen rule (issue 21)
 
 Made by `python studies/relabel.py --runs RUNS --workers 2` (this README and the tables after every rerun;
@@ -214,8 +234,12 @@ stored label (and a permanent's stop within two observations) on {repeat_text} (
 every scene is rerun, whatever its stored outcome (rerunning only the permanent ones would leave each stored
 none without its fresh chance to bridge, and bias the labels towards none). Each is rerun until a plug has held 0.3 s
 with nothing passing, or has filled the pipe to its entrance (a fiber due finds no room), else to the end of
-injection; one rerun in {CHECK_EVERY} (by run hash; one in 4 until 262 runs were read) and those made before the full-pipe reading existed go on
-past a full pipe, so that it is checked against the end of injection (`full_pipe_check.csv`: {check_text}).
+injection; one rerun in 4 by run hash (one in 8 from 262 to {CHECKED_TO_THE_END_FROM} runs read) and those made before the full-pipe reading
+existed go on past a full pipe, so that it is checked against the end of injection (`full_pipe_check.csv`: {check_text}).
+From {CHECKED_TO_THE_END_FROM} runs read on, the check reruns (one in {CHECK_EVERY}) go on to the end of injection, past any early decision
+of the chosen rule: every early decision (a permanent plug by the 0.3 s quiet reading or by a full pipe) of a
+rerun observed to the end of injection, against the end's verdict (`early_decision_check.csv`, the label
+study's reruns included): {early_text}.{wrong_text}
 Every candidate of the label study is replayed on the series (a rule that had not decided where a rerun
 stopped is unread there). {cost} Per rule, of the runs read so far:
 
@@ -230,18 +254,52 @@ theirs). Nothing in `data/` is changed here: `studies/apply_labels.py --rule NAM
 labels once every run is read, and `--read-prefix` writes them on the read prefix alone (`applied/`).
 """)
     check.to_csv(out / "full_pipe_check.csv", index=False)
+    early.to_csv(out / "early_decision_check.csv", index=False)
     (out / "study.json").write_text(json.dumps({
         "command": command, "fiberdesign_version": __version__, "rerun_rules": {
-            "full_pipe": FULL_PIPE, "check": STRICTEST, "check_every": CHECK_EVERY}, "rules": RULES,
+            "full_pipe": FULL_PIPE, "check": "to the end of injection", "check_every": CHECK_EVERY,
+            "check_before": {"reads": CHECKED_TO_THE_END_FROM, "rule": STRICTEST}}, "rules": RULES,
         "runs_to_read": len(to_read), "reruns": len(table), "read_prefix": len(prefix),
         "full_pipe_check": {"runs": len(check), "agree": int(check.agree.sum()) if len(check) else 0,
                             "blind_runs": int(check.blind.sum()) if len(check) else 0,
-                            "blind_agree": int((check.agree & check.blind).sum()) if len(check) else 0}},
+                            "blind_agree": int((check.agree & check.blind).sum()) if len(check) else 0},
+        "early_decision_check": {"runs": len(early), "agree": int(early.agree.sum()), "blind_runs": len(blind),
+                                 "blind_agree": int(blind.agree.sum())}},
         indent=2))
     return summary
 
 
 SEEN_AT_FULL_PIPE = "seen_at_full_pipe_design.csv"  # the reruns read when the full-pipe rule was written
+SEEN_AT_QUIET = LABEL_STUDY / "seen_at_rule_design.csv"  # the label study's reruns read when the quiet rules were
+
+
+def early_decision_check(done, seen_full_pipe: set = frozenset(), seen_quiet: set = frozenset()):
+    """Every rerun observed to the end of injection that the chosen rule decided before it (a permanent plug,
+    by its 0.3 s quiet reading or by a full pipe: ``reading``), with the end's verdict (``end_blocking``),
+    whether the two agree, and whether the rerun was read after that reading was written (``blind``: the
+    quiet readings after the label study's ``seen_quiet`` reruns, the full-pipe one after ``seen_full_pipe``
+    and after every label-study rerun). The issue's test of the early decision: ``early_decision_check.csv``."""
+    import pandas as pd
+
+    columns = ["run", "studies", "source", "reading", "decided_at_s", "injection_time_s", "end_blocking", "agree",
+               "blind"]
+    if not len(done):
+        return pd.DataFrame(columns=columns)
+    strict = pd.to_numeric(done[f"decided: {STRICT_RULE}"], errors="coerce")
+    chosen = pd.to_numeric(done[f"decided: {CHOSEN_RULE}"], errors="coerce")
+    end = pd.to_numeric(done.injection_time_s, errors="coerce")
+    reached = done.end_blocking.map(lambda b: b is not None and b != "" and not pd.isna(b))
+    early = reached & chosen.notna() & (chosen < end - 1e-9)
+    rows = done[early]
+    by_fill = (strict[early].isna() | (chosen[early] < strict[early] - 1e-9))
+    reading = by_fill.map({True: "full pipe", False: "0.3 s quiet outlet"})
+    from_label_study = rows.source == "label study"
+    blind = ~rows.run.isin(list(seen_quiet)) & ~(by_fill & (rows.run.isin(list(seen_full_pipe)) | from_label_study))
+    end_blocking = rows.end_blocking.map(lambda b: str(b) == "True")
+    return pd.DataFrame({"run": rows.run, "studies": rows.studies, "source": rows.source, "reading": reading,
+                         "decided_at_s": chosen[early], "injection_time_s": end[early], "end_blocking": end_blocking,
+                         "agree": (rows[f"label: {CHOSEN_RULE}"] == "permanent") == end_blocking,
+                         "blind": blind}, columns=columns)
 
 
 def full_pipe_check(done, seen: set = frozenset()):

@@ -194,13 +194,40 @@ def test_a_full_pipe_decides_where_the_injection_stalls_and_other_rules_stay_unr
         label_rule.read_outcome(stopped, scene, quiet_end)
 
 
-def test_one_relabel_rerun_in_eight_goes_on_past_a_full_pipe_chosen_by_run_hash():
-    """One in 8 by run hash, a subset of the one in 4 of the first reruns (so those stay blind checks)."""
+def test_one_relabel_rerun_in_four_goes_on_to_the_end_of_injection_chosen_by_run_hash():
+    """One in 4 by run hash (the set of the first reruns, and a superset of the one in 8 between) runs to the
+    end of injection (no stopping rule); every other stops by the chosen rule, full pipe included."""
     relabel = _load("relabel")
     runs = [f"{k:012x}" for k in range(400)]
-    checked = [run for run in runs if relabel.rerun_rule(run) == relabel.STRICTEST]
-    assert len(checked) == 50 and all(relabel.rerun_rule(r)["full_pipe"] for r in runs if r not in checked)
+    checked = [run for run in runs if relabel.rerun_rule(run) is None]
+    assert len(checked) == 100 and all(relabel.rerun_rule(r)["full_pipe"] for r in runs if r not in checked)
     assert all(int(run, 16) % 4 == 0 for run in checked)
+
+
+def test_the_early_decision_check_reads_each_early_permanent_against_the_end_and_marks_what_was_blind():
+    """A rerun observed to the end of injection that the chosen rule decided early is in the check, with the
+    reading that decided it (full pipe when it came before the quiet reading); one decided at the end or not
+    observed to the end is not. Blind: the quiet reading after the label study's seen runs, the full-pipe
+    reading after its own seen runs and never on a label-study rerun."""
+    relabel = _load("relabel")
+    chosen, strict = f"decided: {relabel.CHOSEN_RULE}", f"decided: {relabel.STRICT_RULE}"
+    rows = [  # run, source, chosen decided, strict decided, chosen label, end blocking
+        ("a1", "rerun", 0.5, 0.5, "permanent", "True"),  # quiet reading, blocks: agree, blind
+        ("b2", "rerun", 0.4, 0.9, "permanent", "False"),  # full pipe first, leaks at the end: disagree
+        ("c3", "rerun", 1.0, 1.0, "temporary", "False"),  # decided at the end: not an early decision
+        ("d4", "rerun", 0.5, None, "permanent", ""),  # stopped early: not observed to the end
+        ("e5", "label study", 0.3, None, "permanent", "True"),  # full pipe on a label-study rerun: not blind
+        ("f6", "label study", 0.6, 0.6, "permanent", "True"),  # quiet, in the quiet rule's seen set
+    ]
+    done = pd.DataFrame([{"run": r, "studies": "campaign", "source": src, chosen: c, strict: st,
+                          f"label: {relabel.CHOSEN_RULE}": label, "end_blocking": end, "injection_time_s": 1.0}
+                         for r, src, c, st, label, end in rows])
+    check = relabel.early_decision_check(done, seen_full_pipe=set(), seen_quiet={"f6"}).set_index("run")
+    assert sorted(check.index) == ["a1", "b2", "e5", "f6"]
+    assert list(check.reading[["a1", "b2", "e5", "f6"]]) == ["0.3 s quiet outlet", "full pipe", "full pipe",
+                                                              "0.3 s quiet outlet"]
+    assert list(check.agree[["a1", "b2", "e5", "f6"]]) == [True, False, True, True]
+    assert list(check.blind[["a1", "b2", "e5", "f6"]]) == [True, True, False, False]
 
 
 def _shipped_copy(tmp_path, outcomes):
