@@ -193,10 +193,11 @@ def save_runs(out: Path, table, series_all: list) -> None:
     out.mkdir(parents=True, exist_ok=True)
     # through a temporary file renamed over the table: they are the study's checkpoint, and a write cut short
     # (an interruption, a commit of the folder meanwhile) must leave the previous one whole
-    write_atomic(out / "runs.csv", table.to_csv(index=False))
+    # (the series first: a copy taken between the two writes then holds the series of every run it lists)
     if series_all:  # gzip bytes: write_atomic writes text
         pd.concat(series_all).to_csv(out / "series.csv.gz.tmp", index=False, compression="gzip")
         os.replace(out / "series.csv.gz.tmp", out / "series.csv.gz")
+    write_atomic(out / "runs.csv", table.to_csv(index=False))
 
 
 def choose(dataset, scales: dict, count: int, budget: float):

@@ -25,7 +25,7 @@ series; a rule not decided where it stopped is unread there. Writes
 ``runs.csv`` (one row per rerun: the stored outcome and each rule's label and
 decision time), ``series.csv.gz`` (the columns the rules read), ``rules.csv``
 (per rule: the labels and how many moved) and ``study.json`` into ``--out``
-after every rerun; resumable like the label study (the committed tables are
+after a rerun, at most every :data:`WRITE_EVERY_S`, and at the end; resumable like the label study (the committed tables are
 its checkpoint); a run the label study already reran to the end of its
 injection is read from that study's tables instead of being run again.
 
@@ -46,6 +46,7 @@ import argparse
 import json
 import shlex
 import sys
+import time
 from itertools import takewhile
 from pathlib import Path
 
@@ -225,7 +226,7 @@ def write_tables(to_read, scenes, root: Path, out: Path, command: str, borrowed:
         f"{r.end_blocking})" for r in wrong.itertuples()) + ".")
     (out / "README.md").write_text(f"""# Relabel: every training run rerun with today's code under the chosen rule (issue 21)
 
-Made by `python studies/relabel.py --runs RUNS --workers 2` (this README and the tables after every rerun;
+Made by `python studies/relabel.py --runs RUNS --workers 2` (this README and the tables after a rerun, at most every {WRITE_EVERY_S:.0f} s;
 `--tables-only` rewrites them; `study.json`). {len(to_read)} runs of the shipped folders (one per scene:
 {kinds["permanent"]} permanent, {kinds["temporary"]} temporary, {kinds["none"]} none as stored); {len(done)}
 read so far ({borrowed_n} from the label study's reruns to the end of injection, `studies/results/label_rule/`).
@@ -269,6 +270,9 @@ labels once every run is read, and `--read-prefix` writes them on the read prefi
     return summary
 
 
+# the tables are rewritten after a rerun at most this often (a write took 4 s of a core, 5-10 % of one when
+# reruns finish every 40-70 s; a rerun whose write is skipped is in its folder, and the last write has it)
+WRITE_EVERY_S = 300.0
 SEEN_AT_FULL_PIPE = "seen_at_full_pipe_design.csv"  # the reruns read when the full-pipe rule was written
 SEEN_AT_QUIET = LABEL_STUDY / "seen_at_rule_design.csv"  # the label study's reruns read when the quiet rules were
 
@@ -397,10 +401,13 @@ def main() -> None:
                        for folder, scene in jobs.items()}
             bar = tqdm(total=len(to_read), initial=len(to_read) - len(jobs), desc="reruns", unit="run",
                        file=sys.stderr)
+            written = time.monotonic()
             for future in as_completed(futures):
                 bar.set_postfix_str(f"{Path(futures[future]).name}: {future.result()}")
                 bar.update()
-                write_tables(to_read, scenes, root, out, command, borrowed, read)  # an interruption keeps them
+                if time.monotonic() - written >= WRITE_EVERY_S:  # an interruption keeps them (and the folders)
+                    write_tables(to_read, scenes, root, out, command, borrowed, read)
+                    written = time.monotonic()
             bar.close()
     print(write_tables(to_read, scenes, root, out, command, borrowed, read).to_string(index=False))
 
