@@ -44,7 +44,8 @@ from .mechanics import BondStiffness, viscoelastic_damping
 from .runtime import lammps_module
 from .scene import Scene
 from .stability import REDUCE_STEP, broken_bonds_error
-from .timestep import TimestepLimits, automatic_timestep, limits_for_scene
+from .timestep import (HELD_FORCE_RESONANCE, TimestepLimits, automatic_timestep, held_force_phase,
+                       limits_for_scene)
 
 TEMPLATE_PACKAGE = "fiberdesign.lammps_inputs"
 COLLISION_SPEED = 1.0  # m/s: relative speed at which cohesive contacts have the scene's restitution
@@ -125,10 +126,18 @@ class FiberSystem:
         return 0 if self.bonds is None else max(0, self.bonds_expected - bond_count)
 
     def describe_timestep(self) -> str:
-        """One sentence: the step, its ratio to the critical step, and what sets it."""
+        """One sentence: the step, its ratio to the critical step, and what sets it; and, when the fluid
+        forces are held for several steps past :data:`~fiberdesign.timestep.HELD_FORCE_RESONANCE`, that the
+        held drag can pump the fastest mode (fewer steps between evaluations: Numerics.drag_interval)."""
         critical = self.limits.critical
-        return (f"the step is {self.timestep:.3g} s, {self.timestep / critical:.3g}x the critical "
+        text = (f"the step is {self.timestep:.3g} s, {self.timestep / critical:.3g}x the critical "
                 f"{critical:.3g} s set by {self.limits.controlling}")
+        phase = held_force_phase(self.timestep, critical, self.hook_every) if self.hook_every > 1 else 0.0
+        if phase > HELD_FORCE_RESONANCE:
+            text += (f"; the fluid forces are held for {self.hook_every} steps, {phase:.2g} rad of the fastest "
+                     f"mode (past {HELD_FORCE_RESONANCE:g} a held drag pumps it: a smaller "
+                     "Numerics.drag_interval, or timestep_safety, keeps it damped)")
+        return text
 
     def metadata(self) -> dict:
         """Time step, its limits and the bond stiffness, for the run metadata."""
@@ -139,6 +148,8 @@ class FiberSystem:
             "timestep_safety": self.timestep / self.limits.critical,
             "bond_stiffness": None if self.bonds is None else vars(self.bonds),
             "hook_every": self.hook_every,
+            "held_force_phase_rad": (held_force_phase(self.timestep, self.limits.critical, self.hook_every)
+                                     if self.hook_every else None),  # None: no fluid forces
         }
 
 

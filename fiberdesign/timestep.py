@@ -16,6 +16,18 @@ Each limit is the largest stable step of one mechanism for velocity Verlet,
   7.5 % of its diameter a step).
 
 dt = safety * min(limits). Every limit is reported in the run metadata.
+
+The fluid forces are evaluated every ``Numerics.drag_interval`` = N steps and
+held in between (``fix external pf/callback N 1``). A velocity-dependent force
+held for T = N dt lags the motion: on the fastest mode of the step's limit
+(omega_max = 2 / dt_crit) its phase :func:`held_force_phase` = omega_max T =
+2 N dt / dt_crit. Past about :data:`HELD_FORCE_RESONANCE` the held drag no
+longer damps that mode but pumps it (``benchmarks/held_drag.py``: a damped
+oscillator with a sample-and-hold drag, and a campaign scene that tears a
+fiber at 3.0 and runs at 1.8): the bond damping absorbs that where the drag
+is weak, and a fiber held in the fast jet of the throat, whose drag is tens of
+times the Stokes drag, can tear. ``balanced`` (0.3, N = 5) runs at 3.0,
+``fast`` (0.45, 5) at 4.5, ``accurate`` (0.15, 1) at 0.3.
 """
 
 from __future__ import annotations
@@ -27,6 +39,15 @@ from .mechanics import BondStiffness
 from .scene import Fiber, Scene
 
 TRAVEL_FRACTION = 0.5
+# rad: the held force's phase on the fastest mode past which a sample-and-hold drag pumps it instead of
+# damping it (the oscillator of benchmarks/held_drag.py: its energy grows from 2.6 rad)
+HELD_FORCE_RESONANCE = 2.6
+
+
+def held_force_phase(timestep: float, critical: float, every: int) -> float:
+    """omega_max N dt = 2 N dt / dt_crit, rad: how far a force held for ``every`` steps of ``timestep`` (s)
+    lags the fastest mode of the critical step ``critical`` (s, omega_max = 2 / dt_crit)."""
+    return 2.0 * every * timestep / critical
 
 
 @dataclass(frozen=True)

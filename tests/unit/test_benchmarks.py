@@ -102,7 +102,7 @@ def test_stability_corners_cover_the_issue_grid():
     assert all(s.fiber.stiffness_calibration == 1 for s in scenes)
 
 
-@pytest.mark.parametrize("name", ["time_vs_error", "stability", "overhead"])
+@pytest.mark.parametrize("name", ["time_vs_error", "stability", "overhead", "held_drag"])
 def test_benchmark_scripts_document_their_command(name):
     module = _load(name)
     assert f"python benchmarks/{name}.py" in module.__doc__

@@ -53,3 +53,30 @@ def test_automatic_step_is_safety_times_critical():
 def test_particle_has_only_contact_limits():
     lim = timestep_limits(Fiber(spheres=1, length=1.6e-3), None, 0.0)
     assert math.isinf(lim.bond_axial) and lim.controlling == "rayleigh"
+
+
+def test_a_drag_held_past_the_resonance_phase_pumps_the_fastest_mode_and_the_failure_says_so(tmp_path):
+    """Reference: a harmonic oscillator under velocity Verlet with a drag sampled every 5 steps and held
+    (benchmarks/held_drag.py, the mechanism that tore a fiber in a balanced-preset rerun): damped below
+    HELD_FORCE_RESONANCE, pumped from it (tolerance: the sweep's 0.1 rad grid). The presets' phases are
+    2 N safety; a failure's hint names Numerics.drag_interval past the resonance only."""
+    import importlib.util
+    from pathlib import Path
+
+    from fiberdesign.engine import FiberSystem
+    from fiberdesign.timestep import HELD_FORCE_RESONANCE, TimestepLimits, held_force_phase
+
+    spec = importlib.util.spec_from_file_location(
+        "held_drag", Path(__file__).resolve().parents[2] / "benchmarks" / "held_drag.py")
+    held_drag = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(held_drag)
+    for drag in (0.01, 0.2):
+        assert held_drag.oscillator_growth(HELD_FORCE_RESONANCE - 0.1, drag=drag, periods=200) < 0
+        assert held_drag.oscillator_growth(HELD_FORCE_RESONANCE + 0.1, drag=drag, periods=200) > 0
+    assert held_drag.oscillator_growth(0.3, every=1, drag=0.05, periods=200) < 0  # "accurate": damped
+    assert held_force_phase(0.3e-6, 1e-6, 5) == pytest.approx(3.0)  # "balanced": past the resonance
+    limits = TimestepLimits(1.0, 1.0, 1.0, 1e-6, 1.0, 1.0)
+    for every, warned in ((5, True), (3, False), (1, False)):
+        system = FiberSystem(Scene(), 0.3e-6, limits, None, every, True, tmp_path / "fiber.mol")
+        assert ("Numerics.drag_interval" in system.describe_timestep()) == warned
+        assert system.metadata()["held_force_phase_rad"] == pytest.approx(0.6 * every)
