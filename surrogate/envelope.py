@@ -374,6 +374,8 @@ def check_design(model, values: dict, runs=None, nearest: int = 3, labels: dict 
         for i in np.argsort(distance)[:nearest]:
             near.append({"run": str(runs["run"][i]), "outcome": str(runs["outcome"][i]), "distance": float(distance[i]),
                          **{k: VARIABLES[k].format(float(runs[k][i])) for k in model.ranges}})
+    from .model import label_rule
+
     rule = label_rule(model.card)
     if rule != OutcomeCriteria():
         warnings.append(f"the model's labels follow another outcome rule than new runs do ({rule.meaning()}; new "
@@ -381,12 +383,3 @@ def check_design(model, values: dict, runs=None, nearest: int = 3, labels: dict 
     return DesignCheck(p, verdict(p), least, full, near, warnings, interval,
                        model.pumped_volume if checked is None else checked, rule.meaning())
 
-
-def label_rule(card: dict):
-    """The outcome rule a model's labels follow (``card["label_rule"]``, :class:`fiberdesign.outcome.OutcomeCriteria`).
-    A card without one predates the record, when training took only the first rule's labels
-    (:data:`fiberdesign.outcome.FIRST_RULE`)."""
-    from fiberdesign.outcome import FIRST_RULE
-
-    recorded = card.get("label_rule")
-    return OutcomeCriteria.from_record(recorded) if recorded is not None else FIRST_RULE

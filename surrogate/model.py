@@ -295,6 +295,16 @@ def _members(payload: dict, where: str) -> list:
     return list(payload.get("members", []))
 
 
+def label_rule(card: dict):
+    """The outcome rule a model's labels follow (``card["label_rule"]``, :class:`fiberdesign.outcome.OutcomeCriteria`).
+    A card without one predates the record, when training took only the first rule's labels
+    (:data:`fiberdesign.outcome.FIRST_RULE`)."""
+    from fiberdesign.outcome import FIRST_RULE, OutcomeCriteria
+
+    recorded = card.get("label_rule")
+    return OutcomeCriteria.from_record(recorded) if recorded is not None else FIRST_RULE
+
+
 def card_path(model_path) -> Path:
     """``<name>.card.json`` beside model file ``<name>.skops``."""
     path = Path(model_path)
