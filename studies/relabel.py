@@ -61,16 +61,18 @@ WHOLE_FIRST = ("fig14_zone",)
 # every quiet rule of RULES decides on a series stopped by STRICTEST (the plain 0.5 s rule may not: unread there)
 STRICTEST = rule_criteria(STRICT_RULE).as_dict()
 FULL_PIPE = rule_criteria(CHOSEN_RULE).as_dict()  # also stops where a plug fills the pipe
-# one rerun in this many (by run hash, blind to the outcome) runs on past the chosen rule's decision: 4 until
-# 262 runs were read, then 8 (a subset of those, so still blind) until CHECKED_TO_THE_END_FROM, then 4 again
-CHECK_EVERY = 4
-# Until this many runs were read, a check rerun went on to STRICTEST's decision, which checks the full-pipe
-# reading alone (and, when those checks were nearly half of what was left to rerun, one in 8 was checked: a
-# stored permanent whose pipe fills costs 5.7x its stored run when run on, 1.3x when not). From then on, a
-# check rerun goes on to the end of injection: that checks every early decision of the chosen rule (its 0.3 s
-# quiet reading too) against the end, on reruns made after the rule was written; one in 4 gives about 50 such
-# decisions over the runs left (31 % of the first 331 reruns were decided early), the must-show's count.
+# One rerun in CHECK_EVERY (by run hash, blind to the outcome) runs on past the chosen rule's decision. Until
+# 262 runs were read, one in 4 went on to STRICTEST's decision, which checks the full-pipe reading alone; then
+# one in 8 (a subset, so still blind), when those checks were nearly half of what was left to rerun. From
+# CHECKED_TO_THE_END_FROM runs read, a check rerun goes on to the end of injection instead: that checks every
+# early decision of the chosen rule (its 0.3 s quiet reading too) against the end, on reruns made after the
+# rule was written. One in 4 did so until ONE_IN_FOUR_UNTIL runs were read, when the CPU time of the first
+# ones showed what it costs: in CPU time, the 11 permanent check reruns run on past a full pipe had cost 10.6
+# times their stored runs (the 47 stopped by the rule 2.2 times), so one in 4 would have added about 9
+# core-hours to the 24 left; one in 8 adds about half of that and gives about 30 blind early decisions.
+CHECK_EVERY = 8
 CHECKED_TO_THE_END_FROM = 333
+ONE_IN_FOUR_UNTIL = 349
 
 
 def rerun_rule(run: str) -> dict | None:
@@ -235,9 +237,10 @@ stored label (and a permanent's stop within two observations) on {repeat_text} (
 every scene is rerun, whatever its stored outcome (rerunning only the permanent ones would leave each stored
 none without its fresh chance to bridge, and bias the labels towards none). Each is rerun until a plug has held 0.3 s
 with nothing passing, or has filled the pipe to its entrance (a fiber due finds no room), else to the end of
-injection; one rerun in 4 by run hash (one in 8 from 262 to {CHECKED_TO_THE_END_FROM} runs read) and those made before the full-pipe reading
-existed go on past a full pipe, so that it is checked against the end of injection (`full_pipe_check.csv`: {check_text}).
-From {CHECKED_TO_THE_END_FROM} runs read on, the check reruns (one in {CHECK_EVERY}) go on to the end of injection, past any early decision
+injection; one rerun in 4 by run hash until 262 runs were read, one in 8 from then to {CHECKED_TO_THE_END_FROM}, and those made before the
+full-pipe reading existed go on past a full pipe, so that it is checked against the end of injection (`full_pipe_check.csv`: {check_text}).
+From {CHECKED_TO_THE_END_FROM} runs read on, the check reruns (one in 4 until {ONE_IN_FOUR_UNTIL} were read, then one in
+{CHECK_EVERY}: run on to its end, an early permanent costs about 10 times its stored run) go on to the end of injection, past any early decision
 of the chosen rule: every early decision (a permanent plug by the 0.3 s quiet reading or by a full pipe) of a
 rerun observed to the end of injection, against the end's verdict (`early_decision_check.csv`, the label
 study's reruns included): {early_text}.{wrong_text}

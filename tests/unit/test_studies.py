@@ -194,13 +194,13 @@ def test_a_full_pipe_decides_where_the_injection_stalls_and_other_rules_stay_unr
         label_rule.read_outcome(stopped, scene, quiet_end)
 
 
-def test_one_relabel_rerun_in_four_goes_on_to_the_end_of_injection_chosen_by_run_hash():
-    """One in 4 by run hash (the set of the first reruns, and a superset of the one in 8 between) runs to the
-    end of injection (no stopping rule); every other stops by the chosen rule, full pipe included."""
+def test_one_relabel_rerun_in_eight_goes_on_to_the_end_of_injection_chosen_by_run_hash():
+    """One in 8 by run hash (a subset of the one in 4 of the first reruns) runs to the end of injection (no
+    stopping rule); every other stops by the chosen rule, full pipe included."""
     relabel = _load("relabel")
     runs = [f"{k:012x}" for k in range(400)]
     checked = [run for run in runs if relabel.rerun_rule(run) is None]
-    assert len(checked) == 100 and all(relabel.rerun_rule(r)["full_pipe"] for r in runs if r not in checked)
+    assert len(checked) == 50 and all(relabel.rerun_rule(r)["full_pipe"] for r in runs if r not in checked)
     assert all(int(run, 16) % 4 == 0 for run in checked)
 
 
