@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import shlex
 import sys
 import time
@@ -61,25 +62,23 @@ WHOLE_FIRST = ("fig14_zone",)
 # every quiet rule of RULES decides on a series stopped by STRICTEST (the plain 0.5 s rule may not: unread there)
 STRICTEST = rule_criteria(STRICT_RULE).as_dict()
 FULL_PIPE = rule_criteria(CHOSEN_RULE).as_dict()  # also stops where a plug fills the pipe
-# One rerun in CHECK_EVERY (by run hash, blind to the outcome) runs on past the chosen rule's decision. Until
-# 262 runs were read, one in 4 went on to STRICTEST's decision, which checks the full-pipe reading alone; then
-# one in 8 (a subset, so still blind), when those checks were nearly half of what was left to rerun. From
-# CHECKED_TO_THE_END_FROM runs read, a check rerun goes on to the end of injection instead: that checks every
-# early decision of the chosen rule (its 0.3 s quiet reading too) against the end, on reruns made after the
-# rule was written. One in 4 did so until ONE_IN_FOUR_UNTIL runs were read, when the CPU time of the first
-# ones showed what it costs: in CPU time, the 11 permanent check reruns run on past a full pipe had cost 10.6
-# times their stored runs (the 47 stopped by the rule 2.2 times), so one in 4 would have added about 9
-# core-hours to the 24 left; one in 8 adds about half of that and gives about 30 blind early decisions.
-CHECK_EVERY = 8
-CHECKED_TO_THE_END_FROM = 333
-ONE_IN_FOUR_UNTIL = 349
+# The check reruns, by phase: (runs read when the phase began, one rerun in how many by run hash, how far it
+# runs on). Every set is a subset of the one before it (hash % 16 within % 8 within % 4), so each is blind to
+# the outcome. Until 262 runs were read, a check went on to STRICTEST's decision (which checks the full-pipe
+# reading alone); one in 8 from then, when those checks were nearly half of what was left. From 333, a check
+# runs to the end of injection, which checks every early decision of the chosen rule (its 0.3 s quiet reading
+# too) on reruns made after the rule was written. The rate fell as the CPU time of those checks came in: a
+# permanent check run on past a full pipe cost 10.6x its stored run (11 runs; 2.2x when stopped by the rule),
+# and at 350 read the checks were about 10 of the 32 core-hours left at one in 8.
+CHECK_PHASES = ((0, 4, "strictest"), (262, 8, "strictest"), (333, 4, "end"), (349, 8, "end"), (350, 16, "end"))
+CHECK_EVERY = CHECK_PHASES[-1][1]  # today's
 
 
 def rerun_rule(run: str) -> dict | None:
     """The criteria a rerun stops by: :data:`FULL_PIPE`, except one in :data:`CHECK_EVERY` (by run hash),
-    which runs to the end of its injection (None; before :data:`CHECKED_TO_THE_END_FROM` runs were read, to
-    :data:`STRICTEST`'s decision), so that the chosen rule's early decisions are checked against the end of
-    injection on runs it was not written from (:func:`early_decision_check`)."""
+    which runs to the end of its injection (None), so that the chosen rule's early decisions are checked
+    against the end on runs it was not written from (:func:`early_decision_check`; earlier phases:
+    :data:`CHECK_PHASES`)."""
     return None if int(run, 16) % CHECK_EVERY == 0 else FULL_PIPE
 
 
@@ -113,6 +112,7 @@ def write_tables(to_read, scenes, root: Path, out: Path, command: str, borrowed:
     the committed tables in ``out``, else the label study's rerun in ``borrowed``, :func:`label_rule.restore`);
     returns the rules summary. ``read`` ({run: (row, series)}, filled here) keeps each rerun's replayed row
     between calls: replaying every rule on every series after each rerun took a quarter of a core."""
+    import numpy as np
     import pandas as pd
 
     from fiberdesign import __version__
@@ -194,17 +194,23 @@ def write_tables(to_read, scenes, root: Path, out: Path, command: str, borrowed:
     stored_wall = to_read.set_index("run").wall_time_s
     own = done[done.source == "rerun"] if len(done) else done
     ratio = own.rerun_wall_s.sum() / stored_wall[own.run].sum() if len(own) else float("nan")
-    now = own[own.stopped_at_full_pipe.astype(str) == "True"] if len(own) else own  # today's rerun rule
-    if len(now) and "rerun_cpu_s" in now and pd.to_numeric(now.rerun_cpu_s, errors="coerce").notna().any():
-        now = now[pd.to_numeric(now.rerun_cpu_s, errors="coerce").notna()]  # their CPU time: no pause or crowd
-        ratio_now = pd.to_numeric(now.rerun_cpu_s).sum() / stored_wall[now.run].sum()
-    else:
-        ratio_now = now.rerun_wall_s.sum() / stored_wall[now.run].sum() if len(now) else float("nan")
     left = stored_wall.drop(index=list(done.run) if len(done) else [])
+    checked = np.asarray([rerun_rule(run) is None for run in left.index], bool)
+    if len(own):
+        timed = own[pd.to_numeric(own.get("rerun_cpu_s"), errors="coerce").notna()]  # CPU time: no pause or crowd
+        by_rule = timed.stopped_at_full_pipe.astype(str) == "True"  # stopped by today's rule, else a check
+
+        def cpu_ratio(rows):
+            return pd.to_numeric(rows.rerun_cpu_s).sum() / stored_wall[rows.run].sum() if len(rows) else math.nan
+
+        ratio_now, ratio_check = cpu_ratio(timed[by_rule]), cpu_ratio(timed[~by_rule])
+        ahead = (ratio_now * left[~checked].sum() + ratio_check * left[checked].sum()) / 3600
     cost = (f"Its own {len(own)} reruns took {own.rerun_wall_s.sum() / 3600:.1f} core-hours, {ratio:.1f} times "
-            f"what the same runs took as stored, wall time with other work sharing the cores ({len(now)} stopped "
-            f"by today's rule with its full-pipe reading, in CPU time where recorded: {ratio_now:.1f} times); the {len(left)} left took {left.sum() / 3600:.1f} core-hours as stored, so "
-            f"about {ratio_now * left.sum() / 3600:.0f} more at the latter ratio." if len(own) else "")
+            f"what the same runs took as stored, in wall time with other work sharing the cores. In CPU time "
+            f"(where recorded) the {int(by_rule.sum())} stopped by today's rule took {ratio_now:.1f} times their "
+            f"stored runs, the {int((~by_rule).sum())} check reruns run on past it {ratio_check:.1f} times; the "
+            f"{len(left)} left ({int(checked.sum())} of them checks) took {left.sum() / 3600:.1f} core-hours as "
+            f"stored, so about {ahead:.0f} more at those ratios." if len(own) else "")
     prefix = read_prefix(rerun_order(to_read), table.run if len(table) else [])  # a failed rerun is read too
     whole = [name for name in WHOLE_FIRST if to_read.studies.str.contains(name).any()]
     kinds = {outcome: int((to_read.outcome == outcome).sum()) for outcome in ("permanent", "temporary", "none")}
@@ -213,6 +219,7 @@ def write_tables(to_read, scenes, root: Path, out: Path, command: str, borrowed:
     repeat_text = ", ".join(f"{k} of {n} stored {outcome}" for outcome, (k, n) in repeated.items())
     seen = set(pd.read_csv(out / SEEN_AT_FULL_PIPE).run) if (out / SEEN_AT_FULL_PIPE).exists() else set()
     check = full_pipe_check(done, seen)
+    phases = "; ".join(f"one in {every} from {start} read" for start, every, _ in CHECK_PHASES)
     check_text = (f"it agrees on {int(check.agree.sum())} of {len(check)} reruns it decided, "
                   f"{int((check.agree & check.blind).sum())} of {int(check.blind.sum())} read after it was written")
     seen_quiet = set(pd.read_csv(SEEN_AT_QUIET).run) if SEEN_AT_QUIET.exists() else set()
@@ -237,13 +244,12 @@ stored label (and a permanent's stop within two observations) on {repeat_text} (
 every scene is rerun, whatever its stored outcome (rerunning only the permanent ones would leave each stored
 none without its fresh chance to bridge, and bias the labels towards none). Each is rerun until a plug has held 0.3 s
 with nothing passing, or has filled the pipe to its entrance (a fiber due finds no room), else to the end of
-injection; one rerun in 4 by run hash until 262 runs were read, one in 8 from then to {CHECKED_TO_THE_END_FROM}, and those made before the
-full-pipe reading existed go on past a full pipe, so that it is checked against the end of injection (`full_pipe_check.csv`: {check_text}).
-From {CHECKED_TO_THE_END_FROM} runs read on, the check reruns (one in 4 until {ONE_IN_FOUR_UNTIL} were read, then one in
-{CHECK_EVERY}: run on to its end, an early permanent costs about 10 times its stored run) go on to the end of injection, past any early decision
-of the chosen rule: every early decision (a permanent plug by the 0.3 s quiet reading or by a full pipe) of a
-rerun observed to the end of injection, against the end's verdict (`early_decision_check.csv`, the label
-study's reruns included): {early_text}.{wrong_text}
+injection. Some reruns go on past that decision, chosen by run hash (blind to the outcome), at a rate set
+as their cost came in ({phases}): until 333 runs were read they went on past a full pipe, so that it
+is checked against the end of injection (`full_pipe_check.csv`: {check_text}); from 333, to the end of
+injection, past any early decision of the chosen rule. Every early decision (a permanent plug by the 0.3 s
+quiet reading or by a full pipe) of a rerun observed to the end of injection is compared with the end's
+verdict (`early_decision_check.csv`, the label study's reruns included): {early_text}.{wrong_text}
 Every candidate of the label study is replayed on the series (a rule that had not decided where a rerun
 stopped is unread there). {cost} Per rule, of the runs read so far:
 
@@ -262,7 +268,9 @@ labels once every run is read, and `--read-prefix` writes them on the read prefi
     (out / "study.json").write_text(json.dumps({
         "command": command, "fiberdesign_version": __version__, "rerun_rules": {
             "full_pipe": FULL_PIPE, "check": "to the end of injection", "check_every": CHECK_EVERY,
-            "check_before": {"reads": CHECKED_TO_THE_END_FROM, "rule": STRICTEST}}, "rules": RULES,
+            "check_phases": [{"from_runs_read": start, "one_in": every, "runs_on_to": "the end of injection"
+                              if to == "end" else STRICTEST} for start, every, to in CHECK_PHASES]},
+        "rules": RULES,
         "runs_to_read": len(to_read), "reruns": len(table), "read_prefix": len(prefix),
         "full_pipe_check": {"runs": len(check), "agree": int(check.agree.sum()) if len(check) else 0,
                             "blind_runs": int(check.blind.sum()) if len(check) else 0,

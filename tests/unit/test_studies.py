@@ -194,14 +194,18 @@ def test_a_full_pipe_decides_where_the_injection_stalls_and_other_rules_stay_unr
         label_rule.read_outcome(stopped, scene, quiet_end)
 
 
-def test_one_relabel_rerun_in_eight_goes_on_to_the_end_of_injection_chosen_by_run_hash():
-    """One in 8 by run hash (a subset of the one in 4 of the first reruns) runs to the end of injection (no
-    stopping rule); every other stops by the chosen rule, full pipe included."""
+def test_one_relabel_rerun_in_sixteen_goes_on_to_the_end_of_injection_chosen_by_run_hash():
+    """One in 16 by run hash runs to the end of injection (no stopping rule), every other stops by the chosen
+    rule, full pipe included; each phase's check set lies within the one before it (so each stays blind)."""
     relabel = _load("relabel")
     runs = [f"{k:012x}" for k in range(400)]
     checked = [run for run in runs if relabel.rerun_rule(run) is None]
-    assert len(checked) == 50 and all(relabel.rerun_rule(r)["full_pipe"] for r in runs if r not in checked)
-    assert all(int(run, 16) % 4 == 0 for run in checked)
+    assert len(checked) == 25 and all(relabel.rerun_rule(r)["full_pipe"] for r in runs if r not in checked)
+    everies = [every for _, every, _ in relabel.CHECK_PHASES]
+    assert relabel.CHECK_EVERY == everies[-1] and all(int(run, 16) % max(everies) == 0 for run in checked)
+    starts = [start for start, _, _ in relabel.CHECK_PHASES]
+    assert starts == sorted(starts)
+    assert all(later % earlier == 0 or earlier % later == 0 for earlier, later in zip(everies, everies[1:]))
 
 
 def test_the_early_decision_check_reads_each_early_permanent_against_the_end_and_marks_what_was_blind():
