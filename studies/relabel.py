@@ -138,9 +138,12 @@ def write_tables(to_read, scenes, root: Path, out: Path, command: str, borrowed:
         row = {"run": stored.run, "studies": stored.studies, "stored_outcome": stored.outcome,
                "stored_stop_s": stored.simulated_time_s,
                "injection_time_s": scenes[stored.run].operation.injection_time}
-        failed = (json.loads((folder / "failed.json").read_text())["reason"] if (folder / "failed.json").exists()
-                  else old.loc[stored.run, "failed"] if old is not None and stored.run in old.index
-                  and not (folder / "result.json").exists() else "")  # a failed rerun whose folder is gone
+        if (folder / "failed.json").exists():
+            failed = json.loads((folder / "failed.json").read_text())["reason"]
+        elif not (folder / "result.json").exists() and old is not None and stored.run in old.index:
+            failed = old.loc[stored.run, "failed"]  # a failed rerun whose folder is gone (else "")
+        else:
+            failed = ""
         if failed:
             rows.append({**row, "failed": failed})
             read[stored.run] = (rows[-1], None)
@@ -288,6 +291,23 @@ SEEN_AT_FULL_PIPE = "seen_at_full_pipe_design.csv"  # the reruns read when the f
 SEEN_AT_QUIET = LABEL_STUDY / "seen_at_rule_design.csv"  # the label study's reruns read when the quiet rules were
 
 
+def reached_end(done):
+    """Per rerun: whether it was observed to the end of injection (its end's verdict, ``end_blocking``, set)."""
+    import pandas as pd
+
+    return done.end_blocking.map(lambda b: b is not None and b != "" and not pd.isna(b))
+
+
+def decided_by_full_pipe(done):
+    """Per rerun: whether the chosen rule decided it by its full-pipe reading (before the same rule without
+    that reading, :data:`label_rule.STRICT_RULE`, decided it, or where that one never did)."""
+    import pandas as pd
+
+    chosen = pd.to_numeric(done[f"decided: {CHOSEN_RULE}"], errors="coerce")
+    strict = pd.to_numeric(done[f"decided: {STRICT_RULE}"], errors="coerce")
+    return chosen.notna() & (strict.isna() | (chosen < strict - 1e-9))
+
+
 def early_decision_check(done, seen_full_pipe: set = frozenset(), seen_quiet: set = frozenset()):
     """Every rerun observed to the end of injection that the chosen rule decided before it (a permanent plug,
     by its 0.3 s quiet reading or by a full pipe: ``reading``), with the end's verdict (``end_blocking``),
@@ -300,13 +320,11 @@ def early_decision_check(done, seen_full_pipe: set = frozenset(), seen_quiet: se
                "blind"]
     if not len(done):
         return pd.DataFrame(columns=columns)
-    strict = pd.to_numeric(done[f"decided: {STRICT_RULE}"], errors="coerce")
     chosen = pd.to_numeric(done[f"decided: {CHOSEN_RULE}"], errors="coerce")
     end = pd.to_numeric(done.injection_time_s, errors="coerce")
-    reached = done.end_blocking.map(lambda b: b is not None and b != "" and not pd.isna(b))
-    early = reached & chosen.notna() & (chosen < end - 1e-9)
+    early = reached_end(done) & chosen.notna() & (chosen < end - 1e-9)
     rows = done[early]
-    by_fill = (strict[early].isna() | (chosen[early] < strict[early] - 1e-9))
+    by_fill = decided_by_full_pipe(done)[early]
     reading = by_fill.map({True: "full pipe", False: "0.3 s quiet outlet"})
     from_label_study = rows.source == "label study"
     blind = ~rows.run.isin(list(seen_quiet)) & ~(by_fill & (rows.run.isin(list(seen_full_pipe)) | from_label_study))
@@ -325,12 +343,10 @@ def full_pipe_check(done, seen: set = frozenset()):
 
     if not len(done):
         return pd.DataFrame(columns=["run", "studies", "full_pipe_at_s", "end_blocking", "agree", "blind"])
-    strict = done[f"decided: {STRICT_RULE}"]
-    filled = done[f"decided: {CHOSEN_RULE}"]
-    reached = done.end_blocking.map(lambda b: b is not None and b != "" and not pd.isna(b))
-    by_fill = reached & filled.notna() & (strict.isna() | (filled < strict - 1e-9))
+    by_fill = reached_end(done) & decided_by_full_pipe(done)
     rows = done[by_fill]
-    return pd.DataFrame({"run": rows.run, "studies": rows.studies, "full_pipe_at_s": filled[by_fill],
+    return pd.DataFrame({"run": rows.run, "studies": rows.studies,
+                         "full_pipe_at_s": pd.to_numeric(rows[f"decided: {CHOSEN_RULE}"], errors="coerce"),
                          "end_blocking": rows.end_blocking.astype(bool),
                          "agree": (rows[f"label: {CHOSEN_RULE}"] == "permanent") == rows.end_blocking.astype(bool),
                          "blind": ~rows.run.isin(list(seen))})

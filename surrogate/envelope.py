@@ -382,4 +382,3 @@ def check_design(model, values: dict, runs=None, nearest: int = 3, labels: dict 
                         f"runs: {OutcomeCriteria().meaning()}): retrain it on runs labelled by today's rule")
     return DesignCheck(p, verdict(p), least, full, near, warnings, interval,
                        model.pumped_volume if checked is None else checked, rule.meaning())
-
