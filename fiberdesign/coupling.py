@@ -26,7 +26,7 @@ the superficial slip U_s = eps (u - v) and Re = rho d |U_s| / mu:
 
     F = 3 pi mu d U_s f(Re) eps^(-chi),   chi = 3.7 - 0.65 exp(-(1.5 - log10 Re)² / 2),
 
-f the single-sphere correction of :mod:`fiberdesign.hydrodynamics`. At eps = 1
+f the single-sphere correction (both in :mod:`fiberdesign.drag`). At eps = 1
 it is the single-sphere drag. With the pressure-gradient force -V grad p on
 each sphere, a bed gives dp/dz = 18 mu U (1 - eps) eps^(-chi-1) / d² at low Re:
 802 mu U / d² at eps = 0.4, against Ergun's 150 (1 - eps)² / eps³ = 844.
@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from .drag import di_felice_exponent, drag_factor
 from .errors import InputError
 
 
@@ -173,19 +174,12 @@ def gather_velocity(weights, points, ur, uz) -> np.ndarray:
     return np.column_stack([axial, radial * points[:, 1] / safe, radial * points[:, 2] / safe])
 
 
-def di_felice_exponent(reynolds) -> np.ndarray:
-    """chi(Re) = 3.7 - 0.65 exp(-(1.5 - log10 Re)² / 2) (Di Felice 1994), Re of the superficial slip."""
-    re = np.maximum(np.asarray(reynolds, float), 1e-12)
-    return 3.7 - 0.65 * np.exp(-0.5 * (1.5 - np.log10(re)) ** 2)
-
-
 def drag_coefficient(slip, fluid_fraction, diameter, viscosity, density) -> np.ndarray:
     """b (N,), N s/m, with the Di Felice drag F = b (u - v) for the interstitial slip u - v (N, 3) m/s at
     fluid fraction eps (N,): b = 3 pi mu d f(Re) eps^(1 - chi), Re = rho d eps |u - v| / mu."""
     eps = np.asarray(fluid_fraction, float)
     re = density * diameter * eps * np.linalg.norm(np.asarray(slip, float), axis=1) / viscosity
-    f = np.where(re <= 1000.0, 1.0 + 0.15 * re**0.687, 0.44 * re / 24.0)
-    return 3 * np.pi * viscosity * diameter * f * eps ** (1.0 - di_felice_exponent(re))
+    return 3 * np.pi * viscosity * diameter * drag_factor(re) * eps ** (1.0 - di_felice_exponent(re))
 
 
 def hindered_drag(slip, fluid_fraction, diameter, viscosity, density) -> np.ndarray:

@@ -5,8 +5,7 @@ fluid of viscosity mu and density rho_f whose local velocity is u, pressure
 gradient grad p and vorticity Omega:
 
     drag       F_d = 3 pi mu d (u - v) f(Re_p),  Re_p = rho_f |u - v| d / mu,
-               f = 1 + 0.15 Re_p^0.687 (Re_p <= 1000), 0.44 Re_p / 24 above
-               (Schiller & Naumann 1933; Clift, Grace & Weber 1978);
+               f the Schiller-Naumann factor of :mod:`fiberdesign.drag`;
     pressure   F_p = -V grad p   (the undisturbed flow's pressure gradient);
     weight     F_g = (rho_p - rho_f) V g   (gravity and buoyancy);
     torque     T = 8 pi mu a³ (Omega / 2 - omega)   (rotational Stokes drag).
@@ -29,7 +28,12 @@ from numba import njit
 
 from flowfield.sampling import sample
 
+from .drag import di_felice_exponent, drag_factor
 from .errors import InputError
+
+# the drag law of fiberdesign.drag, compiled for the force kernel (one definition for numpy and numba)
+_drag_factor = njit(cache=True)(drag_factor)
+_di_felice_exponent = njit(cache=True)(di_felice_exponent)
 
 
 class Flow(Protocol):
@@ -157,14 +161,9 @@ def _forces(u, grad_p, vorticity, eps, v, omega, radius, mu, rho_f, rho_p, displ
         slip = np.sqrt(wx * wx + wy * wy + wz * wz)
         e = eps[n]
         re = rho_f * e * slip * d / mu
-        if re <= 1000.0:
-            f = 1.0 + 0.15 * re**0.687
-        else:
-            f = 0.44 * re / 24.0
-        c = 3.0 * pi * mu * d * f
+        c = 3.0 * pi * mu * d * _drag_factor(re)
         if e < 1.0:
-            q = 1.5 - np.log10(max(re, 1e-12))
-            c *= e ** (1.0 - (3.7 - 0.65 * np.exp(-0.5 * q * q)))
+            c *= e ** (1.0 - _di_felice_exponent(re))
         if c > largest:
             largest = c
         b = (rho_p - rho_f) * volume

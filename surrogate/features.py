@@ -12,6 +12,10 @@ fluid mass):
   rho U D / mu, and of the throat, 4 m_dot / (pi D_t mu);
 * elastoviscous stiffness S = E_b I / (mu U L³), I = pi d⁴/64, with
   E_b the bonds' modulus (Young's modulus x ``Fiber.stiffness_calibration``);
+* drag viscosity mu_d = mu f(Re_p), Re_p = rho U d / mu, f the engine's Schiller-Naumann factor
+  (:func:`fiberdesign.drag.drag_factor`): the drag on a sphere of a fiber held against the mean flow is
+  3 pi mu_d d U, so mu_d is how hard the fluid pushes on a plug (at 1 kg/s Re_p is about 50 at 60 cP and
+  260 at 12 cP: the drag falls far less than mu at low viscosity, and not at all in the Newton regime);
 * cohesion number Co = w / (mu U) (work of cohesion against viscous stress
   times length);
 * fibers pumped n = loading x pumped volume / fiber mass (the pumped volume: the base scene's, or the
@@ -30,6 +34,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from fiberdesign.drag import drag_factor
 
 from .variables import VARIABLES, check_design_arrays
 
@@ -51,7 +57,10 @@ MODEL_FEATURES["exposure"] = {EXPOSURE: 0, **MODEL_FEATURES["raw"]}
 MODEL_FEATURES["exposure_physics"] = {EXPOSURE: 0, "log_elastoviscous": +1, "log_beta": +1, "cohesion_number": +1,
                                       "log_rate": -1, "log_viscosity": -1}
 MODEL_FEATURES["volume"] = {VOLUME_EXPOSURE: 0, **MODEL_FEATURES["raw"]}
-EXPOSURE_SETS = ("exposure", "exposure_physics", "volume")
+# the viscosity through the drag it makes (falls with mu, rises with the rate: both signs agree with Table 3)
+MODEL_FEATURES["exposure_drag"] = {EXPOSURE: 0, "log_loading": +1, "log_stiffness": +1, "log_rate": -1,
+                                   "log_drag_viscosity": -1, "cohesion": +1}
+EXPOSURE_SETS = ("exposure", "exposure_physics", "volume", "exposure_drag")
 
 
 def design_values(values, base) -> dict[str, np.ndarray]:
@@ -109,16 +118,19 @@ def physics_features(values, base, volume: float | None = None) -> "pandas.DataF
     bond_modulus = v["stiffness"] * fiber.stiffness_calibration
     S = bond_modulus * (math.pi * d**4 / 64) / (mu * U * L**3)
     cohesion_number = v["cohesion"] / (mu * U)
+    drag_viscosity = mu * drag_factor(rho * U * d / mu)
     volume = pumped_volume(base) if volume is None else volume
     fiber_mass = rho_p * (math.pi * d**2 / 4 * (L - d) + math.pi * d**3 / 6)
     table = pd.DataFrame({
         "aspect_ratio": c, "volume_fraction": phi, "crowding_number": crowding, "floc_diameter_m": floc,
         "beta": floc / D_t, "pipe_speed_m_per_s": U, "reynolds_pipe": rho * U * D / mu,
         "reynolds_throat": throat_reynolds(mdot, mu, D_t), "elastoviscous": S, "cohesion_number": cohesion_number,
+        "drag_viscosity": drag_viscosity,
         "fibers_pumped": v["loading"] * volume / fiber_mass,
     })
     table["log_elastoviscous"] = np.log(S)
     table["log_beta"] = np.log(table.beta)
+    table["log_drag_viscosity"] = np.log(drag_viscosity)
     table["log_fibers_pumped"] = np.log(table.fibers_pumped)
     table["log_pumped_volume"] = np.log(np.broadcast_to(volume, c.shape))
     for name in ("loading", "stiffness", "rate", "viscosity"):

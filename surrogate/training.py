@@ -37,6 +37,9 @@ CANDIDATES = {
     # the pairwise hazard behind a logistic gate that caps P below 1 (issue 21; docs/surrogate.md)
     "hazard-gated/exposure": dict(family="hazard-gated", calibration=None, features="exposure", alpha=1e-3,
                                   pair_alpha=0.03),
+    # the viscosity through the drag it makes on a held fiber (features.py: drag viscosity)
+    "hazard-gated/drag": dict(family="hazard-gated", calibration=None, features="exposure_drag", alpha=1e-3,
+                              pair_alpha=0.03),
     "logistic/physics": dict(family="logistic", calibration=None, features="physics"),
     "logistic/combined": dict(family="logistic", calibration=None, features="combined"),
     "logistic/raw": dict(family="logistic", calibration=None, features="raw"),

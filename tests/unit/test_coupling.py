@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 from fiberdesign import InputError, Scene
-from fiberdesign.coupling import (CouplingGrid, axial_radial, deposit, di_felice_exponent, gather, hindered_drag,
+from fiberdesign.coupling import (CouplingGrid, axial_radial, deposit, gather, hindered_drag,
                                   kernel_weights)
+from fiberdesign.drag import di_felice_exponent
 from flowfield import DEFAULT_GRID, grid_faces
 
 

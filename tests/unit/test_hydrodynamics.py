@@ -105,3 +105,20 @@ def test_the_compiled_hook_equals_the_provider_call_inside_and_past_the_outlet()
             assert np.allclose(spin, 1 + 5 * torque, rtol=1e-12, atol=1e-12 * np.abs(torque).max())
             assert zone.inside_last == inside  # the zone's compiled call counts the spheres as its Python path
     assert (x[:, 0] > g.length).sum() > 10 and zone.inside_last > 10  # both paths were exercised
+
+
+def test_drag_law_has_one_definition_for_numbers_arrays_and_the_kernel():
+    """Reference: Schiller & Naumann (1933), C_D = 0.44 above Re_p = 1000 (Clift, Grace & Weber 1978). The
+    branch-free fiberdesign.drag.drag_factor equals the two-branch law exactly, on numbers and arrays, and the
+    force kernel compiled from it gives the same drag (rel 1e-12: the kernel recomputes Re_p from the slip)."""
+    from fiberdesign.drag import drag_factor
+
+    re = np.array([0.0, 1e-3, 1.0, 52.6, 263.0, 999.999, 1000.0, 1000.001, 5000.0])
+    expected = np.where(re <= 1000, 1 + 0.15 * re**0.687, 0.44 * re / 24)
+    assert np.array_equal(drag_factor(re), expected)
+    assert [drag_factor(float(r)) for r in re] == list(expected)
+    assert drag_factor(1000.0 + 1e-9) / drag_factor(1000.0) == pytest.approx(1.0, abs=0.005)  # the regimes meet
+    for r in (263.0, 5000.0):
+        speed = r * MU / (RHO_F * 2 * A)
+        force, _, _ = _one(Quiescent(), v=(speed, 0, 0))
+        assert -force[0] == pytest.approx(3 * math.pi * MU * (2 * A) * drag_factor(r) * speed, rel=1e-12)

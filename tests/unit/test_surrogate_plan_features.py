@@ -79,6 +79,12 @@ def test_physics_features_at_table4_match_the_scene_and_the_readme():
     assert f.reynolds_throat == pytest.approx(4 * 1.0 / (math.pi * 0.00635 * 0.06), rel=1e-12)
     assert f.elastoviscous == pytest.approx(2.7, abs=0.05)  # README, "Calibration": S = 2.7 at Table 4
     assert f.fibers_pumped == pytest.approx(scene.fiber_injection_rate * 1.0, rel=1e-12)
+    # drag viscosity (reference: Schiller & Naumann 1933 at the pipe speed): Re_p = rho U d / mu = 52.6 for a
+    # 1.6 mm sphere at 1 kg/s in a 1 in pipe, 60 cP; mu_d = mu (1 + 0.15 Re_p^0.687) = 3.3 mu (tolerance 1e-12)
+    re_p = f.reynolds_pipe * 1.6e-3 / 0.0254
+    assert re_p == pytest.approx(52.6, abs=0.05)
+    assert f.drag_viscosity == pytest.approx(0.06 * (1 + 0.15 * re_p**0.687), rel=1e-12)
+    assert math.exp(f.log_drag_viscosity) == pytest.approx(f.drag_viscosity, rel=1e-12)
     calibrated = physics_features({"loading": [17.0]}, scene.replace(fiber__stiffness_calibration=10.0))
     assert calibrated.elastoviscous[0] == pytest.approx(10 * f.elastoviscous)
 
