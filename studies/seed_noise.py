@@ -45,6 +45,7 @@ def main() -> None:
     from threadpoolctl import threadpool_limits
 
     from surrogate.dataset import design_points, training_rows
+    from surrogate.features import MODEL_FEATURES
     from surrogate.plan import SamplingPlan
     from surrogate.training import CANDIDATES, FORM_TRIALS, bootstrap_verdict, noise_bootstrap, seed_spread, spread_summary
     from surrogate.variables import VARIABLES
@@ -57,6 +58,10 @@ def main() -> None:
     if name not in forms:
         raise SystemExit(f"--candidate must be one of {', '.join(forms)}; got {name!r}")
     spec = forms[name]
+    missing = [f for f in MODEL_FEATURES[spec["features"]] if f not in data]
+    if missing:
+        raise SystemExit(f"--candidate {name}: {stem}.dataset.csv has no column {', '.join(missing)} (written by a "
+                         "version before that input); train the model again (`make model`) and rerun")
     start = time.perf_counter()
     with threadpool_limits(limits=1):  # small problems: one thread each is fastest
         points, _ = seed_spread(data, spec)
