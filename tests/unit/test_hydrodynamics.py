@@ -122,3 +122,19 @@ def test_drag_law_has_one_definition_for_numbers_arrays_and_the_kernel():
         speed = r * MU / (RHO_F * 2 * A)
         force, _, _ = _one(Quiescent(), v=(speed, 0, 0))
         assert -force[0] == pytest.approx(3 * math.pi * MU * (2 * A) * drag_factor(r) * speed, rel=1e-12)
+
+
+def test_force_kernel_hindered_drag_equals_the_coupling_formula():
+    """Reference: Di Felice (1994), as fiberdesign.coupling.hindered_drag writes it. Among other spheres
+    (fluid fraction 0.6, Re_p 1..2000) the compiled force kernel gives the same drag (rel 1e-12)."""
+    from fiberdesign.coupling import hindered_drag
+
+    class Fraction:
+        def at(self, x):
+            return np.full(len(x), 0.6)
+
+    for re in (1.0, 50.0, 2000.0):
+        v = np.array([re * MU / (RHO_F * 2 * A), 0.0, 0.0])
+        force, _, _ = _one(Quiescent(), v=v, fluid_fraction=Fraction())
+        expected = hindered_drag(-v[None, :], np.array([0.6]), 2 * A, MU, RHO_F)[0]
+        assert force == pytest.approx(expected, rel=1e-12)
