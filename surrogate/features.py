@@ -14,8 +14,8 @@ fluid mass):
   E_b the bonds' modulus (Young's modulus x ``Fiber.stiffness_calibration``);
 * drag viscosity mu_d = mu f(Re_p), Re_p = rho U d / mu, f the engine's Schiller-Naumann factor
   (:func:`fiberdesign.drag.drag_factor`): the drag on a sphere of a fiber held against the mean flow is
-  3 pi mu_d d U, so mu_d is how hard the fluid pushes on a plug (at 1 kg/s Re_p is about 50 at 60 cP and
-  260 at 12 cP: the drag falls far less than mu at low viscosity, and not at all in the Newton regime);
+  3 pi mu_d d U, so mu_d is how hard the fluid pushes on a plug (at 1 kg/s Re_p is 53 at 60 cP and
+  263 at 12 cP: the drag falls far less than mu at low viscosity, and not at all in the Newton regime);
 * cohesion number Co = w / (mu U) (work of cohesion against viscous stress
   times length);
 * fibers pumped n = loading x pumped volume / fiber mass (the pumped volume: the base scene's, or the
