@@ -383,8 +383,14 @@ def resolve_fast(path: str | Path | None, values: dict | None = None, exact: boo
             check_card_copy(path, table.card)
             checked_point(table.base, values or {}, labels)
             if not table.error.get("within_tolerance", False):
-                print(f"note: the fast table differs from the model by up to {table.error['max_abs']:.3g} "
-                      f"(> {table.error['tolerance']}); using the exact model", file=sys.stderr)
+                error = table.error
+                if error["max_abs"] > error["tolerance"]:
+                    print(f"note: the fast table differs from the model by up to {error['max_abs']:.3g} "
+                          f"(> {error['tolerance']}); using the exact model", file=sys.stderr)
+                else:
+                    print(f"note: the fast table's 95 % band differs from the model's by up to "
+                          f"{error.get('band_max_abs', float('nan')):.3g} (> {error.get('band_tolerance')}); using "
+                          "the exact model", file=sys.stderr)
             elif not table.covers(values or {}):
                 print("note: a variable the runs did not vary is set; using the exact model", file=sys.stderr)
             elif table.outside(values or {}):

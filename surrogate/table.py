@@ -68,13 +68,16 @@ class ProbabilityTable:
     made_by: dict = field(default_factory=dict)  # command and version that wrote the table
     low: np.ndarray | None = None  # 2.5 % and 97.5 % points of P over the bootstrap refits, on the same nodes
     high: np.ndarray | None = None
-    # a gated hazard (classifier.GatedPairwiseHazard): grid holds ln(n lambda) and gate the gate's logit, both
-    # multilinear in the log axes, so P = G (1 - exp(-exp(eta))) is exact between nodes up to float32
+    # a gated hazard (classifier.GatedPairwiseHazard): grid holds ln(n lambda) and gate the gate's logit; for
+    # inputs linear in the log axes both are multilinear there, so P = G (1 - exp(-exp(eta))) is exact between
+    # nodes up to float32 (an input that bends, as the drag viscosity, is within the measured error)
     gate: np.ndarray | None = None
-    # a gated hazard's band: every refit's ln(n lambda) and gate logit at the 2^d corners of the box (refits x
-    # 2 x ... x 2); multilinear in the axes, so the corners give them exactly everywhere, and the band is the
-    # refits' percentiles of P at the point itself, as the model computes it (its percentile surfaces bend
-    # where refits cross, which no grid of a few MB resolves: 0.056 off at 17 nodes per axis)
+    # a gated hazard's band: every refit's ln(n lambda) and gate logit on a refit grid of its own (refits x
+    # m_1 x ... x m_d, evenly spaced on each axis's scale): 2 nodes (the box's corners) on an axis along which
+    # they are linear, as every input of a log-linear hazard is (then the corners give them exactly
+    # everywhere), more where an input bends along the axis (the drag viscosity along the rate and the
+    # viscosity); the band is the refits' percentiles of P at the point itself, as the model computes it (its
+    # percentile surfaces bend where refits cross, which no grid of a few MB resolves: 0.056 off at 17 nodes)
     member_eta: np.ndarray | None = None
     member_gate: np.ndarray | None = None
 
@@ -160,17 +163,14 @@ class ProbabilityTable:
         return self._at(self.low, values, volume), self._at(self.high, values, volume)
 
     def _refit_band(self, values, volume) -> tuple[np.ndarray, np.ndarray]:
-        """2.5 % and 97.5 % points of the refits' P = G (1 - exp(-exp(eta))) from their corner values."""
+        """2.5 % and 97.5 % points of the refits' P = G (1 - exp(-exp(eta))) from their refit grids."""
         t = self._coordinates(values) / (np.array([len(n) for n in self.nodes]) - 1)  # 0..1 across each axis
-        weights = np.ones((len(t), 1))
-        for j in range(t.shape[1]):  # C order over the corners, the last axis fastest
-            weights = (weights[:, :, None] * np.stack([1 - t[:, j], t[:, j]], axis=1)[:, None, :]).reshape(len(t), -1)
-        members = len(self.member_eta)
-        eta = weights @ self.member_eta.reshape(members, -1).T
+        at = t * (np.array(self.member_eta.shape[1:]) - 1)  # fractional indices on the refit grid
+        eta = multilinear(self.member_eta, at, leading=1)  # refits x points
         if volume is not None:
             eta = eta + np.log(volume / self.pumped_volume)
-        p = gated_probability(eta, weights @ self.member_gate.reshape(members, -1).T)
-        low, high = np.percentile(p, [2.5, 97.5], axis=1)
+        p = gated_probability(eta, multilinear(self.member_gate, at, leading=1))
+        low, high = np.percentile(p, [2.5, 97.5], axis=0)
         return low, high
 
     def _at(self, grid, values, volume) -> np.ndarray:
@@ -270,11 +270,10 @@ def load_table(path, model_sha256: str | None = None) -> ProbabilityTable:
         raise InputError(where, "interval grids in [0, 1] on its nodes", "a damaged grid", hint=remedy)
     if gate is not None and not (gate.shape == grid.shape and np.all(np.isfinite(gate))):
         raise InputError(where, "a finite gate logit on its nodes", "a damaged grid", hint=remedy)
-    corners = (2,) * len(nodes)
     if (member_eta is None) != (member_gate is None) or member_eta is not None and not (
-            member_eta.shape == member_gate.shape and member_eta.shape[1:] == corners
-            and np.all(np.isfinite(member_eta)) and np.all(np.isfinite(member_gate))):
-        raise InputError(where, "the refits' finite corner values", "a damaged grid", hint=remedy)
+            member_eta.shape == member_gate.shape and member_eta.ndim == len(nodes) + 1
+            and min(member_eta.shape[1:]) >= 2 and np.all(np.isfinite(member_eta)) and np.all(np.isfinite(member_gate))):
+        raise InputError(where, "the refits' finite values on their grid", "a damaged grid", hint=remedy)
     return ProbabilityTable(meta["names"], nodes, grid, meta["defaults"], meta["card"], runs,
                             meta["error"], meta["model_sha256"], meta["base_scene"], meta.get("made_by", {}), low, high,
                             gate, member_eta, member_gate)
@@ -292,15 +291,16 @@ def gated_probability(eta, logit) -> np.ndarray:
     return -np.expm1(-np.exp(np.clip(eta, -50.0, 50.0))) * gate_probability(logit)
 
 
-def multilinear(grid: np.ndarray, coordinates: np.ndarray) -> np.ndarray:
+def multilinear(grid: np.ndarray, coordinates: np.ndarray, leading: int = 0) -> np.ndarray:
     """Multilinear interpolation of ``grid`` at fractional indices ``coordinates`` (points x axes),
-    clamped to the grid: the sum over the 2^d corners of the cell of grid value x prod(weights)."""
-    shape = np.array(grid.shape)
+    clamped to the grid: the sum over the 2^d corners of the cell of grid value x prod(weights). The first
+    ``leading`` axes of ``grid`` are not interpolated (a stack of grids: the result is stack x points)."""
+    shape = np.array(grid.shape[leading:])
     t = np.clip(coordinates, 0, shape - 1)
     low = np.minimum(np.floor(t).astype(int), shape - 2)
     frac = t - low
-    result = np.zeros(len(t))
-    d = grid.ndim
+    result = np.zeros((*grid.shape[:leading], len(t)))
+    d = len(shape)
     for corner in range(2**d):
         bits = [(corner >> j) & 1 for j in range(d)]
         weight = np.ones(len(t))
@@ -308,8 +308,27 @@ def multilinear(grid: np.ndarray, coordinates: np.ndarray) -> np.ndarray:
         for j, b in enumerate(bits):
             weight *= frac[:, j] if b else 1 - frac[:, j]
             index.append(low[:, j] + b)
-        result += weight * grid[tuple(index)]
+        result += weight * grid[(slice(None),) * leading + tuple(index)]
     return result
+
+
+def bending_axes(parts, names: list, ranges: dict, probes: int = 16, seed: int = 1) -> list[bool]:
+    """Per axis, whether ``parts(values) -> array`` (a gated hazard's refit parts) bends along it: its value
+    half-way along the axis differs from the mean of its ends (at ``probes`` points of the box, others fixed)
+    by more than 1e-9 of its scale. A linear input in the axis's scale (log or even) does not."""
+    from scipy.stats import qmc
+
+    unit = qmc.Sobol(len(names), seed=seed).random(probes)
+    bends = []
+    for j, name in enumerate(names):
+        ends = []
+        for u in (0.0, 0.5, 1.0):
+            moved = unit.copy()
+            moved[:, j] = u
+            ends.append(parts({k: VARIABLES[k].from_unit(*ranges[k], moved[:, i]) for i, k in enumerate(names)}))
+        middle = (ends[0] + ends[2]) / 2
+        bends.append(bool(np.abs(ends[1] - middle).max() > 1e-9 * max(1.0, float(np.abs(middle).max()))))
+    return bends
 
 
 def _to_link(p: np.ndarray, link: str) -> np.ndarray:
@@ -340,6 +359,7 @@ def build_table(model, model_sha256: str = "", tolerance: float = 0.02, band_tol
     probe = {name: VARIABLES[name].from_unit(*model.ranges[name], unit[:, j]) for j, name in enumerate(names)}
     exact = model.probability(probe)
     exact_band = None
+    bends = None  # the axes along which a gated hazard's refit parts bend (bending_axes), found once
     n = start
     while True:
         nodes = [VARIABLES[name].axis(*model.ranges[name], n) for name in names]
@@ -371,8 +391,13 @@ def build_table(model, model_sha256: str = "", tolerance: float = 0.02, band_tol
                        "within_tolerance": bool(diff.max() <= tolerance)}
         band_ok = True
         if model.members and diff.max() <= tolerance:  # the band, to the same tolerance
-            if gate is not None:  # the refits' values at the box corners
-                box = np.meshgrid(*[[axis[0], axis[-1]] for axis in nodes], indexing="ij")
+            if gate is not None:  # the refits' values on a grid of their own: n nodes where they bend, else 2
+                if bends is None:
+                    bends = bending_axes(lambda v: np.concatenate(model.member_gate_parts(v), axis=0), names,
+                                         model.ranges)
+                refit_nodes = [VARIABLES[name].axis(*model.ranges[name], n if bent else 2)
+                               for name, bent in zip(names, bends)]
+                box = np.meshgrid(*refit_nodes, indexing="ij")
                 eta, logit = model.member_gate_parts({name: m.ravel() for name, m in zip(names, box)})
                 table.member_eta, table.member_gate = (g.reshape(len(g), *box[0].shape) for g in (eta, logit))
             else:  # its percentile surfaces on the same nodes
