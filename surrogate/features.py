@@ -61,6 +61,10 @@ MODEL_FEATURES["volume"] = {VOLUME_EXPOSURE: 0, **MODEL_FEATURES["raw"]}
 MODEL_FEATURES["exposure_drag"] = {EXPOSURE: 0, "log_loading": +1, "log_stiffness": +1, "log_rate": -1,
                                    "log_drag_viscosity": -1, "cohesion": +1}
 EXPOSURE_SETS = ("exposure", "exposure_physics", "volume", "exposure_drag")
+# a feature set whose input combines variables (mu_d of the rate and the viscosity) gives the fast table
+# (surrogate.table) that quantity as the coordinate of one variable's axis: every input of the set is then
+# linear in the log of an axis coordinate, and the table is exact between its nodes (variable -> quantity)
+AXIS_QUANTITIES = {"exposure_drag": {"viscosity": "drag_viscosity"}}
 
 
 def design_values(values, base) -> dict[str, np.ndarray]:
@@ -73,6 +77,17 @@ def design_values(values, base) -> dict[str, np.ndarray]:
         else:
             out[name] = np.full(n, var.of(base))
     return out
+
+
+def drag_viscosity(rate, viscosity, base):
+    """mu_d = mu f(Re_p), Re_p = rho U d / mu at the mean pipe speed U (Pa s; numpy arrays or numbers; the base
+    scene's fluid density, fiber diameter and pipe diameter): numpy alone, so the fast table reads it too."""
+    fluid = base.fluid
+    speed = np.asarray(rate, float) / (fluid.density * math.pi * base.geometry.pipe_diameter**2 / 4)
+    return viscosity * drag_factor(fluid.density * speed * base.fiber.diameter / viscosity)
+
+
+AXIS_QUANTITY = {"drag_viscosity": drag_viscosity}  # name -> f(rate, viscosity, base), for AXIS_QUANTITIES
 
 
 def throat_reynolds(rate, viscosity, restriction_diameter):
@@ -118,19 +133,19 @@ def physics_features(values, base, volume: float | None = None) -> "pandas.DataF
     bond_modulus = v["stiffness"] * fiber.stiffness_calibration
     S = bond_modulus * (math.pi * d**4 / 64) / (mu * U * L**3)
     cohesion_number = v["cohesion"] / (mu * U)
-    drag_viscosity = mu * drag_factor(rho * U * d / mu)
+    drag = drag_viscosity(mdot, mu, base)
     volume = pumped_volume(base) if volume is None else volume
     fiber_mass = rho_p * (math.pi * d**2 / 4 * (L - d) + math.pi * d**3 / 6)
     table = pd.DataFrame({
         "aspect_ratio": c, "volume_fraction": phi, "crowding_number": crowding, "floc_diameter_m": floc,
         "beta": floc / D_t, "pipe_speed_m_per_s": U, "reynolds_pipe": rho * U * D / mu,
         "reynolds_throat": throat_reynolds(mdot, mu, D_t), "elastoviscous": S, "cohesion_number": cohesion_number,
-        "drag_viscosity": drag_viscosity,
+        "drag_viscosity": drag,
         "fibers_pumped": v["loading"] * volume / fiber_mass,
     })
     table["log_elastoviscous"] = np.log(S)
     table["log_beta"] = np.log(table.beta)
-    table["log_drag_viscosity"] = np.log(drag_viscosity)
+    table["log_drag_viscosity"] = np.log(drag)
     table["log_fibers_pumped"] = np.log(table.fibers_pumped)
     table["log_pumped_volume"] = np.log(np.broadcast_to(volume, c.shape))
     for name in ("loading", "stiffness", "rate", "viscosity"):

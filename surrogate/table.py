@@ -39,6 +39,7 @@ import numpy as np
 
 from fiberdesign.errors import InputError
 
+from .features import AXIS_QUANTITIES, AXIS_QUANTITY
 from .variables import VARIABLES, check_design_arrays
 
 TABLE_FORMAT = 4  # 2: the base scene is in the table (design checks validate against it); 3: the 95 % band;
@@ -68,18 +69,19 @@ class ProbabilityTable:
     made_by: dict = field(default_factory=dict)  # command and version that wrote the table
     low: np.ndarray | None = None  # 2.5 % and 97.5 % points of P over the bootstrap refits, on the same nodes
     high: np.ndarray | None = None
-    # a gated hazard (classifier.GatedPairwiseHazard): grid holds ln(n lambda) and gate the gate's logit; for
-    # inputs linear in the log axes both are multilinear there, so P = G (1 - exp(-exp(eta))) is exact between
-    # nodes up to float32 (an input that bends, as the drag viscosity, is within the measured error)
+    # a gated hazard (classifier.GatedPairwiseHazard): grid holds ln(n lambda) and gate the gate's logit, both
+    # multilinear in the axis coordinates (every input is linear in one of them), so P = G (1 - exp(-exp(eta)))
+    # is exact between nodes up to float32
     gate: np.ndarray | None = None
-    # a gated hazard's band: every refit's ln(n lambda) and gate logit on a refit grid of its own (refits x
-    # m_1 x ... x m_d, evenly spaced on each axis's scale): 2 nodes (the box's corners) on an axis along which
-    # they are linear, as every input of a log-linear hazard is (then the corners give them exactly
-    # everywhere), more where an input bends along the axis (the drag viscosity along the rate and the
-    # viscosity); the band is the refits' percentiles of P at the point itself, as the model computes it (its
-    # percentile surfaces bend where refits cross, which no grid of a few MB resolves: 0.056 off at 17 nodes)
+    # a gated hazard's band: every refit's ln(n lambda) and gate logit at the 2^d corners of the box (refits x
+    # 2 x ... x 2); multilinear in the axes, so the corners give them exactly everywhere, and the band is the
+    # refits' percentiles of P at the point itself, as the model computes it (its percentile surfaces bend
+    # where refits cross, which no grid of a few MB resolves: 0.056 off at 17 nodes per axis)
     member_eta: np.ndarray | None = None
     member_gate: np.ndarray | None = None
+    # variable -> the quantity whose log is its axis's coordinate (features.AXIS_QUANTITIES: the viscosity's axis
+    # of the drag candidate is the drag viscosity mu_d(rate, mu)); its nodes are in that quantity's units
+    axis_quantities: dict = field(default_factory=dict)
 
     @functools.cached_property
     def base(self):
@@ -115,7 +117,7 @@ class ProbabilityTable:
         out = []
         for name, nodes in zip(self.names, self.nodes):
             v = np.asarray(values.get(name, self.defaults[name]), float)  # a missing value: the base scene's
-            low, high = nodes[0], nodes[-1]
+            low, high = self.ranges[name] if name in self.axis_quantities else (nodes[0], nodes[-1])
             if np.any(v < low - 1e-9 * abs(low)) or np.any(v > high + 1e-9 * abs(high)):
                 out.append(name)
         return out
@@ -163,13 +165,12 @@ class ProbabilityTable:
         return self._at(self.low, values, volume), self._at(self.high, values, volume)
 
     def _refit_band(self, values, volume) -> tuple[np.ndarray, np.ndarray]:
-        """2.5 % and 97.5 % points of the refits' P = G (1 - exp(-exp(eta))) from their refit grids."""
+        """2.5 % and 97.5 % points of the refits' P = G (1 - exp(-exp(eta))) from their corner values."""
         t = self._coordinates(values) / (np.array([len(n) for n in self.nodes]) - 1)  # 0..1 across each axis
-        at = t * (np.array(self.member_eta.shape[1:]) - 1)  # fractional indices on the refit grid
-        eta = multilinear(self.member_eta, at, leading=1)  # refits x points
+        eta = multilinear(self.member_eta, t, leading=1)  # refits x points (the corners: indices 0..1)
         if volume is not None:
             eta = eta + np.log(volume / self.pumped_volume)
-        p = gated_probability(eta, multilinear(self.member_gate, at, leading=1))
+        p = gated_probability(eta, multilinear(self.member_gate, t, leading=1))
         low, high = np.percentile(p, [2.5, 97.5], axis=0)
         return low, high
 
@@ -204,11 +205,15 @@ class ProbabilityTable:
             raise InputError(", ".join(off), "variables the training runs varied (the table has no axis for "
                              "the others)", "changed", hint="use the exact model (fiberdesign check --exact)")
         n = len(np.asarray(next(iter(values.values())), float).reshape(-1)) if values else 1
+        point = {name: np.broadcast_to(np.asarray(values.get(name, self.defaults[name]), float).reshape(-1), (n,))
+                 for name in VARIABLES}
         coordinates = []
         for name, nodes in zip(self.names, self.nodes):
-            x = np.asarray(values.get(name, self.defaults[name]), float).reshape(-1)
-            x = np.broadcast_to(x, (n,))
+            x = point[name]
             log = VARIABLES[name].log_scaled(nodes[0])
+            if name in self.axis_quantities:  # the axis of a quantity of several variables (always > 0)
+                x = AXIS_QUANTITY[self.axis_quantities[name]](point["rate"], point["viscosity"], self.base)
+                log = True
             axis = np.log(nodes) if log else nodes
             coordinates.append(((np.log(x) if log else x) - axis[0]) / (axis[-1] - axis[0]) * (len(axis) - 1))
         return np.clip(np.stack(coordinates, axis=1), 0, np.array([len(n) for n in self.nodes]) - 1)
@@ -219,7 +224,7 @@ class ProbabilityTable:
         arrays = {f"nodes_{i}": np.asarray(v) for i, v in enumerate(self.nodes)}
         meta = {"format": "fiberdesign-table", "format_version": TABLE_FORMAT, "names": self.names,
                 "defaults": self.defaults, "card": self.card, "error": self.error, "model_sha256": self.model_sha256,
-                "base_scene": self.base_scene, "made_by": self.made_by,
+                "base_scene": self.base_scene, "made_by": self.made_by, "axis_quantities": self.axis_quantities,
                 "runs": {k: list(map(str, v)) if k in ("run", "outcome") else np.asarray(v).tolist()
                          for k, v in self.runs.items()}}
         if self.low is not None:
@@ -270,13 +275,14 @@ def load_table(path, model_sha256: str | None = None) -> ProbabilityTable:
         raise InputError(where, "interval grids in [0, 1] on its nodes", "a damaged grid", hint=remedy)
     if gate is not None and not (gate.shape == grid.shape and np.all(np.isfinite(gate))):
         raise InputError(where, "a finite gate logit on its nodes", "a damaged grid", hint=remedy)
+    corners = (2,) * len(nodes)
     if (member_eta is None) != (member_gate is None) or member_eta is not None and not (
-            member_eta.shape == member_gate.shape and member_eta.ndim == len(nodes) + 1
-            and min(member_eta.shape[1:]) >= 2 and np.all(np.isfinite(member_eta)) and np.all(np.isfinite(member_gate))):
-        raise InputError(where, "the refits' finite values on their grid", "a damaged grid", hint=remedy)
+            member_eta.shape == member_gate.shape and member_eta.shape[1:] == corners
+            and np.all(np.isfinite(member_eta)) and np.all(np.isfinite(member_gate))):
+        raise InputError(where, "the refits' finite corner values", "a damaged grid", hint=remedy)
     return ProbabilityTable(meta["names"], nodes, grid, meta["defaults"], meta["card"], runs,
                             meta["error"], meta["model_sha256"], meta["base_scene"], meta.get("made_by", {}), low, high,
-                            gate, member_eta, member_gate)
+                            gate, member_eta, member_gate, meta.get("axis_quantities", {}))
 
 
 def gate_probability(logit) -> np.ndarray:
@@ -326,31 +332,36 @@ def multilinear(grid: np.ndarray, coordinates: np.ndarray, leading: int = 0) -> 
     return result.T.reshape(*stack, len(t))
 
 
-def bending_axes(parts, names: list, ranges: dict, probes: int = 16, seed: int = 1) -> list[bool]:
-    """Per axis, whether ``parts(values) -> array`` (a gated hazard's refit parts) bends along it: its value
-    half-way along the axis differs from the mean of its ends (at ``probes`` points of the box, others fixed)
-    by more than 1e-9 of its scale. A linear input in the axis's scale (log or even) does not."""
-    from scipy.stats import qmc
-
-    unit = qmc.Sobol(len(names), seed=seed).random(probes)
-    bends = []
-    for j, name in enumerate(names):
-        ends = []
-        for u in (0.0, 0.5, 1.0):
-            moved = unit.copy()
-            moved[:, j] = u
-            ends.append(parts({k: VARIABLES[k].from_unit(*ranges[k], moved[:, i]) for i, k in enumerate(names)}))
-        middle = (ends[0] + ends[2]) / 2
-        bends.append(bool(np.abs(ends[1] - middle).max() > 1e-9 * max(1.0, float(np.abs(middle).max()))))
-    return bends
-
-
 def _to_link(p: np.ndarray, link: str) -> np.ndarray:
     """P on the table's scale (float32 precision, as saved): P itself, or eta = ln(-ln(1 - P))."""
     p = np.asarray(p, float)
     if link == "cloglog":
         p = np.log(-np.log1p(-np.clip(p, 1e-12, 1 - 1e-12)))
     return p.astype(np.float32).astype(float)
+
+
+def quantity_axis(model, name: str, quantity: str, n: int) -> np.ndarray:
+    """``n`` log-spaced values of ``quantity`` (features.AXIS_QUANTITY) from its least to its largest over the
+    training box of the rate and the viscosity (their corners and a 65 x 65 grid between them)."""
+    rate = VARIABLES["rate"].axis(*model.ranges.get("rate", (model.defaults["rate"],) * 2), 65)
+    viscosity = VARIABLES["viscosity"].axis(*model.ranges.get("viscosity", (model.defaults["viscosity"],) * 2), 65)
+    r, mu = np.meshgrid(rate, viscosity, indexing="ij")
+    values = AXIS_QUANTITY[quantity](r.ravel(), mu.ravel(), model.base)
+    return np.geomspace(values.min(), values.max(), n)
+
+
+def node_features(model, names: list, mesh: list, quantities: dict):
+    """The model's inputs at the table's nodes (``mesh``: one array per axis, in its units): the features of
+    the design point, with each quantity axis's value put in for the inputs made of it (``log_`` + quantity)."""
+    flat = {name: m.ravel() for name, m in zip(names, mesh)}
+    design = {name: (np.full(len(next(iter(flat.values()))), model.defaults[name]) if name in quantities else v)
+              for name, v in flat.items()}
+    X = model.feature_table(design)
+    for name, quantity in quantities.items():
+        for column, value in ((quantity, flat[name]), (f"log_{quantity}", np.log(flat[name]))):
+            if column in X:
+                X[column] = value
+    return X
 
 
 def build_table(model, model_sha256: str = "", tolerance: float = 0.02, band_tolerance: float = 0.05,
@@ -373,24 +384,26 @@ def build_table(model, model_sha256: str = "", tolerance: float = 0.02, band_tol
     probe = {name: VARIABLES[name].from_unit(*model.ranges[name], unit[:, j]) for j, name in enumerate(names)}
     exact = model.probability(probe)
     exact_band = None
-    bends = None  # the axes along which a gated hazard's refit parts bend (bending_axes), found once
+    quantities = {name: q for name, q in AXIS_QUANTITIES.get(model.feature_set, {}).items() if name in names}
     n = start
     while True:
-        nodes = [VARIABLES[name].axis(*model.ranges[name], n) for name in names]
+        nodes = [quantity_axis(model, name, quantities[name], n) if name in quantities else
+                 VARIABLES[name].axis(*model.ranges[name], n) for name in names]
         mesh = np.meshgrid(*nodes, indexing="ij")
-        flat = {name: m.ravel() for name, m in zip(names, mesh)}
+        X = node_features(model, names, mesh, quantities)
         link = "cloglog" if model.exposure else "identity"
         gate = None
         if link == "cloglog" and model.gated:  # the hazard's eta and the gate's logit, each exact between nodes
-            eta, logit = model.gate_parts(flat)
+            eta, logit = model.classifier.gate_parts(X)
             grid, gate = (g.reshape(mesh[0].shape).astype(np.float32).astype(float) for g in (eta, logit))
         elif link == "cloglog":  # eta itself: from P it would be lost where P rounds to 1
-            grid = model.log_expected_plugs(flat).reshape(mesh[0].shape).astype(np.float32).astype(float)
+            grid = model.classifier.log_expected_plugs(X).reshape(mesh[0].shape).astype(np.float32).astype(float)
         else:
-            grid = _to_link(model.probability(flat).reshape(mesh[0].shape), link)
+            grid = _to_link(model.classifier.predict_proba(X)[:, 1].reshape(mesh[0].shape), link)
         table = ProbabilityTable(names, nodes, grid, defaults, model.card,
                                  runs, model_sha256=model_sha256, base_scene=model.base.to_dict(),
-                                 made_by=dict(made_by or {}), error={"link": link}, gate=gate)
+                                 made_by=dict(made_by or {}), error={"link": link}, gate=gate,
+                                 axis_quantities=quantities)
         approx = table.probability(probe)
         diff = np.abs(approx - exact)
         # float32 nodes: |d value| <= 2^-24 |value| at a node, so at any point (a convex combination) P moves by
@@ -405,17 +418,19 @@ def build_table(model, model_sha256: str = "", tolerance: float = 0.02, band_tol
                        "within_tolerance": bool(diff.max() <= tolerance)}
         band_ok = True
         if model.members and diff.max() <= tolerance:  # the band, to the same tolerance
-            if gate is not None:  # the refits' values on a grid of their own: n nodes where they bend, else 2
-                if bends is None:
-                    bends = bending_axes(lambda v: np.concatenate(model.member_gate_parts(v), axis=0), names,
-                                         model.ranges)
-                refit_nodes = [VARIABLES[name].axis(*model.ranges[name], n if bent else 2)
-                               for name, bent in zip(names, bends)]
-                box = np.meshgrid(*refit_nodes, indexing="ij")
-                eta, logit = model.member_gate_parts({name: m.ravel() for name, m in zip(names, box)})
-                table.member_eta, table.member_gate = (g.reshape(len(g), *box[0].shape) for g in (eta, logit))
+            if gate is not None:  # the refits' values at the box corners
+                corners = np.meshgrid(*[[axis[0], axis[-1]] for axis in nodes], indexing="ij")
+                X = node_features(model, names, corners, quantities)
+                parts = [m.gate_parts(X) for m in model.members]
+                table.member_eta, table.member_gate = (np.stack([p[k] for p in parts]).reshape(len(parts), *corners[0].shape)
+                                                       for k in (0, 1))
             else:  # its percentile surfaces on the same nodes
-                table.low, table.high = (_to_link(b.reshape(mesh[0].shape), link) for b in model.band(flat))
+                bounds = np.empty((2, len(X)))
+                for start in range(0, len(X), 20_000):  # refits x chunk at a time: a grid's draws would fill GBs
+                    chunk = X.iloc[start:start + 20_000]
+                    draws = np.stack([m.predict_proba(chunk)[:, 1] for m in model.members])
+                    bounds[:, start:start + len(chunk)] = np.percentile(draws, [2.5, 97.5], axis=0)
+                table.low, table.high = (_to_link(b.reshape(mesh[0].shape), link) for b in bounds)
             if exact_band is None:
                 exact_band = model.band(probe)
             approx_band = table.band(probe)

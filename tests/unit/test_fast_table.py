@@ -1,4 +1,4 @@
-"""The fast table of a gated hazard whose inputs bend along an axis (the drag viscosity): its band."""
+"""The fast table of the drag candidate, whose input mu_d(rate, mu) combines two variables: exact, band too."""
 
 import numpy as np
 import pytest
@@ -6,7 +6,7 @@ import pytest
 from fiberdesign import Scene
 from surrogate.features import physics_features
 from surrogate.model import Surrogate
-from surrogate.table import bending_axes, build_table, multilinear
+from surrogate.table import build_table, multilinear
 from surrogate.training import CANDIDATES, feature_table, make_classifier
 from surrogate.variables import VARIABLES
 
@@ -36,31 +36,25 @@ def drag_model():
                      card={"variable_ranges": {k: list(v) for k, v in RANGES.items()}}, members=members)
 
 
-def test_the_refit_parts_bend_along_rate_and_viscosity_only(drag_model):
-    """ln mu_d = ln mu + ln f(rho U d / mu): it bends along the rate and the viscosity, and every other input
-    of the hazard is linear in its axis's log (or, for the cohesion, even) scale."""
-    names = list(drag_model.ranges)
-    bends = bending_axes(lambda v: np.concatenate(drag_model.member_gate_parts(v), axis=0), names,
-                         drag_model.ranges)
-    assert dict(zip(names, bends)) == {"loading": False, "stiffness": False, "rate": True, "viscosity": True,
-                                       "cohesion": False}
-
-
-def test_the_tables_band_follows_the_models_at_points_it_was_not_built_on(drag_model):
-    """Reference: the model's own band (percentiles of its refits' P at the point). Tolerance: the band
-    tolerance the table was built to (0.05) at 512 fresh points; corner values alone missed by 0.4 on the
-    shipped data."""
+def test_the_table_is_exact_on_the_drag_viscositys_axis(drag_model):
+    """The viscosity's axis is indexed by mu_d (features.AXIS_QUANTITIES), in whose log every input is linear:
+    the table answers as the model to float32 round-off at 10^4 points it was not built on, within the bound it
+    records, and its band (the refits' corners) as the model's band to 1e-9. Reference: the model itself."""
     from scipy.stats import qmc
 
     table = build_table(drag_model, probes=1024)
-    assert table.error["within_tolerance"] and table.error["band_max_abs"] <= 0.05
-    shape = table.member_eta.shape[1:]
-    assert shape[0] == shape[1] == shape[4] == 2 and shape[2] == shape[3] > 2  # nodes where the parts bend
+    assert table.axis_quantities == {"viscosity": "drag_viscosity"} and table.error["within_tolerance"]
+    assert table.nodes[3][0] > drag_model.ranges["viscosity"][0]  # mu_d = mu f(Re_p) > mu (f > 1)
+    assert table.member_eta.shape[1:] == (2,) * 5
     names = list(drag_model.ranges)
-    unit = qmc.Sobol(len(names), seed=77).random(512)
+    unit = qmc.Sobol(len(names), seed=77).random(10_000)
     fresh = {k: VARIABLES[k].from_unit(*drag_model.ranges[k], unit[:, j]) for j, k in enumerate(names)}
+    gap = np.abs(table.probability(fresh) - drag_model.probability(fresh)).max()
+    assert gap <= table.error["bound"] and table.error["bound"] <= 1e-5
     for got, want in zip(table.band(fresh), drag_model.band(fresh)):
-        assert np.abs(got - want).max() <= 0.05
+        assert np.abs(got - want).max() <= 1e-9
+    beyond = {"viscosity": np.array([0.3])}  # outside the training range: refused, as on any axis
+    assert table.outside(beyond) == ["viscosity"]
 
 
 def test_multilinear_keeps_a_stack_of_grids_apart():
