@@ -181,8 +181,11 @@ class Surrogate:
 
     def member_gate_parts(self, values) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`gate_parts` of every bootstrap refit (each refits x points)."""
-        X = self.feature_table(values)
-        parts = [m.gate_parts(X) for m in self.members]
+        return self.member_gate_parts_of(self.feature_table(values))
+
+    def member_gate_parts_of(self, features) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`member_gate_parts` at rows of model inputs (the fast table's nodes give them directly)."""
+        parts = [m.gate_parts(features) for m in self.members]
         return np.stack([p[0] for p in parts]), np.stack([p[1] for p in parts])
 
     def log_expected_plugs(self, values, volume: float | None = None) -> np.ndarray:
@@ -194,7 +197,10 @@ class Surrogate:
         if not self.members:
             raise InputError("model", "a model trained with bootstrap refits (its uncertainty)", "none",
                              hint="train it again: fiberdesign train")
-        X = self.feature_table(values, self.checked_volume(volume))
+        return self.band_of_inputs(self.feature_table(values, self.checked_volume(volume)), level)
+
+    def band_of_inputs(self, X, level: float = 0.95) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`band` at rows of model inputs ``X`` (the fast table's nodes give them directly)."""
         tail = (1 - level) / 2 * 100
         low, high = np.empty(len(X)), np.empty(len(X))
         for start in range(0, len(X), 20_000):  # members x chunk at a time: a grid's draws would fill GBs

@@ -340,7 +340,7 @@ def _to_link(p: np.ndarray, link: str) -> np.ndarray:
     return p.astype(np.float32).astype(float)
 
 
-def quantity_axis(model, name: str, quantity: str, n: int) -> np.ndarray:
+def quantity_axis(model, quantity: str, n: int) -> np.ndarray:
     """``n`` log-spaced values of ``quantity`` (features.AXIS_QUANTITY) from its least to its largest over the
     training box of the rate and the viscosity (their corners and a 65 x 65 grid between them)."""
     rate = VARIABLES["rate"].axis(*model.ranges.get("rate", (model.defaults["rate"],) * 2), 65)
@@ -387,7 +387,7 @@ def build_table(model, model_sha256: str = "", tolerance: float = 0.02, band_tol
     quantities = {name: q for name, q in AXIS_QUANTITIES.get(model.feature_set, {}).items() if name in names}
     n = start
     while True:
-        nodes = [quantity_axis(model, name, quantities[name], n) if name in quantities else
+        nodes = [quantity_axis(model, quantities[name], n) if name in quantities else
                  VARIABLES[name].axis(*model.ranges[name], n) for name in names]
         mesh = np.meshgrid(*nodes, indexing="ij")
         X = node_features(model, names, mesh, quantities)
@@ -420,17 +420,10 @@ def build_table(model, model_sha256: str = "", tolerance: float = 0.02, band_tol
         if model.members and diff.max() <= tolerance:  # the band, to the same tolerance
             if gate is not None:  # the refits' values at the box corners
                 corners = np.meshgrid(*[[axis[0], axis[-1]] for axis in nodes], indexing="ij")
-                X = node_features(model, names, corners, quantities)
-                parts = [m.gate_parts(X) for m in model.members]
-                table.member_eta, table.member_gate = (np.stack([p[k] for p in parts]).reshape(len(parts), *corners[0].shape)
-                                                       for k in (0, 1))
+                parts = model.member_gate_parts_of(node_features(model, names, corners, quantities))
+                table.member_eta, table.member_gate = (g.reshape(len(g), *corners[0].shape) for g in parts)
             else:  # its percentile surfaces on the same nodes
-                bounds = np.empty((2, len(X)))
-                for start in range(0, len(X), 20_000):  # refits x chunk at a time: a grid's draws would fill GBs
-                    chunk = X.iloc[start:start + 20_000]
-                    draws = np.stack([m.predict_proba(chunk)[:, 1] for m in model.members])
-                    bounds[:, start:start + len(chunk)] = np.percentile(draws, [2.5, 97.5], axis=0)
-                table.low, table.high = (_to_link(b.reshape(mesh[0].shape), link) for b in bounds)
+                table.low, table.high = (_to_link(b.reshape(mesh[0].shape), link) for b in model.band_of_inputs(X))
             if exact_band is None:
                 exact_band = model.band(probe)
             approx_band = table.band(probe)
