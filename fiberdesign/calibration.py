@@ -100,16 +100,14 @@ class BendingCalibration:
             Path(path).write_text(text)
         return text
 
-    def plot(self, path: str | Path) -> Path:
-        """PNG: measured against target modulus (and against the multiplier when used)."""
-        import matplotlib
+    def plot(self, path: str | Path | None = None, *, ax=None):
+        """Measured against target modulus (and against the multiplier when used); ``ax``: two Axes
+        (default: a new figure). Returns the Figure (saved to ``path`` if given)."""
+        from .figures import figure_and_axes, finish
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        path = Path(path)
         by_multiplier = any(p.bond_radius_multiplier is not None for p in self.points)
-        fig, axes = plt.subplots(1, 2, figsize=(10, 4.2))
+        own = ax is None
+        fig, axes = figure_and_axes(ax, figsize=(10, 4.2), ncols=2)
         ax = axes[0]
         targets = np.array([p.target_modulus for p in self.points]) / 1e6
         lo, hi = targets.min() / 1.5, targets.max() * 1.5
@@ -138,10 +136,7 @@ class BendingCalibration:
             ax.set_xlabel("target Young's modulus (MPa)")
         ax.set_ylabel("error of measured E (%)")
         ax.legend()
-        fig.tight_layout()
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
-        return path
+        return finish(fig, path, own=own)
 
 
 def moduli_from_multipliers(multipliers, particle_modulus: float) -> list[float]:

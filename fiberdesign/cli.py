@@ -162,7 +162,8 @@ def cmd_flow(args) -> int:
     meta["made_by"] = {"command": "fiberdesign " + shlex.join(args.argv), "fiberdesign_version": __version__,
                        "scene": scene.to_dict()}
     field.save(out / f"{name}.npz")
-    png = plot_field(field, out / f"{name}.png", title=f"{args.scene}: {scene.operation.mass_flow_rate:g} kg/s, "
+    png = out / f"{name}.png"
+    plot_field(field, png, title=f"{args.scene}: {scene.operation.mass_flow_rate:g} kg/s, "
                      f"{scene.fluid.viscosity * 1e3:g} cP")
     summary = {"pressure_drop_Pa": field.pressure_drop, **field.reynolds, "cells": meta["cells"],
                "iterations": meta["iterations"], "solve_wall_time_s": meta["wall_time_s"],

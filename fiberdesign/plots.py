@@ -6,21 +6,21 @@ from pathlib import Path
 
 import numpy as np
 
+from .figures import figure_and_axes, finish
 
-def plot_run(result, path: str | Path, positions: np.ndarray | None = None,
-             molecules: np.ndarray | None = None) -> Path:
+
+def plot_run(result, path: str | Path | None = None, positions: np.ndarray | None = None,
+             molecules: np.ndarray | None = None, *, ax=None):
     """Time series (injected, passed, held, largest cluster) and the fibers at the end in the pipe.
 
     ``positions`` (N, 3) m, in atom-ID order; with ``molecules`` (N,) each fiber is drawn as its chain.
+    ``ax``: two Axes to draw on (default: a new figure). Returns the Figure (saved to ``path`` if given).
     """
     import matplotlib
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     s, scene = result.series, result.scene
     g = scene.geometry
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 7), gridspec_kw={"height_ratios": [1.2, 1]})
+    fig, (top, bottom) = figure_and_axes(ax, figsize=(9, 7), nrows=2, gridspec_kw={"height_ratios": [1.2, 1]})
     if len(s):
         for column, label in (("fibers_injected", "injected"), ("fibers_passed", "passed the throat"),
                               ("fibers_held", "held in the plug zone"), ("largest_cluster", "largest cluster")):
@@ -49,7 +49,7 @@ def plot_run(result, path: str | Path, positions: np.ndarray | None = None,
             bottom.scatter(positions[:, 0] * 1e3, positions[:, 1] * 1e3, s=4, c=positions[:, 2] * 1e3,
                            cmap="viridis")
         else:  # a fiber's spheres have consecutive IDs, in chain order
-            cmap = plt.get_cmap("viridis")
+            cmap = matplotlib.colormaps["viridis"]
             r = g.pipe_diameter / 2
             for mol in np.unique(molecules):
                 chain = positions[molecules == mol] * 1e3
@@ -59,8 +59,4 @@ def plot_run(result, path: str | Path, positions: np.ndarray | None = None,
     bottom.set_xlabel("x (mm)")
     bottom.set_ylabel("y (mm)")
     bottom.set_title("fibers at the end (side view, colour: depth z)")
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return finish(fig, path, own=ax is None)

@@ -6,15 +6,14 @@ from pathlib import Path
 
 import numpy as np
 
+from fiberdesign.figures import finish
 
-def plot_field(field, path: str | Path, title: str = "") -> Path:
-    """PNG: speed |u| in the r-z half plane with streamlines, and the centreline profiles."""
-    import matplotlib
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def plot_field(field, path: str | Path | None = None, title: str = ""):
+    """Speed |u| in the r-z half plane with streamlines, and the centreline profiles; returns the Figure
+    (saved to ``path`` if given)."""
+    from matplotlib.figure import Figure
 
-    path = Path(path)
     L, R = float(field.z_faces[-1]), float(field.wall.max())
     nz, nr = 400, 120
     z = np.linspace(0, L, nz)
@@ -23,7 +22,7 @@ def plot_field(field, path: str | Path, title: str = "") -> Path:
     pts = np.column_stack([Z.ravel(), Rr.ravel(), np.zeros(Z.size)])
     u = field.velocity(pts)
     speed = np.linalg.norm(u, axis=1).reshape(Z.shape)
-    fig = plt.figure(figsize=(11, 7.5))
+    fig = Figure(figsize=(11, 7.5))
     ax = fig.add_subplot(2, 1, 1)
     mesh = ax.pcolormesh(Z * 1e3, Rr * 1e3, speed, shading="auto", cmap="viridis")
     fig.colorbar(mesh, ax=ax, label="speed (m/s)")
@@ -46,7 +45,4 @@ def plot_field(field, path: str | Path, title: str = "") -> Path:
     ax2.plot(z * 1e3, p_centre / 1e3)
     ax2.set_xlabel("x (mm)")
     ax2.set_ylabel("centreline pressure (kPa)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return finish(fig, path, dpi=110)

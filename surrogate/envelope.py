@@ -208,15 +208,15 @@ def write_envelope(env: Envelope, out, runs=None) -> tuple:
     return out / "envelope.png", rows
 
 
-def plot_envelope(env: Envelope, path, runs=None, title: str | None = None) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def plot_envelope(env: Envelope, path=None, runs=None, title: str | None = None, *, ax=None):
+    """P(bridge) over the envelope's grid with its p = 0.5 line and band, the training runs and the seed
+    spread; draws on ``ax`` (default: a new figure) and returns the Figure (saved to ``path`` if given)."""
+    from fiberdesign.figures import figure_and_axes, finish
 
     vx, vy = VARIABLES[env.x], VARIABLES[env.y]
     X, Y = np.meshgrid(vx.in_unit(env.x_values), vy.in_unit(env.y_values))
-    fig, ax = plt.subplots(figsize=(7, 6))
+    own = ax is None
+    fig, ax = figure_and_axes(ax, figsize=(7, 6))
     if env.unanswered:  # the cells left blank show this grey
         ax.set_facecolor("0.8")
         ax.text(0.99, 0.01, f"grey: throat Re > {LAMINAR_THROAT_REYNOLDS:.0f}, beyond the laminar flow model: no "
@@ -265,9 +265,7 @@ def plot_envelope(env: Envelope, path, runs=None, title: str | None = None) -> N
     if env.volume is not None:
         fixed += f"; {env.volume:.3g} m³ pumped"
     ax.set_title(title or f"Bridging envelope (p = 0.5 bold, 0.1 and 0.9 dotted)\n{fixed}", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return finish(fig, path, own=own)
 
 
 @dataclass

@@ -78,16 +78,15 @@ def sobol_sensitivity(model, n: int = 4096, seed: int = 0) -> Sensitivity:
     return Sensitivity(pd.DataFrame(rows), n, len(p), float(np.var(p)))
 
 
-def plot_sensitivity(result: Sensitivity, path, title: str = "") -> None:
-    """Bar chart of S1 and ST with their 95 % intervals."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def plot_sensitivity(result: Sensitivity, path=None, title: str = "", *, ax=None):
+    """Bar chart of S1 and ST with their 95 % intervals; draws on ``ax`` (default: a new figure) and returns
+    the Figure (saved to ``path`` if given)."""
+    from fiberdesign.figures import figure_and_axes, finish
 
     table = result.table
     x = np.arange(len(table))
-    fig, ax = plt.subplots(figsize=(7, 4))
+    own = ax is None
+    fig, ax = figure_and_axes(ax, figsize=(7, 4))
     ax.bar(x - 0.2, table.S1, 0.4, yerr=table.S1_conf, capsize=3, label="first order S1")
     ax.bar(x + 0.2, table.ST, 0.4, yerr=table.ST_conf, capsize=3, label="total order ST")
     labels = [f"{VARIABLES[v].label}\n({'+' if e > 0 else '-'}; Table 3 {'+' if s > 0 else '-' if s < 0 else '0'})"
@@ -97,6 +96,4 @@ def plot_sensitivity(result: Sensitivity, path, title: str = "") -> None:
     ax.set_title(title or f"Sobol indices of P(bridge) over the training box ({result.evaluations} evaluations)",
                  fontsize=9)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return finish(fig, path, own=own)

@@ -343,13 +343,13 @@ def learning_curve_table(table, spec: dict, sizes=(0.2, 0.35, 0.5, 0.65, 0.8, 1.
                          "cv_balanced_accuracy_sd": np.nanstd(test, axis=1)})
 
 
-def plot_learning_curve(curve, path, title: str = "Learning curve") -> None:
-    import matplotlib
+def plot_learning_curve(curve, path=None, title: str = "Learning curve", *, ax=None):
+    """Balanced accuracy against training runs; draws on ``ax`` (default: a new figure) and returns the
+    Figure (saved to ``path`` if given)."""
+    from fiberdesign.figures import figure_and_axes, finish
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6, 4))
+    own = ax is None
+    fig, ax = figure_and_axes(ax, figsize=(6, 4))
     ax.errorbar(curve.runs, curve.cv_balanced_accuracy, yerr=curve.cv_balanced_accuracy_sd, fmt="o-",
                 capsize=3, label="cross-validated")
     ax.plot(curve.runs, curve.train_balanced_accuracy, "s--", label="training")
@@ -359,9 +359,7 @@ def plot_learning_curve(curve, path, title: str = "Learning curve") -> None:
     ax.set_ylim(0.4, 1.02)
     ax.set_title(title)
     ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return finish(fig, path, own=own)
 
 
 def train(table, base, *, candidates=CANDIDATES, repeats: int = 3, seed: int = 0, command: str = "",
@@ -500,17 +498,16 @@ def save_trained(model, table, comparison, curve, out) -> tuple:
     return path, fast.error
 
 
-def plot_seed_spread(points, summary: dict, path) -> None:
+def plot_seed_spread(points, summary: dict, path=None, *, ax=None):
     """Share of seeds that bridged at each replicated point (Wilson 95 % bars) against the model's
-    cross-validated P there."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    cross-validated P there; draws on ``ax`` (default: a new figure) and returns the Figure (saved to ``path``
+    if given)."""
+    from fiberdesign.figures import figure_and_axes, finish
 
     order = points.sort_values("cv_probability").reset_index(drop=True)
     x = np.arange(len(order))
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    own = ax is None
+    fig, ax = figure_and_axes(ax, figsize=(8, 4.5))
     ax.errorbar(x, order.share, yerr=[order.share - order.wilson_low, order.wilson_high - order.share], fmt="o",
                 capsize=3, label="share of seeds bridged (Wilson 95 %)")
     ax.plot(x, order.cv_probability, "rs", label="model P (cross-validated, point held out)")
@@ -527,6 +524,4 @@ def plot_seed_spread(points, summary: dict, path) -> None:
     ax.set_title(f"Seed spread at {summary['points']} points x >= {summary['min_seeds']} seeds: Brier floor "
                  f"{summary['noise_brier']:.3f}, model {summary['model_brier']:.3f}\n({verdict})", fontsize=10)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return finish(fig, path, own=own)
