@@ -52,8 +52,8 @@ def main() -> None:
     args = parser.parse_args()
     import numpy as np
 
-    from surrogate.model import default_model_path
-    from surrogate.table import load_table, table_path
+    from fiberdesign.surrogate.model import default_model_path
+    from fiberdesign.surrogate.table import load_table, table_path
 
     model_path = Path(args.model) if args.model else default_model_path()
     table = load_table(table_path(model_path))

@@ -39,7 +39,7 @@ def main() -> None:
     warnings.simplefilter("ignore")
     import pandas as pd
 
-    import flowfield
+    from fiberdesign import flowfield
     from fiberdesign import Scene
     from fiberdesign.run import simulate
 

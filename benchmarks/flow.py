@@ -39,7 +39,7 @@ def main() -> None:
     args = parser.parse_args()
     warnings.simplefilter("ignore")
     os.environ["FIBERDESIGN_CACHE"] = tempfile.mkdtemp(prefix="fiberdesign-flow-bench-")
-    import flowfield
+    from fiberdesign import flowfield
     from fiberdesign import Scene
 
     scene = Scene()

@@ -33,8 +33,8 @@ def main() -> None:
     parser.add_argument("--json", help="also write the figures to this file")
     args = parser.parse_args()
     warnings.simplefilter("ignore")
-    import flowfield
-    from flowfield.grid import GridSpec
+    from fiberdesign import flowfield
+    from fiberdesign.flowfield.grid import GridSpec
 
     from fiberdesign import Scene
 
@@ -47,7 +47,7 @@ def main() -> None:
     rows = []
     from dataclasses import replace
 
-    from flowfield.api import DEFAULT_GRID
+    from fiberdesign.flowfield.api import DEFAULT_GRID
 
     for k in args.factors:
         spec = (replace(DEFAULT_GRID, radial=int(round(DEFAULT_GRID.radial * k))) if args.radial

@@ -7,11 +7,11 @@ Usage::
                                  [--draws 200] [--repeats 3] [--with-trials]
 
 The runs are gathered as ``fiberdesign train`` gathers them
-(:func:`surrogate.dataset.gather`, the first folder's base scene; by default
-the shipped model's, :func:`surrogate.dataset.shipped_run_roots`). For each
+(:func:`fiberdesign.surrogate.dataset.gather`, the first folder's base scene; by default
+the shipped model's, :func:`fiberdesign.surrogate.dataset.shipped_run_roots`). For each
 study (``--hold-out``, by default every folder of ``data/studies``; campaign
 batches are training data only), the model is trained, by the same
-selection and bootstrap as ``train`` (:func:`surrogate.training.train`, the
+selection and bootstrap as ``train`` (:func:`fiberdesign.surrogate.training.train`, the
 shipped families only), on every run **not at a design point of that study**
 (a point that another study shares is held out too, so the model has seen no
 seed of any held-out cell). Each held-out cell (design point) then gets:
@@ -81,11 +81,11 @@ def main() -> None:
     from threadpoolctl import threadpool_limits
 
     from fiberdesign import InputError, __version__
-    from surrogate.dataset import gather, shipped_run_roots
-    from surrogate.model import Surrogate
-    from surrogate.training import (CANDIDATES, FORM_TRIALS, SHIPPED_FAMILIES, feature_table, make_classifier,
+    from fiberdesign.surrogate.dataset import gather, shipped_run_roots
+    from fiberdesign.surrogate.model import Surrogate
+    from fiberdesign.surrogate.training import (CANDIDATES, FORM_TRIALS, SHIPPED_FAMILIES, feature_table, make_classifier,
                                     train)
-    from surrogate.variables import VARIABLES
+    from fiberdesign.surrogate.variables import VARIABLES
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", nargs="+", default=[str(p) for p in shipped_run_roots()])
@@ -95,7 +95,7 @@ def main() -> None:
     parser.add_argument("--draws", type=int, default=200, help="bootstrap refits per held-out model")
     parser.add_argument("--repeats", type=int, default=3, help="repeats of the selection's 5-fold CV")
     parser.add_argument("--with-trials", action="store_true",
-                        help="add the forms tried but not yet in the selection (surrogate.training.FORM_TRIALS)")
+                        help="add the forms tried but not yet in the selection (fiberdesign.surrogate.training.FORM_TRIALS)")
     parser.add_argument("--leave-out-other-rules", action="store_true",
                         help="leave out (and name) runs labelled by another outcome rule, as `make model` does")
     args = parser.parse_args()

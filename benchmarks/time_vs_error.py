@@ -138,7 +138,7 @@ def accurate_base(plan):
 
 def reference_scenes(plan_path: str, count: int, pumped: float):
     """``count`` scenes of the campaign plan (rate cut to 0.3-2 kg/s), ``pumped`` kg each, ``accurate`` numerics."""
-    from surrogate.plan import SamplingPlan
+    from fiberdesign.surrogate.plan import SamplingPlan
 
     plan = SamplingPlan.from_toml(plan_path)
     ranges = tuple(dataclasses.replace(r, low=max(r.low, 0.3)) if r.name == "rate" else r for r in plan.ranges)
@@ -150,8 +150,7 @@ def reference_scenes(plan_path: str, count: int, pumped: float):
 
 def physics_errors(name: str, base, fine_period: float | None, folder: Path) -> dict:
     """Bending error, Jeffery period and flow pressure drop of setting ``name`` on ``base``."""
-    import flowfield
-
+    from fiberdesign import flowfield
     from fiberdesign.calibration import bend_once
     from fiberdesign.jeffery import bead_chain_period, measure_period
 
@@ -275,7 +274,7 @@ def main() -> None:
                                   index=runs.index))
     runs.to_csv(out / "runs.csv", index=False)
 
-    from surrogate.plan import SamplingPlan
+    from fiberdesign.surrogate.plan import SamplingPlan
 
     base = accurate_base(SamplingPlan.from_toml(args.plan))  # the physics checks: the calibrated Table 4 scene
     rows, fine_period = [], None

@@ -35,14 +35,14 @@ def simulate(*args, **kwargs):
 def check_design(model=None, **values):
     """Will this design bridge? ``check_design(loading="12 g/L", rate="0.8 kg/s", viscosity="60 cP")``.
 
-    Values by design variable (``surrogate.variables.VARIABLES``), with units or SI; the others take the
+    Values by design variable (``fiberdesign.surrogate.variables.VARIABLES``), with units or SI; the others take the
     model's base scene. ``model``: a model file (default: the shipped one) or a loaded Surrogate. Returns a
-    :class:`surrogate.envelope.DesignCheck` (probability, verdict, least loading for P >= 0.9, nearest
+    :class:`fiberdesign.surrogate.envelope.DesignCheck` (probability, verdict, least loading for P >= 0.9, nearest
     runs, warnings).
     """
-    from surrogate.envelope import check_design as _check
-    from surrogate.model import Surrogate, resolve_model
-    from surrogate.variables import si_values
+    from fiberdesign.surrogate.envelope import check_design as _check
+    from fiberdesign.surrogate.model import Surrogate, resolve_model
+    from fiberdesign.surrogate.variables import si_values
 
     surrogate = model if isinstance(model, Surrogate) else resolve_model(model)
     return _check(surrogate, si_values(values, "check_design"), runs=surrogate.run_columns)
@@ -51,13 +51,13 @@ def check_design(model=None, **values):
 def envelope(x: str = "loading", y: str = "rate", model=None, n: int = 100, out=None, **fixed):
     """Bridging envelope over ``x`` and ``y``: ``envelope("loading", "rate", viscosity="60 cP")``.
 
-    Returns a :class:`surrogate.envelope.Envelope` (grid, probabilities, the p = 0.5 boundary); with
+    Returns a :class:`fiberdesign.surrogate.envelope.Envelope` (grid, probabilities, the p = 0.5 boundary); with
     ``out`` also writes ``envelope.png`` and ``boundary.csv`` there.
     """
-    from surrogate.envelope import envelope as _envelope
-    from surrogate.envelope import write_envelope
-    from surrogate.model import Surrogate, resolve_model
-    from surrogate.variables import si_values
+    from fiberdesign.surrogate.envelope import envelope as _envelope
+    from fiberdesign.surrogate.envelope import write_envelope
+    from fiberdesign.surrogate.model import Surrogate, resolve_model
+    from fiberdesign.surrogate.variables import si_values
 
     surrogate = model if isinstance(model, Surrogate) else resolve_model(model)
     env = _envelope(surrogate, x, y, si_values(fixed, "envelope"), n=n)

@@ -136,8 +136,8 @@ def cmd_scene(args) -> int:
 def cmd_flow(args) -> int:
     import warnings
 
-    import flowfield
-    from flowfield.plot import plot_field
+    from fiberdesign import flowfield
+    from fiberdesign.flowfield.plot import plot_field
 
     from .outputs import check_file, plain_name
     from .scene import Scene
@@ -310,7 +310,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_scene)
 
-    from surrogate.cli import add_commands
+    from fiberdesign.surrogate.cli import add_commands
 
     add_commands(sub)
     return parser

@@ -56,7 +56,7 @@ class CouplingGrid:
 
     @classmethod
     def build(cls, xi_faces, z_faces, wall_radius) -> "CouplingGrid":
-        from flowfield.solver import cell_geometry
+        from fiberdesign.flowfield.solver import cell_geometry
 
         r, z, volume = cell_geometry(xi_faces, z_faces, wall_radius)
         zc = 0.5 * (np.asarray(z_faces)[1:] + np.asarray(z_faces)[:-1])
@@ -208,9 +208,9 @@ def fixed_bed(points, diameter: float, sphere_volume: float, radius: float, leng
     """Steady flow through fixed spheres (centres ``points`` (N, 3), axis along x) in a straight pipe of
     ``radius`` and ``length`` (m) at ``superficial_velocity`` (m/s): the two-way exchange repeated
     (gather u and eps, Di Felice coefficients, deposit, re-solve warm-started) until the pressure field
-    changes by less than ``tolerance`` (relative). Returns the solution (``flowfield.solver.RawSolution``),
+    changes by less than ``tolerance`` (relative). Returns the solution (``fiberdesign.flowfield.solver.RawSolution``),
     the fluid fraction (nz, nr), the force on the spheres (N, 3), the fluid's received force, exchanges."""
-    from flowfield.solver import solve_pipe_flow
+    from fiberdesign.flowfield.solver import solve_pipe_flow
 
     xi_faces = np.linspace(0.0, 1.0, radial_cells + 1)
     z_faces = np.linspace(0.0, length, axial_cells + 1)

@@ -15,7 +15,7 @@ for a rigid chain of N touching beads this gives Jeffery orbits with the
 equivalent aspect ratio r_e = sqrt((N² + 1) / 2) (tests/validation).
 
 Any object with ``evaluate(points) -> (u, grad_p, vorticity)``, each (N, 3),
-is a flow: a :class:`flowfield.FlowField`, or the analytic flows here.
+is a flow: a :class:`fiberdesign.flowfield.FlowField`, or the analytic flows here.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from typing import Protocol
 import numpy as np
 from numba import njit
 
-from flowfield.sampling import sample
+from fiberdesign.flowfield.sampling import sample
 
 from .drag import di_felice_exponent, drag_factor
 from .errors import InputError
@@ -124,7 +124,7 @@ def _one_way(x, v, omega, radius, outlet_x, outlet_radius, nodes, z_lut, xi_lut,
              mu, rho_f, rho_p, displaced, g, points, u, grad_p, vorticity, eps, torque, fext, torque_out,
              torque_scale):
     """The one-way hook in one compiled call: points past the outlet moved onto it (:class:`OutletJet`),
-    the field sampled (``flowfield.sampling.sample``), the forces (:func:`_forces`) written into ``fext``
+    the field sampled (``fiberdesign.flowfield.sampling.sample``), the forces (:func:`_forces`) written into ``fext``
     and the torques times ``torque_scale`` added to ``torque_out``. Returns the largest drag coefficient."""
     for n in range(x.shape[0]):
         px, py, pz = x[n, 0], x[n, 1], x[n, 2]

@@ -112,7 +112,7 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
         that fiberdesign wrote and ``overwrite`` true (:mod:`fiberdesign.outputs`); checked before anything
         runs.
     flow : Flow, optional
-        The fluid's flow (default: ``flowfield.solve`` for the scene, cached).
+        The fluid's flow (default: ``fiberdesign.flowfield.solve`` for the scene, cached).
     criteria : OutcomeCriteria
         How plugs are recognised (see :mod:`fiberdesign.outcome`).
     early_stop : bool
@@ -158,8 +158,7 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
                          f"moves less than half its length between removals ({sink_every} steps of {dt:.3g} s)",
                          (numerics.timestep_safety, numerics.drag_interval))
     if flow is None:
-        import flowfield
-
+        from fiberdesign import flowfield
         flow = flowfield.solve(g, scene.fluid, op.mass_flow_rate, resolution=numerics.flow_resolution)
     pipe_speed = scene.volumetric_flow_rate / (math.pi * g.pipe_diameter**2 / 4)
     if max_time is None:

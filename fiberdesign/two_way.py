@@ -57,8 +57,8 @@ class TwoWayForces:
     def __init__(self, scene, field, *, gravity=(0.0, 0.0, 0.0), exchange_every: int = 100,
                  mode: str = "two-way", solid_threshold: float = 0.3, tolerance: float = 0.0,
                  resolution: float | None = None, kernel_width: float | None = None):
-        import flowfield
-        from flowfield import DEFAULT_GRID, GridSpec
+        from fiberdesign import flowfield
+        from fiberdesign.flowfield import DEFAULT_GRID, GridSpec
 
         if mode not in ("two-way", "auto"):
             raise InputError("Numerics.coupling", "'two-way' or 'auto' for TwoWayForces", mode)
@@ -201,8 +201,8 @@ class TwoWayForces:
         """The re-solved field, or None and why when it diverged: no convergence, or a field that is not
         finite, has a pressure drop beyond MAX_PRESSURE_RISE x the clean flow's either way, or speeds above
         MAX_SPEED_RISE x the clean flow's largest."""
-        import flowfield
-        from flowfield.solver import FlowSolveError
+        from fiberdesign import flowfield
+        from fiberdesign.flowfield.solver import FlowSolveError
 
         op = self.scene.operation
         try:

@@ -1,8 +1,8 @@
-"""flowfield: the steady flow in the pipe with a restriction (FiPy), as a FlowField.
+"""fiberdesign.flowfield: the steady flow in the pipe with a restriction (FiPy), as a FlowField.
 
-``flowfield.solve(geometry, fluid, mass_flow_rate)`` returns a cached
+``fiberdesign.flowfield.solve(geometry, fluid, mass_flow_rate)`` returns a cached
 :class:`FlowField` that gives fluid velocity, pressure gradient and vorticity
-at (N, 3) Cartesian points. Only :mod:`flowfield.solver` imports ``fipy``.
+at (N, 3) Cartesian points. Only :mod:`fiberdesign.flowfield.solver` imports ``fipy``.
 """
 
 from .api import DEFAULT_GRID, FlowRegimeWarning, cache_dir, check_regime, default_field, reynolds_numbers, solve

@@ -1,4 +1,4 @@
-"""flowfield.solve: a cached, validated flow field for a scene's pipe.
+"""fiberdesign.flowfield.solve: a cached, validated flow field for a scene's pipe.
 
 * Cache: a solve is stored under a hash of what changes it (geometry,
   density, viscosity, rate, grid, solver version) in the user cache folder
@@ -157,7 +157,7 @@ def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float |
     ------
     fiberdesign.InputError
         For a non-positive rate.
-    flowfield.solver.FlowSolveError
+    fiberdesign.flowfield.solver.FlowSolveError
         When the solve does not converge (with its residual history).
     """
     from fiberdesign.errors import InputError

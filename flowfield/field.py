@@ -86,7 +86,7 @@ class FlowField:
         self._lut_x = lookup_table(self._xn)
 
     def sampling_tables(self) -> tuple:
-        """The arguments after the points of :func:`flowfield.sampling.sample` (for compiled callers)."""
+        """The arguments after the points of :func:`fiberdesign.flowfield.sampling.sample` (for compiled callers)."""
         return (self._nodes, self._lut_z, self._lut_x, self._wall_z, self._dwall_z, float(self._zn[0]),
                 float(self._zn[-1]))
 

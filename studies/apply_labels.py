@@ -16,7 +16,7 @@ under the rule, ``metadata.criteria`` the rule's, and ``metadata.relabelled``
 records the command, the version, the rule, the stored values and the
 rerun's own (source, stop, wall time); the rest of the metadata stays the
 stored run's, so every shipped label names the rule that
-:func:`surrogate.dataset.gather` checks. A folder already relabelled keeps its
+:func:`fiberdesign.surrogate.dataset.gather` checks. A folder already relabelled keeps its
 first stored values, so the step can be repeated. A scene whose rerun failed
 (unstable with today's code) is labelled "failed", with the cause in
 ``metadata.relabelled.failed``: it is reported and left out of training, never
@@ -226,7 +226,7 @@ def main() -> None:
     from fiberdesign.outcome import OutcomeCriteria
     from fiberdesign.outputs import write_atomic
     from relabel import read_prefix, rerun_order, runs_to_read
-    from surrogate.dataset import run_folders, shipped_run_roots
+    from fiberdesign.surrogate.dataset import run_folders, shipped_run_roots
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rule", required=True, choices=list(RULES), help="the rule whose labels to apply")

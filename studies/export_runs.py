@@ -15,7 +15,7 @@ whose rebuilt scene does not hash to the folder name it ran in**, so an exported
 scene is the scene that ran. It writes ``OUT/STUDY/runs/KEY/`` with
 ``scene.toml`` and ``result.json`` (the row's outcome, time to bridge, fibers
 in the plug, injected fibers, cost and version; ``restored_from`` names the
-row) or ``failed.json``, which :func:`surrogate.dataset.build_dataset` reads
+row) or ``failed.json``, which :func:`fiberdesign.surrogate.dataset.build_dataset` reads
 like any pruned run folder, and ``OUT/STUDY/export.json`` with the command.
 """
 

@@ -259,8 +259,8 @@ def main() -> None:
     from tqdm import tqdm
 
     from fiberdesign.scene import Scene
-    from surrogate.dataset import build_dataset
-    from surrogate.plan import SamplingPlan
+    from fiberdesign.surrogate.dataset import build_dataset
+    from fiberdesign.surrogate.plan import SamplingPlan
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--campaign", default="data/campaign", help="campaign folder (runs/ and plan.toml)")

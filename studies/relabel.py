@@ -95,7 +95,7 @@ def runs_to_read(roots):
     """Every shipped run (whatever its stored outcome: a rerun is a fresh draw), one row per scene (studies
     share runs), with their scenes; ``outcome`` is the stored one (:func:`stored_outcome`)."""
     from fiberdesign.scene import Scene
-    from surrogate.dataset import build_dataset
+    from fiberdesign.surrogate.dataset import build_dataset
 
     read = build_dataset(roots)
     read["outcome"] = [stored_outcome(Path(f), o) for f, o in zip(read.folder, read.outcome)]
@@ -386,7 +386,7 @@ def main() -> None:
 
     from tqdm import tqdm
 
-    from surrogate.dataset import shipped_run_roots
+    from fiberdesign.surrogate.dataset import shipped_run_roots
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="studies/results/relabel")

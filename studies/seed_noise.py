@@ -13,8 +13,8 @@ the Sobol points, a fair sample of the box), the campaign's other points
 (runs from ``data/studies``). For each group and for all: the Brier
 floor of the seeds, the model's held-out Brier and its excess over the floor,
 the chi² of the counts against the model's P and the balanced accuracy of the
-other seeds' majority (:func:`surrogate.training.spread_summary`), and the
-parametric bootstrap (:func:`surrogate.training.noise_bootstrap`, ``--draws``
+other seeds' majority (:func:`fiberdesign.surrogate.training.spread_summary`), and the
+parametric bootstrap (:func:`fiberdesign.surrogate.training.noise_bootstrap`, ``--draws``
 draws): outcomes drawn from the model fitted on all runs, the same held-out
 prediction repeated, so that the p-values say whether the observed excess and
 chi² are larger than the seed noise makes them for a model of the right form.
@@ -44,11 +44,11 @@ def main() -> None:
 
     from threadpoolctl import threadpool_limits
 
-    from surrogate.dataset import design_points, training_rows
-    from surrogate.features import MODEL_FEATURES
-    from surrogate.plan import SamplingPlan
-    from surrogate.training import CANDIDATES, FORM_TRIALS, bootstrap_verdict, noise_bootstrap, seed_spread, spread_summary
-    from surrogate.variables import VARIABLES
+    from fiberdesign.surrogate.dataset import design_points, training_rows
+    from fiberdesign.surrogate.features import MODEL_FEATURES
+    from fiberdesign.surrogate.plan import SamplingPlan
+    from fiberdesign.surrogate.training import CANDIDATES, FORM_TRIALS, bootstrap_verdict, noise_bootstrap, seed_spread, spread_summary
+    from fiberdesign.surrogate.variables import VARIABLES
 
     stem = Path(args.model).with_suffix("")
     card = json.loads(Path(f"{stem}.card.json").read_text())

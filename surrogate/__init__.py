@@ -1,10 +1,10 @@
-"""surrogate: sampling plans, campaigns, datasets and the bridging classifier.
+"""fiberdesign.surrogate: sampling plans, campaigns, datasets and the bridging classifier.
 
-``surrogate.BridgingClassifier`` (scikit-learn estimator with Table 3 monotone
-constraints), ``surrogate.SamplingPlan``, ``surrogate.run_campaign``,
-``surrogate.build_dataset``, ``surrogate.load_model``, ``surrogate.envelope``,
-``surrogate.check_design``. Attributes load their module on first use, so
-``import surrogate`` stays cheap (scikit-learn loads only when a model does).
+``fiberdesign.surrogate.BridgingClassifier`` (scikit-learn estimator with Table 3 monotone
+constraints), ``fiberdesign.surrogate.SamplingPlan``, ``fiberdesign.surrogate.run_campaign``,
+``fiberdesign.surrogate.build_dataset``, ``fiberdesign.surrogate.load_model``, ``fiberdesign.surrogate.envelope``,
+``fiberdesign.surrogate.check_design``. Attributes load their module on first use, so
+``import fiberdesign.surrogate`` stays cheap (scikit-learn loads only when a model does).
 """
 
 _EXPORTS = {
@@ -20,4 +20,4 @@ def __getattr__(name):
         import importlib
 
         return getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
-    raise AttributeError(f"module 'surrogate' has no attribute {name!r}")
+    raise AttributeError(f"module 'fiberdesign.surrogate' has no attribute {name!r}")

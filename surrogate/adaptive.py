@@ -67,7 +67,7 @@ def sample_adaptive(plan, out, count: int, model_path, *, workers: int = 2, sche
                     model_out=None, replicates: int = 1, bootstrap_draws: int | None = None) -> dict:
     """Propose ``count`` points with the model, run each with ``replicates`` seeds into ``out``, retrain on all
     runs there (replicates measure how far seeds disagree near the boundary) with ``bootstrap_draws`` refits
-    (default: as many as the model had, or :data:`surrogate.training.BOOTSTRAP_DRAWS`)."""
+    (default: as many as the model had, or :data:`fiberdesign.surrogate.training.BOOTSTRAP_DRAWS`)."""
     from .campaign import _record, run_scenes
     from .dataset import build_dataset
     from .model import load_model

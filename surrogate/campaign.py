@@ -109,7 +109,7 @@ def run_scenes(scenes, out: str | Path, *, workers: int = 2, scheduler: str | No
 
 def run_campaign(plan, out: str | Path, *, workers: int = 2, scheduler: str | None = None,
                  retry_failed: bool = False, progress: bool = True, command: str | None = None) -> list[Path]:
-    """Run every scene of ``plan`` (a :class:`~surrogate.plan.SamplingPlan`) into ``out``."""
+    """Run every scene of ``plan`` (a :class:`~fiberdesign.surrogate.plan.SamplingPlan`) into ``out``."""
     from fiberdesign import __version__
     from fiberdesign.outputs import check_campaign_folder, mark_folder
 

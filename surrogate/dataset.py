@@ -3,7 +3,7 @@
 ``build_dataset(["runs/"])`` accepts campaign folders (holding ``runs/``),
 folders of run folders, or run folders, and returns one row per run: the
 design variables in SI (``loading``, ``stiffness`` ...) and in field units
-(``loading_g_per_L`` ...), the physics groups of :mod:`surrogate.features`,
+(``loading_g_per_L`` ...), the physics groups of :mod:`fiberdesign.surrogate.features`,
 an id of the base scene (``base_scene``: the scene less its design variables
 and seed), the outcome (``bridged`` = ended with a permanent plug, the rule of the
 Table 3 and Fig. 14 studies), time to bridge, fibers in the plug, cost and

@@ -323,7 +323,7 @@ def check_design(model, values: dict, runs=None, nearest: int = 3, labels: dict 
     """Probability with its bootstrap 95 % interval, verdict, least loading for P >= 0.9, nearest runs and
     warnings at one design point, for ``volume`` m³ pumped (default: the training runs' volume).
 
-    ``model``: a :class:`~surrogate.model.Surrogate` or its :class:`~surrogate.table.ProbabilityTable`;
+    ``model``: a :class:`~fiberdesign.surrogate.model.Surrogate` or its :class:`~fiberdesign.surrogate.table.ProbabilityTable`;
     ``values``: SI by variable name, validated first (:func:`checked_point`; ``labels`` names them in its
     errors, e.g. ``{"loading": "--loading"}``); ``runs``: the training runs (DataFrame or mapping of
     columns: run, outcome, one SI column per variable).

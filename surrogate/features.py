@@ -1,6 +1,6 @@
 """Dimensionless groups of a design point: the paper's physics, vectorised.
 
-For design values (SI columns named as in :data:`surrogate.variables.VARIABLES`;
+For design values (SI columns named as in :data:`fiberdesign.surrogate.variables.VARIABLES`;
 a missing variable takes the base scene's value) and the base scene's
 constants (fiber diameter and density, fluid density, pipe diameter, pumped
 fluid mass):

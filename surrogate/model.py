@@ -11,7 +11,7 @@ scikit-learn minor version (retrain then: ``fiberdesign train``).
 Which file is the record: the ``.skops`` file. Its card (training-data hash,
 runs, cross-validated scores, feature ranges, versions) is inside it; the
 ``<name>.card.json`` beside it is a copy for people to read, and the fast
-table ``<name>.table.npz`` (:mod:`surrogate.table`) is derived from it. Both
+table ``<name>.table.npz`` (:mod:`fiberdesign.surrogate.table`) is derived from it. Both
 must agree with the record or the model is refused, naming the file and the
 remedy: a card copy that differs in any entry (deleting it is harmless: the
 record stays inside the model), a table that is not this model file's.
@@ -32,13 +32,13 @@ from .features import EXPOSURE_SETS, MODEL_FEATURES, checked_volume, physics_fea
 FORMAT_VERSION = 1
 # types outside skops' default trust that a fiberdesign model holds
 ALLOWED_TYPES = {
-    "surrogate.classifier.BridgingClassifier",
-    "surrogate.classifier.SignConstrainedLogisticRegression",
-    "surrogate.classifier.MonotoneAdditiveLogistic",
-    "surrogate.classifier.MonotonePairwiseLogistic",
-    "surrogate.classifier.MonotoneHazard",
-    "surrogate.classifier.MonotonePairwiseHazard",
-    "surrogate.classifier.GatedPairwiseHazard",
+    "fiberdesign.surrogate.classifier.BridgingClassifier",
+    "fiberdesign.surrogate.classifier.SignConstrainedLogisticRegression",
+    "fiberdesign.surrogate.classifier.MonotoneAdditiveLogistic",
+    "fiberdesign.surrogate.classifier.MonotonePairwiseLogistic",
+    "fiberdesign.surrogate.classifier.MonotoneHazard",
+    "fiberdesign.surrogate.classifier.MonotonePairwiseHazard",
+    "fiberdesign.surrogate.classifier.GatedPairwiseHazard",
     "sklearn.calibration._CalibratedClassifier",
     "sklearn.calibration._SigmoidCalibration",
     "sklearn._loss.link.Interval",
@@ -83,7 +83,7 @@ def encode_members(members) -> str | None:
             return {"list": [encode(v) for v in obj], "tuple": isinstance(obj, tuple)}
         if isinstance(obj, dict):
             return {"dict": {str(k): encode(v) for k, v in obj.items()}}
-        if type(obj).__module__ == "surrogate.classifier" and type(obj).__name__ in MEMBER_CLASSES:
+        if type(obj).__module__ == "fiberdesign.surrogate.classifier" and type(obj).__name__ in MEMBER_CLASSES:
             return {"estimator": type(obj).__name__, "state": {k: encode(v) for k, v in vars(obj).items()}}
         raise TypeError(type(obj).__name__)
 
@@ -218,7 +218,7 @@ class Surrogate:
         return np.stack([m.predict_proba(features)[:, 1] for m in self.members])
 
     def checked_volume(self, volume: float | None) -> float | None:
-        """``volume`` (m³), refused unless the model can answer for it (:func:`surrogate.features.checked_volume`)."""
+        """``volume`` (m³), refused unless the model can answer for it (:func:`fiberdesign.surrogate.features.checked_volume`)."""
         return checked_volume(volume, self.pumped_volume, self.exposure)
 
     @property
@@ -265,6 +265,10 @@ def load_model(path: str | Path) -> Surrogate:
     except Exception as err:  # a zip that is not one, truncated, not skops
         raise InputError(where, "a fiberdesign model (.skops)", "unreadable", hint=f"{type(err).__name__}: {err}") from None
     foreign = sorted(untrusted - ALLOWED_TYPES)
+    if foreign and {f"fiberdesign.{name}" for name in foreign} <= ALLOWED_TYPES:
+        raise InputError(where, "a model written since the surrogate became fiberdesign.surrogate",
+                         "a model of the top-level package 'surrogate' (fiberdesign 0.1)",
+                         hint="retrain it: its card's made_by names the command (for the shipped model: make model)")
     if foreign:
         raise InputError(where, "only the types a fiberdesign model holds", ", ".join(foreign),
                          hint="the file was not written by fiberdesign train; it is not loaded")
@@ -367,7 +371,7 @@ def resolve_model(path: str | Path | None) -> Surrogate:
 
 def resolve_fast(path: str | Path | None, values: dict | None = None, exact: bool = False,
                  labels: dict | None = None):
-    """The model's fast table (:mod:`surrogate.table`) when it exists and can answer for ``values``, else
+    """The model's fast table (:mod:`fiberdesign.surrogate.table`) when it exists and can answer for ``values``, else
     the exact model (with a note on stderr saying why). A table or card copy beside the model that does not
     belong to it is refused (module docstring), whichever answers; ``exact`` skips the table. ``values``
     (SI by variable name) are validated against the base scene first, before the slower model loads;

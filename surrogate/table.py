@@ -14,7 +14,7 @@ model can replace the model too.
 
 The grid spans the training range of every variable the runs varied, with
 ``nodes`` points per axis, log-spaced where the variable is
-(:attr:`~surrogate.variables.Variable.log_axis`). Between nodes P is
+(:attr:`~fiberdesign.surrogate.variables.Variable.log_axis`). Between nodes P is
 multilinear in the axis coordinates (log value or value); outside the ranges
 it is held at the edge (``check`` warns there). Multilinear interpolation is
 written here (twenty lines, tested against
@@ -138,7 +138,7 @@ class ProbabilityTable:
         return pumped_volume(self.base)
 
     def checked_volume(self, volume: float | None) -> float | None:
-        """As :meth:`surrogate.model.Surrogate.checked_volume`."""
+        """As :meth:`fiberdesign.surrogate.model.Surrogate.checked_volume`."""
         from .features import checked_volume
 
         return checked_volume(volume, self.pumped_volume, self.exposure)
@@ -367,7 +367,7 @@ def node_features(model, names: list, mesh: list, quantities: dict):
 def build_table(model, model_sha256: str = "", tolerance: float = 0.02, band_tolerance: float = 0.05,
                 start: int = 9, max_cells: int = 2_000_000,
                 probes: int = 4096, seed: int = 0, made_by: dict | None = None) -> ProbabilityTable:
-    """Tabulate ``model`` (a :class:`~surrogate.model.Surrogate`) on a grid fine enough that P differs from
+    """Tabulate ``model`` (a :class:`~fiberdesign.surrogate.model.Surrogate`) on a grid fine enough that P differs from
     the exact model by at most ``tolerance`` at ``probes`` Sobol points of the training box (nodes per axis
     9, 11, 13 ... while the grid stays under ``max_cells``: the smallest such table, as it is shipped and
     read at every ``check``), and its bootstrap band within ``band_tolerance`` (the band's percentiles

@@ -1,8 +1,8 @@
 """Training: compare candidate models by cross-validation, fit the best, write its card and plots.
 
 Candidates (:data:`CANDIDATES`) cross six families of
-:class:`~surrogate.classifier.BridgingClassifier` with the feature sets of
-:data:`surrogate.features.MODEL_FEATURES`. Each is scored by repeated
+:class:`~fiberdesign.surrogate.classifier.BridgingClassifier` with the feature sets of
+:data:`fiberdesign.surrogate.features.MODEL_FEATURES`. Each is scored by repeated
 stratified 5-fold cross-validation (balanced accuracy, Brier score, log loss)
 on the runs that finished; the baseline is the best single rule of thumb, a
 threshold on one feature (a depth-1 tree, the feature chosen by the same

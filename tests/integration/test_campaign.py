@@ -11,9 +11,9 @@ import time
 import pytest
 
 from fiberdesign import Scene
-from surrogate.campaign import run_campaign
-from surrogate.dataset import build_dataset, run_folders
-from surrogate.plan import SamplingPlan
+from fiberdesign.surrogate.campaign import run_campaign
+from fiberdesign.surrogate.dataset import build_dataset, run_folders
+from fiberdesign.surrogate.plan import SamplingPlan
 
 pytestmark = pytest.mark.engine
 

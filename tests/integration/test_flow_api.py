@@ -1,4 +1,4 @@
-"""flowfield.solve: cache, Stokes scaling, regime warning, failures, storage, CLI."""
+"""fiberdesign.flowfield.solve: cache, Stokes scaling, regime warning, failures, storage, CLI."""
 
 import json
 import warnings
@@ -6,12 +6,12 @@ import warnings
 import numpy as np
 import pytest
 
-import flowfield
+from fiberdesign import flowfield
 from fiberdesign import Fluid, Geometry, InputError
 from fiberdesign.cli import main
-from flowfield.field import FlowField
-from flowfield.grid import GridSpec, grid_faces
-from flowfield.solver import FlowSolveError, solve_pipe_flow
+from fiberdesign.flowfield.field import FlowField
+from fiberdesign.flowfield.grid import GridSpec, grid_faces
+from fiberdesign.flowfield.solver import FlowSolveError, solve_pipe_flow
 
 COARSE = GridSpec()  # 2760 cells: half the default in each direction
 GEOMETRY = Geometry()
@@ -35,7 +35,7 @@ def test_stokes_scaling_of_navier_stokes_solves():
     reuse threshold only when forced); STOKES_REYNOLDS is set so that the
     reused Stokes field stays within the same tolerance.
     """
-    from flowfield import api
+    from fiberdesign.flowfield import api
 
     values = []
     old = api.STOKES_REYNOLDS
@@ -89,7 +89,7 @@ def test_mass_balance_and_reynolds_in_metadata():
 
 
 def test_table_4_throat_reynolds_warns():
-    from flowfield.api import check_regime
+    from fiberdesign.flowfield.api import check_regime
 
     with pytest.warns(flowfield.FlowRegimeWarning, match="throat Reynolds number 3342 exceeds 2300"):
         re = check_regime(GEOMETRY, Fluid(), 1.0)
@@ -159,7 +159,7 @@ def test_shipped_table_4_field_is_current_and_seeds_the_cache():
     from dataclasses import asdict
 
     from fiberdesign import Scene
-    from flowfield.api import DEFAULT_GRID, _key
+    from fiberdesign.flowfield.api import DEFAULT_GRID, _key
 
     shipped = flowfield.default_field()
     scene = Scene()

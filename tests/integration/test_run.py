@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-import flowfield
+from fiberdesign import flowfield
 from fiberdesign import InputError, Scene
 from fiberdesign.cli import main
 from fiberdesign.run import RunResult, simulate

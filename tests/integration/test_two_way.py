@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-import flowfield
+from fiberdesign import flowfield
 from fiberdesign import InputError, Scene
 from fiberdesign.hydrodynamics import Poiseuille
 from fiberdesign.run import simulate

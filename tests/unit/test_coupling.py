@@ -7,7 +7,7 @@ from fiberdesign import InputError, Scene
 from fiberdesign.coupling import (CouplingGrid, axial_radial, deposit, gather, hindered_drag,
                                   kernel_weights)
 from fiberdesign.drag import di_felice_exponent
-from flowfield import DEFAULT_GRID, grid_faces
+from fiberdesign.flowfield import DEFAULT_GRID, grid_faces
 
 
 @pytest.fixture(scope="module")
@@ -97,7 +97,7 @@ def test_di_felice_drag_is_the_single_sphere_drag_at_eps_1_and_hinders_below():
 
 def _provider(**changes):
     """A TwoWayForces on the shipped Table 4 field."""
-    import flowfield
+    from fiberdesign import flowfield
     from fiberdesign.two_way import TwoWayForces
 
     scene = Scene()
@@ -114,8 +114,7 @@ def _fiber_in_throat(scene):
 def test_a_diverged_re_solve_stops_the_run_with_its_cause(monkeypatch):
     """A re-solve whose pressure drop is 1e5 x the clean flow's is not taken: the provider keeps the old
     field and holds a SimulationUnstable naming the diverged solve, for the run to raise."""
-    import flowfield
-
+    from fiberdesign import flowfield
     scene, field, provider = _provider()
     monkeypatch.setattr(flowfield, "solve", lambda *a, **k: field.scaled(1.0, 1e5, dict(field.metadata)))
     x = _fiber_in_throat(scene)
@@ -187,8 +186,8 @@ def test_a_still_plug_is_solved_once_and_a_moving_one_again():
 def test_a_warm_re_solve_that_diverges_is_solved_again_cold(monkeypatch):
     """Newton from the previous field can diverge after a large change of the plug (seen at throat Re 1.7e4):
     the exchange solves again from the plug flow (Picard first) and counts it; the balance still holds."""
-    import flowfield
-    from flowfield.solver import FlowSolveError
+    from fiberdesign import flowfield
+    from fiberdesign.flowfield.solver import FlowSolveError
 
     scene, field, provider = _provider()
     real = flowfield.solve
@@ -211,7 +210,7 @@ def test_the_coupled_flow_lives_on_its_own_coarser_grid():
     """coupling_resolution 0.5: the re-solves run on the default grid refined by 0.5 (a quarter of the
     cells), warm-started from that grid's clean flow; the balance holds there; once the grid is empty
     the one-way field on its own grid comes back."""
-    from flowfield import DEFAULT_GRID
+    from fiberdesign.flowfield import DEFAULT_GRID
 
     scene, field, provider = _provider(exchange_every=1, resolution=0.5)
     assert provider.spec == DEFAULT_GRID.refine(0.5) and provider.grid.shape == provider.coupled_clean.uz.shape

@@ -17,7 +17,7 @@ import pytest
 from fiberdesign import Scene
 from fiberdesign.cli import main
 from fiberdesign.errors import InputError
-from surrogate.dataset import gather, physics_differences
+from fiberdesign.surrogate.dataset import gather, physics_differences
 
 
 def test_check_on_the_default_scene_refuses_naming_the_fields_that_differ(tmp_path, capsys):
@@ -34,7 +34,7 @@ def test_check_on_the_default_scene_refuses_naming_the_fields_that_differ(tmp_pa
 
 
 def test_a_scene_with_the_models_physics_is_answered(tmp_path, capsys):
-    from surrogate.model import resolve_fast
+    from fiberdesign.surrogate.model import resolve_fast
 
     base = resolve_fast(None).base
     scene = base.replace(operation__fiber_loading="12 g/L", operation__mass_flow_rate="0.8 kg/s",
@@ -110,9 +110,9 @@ def test_a_run_with_the_bond_modulus_as_its_youngs_modulus_is_the_calibrated_bas
 def test_the_envelope_leaves_points_beyond_the_laminar_flow_model_without_a_probability():
     import numpy as np
 
-    from surrogate.envelope import LAMINAR_THROAT_REYNOLDS, envelope
-    from surrogate.features import throat_reynolds
-    from surrogate.model import resolve_fast
+    from fiberdesign.surrogate.envelope import LAMINAR_THROAT_REYNOLDS, envelope
+    from fiberdesign.surrogate.features import throat_reynolds
+    from fiberdesign.surrogate.model import resolve_fast
 
     table = resolve_fast(None)
     env = envelope(table, "loading", "rate", {"viscosity": 0.005}, n=20)
@@ -132,7 +132,7 @@ class _Linear:
     ranges = {"loading": (2.0, 30.0), "rate": (0.1, 2.0)}
 
     def probability(self, values):
-        from surrogate.variables import VARIABLES
+        from fiberdesign.surrogate.variables import VARIABLES
 
         u = {k: VARIABLES[k].to_unit(*self.ranges[k], values[k]) for k in self.ranges}
         return 0.2 + 0.4 * u["loading"] - 0.2 * u["rate"]
@@ -141,7 +141,7 @@ class _Linear:
 def test_sobol_indices_of_a_linear_response_are_its_variance_shares():
     """Reference: for P = a + sum b_j u_j with independent uniform u_j, S1_j = ST_j = b_j² / sum b_k²
     (Saltelli et al. 2008, Global Sensitivity Analysis, sec. 4.1): 0.8 and 0.2 here; tolerance 0.03."""
-    from surrogate.sensitivity import sobol_sensitivity
+    from fiberdesign.surrogate.sensitivity import sobol_sensitivity
 
     table = sobol_sensitivity(_Linear(), n=2048).table.set_index("variable")
     assert table.S1["loading"] == pytest.approx(0.8, abs=0.03) and table.ST["loading"] == pytest.approx(0.8, abs=0.03)
@@ -191,8 +191,8 @@ def test_the_pumped_volume_scales_the_expected_plugs_and_needs_the_exposure_form
     import numpy as np
 
     from fiberdesign import InputError
-    from surrogate.features import checked_volume
-    from surrogate.model import default_model_path, load_model, resolve_fast
+    from fiberdesign.surrogate.features import checked_volume
+    from fiberdesign.surrogate.model import default_model_path, load_model, resolve_fast
 
     table = resolve_fast(None)
     model = load_model(default_model_path())
@@ -229,7 +229,7 @@ def test_train_refuses_labels_made_by_another_outcome_rule_naming_its_fields(tmp
     from dataclasses import replace
 
     from fiberdesign.outcome import FIRST_RULE, OutcomeCriteria
-    from surrogate.dataset import rule_differences
+    from fiberdesign.surrogate.dataset import rule_differences
 
     base = Scene().replace(numerics__preset="balanced")
     rule = OutcomeCriteria()

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.interpolate import RegularGridInterpolator
 
-from flowfield.field import FlowField
+from fiberdesign.flowfield.field import FlowField
 
 
 @pytest.fixture(scope="module")

@@ -32,7 +32,7 @@ def test_plotting_leaves_the_backend_and_pyplot_alone(tmp_path):
         from fiberdesign import Scene
         from fiberdesign.plots import plot_run
         from fiberdesign.run import RunResult
-        from surrogate.sensitivity import Sensitivity, plot_sensitivity
+        from fiberdesign.surrogate.sensitivity import Sensitivity, plot_sensitivity
         series = pd.DataFrame({{"time": [0.0, 0.1], "fibers_injected": [0, 4], "fibers_passed": [0, 1],
                                 "fibers_held": [0, 3], "largest_cluster": [1, 3]}})
         plot_run(RunResult("none", None, 0, series, Scene()), r"{tmp_path / 'run.png'}")

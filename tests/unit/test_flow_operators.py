@@ -11,8 +11,8 @@ import pytest
 import scipy.sparse as sp
 
 from fiberdesign import Geometry
-from flowfield import solver
-from flowfield.grid import GridSpec, grid_faces
+from fiberdesign.flowfield import solver
+from fiberdesign.flowfield.grid import GridSpec, grid_faces
 
 fp = pytest.importorskip("fipy")
 

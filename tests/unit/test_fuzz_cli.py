@@ -70,7 +70,7 @@ from hypothesis import seed as hypothesis_seed  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 import fiberdesign.cli  # noqa: E402
-import surrogate.cli  # noqa: E402,F401
+import fiberdesign.surrogate.cli  # noqa: E402,F401
 
 EXAMPLES = int(os.environ.get("FIBERDESIGN_FUZZ_EXAMPLES", "60"))
 RUN_EXAMPLES = int(os.environ.get("FIBERDESIGN_FUZZ_RUN_EXAMPLES", "8"))
@@ -332,13 +332,13 @@ def warm_up() -> None:
     import tqdm  # noqa: F401
 
     import fiberdesign.timestep  # noqa: F401
-    import flowfield  # noqa: F401
-    import flowfield.plot  # noqa: F401
-    import surrogate.campaign  # noqa: F401
-    import surrogate.envelope  # noqa: F401
-    import surrogate.model  # noqa: F401
-    import surrogate.plan  # noqa: F401
-    import surrogate.table  # noqa: F401
+    from fiberdesign import flowfield  # noqa: F401
+    import fiberdesign.flowfield.plot  # noqa: F401
+    import fiberdesign.surrogate.campaign  # noqa: F401
+    import fiberdesign.surrogate.envelope  # noqa: F401
+    import fiberdesign.surrogate.model  # noqa: F401
+    import fiberdesign.surrogate.plan  # noqa: F401
+    import fiberdesign.surrogate.table  # noqa: F401
     from fiberdesign.units import registry
 
     registry()
@@ -382,9 +382,9 @@ def _child(case: Case, argv: list[str], cwd: Path, out_path: Path, err_path: Pat
         sys.argv = ["fiberdesign", *argv]
         os.chdir(cwd)
         if case.stub_campaign:
-            import surrogate.campaign
+            import fiberdesign.surrogate.campaign
 
-            surrogate.campaign.run_scenes = lambda scenes, out, **kwargs: []  # no simulation starts
+            fiberdesign.surrogate.campaign.run_scenes = lambda scenes, out, **kwargs: []  # no simulation starts
         try:
             code = fiberdesign.cli.main(argv)
             code = 0 if code is None else code if isinstance(code, int) else 97

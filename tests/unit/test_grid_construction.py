@@ -6,7 +6,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from fiberdesign import Geometry
-from flowfield.grid import GridSpec, grid_faces, stretched
+from fiberdesign.flowfield.grid import GridSpec, grid_faces, stretched
 
 
 @given(n=st.integers(2, 400), frac=st.floats(0.05, 1.0))

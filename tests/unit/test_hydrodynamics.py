@@ -79,7 +79,7 @@ def test_bad_parameters_name_themselves():
 
 def test_the_compiled_hook_equals_the_provider_call_inside_and_past_the_outlet():
     """apply() (one compiled call, in place) against __call__ (the Python path) on the shipped Table 4 field."""
-    from flowfield.api import default_field
+    from fiberdesign.flowfield.api import default_field
 
     from fiberdesign.flocculation import FlocculationZone
     from fiberdesign.hydrodynamics import OutletJet

@@ -87,8 +87,8 @@ def test_scene_values_outside_the_physical_range_are_refused(part, name, value, 
 @pytest.fixture(scope="module")
 def shipped_copy(tmp_path_factory):
     """The shipped model, its card copy and its fast table, copied where a test may tamper with them."""
-    from surrogate.model import card_path, default_model_path
-    from surrogate.table import table_path
+    from fiberdesign.surrogate.model import card_path, default_model_path
+    from fiberdesign.surrogate.table import table_path
 
     folder = tmp_path_factory.mktemp("model")
     source = default_model_path()
@@ -98,8 +98,8 @@ def shipped_copy(tmp_path_factory):
 
 
 def fresh(shipped_copy, tmp_path):
-    from surrogate.model import card_path
-    from surrogate.table import table_path
+    from fiberdesign.surrogate.model import card_path
+    from fiberdesign.surrogate.table import table_path
 
     for path in (shipped_copy, card_path(shipped_copy), table_path(shipped_copy)):
         shutil.copy(path, tmp_path / path.name)
@@ -117,8 +117,8 @@ def fresh(shipped_copy, tmp_path):
     ({"loading": "12 g/L"}, r"^loading must be a number in kg/m\*\*3 \(SI\)"),
 ])
 def test_a_design_point_is_validated_against_the_base_scene_before_any_probability(shipped_copy, values, expected):
-    from surrogate.envelope import check_design
-    from surrogate.model import resolve_fast
+    from fiberdesign.surrogate.envelope import check_design
+    from fiberdesign.surrogate.model import resolve_fast
 
     table = resolve_fast(shipped_copy)
     with pytest.raises(InputError, match=expected):
@@ -126,7 +126,7 @@ def test_a_design_point_is_validated_against_the_base_scene_before_any_probabili
 
 
 def test_the_probability_code_never_sees_nan_zero_or_infinity(shipped_copy):
-    from surrogate.model import load_model, resolve_fast
+    from fiberdesign.surrogate.model import load_model, resolve_fast
 
     for model in (resolve_fast(shipped_copy), load_model(shipped_copy)):
         for bad in (np.nan, 0.0, np.inf, -1.0):
@@ -135,8 +135,8 @@ def test_the_probability_code_never_sees_nan_zero_or_infinity(shipped_copy):
 
 
 def test_envelope_grids_are_bounded(shipped_copy):
-    from surrogate.envelope import MAX_GRID, envelope
-    from surrogate.model import resolve_fast
+    from fiberdesign.surrogate.envelope import MAX_GRID, envelope
+    from fiberdesign.surrogate.model import resolve_fast
 
     table = resolve_fast(shipped_copy)
     for n in (1, MAX_GRID + 1, 10**8, 2.5, True):
@@ -147,7 +147,7 @@ def test_envelope_grids_are_bounded(shipped_copy):
 # ----------------------------------------------------------------------------- the model-file rule
 
 def test_a_card_copy_that_differs_from_the_record_is_refused_by_every_path(shipped_copy, tmp_path):
-    from surrogate.model import card_path, load_model, resolve_fast
+    from fiberdesign.surrogate.model import card_path, load_model, resolve_fast
 
     model_path = fresh(shipped_copy, tmp_path)
     card = json.loads(card_path(model_path).read_text())
@@ -170,8 +170,8 @@ def test_a_card_copy_that_differs_from_the_record_is_refused_by_every_path(shipp
 
 
 def test_a_table_that_is_not_this_models_is_refused_and_exact_answers_without_it(shipped_copy, tmp_path):
-    from surrogate.model import Surrogate, resolve_fast
-    from surrogate.table import load_table, table_path
+    from fiberdesign.surrogate.model import Surrogate, resolve_fast
+    from fiberdesign.surrogate.table import load_table, table_path
 
     model_path = fresh(shipped_copy, tmp_path)
     table = load_table(table_path(model_path))

@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from surrogate.dataset import dataset_hash, gather, shipped_run_roots, training_rows
-from surrogate.model import default_model_path, load_model
-from surrogate.table import file_sha256, load_table, table_path
-from surrogate.variables import VARIABLES
+from fiberdesign.surrogate.dataset import dataset_hash, gather, shipped_run_roots, training_rows
+from fiberdesign.surrogate.model import default_model_path, load_model
+from fiberdesign.surrogate.table import file_sha256, load_table, table_path
+from fiberdesign.surrogate.variables import VARIABLES
 
 RESOLVED_IN_ONE_WAY_RUNS = ("loading", "stiffness", "rate", "viscosity")
 DATA = Path(__file__).parents[2] / "data"
@@ -92,7 +92,7 @@ def test_the_fast_table_answers_as_the_model_on_ten_thousand_points_and_refuses_
 def test_least_loading_is_where_p_first_reaches_0_9(shipped, rate):
     """Reference: P's own crossing. P rises with the loading by construction, so the least loading L has
     P(L) >= 0.9 > P(L (1 - 1e-6)); tolerance 1e-6 of L (the refined bracket is 3e-8 wide)."""
-    from surrogate.envelope import check_design
+    from fiberdesign.surrogate.envelope import check_design
 
     _, model = shipped
     result = check_design(model, {"rate": rate, "viscosity": 0.06})
@@ -109,7 +109,7 @@ def test_the_envelope_shows_the_fig14_seeds_beside_the_model(shipped):
     scipy.stats.binomtest, to 1e-12) beside the model's P and band at the same values."""
     from scipy.stats import binomtest
 
-    from surrogate.envelope import envelope
+    from fiberdesign.surrogate.envelope import envelope
 
     _, model = shipped
     env = envelope(model, "loading", "rate", {"viscosity": 0.06}, n=10)

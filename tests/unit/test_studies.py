@@ -374,7 +374,7 @@ def test_a_scene_whose_rerun_failed_is_labelled_failed_with_its_cause_and_left_o
     cause as the run's reason while training leaves it out (not as "labelled by another rule")."""
     from fiberdesign.outcome import OutcomeCriteria
     from fiberdesign.scene import Scene
-    from surrogate.dataset import build_dataset, training_rows
+    from fiberdesign.surrogate.dataset import build_dataset, training_rows
 
     label_rule, apply_labels, relabel = _load("label_rule"), _load("apply_labels"), _load("relabel")
     data, picked = _shipped_copy(tmp_path, ["none", "permanent"])

@@ -8,9 +8,9 @@ import pytest
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
 from fiberdesign import InputError, Scene
-from surrogate.classifier import (BridgingClassifier, GatedPairwiseHazard, MonotoneAdditiveLogistic, MonotoneHazard,
+from fiberdesign.surrogate.classifier import (BridgingClassifier, GatedPairwiseHazard, MonotoneAdditiveLogistic, MonotoneHazard,
                                   MonotonePairwiseHazard, MonotonePairwiseLogistic, SignConstrainedLogisticRegression)
-from surrogate.model import Surrogate, load_model
+from fiberdesign.surrogate.model import Surrogate, load_model
 
 
 # boosting with fewer rounds than the default: the checks test the estimator's contract, not its accuracy
@@ -216,7 +216,7 @@ def test_every_family_survives_the_model_file(tmp_path, family, calibration):
     """The allowlist covers what each candidate family holds: saved and loaded, the same probabilities."""
     import sklearn
 
-    from surrogate.features import MODEL_FEATURES
+    from fiberdesign.surrogate.features import MODEL_FEATURES
 
     rng = np.random.default_rng(0)
     names = list(MODEL_FEATURES["combined"])
@@ -257,11 +257,11 @@ def test_the_hazard_forms_recover_a_constant_catch_chance_per_fiber(estimator):
 
 def test_bootstrap_refits_round_trip_as_json_and_no_other_class_is_built(tmp_path):
     """Refits are stored as their fitted state in JSON (skops read 200 of them in ~7 s); loading rebuilds only
-    the estimators of surrogate.model.MEMBER_CLASSES, and a file naming anything else is refused."""
+    the estimators of fiberdesign.surrogate.model.MEMBER_CLASSES, and a file naming anything else is refused."""
     import sklearn
 
-    from surrogate.features import MODEL_FEATURES
-    from surrogate.model import decode_members, encode_members
+    from fiberdesign.surrogate.features import MODEL_FEATURES
+    from fiberdesign.surrogate.model import decode_members, encode_members
 
     rng = np.random.default_rng(0)
     names = list(MODEL_FEATURES["exposure"])

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from fiberdesign import InputError, Scene
-from surrogate.features import EXPOSURE, MODEL_FEATURES, physics_features
-from surrogate.plan import SamplingPlan
-from surrogate.variables import VARIABLES
+from fiberdesign.surrogate.features import EXPOSURE, MODEL_FEATURES, physics_features
+from fiberdesign.surrogate.plan import SamplingPlan
+from fiberdesign.surrogate.variables import VARIABLES
 
 RANGES = {"loading": {"low": "2 g/L", "high": "30 g/L"}, "stiffness": {"low": "0.5 MPa", "high": "50 MPa"},
           "rate": {"low": "0.1 kg/s", "high": "2 kg/s"}, "viscosity": {"low": "1 cP", "high": "200 cP"},
@@ -120,7 +120,7 @@ def test_unit_scale_round_trips_on_each_variables_axis():
 def test_runs_named_by_a_preset_share_the_base_scene_of_runs_with_its_values():
     from fiberdesign import Scene
     from fiberdesign.scene import PRESETS
-    from surrogate.dataset import base_scene
+    from fiberdesign.surrogate.dataset import base_scene
 
     custom = Scene().replace(**{f"numerics__{k}": v for k, v in PRESETS["balanced"].items()})
     named = Scene().replace(numerics=Scene().numerics.with_preset("balanced"))
@@ -132,7 +132,7 @@ def test_runs_named_by_a_preset_share_the_base_scene_of_runs_with_its_values():
 def test_campaign_runs_use_the_campaign_preset_unless_the_plan_names_another():
     from fiberdesign import InputError, Scene
     from fiberdesign.scene import PRESETS
-    from surrogate.plan import CAMPAIGN_PRESET
+    from fiberdesign.surrogate.plan import CAMPAIGN_PRESET
 
     assert _plan().base.numerics.preset == CAMPAIGN_PRESET
     for knob, value in PRESETS[CAMPAIGN_PRESET].items():

@@ -10,12 +10,13 @@ from fiberdesign import InputError, Scene
 from fiberdesign.cli import main
 from fiberdesign.outcome import OutcomeCriteria
 from fiberdesign.run import RunResult
-from surrogate.dataset import build_dataset, dataset_hash
-from surrogate.envelope import check_design, envelope
-from surrogate.features import physics_features
-from surrogate.model import load_model
-from surrogate.plan import SamplingPlan
-from surrogate.training import monotone_violations
+from fiberdesign.surrogate.dataset import build_dataset, dataset_hash
+from fiberdesign.surrogate.envelope import check_design, envelope
+from fiberdesign.surrogate.features import physics_features
+from fiberdesign.surrogate.model import load_model
+from fiberdesign.surrogate.plan import SamplingPlan
+from fiberdesign.surrogate.training import monotone_violations
+from fiberdesign.surrogate.variables import VARIABLES
 
 BASE = Scene().replace(fiber__stiffness_calibration=59.5, operation__fiber_loading=15.0)
 RANGES = {"loading": {"low": "2 g/L", "high": "30 g/L"}, "stiffness": {"low": "0.5 MPa", "high": "50 MPa"},
@@ -138,7 +139,7 @@ def test_a_model_whose_labels_follow_another_rule_says_so_beside_its_answer(trai
 
 
 def test_adaptive_proposals_sit_where_the_interval_is_widest_and_spread_out(trained):
-    from surrogate.adaptive import propose
+    from fiberdesign.surrogate.adaptive import propose
 
     model = load_model(trained)
     plan = SamplingPlan(base=BASE, ranges=SamplingPlan.from_dict({"variables": RANGES}).ranges,
@@ -169,7 +170,7 @@ def test_multilinear_interpolation_matches_scipy():
     """Reference: scipy.interpolate.RegularGridInterpolator (method "linear"), to round-off."""
     from scipy.interpolate import RegularGridInterpolator
 
-    from surrogate.table import multilinear
+    from fiberdesign.surrogate.table import multilinear
 
     rng = np.random.default_rng(4)
     grid = rng.uniform(size=(5, 4, 6))
@@ -183,7 +184,7 @@ def test_multilinear_interpolation_matches_scipy():
 def test_fast_table_answers_like_the_model_within_its_measured_error(trained, capsys):
     from scipy.stats import qmc
 
-    from surrogate.table import file_sha256, load_table, table_path
+    from fiberdesign.surrogate.table import file_sha256, load_table, table_path
 
     model = load_model(trained)
     table = load_table(table_path(trained), file_sha256(trained))
@@ -211,8 +212,8 @@ def test_a_stale_table_is_refused_and_an_unvaried_variable_falls_back_to_the_exa
     remedies; --exact answers from the model itself."""
     import shutil
 
-    from surrogate.model import Surrogate, resolve_fast
-    from surrogate.table import ProbabilityTable, load_table, table_path
+    from fiberdesign.surrogate.model import Surrogate, resolve_fast
+    from fiberdesign.surrogate.table import ProbabilityTable, load_table, table_path
 
     copy = tmp_path / "model.skops"
     shutil.copy(trained, copy)
@@ -237,7 +238,7 @@ def test_a_stale_table_is_refused_and_an_unvaried_variable_falls_back_to_the_exa
 def test_seed_spread_counts_replicates_and_holds_a_point_out_whole(campaign):
     """Replicates: 10 design points x 5 seeds drawn from the known rule. The noise floor is the unbiased
     k(n-k)/(n(n-1)) per point (exact arithmetic), and grouped CV keeps a point's seeds in one fold."""
-    from surrogate.training import CANDIDATES, _cv, seed_spread
+    from fiberdesign.surrogate.training import CANDIDATES, _cv, seed_spread
 
     table = build_dataset([campaign])
     table = table[table.outcome != "failed"].reset_index(drop=True)
@@ -289,7 +290,7 @@ def test_bootstrap_verdict_counts_the_draws_at_least_as_far_as_observed():
     """Null draws with excess Brier 0, 0.01, 0.03, 0.05 and chi² 5, 9, 12, 30 (one point each, k of 5):
     observed excess 0.02 -> (1 + 2) / 5 = 0.6; observed chi² 20 -> (1 + 1) / 5 = 0.4; within the noise.
     Observed chi² 31: (1 + 0) / 5 = 0.2; with 40 draws at chi² 5 and one observed at 31, 1 / 41 < 0.05."""
-    from surrogate.training import bootstrap_verdict
+    from fiberdesign.surrogate.training import bootstrap_verdict
 
     def draw(excess, chi2):  # one point, n = 5, P = 0.5, k chosen so (k - 2.5)² / 1.25 = chi2
         k = 2.5 + np.sqrt(chi2 * 1.25)
@@ -315,7 +316,7 @@ def test_seed_vote_scores_each_run_by_the_other_seeds_majority():
     see 3/4 (right), the other sees 4/4 (wrong); k = 3 of 5: bridged runs see 2/4 (a tie, 1/2), the others 3/4
     (wrong); k = 0 of 5: all right. Bridged recall (4 + 3/2) / 7, not-bridged recall 5 / 8. The model's P
     (0.7, 0.4, 0.2): bridged recall 4/7, not-bridged (2 + 5) / 8."""
-    from surrogate.training import spread_summary
+    from fiberdesign.surrogate.training import spread_summary
 
     points = pd.DataFrame({"bridged": [4, 3, 0], "runs": [5, 5, 5], "cv_probability": [0.7, 0.4, 0.2],
                            "model_brier": [0.1, 0.2, 0.05], "noise_brier": [0.2, 0.3, 0.0],
@@ -335,7 +336,7 @@ def _fake_runs(scenes, out, **_):
 
     folders = []
     for scene in scenes:
-        values = {name: [var.of(scene)] for name, var in __import__("surrogate").VARIABLES.items()}
+        values = {name: [var.of(scene)] for name, var in VARIABLES.items()}
         p = float(_truth(physics_features(values, BASE).assign(cohesion=scene.fiber.cohesion)).iloc[0])
         outcome = "permanent" if np.random.default_rng(scene.seed).uniform() < p else "none"
         meta = {"fibers_injected": 100, "wall_time_s": 1.0, "simulated_time_s": 0.5, "timestep_s": 1e-7,
@@ -351,14 +352,14 @@ def test_adaptive_batch_runs_replicates_with_new_seeds_resumes_and_retrains(camp
                                                                           monkeypatch):
     import shutil
 
-    from surrogate.adaptive import complete_batches, sample_adaptive
-    from surrogate.table import file_sha256, load_table, table_path
+    from fiberdesign.surrogate.adaptive import complete_batches, sample_adaptive
+    from fiberdesign.surrogate.table import file_sha256, load_table, table_path
 
     out = tmp_path / "campaign"
     shutil.copytree(campaign, out / "runs")
     plan = SamplingPlan(base=BASE, ranges=SamplingPlan.from_dict({"variables": RANGES}).ranges, points=160,
                         sampler_seed=3, first_seed=1)
-    monkeypatch.setattr("surrogate.campaign.run_scenes", _fake_runs)
+    monkeypatch.setattr("fiberdesign.surrogate.campaign.run_scenes", _fake_runs)
     model_out = tmp_path / "retrained.skops"
     summary = sample_adaptive(plan, out, 4, trained, model_out=model_out, replicates=3)
     assert summary["runs"] == 160 + 12 and complete_batches(out) == 1

@@ -10,9 +10,9 @@ import warnings
 
 import pytest
 
-import flowfield
+from fiberdesign import flowfield
 from fiberdesign import Scene
-from flowfield.grid import GridSpec
+from fiberdesign.flowfield.grid import GridSpec
 
 pytestmark = pytest.mark.validation
 
@@ -40,7 +40,7 @@ def test_radial_refinement_has_an_order_and_the_default_grid_is_within_2_percent
     import math
     from dataclasses import replace
 
-    from flowfield.api import DEFAULT_GRID
+    from fiberdesign.flowfield.api import DEFAULT_GRID
 
     scene = Scene()
     drops = []

@@ -11,8 +11,8 @@ FlowField's 3D evaluation.
 import numpy as np
 import pytest
 
-from flowfield.field import FlowField
-from flowfield.solver import solve_pipe_flow
+from fiberdesign.flowfield.field import FlowField
+from fiberdesign.flowfield.solver import solve_pipe_flow
 
 R, L, MU, RHO, Q = 0.0127, 0.1, 0.06, 923.0, 1.0 / 923.0
 U = Q / (np.pi * R * R)
@@ -83,7 +83,7 @@ def test_stokes_pressure_drop_converges_at_second_order():
     0.5 % of the extrapolate.
     """
     from fiberdesign import Geometry
-    from flowfield.grid import GridSpec, grid_faces
+    from fiberdesign.flowfield.grid import GridSpec, grid_faces
 
     g = Geometry()
     drops = []

@@ -1,0 +1,87 @@
+"""Reference runs: one small run of each kind, kept so that a redesign is shown to change nothing.
+
+Usage::
+
+    python tests/reference_runs.py --write     # (re)write tests/data/reference_runs/ from today's code
+
+A one-way run, a flocculation-zone run, a two-way coupled run (Table 4 scene, 20 ms of injection) and a
+three-point bending calibration (one modulus, 5 spheres). ``tests/integration/test_reference_runs.py`` runs
+each again and requires the same ``series.csv`` byte for byte (and, for the calibration, the same deflection
+to the last bit): the same scene and seed give the same trajectory on this machine's kind (one MPI rank, the
+LAMMPS wheel the package pins). Rewrite the references only for a change that is meant to move the physics,
+and say so in its commit: ``made_by.json`` records the command, the version and the source commit.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+REFERENCES = Path(__file__).parent / "data" / "reference_runs"
+CASES = ("one_way", "zone", "two_way", "calibration")
+
+
+def case_scene(name: str):
+    """The scene of a run case (Table 4, 20 ms of injection: 9 fibers)."""
+    from fiberdesign import Scene
+
+    short = Scene().replace(operation__injection_time=0.02)
+    if name == "one_way":
+        return short
+    if name == "zone":  # denser, so that the zone's pull gathers fibers while they pass
+        return short.replace(operation__fiber_loading=30.0, operation__injection_mode="flocculation-zone",
+                             numerics__timestep_safety=0.3)
+    if name == "two_way":  # a re-solve at every check (tolerance 0), on the coarse coupled grid
+        return short.replace(numerics__coupling="two-way", numerics__coupling_interval=1000,
+                             numerics__coupling_tolerance=0.0)
+    raise ValueError(f"no run case {name!r}")
+
+
+def run_case(name: str, folder: Path) -> Path:
+    """Run one case into ``folder``; returns the file compared (series.csv or bending.csv)."""
+    if name == "calibration":
+        from fiberdesign import Fiber
+        from fiberdesign.calibration import calibrate_bending
+
+        result = calibrate_bending(Fiber(), [3.7e6], spheres=(5,), folder=folder / "logs")
+        table = result.table().drop(columns=[c for c in result.table().columns if "wall" in c])
+        path = folder / "bending.csv"
+        table.to_csv(path, index=False, float_format="%.17g")
+        return path
+    from fiberdesign.run import simulate
+
+    flow = None
+    scene = case_scene(name)
+    if name == "two_way":
+        from fiberdesign import flowfield
+
+        flow = flowfield.solve(scene.geometry, scene.fluid, scene.operation.mass_flow_rate, resolution=0.5)
+    simulate(scene, folder / "run", flow=flow, plot=False)
+    return folder / "run" / "series.csv"
+
+
+def write_references() -> None:
+    import subprocess
+
+    import fiberdesign
+
+    REFERENCES.mkdir(parents=True, exist_ok=True)
+    import tempfile
+
+    for name in CASES:
+        with tempfile.TemporaryDirectory() as tmp:
+            made = run_case(name, Path(tmp))
+            (REFERENCES / f"{name}.csv").write_bytes(made.read_bytes())
+            print(f"wrote {REFERENCES / (name + '.csv')}")
+    commit = subprocess.run(["git", "-C", str(REFERENCES), "rev-parse", "HEAD"], capture_output=True,
+                            text=True).stdout.strip() or "unknown"
+    (REFERENCES / "made_by.json").write_text(json.dumps({
+        "command": "python tests/reference_runs.py --write", "fiberdesign_version": fiberdesign.__version__,
+        "source_commit": commit, "cases": list(CASES)}, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] != ["--write"]:
+        sys.exit(__doc__)
+    write_references()
