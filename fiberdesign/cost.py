@@ -19,7 +19,8 @@ campaign's 330 runs: 11.8 h of wall time, 0.59 of the sum of their "passing" est
 
 from __future__ import annotations
 
-import math
+
+from .groups import mean_speed
 
 STEP_SECONDS = 22.5e-6  # s of one core per step, whatever the spheres (hooks, neighbour lists, ...)
 PASSING_SPHERE_SECONDS = 0.142e-6  # s per step and sphere pumped in one transit (fit: module docstring)
@@ -32,7 +33,7 @@ def run_cost(scene) -> tuple[float, float]:
 
     dt = automatic_timestep(limits_for_scene(scene), scene.numerics.timestep_safety)
     g, op = scene.geometry, scene.operation
-    transit = (g.length - scene.domain_start) / (scene.volumetric_flow_rate / (math.pi * g.pipe_diameter**2 / 4))
+    transit = (g.length - scene.domain_start) / mean_speed(op.mass_flow_rate, scene.fluid.density, g.pipe_diameter)
     spheres_per_second = scene.fiber_injection_rate * scene.fiber.spheres
     passing_time = op.injection_time + transit
     passing = passing_time / dt * (STEP_SECONDS + PASSING_SPHERE_SECONDS * spheres_per_second * transit)

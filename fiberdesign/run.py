@@ -32,6 +32,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .errors import InputError
+from .groups import mean_speed
 from .outputs import begin_folder, check_folder, commit_folder, write_atomic
 from .outcome import OutcomeCriteria, OutcomeTracker, end_window
 from .scene import Scene
@@ -160,7 +161,7 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
     if flow is None:
         from fiberdesign import flowfield
         flow = flowfield.solve(g, scene.fluid, op.mass_flow_rate, resolution=numerics.flow_resolution)
-    pipe_speed = scene.volumetric_flow_rate / (math.pi * g.pipe_diameter**2 / 4)
+    pipe_speed = mean_speed(op.mass_flow_rate, scene.fluid.density, g.pipe_diameter)
     if max_time is None:
         max_time = op.injection_time + 3 * (g.length - scene.domain_start) / pipe_speed
     zone = op.injection_mode == "flocculation-zone"

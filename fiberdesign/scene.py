@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from . import groups
 from .errors import InputError
 from .units import SI_UNITS, to_si
 
@@ -420,13 +421,13 @@ class Scene:
 
     @property
     def crowding_number(self) -> float:
-        """N = 2/3 phi c² (Kerekes; the paper's eq. 8)."""
-        return 2 / 3 * self.fiber_volume_fraction * self.fiber.aspect_ratio**2
+        """N = 2/3 phi c² (Kerekes; the paper's eq. 8; :func:`fiberdesign.groups.crowding_number`)."""
+        return groups.crowding_number(self.fiber_volume_fraction, self.fiber.aspect_ratio)
 
     @property
     def floc_diameter(self) -> float:
         """Mean floc diameter D_floc = L/2 (1 + N/c), m (Switzer 2002; the paper's eq. 8)."""
-        return self.fiber.length / 2 * (1 + self.crowding_number / self.fiber.aspect_ratio)
+        return groups.floc_diameter(self.fiber.length, self.fiber_volume_fraction, self.fiber.aspect_ratio)
 
     @property
     def domain_start(self) -> float:

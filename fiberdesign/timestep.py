@@ -35,6 +35,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
+from .groups import mean_speed
 from .mechanics import BondStiffness
 from .scene import Fiber, Scene
 
@@ -126,8 +127,7 @@ def automatic_timestep(limits: TimestepLimits, safety: float) -> float:
 
 def peak_flow_speed(scene: Scene) -> float:
     """Twice the mean speed in the throat (the laminar centreline), m/s."""
-    throat_area = math.pi * scene.geometry.restriction_diameter**2 / 4
-    return 2 * scene.volumetric_flow_rate / throat_area
+    return 2 * mean_speed(scene.operation.mass_flow_rate, scene.fluid.density, scene.geometry.restriction_diameter)
 
 
 def limits_for_scene(scene: Scene, *, viscosity: float | None | str = "scene",

@@ -9,7 +9,7 @@
   :data:`STOKES_REYNOLDS` inertia is negligible and one Stokes solve per
   geometry and grid serves every rate and viscosity, scaled (velocity ∝ Q,
   pressure ∝ mu Q); the metadata says so.
-* Regime: above :data:`LAMINAR_REYNOLDS` (throat) a :class:`FlowRegimeWarning`
+* Regime: above :data:`~fiberdesign.groups.TRANSITION_REYNOLDS` (throat) a :class:`FlowRegimeWarning`
   says the laminar model is outside its trusted range; above
   :data:`MAX_THROAT_REYNOLDS` the solve is refused (it does not converge there).
 """
@@ -24,16 +24,13 @@ import warnings
 from dataclasses import asdict
 from pathlib import Path
 
+from fiberdesign.groups import MAX_THROAT_REYNOLDS, STOKES_REYNOLDS, TRANSITION_REYNOLDS, reynolds
+
 from .field import FlowField
 from .grid import GridSpec, grid_faces
 
 SOLVER_VERSION = "body-fitted-coupled-newton-1"
 DEFAULT_GRID = GridSpec().refine(2)
-STOKES_REYNOLDS = 0.3  # throat Re below which one Stokes solve is scaled: inertia then changes dp by < 0.5 % (measured: +1.5 % per unit Re)
-LAMINAR_REYNOLDS = 2300.0  # throat Re above which steady laminar flow is not to be trusted
-# throat Re above which the steady solve is refused before it starts: on the Table 4 pipe it converged at
-# 2.5e4 (177 iterations) and failed at 5e4, 1e5 and 2e6 (the last after 300 iterations and 5 minutes)
-MAX_THROAT_REYNOLDS = 3.0e4
 
 
 class FlowRegimeWarning(UserWarning):
@@ -48,20 +45,17 @@ def cache_dir() -> Path:
 
 
 def reynolds_numbers(geometry, fluid, mass_flow_rate: float) -> dict[str, float]:
-    """Re = rho U D / mu in the pipe and in the throat (U the mean speed)."""
-    Q = mass_flow_rate / fluid.density
-    out = {}
-    for name, D in (("reynolds_pipe", geometry.pipe_diameter), ("reynolds_throat", geometry.restriction_diameter)):
-        U = Q / (math.pi * D * D / 4)
-        out[name] = fluid.density * U * D / fluid.viscosity
-    return out
+    """Re = rho U D / mu in the pipe and in the throat (U the mean speed; :func:`fiberdesign.groups.reynolds`)."""
+    return {name: reynolds(mass_flow_rate, D, fluid.viscosity)
+            for name, D in (("reynolds_pipe", geometry.pipe_diameter),
+                            ("reynolds_throat", geometry.restriction_diameter))}
 
 
 def check_regime(geometry, fluid, mass_flow_rate: float, stacklevel: int = 2) -> dict[str, float]:
-    """Reynolds numbers; a FlowRegimeWarning when the throat's exceeds LAMINAR_REYNOLDS."""
+    """Reynolds numbers; a FlowRegimeWarning when the throat's exceeds TRANSITION_REYNOLDS."""
     re = reynolds_numbers(geometry, fluid, mass_flow_rate)
-    if re["reynolds_throat"] > LAMINAR_REYNOLDS:
-        warnings.warn(f"throat Reynolds number {re['reynolds_throat']:.0f} exceeds {LAMINAR_REYNOLDS:.0f}: "
+    if re["reynolds_throat"] > TRANSITION_REYNOLDS:
+        warnings.warn(f"throat Reynolds number {re['reynolds_throat']:.0f} exceeds {TRANSITION_REYNOLDS:.0f}: "
                       "the steady laminar model is outside its trusted range (transition in pipe flow); "
                       "treat the field as a laminar estimate", FlowRegimeWarning, stacklevel=stacklevel)
     return re

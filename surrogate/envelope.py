@@ -18,11 +18,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fiberdesign.errors import InputError
+from fiberdesign.groups import ANSWER_THROAT_REYNOLDS
 from fiberdesign.outcome import OutcomeCriteria
 
 from .variables import VARIABLES, checked_point, variable
 
-LAMINAR_THROAT_REYNOLDS = 15000.0  # the shipped campaign's limit (plan: max_throat_reynolds)
 MAX_GRID = 1000  # points per envelope axis: 10^6 evaluations, about a second from the fast table
 
 
@@ -88,7 +88,7 @@ def envelope(model, x: str = "loading", y: str = "rate", fixed: dict | None = No
              volume: float | None = None) -> Envelope:
     """P(bridge) and its bootstrap 95 % band over an n x n grid of ``x`` and ``y`` (training ranges), the other
     variables at ``fixed``, for ``volume`` m³ pumped (default: the training runs'); NaN where the throat
-    Reynolds number exceeds :data:`LAMINAR_THROAT_REYNOLDS` (as :func:`check_design`)."""
+    Reynolds number exceeds :data:`ANSWER_THROAT_REYNOLDS` (as :func:`check_design`)."""
     import contourpy
 
     from .features import throat_reynolds
@@ -111,7 +111,7 @@ def envelope(model, x: str = "loading", y: str = "rate", fixed: dict | None = No
     full = {name: values.get(name, np.full(X.size, model.defaults[name])) for name in
             ("rate", "viscosity", "restriction_diameter")}
     beyond = (throat_reynolds(full["rate"], full["viscosity"], full["restriction_diameter"])
-              > LAMINAR_THROAT_REYNOLDS).reshape(X.shape)
+              > ANSWER_THROAT_REYNOLDS).reshape(X.shape)
     p = np.where(beyond, np.nan, p)  # as check_design: no answer beyond the laminar flow model
     low = high = None
     if has_band(model):
@@ -219,7 +219,7 @@ def plot_envelope(env: Envelope, path=None, runs=None, title: str | None = None,
     fig, ax = figure_and_axes(ax, figsize=(7, 6))
     if env.unanswered:  # the cells left blank show this grey
         ax.set_facecolor("0.8")
-        ax.text(0.99, 0.01, f"grey: throat Re > {LAMINAR_THROAT_REYNOLDS:.0f}, beyond the laminar flow model: no "
+        ax.text(0.99, 0.01, f"grey: throat Re > {ANSWER_THROAT_REYNOLDS:.0f}, beyond the laminar flow model: no "
                 "answer", transform=ax.transAxes, ha="right", va="bottom", fontsize=7)
     mesh = ax.pcolormesh(X, Y, np.ma.masked_invalid(env.probability), cmap="RdYlGn", vmin=0, vmax=1,
                          shading="auto")
@@ -353,9 +353,9 @@ def check_design(model, values: dict, runs=None, nearest: int = 3, labels: dict 
                         "plug per fiber pumped stays what those runs measured (a constant hazard), and a gated "
                         "model's cap on P with it")
     re = float(throat_reynolds(full["rate"], full["viscosity"], full["restriction_diameter"]))
-    if re > LAMINAR_THROAT_REYNOLDS:
+    if re > ANSWER_THROAT_REYNOLDS:
         raise InputError("design point", f"a throat Reynolds number 4 m_dot / (pi D_t mu) <= "
-                         f"{LAMINAR_THROAT_REYNOLDS:.3g}, the laminar flow model's range the training runs kept to",
+                         f"{ANSWER_THROAT_REYNOLDS:.3g}, the laminar flow model's range the training runs kept to",
                          f"{re:.3g}", hint=f"rate {VARIABLES['rate'].format(full['rate'])}, viscosity "
                          f"{VARIABLES['viscosity'].format(full['viscosity'])}, restriction "
                          f"{VARIABLES['restriction_diameter'].format(full['restriction_diameter'])}: the flow "

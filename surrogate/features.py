@@ -1,4 +1,5 @@
-"""Dimensionless groups of a design point: the paper's physics, vectorised.
+"""Dimensionless groups of a design point: the paper's physics, vectorised (the formulas:
+:mod:`fiberdesign.groups`).
 
 For design values (SI columns named as in :data:`fiberdesign.surrogate.variables.VARIABLES`;
 a missing variable takes the base scene's value) and the base scene's
@@ -35,6 +36,7 @@ import math
 
 import numpy as np
 
+from fiberdesign import groups
 from fiberdesign.drag import drag_factor
 
 from .variables import VARIABLES, check_design_arrays
@@ -82,9 +84,9 @@ def design_values(values, base) -> dict[str, np.ndarray]:
 def drag_viscosity(rate, viscosity, base):
     """mu_d = mu f(Re_p), Re_p = rho U d / mu at the mean pipe speed U (Pa s; numpy arrays or numbers; the base
     scene's fluid density, fiber diameter and pipe diameter): numpy alone, so the fast table reads it too."""
-    fluid = base.fluid
-    speed = np.asarray(rate, float) / (fluid.density * math.pi * base.geometry.pipe_diameter**2 / 4)
-    return viscosity * drag_factor(fluid.density * speed * base.fiber.diameter / viscosity)
+    rho = base.fluid.density
+    speed = groups.mean_speed(np.asarray(rate, float), rho, base.geometry.pipe_diameter)
+    return viscosity * drag_factor(groups.particle_reynolds(rho, speed, base.fiber.diameter, viscosity))
 
 
 AXIS_QUANTITY = {"drag_viscosity": drag_viscosity}  # name -> f(rate, viscosity, base), for AXIS_QUANTITIES
@@ -92,7 +94,7 @@ AXIS_QUANTITY = {"drag_viscosity": drag_viscosity}  # name -> f(rate, viscosity,
 
 def throat_reynolds(rate, viscosity, restriction_diameter):
     """Re_t = 4 m_dot / (pi D_t mu) = rho U_t D_t / mu (SI inputs, numbers or arrays)."""
-    return 4 * rate / (math.pi * restriction_diameter * viscosity)
+    return groups.reynolds(rate, restriction_diameter, viscosity)
 
 
 def pumped_volume(base) -> float:
@@ -127,19 +129,17 @@ def physics_features(values, base, volume: float | None = None) -> "pandas.DataF
     D = geometry.pipe_diameter
     c = L / d
     phi = v["loading"] / rho_p
-    crowding = 2 / 3 * phi * c**2
-    floc = L / 2 * (1 + crowding / c)
-    U = mdot / (rho * math.pi * D**2 / 4)
-    bond_modulus = v["stiffness"] * fiber.stiffness_calibration
-    S = bond_modulus * (math.pi * d**4 / 64) / (mu * U * L**3)
-    cohesion_number = v["cohesion"] / (mu * U)
+    floc = groups.floc_diameter(L, phi, c)
+    U = groups.mean_speed(mdot, rho, D)
+    S = groups.elastoviscous_number(v["stiffness"] * fiber.stiffness_calibration, d, mu, U, L)
     drag = drag_viscosity(mdot, mu, base)
     volume = pumped_volume(base) if volume is None else volume
     fiber_mass = rho_p * (math.pi * d**2 / 4 * (L - d) + math.pi * d**3 / 6)
     table = pd.DataFrame({
-        "aspect_ratio": c, "volume_fraction": phi, "crowding_number": crowding, "floc_diameter_m": floc,
-        "beta": floc / D_t, "pipe_speed_m_per_s": U, "reynolds_pipe": rho * U * D / mu,
-        "reynolds_throat": throat_reynolds(mdot, mu, D_t), "elastoviscous": S, "cohesion_number": cohesion_number,
+        "aspect_ratio": c, "volume_fraction": phi, "crowding_number": groups.crowding_number(phi, c),
+        "floc_diameter_m": floc, "beta": floc / D_t, "pipe_speed_m_per_s": U,
+        "reynolds_pipe": groups.reynolds(mdot, D, mu), "reynolds_throat": throat_reynolds(mdot, mu, D_t),
+        "elastoviscous": S, "cohesion_number": groups.cohesion_number(v["cohesion"], mu, U),
         "drag_viscosity": drag,
         "fibers_pumped": v["loading"] * volume / fiber_mass,
     })

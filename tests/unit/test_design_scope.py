@@ -110,18 +110,19 @@ def test_a_run_with_the_bond_modulus_as_its_youngs_modulus_is_the_calibrated_bas
 def test_the_envelope_leaves_points_beyond_the_laminar_flow_model_without_a_probability():
     import numpy as np
 
-    from fiberdesign.surrogate.envelope import LAMINAR_THROAT_REYNOLDS, envelope
+    from fiberdesign.groups import ANSWER_THROAT_REYNOLDS
+    from fiberdesign.surrogate.envelope import envelope
     from fiberdesign.surrogate.features import throat_reynolds
     from fiberdesign.surrogate.model import resolve_fast
 
     table = resolve_fast(None)
     env = envelope(table, "loading", "rate", {"viscosity": 0.005}, n=20)
     re = throat_reynolds(env.y_values, 0.005, table.defaults["restriction_diameter"])  # per rate row
-    beyond = re > LAMINAR_THROAT_REYNOLDS
+    beyond = re > ANSWER_THROAT_REYNOLDS
     assert beyond.any() and not beyond.all()
     assert np.isnan(env.probability[beyond]).all() and np.isfinite(env.probability[~beyond]).all()
     assert env.unanswered == beyond.sum() * len(env.x_values)
-    assert all(re_y <= LAMINAR_THROAT_REYNOLDS * 1.2 for segment in env.boundary
+    assert all(re_y <= ANSWER_THROAT_REYNOLDS * 1.2 for segment in env.boundary
                for re_y in throat_reynolds(np.array([y for _, y in segment]), 0.005, 0.00635))
     assert envelope(table, "loading", "rate", {"viscosity": 0.06}, n=20).unanswered == 0
 
