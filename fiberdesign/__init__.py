@@ -8,8 +8,7 @@ run starts.
 
 from .errors import EngineError, FiberDesignError, InputError, SimulationUnstable
 from .scene import Fiber, Fluid, Geometry, Numerics, Operation, Scene
-
-__version__ = "0.1.0"
+from .version import __version__
 
 __all__ = [
     "Fiber", "Fluid", "Geometry", "Numerics", "Operation", "Scene",

@@ -20,10 +20,10 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import TYPE_CHECKING, Iterable
 
+from .outputs import FAILED
+
 if TYPE_CHECKING:
     from .scene import Scene
-
-FAILED = "failed.json"
 
 
 # fields added after the first campaigns: left out of a scene's name while they hold their default,

@@ -72,7 +72,7 @@ def _floats(tokens: list[str] | None, name: str) -> list[float] | None:
 
 
 def cmd_calibrate(args) -> int:
-    from . import __version__
+    from fiberdesign.version import __version__
     from .calibration import calibrate_bending
     from .outputs import begin_folder, commit_folder
     from .scene import Scene
@@ -156,7 +156,7 @@ def cmd_flow(args) -> int:
         warnings.simplefilter("always", flowfield.FlowRegimeWarning)
         field = flowfield.solve(scene.geometry, scene.fluid, scene.operation.mass_flow_rate,
                                 resolution=args.resolution, cache=not args.no_cache)
-    from . import __version__
+    from fiberdesign.version import __version__
 
     meta = field.metadata
     meta["made_by"] = {"command": "fiberdesign " + shlex.join(args.argv), "fiberdesign_version": __version__,
@@ -259,7 +259,7 @@ def _print_run_summary(result, args) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import __version__
+    from fiberdesign.version import __version__
 
     parser = argparse.ArgumentParser(prog="fiberdesign", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"fiberdesign {__version__}")

@@ -36,10 +36,11 @@ def cache_root() -> Path:
     return Path(base) / "fiberdesign"
 
 MARKER = ".fiberdesign.json"  # {"written_by": "fiberdesign", "kind": ..., "version": ...}
+FAILED = "failed.json"  # a run folder's record of a run that did not finish (its cause; fiberdesign.batch writes it)
 # the files each kind of output folder holds (a folder written before the marker is recognised by them)
 FOLDER_FILES = {
     "run": {"scene.toml", "result.json", "series.csv", "summary.png", "log.lammps", "fibers.dump", "fiber.mol",
-            "failed.json"},
+            FAILED},
     "envelope": {"envelope.png", "boundary.csv"},
     "calibration": {"bending.csv", "bending.json", "bending.png", "runs"},
     "campaign": {"campaign.json", "runs", "model", "adaptive"},

@@ -131,7 +131,7 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
     """
     import pandas as pd
 
-    from . import __version__
+    from fiberdesign.version import __version__
     from .engine import Engine, build_fiber_system
     from .hydrodynamics import HydrodynamicForces, OutletJet
     from .injection import Injector

@@ -53,7 +53,7 @@ def complete_batches(out) -> int:
     is not counted, so a rerun with the same model proposes the same points and resumes it."""
     import json
 
-    from fiberdesign.batch import FAILED
+    from fiberdesign.outputs import FAILED
 
     record = Path(out) / "campaign.json"
     if not record.exists():
@@ -68,7 +68,7 @@ def sample_adaptive(plan, out, count: int, model_path, *, workers: int = 2, sche
     """Propose ``count`` points with the model, run each with ``replicates`` seeds into ``out``, retrain on all
     runs there (replicates measure how far seeds disagree near the boundary) with ``bootstrap_draws`` refits
     (default: as many as the model had, or :data:`fiberdesign.surrogate.training.BOOTSTRAP_DRAWS`)."""
-    from .campaign import _record, run_scenes
+    from .campaign import record_batch, run_scenes
     from .dataset import build_dataset
     from .model import load_model
     from .training import BOOTSTRAP_DRAWS, save_trained, train
@@ -87,7 +87,7 @@ def sample_adaptive(plan, out, count: int, model_path, *, workers: int = 2, sche
               for i, row in enumerate(points.to_dict("records")) for r in range(replicates)]
     from fiberdesign.batch import scene_key
 
-    _record(out, dataclasses.replace(plan, source={**plan.source, "adaptive": {"count": count,
+    record_batch(out, dataclasses.replace(plan, source={**plan.source, "adaptive": {"count": count,
                                                                            "model": str(model_path)}}),
             command, [scene_key(s) for s in scenes])
     run_scenes(scenes, out, workers=workers, scheduler=scheduler, label="adaptive runs")

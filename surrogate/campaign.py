@@ -34,10 +34,12 @@ def _run(folder: str, scene_dict: dict, in_flight=None) -> dict:
     return {"folder": folder, "outcome": row["outcome"], "reason": row.get("reason", "")}
 
 
-def _record(out: Path, plan, command: str | None, runs: list[str]) -> None:
+def record_batch(out: Path, plan, command: str | None, runs: list[str]) -> None:
+    """Add a batch (its command, version, plan, base scene and run names) to the campaign record of ``out``
+    (:data:`RECORD`), once: the same plan and runs again are not added twice."""
     import tomli_w
 
-    from fiberdesign import __version__
+    from fiberdesign.version import __version__
 
     record_path = out / RECORD
     record = json.loads(record_path.read_text()) if record_path.exists() else {"batches": []}
@@ -110,13 +112,13 @@ def run_scenes(scenes, out: str | Path, *, workers: int = 2, scheduler: str | No
 def run_campaign(plan, out: str | Path, *, workers: int = 2, scheduler: str | None = None,
                  retry_failed: bool = False, progress: bool = True, command: str | None = None) -> list[Path]:
     """Run every scene of ``plan`` (a :class:`~fiberdesign.surrogate.plan.SamplingPlan`) into ``out``."""
-    from fiberdesign import __version__
+    from fiberdesign.version import __version__
     from fiberdesign.outputs import check_campaign_folder, mark_folder
 
     out = check_campaign_folder(out, "out")
     out.mkdir(parents=True, exist_ok=True)
     mark_folder(out, "campaign", __version__)
     scenes = [scene for _, _, scene in plan.scenes()]
-    _record(out, plan, command, [scene_key(s) for s in scenes])
+    record_batch(out, plan, command, [scene_key(s) for s in scenes])
     return run_scenes(scenes, out, workers=workers, scheduler=scheduler, retry_failed=retry_failed,
                       progress=progress)

@@ -144,7 +144,7 @@ def cmd_train(args) -> int:
 
 
 def cmd_envelope(args) -> int:
-    from fiberdesign import __version__
+    from fiberdesign.version import __version__
     from fiberdesign.outputs import begin_folder, check_folder, commit_folder
 
     from .envelope import MAX_GRID, envelope, parse_fixed, write_envelope
@@ -218,7 +218,7 @@ def cmd_check(args) -> int:
     values = {}
     labels = {name: f"--{name.replace('_', '-')}" for name in VARIABLES}
     if args.scene:
-        from fiberdesign import Scene
+        from fiberdesign.scene import Scene
 
         scene = Scene.from_toml(args.scene)
         values = {name: var.of(scene) for name, var in VARIABLES.items()}
@@ -302,7 +302,7 @@ def cmd_sensitivity(args) -> int:
 
 
 def cmd_table(args) -> int:
-    from fiberdesign import __version__
+    from fiberdesign.version import __version__
     from fiberdesign.outputs import check_file
 
     from .model import write_table

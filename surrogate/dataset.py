@@ -21,7 +21,7 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from fiberdesign.batch import FAILED
+from fiberdesign.outputs import FAILED
 from fiberdesign.errors import InputError
 
 from .features import physics_features
@@ -59,7 +59,7 @@ def _row(folder: Path, base=None) -> dict:
 
 
 def _read_row(folder: Path, base=None) -> dict:
-    from fiberdesign import Scene
+    from fiberdesign.scene import Scene
 
     scene = Scene.from_toml(folder / "scene.toml") if (folder / "scene.toml").exists() else None
     if scene is not None and base is not None:
@@ -96,7 +96,7 @@ def _read_row(folder: Path, base=None) -> dict:
 def base_scene(scene) -> dict:
     """The scene with its design variables and seed blanked (the pumped mass kept): what the runs of one
     campaign share, as a dict for :meth:`fiberdesign.Scene.from_dict`."""
-    from fiberdesign import Scene
+    from fiberdesign.scene import Scene
 
     data = scene.to_dict()
     data["seed"] = 0
@@ -197,7 +197,7 @@ def gather(roots, base=None, accept_numerics: bool = False, leave_out_other_rule
     """
     import pandas as pd
 
-    from fiberdesign import Scene
+    from fiberdesign.scene import Scene
 
     per_root = [(Path(root), run_folders([root])) for root in roots]
     if not any(folders for _, folders in per_root):

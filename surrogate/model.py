@@ -254,7 +254,7 @@ def load_model(path: str | Path) -> Surrogate:
     import sklearn
     import skops.io as sio
 
-    from fiberdesign import Scene
+    from fiberdesign.scene import Scene
 
     path = Path(path)
     where = f"model file {path}"

@@ -211,7 +211,7 @@ class SamplingPlan:
 
     @classmethod
     def from_dict(cls, data: dict, root: Path | None = None) -> "SamplingPlan":
-        from fiberdesign import Scene
+        from fiberdesign.scene import Scene
 
         from fiberdesign.errors import short_repr
 

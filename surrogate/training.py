@@ -383,7 +383,7 @@ def _train(table, base, *, candidates, repeats, seed, command, noise_draws, boot
     import pandas as pd
     import sklearn
 
-    from fiberdesign import __version__
+    from fiberdesign.version import __version__
     from fiberdesign.errors import InputError
 
     from .dataset import dataset_hash, training_rows
@@ -478,7 +478,7 @@ def save_trained(model, table, comparison, curve, out) -> tuple:
     out.parent.mkdir(parents=True, exist_ok=True)
     path = model.save(out)
     stem = path.with_suffix("")
-    from fiberdesign import __version__
+    from fiberdesign.version import __version__
 
     fast = build_table(model, model_sha256=file_sha256(path),
                        made_by={"command": model.card.get("made_by", ""), "fiberdesign_version": __version__})

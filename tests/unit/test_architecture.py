@@ -1,0 +1,146 @@
+"""The package's import graph follows its layers: no cycle, no upward import, no private across modules.
+
+Layers (docs/architecture.md), each allowed to import only the layers named for it:
+
+* core: errors, version, units, groups, drag, scene, outcome, outputs, figures (nothing above);
+* design: the design variables and their dimensionless features (core);
+* flow: fiberdesign.flowfield (core);
+* dem: the LAMMPS engine, its forces, a run (core, flow);
+* dataset: run folders read as a table (core, design);
+* campaign: plans and batches of runs (core, design, flow, dem, dataset);
+* surrogate: the bridging model (core, design, dataset): it never imports the engine or a solver;
+* api: the package's top level and the command line (any).
+
+Every import counts, at module level or inside a function (a function-level import is still a dependency; it
+only defers the cost).
+"""
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).parents[2]
+FOLDERS = {"fiberdesign": ROOT / "fiberdesign", "fiberdesign.flowfield": ROOT / "flowfield",
+           "fiberdesign.surrogate": ROOT / "surrogate"}
+
+LAYERS = {
+    "core": {"errors", "version", "units", "groups", "drag", "scene", "outcome", "outputs", "figures"},
+    "design": {"surrogate.variables", "surrogate.features"},
+    "flow": {"flowfield", "flowfield.api", "flowfield.field", "flowfield.grid", "flowfield.plot",
+             "flowfield.sampling", "flowfield.solver"},
+    "dem": {"runtime", "mechanics", "fibers", "timestep", "stability", "engine", "hydrodynamics", "flocculation",
+            "coupling", "two_way", "injection", "observers", "plots", "run", "calibration", "jeffery", "cost"},
+    "dataset": {"surrogate.dataset"},
+    "campaign": {"batch", "surrogate.campaign", "surrogate.plan"},
+    "surrogate": {"surrogate", "surrogate.classifier", "surrogate.model", "surrogate.table", "surrogate.training",
+                  "surrogate.envelope", "surrogate.sensitivity"},
+    "api": {"", "__main__", "cli", "surrogate.cli", "surrogate.adaptive"},
+}
+ALLOWED = {
+    "core": {"core"},
+    "design": {"core", "design"},
+    "flow": {"core", "flow"},
+    "dem": {"core", "flow", "dem"},
+    "dataset": {"core", "design", "dataset"},
+    "campaign": {"core", "design", "flow", "dem", "dataset", "campaign"},
+    "surrogate": {"core", "design", "dataset", "surrogate"},
+    "api": set(LAYERS),
+}
+# privates still imported across modules, each with the part of the redesign that removes it; the test fails
+# when one is gone too (strike it here)
+KNOWN_PRIVATES = {("flocculation", "hydrodynamics._one_way"): "the force terms (issue 22, item 1)"}
+
+
+def modules() -> dict[str, Path]:
+    """Short name (without 'fiberdesign.'; '' for the package itself) -> source file."""
+    found = {}
+    for package, folder in FOLDERS.items():
+        for path in folder.glob("*.py"):
+            name = package if path.stem == "__init__" else f"{package}.{path.stem}"
+            found[name.removeprefix("fiberdesign").removeprefix(".")] = path
+    return found
+
+
+def imports(name: str, path: Path, known: dict) -> list[tuple[str, str]]:
+    """(imported module, imported name) pairs of one module, internal modules only."""
+    package = ("fiberdesign." + name if name else "fiberdesign") if path.name == "__init__.py" else \
+        ("fiberdesign." + name).rsplit(".", 1)[0]
+    out = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            targets = [(alias.name, "") for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")
+                base = ".".join(base[: len(base) - node.level + 1])
+                source = base + ("." + node.module if node.module else "")
+            else:
+                source = node.module or ""
+            targets = []
+            for alias in node.names:  # "from a import b": module a.b if it is one, else name b of module a
+                full = f"{source}.{alias.name}"
+                targets.append((full, "") if full.removeprefix("fiberdesign.") in known else (source, alias.name))
+        else:
+            continue
+        for module, item in targets:
+            if module == "fiberdesign" or module.startswith("fiberdesign."):
+                short = module.removeprefix("fiberdesign").removeprefix(".")
+                if short in known and short != name:
+                    out.append((short, item))
+    return out
+
+
+def layer_of(name: str) -> str:
+    return next(layer for layer, members in LAYERS.items() if name in members)
+
+
+def test_every_module_has_a_layer():
+    unplaced = sorted(set(modules()) - set().union(*LAYERS.values()))
+    gone = sorted(set().union(*LAYERS.values()) - set(modules()))
+    assert not unplaced and not gone, f"place in LAYERS: {unplaced}; no longer a module: {gone}"
+
+
+def test_no_upward_import():
+    known = modules()
+    upward = [f"{name} ({layer_of(name)}) imports {target} ({layer_of(target)})"
+              for name, path in known.items() for target, _ in imports(name, path, known)
+              if layer_of(target) not in ALLOWED[layer_of(name)]]
+    assert not upward, "\n".join(sorted(set(upward)))
+
+
+def test_no_import_cycle():
+    known = modules()
+    graph = {name: {target for target, _ in imports(name, path, known)} for name, path in known.items()}
+    state, cycles = {}, []
+
+    def visit(node, stack):
+        state[node] = "open"
+        for nxt in sorted(graph[node]):
+            if state.get(nxt) == "open":
+                cycles.append(" -> ".join(stack[stack.index(nxt):] + [nxt]))
+            elif nxt not in state:
+                visit(nxt, stack + [nxt])
+        state[node] = "done"
+
+    for node in sorted(graph):
+        if node not in state:
+            visit(node, [node])
+    assert not cycles, "\n".join(cycles)
+
+
+def test_no_private_name_is_imported_across_modules():
+    known = modules()
+    found = {(name, f"{target}.{item}") for name, path in known.items() for target, item in imports(name, path, known)
+             if item.startswith("_") and not item.startswith("__")}
+    assert found - set(KNOWN_PRIVATES) == set(), sorted(found - set(KNOWN_PRIVATES))
+    assert set(KNOWN_PRIVATES) <= found, f"gone, strike from KNOWN_PRIVATES: {sorted(set(KNOWN_PRIVATES) - found)}"
+
+
+@pytest.mark.parametrize("probe", ["fiberdesign.flowfield.api", "fiberdesign.surrogate.classifier"])
+def test_the_layer_test_sees_real_imports(probe):
+    """The graph is read right: known edges are found (a test that reads nothing would pass the others)."""
+    known = modules()
+    name = probe.removeprefix("fiberdesign.")
+    targets = {t for t, _ in imports(name, known[name], known)}
+    assert {"flowfield.api": {"flowfield.field", "groups"}, "surrogate.classifier": {"surrogate.features"}}[name] <= targets
