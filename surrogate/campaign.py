@@ -85,7 +85,7 @@ def run_scenes(scenes, out: str | Path, *, workers: int = 2, scheduler: str | No
         try:
             from distributed import Client, as_completed
         except ImportError:
-            raise InputError("--scheduler", "Dask distributed installed (pip install distributed)",
+            raise InputError("--scheduler", "Dask distributed installed (pip install 'fiberdesign[dask]')",
                              scheduler) from None
         with Client(scheduler) as client:
             futures = client.map(_run, *zip(*todo), pure=False)

@@ -1,4 +1,5 @@
-"""A non-editable install carries the LAMMPS templates and the data folder."""
+"""A non-editable install carries the LAMMPS templates, the data folder and the license, all inside the
+fiberdesign namespace: it takes no top-level name another project may own."""
 
 import os
 import subprocess
@@ -26,7 +27,9 @@ def test_wheel_holds_packages_templates_and_data(wheel):
     for template in (ROOT / "lammps_inputs").glob("*.lmp"):
         assert f"fiberdesign/lammps_inputs/{template.name}" in names
     assert "fiberdesign/data/README.md" in names
-    assert {"flowfield/__init__.py", "surrogate/__init__.py", "fiberdesign/engine.py"} <= names
+    assert {"fiberdesign/flowfield/__init__.py", "fiberdesign/surrogate/__init__.py", "fiberdesign/engine.py"} <= names
+    assert {name.split("/")[0] for name in names if not name.split("/")[0].endswith(".dist-info")} == {"fiberdesign"}
+    assert any(name.endswith(".dist-info/licenses/LICENSE") for name in names)
     entry_points = next(n for n in names if n.endswith("entry_points.txt"))
     assert "fiberdesign = fiberdesign.cli:main" in zipfile.ZipFile(wheel).read(entry_points).decode()
 
@@ -43,3 +46,23 @@ def test_installed_copy_reads_templates_outside_the_source_tree(wheel, tmp_path)
     run = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     assert int(run.stdout) > 500
+
+
+def test_installs_beside_unrelated_packages_named_surrogate_and_flowfield(wheel, tmp_path):
+    """Two projects on the package index own the top-level names surrogate and flowfield: installed into the
+    same site folder, theirs and ours both import, neither file overwritten."""
+    target = tmp_path / "site"
+    for other in ("surrogate", "flowfield"):
+        (target / other).mkdir(parents=True)
+        (target / other / "__init__.py").write_text(f"OWNER = 'another project ({other})'\n")
+    done = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target),
+                           str(wheel)], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    code = ("import surrogate, flowfield, fiberdesign.surrogate.variables as v, fiberdesign.flowfield.grid as g; "
+            "assert surrogate.OWNER.startswith('another') and flowfield.OWNER.startswith('another'); "
+            "assert 'site' in v.__file__ and 'site' in g.__file__, (v.__file__, g.__file__); "
+            "print(len(v.VARIABLES))")
+    env = dict(os.environ, PYTHONPATH=str(target))
+    run = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert int(run.stdout) >= 5
