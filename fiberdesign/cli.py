@@ -6,19 +6,29 @@ engine failure or an unstable run, 3 for a fault of fiberdesign's own, which is
 a bug to report); ``--json`` prints machine-readable output; output that is cut
 off (``fiberdesign check --json | head``) ends quietly. No command deletes or
 replaces what it did not write (:mod:`fiberdesign.outputs`).
+
+Answers go to stdout; notes, warnings and progress to stderr through
+:mod:`logging` (the logger ``fiberdesign``, one line each: ``note: ...``,
+``warning: ...``; Python warnings such as ``FlowRegimeWarning`` among them).
+``--quiet`` keeps warnings and errors only (no notes, no progress bars),
+``--verbose`` adds the debug notes.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import logging
 import os
 import shlex
 import sys
+import warnings
 from pathlib import Path
 
 from .errors import FiberDesignError, InputError
 from .scene import PRESETS
+
+log = logging.getLogger(__name__)
 
 PRESET_HELP = ("numerics preset: its time step, drag interval, contact softening and flow grid "
                "(measured cost and error: README, 'Numerics presets'), as if the scene's [numerics] named it; "
@@ -85,9 +95,9 @@ def cmd_calibrate(args) -> int:
     out = begin_folder(final, "calibration", overwrite=args.overwrite, where="--out", version=__version__)
 
     def progress(done, total, point):
-        print(f"[{done}/{total}] {point.spheres} spheres, E target {point.target_modulus / 1e6:.4g} MPa: "
-              f"measured {point.measured_modulus / 1e6:.6g} MPa ({100 * point.relative_error:+.4f} %), "
-              f"{point.steps} steps in {point.wall_time:.2f} s", file=sys.stderr, flush=True)
+        log.info("[%d/%d] %d spheres, E target %.4g MPa: measured %.6g MPa (%+.4f %%), %d steps in %.2f s",
+                 done, total, point.spheres, point.target_modulus / 1e6, point.measured_modulus / 1e6,
+                 100 * point.relative_error, point.steps, point.wall_time)
 
     result = calibrate_bending(scene.fiber, moduli, spheres=spheres, multipliers=multipliers,
                                folder=out / "runs", progress=progress)
@@ -174,7 +184,7 @@ def cmd_flow(args) -> int:
         print(json.dumps(summary, indent=2))
     else:
         for w in caught:
-            print(f"warning: {w.message}", file=sys.stderr)
+            log.warning("%s", w.message)
         cached = " (from the cache)" if (meta.get("cache") or {}).get("hit") else ""
         print(f"pressure drop {field.pressure_drop / 1e3:.4g} kPa; Re pipe {meta['reynolds_pipe']:.4g}, "
               f"throat {meta['reynolds_throat']:.4g}; {meta['regime']} solve on {meta['cells']} cells, "
@@ -215,7 +225,7 @@ def cmd_run(args) -> int:
 
     rank = int(os.environ.get("PMI_RANK", "0"))
     bar = None
-    if rank == 0 and not args.json:
+    if rank == 0 and not args.json and not args.quiet:
         from tqdm import tqdm
 
         bar = tqdm(total=1.0, unit="s", desc="simulated", bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s "
@@ -313,7 +323,32 @@ def build_parser() -> argparse.ArgumentParser:
     from fiberdesign.surrogate.cli import add_commands
 
     add_commands(sub)
+    for command in sub.choices.values():
+        talk = command.add_mutually_exclusive_group()
+        talk.add_argument("-q", "--quiet", action="store_true", help="warnings and errors only: no notes, no "
+                          "progress bars")
+        talk.add_argument("-v", "--verbose", action="store_true", help="also the debug notes")
     return parser
+
+
+class OneLine(logging.Formatter):
+    """``note: ...`` (info and debug) or ``warning: ...``, one line per record."""
+
+    def format(self, record: logging.LogRecord) -> str:
+        kind = "note" if record.levelno < logging.WARNING else record.levelname.lower()
+        return f"{kind}: " + " ".join(record.getMessage().split())
+
+
+def command_log(quiet: bool, verbose: bool) -> logging.Handler:
+    """Attach the command line's stderr handler to the ``fiberdesign`` logger (and Python's warnings to it);
+    returns it, for :func:`main` to detach when the command ends."""
+    handler = logging.StreamHandler(sys.stderr)  # the stderr of this call (tests and the fuzzer replace it)
+    handler.setFormatter(OneLine())
+    root = logging.getLogger("fiberdesign")
+    root.addHandler(handler)
+    root.setLevel(logging.WARNING if quiet else logging.DEBUG if verbose else logging.INFO)
+    root.propagate = False
+    return handler
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -323,6 +358,9 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
     args.argv = argv
+    handler = command_log(args.quiet, args.verbose)
+    show_warning = warnings.showwarning
+    warnings.showwarning = lambda message, category, *_, **__: log.warning("%s", message)
     try:
         code = args.func(args)
         sys.stdout.flush()  # a closed pipe shows here, not at exit
@@ -342,6 +380,9 @@ def main(argv: list[str] | None = None) -> int:
         text = str(err).splitlines()[0][:200] if str(err) else ""
         return _fail(f"fiberdesign: internal error: {type(err).__name__}: {text} (a bug of fiberdesign's: please "
                      "report it with the command; FIBERDESIGN_TRACEBACK=1 shows where it happened)", 3)
+    finally:
+        warnings.showwarning = show_warning
+        logging.getLogger("fiberdesign").removeHandler(handler)
 
 
 def _fail(message: str, code: int) -> int:

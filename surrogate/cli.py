@@ -6,13 +6,15 @@ Registered by :func:`fiberdesign.cli.build_parser`; heavy imports happen inside 
 from __future__ import annotations
 
 import json
+import logging
 import shlex
-import sys
 from pathlib import Path
 
 from fiberdesign.errors import InputError
 
 from .variables import VARIABLES
+
+log = logging.getLogger(__name__)
 
 
 def cmd_sample(args) -> int:
@@ -103,11 +105,11 @@ def cmd_train(args) -> int:
     gathered = gather(args.runs, accept_numerics=args.accept_numerics,
                       leave_out_other_rules=args.leave_out_other_rules)
     for line in gathered.left_out + gathered.accepted_numerics:
-        print(f"note: {line}", file=sys.stderr)
+        log.info("%s", line)
     table, base = gathered.table, gathered.base
     command = "fiberdesign " + shlex.join(args.argv)
-    print(f"{len(table)} runs: {table.outcome.value_counts().to_dict()}; comparing candidates "
-          f"({args.repeats} x 5-fold cross-validation)...", file=sys.stderr, flush=True)
+    log.info("%d runs: %s; comparing candidates (%d x 5-fold cross-validation)...", len(table),
+             table.outcome.value_counts().to_dict(), args.repeats)
     model, comparison, curve = train(table, base, repeats=args.repeats, command=command,
                                      bootstrap_draws=args.bootstrap)
     model.card["left_out"] = gathered.left_out  # what the model has not seen, and why
@@ -227,8 +229,7 @@ def cmd_check(args) -> int:
         if given is not None:
             value = var.to_si(given, labels[name])
             if args.scene and value != values[name]:  # documented, and said: never a silent substitution
-                print(f"note: {labels[name]} {var.format(value)} replaces the scene's {var.format(values[name])}",
-                      file=sys.stderr)
+                log.info("%s %s replaces the scene's %s", labels[name], var.format(value), var.format(values[name]))
             values[name] = value
     if not values:
         raise InputError("check", "a scene TOML or at least one of --loading, --rate, --viscosity, ...", "nothing")
@@ -263,9 +264,9 @@ def cmd_check(args) -> int:
     for run in result.nearest_runs:
         shown_values = ", ".join(f"{k} {run[k]}" for k in model.ranges if k in run)
         print(f"  nearest run {run['run']}: {run['outcome']} at {shown_values} (distance {run['distance']:.2f})")
-    for warning in result.warnings:
-        print(f"  warning: {warning}")
     print(f"  ({source})")
+    for warning in result.warnings:  # on stderr, as every warning (in the JSON: its "warnings")
+        log.warning("%s", warning)
     return 0
 
 

@@ -20,6 +20,7 @@ record stays inside the model), a table that is not this model file's.
 from __future__ import annotations
 
 import json
+import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,6 +29,8 @@ import numpy as np
 from fiberdesign.errors import InputError
 
 from .features import EXPOSURE_SETS, MODEL_FEATURES, checked_volume, physics_features, pumped_volume
+
+log = logging.getLogger(__name__)
 
 FORMAT_VERSION = 1
 # types outside skops' default trust that a fiberdesign model holds
@@ -376,7 +379,6 @@ def resolve_fast(path: str | Path | None, values: dict | None = None, exact: boo
     belong to it is refused (module docstring), whichever answers; ``exact`` skips the table. ``values``
     (SI by variable name) are validated against the base scene first, before the slower model loads;
     ``labels`` names them in the error."""
-    import sys
 
     from .table import file_sha256, load_table, table_path
     from .variables import checked_point
@@ -387,7 +389,7 @@ def resolve_fast(path: str | Path | None, values: dict | None = None, exact: boo
             raise InputError("--model", "an existing .skops model file", str(path))
         tpath = table_path(path)
         if not tpath.is_file():
-            print(f"note: no fast table {tpath.name} beside the model; using the exact model", file=sys.stderr)
+            log.info("no fast table %s beside the model; using the exact model", tpath.name)
         else:
             table = load_table(tpath, file_sha256(path))
             check_card_copy(path, table.card)
@@ -395,17 +397,16 @@ def resolve_fast(path: str | Path | None, values: dict | None = None, exact: boo
             if not table.error.get("within_tolerance", False):
                 error = table.error
                 if error["max_abs"] > error["tolerance"]:
-                    print(f"note: the fast table differs from the model by up to {error['max_abs']:.3g} "
-                          f"(> {error['tolerance']}); using the exact model", file=sys.stderr)
+                    log.info("the fast table differs from the model by up to %.3g (> %s); using the exact model",
+                             error["max_abs"], error["tolerance"])
                 else:
-                    print(f"note: the fast table's 95 % band differs from the model's by up to "
-                          f"{error.get('band_max_abs', float('nan')):.3g} (> {error.get('band_tolerance')}); using "
-                          "the exact model", file=sys.stderr)
+                    log.info("the fast table's 95 %% band differs from the model's by up to %.3g (> %s); using the "
+                             "exact model", error.get("band_max_abs", float("nan")), error.get("band_tolerance"))
             elif not table.covers(values or {}):
-                print("note: a variable the runs did not vary is set; using the exact model", file=sys.stderr)
+                log.info("a variable the runs did not vary is set; using the exact model")
             elif table.outside(values or {}):
-                print(f"note: {', '.join(table.outside(values or {}))} outside the training range: the table holds "
-                      "no nodes there; using the exact model (it extrapolates, with a warning)", file=sys.stderr)
+                log.info("%s outside the training range: the table holds no nodes there; using the exact model "
+                         "(it extrapolates, with a warning)", ", ".join(table.outside(values or {})))
             else:
                 return table
     model = load_model(path)
