@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 
 from fiberdesign import Scene
-from surrogate.features import physics_features
-from surrogate.model import Surrogate
-from surrogate.table import build_table, multilinear
-from surrogate.training import CANDIDATES, feature_table, make_classifier
-from surrogate.variables import VARIABLES
+from fiberdesign.surrogate.features import physics_features
+from fiberdesign.surrogate.model import Surrogate
+from fiberdesign.surrogate.table import build_table, multilinear
+from fiberdesign.surrogate.training import CANDIDATES, feature_table, make_classifier
+from fiberdesign.surrogate.variables import VARIABLES
 
 RANGES = {"loading": (2.0, 30.0), "stiffness": (1e6, 20e6), "rate": (0.3, 3.0), "viscosity": (0.005, 0.2),
           "cohesion": (0.0, 0.1)}
