@@ -17,6 +17,7 @@ Answers go to stdout; notes, warnings and progress to stderr through
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import os
@@ -339,16 +340,25 @@ class OneLine(logging.Formatter):
         return f"{kind}: " + " ".join(record.getMessage().split())
 
 
-def command_log(quiet: bool, verbose: bool) -> logging.Handler:
-    """Attach the command line's stderr handler to the ``fiberdesign`` logger (and Python's warnings to it);
-    returns it, for :func:`main` to detach when the command ends."""
-    handler = logging.StreamHandler(sys.stderr)  # the stderr of this call (tests and the fuzzer replace it)
+@contextlib.contextmanager
+def command_log(quiet: bool, verbose: bool):
+    """While a command runs: the ``fiberdesign`` logger writes to this call's stderr (tests and the fuzzer
+    replace it), one line per record, at the level ``--quiet`` / ``--verbose`` choose, and Python's warnings
+    go to it; afterwards the logger and ``warnings.showwarning`` are as they were (a program that calls
+    :func:`main` keeps its own logging)."""
+    handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(OneLine())
     root = logging.getLogger("fiberdesign")
+    before = root.level, root.propagate, warnings.showwarning
     root.addHandler(handler)
     root.setLevel(logging.WARNING if quiet else logging.DEBUG if verbose else logging.INFO)
     root.propagate = False
-    return handler
+    warnings.showwarning = lambda message, category, *_, **__: log.warning("%s", message)
+    try:
+        yield
+    finally:
+        root.removeHandler(handler)
+        root.level, root.propagate, warnings.showwarning = before
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -358,12 +368,10 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
     args.argv = argv
-    handler = command_log(args.quiet, args.verbose)
-    show_warning = warnings.showwarning
-    warnings.showwarning = lambda message, category, *_, **__: log.warning("%s", message)
     try:
-        code = args.func(args)
-        sys.stdout.flush()  # a closed pipe shows here, not at exit
+        with command_log(args.quiet, args.verbose):
+            code = args.func(args)
+            sys.stdout.flush()  # a closed pipe shows here, not at exit
         return code
     except InputError as err:
         return _fail(f"fiberdesign: error: {err}", 2)
@@ -380,9 +388,6 @@ def main(argv: list[str] | None = None) -> int:
         text = str(err).splitlines()[0][:200] if str(err) else ""
         return _fail(f"fiberdesign: internal error: {type(err).__name__}: {text} (a bug of fiberdesign's: please "
                      "report it with the command; FIBERDESIGN_TRACEBACK=1 shows where it happened)", 3)
-    finally:
-        warnings.showwarning = show_warning
-        logging.getLogger("fiberdesign").removeHandler(handler)
 
 
 def _fail(message: str, code: int) -> int:

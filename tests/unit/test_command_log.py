@@ -6,7 +6,7 @@ import warnings
 import pytest
 
 from fiberdesign import Scene
-from fiberdesign.cli import main
+from fiberdesign.cli import OneLine, main
 
 
 @pytest.fixture
@@ -25,7 +25,8 @@ def test_a_python_warning_is_one_line_on_stderr(five_sphere_scene, capsys):
     lines = [line for line in err.splitlines() if line.strip()]
     assert len(lines) == 1 and lines[0].startswith("warning: Fiber: sphere centres are 2.09 diameters apart"), err
     assert "valid" in out and "warning:" not in out
-    assert not logging.getLogger("fiberdesign").handlers  # the command's handler is gone with it
+    logger = logging.getLogger("fiberdesign")  # as it was before the command: no handler of its own left
+    assert logger.propagate and not any(isinstance(h.formatter, OneLine) for h in logger.handlers)
 
 
 def test_quiet_keeps_warnings_and_drops_notes(five_sphere_scene, capsys):

@@ -382,9 +382,9 @@ def _child(case: Case, argv: list[str], cwd: Path, out_path: Path, err_path: Pat
         sys.argv = ["fiberdesign", *argv]
         os.chdir(cwd)
         if case.stub_campaign:
-            import fiberdesign.surrogate.campaign
+            from fiberdesign.surrogate import campaign
 
-            fiberdesign.surrogate.campaign.run_scenes = lambda scenes, out, **kwargs: []  # no simulation starts
+            campaign.run_scenes = lambda scenes, out, **kwargs: []  # no simulation starts
         try:
             code = fiberdesign.cli.main(argv)
             code = 0 if code is None else code if isinstance(code, int) else 97
