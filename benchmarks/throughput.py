@@ -93,7 +93,7 @@ def poiseuille_drag(scene):
 def worker(variant: str, fibers: int, spheres: int, steps: int, out: str) -> None:
     """Build the system, run ``steps`` steps, write timing from rank 0."""
     from fiberdesign import Scene
-    from fiberdesign.engine import Engine, build_fiber_system
+    from fiberdesign.engine import Engine, ForceFunction, build_fiber_system
     from fiberdesign.fibers import aligned_lattice
 
     scene = Scene().replace(fiber__spheres=spheres)
@@ -111,7 +111,7 @@ def worker(variant: str, fibers: int, spheres: int, steps: int, out: str) -> Non
             engine.angular_velocities()[:] = half_vorticity
             engine.balance()
             if variant == "hook":
-                engine.set_force_provider(poiseuille_drag(scene))
+                engine.set_force_provider(ForceFunction(poiseuille_drag(scene)))
             engine.run(200, chunk=200)  # set-up, neighbour lists, first allocation
             start = time.perf_counter()
             engine.run(steps, chunk=steps)

@@ -69,31 +69,30 @@ def safe_alias(folder: Path) -> Path:
 
 
 class ForceProvider(Protocol):
-    """Hydrodynamic (or any external) forces on the local spheres.
+    """External forces on the local spheres (the fluid's: :mod:`fiberdesign.forces`).
 
-    Called with (N, 3) arrays of positions (m), velocities (m/s) and angular
-    velocities (rad/s) and an (N,) array of radii (m); returns an (N, 3) force
-    array (N) and either None or an (N, 3) torque array (N m). A provider may
-    also have ``apply(x, v, omega, radius, fext, torque, torque_scale)``, which
-    writes the force into ``fext`` and adds the torque times ``torque_scale``
-    into ``torque`` in place; the engine then calls that instead.
+    ``apply`` is called with (N, 3) arrays of positions (m), velocities (m/s) and angular velocities (rad/s),
+    an (N,) array of radii (m), LAMMPS's force array ``fext`` (N, 3) and its torque array, and the steps the
+    force is held for: it writes the force into ``fext`` and adds the torque times ``torque_scale`` into
+    ``torque``, in place. A plain function of (x, v, omega, radius) -> (force, torque or None) becomes one with
+    :class:`ForceFunction`.
     """
 
-    def __call__(self, x: np.ndarray, v: np.ndarray, omega: np.ndarray,
-                 radius: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]: ...
+    def apply(self, x: np.ndarray, v: np.ndarray, omega: np.ndarray, radius: np.ndarray, fext: np.ndarray,
+              torque: np.ndarray, torque_scale: float) -> None: ...
 
 
-def apply_provider(provider: ForceProvider, x, v, omega, radius, fext, torque, torque_scale: float) -> None:
-    """Write ``provider``'s forces into ``fext`` and add its torques times ``torque_scale`` into ``torque``:
-    through its ``apply`` when it has one, else from its returned arrays."""
-    apply = getattr(provider, "apply", None)
-    if apply is not None:
-        apply(x, v, omega, radius, fext, torque, torque_scale)
-        return
-    force, spin = provider(x, v, omega, radius)
-    fext[:] = force
-    if spin is not None:
-        torque += spin * torque_scale
+class ForceFunction:
+    """A force provider from a function ``(x, v, omega, radius) -> (force (N, 3), torque (N, 3) or None)``."""
+
+    def __init__(self, function):
+        self.function = function
+
+    def apply(self, x, v, omega, radius, fext, torque, torque_scale: float) -> None:
+        force, spin = self.function(x, v, omega, radius)
+        fext[:] = force
+        if spin is not None:
+            torque += spin * torque_scale
 
 
 def template_text(name: str) -> str:
@@ -271,16 +270,19 @@ class Engine:
     def set_force_provider(self, provider: ForceProvider | None) -> None:
         """Plug ``provider`` into ``fix hook`` (called every ``system.hook_every`` steps).
 
-        The returned force is held and applied at every step; a returned
-        torque acts on call steps only, so it is scaled by the interval (the
-        same angular impulse). ``None`` unplugs it (zero force).
+        The force it writes is held and applied at every step; its torque
+        acts on call steps only, so it is scaled by the interval (the same
+        angular impulse). ``None`` unplugs it (zero force).
         """
         system = self._require_system()
         if system.hook_every == 0:
             raise EngineError("this fiber system was built without the hook (build_fiber_system(hook=False))")
+        if provider is not None and not callable(getattr(provider, "apply", None)):
+            raise EngineError(f"a force provider has apply(x, v, omega, radius, fext, torque, torque_scale); got a "
+                              f"{type(provider).__name__} (wrap a function of (x, v, omega, radius) in ForceFunction)")
         self._provider = provider
         self._provider_every = system.hook_every
-        if not provider:
+        if provider is None:
             self._lmp.set_fix_external_callback("hook", _zero_callback, None)
             return
         lmp = self._lmp
@@ -326,7 +328,7 @@ class Engine:
             views = self._views_for(x_address, fext_address)
             names = ("x", "v", "omega", "radius", "fext", "torque")
             self._hook_rows = (key, tuple(views[k][:nlocal] for k in names))
-        apply_provider(self._provider, *self._hook_rows[1], self._provider_every)
+        self._provider.apply(*self._hook_rows[1], self._provider_every)
         self.timings["hook_s"] += time.perf_counter() - start
 
     # ----------------------------------------------------------------- run

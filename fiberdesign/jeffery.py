@@ -44,7 +44,8 @@ def measure_period(scene: Scene, shear_rate: float, folder: str | Path, *, expec
         When fewer than three crossings happen within twice ``expected``.
     """
     from .engine import Engine, build_fiber_system
-    from .hydrodynamics import HydrodynamicForces, SimpleShear
+    from .forces import FluidForces, fluid_terms
+    from .hydrodynamics import SimpleShear
 
     fiber = scene.fiber
     every = scene.numerics.drag_interval if hook_every is None else hook_every
@@ -53,7 +54,7 @@ def measure_period(scene: Scene, shear_rate: float, folder: str | Path, *, expec
                                     hook_every=every)
         phi0 = math.radians(-80)
         engine.add_fibers([[0.07, 0, 0]], [[math.cos(phi0), math.sin(phi0), 0]])
-        engine.set_force_provider(HydrodynamicForces.for_scene(scene, SimpleShear(shear_rate)))
+        engine.set_force_provider(FluidForces(SimpleShear(shear_rate), fluid_terms(scene)))
         chunk = max(every, int(expected / samples_per_period / system.timestep) // every * every)
         crossings, previous, t = [], None, 0.0
         while len(crossings) < 3 and t < 2 * expected:

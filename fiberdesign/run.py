@@ -133,7 +133,7 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
 
     from fiberdesign.version import __version__
     from .engine import Engine, build_fiber_system
-    from .hydrodynamics import HydrodynamicForces, OutletJet
+    from .provider import forces_for
     from .injection import Injector
     from .observers import observe
     from .stability import StabilityGuard
@@ -185,24 +185,9 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
     tracker = OutcomeTracker(criteria, end_window(scene))
     rows: list[dict] = []
     atom_steps = 0
-    provider = HydrodynamicForces.for_scene(scene, OutletJet(flow, g.length, g.restriction_diameter / 2),
-                                            gravity=op.gravity_vector)
-    coupled = None
-    if numerics.coupling != "one-way":
-        from .two_way import TwoWayForces
-
-        if not hasattr(flow, "ur"):
-            raise InputError("flow", "a flowfield.FlowField for a two-way or auto run (the coupling re-solves it)",
-                             type(flow).__name__)
-        coupled = provider = TwoWayForces(scene, flow, gravity=op.gravity_vector, mode=numerics.coupling,
-                                          exchange_every=max(1, numerics.coupling_interval // numerics.drag_interval),
-                                          solid_threshold=numerics.coupling_solid_fraction,
-                                          tolerance=numerics.coupling_tolerance,
-                                          resolution=numerics.coupling_resolution)
-    if zone:
-        from .flocculation import FlocculationZone
-
-        provider = FlocculationZone.for_scene(scene, provider)
+    provider = forces_for(scene, flow)
+    coupled = provider.provider if zone else provider  # the two-way exchange, when the numerics ask for one
+    coupled = coupled if numerics.coupling != "one-way" else None
     with Engine(workdir) as engine:
         system = build_fiber_system(engine, scene, hook_every=every, timestep=dt,
                                     domain_start=scene.domain_start, box_margin=fiber.length,

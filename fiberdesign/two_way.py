@@ -23,7 +23,7 @@ warm-started from the previous field (drag implicit), and the exchange is
 recorded: time, inlet-outlet pressure drop, the drag on the spheres and what
 the fluid received. Between exchanges the fluid's field and fluid fraction are
 held and evaluated at the spheres bilinearly, as in a one-way run: one
-compiled pass (:func:`fiberdesign.hydrodynamics._forces`), no kernel, no solve.
+compiled pass (:func:`fiberdesign.forces.sum_fluid_forces`), no kernel, no solve.
 A plug that holds still, or fibers that cross the pipe without reaching the
 taper, cost no re-solve; fibers arriving at or leaving a plug do.
 
@@ -42,7 +42,8 @@ import numpy as np
 from .coupling import (CouplingGrid, axial_radial, deposit, deposit_drag, drag_coefficient, gather, gather_velocity,
                        kernel_weights)
 from .errors import InputError
-from .hydrodynamics import HydrodynamicForces, OutletJet
+from .forces import FluidForces, fluid_terms
+from .hydrodynamics import OutletJet
 
 
 MAX_SOLID_FRACTION = 0.6  # a cell holds no more (dense random packing of spheres 0.64; fiber plugs pack looser)
@@ -118,16 +119,23 @@ class TwoWayForces:
         g = self.scene.geometry
         self.field, self.eps = field, np.ones(self.grid.shape) if eps is None else eps
         fraction = None if eps is None else field.cell_values(eps, outside=1.0)
-        self.forces = HydrodynamicForces.for_scene(self.scene, OutletJet(field, g.length, g.restriction_diameter / 2),
-                                                   gravity=self.gravity, fluid_fraction=fraction)
+        self.forces = FluidForces(OutletJet(field, g.length, g.restriction_diameter / 2),
+                                  fluid_terms(self.scene, self.gravity), fluid_fraction=fraction)
 
     def _inside(self, x):
         return (x[:, 0] >= self.grid.z_faces[0]) & (x[:, 0] <= self.grid.z_faces[-1])
 
-    def __call__(self, x, v, omega, radius):
+    def apply(self, x, v, omega, radius, fext, torque, torque_scale: float) -> None:
+        """The engine's hook (as :meth:`fiberdesign.forces.FluidForces.apply`): :meth:`evaluate` written in."""
+        force, spin = self.evaluate(x, v, omega, radius)
+        fext[:] = force
+        torque += spin * torque_scale
+
+    def evaluate(self, x, v, omega, radius):
+        """(force, torque) on the spheres, the flow exchanged with them every ``exchange_every`` calls."""
         self.calls += 1
         if (self.calls - 1) % self.exchange_every:
-            force, torque = self.forces(x, v, omega, radius)
+            force, torque = self.forces.evaluate(x, v, omega, radius)
             if self.active:
                 self._check_drag_step(self.forces.largest_coefficient)
             return force, torque
@@ -137,11 +145,11 @@ class TwoWayForces:
             if self.field is not self.clean:
                 self._set_field(self.clean, None)  # the grid emptied: the clean flow, no solve needed
                 self._load = None
-            return self.forces(x, v, omega, radius)
+            return self.forces.evaluate(x, v, omega, radius)
         xi, vi = x[inside], v[inside]
         if self.active:
             self.checks += 1
-            force, torque = self.forces(x, v, omega, radius)
+            force, torque = self.forces.evaluate(x, v, omega, radius)
             self._check_drag_step(self.forces.largest_coefficient)
             if self.tolerance > 0 and self._load is not None and abs(
                     self._drag_load(xi, vi) - self._load) <= self.tolerance * abs(self.field.pressure_drop):
@@ -152,17 +160,18 @@ class TwoWayForces:
             self.active, self.switched_on_at = True, self.now
             self.checks += 1
         if not self.active:
-            return self.forces(x, v, omega, radius)
+            return self.forces.evaluate(x, v, omega, radius)
         exchanged = self._exchange(weights, xi, vi, phi)
-        force, torque = self.forces(x, v, omega, radius)  # on the new field: torque, pressure, outside
+        force, torque = self.forces.evaluate(x, v, omega, radius)  # on the new field: torque, pressure, outside
         if exchanged is None:
             return force, torque  # the re-solve diverged: the run raises it after this chunk
         self._load = self._drag_load(xi, vi)
         drag, b = exchanged
         self._check_drag_step(float(b.max()))
         _, grad_p, _ = self.field.evaluate(xi)
-        buoyant = (self.rho_p - self.rho) * self.volume * self.gravity
-        force[inside] = drag - self.volume * grad_p + buoyant
+        terms = self.forces.terms  # the pressure and weight terms, as between exchanges (the drag: the kernel's)
+        buoyant = terms.weight.buoyant_density * terms.weight.volume * terms.weight.gravity
+        force[inside] = drag - terms.pressure.volume * grad_p + buoyant
         return force, torque
 
     def _drag_load(self, x, v):

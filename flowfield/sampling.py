@@ -11,8 +11,22 @@ from __future__ import annotations
 
 import math
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
+
+
+class FieldTables(NamedTuple):
+    """What :func:`sample` reads of a tabulated field (``FlowField.sampling_tables()``), for compiled callers."""
+
+    nodes: np.ndarray  # (nz + 2, nr + 2, 5) the tabulated fields on the node grid
+    z_lut: tuple  # (lo, scale, table, upper, left, inverse_width, last) of the z axis
+    xi_lut: tuple  # the same of the xi axis
+    wall: np.ndarray  # (nz + 2,) wall radius at the z nodes
+    dwall: np.ndarray  # its increment to the next node
+    z_first: float
+    z_last: float
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=True)

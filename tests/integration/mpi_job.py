@@ -10,7 +10,7 @@ import sys
 import numpy as np
 
 from fiberdesign import Scene
-from fiberdesign.engine import Engine, build_fiber_system
+from fiberdesign.engine import Engine, ForceFunction, build_fiber_system
 
 
 def push(x, v, omega, radius):
@@ -29,7 +29,7 @@ def main(folder, out):
         engine.add_fibers(np.column_stack([xs, np.zeros(12), np.zeros(12)]),
                           np.tile([[1.0, 0.3, 0.2]], (12, 1)))
         engine.balance()
-        engine.set_force_provider(push)
+        engine.set_force_provider(ForceFunction(push))
         engine.run(3000, chunk=500)
         diag = engine.diagnostics()
         x, v = engine.gather("x"), engine.gather("v")

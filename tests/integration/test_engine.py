@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from fiberdesign import EngineError, Fiber, Scene
-from fiberdesign.engine import Engine, build_fiber_system
+from fiberdesign.engine import Engine, ForceFunction, build_fiber_system
 from fiberdesign.runtime import mpiexec
 
 pytestmark = pytest.mark.engine
@@ -24,7 +24,7 @@ def test_constant_force_and_torque_from_the_hook(tmp_path):
     with Engine(tmp_path) as engine:
         system = build_fiber_system(engine, PARTICLE, walls=False, viscosity=None, max_speed=0.0)
         engine.add_fibers([[0.07, 0, 0]], [[1, 0, 0]])
-        engine.set_force_provider(lambda x, v, w, r: (np.tile(force, (len(x), 1)), np.tile(torque, (len(x), 1))))
+        engine.set_force_provider(ForceFunction(lambda x, v, w, r: (np.tile(force, (len(x), 1)), np.tile(torque, (len(x), 1)))))
         engine.run(400, chunk=100)
         m = engine.masses()[0]
         inertia = 0.4 * m * engine.radii()[0] ** 2
@@ -45,7 +45,7 @@ def test_bare_steps_run_without_the_hook_and_put_it_back(tmp_path):
     with Engine(tmp_path) as engine:
         system = build_fiber_system(engine, PARTICLE, walls=False, viscosity=None, max_speed=0.0)
         engine.add_fibers([[0.07, 0, 0]], [[1, 0, 0]])
-        engine.set_force_provider(provider)
+        engine.set_force_provider(ForceFunction(provider))
         engine.run(100, chunk=100)
         pushed = engine.velocities()[0].copy()
         with engine.bare():
@@ -64,7 +64,7 @@ def test_torque_called_every_n_steps_keeps_the_impulse(tmp_path):
     with Engine(tmp_path) as engine:
         system = build_fiber_system(engine, PARTICLE, walls=False, viscosity=None, max_speed=0.0, hook_every=5)
         engine.add_fibers([[0.07, 0, 0]], [[1, 0, 0]])
-        engine.set_force_provider(lambda x, v, w, r: (np.zeros_like(x), np.tile(torque, (len(x), 1))))
+        engine.set_force_provider(ForceFunction(lambda x, v, w, r: (np.zeros_like(x), np.tile(torque, (len(x), 1)))))
         engine.run(400, chunk=100)
         inertia = 0.4 * engine.masses()[0] * engine.radii()[0] ** 2
         expected = torque * 400 * system.timestep / inertia
@@ -107,7 +107,7 @@ def test_provider_needs_a_hook(tmp_path):
     with Engine(tmp_path) as engine:
         build_fiber_system(engine, Scene(), hook=False)
         with pytest.raises(EngineError, match="without the hook"):
-            engine.set_force_provider(lambda x, v, w, r: (np.zeros_like(x), None))
+            engine.set_force_provider(ForceFunction(lambda x, v, w, r: (np.zeros_like(x), None)))
 
 
 MPI_JOB = Path(__file__).with_name("mpi_job.py")

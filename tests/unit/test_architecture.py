@@ -30,7 +30,8 @@ LAYERS = {
     "flow": {"flowfield", "flowfield.api", "flowfield.field", "flowfield.grid", "flowfield.plot",
              "flowfield.sampling", "flowfield.solver"},
     "dem": {"runtime", "mechanics", "fibers", "timestep", "stability", "engine", "hydrodynamics", "flocculation",
-            "coupling", "two_way", "injection", "observers", "plots", "run", "calibration", "jeffery", "cost"},
+            "coupling", "two_way", "injection", "observers", "plots", "run", "calibration", "jeffery", "cost",
+            "forces", "provider"},
     "dataset": {"surrogate.dataset"},
     "campaign": {"batch", "surrogate.campaign", "surrogate.plan"},
     "surrogate": {"surrogate", "surrogate.classifier", "surrogate.model", "surrogate.table", "surrogate.training",
@@ -49,7 +50,7 @@ ALLOWED = {
 }
 # privates still imported across modules, each with the part of the redesign that removes it; the test fails
 # when one is gone too (strike it here)
-KNOWN_PRIVATES = {("flocculation", "hydrodynamics._one_way"): "the force terms (issue 22, item 1)"}
+KNOWN_PRIVATES: dict = {}
 
 
 def modules() -> dict[str, Path]:

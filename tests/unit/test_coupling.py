@@ -118,7 +118,7 @@ def test_a_diverged_re_solve_stops_the_run_with_its_cause(monkeypatch):
     scene, field, provider = _provider()
     monkeypatch.setattr(flowfield, "solve", lambda *a, **k: field.scaled(1.0, 1e5, dict(field.metadata)))
     x = _fiber_in_throat(scene)
-    provider(x, np.zeros_like(x), np.zeros_like(x), np.full(len(x), scene.fiber.diameter / 2))
+    provider.evaluate(x, np.zeros_like(x), np.zeros_like(x), np.full(len(x), scene.fiber.diameter / 2))
     assert provider.unstable is not None and "re-solve diverged, warm and cold" in provider.unstable.cause
     assert "throat Reynolds number" in provider.unstable.cause and "coupling_interval" in provider.unstable.remedy
     assert provider.field is field and provider.exchanges == [] and provider.cold_solves == 1
@@ -129,7 +129,7 @@ def test_a_drag_too_stiff_for_the_step_is_named():
     scene, field, provider = _provider()
     provider.step_time = 1.0
     x = _fiber_in_throat(scene)
-    provider(x, np.zeros_like(x), np.zeros_like(x), np.full(len(x), scene.fiber.diameter / 2))
+    provider.evaluate(x, np.zeros_like(x), np.zeros_like(x), np.full(len(x), scene.fiber.diameter / 2))
     assert provider.unstable is not None and "b dt / m" in provider.unstable.cause
     assert "timestep_safety" in provider.unstable.remedy
     assert len(provider.exchanges) == 1  # the exchange itself went through, balanced
@@ -141,7 +141,8 @@ def test_the_held_field_drag_is_the_kernel_drag_law():
     """Between exchanges the spheres' drag comes from the compiled one-way pass at the held fluid fraction;
     reference: the Di Felice coefficients of ``coupling.drag_coefficient`` (used at the exchanges), 1e-12."""
     from fiberdesign.coupling import drag_coefficient
-    from fiberdesign.hydrodynamics import HydrodynamicForces, Quiescent
+    from fiberdesign.forces import FluidForces, fluid_terms_of
+    from fiberdesign.hydrodynamics import Quiescent
 
     class Held:
         def __init__(self, eps):
@@ -155,8 +156,8 @@ def test_the_held_field_drag_is_the_kernel_drag_law():
     v = rng.normal(0, 2.0, (n, 3))  # slip -v in still fluid: Re_s from 0 to ~300
     eps = rng.uniform(0.3, 1.0, n)
     eps[:5] = 1.0
-    provider = HydrodynamicForces(Quiescent(), mu, rho, 1400.0, displaced_volume=1e-9, fluid_fraction=Held(eps))
-    force, _ = provider(np.zeros((n, 3)), v, np.zeros((n, 3)), np.full(n, d / 2))
+    provider = FluidForces(Quiescent(), fluid_terms_of(mu, rho, 1400.0, volume=1e-9), fluid_fraction=Held(eps))
+    force, _ = provider.evaluate(np.zeros((n, 3)), v, np.zeros((n, 3)), np.full(n, d / 2))
     b = drag_coefficient(-v, eps, d, mu, rho)
     assert np.allclose(force, -b[:, None] * v, rtol=1e-12, atol=0)
     assert provider.largest_coefficient == pytest.approx(b.max(), rel=1e-12)
@@ -170,16 +171,16 @@ def test_a_still_plug_is_solved_once_and_a_moving_one_again():
     x = _fiber_in_throat(scene)
     still, radius = np.zeros_like(x), np.full(len(x), scene.fiber.diameter / 2)
     for _ in range(10):
-        provider(x, still, still, radius)
+        provider.evaluate(x, still, still, radius)
     assert len(provider.exchanges) == 1 and provider.checks == 10
     assert provider.field.pressure_drop > 1.01 * field.pressure_drop
     upstream = x - np.array([scene.geometry.throat_start - 0.005, 0, 0])
-    provider(upstream, still, still, radius)
+    provider.evaluate(upstream, still, still, radius)
     assert len(provider.exchanges) == 2 and provider.field.pressure_drop < provider.exchanges[0]["pressure_drop_Pa"]
     # tolerance 0 re-solves at every check
     _, _, every = _provider(exchange_every=1, tolerance=0.0)
     for _ in range(3):
-        every(x, still, still, radius)
+        every.evaluate(x, still, still, radius)
     assert len(every.exchanges) == 3
 
 
@@ -199,7 +200,7 @@ def test_a_warm_re_solve_that_diverges_is_solved_again_cold(monkeypatch):
 
     monkeypatch.setattr(flowfield, "solve", warm_fails)
     x = _fiber_in_throat(scene)
-    provider(x, np.zeros_like(x), np.zeros_like(x), np.full(len(x), scene.fiber.diameter / 2))
+    provider.evaluate(x, np.zeros_like(x), np.zeros_like(x), np.full(len(x), scene.fiber.diameter / 2))
     assert provider.unstable is None and provider.cold_solves == 1 and len(provider.exchanges) == 1
     e = provider.exchanges[0]
     assert e["drag_axial_N"] == pytest.approx(-e["fluid_received_axial_N"], rel=1e-12)
@@ -217,11 +218,11 @@ def test_the_coupled_flow_lives_on_its_own_coarser_grid():
     assert provider.grid.volume.size * 3.5 < field.uz.size
     x = _fiber_in_throat(scene)
     still, radius = np.zeros_like(x), np.full(len(x), scene.fiber.diameter / 2)
-    provider(x, still, still, radius)
+    provider.evaluate(x, still, still, radius)
     e = provider.exchanges[0]
     assert e["drag_axial_N"] == pytest.approx(-e["fluid_received_axial_N"], rel=1e-12)
     assert provider.field.uz.shape == provider.grid.shape and e["pressure_drop_Pa"] > 1.01 * provider.baseline
     assert provider.baseline == pytest.approx(field.pressure_drop, rel=0.03)  # the two grids' clean flows
     gone = x + np.array([1.0, 0, 0])  # past the outlet
-    provider(gone, still, still, radius)
+    provider.evaluate(gone, still, still, radius)
     assert provider.field is field

@@ -1,4 +1,4 @@
-"""Hydrodynamic forces on spheres against their formulas (REFERENCES: Stokes, Schiller-Naumann)."""
+"""The fluid's force terms on spheres against their formulas (REFERENCES: Stokes, Schiller-Naumann)."""
 
 import math
 
@@ -6,14 +6,16 @@ import numpy as np
 import pytest
 
 from fiberdesign import InputError, Scene
-from fiberdesign.hydrodynamics import HydrodynamicForces, Poiseuille, Quiescent, SimpleShear
+from fiberdesign.forces import FluidForces, add_zone_pull, fluid_terms, fluid_terms_of
+from fiberdesign.hydrodynamics import Poiseuille, Quiescent, SimpleShear
 
 MU, RHO_F, RHO_P, A = 0.06, 923.0, 1400.0, 0.8e-3
 
 
-def _one(flow, v=(0, 0, 0), omega=(0, 0, 0), x=(0.0, 0.0, 0.0), **kw):
-    provider = HydrodynamicForces(flow, MU, RHO_F, RHO_P, **kw)
-    force, torque = provider(np.array([x], float), np.array([v], float), np.array([omega], float), np.array([A]))
+def _one(flow, v=(0, 0, 0), omega=(0, 0, 0), x=(0.0, 0.0, 0.0), gravity=(0.0, 0.0, 0.0), fluid_fraction=None):
+    provider = FluidForces(flow, fluid_terms_of(MU, RHO_F, RHO_P, gravity), fluid_fraction=fluid_fraction)
+    force, torque = provider.evaluate(np.array([x], float), np.array([v], float), np.array([omega], float),
+                                      np.array([A]))
     return force[0], torque[0], provider
 
 
@@ -44,8 +46,8 @@ def test_pressure_gradient_force_weight_and_buoyancy():
     volume = 4 / 3 * math.pi * A**3
     assert force == pytest.approx(-volume * grad_p[0] + (RHO_P - RHO_F) * volume * g, rel=1e-12)
     scene = Scene()
-    provider = HydrodynamicForces.for_scene(scene, Quiescent(), gravity=g)
-    assert provider.displaced_volume == pytest.approx(scene.fiber.volume / scene.fiber.spheres)
+    terms = fluid_terms(scene, g)
+    assert terms.pressure.volume == terms.weight.volume == pytest.approx(scene.fiber.volume / scene.fiber.spheres)
 
 
 def test_sphere_spinning_with_the_fluid_feels_no_torque():
@@ -69,16 +71,17 @@ def test_analytic_flows_are_consistent():
 
 
 def test_bad_parameters_name_themselves():
-    with pytest.raises(InputError, match="HydrodynamicForces.viscosity must be a finite number > 0; got -1"):
-        HydrodynamicForces(Quiescent(), -1, RHO_F, RHO_P)
-    with pytest.raises(InputError, match="HydrodynamicForces.gravity"):
-        HydrodynamicForces(Quiescent(), MU, RHO_F, RHO_P, gravity=(0, 9.81))
-    with pytest.raises(InputError, match="HydrodynamicForces.flow"):
-        HydrodynamicForces(object(), MU, RHO_F, RHO_P)
+    with pytest.raises(InputError, match="FluidForces.viscosity must be a finite number > 0; got -1"):
+        FluidForces(Quiescent(), fluid_terms_of(-1, RHO_F, RHO_P))
+    with pytest.raises(InputError, match="FluidForces.gravity"):
+        FluidForces(Quiescent(), fluid_terms_of(MU, RHO_F, RHO_P, gravity=(0, 9.81)))
+    with pytest.raises(InputError, match="FluidForces.flow"):
+        FluidForces(object(), fluid_terms_of(MU, RHO_F, RHO_P))
 
 
 def test_the_compiled_hook_equals_the_provider_call_inside_and_past_the_outlet():
-    """apply() (one compiled call, in place) against __call__ (the Python path) on the shipped Table 4 field."""
+    """apply() (one compiled call, in place) against evaluate() (the Python path) on the shipped Table 4 field,
+    alone and with the zone's pull."""
     from fiberdesign.flowfield.api import default_field
 
     from fiberdesign.flocculation import FlocculationZone
@@ -87,7 +90,7 @@ def test_the_compiled_hook_equals_the_provider_call_inside_and_past_the_outlet()
     scene = Scene()
     g = scene.geometry
     jet = OutletJet(default_field(), g.length, g.restriction_diameter / 2)
-    hydro = HydrodynamicForces.for_scene(scene, jet, gravity=(0.0, 0.0, -9.81))
+    hydro = FluidForces(jet, fluid_terms(scene, (0.0, 0.0, -9.81)))
     rng = np.random.default_rng(7)
     n = 300
     x = np.column_stack([rng.uniform(g.taper_start - 0.03, g.length + 0.01, n),  # some past the outlet
@@ -97,8 +100,8 @@ def test_the_compiled_hook_equals_the_provider_call_inside_and_past_the_outlet()
     zone = FlocculationZone(hydro, (g.taper_start - 0.02, 0.0, 0.0), 0.0127, scene.fluid.viscosity, 2e-3)
     for provider in (hydro, zone):
         for m in (n, 40, n):  # the work arrays kept for one length are remade for another
-            force, torque = provider(x[:m], v[:m], omega[:m], radius[:m])
-            inside = zone.inside_last
+            force, torque = hydro.evaluate(x[:m], v[:m], omega[:m], radius[:m])
+            inside = add_zone_pull(zone.pull, x[:m], radius[:m], force) if provider is zone else zone.inside_last
             fext, spin = np.full((m, 3), np.nan), np.ones((m, 3))
             provider.apply(x[:m], v[:m], omega[:m], radius[:m], fext, spin, 5.0)
             assert np.allclose(fext, force, rtol=1e-12, atol=1e-12 * np.abs(force).max())

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from fiberdesign import Fiber, Scene
-from fiberdesign.engine import COLLISION_SPEED, Engine, build_fiber_system
+from fiberdesign.engine import COLLISION_SPEED, Engine, ForceFunction, build_fiber_system
 
 pytestmark = pytest.mark.engine
 
@@ -47,7 +47,7 @@ def test_jkr_pull_off_force(tmp_path):
             f -= 1e-3 * v  # a light drag damps the contact's vibration (quasi-static pull)
             return f, None
 
-        engine.set_force_provider(pull)
+        engine.set_force_provider(ForceFunction(pull))
         engine.run(int(0.005 / system.timestep), chunk=1000)  # settle into adhesive contact
         separated_at = None
         for _ in range(2000):

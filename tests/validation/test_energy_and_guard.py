@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from fiberdesign import Scene, SimulationUnstable
-from fiberdesign.engine import Engine, build_fiber_system
+from fiberdesign.engine import Engine, ForceFunction, build_fiber_system
 from fiberdesign.mechanics import BondStiffness, bond_energy
 from fiberdesign.stability import StabilityGuard
 
@@ -89,6 +89,6 @@ def test_a_torn_fiber_is_reported_as_a_broken_bond(tmp_path):
             f[ids == 1, 0], f[ids == last, 0] = -60.0, 60.0
             return f, None
 
-        engine.set_force_provider(pull)
+        engine.set_force_provider(ForceFunction(pull))
         with pytest.raises(SimulationUnstable, match=r"bond\(s\) strained beyond Numerics.bond_strain_limit"):
             engine.run(20_000, chunk=1000, check=StabilityGuard(max_speed=1e3))

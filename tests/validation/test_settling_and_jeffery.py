@@ -18,7 +18,8 @@ from scipy.optimize import brentq
 
 from fiberdesign import Fiber, Fluid, Scene
 from fiberdesign.engine import Engine, build_fiber_system
-from fiberdesign.hydrodynamics import HydrodynamicForces, Quiescent
+from fiberdesign.forces import FluidForces, fluid_terms
+from fiberdesign.hydrodynamics import Quiescent
 from fiberdesign.scene import STANDARD_GRAVITY as GRAVITY
 
 pytestmark = pytest.mark.engine
@@ -36,7 +37,7 @@ def _settle(viscosity: float, tmp_path) -> tuple[float, float]:
     with Engine(tmp_path) as engine:
         system = build_fiber_system(engine, scene, walls=False, max_speed=2 * stokes)
         engine.add_fibers([[0.07, 0, 0]], [[1, 0, 0]])
-        provider = HydrodynamicForces.for_scene(scene, Quiescent(), gravity=g)
+        provider = FluidForces(Quiescent(), fluid_terms(scene, g))
         engine.set_force_provider(provider)
         tau = RHO_P * VOLUME / (3 * math.pi * viscosity * D)  # Stokes relaxation time (longest)
         engine.run(int(12 * tau / system.timestep) + 1, chunk=5000)
