@@ -195,7 +195,6 @@ def cmd_flow(args) -> int:
 
 
 def cmd_run(args) -> int:
-    import os
     import subprocess
 
     from .scene import Scene
@@ -224,7 +223,9 @@ def cmd_run(args) -> int:
         return subprocess.call([mpiexec(), "-n", str(args.np), sys.executable, "-m", "fiberdesign", *argv])
     from .run import simulate
 
-    rank = int(os.environ.get("PMI_RANK", "0"))
+    from .runtime import mpi_rank
+
+    rank = mpi_rank()
     bar = None
     if rank == 0 and not args.json and not args.quiet:
         from tqdm import tqdm

@@ -141,6 +141,41 @@ def commit_folder(partial: Path, path: str | Path) -> Path:
     return final
 
 
+class RunFolder:
+    """The folder a run writes, as a context around it: a new or overwritable ``out`` (checked before,
+    :func:`check_folder`) is filled as its hidden ``.NAME.partial`` and put in place by :meth:`commit`
+    (rank 0 only: under ``mpiexec`` every rank runs the context, and the others only share the path);
+    with ``out`` None, a temporary folder of this process, removed when the run ends without an error (a
+    failed run's log stays there for its report)."""
+
+    def __init__(self, out: str | Path | None, kind: str, *, overwrite: bool = False, rank: int = 0,
+                 version: str = ""):
+        self.final = Path(out) if out is not None else None
+        self.kind, self.overwrite, self.rank, self.version = kind, overwrite, rank, version
+        self.path: Path | None = None
+
+    def __enter__(self) -> "RunFolder":
+        if self.final is None:
+            import tempfile
+
+            self.path = Path(tempfile.mkdtemp(prefix=f"fiberdesign-{self.kind}-"))
+        elif self.rank == 0:
+            self.path = begin_folder(self.final, self.kind, overwrite=self.overwrite, version=self.version)
+        else:  # rank 0 makes it; every rank's engine names its files there
+            self.path = Path(os.path.abspath(self.final)).with_name(f".{self.final.name}.partial")
+        return self
+
+    def commit(self, write) -> None:
+        """On rank 0 of a run with ``out``: ``write(path)`` fills the folder, which then takes its place."""
+        if self.rank == 0 and self.final is not None:
+            write(self.path)
+            commit_folder(self.path, self.final)
+
+    def __exit__(self, kind, error, traceback) -> None:
+        if self.final is None and kind is None:
+            shutil.rmtree(self.path, ignore_errors=True)
+
+
 def mark_folder(folder: Path, kind: str, version: str = "") -> None:
     """Write the marker that says fiberdesign owns ``folder`` as ``kind`` (for folders filled in place,
     such as a campaign's)."""

@@ -22,8 +22,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,7 +31,7 @@ import numpy as np
 
 from .errors import InputError
 from .groups import mean_speed
-from .outputs import begin_folder, check_folder, commit_folder, write_atomic
+from .outputs import RunFolder, check_folder, write_atomic
 from .outcome import OutcomeCriteria, OutcomeTracker, end_window
 from .scene import Scene
 
@@ -134,6 +132,7 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
     from fiberdesign.version import __version__
     from .engine import Engine, build_fiber_system
     from .provider import forces_for
+    from .runtime import check_ranks, mpi_rank
     from .injection import Injector
     from .observers import observe
     from .stability import StabilityGuard
@@ -141,7 +140,7 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
 
     if not isinstance(scene, Scene):
         raise InputError("scene", "a fiberdesign.Scene", type(scene).__name__)
-    rank = int(os.environ.get("PMI_RANK", "0"))  # under mpiexec every rank runs this; rank 0 writes the folder
+    rank = mpi_rank()  # under mpiexec every rank runs this; rank 0 writes the folder
     if out is not None and rank == 0:
         check_folder(out, "run", overwrite=overwrite)
     g, fiber, numerics, op = scene.geometry, scene.fiber, scene.numerics, scene.operation
@@ -165,22 +164,7 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
     if max_time is None:
         max_time = op.injection_time + 3 * (g.length - scene.domain_start) / pipe_speed
     zone = op.injection_mode == "flocculation-zone"
-    several_ranks = int(os.environ.get("PMI_SIZE", "1")) > 1
-    if numerics.coupling != "one-way" and several_ranks:
-        raise InputError("Numerics.coupling", "'one-way' on several MPI ranks (the two-way exchange deposits "
-                         "the spheres of one rank)", numerics.coupling)
-    if zone and several_ranks:
-        raise InputError("Operation.injection_mode", "'dispersed' or 'flocs' on several MPI ranks (the "
-                         "flocculation zone gathers the spheres of one rank)", op.injection_mode)
-    final = Path(out) if out is not None else None
-    if final is not None:
-        workdir = Path(os.path.abspath(final)).with_name(f".{final.name}.partial")  # every rank's engine folder
-        if rank == 0:
-            workdir = begin_folder(final, "run", overwrite=overwrite, version=__version__)
-    else:
-        import tempfile
-
-        workdir = Path(tempfile.mkdtemp(prefix="fiberdesign-run-"))
+    check_ranks(scene)
     rng = np.random.default_rng(scene.seed)
     tracker = OutcomeTracker(criteria, end_window(scene))
     rows: list[dict] = []
@@ -188,7 +172,8 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
     provider = forces_for(scene, flow)
     coupled = provider.provider if zone else provider  # the two-way exchange, when the numerics ask for one
     coupled = coupled if numerics.coupling != "one-way" else None
-    with Engine(workdir) as engine:
+    with RunFolder(out, "run", overwrite=overwrite, rank=rank, version=__version__) as folder, \
+            Engine(folder.path) as engine:
         system = build_fiber_system(engine, scene, hook_every=every, timestep=dt,
                                     domain_start=scene.domain_start, box_margin=fiber.length,
                                     radial_margin=2 * fiber.diameter)
@@ -276,20 +261,19 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
         result = RunResult(outcome=tracker.outcome, time_to_bridge=tracker.bridged_at,
                            fibers_in_plug=tracker.fibers_in_plug, series=pd.DataFrame(rows), scene=scene,
                            metadata=meta)
-        # rank 0 writes the folder while LAMMPS is still open: under mpiexec, a rank that has closed
-        # its instance and exits takes the others down, so every rank waits at a collective call
-        if rank == 0 and final is not None:
-            result.save(workdir)
+        def write(path):
+            result.save(path)
             if plot:
                 from .plots import plot_run
 
-                plot_run(result, workdir / "summary.png", x if rows else None, mol if rows else None)
-            commit_folder(workdir, final)
+                plot_run(result, path / "summary.png", x if rows else None, mol if rows else None)
+
+        # rank 0 writes the folder while LAMMPS is still open: under mpiexec, a rank that has closed
+        # its instance and exits takes the others down, so every rank waits at a collective call
+        folder.commit(write)
         if on_finish is not None:
             on_finish(engine)
         engine.barrier()  # no rank leaves before rank 0 has written
-    if final is None and rank == 0:
-        shutil.rmtree(workdir, ignore_errors=True)
     return result
 
 

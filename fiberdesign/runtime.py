@@ -89,6 +89,33 @@ def lammps_module():
     return lammps
 
 
+def mpi_rank() -> int:
+    """This process's rank in an ``mpiexec`` run (PMI_RANK), 0 when it runs alone: rank 0 writes the files."""
+    return int(os.environ.get("PMI_RANK", "0"))
+
+
+def mpi_ranks() -> int:
+    """How many ranks the ``mpiexec`` run has (PMI_SIZE), 1 when it runs alone."""
+    return int(os.environ.get("PMI_SIZE", "1"))
+
+
+def check_ranks(scene) -> None:
+    """The MPI policy of a run, before any engine starts: on several ranks each rank's force hook sees only
+    its own spheres, so a two-way exchange (it deposits every sphere on the flow grid) and the flocculation
+    zone (it pulls toward the centre of every sphere inside) are refused there; one-way runs of dispersed or
+    pre-formed flocs decompose freely."""
+    from .errors import InputError
+
+    if mpi_ranks() <= 1:
+        return
+    if scene.numerics.coupling != "one-way":
+        raise InputError("Numerics.coupling", "'one-way' on several MPI ranks (the two-way exchange deposits "
+                         "the spheres of one rank)", scene.numerics.coupling)
+    if scene.operation.injection_mode == "flocculation-zone":
+        raise InputError("Operation.injection_mode", "'dispersed' or 'flocs' on several MPI ranks (the "
+                         "flocculation zone gathers the spheres of one rank)", scene.operation.injection_mode)
+
+
 def finalize_ranks() -> None:
     """End MPI on every rank of an ``mpiexec`` run (PMI_SIZE > 1) once its work is done; elsewhere nothing.
 
@@ -96,7 +123,7 @@ def finalize_ranks() -> None:
     ranks still running with SIGKILL (rank 0 printing its summary, for one) and exits non-zero. MPI_Finalize
     waits for every rank, so the job ends together. No LAMMPS instance can start after it in this process.
     """
-    if int(os.environ.get("PMI_SIZE", "1")) <= 1:
+    if mpi_ranks() <= 1:
         return
     lammps = lammps_module()
     instance = lammps.lammps(cmdargs=["-nocite", "-log", "none", "-screen", "none"])

@@ -167,3 +167,22 @@ def test_bending_calibration_uses_the_fibers_own_sphere_count(monkeypatch):
     with pytest.raises(StopIteration):
         calibration.calibrate_bending(Scene().fiber, [3.7e6])
     assert seen == [Scene().fiber.spheres] == [10]
+
+
+def test_a_run_folder_context_commits_on_success_and_keeps_a_failed_runs_folder(tmp_path):
+    """RunFolder: the partial folder takes the final one's place only through commit; a temporary folder
+    (no out) is removed after a run that ended, and kept (its log) after one that raised."""
+    from fiberdesign.outputs import RunFolder
+
+    with RunFolder(tmp_path / "run", "run") as folder:
+        assert folder.path.name == ".run.partial" and not (tmp_path / "run").exists()
+        folder.commit(lambda path: (path / "result.json").write_text("{}"))
+    assert (tmp_path / "run" / "result.json").is_file() and not folder.path.exists()
+    with RunFolder(None, "run") as temporary:
+        (temporary.path / "log.lammps").write_text("ok")
+    assert not temporary.path.exists()
+    with pytest.raises(RuntimeError):
+        with RunFolder(None, "run") as failed:
+            (failed.path / "log.lammps").write_text("the cause")
+            raise RuntimeError("unstable")
+    assert (failed.path / "log.lammps").read_text() == "the cause"
