@@ -186,3 +186,6 @@ def test_a_run_folder_context_commits_on_success_and_keeps_a_failed_runs_folder(
             (failed.path / "log.lammps").write_text("the cause")
             raise RuntimeError("unstable")
     assert (failed.path / "log.lammps").read_text() == "the cause"
+    import shutil
+
+    shutil.rmtree(failed.path)  # the test's own
