@@ -97,6 +97,143 @@ class RunResult:
                    metadata=record["metadata"])
 
 
+def removal_interval(scene: Scene, timestep: float) -> int:
+    """Steps between removals of the fibers that left: :data:`SINK_EVERY` at most, fewer when a fiber would
+    travel half its length in that time, a multiple of the drag interval; refused (before any engine starts)
+    when even one drag interval moves a fiber that far."""
+    from .timestep import peak_flow_speed
+
+    fiber, numerics = scene.fiber, scene.numerics
+    every = numerics.drag_interval
+    travel = 2 * peak_flow_speed(scene) * timestep  # m a step, with margin
+    fits = int((fiber.length / 2 - fiber.diameter) / travel) if travel > 0 else SINK_EVERY
+    sink_every = max(1, min(SINK_EVERY, fits) // every) * every
+    if travel * sink_every + fiber.diameter > fiber.length / 2:
+        raise InputError("Numerics.timestep_safety, Numerics.drag_interval", "small enough that a fiber "
+                         f"moves less than half its length between removals ({sink_every} steps of {timestep:.3g} s)",
+                         (numerics.timestep_safety, numerics.drag_interval))
+    return sink_every
+
+
+def default_max_time(scene: Scene) -> float:
+    """The injection time plus three transits of the simulated pipe at the mean pipe speed, s."""
+    g, op = scene.geometry, scene.operation
+    return op.injection_time + 3 * (g.length - scene.domain_start) / mean_speed(op.mass_flow_rate,
+                                                                                  scene.fluid.density, g.pipe_diameter)
+
+
+# ------------------------------------------------------------ reporters
+class Series:
+    """The time series: every observation's row (series.csv)."""
+
+    def __init__(self):
+        self.rows: list[dict] = []
+
+    def observed(self, t: float, row: dict) -> None:
+        self.rows.append(row)
+
+
+class Outcome:
+    """The outcome (:mod:`fiberdesign.outcome`): each row read by the tracker, which marks it ``plug``."""
+
+    def __init__(self, criteria: OutcomeCriteria, scene: Scene):
+        self.criteria, self.tracker = criteria, OutcomeTracker(criteria, end_window(scene))
+        self.injection_time = scene.operation.injection_time
+
+    def observed(self, t: float, row: dict) -> None:
+        self.tracker.update(t, row["fibers_held"], injecting=t < self.injection_time, present=row["fibers_present"],
+                            passed=row["fibers_passed"], backlog=row["injection_backlog"])
+        row["plug"] = bool(self.tracker.bridged)
+
+
+class Progress:
+    """Calls ``callback`` with each row and the run's time limit (``max_time``) after it is observed."""
+
+    def __init__(self, callback: Callable[[dict], None], max_time: float):
+        self.callback, self.max_time = callback, max_time
+
+    def observed(self, t: float, row: dict) -> None:
+        self.callback({**row, "max_time": self.max_time})
+
+
+class Timing:
+    """Wall seconds of the loop's phases (injection, observation) and of the whole loop."""
+
+    def __init__(self):
+        self.seconds = {"injection": 0.0, "observation": 0.0}
+        self.loop_start = time.perf_counter()
+
+    def add(self, phase: str, since: float) -> None:
+        self.seconds[phase] += time.perf_counter() - since
+
+    def summary(self, engine, wall: float) -> dict:
+        loop = time.perf_counter() - self.loop_start
+        lammps = engine.timings["run_s"] - engine.timings["hook_s"]
+        injecting, observing = self.seconds["injection"], self.seconds["observation"]
+        return {"setup_s": wall - loop, "stepping_s": loop, "lammps_s": lammps, "hook_s": engine.timings["hook_s"],
+                "injection_s": injecting, "observation_s": observing,
+                "other_s": loop - engine.timings["run_s"] - injecting - observing,
+                "overhead_per_atom_step": (loop - lammps) / lammps if lammps > 0 else None}
+
+
+# ------------------------------------------------------------ the loop
+class RunLoop:
+    """Steps a fiber system in chunks of one observation interval: fibers injected when due, the engine
+    stepped (the two-way exchange told where the chunk starts), the fibers observed into a row that every
+    reporter sees; it stops at ``max_time`` or when ``stop()`` says so after an observation."""
+
+    def __init__(self, scene: Scene, engine, injector, flow, coupled, guard, steps: int, interval: float,
+                 hold_speed: float):
+        self.scene, self.engine, self.injector, self.flow, self.coupled = scene, engine, injector, flow, coupled
+        self.guard, self.steps, self.interval, self.hold_speed = guard, steps, interval, hold_speed
+        self.t, self.atom_steps = 0.0, 0
+        self.x = self.mol = None  # the spheres at the last observation (for the summary plot)
+        self.passed = self.lost = 0
+
+    def run(self, max_time: float, reporters: list, timing: Timing, stop: Callable[[], bool]) -> None:
+        while self.t < max_time - 1e-12:
+            self.advance(timing)
+            mark = time.perf_counter()
+            row = self.observe()
+            for reporter in reporters:  # in order: a later one sees what an earlier one added (the plug)
+                reporter.observed(self.t, row)
+            timing.add("observation", mark)
+            if stop():
+                break
+
+    def advance(self, timing: Timing) -> None:
+        """Inject the fibers due, then step one observation interval."""
+        engine, mark = self.engine, time.perf_counter()
+        if self.injector.ready(self.t):
+            centres, directions, velocities = self.injector.inject(self.t, engine.gather("x"), self.flow)
+            if len(centres):
+                engine.add_fibers(centres, directions, velocities)
+        timing.add("injection", mark)
+        self.atom_steps += engine.natoms * self.steps
+        if self.coupled is not None:
+            self.coupled.begin_chunk(self.t, engine.step)
+        engine.run(self.steps, chunk=self.steps, check=self.guard)
+        if self.coupled is not None and self.coupled.unstable is not None:
+            raise self.coupled.unstable
+        self.t += self.interval
+
+    def observe(self) -> dict:
+        """The row of the series at the current time (counts, plug zone, clusters, speeds, energy, pressure)."""
+        from .observers import observe
+
+        engine = self.engine
+        self.passed, self.lost = engine.removed_fibers("passed"), engine.removed_fibers("backflow")
+        self.x, v = engine.gather("x"), engine.gather("v")
+        self.mol = engine.gather("molecule", columns=1, integer=True)[:, 0]
+        row = {"time": self.t, "fibers_injected": self.injector.injected, "fibers_passed": self.passed,
+               "fibers_lost_upstream": self.lost, "injection_backlog": self.injector.backlog,
+               **observe(self.scene, self.x, v, self.mol, self.hold_speed)}
+        diag = engine.diagnostics()
+        row["kinetic_energy"] = diag["kinetic_energy"] + diag["rotational_energy"]
+        row["pressure_drop_Pa"] = (self.coupled.field if self.coupled is not None else self.flow).pressure_drop
+        return row
+
+
 def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
              criteria: OutcomeCriteria = OutcomeCriteria(), early_stop: bool = True, dump: bool = False,
              max_time: float | None = None, progress: Callable[[dict], None] | None = None,
@@ -119,10 +256,9 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
     dump : bool
         Write ``fibers.dump`` (positions every observation) for OVITO.
     max_time : float, optional
-        Simulated time limit, s (default: the injection time plus three
-        transits of the simulated pipe at the mean pipe speed).
+        Simulated time limit, s (default: :func:`default_max_time`).
     progress : callable, optional
-        Called after every observation with the latest row of the series.
+        Called after every observation with the latest row of the series and ``max_time``.
     on_finish : callable, optional
         Called with the :class:`~fiberdesign.engine.Engine` once the run ends, before it closes (for
         benchmarks that time more steps on the final state).
@@ -130,11 +266,11 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
     import pandas as pd
 
     from fiberdesign.version import __version__
+
     from .engine import Engine, build_fiber_system
+    from .injection import Injector
     from .provider import forces_for
     from .runtime import check_ranks, mpi_rank
-    from .injection import Injector
-    from .observers import observe
     from .stability import StabilityGuard
     from .timestep import automatic_timestep, limits_for_scene, peak_flow_speed
 
@@ -145,33 +281,24 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
         check_folder(out, "run", overwrite=overwrite)
     g, fiber, numerics, op = scene.geometry, scene.fiber, scene.numerics, scene.operation
     start, cpu_start = time.perf_counter(), time.process_time()
-    # fibers that left are removed by sinks every SINK_EVERY steps (fewer when the step is long, a
-    # multiple of the drag interval): the box reaches past the removal line by what the fastest
-    # sphere travels in that time
     every = numerics.drag_interval
     dt = automatic_timestep(limits_for_scene(scene), numerics.timestep_safety)  # the engine is given this step
-    travel = 2 * peak_flow_speed(scene) * dt  # m a step, with margin
-    fits = int((fiber.length / 2 - fiber.diameter) / travel) if travel > 0 else SINK_EVERY
-    sink_every = max(1, min(SINK_EVERY, fits) // every) * every
-    if travel * sink_every + fiber.diameter > fiber.length / 2:
-        raise InputError("Numerics.timestep_safety, Numerics.drag_interval", "small enough that a fiber "
-                         f"moves less than half its length between removals ({sink_every} steps of {dt:.3g} s)",
-                         (numerics.timestep_safety, numerics.drag_interval))
+    # fibers that left are removed by sinks every sink_every steps: the box reaches past the removal line by
+    # what the fastest sphere travels in that time
+    sink_every = removal_interval(scene, dt)
     if flow is None:
         from fiberdesign import flowfield
         flow = flowfield.solve(g, scene.fluid, op.mass_flow_rate, resolution=numerics.flow_resolution)
     pipe_speed = mean_speed(op.mass_flow_rate, scene.fluid.density, g.pipe_diameter)
     if max_time is None:
-        max_time = op.injection_time + 3 * (g.length - scene.domain_start) / pipe_speed
-    zone = op.injection_mode == "flocculation-zone"
+        max_time = default_max_time(scene)
     check_ranks(scene)
-    rng = np.random.default_rng(scene.seed)
-    tracker = OutcomeTracker(criteria, end_window(scene))
-    rows: list[dict] = []
-    atom_steps = 0
     provider = forces_for(scene, flow)
+    zone = op.injection_mode == "flocculation-zone"
     coupled = provider.provider if zone else provider  # the two-way exchange, when the numerics ask for one
     coupled = coupled if numerics.coupling != "one-way" else None
+    outcome, series = Outcome(criteria, scene), Series()
+    reporters = [series, outcome] + ([Progress(progress, max_time)] if progress is not None else [])
     with RunFolder(out, "run", overwrite=overwrite, rank=rank, version=__version__) as folder, \
             Engine(folder.path) as engine:
         system = build_fiber_system(engine, scene, hook_every=every, timestep=dt,
@@ -182,91 +309,40 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
         engine.set_force_provider(provider)
         if coupled is not None:
             coupled.step_time = system.timestep * every
-        guard = StabilityGuard(max_speed=3 * peak_flow_speed(scene) + 10.0)
         steps = max(every, int(round(numerics.observe_interval / system.timestep / every)) * every)
-        interval = steps * system.timestep
         if dump:
             engine.command(f"dump fibers all custom {steps} {engine.lammps_path('fibers.dump')} id mol x y z radius "
                            "vx vy vz")
-        injector = Injector(scene, rng)
-        t = 0.0
-        loop_start, injecting, observing = time.perf_counter(), 0.0, 0.0
-        while t < max_time - 1e-12:
-            mark = time.perf_counter()
-            if injector.ready(t):
-                centres, directions, velocities = injector.inject(t, engine.gather("x"), flow)
-                if len(centres):
-                    engine.add_fibers(centres, directions, velocities)
-            injecting += time.perf_counter() - mark
-            atom_steps += engine.natoms * steps
-            if coupled is not None:
-                coupled.begin_chunk(t, engine.step)
-            engine.run(steps, chunk=steps, check=guard)
-            if coupled is not None and coupled.unstable is not None:
-                raise coupled.unstable
-            t += interval
-            mark = time.perf_counter()
-            passed, lost = engine.removed_fibers("passed"), engine.removed_fibers("backflow")
-            x, v = engine.gather("x"), engine.gather("v")
-            mol = engine.gather("molecule", columns=1, integer=True)[:, 0]
-            row = {"time": t, "fibers_injected": injector.injected, "fibers_passed": passed,
-                   "fibers_lost_upstream": lost, "injection_backlog": injector.backlog,
-                   **observe(scene, x, v, mol, criteria.hold_speed_fraction * pipe_speed)}
-            diag = engine.diagnostics()
-            row["kinetic_energy"] = diag["kinetic_energy"] + diag["rotational_energy"]
-            row["pressure_drop_Pa"] = (coupled.field if coupled is not None else flow).pressure_drop
-            rows.append(row)
-            tracker.update(t, row["fibers_held"], injecting=t < op.injection_time, present=row["fibers_present"],
-                           passed=passed, backlog=injector.backlog)
-            row["plug"] = bool(tracker.bridged)
-            observing += time.perf_counter() - mark
-            if progress is not None:
-                row["max_time"] = max_time
-                progress(row)
-            if early_stop and tracker.decided:
-                break
-        loop = time.perf_counter() - loop_start
-        system_meta = system.metadata()
+        injector = Injector(scene, np.random.default_rng(scene.seed))
+        loop = RunLoop(scene, engine, injector, flow, coupled, StabilityGuard(max_speed=3 * peak_flow_speed(scene) + 10.0),
+                       steps, steps * system.timestep, criteria.hold_speed_fraction * pipe_speed)
+        timing = Timing()
+        loop.run(max_time, reporters, timing, stop=lambda: early_stop and outcome.tracker.decided)
         wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
-        lammps = engine.timings["run_s"] - engine.timings["hook_s"]
-        timings = {"setup_s": wall - loop, "stepping_s": loop, "lammps_s": lammps,
-                   "hook_s": engine.timings["hook_s"], "injection_s": injecting, "observation_s": observing,
-                   "other_s": loop - engine.timings["run_s"] - injecting - observing,
-                   "overhead_per_atom_step": (loop - lammps) / lammps if lammps > 0 else None}
-        meta = {
-            "fiberdesign_version": __version__, "versions": _versions(), "seed": scene.seed,
-            "wall_time_s": wall, "cpu_time_s": cpu, "ranks": engine.nranks,  # cpu: this rank's, whatever else
-            # shared its core (a paused or crowded run's wall time is not its cost)
-            "simulated_time_s": t, "max_time_s": max_time, "stopped_early": bool(early_stop and tracker.decided),
-            "atom_steps_per_s": atom_steps / wall if wall > 0 else None, "steps_per_observation": steps,
-            "atom_steps": atom_steps, "timings": timings,
-            "fibers_injected": injector.injected, "fibers_passed": passed, "fibers_lost_upstream": lost,
-            "fiber_injection_rate_per_s": scene.fiber_injection_rate, "events": tracker.events,
-            "cleared_at_s": tracker.cleared_at, "blocking_at_end_of_injection": tracker.blocking_at_end,
-            "criteria": criteria.as_dict(), "coupling": numerics.coupling,
-            "domain_start_m": scene.domain_start, "flow": _flow_summary(flow), **system_meta,
-            "injection_mode": op.injection_mode, "floc_size": injector.floc_size,
-            "floc_diameter_m": scene.floc_diameter, "crowding_number": scene.crowding_number,
-        }
+        meta = run_metadata(scene, loop, outcome, early_stop, max_time, system.metadata(), timing.summary(engine, wall),
+                            wall, cpu, flow, __version__)
         if coupled is not None:
             meta["two_way"] = _exchange_summary(coupled)
-            if rows:  # the outcome as the experiments read it, from the pressure drop (against the clean flow's)
+            if series.rows:  # the outcome as the experiments read it, from the pressure drop (against the clean flow's)
                 from .outcome import pressure_outcome
 
                 meta["two_way"]["pressure_signal"] = pressure_outcome(
-                    [r["time"] for r in rows], [r["pressure_drop_Pa"] for r in rows], coupled.baseline)
+                    [r["time"] for r in series.rows], [r["pressure_drop_Pa"] for r in series.rows], coupled.baseline)
         if zone:
             meta["flocculation_zone"] = {"centre_x_m": float(provider.centre[0]), "radius_m": provider.zone_radius,
                                          "time_s": provider.time}
+        tracker = outcome.tracker
         result = RunResult(outcome=tracker.outcome, time_to_bridge=tracker.bridged_at,
-                           fibers_in_plug=tracker.fibers_in_plug, series=pd.DataFrame(rows), scene=scene,
+                           fibers_in_plug=tracker.fibers_in_plug, series=pd.DataFrame(series.rows), scene=scene,
                            metadata=meta)
+
         def write(path):
             result.save(path)
             if plot:
                 from .plots import plot_run
 
-                plot_run(result, path / "summary.png", x if rows else None, mol if rows else None)
+                plot_run(result, path / "summary.png", loop.x if series.rows else None,
+                         loop.mol if series.rows else None)
 
         # rank 0 writes the folder while LAMMPS is still open: under mpiexec, a rank that has closed
         # its instance and exits takes the others down, so every rank waits at a collective call
@@ -275,6 +351,27 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
             on_finish(engine)
         engine.barrier()  # no rank leaves before rank 0 has written
     return result
+
+
+def run_metadata(scene: Scene, loop: RunLoop, outcome: Outcome, early_stop: bool, max_time: float,
+                 system_meta: dict, timings: dict, wall: float, cpu: float, flow, version: str) -> dict:
+    """What a run records of itself beside its series (result.json's ``metadata``)."""
+    tracker, injector, op = outcome.tracker, loop.injector, scene.operation
+    return {
+        "fiberdesign_version": version, "versions": _versions(), "seed": scene.seed,
+        "wall_time_s": wall, "cpu_time_s": cpu, "ranks": loop.engine.nranks,  # cpu: this rank's, whatever else
+        # shared its core (a paused or crowded run's wall time is not its cost)
+        "simulated_time_s": loop.t, "max_time_s": max_time, "stopped_early": bool(early_stop and tracker.decided),
+        "atom_steps_per_s": loop.atom_steps / wall if wall > 0 else None, "steps_per_observation": loop.steps,
+        "atom_steps": loop.atom_steps, "timings": timings,
+        "fibers_injected": injector.injected, "fibers_passed": loop.passed, "fibers_lost_upstream": loop.lost,
+        "fiber_injection_rate_per_s": scene.fiber_injection_rate, "events": tracker.events,
+        "cleared_at_s": tracker.cleared_at, "blocking_at_end_of_injection": tracker.blocking_at_end,
+        "criteria": outcome.criteria.as_dict(), "coupling": scene.numerics.coupling,
+        "domain_start_m": scene.domain_start, "flow": _flow_summary(flow), **system_meta,
+        "injection_mode": op.injection_mode, "floc_size": injector.floc_size,
+        "floc_diameter_m": scene.floc_diameter, "crowding_number": scene.crowding_number,
+    }
 
 
 def _exchange_summary(coupled) -> dict:
