@@ -262,6 +262,8 @@ def _print_run_summary(result, args) -> None:
                "fibers_in_plug": result.fibers_in_plug, "fibers_injected": m["fibers_injected"],
                "fibers_passed": m["fibers_passed"], "simulated_time_s": m["simulated_time_s"],
                "wall_time_s": m["wall_time_s"], "atom_steps_per_s": m["atom_steps_per_s"], "folder": str(args.out)}
+    if "verdict" in (m.get("two_way") or {}):  # a two-way run: both readings beside the one verdict
+        summary["two_way_verdict"] = m["two_way"]["verdict"]
     if args.json:
         print(json.dumps(summary, indent=2))
     else:

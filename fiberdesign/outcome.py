@@ -188,6 +188,19 @@ class OutcomeTracker:
         return "none"
 
 
+# how a two-way run's two readings make one verdict
+VERDICT_RULE = ("the run's outcome is its fibers' (OutcomeCriteria, the reading the surrogate's labels and every "
+                "study use); a two-way run's pressure signal (pressure_outcome, the experiments' reading) is shown "
+                "beside it, and a disagreement is named")
+
+
+def two_way_verdict(fibers: str, pressure: str) -> dict:
+    """The one verdict of a two-way run (:data:`VERDICT_RULE`) with both readings: the fibers' outcome and the
+    pressure signal's, and whether they agree."""
+    return {"outcome": fibers, "fibers": fibers, "pressure_signal": pressure, "agree": fibers == pressure,
+            "rule": VERDICT_RULE}
+
+
 def pressure_outcome(time, pressure_drop, baseline: float, rise: float = 0.25, keep: float = 0.5) -> dict:
     """The outcome read from the inlet-outlet pressure drop, as in the experiments (paper Figs. 15-16):
 

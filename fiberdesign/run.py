@@ -57,7 +57,11 @@ class RunResult:
     def summary(self) -> str:
         ttb = "-" if self.time_to_bridge is None else f"{self.time_to_bridge:.3f} s"
         m = self.metadata
-        return (f"outcome {self.outcome}; time to bridge {ttb}; fibers in plug {self.fibers_in_plug}; "
+        verdict = (m.get("two_way") or {}).get("verdict")
+        signal = "" if verdict is None else (
+            f" (pressure signal: {verdict['pressure_signal']}, " + ("agrees)" if verdict["agree"] else
+                                                                   "differs: the outcome is the fibers')"))
+        return (f"outcome {self.outcome}{signal}; time to bridge {ttb}; fibers in plug {self.fibers_in_plug}; "
                 f"injected {m.get('fibers_injected')}, passed {m.get('fibers_passed')}; "
                 f"simulated {m.get('simulated_time_s', 0):.3f} s in {m.get('wall_time_s', 0):.1f} s")
 
@@ -324,10 +328,12 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
         if coupled is not None:
             meta["two_way"] = _exchange_summary(coupled)
             if series.rows:  # the outcome as the experiments read it, from the pressure drop (against the clean flow's)
-                from .outcome import pressure_outcome
+                from .outcome import pressure_outcome, two_way_verdict
 
-                meta["two_way"]["pressure_signal"] = pressure_outcome(
-                    [r["time"] for r in series.rows], [r["pressure_drop_Pa"] for r in series.rows], coupled.baseline)
+                signal = pressure_outcome([r["time"] for r in series.rows], [r["pressure_drop_Pa"] for r in series.rows],
+                                          coupled.baseline)
+                meta["two_way"]["pressure_signal"] = signal
+                meta["two_way"]["verdict"] = two_way_verdict(outcome.tracker.outcome, signal["outcome"])
         if zone:
             meta["flocculation_zone"] = {"centre_x_m": float(provider.centre[0]), "radius_m": provider.zone_radius,
                                          "time_s": provider.time}

@@ -37,6 +37,9 @@ def test_two_way_run_conserves_momentum_at_every_exchange_and_records_the_pressu
     assert summary["pressure_drop_first_Pa"] == pytest.approx(coarse_flow.pressure_drop, rel=0.02)
     # 9 fibers pass one by one (no plug): the pressure signal reads no bridging either
     assert result.outcome == "none" and summary["pressure_signal"]["outcome"] == "none"
+    assert summary["verdict"] == {"outcome": "none", "fibers": "none", "pressure_signal": "none", "agree": True,
+                                  "rule": summary["verdict"]["rule"]}
+    assert "outcome none (pressure signal: none, agrees)" in result.summary()
 
 
 def test_auto_mode_stays_one_way_below_its_solid_fraction(tmp_path, coarse_flow):

@@ -304,3 +304,20 @@ def test_cluster_labels_are_scipys_connected_components():
         mine = _components(a, b, n)
         count, ref = connected_components(coo_matrix((np.ones(m), (a, b)), shape=(n, n)), directed=False)
         assert len(set(zip(mine, ref))) == len(set(mine)) == count  # the same partition
+
+
+def test_a_two_way_run_has_one_verdict_and_shows_both_readings():
+    """outcome.VERDICT_RULE: the fibers' outcome is the run's; the pressure signal is shown beside it and a
+    disagreement is named, in the record and in the run's summary line."""
+    import pandas as pd
+
+    from fiberdesign.outcome import VERDICT_RULE, two_way_verdict
+    from fiberdesign.run import RunResult
+
+    verdict = two_way_verdict("permanent", "temporary")
+    assert verdict == {"outcome": "permanent", "fibers": "permanent", "pressure_signal": "temporary",
+                       "agree": False, "rule": VERDICT_RULE}
+    result = RunResult("permanent", 0.4, 7, pd.DataFrame(), Scene(), {"two_way": {"verdict": verdict}})
+    assert result.summary().startswith("outcome permanent (pressure signal: temporary, differs: the outcome is "
+                                       "the fibers')")
+    assert "pressure signal" not in RunResult("none", None, 0, pd.DataFrame(), Scene(), {}).summary()
