@@ -83,7 +83,7 @@ def main() -> None:
 
     from fiberdesign import Scene, __version__
     from fiberdesign.batch import run_all
-    from fiberdesign.outcome import BRIDGED
+    from fiberdesign.outcome import FORMED_PLUG
 
     base = Scene.from_toml(args.base)
     out = Path(args.out)
@@ -105,8 +105,8 @@ def main() -> None:
     for name in args.settings:
         mine = runs[runs.setting == name].set_index("scene")
         same = mine.outcome == reference.outcome.reindex(mine.index)
-        bridged = mine.outcome.isin(BRIDGED)
-        ref_bridged = reference.outcome.reindex(mine.index).isin(BRIDGED)
+        bridged = mine.outcome.isin(FORMED_PLUG)
+        ref_bridged = reference.outcome.reindex(mine.index).isin(FORMED_PLUG)
         rows.append({"setting": name, "mean_wall_time_s": mine.wall_time_s.mean(),
                      "outcome_agreement": same.mean(), "bridged_agreement": (bridged == ref_bridged).mean(),
                      "failed": int((mine.outcome == "failed").sum()), "bridged_share": bridged.mean()})

@@ -253,7 +253,7 @@ def main() -> None:
 
     from fiberdesign import __version__
     from fiberdesign.batch import run_all, scene_key
-    from fiberdesign.outcome import BRIDGED
+    from fiberdesign.outcome import FORMED_PLUG
 
     names = [REFERENCE, ACCURATE, *args.settings]  # with bridging runs
     if any(is_two_way(n) for n in names):  # the two-way family's reference, and the one-way run it costs against
@@ -306,14 +306,14 @@ def main() -> None:
                         "peak_dp_error": float((mine.peak_dp_ratio / ref.peak_dp_ratio - 1).abs().median()),
                         "mean_dp_error": float((mine.mean_dp_ratio / ref.mean_dp_ratio - 1).abs().median()),
                         "mean_resolves": float(mine.resolves.mean())})
-        both = mine.outcome.isin(BRIDGED) & ref.outcome.isin(BRIDGED)
+        both = mine.outcome.isin(FORMED_PLUG) & ref.outcome.isin(FORMED_PLUG)
         dt_bridge = (mine.time_to_bridge_s - ref.time_to_bridge_s)[both].abs()
         table.append({
             **row, "mean_wall_time_s": mine.wall_time_s.mean(),
             "median_wall_ratio": float((mine.wall_time_s / acc.wall_time_s).median()),
             "step_price": float(mine.stepping_s_per_atom_step.median() / acc.stepping_s_per_atom_step.median()),
             "outcome_agreement": (mine.outcome == ref.outcome).mean(),
-            "bridged_agreement": (mine.outcome.isin(BRIDGED) == ref.outcome.isin(BRIDGED)).mean(),
+            "bridged_agreement": (mine.outcome.isin(FORMED_PLUG) == ref.outcome.isin(FORMED_PLUG)).mean(),
             "agreement_with_accurate": (mine.outcome == acc.outcome).mean(),
             "time_to_bridge_error_s": float(dt_bridge.median()) if len(dt_bridge) else math.nan,
             "scenes": len(mine),

@@ -20,6 +20,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import TYPE_CHECKING, Iterable
 
+from .outcome import ends_plugged
 from .outputs import FAILED
 
 if TYPE_CHECKING:
@@ -70,7 +71,7 @@ def summary_row(folder: Path) -> dict | None:
             return int(entered.max()) if len(entered) else 0
 
         starts = [t for kind, t in meta.get("events", []) if kind == "bridged"]
-        holding = starts[-1] if result.outcome == "permanent" and starts else None  # start of the plug that held
+        holding = starts[-1] if ends_plugged(result.outcome) and starts else None  # start of the plug that held
         return {"folder": str(folder), "seed": result.scene.seed, "outcome": result.outcome,
                 "time_to_bridge_s": result.time_to_bridge, "fibers_in_plug": result.fibers_in_plug,
                 "wall_time_s": meta["wall_time_s"], "simulated_time_s": meta["simulated_time_s"],

@@ -42,7 +42,22 @@ from dataclasses import asdict, dataclass
 from .errors import InputError
 
 
-BRIDGED = ("temporary", "permanent")  # outcomes in which the run bridged
+# The vocabulary, in one place. A run's outcome is one of OUTCOMES. It *formed a plug* (the tracker's "bridged"
+# event, time_to_bridge) when it is temporary or permanent; it *ends plugged* when it is permanent: that is
+# what the surrogate's label and its P(bridge) mean (the dataset's "bridged" column is ends_plugged).
+OUTCOMES = ("none", "temporary", "permanent")
+FORMED_PLUG = ("temporary", "permanent")
+ENDS_PLUGGED = ("permanent",)
+
+
+def formed_plug(outcome):
+    """True where a plug formed at some time (an outcome, or a pandas Series of them)."""
+    return outcome.isin(FORMED_PLUG) if hasattr(outcome, "isin") else outcome in FORMED_PLUG
+
+
+def ends_plugged(outcome):
+    """True where the run ends plugged: the surrogate's label, P(bridge) (an outcome, or a pandas Series)."""
+    return outcome.isin(ENDS_PLUGGED) if hasattr(outcome, "isin") else outcome in ENDS_PLUGGED
 END_QUIET_TIME = 0.1  # s: the end window spans at least this long ...
 WINDOW_FIBERS = 10  # ... and at least the time in which this many fibers are injected
 

@@ -52,10 +52,10 @@ def trend_table(runs):
     import pandas as pd
     from scipy.stats import fisher_exact
 
-    from fiberdesign.outcome import BRIDGED
+    from fiberdesign.outcome import FORMED_PLUG
 
     ok = runs[runs.outcome != "failed"]
-    flagged = ok.assign(plugged=ok.outcome.isin(BRIDGED), permanent=ok.outcome == "permanent")
+    flagged = ok.assign(plugged=ok.outcome.isin(FORMED_PLUG), permanent=ok.outcome == "permanent")
     groups = flagged.groupby(["factor", "level"])
     plugged, runs_n, exposure = groups.plugged.sum(), groups.plugged.size(), groups.fibers_before_bridging.sum()
     permanent = groups.permanent.sum()

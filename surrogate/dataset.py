@@ -23,6 +23,7 @@ from pathlib import Path
 
 from fiberdesign.outputs import FAILED
 from fiberdesign.errors import InputError
+from fiberdesign.outcome import ends_plugged
 
 from .features import physics_features
 from .variables import VARIABLES
@@ -243,7 +244,7 @@ def gather(roots, base=None, accept_numerics: bool = False, leave_out_other_rule
         raise InputError("run folders", "runs labelled by the outcome rule new runs use", "none",
                          hint=" | ".join(left_out[:3]))
     table = table.reset_index(drop=True)
-    table["bridged"] = table.outcome == "permanent"
+    table["bridged"] = ends_plugged(table.outcome)  # the label: the run ends plugged
     table["design_point"] = design_points(table)
     from fiberdesign.outcome import OutcomeCriteria
 
@@ -277,7 +278,7 @@ def build_dataset(roots) -> "pandas.DataFrame":  # noqa: F821
     if not folders:
         raise InputError("run folders", "at least one finished run", ", ".join(map(str, roots)))
     table = pd.DataFrame([_row(folder) for folder in folders])
-    table["bridged"] = table.outcome == "permanent"
+    table["bridged"] = ends_plugged(table.outcome)  # the label: the run ends plugged
     table["design_point"] = design_points(table)
     return table
 

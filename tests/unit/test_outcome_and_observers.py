@@ -321,3 +321,16 @@ def test_a_two_way_run_has_one_verdict_and_shows_both_readings():
     assert result.summary().startswith("outcome permanent (pressure signal: temporary, differs: the outcome is "
                                        "the fibers')")
     assert "pressure signal" not in RunResult("none", None, 0, pd.DataFrame(), Scene(), {}).summary()
+
+
+def test_one_vocabulary_formed_a_plug_and_ends_plugged():
+    """A run formed a plug when temporary or permanent, ends plugged when permanent: the dataset's label
+    ("bridged", what P(bridge) is the chance of) is ends_plugged, for single outcomes and columns alike."""
+    import pandas as pd
+
+    from fiberdesign.outcome import OUTCOMES, ends_plugged, formed_plug
+
+    column = pd.Series(list(OUTCOMES) + ["failed"])
+    assert formed_plug(column).tolist() == [False, True, True, False]
+    assert ends_plugged(column).tolist() == [False, False, True, False]
+    assert [ends_plugged(o) for o in OUTCOMES] == [False, False, True]
