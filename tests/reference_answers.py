@@ -26,7 +26,7 @@ def points(model) -> dict[str, np.ndarray]:
     """The design points (SI), one array per variable the model varies."""
     from scipy.stats import qmc
 
-    from surrogate.variables import VARIABLES
+    from fiberdesign.surrogate.variables import VARIABLES
 
     names = list(model.ranges)
     unit = np.vstack([qmc.Sobol(len(names), seed=2212).random(256),
@@ -48,8 +48,8 @@ def answers():
     """A DataFrame: the points, the model's P and interval, the fast table's (NaN where it refuses)."""
     import pandas as pd
 
-    from surrogate.model import default_model_path, load_model
-    from surrogate.table import file_sha256, load_table, table_path
+    from fiberdesign.surrogate.model import default_model_path, load_model
+    from fiberdesign.surrogate.table import file_sha256, load_table, table_path
 
     path = default_model_path()
     model = load_model(path)
