@@ -156,32 +156,14 @@ def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float |
     """
     from fiberdesign.errors import InputError
 
-    from .solver import FlowSolveError, solve_pipe_flow
+    from .solver import solve_pipe_flow
 
     if not (isinstance(mass_flow_rate, (int, float)) and math.isfinite(mass_flow_rate) and mass_flow_rate > 0):
         raise InputError("mass_flow_rate", "a finite number > 0 (kg/s)", mass_flow_rate)
     spec = DEFAULT_GRID if resolution is None else (resolution if isinstance(resolution, GridSpec)
                                                      else DEFAULT_GRID.refine(resolution))
     xi_faces, z_faces = grid_faces(geometry, spec)
-    shape = (z_faces.size - 1, xi_faces.size - 1)  # (nz, nr): the coupling arrays' shape
-    fluid_fraction = None
-    if solid_fraction is not None:
-        import numpy as np
-
-        solid = np.asarray(solid_fraction, dtype=float)
-        if solid.shape != shape:
-            raise InputError("solid_fraction", f"an array of shape (nz, nr) = {shape} on this grid", solid.shape)
-        if not np.all(np.isfinite(solid)) or solid.min() < 0 or solid.max() >= 1:
-            raise InputError("solid_fraction", "finite values in [0, 1)",
-                             f"range [{np.nanmin(solid):.3g}, {np.nanmax(solid):.3g}]")
-        fluid_fraction = 1.0 - solid
-    if drag_coefficient is not None:
-        import numpy as np
-
-        beta = np.asarray(drag_coefficient, dtype=float)
-        if beta.shape != shape or not np.all(np.isfinite(beta)) or beta.min() < 0:
-            raise InputError("drag_coefficient", f"finite values >= 0 in an array of shape {shape} on this grid",
-                             f"shape {beta.shape}, range [{np.nanmin(beta):.3g}, {np.nanmax(beta):.3g}]")
+    fluid_fraction = _checked_coupling(solid_fraction, drag_coefficient, (z_faces.size - 1, xi_faces.size - 1))
     re = check_regime(geometry, fluid, mass_flow_rate, stacklevel=3)
     if re["reynolds_throat"] > MAX_THROAT_REYNOLDS:
         raise InputError("Operation.mass_flow_rate and Fluid.viscosity", "a throat Reynolds number <= "
@@ -198,48 +180,16 @@ def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float |
         key = _key("navier-stokes", geometry, spec, density=fluid.density, viscosity=fluid.viscosity,
                    mass_flow_rate=mass_flow_rate)
     path = cache_dir() / f"{key}.npz"
-    start = time.perf_counter()
-    if use_cache and not path.exists():
-        shipped = _shipped(key)
-        if shipped is not None:  # the field that ships in data/ seeds the cache
-            shipped.save(path)
-    if use_cache and path.exists():
-        try:
-            base = FlowField.load(path)
-            base.metadata["cache"] = {"hit": True, "path": str(path), "load_s": time.perf_counter() - start}
-        except InputError:
-            base = None  # a damaged cache entry is solved again and replaced
-    else:
-        base = None
+    base = _cached(path, key) if use_cache else None
     if base is None:
-        from .solver import RawSolution
-
-        warm = None
-        if initial is not None:
-            warm = RawSolution(xi=initial.xi, z=initial.z, radius=initial.wall, ur=initial.ur, uz=initial.uz,
-                               p=initial.p, factorization=getattr(initial, "factorization", None))
         if stokes:  # unit viscosity and rate; scaled below
             raw = solve_pipe_flow(xi_faces, z_faces, geometry.radius_at, 1.0, fluid.density, 1.0,
                                   inertia=False, tolerance=tolerance)
         else:
-            args = (xi_faces, z_faces, geometry.radius_at, fluid.viscosity, fluid.density, Q)
-            try:  # central convection with Newton steps: fast and second order
-                raw = solve_pipe_flow(*args, inertia=True, initial=warm, momentum_source=momentum_source,
-                                      fluid_fraction=fluid_fraction, drag_coefficient=drag_coefficient,
-                                      tolerance=tolerance)
-            except FlowSolveError as err:
-                # on a grid too coarse for central differences at this Reynolds number the Newton
-                # iterations wander; deferred correction (upwind + 0.9 central) is slower but robust
-                try:
-                    raw = solve_pipe_flow(*args, inertia=True, initial=warm, momentum_source=momentum_source,
-                                          fluid_fraction=fluid_fraction, drag_coefficient=drag_coefficient,
-                                          tolerance=tolerance,
-                                          central_weight=0.9, max_iterations=800)
-                except FlowSolveError as second:
-                    raise FlowSolveError("no convergence with central differences nor with deferred "
-                                         f"correction (first attempt: {err})", second.residuals) from None
-                raw.residuals = err.residuals + raw.residuals
-                raw.scheme = "deferred correction (0.9 central)"
+            raw = _solve_inertial((xi_faces, z_faces, geometry.radius_at, fluid.viscosity, fluid.density, Q),
+                                  dict(initial=_warm_start(initial), momentum_source=momentum_source,
+                                       fluid_fraction=fluid_fraction, drag_coefficient=drag_coefficient,
+                                       tolerance=tolerance))
         meta = _metadata(geometry, fluid, mass_flow_rate, spec, raw,
                          {"regime": "stokes" if stokes else "navier-stokes", "cache_key": key})
         base = _field(raw, xi_faces, z_faces, meta)
@@ -257,3 +207,77 @@ def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float |
                                  f"throat Reynolds number {re['reynolds_throat']:.3g} < {STOKES_REYNOLDS:g}"})
         return base.scaled(Q, fluid.viscosity, meta)
     return base
+
+
+
+def _checked_coupling(solid_fraction, drag_coefficient, shape):
+    """The fluid fraction 1 - phi of a coupled solve (None without a solid fraction), both arrays checked
+    against the grid's (nz, nr) ``shape`` and their ranges."""
+    import numpy as np
+
+    from fiberdesign.errors import InputError
+
+    fluid_fraction = None
+    if solid_fraction is not None:
+        solid = np.asarray(solid_fraction, dtype=float)
+        if solid.shape != shape:
+            raise InputError("solid_fraction", f"an array of shape (nz, nr) = {shape} on this grid", solid.shape)
+        if not np.all(np.isfinite(solid)) or solid.min() < 0 or solid.max() >= 1:
+            raise InputError("solid_fraction", "finite values in [0, 1)",
+                             f"range [{np.nanmin(solid):.3g}, {np.nanmax(solid):.3g}]")
+        fluid_fraction = 1.0 - solid
+    if drag_coefficient is not None:
+        beta = np.asarray(drag_coefficient, dtype=float)
+        if beta.shape != shape or not np.all(np.isfinite(beta)) or beta.min() < 0:
+            raise InputError("drag_coefficient", f"finite values >= 0 in an array of shape {shape} on this grid",
+                             f"shape {beta.shape}, range [{np.nanmin(beta):.3g}, {np.nanmax(beta):.3g}]")
+    return fluid_fraction
+
+
+def _cached(path: Path, key: str) -> FlowField | None:
+    """The cached field at ``path`` (seeded from the one shipped in data/ when its key matches), or None: not
+    there, or damaged (it is then solved again and replaced)."""
+    from fiberdesign.errors import InputError
+
+    start = time.perf_counter()
+    if not path.exists():
+        shipped = _shipped(key)
+        if shipped is not None:  # the field that ships in data/ seeds the cache
+            shipped.save(path)
+    if not path.exists():
+        return None
+    try:
+        base = FlowField.load(path)
+    except InputError:
+        return None
+    base.metadata["cache"] = {"hit": True, "path": str(path), "load_s": time.perf_counter() - start}
+    return base
+
+
+def _warm_start(initial):
+    """A field to start from as the solver's RawSolution (its LU kept), or None."""
+    from .solver import RawSolution
+
+    if initial is None:
+        return None
+    return RawSolution(xi=initial.xi, z=initial.z, radius=initial.wall, ur=initial.ur, uz=initial.uz,
+                       p=initial.p, factorization=getattr(initial, "factorization", None))
+
+
+def _solve_inertial(args: tuple, options: dict):
+    """Navier-Stokes: central convection with Newton steps (fast, second order); on a grid too coarse for
+    central differences at this Reynolds number the Newton iterations wander, and deferred correction
+    (upwind + 0.9 central) is slower but robust."""
+    from .solver import FlowSolveError, solve_pipe_flow
+
+    try:
+        return solve_pipe_flow(*args, inertia=True, **options)
+    except FlowSolveError as err:
+        try:
+            raw = solve_pipe_flow(*args, inertia=True, **options, central_weight=0.9, max_iterations=800)
+        except FlowSolveError as second:
+            raise FlowSolveError("no convergence with central differences nor with deferred "
+                                 f"correction (first attempt: {err})", second.residuals) from None
+        raw.residuals = err.residuals + raw.residuals
+        raw.scheme = "deferred correction (0.9 central)"
+        return raw
