@@ -273,12 +273,32 @@ def _print_run_summary(result, args) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``fiberdesign`` parser: one subcommand per job (this module's and the surrogate's), each with
+    ``--quiet`` and ``--verbose``."""
     from fiberdesign.version import __version__
 
     parser = argparse.ArgumentParser(prog="fiberdesign", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"fiberdesign {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
+    _add_calibrate(sub)
+    _add_flow(sub)
+    _add_run(sub)
+    _add_scene(sub)
+
+    from fiberdesign.surrogate.cli import add_commands
+
+    add_commands(sub)
+    for command in sub.choices.values():
+        talk = command.add_mutually_exclusive_group()
+        talk.add_argument("-q", "--quiet", action="store_true", help="warnings and errors only: no notes, no "
+                          "progress bars")
+        talk.add_argument("-v", "--verbose", action="store_true", help="also the debug notes")
+    return parser
+
+
+def _add_calibrate(sub) -> None:
+    """The ``calibrate`` command and its options."""
     p = sub.add_parser("calibrate", help="three-point bending calibration of the fiber model (paper Fig. 11)")
     p.add_argument("--scene", help="scene TOML whose fiber is calibrated (default: Table 4 fiber)")
     p.add_argument("--moduli", nargs="+", metavar="E",
@@ -292,6 +312,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(func=cmd_calibrate)
 
+
+def _add_flow(sub) -> None:
+    """The ``flow`` command and its options."""
     p = sub.add_parser("flow", help="solve the flow of a scene's pipe (FiPy), write flow.npz and flow.png")
     p.add_argument("scene", help="scene TOML")
     p.add_argument("--out", default="out/flow", help="output folder (default: out/flow)")
@@ -302,6 +325,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_flow)
 
+
+def _add_run(sub) -> None:
+    """The ``run`` command and its options."""
     p = sub.add_parser("run", help="simulate a scene (coupling as its numerics say: one-way, two-way, auto): "
                                    "bridging outcome, time series, PNG")
     p.add_argument("scene", help="scene TOML")
@@ -316,6 +342,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_run)
 
+
+def _add_scene(sub) -> None:
+    """The ``scene`` command and its options."""
     p = sub.add_parser("scene", help="write a default scene, or check one and show its time step")
     p.add_argument("action", choices=["new", "check"])
     p.add_argument("path")
@@ -323,16 +352,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--overwrite", action="store_true", help="new: replace an existing file at PATH")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_scene)
-
-    from fiberdesign.surrogate.cli import add_commands
-
-    add_commands(sub)
-    for command in sub.choices.values():
-        talk = command.add_mutually_exclusive_group()
-        talk.add_argument("-q", "--quiet", action="store_true", help="warnings and errors only: no notes, no "
-                          "progress bars")
-        talk.add_argument("-v", "--verbose", action="store_true", help="also the debug notes")
-    return parser
 
 
 class OneLine(logging.Formatter):

@@ -350,6 +350,16 @@ def _campaign_summary(folders) -> dict:
 
 def add_commands(sub) -> None:
     """Add the surrogate's subcommands to the ``fiberdesign`` parser."""
+    _add_sample(sub)
+    _add_sensitivity(sub)
+    _add_table(sub)
+    _add_train(sub)
+    _add_envelope(sub)
+    _add_check(sub)
+
+
+def _add_sample(sub) -> None:
+    """The ``sample`` command and its options."""
     p = sub.add_parser("sample", help="run a campaign from a sampling plan (resumable; local processes or Dask)")
     p.add_argument("plan", help="sampling plan TOML")
     p.add_argument("--out", required=True, help="campaign folder (runs go to OUT/runs/)")
@@ -369,9 +379,12 @@ def add_commands(sub) -> None:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_sample)
 
+
+def _add_sensitivity(sub) -> None:
+    """The ``sensitivity`` command and its options."""
     p = sub.add_parser("sensitivity", help="Sobol indices of P(bridge) over the training box (SALib): first and "
                                            "total order with 95 %% intervals, a table and a bar chart")
-    p.add_argument("--model", help="model file (default: the shipped data/bridging_model.skops)")
+    p.add_argument("--model", help=MODEL_HELP)
     p.add_argument("--n", type=int, default=4096, help="Sobol base points, a power of 2 (default 4096)")
     p.add_argument("--seed", type=int, default=0, help="seed of the sample and of the bootstrap (default 0)")
     p.add_argument("--out", default="out/sensitivity", help="writes OUT.csv and OUT.png (default out/sensitivity)")
@@ -380,12 +393,18 @@ def add_commands(sub) -> None:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_sensitivity)
 
+
+def _add_table(sub) -> None:
+    """The ``table`` command and its options."""
     p = sub.add_parser("table", help="write a model's fast table (MODEL.table.npz, used by check and envelope) "
                                      "again from the model file")
     p.add_argument("model", help="model file (.skops)")
     p.add_argument("--overwrite", action="store_true", help="replace the table that is there")
     p.set_defaults(func=cmd_table)
 
+
+def _add_train(sub) -> None:
+    """The ``train`` command and its options."""
     p = sub.add_parser("train", help="train the bridging surrogate from run folders (compares candidates by CV)")
     p.add_argument("runs", nargs="+", help="campaign folders, folders of runs, or run folders; the first one's "
                    "scene is the model's base: runs of other physics are left out, each difference named")
@@ -401,13 +420,16 @@ def add_commands(sub) -> None:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_train)
 
+
+def _add_envelope(sub) -> None:
+    """The ``envelope`` command and its options."""
     p = sub.add_parser("envelope", help="draw a bridging envelope (probability map, p = 0.5 boundary) from a model")
     p.add_argument("--x", default="loading", help="variable on the x axis (default loading)")
     p.add_argument("--y", default="rate", help="variable on the y axis (default rate)")
     p.add_argument("--fix", nargs="*", action="extend", default=[], metavar="NAME=VALUE",
                    help="other variables, with units (viscosity=60cP stiffness=3.7MPa); others: the base scene")
     p.add_argument("--n", type=int, default=100, help="grid points per axis (default 100)")
-    p.add_argument("--model", help="model file (default: the shipped data/bridging_model.skops)")
+    p.add_argument("--model", help=MODEL_HELP)
     p.add_argument("--out", default="out/envelope", help="output folder (default out/envelope)")
     p.add_argument("--overwrite", action="store_true", help="replace an earlier envelope folder there")
     p.add_argument("--exact", action="store_true", help=EXACT_HELP)
@@ -415,13 +437,16 @@ def add_commands(sub) -> None:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_envelope)
 
+
+def _add_check(sub) -> None:
+    """The ``check`` command and its options."""
     p = sub.add_parser("check", help="will this design bridge? probability, verdict, least loading for P >= 0.9")
     p.add_argument("scene", nargs="?", help="scene TOML (its design variables; an option below replaces the "
                    "scene's value, with a note)")
     for name, var in VARIABLES.items():
         p.add_argument(f"--{name.replace('_', '-')}", dest=name, metavar="VALUE",
                        help=f"{var.label} with a unit (e.g. {EXAMPLES.get(name, var.unit)})")
-    p.add_argument("--model", help="model file (default: the shipped data/bridging_model.skops)")
+    p.add_argument("--model", help=MODEL_HELP)
     p.add_argument("--exact", action="store_true", help=EXACT_HELP)
     p.add_argument("--other-scene", action="store_true",
                    help="answer for a scene whose physics differs from the model's base scene in fields other than "
@@ -431,6 +456,7 @@ def add_commands(sub) -> None:
     p.set_defaults(func=cmd_check)
 
 
+MODEL_HELP = "model file (default: the shipped data/bridging_model.skops)"
 EXACT_HELP = ("use the scikit-learn model itself, not its fast table (same answer within the table's measured "
               "error, printed by train; about 1.5 s more start-up)")
 EXAMPLES = {"loading": "12g/L", "stiffness": "3.7MPa", "rate": "0.8kg/s", "viscosity": "60cP",
