@@ -622,44 +622,17 @@ def build_fiber_system(engine: Engine, scene: Scene, *, walls: bool = True, hook
     domain_start : float
         x where the simulated pipe begins, m (the pipe upstream of it is not simulated).
     """
-    fiber, geometry, numerics = scene.fiber, scene.geometry, scene.numerics
+    fiber, numerics = scene.fiber, scene.numerics
     limits = limits_for_scene(scene, viscosity=viscosity, max_speed=max_speed)
     dt = timestep if timestep is not None else automatic_timestep(limits, numerics.timestep_safety)
     dt *= timestep_multiplier
 
-    R = geometry.pipe_diameter / 2
     margin = box_margin if box_margin is not None else max(fiber.length, 4 * fiber.diameter)
-    side = margin if radial_margin is None else radial_margin
-    engine.include("system.lmp", xlo=domain_start - margin, xhi=geometry.length + margin, ylo=-R - side, yhi=R + side,
-                   zlo=-R - side, zhi=R + side, skin=0.3 * fiber.diameter,
-                   bonds_per_atom=2, specials_per_atom=8,
-                   intra_neighbors=("one 2000" if fiber.spheres > 1 and 2 * fiber.bond_length >= fiber.diameter * 1.02
-                                    else "exclude molecule/intra all"),
-                   comm_cutoff=2 * (max(fiber.diameter, fiber.bond_length) + 0.3 * fiber.diameter))
-    bonds = None
-    if fiber.spheres > 1:
-        bonds = BondStiffness.for_fiber(fiber)
-        engine.include("fiber_bonds.lmp", **bond_variables(bonds, numerics.bond_strain_limit, fiber.sphere_mass,
-                                                           numerics.bond_damping))
-    else:
-        engine.command("bond_style zero")
-        engine.command("bond_coeff *")
-    contact_modulus = fiber.contact_modulus * numerics.contact_softening
-    if fiber.cohesion > 0:  # JKR: adhesion; the damping gives the scene's restitution at COLLISION_SPEED
-        damping = viscoelastic_damping(fiber.restitution, contact_modulus, fiber.poisson_ratio, fiber.diameter,
-                                       fiber.sphere_mass, COLLISION_SPEED)
-        engine.include("contacts_cohesive.lmp", contact_modulus=contact_modulus, damping=damping,
-                       poisson=fiber.poisson_ratio, surface_energy=fiber.cohesion / 2,  # LAMMPS: gamma = w / 2
-                       friction=fiber.friction)
-    else:  # skip what a scene does not need: no adhesion terms without cohesion
-        engine.include("contacts.lmp", contact_modulus=contact_modulus, restitution=fiber.restitution,
-                       poisson=fiber.poisson_ratio, friction=fiber.friction)
+    _include_box(engine, scene, domain_start, margin, margin if radial_margin is None else radial_margin)
+    bonds = _include_bonds(engine, scene)
+    _include_contacts(engine, scene)
     if walls:
-        engine.include("pipe_walls.lmp", pipe_r=R, throat_r=geometry.restriction_diameter / 2, pipe_x0=domain_start,
-                       taper_x0=geometry.taper_start, throat_x0=geometry.throat_start, outlet_x=geometry.length,
-                       wall_modulus=fiber.contact_modulus * numerics.contact_softening,
-                       wall_restitution=fiber.wall_restitution, poisson=fiber.poisson_ratio,
-                       wall_friction=fiber.wall_friction)
+        _include_walls(engine, scene, domain_start)
     molecule_file = engine.folder / "fiber.mol"
     if engine.rank == 0:
         molecule_file.write_text(fiber_geometry.molecule_text(fiber))
@@ -673,4 +646,56 @@ def build_fiber_system(engine: Engine, scene: Scene, *, walls: bool = True, hook
     if hook:
         engine._lmp.set_fix_external_callback("hook", _zero_callback, None)
     return system
+
+
+def _include_box(engine: Engine, scene: Scene, domain_start: float, margin: float, side: float) -> None:
+    """The LAMMPS box around the simulated pipe (``margin`` beyond its ends, ``side`` beyond its wall), the
+    atom style, neighbour lists and communication cut-off (system.lmp)."""
+    fiber, geometry = scene.fiber, scene.geometry
+    R = geometry.pipe_diameter / 2
+    engine.include("system.lmp", xlo=domain_start - margin, xhi=geometry.length + margin, ylo=-R - side, yhi=R + side,
+                   zlo=-R - side, zhi=R + side, skin=0.3 * fiber.diameter,
+                   bonds_per_atom=2, specials_per_atom=8,
+                   intra_neighbors=("one 2000" if fiber.spheres > 1 and 2 * fiber.bond_length >= fiber.diameter * 1.02
+                                    else "exclude molecule/intra all"),
+                   comm_cutoff=2 * (max(fiber.diameter, fiber.bond_length) + 0.3 * fiber.diameter))
+
+
+def _include_bonds(engine: Engine, scene: Scene) -> BondStiffness | None:
+    """The fiber's BPM bonds (fiber_bonds.lmp), or none for a one-sphere particle; returns their stiffness."""
+    fiber, numerics = scene.fiber, scene.numerics
+    if fiber.spheres == 1:
+        engine.command("bond_style zero")
+        engine.command("bond_coeff *")
+        return None
+    bonds = BondStiffness.for_fiber(fiber)
+    engine.include("fiber_bonds.lmp", **bond_variables(bonds, numerics.bond_strain_limit, fiber.sphere_mass,
+                                                       numerics.bond_damping))
+    return bonds
+
+
+def _include_contacts(engine: Engine, scene: Scene) -> None:
+    """Granular contacts: Hertz-Mindlin, or JKR with the fiber's cohesion (only a cohesive scene pays for
+    the adhesion terms)."""
+    fiber = scene.fiber
+    contact_modulus = fiber.contact_modulus * scene.numerics.contact_softening
+    if fiber.cohesion > 0:  # JKR: adhesion; the damping gives the scene's restitution at COLLISION_SPEED
+        damping = viscoelastic_damping(fiber.restitution, contact_modulus, fiber.poisson_ratio, fiber.diameter,
+                                       fiber.sphere_mass, COLLISION_SPEED)
+        engine.include("contacts_cohesive.lmp", contact_modulus=contact_modulus, damping=damping,
+                       poisson=fiber.poisson_ratio, surface_energy=fiber.cohesion / 2,  # LAMMPS: gamma = w / 2
+                       friction=fiber.friction)
+    else:
+        engine.include("contacts.lmp", contact_modulus=contact_modulus, restitution=fiber.restitution,
+                       poisson=fiber.poisson_ratio, friction=fiber.friction)
+
+
+def _include_walls(engine: Engine, scene: Scene, domain_start: float) -> None:
+    """The pipe, taper and throat walls from ``domain_start`` to the outlet (pipe_walls.lmp)."""
+    fiber, geometry = scene.fiber, scene.geometry
+    engine.include("pipe_walls.lmp", pipe_r=geometry.pipe_diameter / 2, throat_r=geometry.restriction_diameter / 2,
+                   pipe_x0=domain_start, taper_x0=geometry.taper_start, throat_x0=geometry.throat_start,
+                   outlet_x=geometry.length, wall_modulus=fiber.contact_modulus * scene.numerics.contact_softening,
+                   wall_restitution=fiber.wall_restitution, poisson=fiber.poisson_ratio,
+                   wall_friction=fiber.wall_friction)
 
