@@ -49,6 +49,7 @@ def run_case(name: str, folder: Path) -> Path:
         path = folder / "bending.csv"
         table.to_csv(path, index=False, float_format="%.17g")
         return path
+    from fiberdesign.outcome import FIRST_RULE
     from fiberdesign.run import simulate
 
     flow = None
@@ -57,7 +58,9 @@ def run_case(name: str, folder: Path) -> Path:
         from fiberdesign import flowfield
 
         flow = flowfield.solve(scene.geometry, scene.fluid, scene.operation.mass_flow_rate, resolution=0.5)
-    simulate(scene, folder / "run", flow=flow, plot=False)
+    # the rule the references were written under, named: a run stops when it is decided, so a change of
+    # the default rule (issue 21's) would change where the series ends, not the physics the test guards
+    simulate(scene, folder / "run", flow=flow, criteria=FIRST_RULE, plot=False)
     return folder / "run" / "series.csv"
 
 
