@@ -318,6 +318,35 @@ def least_loading(model, point: dict, low: float, high: float, volume: float | N
     return b
 
 
+def scope_warnings(model, full: dict) -> list[str]:
+    """A warning for each value outside the model's training range (2 % of a range's span on its axis scale
+    counts as inside) and for each variable the training runs did not vary that differs from theirs."""
+    warnings = []
+    for name, (low, high) in model.ranges.items():
+        v, var = full[name], VARIABLES[name]
+        if not -0.02 <= float(var.to_unit(low, high, v)) <= 1.02:
+            warnings.append(f"{name} = {var.format(v)} lies outside the training range "
+                            f"{var.format(low)} - {var.format(high)}: the model extrapolates")
+    for name, var in VARIABLES.items():
+        if name not in model.ranges and not math.isclose(full[name], model.defaults[name], rel_tol=1e-9):
+            warnings.append(f"{name} = {var.format(full[name])}: every training run had {var.format(model.defaults[name])}"
+                            " (the model was not trained over it)")
+    return warnings
+
+
+def nearest_runs(model, full: dict, runs, nearest: int) -> list[dict]:
+    """The ``nearest`` training runs to the point ``full`` (distance in the box's unit coordinates), with their
+    outcome and values."""
+    distance = np.zeros(len(runs["run"]))
+    for name, (lo, hi) in model.ranges.items():
+        var = VARIABLES[name]
+        distance += (var.to_unit(lo, hi, runs[name]) - var.to_unit(lo, hi, full[name])) ** 2
+    distance = np.sqrt(distance)
+    return [{"run": str(runs["run"][i]), "outcome": str(runs["outcome"][i]), "distance": float(distance[i]),
+             **{k: VARIABLES[k].format(float(runs[k][i])) for k in model.ranges}}
+            for i in np.argsort(distance)[:nearest]]
+
+
 def check_design(model, values: dict, runs=None, nearest: int = 3, labels: dict | None = None,
                  volume: float | None = None) -> DesignCheck:
     """Probability with its bootstrap 95 % interval, verdict, least loading for P >= 0.9, nearest runs and
@@ -335,18 +364,7 @@ def check_design(model, values: dict, runs=None, nearest: int = 3, labels: dict 
     point = {k: [v] for k, v in full.items()}
     p = float(model.probability(point, checked)[0])
     interval = tuple(float(b[0]) for b in model.band(point, volume=checked)) if has_band(model) else None
-    warnings = []
-    for name, (low, high) in model.ranges.items():
-        v = full[name]
-        # a point within 2 % of the range's span (on its axis scale) of the sampled runs counts as inside
-        if not -0.02 <= float(VARIABLES[name].to_unit(low, high, v)) <= 1.02:
-            var = VARIABLES[name]
-            warnings.append(f"{name} = {var.format(v)} lies outside the training range "
-                            f"{var.format(low)} - {var.format(high)}: the model extrapolates")
-    for name, var in VARIABLES.items():
-        if name not in model.ranges and not math.isclose(full[name], model.defaults[name], rel_tol=1e-9):
-            warnings.append(f"{name} = {var.format(full[name])}: every training run had {var.format(model.defaults[name])}"
-                            " (the model was not trained over it)")
+    warnings = scope_warnings(model, full)
     if checked is not None:
         warnings.append(f"P is for {checked:.4g} m³ pumped, {checked / model.pumped_volume:.3g} x the "
                         f"{model.pumped_volume * 1e3:.3g} L every training run pumped: it assumes the chance of a "
@@ -362,16 +380,7 @@ def check_design(model, values: dict, runs=None, nearest: int = 3, labels: dict 
                          "there is a turbulent jet; no answer is given")
     low, high = model.ranges.get("loading", (None, None))
     least = None if low is None else least_loading(model, point, low, high, checked)
-    near = []
-    if runs is not None and len(runs["run"]):
-        distance = np.zeros(len(runs["run"]))
-        for name, (lo, hi) in model.ranges.items():
-            var = VARIABLES[name]
-            distance += (var.to_unit(lo, hi, runs[name]) - var.to_unit(lo, hi, full[name])) ** 2
-        distance = np.sqrt(distance)
-        for i in np.argsort(distance)[:nearest]:
-            near.append({"run": str(runs["run"][i]), "outcome": str(runs["outcome"][i]), "distance": float(distance[i]),
-                         **{k: VARIABLES[k].format(float(runs[k][i])) for k in model.ranges}})
+    near = nearest_runs(model, full, runs, nearest) if runs is not None and len(runs["run"]) else []
     from .model import label_rule
 
     rule = label_rule(model.card)
