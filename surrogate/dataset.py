@@ -184,6 +184,43 @@ class Gathered:
     label_rule: dict  # the outcome rule every label in the table follows (OutcomeCriteria.as_dict)
 
 
+def same_physics(table, accept_numerics: bool):
+    """(the runs of the base's physics, lines naming the runs left out per study and difference, lines naming
+    the runs of other numerics taken); other numerics are an InputError unless ``accept_numerics``."""
+    left_out, accepted = [], []
+    for (study, differs), group in table[table.physics_differences != ""].groupby(["study", "physics_differences"]):
+        left_out.append(f"{len(group)} runs of {study} (e.g. {group.run.iloc[0]}) left out: {differs}")
+    table = table[table.physics_differences == ""]
+    for (study, differs), group in table[table.numerics_differences != ""].groupby(["study", "numerics_differences"]):
+        runs = f"{len(group)} runs of {study} (e.g. {group.run.iloc[0]})"
+        if not accept_numerics:
+            raise InputError("run folders", "runs with the base's numerics (other numerics: other cost and error; "
+                             "--accept-numerics takes them)", runs, hint=f"other numerics: {differs}")
+        accepted.append(f"{runs} have other numerics: {differs}")
+    if table.empty:
+        raise InputError("run folders", "runs of the base scene's physics", "none", hint=" | ".join(left_out[:3]))
+    return table, left_out, accepted
+
+
+def same_rule(table, leave_out_other_rules: bool, left_out: list):
+    """The runs labelled by today's outcome rule; the others are an InputError, or (``leave_out_other_rules``)
+    left out and named in ``left_out``, per study and rule."""
+    import pandas as pd
+
+    rules = table.get("rule_differences", pd.Series("", index=table.index)).fillna("")
+    relabel = table[rules != ""]
+    if len(relabel) and not leave_out_other_rules:
+        first = relabel.iloc[0]
+        raise InputError("run folders", "labels made by the outcome rule new runs use (OutcomeCriteria's "
+                         "defaults)", f"{len(relabel)} runs by another rule (e.g. {first.study} {first.run})",
+                         hint=f"their rule: {first.rule_differences}; rerun them (studies/relabel.py, then "
+                         "studies/apply_labels.py), run them again, or leave them out (--leave-out-other-rules)")
+    for (study, differs), group in relabel.groupby(["study", "rule_differences"]):
+        left_out.append(f"{len(group)} runs of {study} (e.g. {group.run.iloc[0]}) left out: labelled by another "
+                        f"outcome rule: {differs}")
+    return table[rules == ""]
+
+
 def gather(roots, base=None, accept_numerics: bool = False, leave_out_other_rules: bool = False) -> Gathered:
     """Every run under ``roots`` whose physics is ``base``'s apart from the design variables (default base:
     the scene of the first root's first run, less its design variables).
@@ -214,32 +251,8 @@ def gather(roots, base=None, accept_numerics: bool = False, leave_out_other_rule
     studies = table.groupby("run").study.agg(lambda s: ";".join(dict.fromkeys(s)))
     table = table.drop_duplicates("run").reset_index(drop=True)
     table["studies"] = table.run.map(studies)
-    left_out, accepted = [], []
-    for (study, differs), group in table[table.physics_differences != ""].groupby(["study", "physics_differences"]):
-        left_out.append(f"{len(group)} runs of {study} (e.g. {group.run.iloc[0]}) left out: {differs}")
-    table = table[table.physics_differences == ""]
-    for (study, differs), group in table[table.numerics_differences != ""].groupby(["study", "numerics_differences"]):
-        runs = f"{len(group)} runs of {study} (e.g. {group.run.iloc[0]})"
-        line = f"{runs} have other numerics: {differs}"
-        if not accept_numerics:
-            raise InputError("run folders", "runs with the base's numerics (other numerics: other cost and error; "
-                             "--accept-numerics takes them)", runs, hint=f"other numerics: {differs}")
-        accepted.append(line)
-    if table.empty:
-        raise InputError("run folders", "runs of the base scene's physics", "none",
-                         hint=" | ".join(left_out[:3]))
-    rules = table.get("rule_differences", pd.Series("", index=table.index)).fillna("")
-    relabel = table[rules != ""]
-    if len(relabel) and not leave_out_other_rules:
-        first = relabel.iloc[0]
-        raise InputError("run folders", "labels made by the outcome rule new runs use (OutcomeCriteria's "
-                         "defaults)", f"{len(relabel)} runs by another rule (e.g. {first.study} {first.run})",
-                         hint=f"their rule: {first.rule_differences}; rerun them (studies/relabel.py, then "
-                         "studies/apply_labels.py), run them again, or leave them out (--leave-out-other-rules)")
-    for (study, differs), group in relabel.groupby(["study", "rule_differences"]):
-        left_out.append(f"{len(group)} runs of {study} (e.g. {group.run.iloc[0]}) left out: labelled by another "
-                        f"outcome rule: {differs}")
-    table = table[rules == ""]
+    table, left_out, accepted = same_physics(table, accept_numerics)
+    table = same_rule(table, leave_out_other_rules, left_out)
     if table.empty:
         raise InputError("run folders", "runs labelled by the outcome rule new runs use", "none",
                          hint=" | ".join(left_out[:3]))
