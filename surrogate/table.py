@@ -364,6 +364,29 @@ def node_features(model, names: list, mesh: list, quantities: dict):
     return X
 
 
+def node_grids(model, X, shape: tuple, link: str):
+    """(grid, gate) at the nodes (``X``: the model's inputs there): a gated hazard's eta and gate logit, each
+    exact between nodes; an exposure model's eta (from P it would be lost where P rounds to 1); else P on the
+    table's link. float32 values, as saved."""
+    if link == "cloglog" and model.gated:
+        eta, logit = model.classifier.gate_parts(X)
+        return tuple(g.reshape(shape).astype(np.float32).astype(float) for g in (eta, logit))
+    if link == "cloglog":
+        return model.classifier.log_expected_plugs(X).reshape(shape).astype(np.float32).astype(float), None
+    return _to_link(model.classifier.predict_proba(X)[:, 1].reshape(shape), link), None
+
+
+def tabulate_band(table: ProbabilityTable, model, X, shape: tuple, quantities: dict) -> None:
+    """The band into ``table``: a gated hazard's refit parts at the box's corners (exact between them), or
+    the refits' percentile surfaces on the nodes (``X`` the model's inputs there, ``shape`` the grid's)."""
+    if table.gate is not None:
+        corners = np.meshgrid(*[[axis[0], axis[-1]] for axis in table.nodes], indexing="ij")
+        parts = model.member_gate_parts_of(node_features(model, table.names, corners, quantities))
+        table.member_eta, table.member_gate = (g.reshape(len(g), *corners[0].shape) for g in parts)
+        return
+    table.low, table.high = (_to_link(b.reshape(shape), table.link) for b in model.band_of_inputs(X))
+
+
 def build_table(model, model_sha256: str = "", tolerance: float = 0.02, band_tolerance: float = 0.05,
                 start: int = 9, max_cells: int = 2_000_000,
                 probes: int = 4096, seed: int = 0, made_by: dict | None = None) -> ProbabilityTable:
@@ -392,14 +415,7 @@ def build_table(model, model_sha256: str = "", tolerance: float = 0.02, band_tol
         mesh = np.meshgrid(*nodes, indexing="ij")
         X = node_features(model, names, mesh, quantities)
         link = "cloglog" if model.exposure else "identity"
-        gate = None
-        if link == "cloglog" and model.gated:  # the hazard's eta and the gate's logit, each exact between nodes
-            eta, logit = model.classifier.gate_parts(X)
-            grid, gate = (g.reshape(mesh[0].shape).astype(np.float32).astype(float) for g in (eta, logit))
-        elif link == "cloglog":  # eta itself: from P it would be lost where P rounds to 1
-            grid = model.classifier.log_expected_plugs(X).reshape(mesh[0].shape).astype(np.float32).astype(float)
-        else:
-            grid = _to_link(model.classifier.predict_proba(X)[:, 1].reshape(mesh[0].shape), link)
+        grid, gate = node_grids(model, X, mesh[0].shape, link)
         table = ProbabilityTable(names, nodes, grid, defaults, model.card,
                                  runs, model_sha256=model_sha256, base_scene=model.base.to_dict(),
                                  made_by=dict(made_by or {}), error={"link": link}, gate=gate,
@@ -418,12 +434,7 @@ def build_table(model, model_sha256: str = "", tolerance: float = 0.02, band_tol
                        "within_tolerance": bool(diff.max() <= tolerance)}
         band_ok = True
         if model.members and diff.max() <= tolerance:  # the band, to the same tolerance
-            if gate is not None:  # the refits' values at the box corners
-                corners = np.meshgrid(*[[axis[0], axis[-1]] for axis in nodes], indexing="ij")
-                parts = model.member_gate_parts_of(node_features(model, names, corners, quantities))
-                table.member_eta, table.member_gate = (g.reshape(len(g), *corners[0].shape) for g in parts)
-            else:  # its percentile surfaces on the same nodes
-                table.low, table.high = (_to_link(b.reshape(mesh[0].shape), link) for b in model.band_of_inputs(X))
+            tabulate_band(table, model, X, mesh[0].shape, quantities)
             if exact_band is None:
                 exact_band = model.band(probe)
             approx_band = table.band(probe)
