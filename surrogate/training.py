@@ -377,28 +377,15 @@ def train(table, base, *, candidates=CANDIDATES, repeats: int = 3, seed: int = 0
                       noise_draws=noise_draws, bootstrap_draws=bootstrap_draws)
 
 
-def _train(table, base, *, candidates, repeats, seed, command, noise_draws, bootstrap_draws) -> tuple:
-    import platform
-
-    import pandas as pd
-    import sklearn
-
-    from fiberdesign.version import __version__
+def choose(comparison, data, base, candidates: dict, ranges: dict, repeats: int) -> tuple:
+    """The candidate to ship: the monotone ones (by construction, or checked on a grid; their largest
+    violation goes into ``comparison``), then the one-standard-error rule: the simplest family whose CV Brier
+    score is within one standard error of the best monotone one (marked ``chosen``). Returns (its name, it
+    fitted on all of ``data``, the Brier limit)."""
     from fiberdesign.errors import InputError
 
-    from .dataset import dataset_hash, training_rows
     from .model import Surrogate
 
-    data = training_rows(table)
-    counts = data.bridged.value_counts()
-    if len(counts) < 2 or counts.min() < 10:
-        raise InputError("training runs", "at least 10 runs of each outcome (bridged and not)",
-                         f"{int(counts.get(True, 0))} bridged, {int(counts.get(False, 0))} not")
-    comparison = compare_candidates(data, candidates, repeats=repeats, seed=seed)
-    ranges = {name: (float(data[name].min()), float(data[name].max())) for name in VARIABLES
-              if data[name].max() > data[name].min()}
-    # monotone candidates (by construction, or checked on a grid), then the one-standard-error rule: the
-    # simplest family whose CV Brier score is within one standard error of the best monotone one
     fitted_models, monotone = {}, []
     for row in comparison[comparison.family.isin(SHIPPED_FAMILIES)].sort_values("brier").itertuples():
         spec = candidates[row.candidate]
@@ -413,14 +400,35 @@ def _train(table, base, *, candidates, repeats, seed, command, noise_draws, boot
     if not monotone:
         raise InputError("candidates", f"at least one model of the families {', '.join(SHIPPED_FAMILIES)} "
                          "monotone in the Table 3 variables", "none")
-    folds = 5 * repeats
     best = monotone[0]
-    limit = best.brier + best.brier_sd / np.sqrt(folds)
+    limit = best.brier + best.brier_sd / np.sqrt(5 * repeats)
     within = [r for r in monotone if r.brier <= limit]
     chosen_row = min(within, key=lambda r: (SIMPLICITY.index(r.family), candidates[r.candidate].get("knots", 0),
                                             candidates[r.candidate].get("squares", False), r.brier))
     comparison["chosen"] = comparison.candidate == chosen_row.candidate
-    name, model = chosen_row.candidate, fitted_models[chosen_row.candidate]
+    return chosen_row.candidate, fitted_models[chosen_row.candidate], limit
+
+
+def _train(table, base, *, candidates, repeats, seed, command, noise_draws, bootstrap_draws) -> tuple:
+    import platform
+
+    import pandas as pd
+    import sklearn
+
+    from fiberdesign.version import __version__
+    from fiberdesign.errors import InputError
+
+    from .dataset import dataset_hash, training_rows
+
+    data = training_rows(table)
+    counts = data.bridged.value_counts()
+    if len(counts) < 2 or counts.min() < 10:
+        raise InputError("training runs", "at least 10 runs of each outcome (bridged and not)",
+                         f"{int(counts.get(True, 0))} bridged, {int(counts.get(False, 0))} not")
+    comparison = compare_candidates(data, candidates, repeats=repeats, seed=seed)
+    ranges = {name: (float(data[name].min()), float(data[name].max())) for name in VARIABLES
+              if data[name].max() > data[name].min()}
+    name, model, limit = choose(comparison, data, base, candidates, ranges, repeats)
     spec = candidates[name]
     model.members = bootstrap_members(data, spec, draws=bootstrap_draws, seed=seed)
     curve = learning_curve_table(data, spec, repeats=repeats, seed=seed)
