@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from .drag import di_felice_exponent, drag_factor
+from .drag import drag_coefficient
 from .errors import InputError
 
 
@@ -174,18 +174,17 @@ def gather_velocity(weights, points, ur, uz) -> np.ndarray:
     return np.column_stack([axial, radial * points[:, 1] / safe, radial * points[:, 2] / safe])
 
 
-def drag_coefficient(slip, fluid_fraction, diameter, viscosity, density) -> np.ndarray:
-    """b (N,), N s/m, with the Di Felice drag F = b (u - v) for the interstitial slip u - v (N, 3) m/s at
-    fluid fraction eps (N,): b = 3 pi mu d f(Re) eps^(1 - chi), Re = rho d eps |u - v| / mu."""
-    eps = np.asarray(fluid_fraction, float)
-    re = density * diameter * eps * np.linalg.norm(np.asarray(slip, float), axis=1) / viscosity
-    return 3 * np.pi * viscosity * diameter * drag_factor(re) * eps ** (1.0 - di_felice_exponent(re))
+def drag_coefficients(slip, fluid_fraction, diameter, viscosity, density) -> np.ndarray:
+    """b (N,), N s/m, of :func:`fiberdesign.drag.drag_coefficient` for the interstitial slips u - v (N, 3)
+    m/s at fluid fractions eps (N,)."""
+    speed = np.linalg.norm(np.asarray(slip, float), axis=1)
+    return drag_coefficient(viscosity, density, diameter, speed, np.asarray(fluid_fraction, float))
 
 
 def hindered_drag(slip, fluid_fraction, diameter, viscosity, density) -> np.ndarray:
     """Di Felice drag (N, 3), N, on spheres of ``diameter`` (m) with interstitial slip u - v (N, 3) m/s at
     fluid fraction eps (N,): 3 pi mu d U_s f(Re) eps^-chi, U_s = eps (u - v)."""
-    b = drag_coefficient(slip, fluid_fraction, diameter, viscosity, density)
+    b = drag_coefficients(slip, fluid_fraction, diameter, viscosity, density)
     return b[:, None] * np.asarray(slip, float)
 
 
@@ -229,7 +228,7 @@ def fixed_bed(points, diameter: float, sphere_volume: float, radius: float, leng
             slip[:, 0] = superficial_velocity / eps_p
         else:
             slip = gather_velocity(weights, points, solution.ur, solution.uz)
-        b = drag_coefficient(slip, eps_p, diameter, viscosity, density)
+        b = drag_coefficients(slip, eps_p, diameter, viscosity, density)
         beta, explicit = deposit_drag(grid, weights, points, b, still)
         previous = solution
         solution = solve_pipe_flow(xi_faces, z_faces, lambda z: radius, viscosity, density, flow_rate,

@@ -8,8 +8,9 @@ and the hindered-drag exponent of a sphere among others at fluid fraction eps (D
 
     F = 3 pi mu d U_s f(Re) eps^(-chi),   chi = 3.7 - 0.65 exp(-(1.5 - log10 Re)² / 2).
 
-Both are plain arithmetic on numbers or numpy arrays, and the numba kernels of
-:mod:`fiberdesign.hydrodynamics` compile these same functions (``njit(drag_factor)``),
+and the coefficient b of F = b (u - v) that both make together (:func:`drag_coefficient`).
+All are plain arithmetic on numbers or numpy arrays: the coupling applies them to arrays and
+the numba kernels of :mod:`fiberdesign.forces` compile these same functions (``njit(drag_coefficient)``),
 so the law has one definition; this module imports no numba, so the design check
 can use it without the compiler's start-up time.
 """
@@ -32,3 +33,12 @@ def di_felice_exponent(reynolds):
     """chi(Re) = 3.7 - 0.65 exp(-(1.5 - log10 Re)² / 2) (Di Felice 1994), Re of the superficial slip."""
     q = 1.5 - np.log10(np.maximum(reynolds, 1e-12))
     return 3.7 - 0.65 * np.exp(-0.5 * q * q)
+
+
+def drag_coefficient(viscosity, fluid_density, diameter, slip_speed, fluid_fraction):
+    """b = 3 pi mu d f(Re_p) eps^(1 - chi(Re_p)) (N s/m), the drag F = b (u - v) on a sphere of ``diameter``
+    (m) with interstitial slip speed |u - v| (m/s) at fluid fraction eps, Re_p = rho_f eps |u - v| d / mu
+    (the Reynolds number of the superficial slip, Di Felice 1994); numbers or arrays. At eps = 1 the
+    hindrance eps^(1 - chi) is exactly 1 and b is the single sphere's 3 pi mu d f(Re_p)."""
+    reynolds = fluid_density * fluid_fraction * slip_speed * diameter / viscosity
+    return 3.0 * np.pi * viscosity * diameter * drag_factor(reynolds) * fluid_fraction ** (1.0 - di_felice_exponent(reynolds))

@@ -28,19 +28,31 @@ equivalent aspect ratio r_e = sqrt((N² + 1) / 2) (tests/validation).
 
 from __future__ import annotations
 
+import types
 from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
-from .drag import di_felice_exponent, drag_factor
+from .drag import di_felice_exponent, drag_coefficient, drag_factor
 from .errors import InputError
 from .flowfield.sampling import FieldTables, sample
 from .hydrodynamics import OutletJet
 
-# the drag law of fiberdesign.drag, compiled for the kernels (one definition for numpy and numba)
-drag_factor_compiled = njit(cache=True)(drag_factor)
-di_felice_exponent_compiled = njit(cache=True)(di_felice_exponent)
+
+def compiled_law(law, **compiled_helpers):
+    """``law`` (a numpy-only function of :mod:`fiberdesign.drag`) compiled by numba, the functions it calls
+    replaced by their compiled forms: numba compiles a call only to a compiled function, and the law's module
+    stays free of numba so that the design check starts without the compiler. One definition, two forms."""
+    namespace = dict(law.__globals__, **compiled_helpers)
+    copy = types.FunctionType(law.__code__, namespace, law.__name__, law.__defaults__)
+    copy.__qualname__ = law.__qualname__
+    return njit(cache=True, error_model="numpy")(copy)
+
+
+# the drag law of fiberdesign.drag, compiled for the kernels
+drag_coefficient_compiled = compiled_law(drag_coefficient, drag_factor=njit(cache=True)(drag_factor),
+                                         di_felice_exponent=njit(cache=True)(di_felice_exponent))
 
 
 class Drag(NamedTuple):
@@ -147,17 +159,6 @@ def sphere_volume(volume, a):
 
 
 @njit(cache=True, error_model="numpy")
-def drag_coefficient(drag, a, slip, eps):
-    """b = 3 pi mu d f(Re_p) eps^(1 - chi(Re_p)), Re_p = rho_f eps |u - v| d / mu (N s/m)."""
-    d = 2.0 * a
-    re = drag.fluid_density * eps * slip * d / drag.viscosity
-    c = 3.0 * np.pi * drag.viscosity * d * drag_factor_compiled(re)
-    if eps < 1.0:
-        c *= eps ** (1.0 - di_felice_exponent_compiled(re))
-    return c
-
-
-@njit(cache=True, error_model="numpy")
 def sum_fluid_forces(terms, u, grad_p, vorticity, eps, v, omega, radius, force, torque):
     """Fill ``force`` and ``torque`` (N, 3) with the sum of the terms; return the largest drag coefficient b."""
     largest = 0.0
@@ -166,7 +167,8 @@ def sum_fluid_forces(terms, u, grad_p, vorticity, eps, v, omega, radius, force, 
     for n in range(u.shape[0]):
         a = radius[n]
         wx, wy, wz = u[n, 0] - v[n, 0], u[n, 1] - v[n, 1], u[n, 2] - v[n, 2]
-        c = drag_coefficient(terms.drag, a, np.sqrt(wx * wx + wy * wy + wz * wz), eps[n])
+        c = drag_coefficient_compiled(terms.drag.viscosity, terms.drag.fluid_density, 2.0 * a,
+                                      np.sqrt(wx * wx + wy * wy + wz * wz), eps[n])
         if c > largest:
             largest = c
         volume = sphere_volume(terms.pressure.volume, a)

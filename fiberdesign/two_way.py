@@ -39,7 +39,7 @@ import time
 
 import numpy as np
 
-from .coupling import (CouplingGrid, axial_radial, deposit, deposit_drag, drag_coefficient, gather, gather_velocity,
+from .coupling import (CouplingGrid, axial_radial, deposit, deposit_drag, drag_coefficients, gather, gather_velocity,
                        kernel_weights)
 from .errors import InputError
 from .forces import FluidForces, fluid_terms
@@ -184,7 +184,7 @@ class TwoWayForces:
         slip[:, 0] += self.scene.volumetric_flow_rate / area
         fraction = self.forces.fluid_fraction
         eps = np.ones(len(x)) if fraction is None else fraction.at(x)
-        b = drag_coefficient(slip, eps, self.diameter, self.mu, self.rho)
+        b = drag_coefficients(slip, eps, self.diameter, self.mu, self.rho)
         return float(np.sum(b * slip[:, 0] / area))
 
     def _check_drag_step(self, b):
@@ -204,7 +204,7 @@ class TwoWayForces:
     def _coefficients(self, field, weights, x, v, eps):
         """Di Felice coefficients b (N,) and the slip u - v (N, 3), u (of ``field``) and eps gathered."""
         slip = gather_velocity(weights, x, field.ur, field.uz) - v
-        return drag_coefficient(slip, gather(weights, eps), self.diameter, self.mu, self.rho), slip
+        return drag_coefficients(slip, gather(weights, eps), self.diameter, self.mu, self.rho), slip
 
     def _solve(self, eps, beta, explicit, initial):
         """The re-solved field, or None and why when it diverged: no convergence, or a field that is not

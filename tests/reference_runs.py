@@ -2,14 +2,16 @@
 
 Usage::
 
-    python tests/reference_runs.py --write     # (re)write tests/data/reference_runs/ from today's code
+    python tests/reference_runs.py --write             # (re)write every reference from today's code
+    python tests/reference_runs.py --write two_way     # only the named cases
 
 A one-way run, a flocculation-zone run, a two-way coupled run (Table 4 scene, 20 ms of injection) and a
 three-point bending calibration (one modulus, 5 spheres). ``tests/integration/test_reference_runs.py`` runs
 each again and requires the same ``series.csv`` byte for byte (and, for the calibration, the same deflection
 to the last bit): the same scene and seed give the same trajectory on this machine's kind (one MPI rank, the
 LAMMPS wheel the package pins). Rewrite the references only for a change that is meant to move the physics,
-and say so in its commit: ``made_by.json`` records the command, the version and the source commit.
+and say so in its commit: ``made_by.json`` records, for each case, the command, the version and the source
+commit that wrote it.
 """
 
 from __future__ import annotations
@@ -64,27 +66,31 @@ def run_case(name: str, folder: Path) -> Path:
     return folder / "run" / "series.csv"
 
 
-def write_references() -> None:
+def write_references(names=CASES) -> None:
+    """Run the named cases and keep their files as the references; record who wrote each."""
     import subprocess
+    import tempfile
 
     import fiberdesign
 
     REFERENCES.mkdir(parents=True, exist_ok=True)
-    import tempfile
-
-    for name in CASES:
+    commit = subprocess.run(["git", "-C", str(REFERENCES), "rev-parse", "HEAD"], capture_output=True,
+                            text=True).stdout.strip() or "unknown"
+    record_path = REFERENCES / "made_by.json"
+    record = json.loads(record_path.read_text()) if record_path.exists() else {}
+    cases = record.get("cases", {})
+    for name in names:
         with tempfile.TemporaryDirectory() as tmp:
             made = run_case(name, Path(tmp))
             (REFERENCES / f"{name}.csv").write_bytes(made.read_bytes())
-            print(f"wrote {REFERENCES / (name + '.csv')}")
-    commit = subprocess.run(["git", "-C", str(REFERENCES), "rev-parse", "HEAD"], capture_output=True,
-                            text=True).stdout.strip() or "unknown"
-    (REFERENCES / "made_by.json").write_text(json.dumps({
-        "command": "python tests/reference_runs.py --write", "fiberdesign_version": fiberdesign.__version__,
-        "source_commit": commit, "cases": list(CASES)}, indent=2) + "\n")
+        cases[name] = {"command": f"python tests/reference_runs.py --write {name}",
+                       "fiberdesign_version": fiberdesign.__version__, "source_commit": commit}
+        print(f"wrote {REFERENCES / (name + '.csv')}")
+    record_path.write_text(json.dumps({"cases": {n: cases[n] for n in CASES if n in cases}}, indent=2) + "\n")
 
 
 if __name__ == "__main__":
-    if sys.argv[1:] != ["--write"]:
+    chosen = sys.argv[2:] or list(CASES)
+    if sys.argv[1:2] != ["--write"] or not set(chosen) <= set(CASES):
         sys.exit(__doc__)
-    write_references()
+    write_references(chosen)

@@ -139,8 +139,8 @@ def test_a_drag_too_stiff_for_the_step_is_named():
 
 def test_the_held_field_drag_is_the_kernel_drag_law():
     """Between exchanges the spheres' drag comes from the compiled one-way pass at the held fluid fraction;
-    reference: the Di Felice coefficients of ``coupling.drag_coefficient`` (used at the exchanges), 1e-12."""
-    from fiberdesign.coupling import drag_coefficient
+    reference: the Di Felice coefficients of ``coupling.drag_coefficients`` (used at the exchanges), 1e-12."""
+    from fiberdesign.coupling import drag_coefficients
     from fiberdesign.forces import FluidForces, fluid_terms_of
     from fiberdesign.hydrodynamics import Quiescent
 
@@ -158,7 +158,7 @@ def test_the_held_field_drag_is_the_kernel_drag_law():
     eps[:5] = 1.0
     provider = FluidForces(Quiescent(), fluid_terms_of(mu, rho, 1400.0, volume=1e-9), fluid_fraction=Held(eps))
     force, _ = provider.evaluate(np.zeros((n, 3)), v, np.zeros((n, 3)), np.full(n, d / 2))
-    b = drag_coefficient(-v, eps, d, mu, rho)
+    b = drag_coefficients(-v, eps, d, mu, rho)
     assert np.allclose(force, -b[:, None] * v, rtol=1e-12, atol=0)
     assert provider.largest_coefficient == pytest.approx(b.max(), rel=1e-12)
 
