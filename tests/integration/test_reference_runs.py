@@ -1,7 +1,8 @@
 """Behaviour unchanged: each kind of run gives its kept reference byte for byte (tests/reference_runs.py).
 
-Reference: the series written by the code before the redesign of issue 22 (``made_by.json`` names its
-commit). Tolerance: none; the same scene and seed give the same ``series.csv`` (one rank, the pinned LAMMPS).
+Reference: the series written by the code before the redesign of issue 22 (``made_by.json`` names the
+commit of each; the two-way case was written again once, when the coupling took the engine's drag law, whose
+Reynolds number multiplies in another order: the series moved by 1e-11 relative from row 9). Tolerance: none; the same scene and seed give the same ``series.csv`` (one rank, the pinned LAMMPS).
 """
 
 import importlib.util
