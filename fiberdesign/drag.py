@@ -41,4 +41,9 @@ def drag_coefficient(viscosity, fluid_density, diameter, slip_speed, fluid_fract
     (the Reynolds number of the superficial slip, Di Felice 1994); numbers or arrays. At eps = 1 the
     hindrance eps^(1 - chi) is exactly 1 and b is the single sphere's 3 pi mu d f(Re_p)."""
     reynolds = fluid_density * fluid_fraction * slip_speed * diameter / viscosity
-    return 3.0 * np.pi * viscosity * diameter * drag_factor(reynolds) * fluid_fraction ** (1.0 - di_felice_exponent(reynolds))
+    return 3.0 * np.pi * viscosity * diameter * drag_factor(reynolds) * hindrance(fluid_fraction, reynolds)
+
+
+def hindrance(fluid_fraction, reynolds):
+    """eps^(1 - chi(Re)), the factor by which neighbours raise a sphere's drag coefficient (Di Felice 1994)."""
+    return fluid_fraction ** (1.0 - di_felice_exponent(reynolds))

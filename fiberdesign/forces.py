@@ -34,7 +34,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from .drag import di_felice_exponent, drag_coefficient, drag_factor
+from .drag import di_felice_exponent, drag_coefficient, drag_factor, hindrance
 from .errors import InputError
 from .flowfield.sampling import FieldTables, sample
 from .hydrodynamics import OutletJet
@@ -50,9 +50,21 @@ def compiled_law(law, **compiled_helpers):
     return njit(cache=True, error_model="numpy")(copy)
 
 
+hindrance_compiled = compiled_law(hindrance, di_felice_exponent=compiled_law(di_felice_exponent))
+
+
+@njit(cache=True, error_model="numpy")
+def hindrance_where_hindered(fluid_fraction, reynolds):
+    """:func:`fiberdesign.drag.hindrance`, not evaluated where eps = 1 (every sphere of a one-way run), where
+    its value is exactly 1: chi's log and exp and the power cost 60 ns a sphere there (measured, 10^6 calls)."""
+    if fluid_fraction < 1.0:
+        return hindrance_compiled(fluid_fraction, reynolds)
+    return 1.0
+
+
 # the drag law of fiberdesign.drag, compiled for the kernels
-drag_coefficient_compiled = compiled_law(drag_coefficient, drag_factor=njit(cache=True)(drag_factor),
-                                         di_felice_exponent=njit(cache=True)(di_felice_exponent))
+drag_coefficient_compiled = compiled_law(drag_coefficient, drag_factor=compiled_law(drag_factor),
+                                         hindrance=hindrance_where_hindered)
 
 
 class Drag(NamedTuple):
