@@ -6,11 +6,11 @@
 
 and the hindered-drag exponent of a sphere among others at fluid fraction eps (Di Felice 1994):
 
-    F = 3 pi mu d U_s f(Re) eps^(-chi),   chi = 3.7 - 0.65 exp(-(1.5 - log10 Re)² / 2).
+    F = 3 pi mu d U_s f(Re) eps^(-chi),   chi = 3.7 - 0.65 exp(-(1.5 - log10 Re)² / 2);
 
 and the coefficient b of F = b (u - v) that both make together (:func:`drag_coefficient`).
 All are plain arithmetic on numbers or numpy arrays: the coupling applies them to arrays and
-the numba kernels of :mod:`fiberdesign.forces` compile these same functions (``njit(drag_coefficient)``),
+the numba kernels of :mod:`fiberdesign.forces` compile these same functions (``forces.compiled_law``),
 so the law has one definition; this module imports no numba, so the design check
 can use it without the compiler's start-up time.
 """
