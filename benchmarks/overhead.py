@@ -81,24 +81,35 @@ def side_by_side(engine, steps: int, repeats: int = 3) -> dict:
             "hooked_s_per_atom_step": h, "bare_s_per_atom_step": b, "hook_cost": h / b - 1}
 
 
+class AtTheEnd:
+    """A run reporter that times hooked and bare steps on the run's final state (:func:`side_by_side`) into
+    ``side`` when ``wanted(engine)`` (a plug that held keeps its fibers: time on them)."""
+
+    def __init__(self, side: dict, steps: int, wanted, state: str, repeats: int = 3):
+        self.side, self.steps, self.wanted, self.state, self.repeats = side, steps, wanted, state, repeats
+
+    def observed(self, t, row) -> None:
+        pass
+
+    def finished(self, engine) -> None:
+        if self.wanted(engine):
+            self.side.update(side_by_side(engine, self.steps, repeats=self.repeats), state=self.state)
+
+
 def measure(scene, steps: int) -> dict:
     """Run ``scene``; split its loop's time; then time hooked and bare steps on a state half-way through."""
     from fiberdesign.run import simulate
 
     side: dict = {}
-
-    def at_end(engine):  # a plug that held keeps its fibers: time on them
-        if engine.natoms >= 10 * scene.fiber.spheres:
-            side.update(side_by_side(engine, steps), state="the run's end")
-
-    result = simulate(scene, plot=False, on_finish=at_end)
+    result = simulate(scene, plot=False, reporters=[AtTheEnd(side, steps, lambda engine: engine.natoms >= 10 *
+                                                             scene.fiber.spheres, "the run's end")])
     if not side:  # no plug held: time on the state with the most fibers in the pipe instead, in short
         series = result.series  # timings, as its fibers keep flowing out
         busiest = float(series.time[series.fibers_present.idxmax()])
         short = max(100, steps // 20)
         simulate(scene, max_time=busiest, early_stop=False, plot=False,
-                 on_finish=lambda engine: side.update(side_by_side(engine, short, repeats=5),
-                                                      state=f"at {busiest:.3f} s, the most fibers present"))
+                 reporters=[AtTheEnd(side, short, lambda engine: True, f"at {busiest:.3f} s, the most fibers "
+                                     "present", repeats=5)])
     t = result.metadata["timings"]
     return {"preset": scene.numerics.preset, "outcome": result.outcome, "atom_steps": result.metadata["atom_steps"],
             "wall_time_s": result.metadata["wall_time_s"], **t, **side}

@@ -25,7 +25,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -64,6 +64,14 @@ class RunResult:
         return (f"outcome {self.outcome}{signal}; time to bridge {ttb}; fibers in plug {self.fibers_in_plug}; "
                 f"injected {m.get('fibers_injected')}, passed {m.get('fibers_passed')}; "
                 f"simulated {m.get('simulated_time_s', 0):.3f} s in {m.get('wall_time_s', 0):.1f} s")
+
+    @classmethod
+    def of(cls, tracker: OutcomeTracker, rows: list[dict], scene: Scene, metadata: dict) -> "RunResult":
+        """The result of a finished run: the tracker's outcome, the series' rows, the metadata."""
+        import pandas as pd
+
+        return cls(outcome=tracker.outcome, time_to_bridge=tracker.bridged_at, fibers_in_plug=tracker.fibers_in_plug,
+                   series=pd.DataFrame(rows), scene=scene, metadata=metadata)
 
     def save(self, folder: str | Path) -> Path:
         """Write scene.toml, result.json and series.csv into ``folder``."""
@@ -241,8 +249,7 @@ class RunLoop:
 def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
              criteria: OutcomeCriteria = OutcomeCriteria(), early_stop: bool = True, dump: bool = False,
              max_time: float | None = None, progress: Callable[[dict], None] | None = None,
-             plot: bool = True, overwrite: bool = False,
-             on_finish: Callable[[Any], None] | None = None) -> RunResult:
+             plot: bool = True, overwrite: bool = False, reporters: Sequence = ()) -> RunResult:
     """Run ``scene`` (coupled as ``scene.numerics.coupling`` says) and return its :class:`RunResult`.
 
     Parameters
@@ -263,100 +270,132 @@ def simulate(scene: Scene, out: str | Path | None = None, *, flow=None,
         Simulated time limit, s (default: :func:`default_max_time`).
     progress : callable, optional
         Called after every observation with the latest row of the series and ``max_time``.
-    on_finish : callable, optional
-        Called with the :class:`~fiberdesign.engine.Engine` once the run ends, before it closes (for
-        benchmarks that time more steps on the final state).
+    reporters : sequence, optional
+        More reporters: ``observed(t, row)`` is called after every observation, and ``finished(engine)``, if
+        there is one, once the run ends, before the engine closes (benchmarks time the final state there).
     """
-    import pandas as pd
-
     from fiberdesign.version import __version__
 
-    from .engine import Engine, build_fiber_system
-    from .injection import Injector
-    from .provider import forces_for
+    from .engine import Engine
     from .runtime import check_ranks, mpi_rank
-    from .stability import StabilityGuard
-    from .timestep import automatic_timestep, limits_for_scene, peak_flow_speed
 
     if not isinstance(scene, Scene):
         raise InputError("scene", "a fiberdesign.Scene", type(scene).__name__)
     rank = mpi_rank()  # under mpiexec every rank runs this; rank 0 writes the folder
     if out is not None and rank == 0:
         check_folder(out, "run", overwrite=overwrite)
-    g, fiber, numerics, op = scene.geometry, scene.fiber, scene.numerics, scene.operation
-    start, cpu_start = time.perf_counter(), time.process_time()
-    every = numerics.drag_interval
-    dt = automatic_timestep(limits_for_scene(scene), numerics.timestep_safety)  # the engine is given this step
-    # fibers that left are removed by sinks every sink_every steps: the box reaches past the removal line by
-    # what the fastest sphere travels in that time
-    sink_every = removal_interval(scene, dt)
-    if flow is None:
-        from fiberdesign import flowfield
-        flow = flowfield.solve(g, scene.fluid, op.mass_flow_rate, resolution=numerics.flow_resolution)
-    pipe_speed = mean_speed(op.mass_flow_rate, scene.fluid.density, g.pipe_diameter)
-    if max_time is None:
-        max_time = default_max_time(scene)
     check_ranks(scene)
-    provider = forces_for(scene, flow)
-    zone = op.injection_mode == "flocculation-zone"
-    coupled = provider.provider if zone else provider  # the two-way exchange, when the numerics ask for one
-    coupled = coupled if numerics.coupling != "one-way" else None
-    outcome, series = Outcome(criteria, scene), Series()
-    reporters = [series, outcome] + ([Progress(progress, max_time)] if progress is not None else [])
+    start, cpu_start = time.perf_counter(), time.process_time()
+    plan, outcome, series = RunPlan.of(scene, flow, max_time), Outcome(criteria, scene), Series()
+    reporters = [series, outcome, *([Progress(progress, plan.max_time)] if progress is not None else []),
+                 *reporters]
     with RunFolder(out, "run", overwrite=overwrite, rank=rank, version=__version__) as folder, \
             Engine(folder.path) as engine:
-        system = build_fiber_system(engine, scene, hook_every=every, timestep=dt,
+        (loop, system), timing = plan.start(engine, criteria, dump), Timing()
+        loop.run(plan.max_time, reporters, timing, stop=lambda: early_stop and outcome.tracker.decided)
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
+        meta = run_metadata(scene, loop, outcome, early_stop, plan.max_time, system.metadata(),
+                            timing.summary(engine, wall), wall, cpu, plan.flow, __version__)
+        meta.update(plan.forces_metadata(series.rows, outcome.tracker.outcome))
+        result = RunResult.of(outcome.tracker, series.rows, scene, meta)
+        # rank 0 writes the folder while LAMMPS is still open: under mpiexec, a rank that has closed
+        # its instance and exits takes the others down, so every rank waits at a collective call
+        folder.commit(lambda path: write_run(result, path, loop if plot and series.rows else None, plot))
+        for reporter in reporters:
+            if hasattr(reporter, "finished"):
+                reporter.finished(engine)
+        engine.barrier()  # no rank leaves before rank 0 has written
+    return result
+
+
+def write_run(result: RunResult, path: Path, loop: RunLoop | None, plot: bool) -> None:
+    """Save ``result`` into ``path`` and, when ``plot``, its summary figure (with the last observation's
+    spheres when ``loop`` is given)."""
+    result.save(path)
+    if plot:
+        from .plots import plot_run
+
+        plot_run(result, path / "summary.png", loop.x if loop is not None else None,
+                 loop.mol if loop is not None else None)
+
+
+@dataclass
+class RunPlan:
+    """What a run is set up with before any engine starts: its time step, removal interval, flow, time
+    limit and force provider (the two-way exchange too, when the numerics ask for one)."""
+
+    scene: Scene
+    timestep: float  # s
+    sink_every: int  # steps between removals of the fibers that left
+    flow: Any
+    max_time: float  # s
+    provider: Any  # the force provider of :func:`fiberdesign.provider.forces_for`
+    coupled: Any  # the two-way exchange, or None for a one-way run
+
+    @classmethod
+    def of(cls, scene: Scene, flow=None, max_time: float | None = None) -> "RunPlan":
+        from .provider import forces_for
+        from .timestep import automatic_timestep, limits_for_scene
+
+        dt = automatic_timestep(limits_for_scene(scene), scene.numerics.timestep_safety)
+        # fibers that left are removed by sinks every sink_every steps: the box reaches past the removal line
+        # by what the fastest sphere travels in that time
+        sink_every = removal_interval(scene, dt)
+        if flow is None:
+            from fiberdesign import flowfield
+
+            flow = flowfield.solve(scene.geometry, scene.fluid, scene.operation.mass_flow_rate,
+                                   resolution=scene.numerics.flow_resolution)
+        provider = forces_for(scene, flow)
+        coupled = provider.provider if scene.operation.injection_mode == "flocculation-zone" else provider
+        coupled = coupled if scene.numerics.coupling != "one-way" else None
+        return cls(scene, dt, sink_every, flow, default_max_time(scene) if max_time is None else max_time,
+                   provider, coupled)
+
+    def start(self, engine, criteria: OutcomeCriteria, dump: bool) -> tuple[RunLoop, Any]:
+        """Build the fiber system in ``engine`` with its sinks and forces; return the loop and the system."""
+        from .engine import build_fiber_system
+        from .injection import Injector
+        from .stability import StabilityGuard
+        from .timestep import peak_flow_speed
+
+        scene, g, fiber, every = self.scene, self.scene.geometry, self.scene.fiber, self.scene.numerics.drag_interval
+        system = build_fiber_system(engine, scene, hook_every=every, timestep=self.timestep,
                                     domain_start=scene.domain_start, box_margin=fiber.length,
                                     radial_margin=2 * fiber.diameter)
-        engine.add_sink("passed", g.length + fiber.length / 2, math.inf, sink_every)
-        engine.add_sink("backflow", -math.inf, scene.domain_start - fiber.length / 2, sink_every)
-        engine.set_force_provider(provider)
-        if coupled is not None:
-            coupled.step_time = system.timestep * every
-        steps = max(every, int(round(numerics.observe_interval / system.timestep / every)) * every)
+        engine.add_sink("passed", g.length + fiber.length / 2, math.inf, self.sink_every)
+        engine.add_sink("backflow", -math.inf, scene.domain_start - fiber.length / 2, self.sink_every)
+        engine.set_force_provider(self.provider)
+        if self.coupled is not None:
+            self.coupled.step_time = system.timestep * every
+        steps = max(every, int(round(scene.numerics.observe_interval / system.timestep / every)) * every)
         if dump:
             engine.command(f"dump fibers all custom {steps} {engine.lammps_path('fibers.dump')} id mol x y z radius "
                            "vx vy vz")
-        injector = Injector(scene, np.random.default_rng(scene.seed))
-        loop = RunLoop(scene, engine, injector, flow, coupled, StabilityGuard(max_speed=3 * peak_flow_speed(scene) + 10.0),
-                       steps, steps * system.timestep, criteria.hold_speed_fraction * pipe_speed)
-        timing = Timing()
-        loop.run(max_time, reporters, timing, stop=lambda: early_stop and outcome.tracker.decided)
-        wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
-        meta = run_metadata(scene, loop, outcome, early_stop, max_time, system.metadata(), timing.summary(engine, wall),
-                            wall, cpu, flow, __version__)
-        if coupled is not None:
-            meta["two_way"] = _exchange_summary(coupled)
-            if series.rows:  # the outcome as the experiments read it, from the pressure drop (against the clean flow's)
+        pipe_speed = mean_speed(scene.operation.mass_flow_rate, scene.fluid.density, g.pipe_diameter)
+        guard = StabilityGuard(max_speed=3 * peak_flow_speed(scene) + 10.0)
+        loop = RunLoop(scene, engine, Injector(scene, np.random.default_rng(scene.seed)), self.flow, self.coupled,
+                       guard, steps, steps * system.timestep, criteria.hold_speed_fraction * pipe_speed)
+        return loop, system
+
+    def forces_metadata(self, rows: list[dict], fibers_outcome: str) -> dict:
+        """What the forces record beside the run: the two-way exchanges with the pressure signal and the
+        verdict that combines it with the fibers' outcome; the flocculation zone's place and time."""
+        meta = {}
+        if self.coupled is not None:
+            meta["two_way"] = exchange_summary(self.coupled)
+            if rows:  # the outcome as the experiments read it, from the pressure drop (against the clean flow's)
                 from .outcome import pressure_outcome, two_way_verdict
 
-                signal = pressure_outcome([r["time"] for r in series.rows], [r["pressure_drop_Pa"] for r in series.rows],
-                                          coupled.baseline)
+                signal = pressure_outcome([r["time"] for r in rows], [r["pressure_drop_Pa"] for r in rows],
+                                          self.coupled.baseline)
                 meta["two_way"]["pressure_signal"] = signal
-                meta["two_way"]["verdict"] = two_way_verdict(outcome.tracker.outcome, signal["outcome"])
-        if zone:
-            meta["flocculation_zone"] = {"centre_x_m": float(provider.centre[0]), "radius_m": provider.zone_radius,
-                                         "time_s": provider.time}
-        tracker = outcome.tracker
-        result = RunResult(outcome=tracker.outcome, time_to_bridge=tracker.bridged_at,
-                           fibers_in_plug=tracker.fibers_in_plug, series=pd.DataFrame(series.rows), scene=scene,
-                           metadata=meta)
-
-        def write(path):
-            result.save(path)
-            if plot:
-                from .plots import plot_run
-
-                plot_run(result, path / "summary.png", loop.x if series.rows else None,
-                         loop.mol if series.rows else None)
-
-        # rank 0 writes the folder while LAMMPS is still open: under mpiexec, a rank that has closed
-        # its instance and exits takes the others down, so every rank waits at a collective call
-        folder.commit(write)
-        if on_finish is not None:
-            on_finish(engine)
-        engine.barrier()  # no rank leaves before rank 0 has written
-    return result
+                meta["two_way"]["verdict"] = two_way_verdict(fibers_outcome, signal["outcome"])
+        if self.scene.operation.injection_mode == "flocculation-zone":
+            zone = self.provider
+            meta["flocculation_zone"] = {"centre_x_m": float(zone.centre[0]), "radius_m": zone.zone_radius,
+                                         "time_s": zone.time}
+        return meta
 
 
 def run_metadata(scene: Scene, loop: RunLoop, outcome: Outcome, early_stop: bool, max_time: float,
@@ -380,7 +419,7 @@ def run_metadata(scene: Scene, loop: RunLoop, outcome: Outcome, early_stop: bool
     }
 
 
-def _exchange_summary(coupled) -> dict:
+def exchange_summary(coupled) -> dict:
     """What a two-way or auto run's exchanges did: how many, when coupling switched on, pressure drop and
     the momentum balance (drag on the spheres + what the fluid received, relative to the drag)."""
     ex = coupled.exchanges
