@@ -121,93 +121,110 @@ def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float |
 
     Parameters
     ----------
-    geometry : fiberdesign.Geometry
-    fluid : fiberdesign.Fluid
+    geometry, fluid : fiberdesign.Geometry, fiberdesign.Fluid
     mass_flow_rate : float
         kg/s.
     resolution : GridSpec or float, optional
         The grid, or a refinement factor of the default (1 = default).
-    solid_fraction, momentum_source : arrays, optional
-        Two-way coupling (not cached): solid volume fraction (nz, nr) in
-        [0, 1), which switches to the volume-averaged equations (paper eqs.
-        5-6, see ``solver.solve_pipe_flow``), and momentum source (2, nz, nr),
-        N/m³ (f_r, f_z), on this grid.
-    drag_coefficient : array, optional
-        Two-way coupling: beta (nz, nr), N s/m⁴, the particles' drag on the
-        fluid as the implicit source -beta u (``solver.solve_pipe_flow``).
+    solid_fraction, momentum_source, drag_coefficient : arrays, optional
+        Two-way coupling (not cached), on this grid: the solid volume fraction (nz, nr) in [0, 1), which
+        switches to the volume-averaged equations (paper eqs. 5-6, ``solver.solve_pipe_flow``); the momentum
+        source (2, nz, nr), N/m³ (f_r, f_z); beta (nz, nr), N s/m⁴, the particles' drag on the fluid as the
+        implicit source -beta u.
     initial : FlowField, optional
-        Warm start from a field on the same grid. The returned field keeps
-        the solve's LU factorisation in memory (``field.factorization``, never
-        saved), and a re-solve warm-started from it uses that factorisation to
-        precondition GMRES instead of factorising again.
+        Warm start from a field on the same grid. The returned field keeps the solve's LU factorisation in
+        memory (``field.factorization``, never saved), and a re-solve warm-started from it uses that
+        factorisation to precondition GMRES instead of factorising again.
     cache : bool
         Read and fill the on-disk cache.
     tolerance : float
-        Stop when the relative change of the velocity field between iterations
-        falls below it; the iterations converge linearly (factor ~0.3), so the
-        remaining iteration error is about half of it, far below the grid error.
+        Stop when the relative change of the velocity field between iterations falls below it; the iterations
+        converge linearly (factor ~0.3), so the remaining iteration error is about half of it, far below the
+        grid error.
 
     Raises
     ------
     fiberdesign.InputError
-        For a non-positive rate.
+        For a non-positive rate, a turbulent throat, or coupling arrays of the wrong shape or range.
     fiberdesign.flowfield.solver.FlowSolveError
         When the solve does not converge (with its residual history).
     """
     from fiberdesign.errors import InputError
 
-    from .solver import solve_pipe_flow
-
     if not (isinstance(mass_flow_rate, (int, float)) and math.isfinite(mass_flow_rate) and mass_flow_rate > 0):
         raise InputError("mass_flow_rate", "a finite number > 0 (kg/s)", mass_flow_rate)
-    spec = DEFAULT_GRID if resolution is None else (resolution if isinstance(resolution, GridSpec)
-                                                     else DEFAULT_GRID.refine(resolution))
+    spec = grid_spec(resolution)
     xi_faces, z_faces = grid_faces(geometry, spec)
     fluid_fraction = _checked_coupling(solid_fraction, drag_coefficient, (z_faces.size - 1, xi_faces.size - 1))
     re = check_regime(geometry, fluid, mass_flow_rate, stacklevel=3)
+    _refuse_turbulent(re, fluid, mass_flow_rate)
+    coupled = momentum_source is not None or fluid_fraction is not None or drag_coefficient is not None
+    stokes = re["reynolds_throat"] < STOKES_REYNOLDS and not coupled
+    use_cache = cache and not coupled and initial is None
+    key = _key("stokes", geometry, spec) if stokes else _key("navier-stokes", geometry, spec, density=fluid.density,
+                                                             viscosity=fluid.viscosity, mass_flow_rate=mass_flow_rate)
+    path = cache_dir() / f"{key}.npz"
+    base = _cached(path, key) if use_cache else None
+    if base is None:
+        coupling = dict(momentum_source=momentum_source, fluid_fraction=fluid_fraction,
+                        drag_coefficient=drag_coefficient)
+        base = _solved(geometry, fluid, mass_flow_rate, spec, stokes, key, coupling=coupling, initial=initial,
+                       tolerance=tolerance)
+        base.metadata["cache"] = {"hit": False, "path": str(path) if use_cache else None}
+        if use_cache:
+            base.save(path)
+    return _stokes_scaled(base, fluid, mass_flow_rate, re) if stokes else base
+
+
+def grid_spec(resolution: GridSpec | float | None) -> GridSpec:
+    """The grid of a ``resolution``: the default grid (None), a refinement factor of it, or a GridSpec."""
+    if resolution is None:
+        return DEFAULT_GRID
+    return resolution if isinstance(resolution, GridSpec) else DEFAULT_GRID.refine(resolution)
+
+
+def _refuse_turbulent(re: dict, fluid, mass_flow_rate: float) -> None:
+    """Refuse a throat Reynolds number past :data:`MAX_THROAT_REYNOLDS` (the laminar model does not converge)."""
+    from fiberdesign.errors import InputError
+
     if re["reynolds_throat"] > MAX_THROAT_REYNOLDS:
         raise InputError("Operation.mass_flow_rate and Fluid.viscosity", "a throat Reynolds number <= "
                          f"{MAX_THROAT_REYNOLDS:.3g} (the steady laminar flow model does not converge beyond: a "
                          "turbulent jet)", f"{re['reynolds_throat']:.3g} at {mass_flow_rate:g} kg/s and "
                          f"{fluid.viscosity * 1e3:g} cP", hint="raise the viscosity or lower the rate")
-    Q = mass_flow_rate / fluid.density
-    coupled = momentum_source is not None or fluid_fraction is not None or drag_coefficient is not None
-    stokes = re["reynolds_throat"] < STOKES_REYNOLDS and not coupled
-    use_cache = cache and not coupled and initial is None
+
+
+def _solved(geometry, fluid, mass_flow_rate: float, spec: GridSpec, stokes: bool, key: str, *, coupling: dict,
+            initial: FlowField | None, tolerance: float) -> FlowField:
+    """A new solve: Stokes at unit viscosity and rate (scaled by :func:`_stokes_scaled`), else Navier-Stokes
+    with the coupling's arrays. A coupled or warm-started field keeps its LU factorisation in memory."""
+    from .solver import solve_pipe_flow
+
+    xi_faces, z_faces = grid_faces(geometry, spec)
     if stokes:
-        key = _key("stokes", geometry, spec)
+        raw = solve_pipe_flow(xi_faces, z_faces, geometry.radius_at, 1.0, fluid.density, 1.0,
+                              inertia=False, tolerance=tolerance)
     else:
-        key = _key("navier-stokes", geometry, spec, density=fluid.density, viscosity=fluid.viscosity,
-                   mass_flow_rate=mass_flow_rate)
-    path = cache_dir() / f"{key}.npz"
-    base = _cached(path, key) if use_cache else None
-    if base is None:
-        if stokes:  # unit viscosity and rate; scaled below
-            raw = solve_pipe_flow(xi_faces, z_faces, geometry.radius_at, 1.0, fluid.density, 1.0,
-                                  inertia=False, tolerance=tolerance)
-        else:
-            raw = _solve_inertial((xi_faces, z_faces, geometry.radius_at, fluid.viscosity, fluid.density, Q),
-                                  dict(initial=_warm_start(initial), momentum_source=momentum_source,
-                                       fluid_fraction=fluid_fraction, drag_coefficient=drag_coefficient,
-                                       tolerance=tolerance))
-        meta = _metadata(geometry, fluid, mass_flow_rate, spec, raw,
-                         {"regime": "stokes" if stokes else "navier-stokes", "cache_key": key})
-        base = _field(raw, xi_faces, z_faces, meta)
-        base.metadata["cache"] = {"hit": False, "path": str(path) if use_cache else None}
-        if initial is not None or coupled:
-            # coupled use: the next re-solve preconditions with this LU (kept in memory only, ~100 MB
-            # on the default grid, so only for the warm-started fields of a coupled run)
-            base.factorization = raw.factorization
-        if use_cache:
-            base.save(path)
-    if stokes:
-        meta = dict(base.metadata, fluid=asdict(fluid), mass_flow_rate=mass_flow_rate, **re,
-                    scaled_from={"viscosity": 1.0, "volumetric_flow_rate": 1.0,
-                                 "rule": "Stokes: u ~ Q, p ~ mu Q", "reason":
-                                 f"throat Reynolds number {re['reynolds_throat']:.3g} < {STOKES_REYNOLDS:g}"})
-        return base.scaled(Q, fluid.viscosity, meta)
+        raw = _solve_inertial((xi_faces, z_faces, geometry.radius_at, fluid.viscosity, fluid.density,
+                               mass_flow_rate / fluid.density),
+                              dict(initial=_warm_start(initial), tolerance=tolerance, **coupling))
+    meta = _metadata(geometry, fluid, mass_flow_rate, spec, raw,
+                     {"regime": "stokes" if stokes else "navier-stokes", "cache_key": key})
+    base = _field(raw, xi_faces, z_faces, meta)
+    if initial is not None or any(v is not None for v in coupling.values()):
+        # coupled use: the next re-solve preconditions with this LU (kept in memory only, ~100 MB
+        # on the default grid, so only for the warm-started fields of a coupled run)
+        base.factorization = raw.factorization
     return base
 
+
+def _stokes_scaled(base: FlowField, fluid, mass_flow_rate: float, re: dict) -> FlowField:
+    """The unit Stokes field ``base`` scaled to ``fluid`` and ``mass_flow_rate`` (u ~ Q, p ~ mu Q)."""
+    meta = dict(base.metadata, fluid=asdict(fluid), mass_flow_rate=mass_flow_rate, **re,
+                scaled_from={"viscosity": 1.0, "volumetric_flow_rate": 1.0,
+                             "rule": "Stokes: u ~ Q, p ~ mu Q", "reason":
+                             f"throat Reynolds number {re['reynolds_throat']:.3g} < {STOKES_REYNOLDS:g}"})
+    return base.scaled(mass_flow_rate / fluid.density, fluid.viscosity, meta)
 
 
 def _checked_coupling(solid_fraction, drag_coefficient, shape):

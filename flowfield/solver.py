@@ -415,154 +415,73 @@ def solve_pipe_flow(xi_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Call
                     drag_coefficient=None, initial: RawSolution | None = None, tolerance: float = 1e-9,
                     max_iterations: int = 300, relaxation: float = 0.7,
                     central_weight: float = 1.0, newton_switch: float = 1e-2) -> RawSolution:
-    """Solve for the flow; return cell-centred fields.
+    """Solve the module's equations for the flow; return cell-centred fields.
 
     Parameters
     ----------
-    xi_faces : array
-        Cell faces across the pipe as fractions of the local wall radius,
-        from 0 (axis) to 1 (wall); cells may be graded.
-    z_faces : array
-        Cell faces along the pipe from the inlet (0) to the outlet, m.
+    xi_faces, z_faces : arrays
+        Cell faces across the pipe as fractions of the local wall radius, from 0 (axis) to 1 (wall), and
+        along it from the inlet (0) to the outlet, m; cells may be graded.
     wall_radius : callable
         R(z), m.
-    viscosity, density : float
-        Pa s, kg/m³.
-    flow_rate : float
-        Volumetric rate Q, m³/s, imposed as a uniform inflow.
+    viscosity, density, flow_rate : float
+        Pa s, kg/m³, and the volumetric rate Q, m³/s, imposed as a uniform inflow.
     inertia : bool
-        False solves Stokes flow (one linear solve).
+        False solves Stokes flow (one linear solve). ``initial``: a warm start (a RawSolution, same grid).
     fluid_fraction : (nz, nr) array, optional
-        Volume fraction eps of the fluid (1 - solid fraction) in each cell,
-        in (0, 1]; the volume-averaged equations (the paper's eqs. 5-6) are
-        then solved: div(eps u) = 0 and
-        rho div(eps u u) = -eps grad p + div(eps mu grad u) + f
-        (viscous stress averaged as eps tau, "model A" of CFD-DEM). The inflow
-        and outflow are superficial (eps = 1 expected at the ends).
+        eps (1 - solid fraction) in (0, 1] in each cell: the volume-averaged equations, the viscous stress
+        averaged as eps tau ("model A" of CFD-DEM); inflow and outflow are superficial (eps = 1 at the ends).
     momentum_source : (2, nz, nr) array, optional
         f_r, f_z, N/m³.
     drag_coefficient : (nz, nr) array, optional
-        beta >= 0, N s/m⁴: adds the implicit momentum source -beta u to both
-        momentum equations (the particles' drag on the fluid; their velocity's
-        share, beta v, goes in ``momentum_source``). Implicit, so a packed bed's
-        resistance, far above the viscous terms, does not make the coupling
-        iterate.
-    initial : RawSolution, optional
-        Warm start (same grid).
+        beta >= 0, N s/m⁴: the implicit source -beta u in both momentum equations (the particles' drag on the
+        fluid; their velocity's share, beta v, goes in ``momentum_source``). Implicit, so a packed bed's
+        resistance, far above the viscous terms, does not make the coupling iterate.
+    tolerance, max_iterations, relaxation, newton_switch : float, int, float, float
+        Converged when the relative change of the velocity field between iterations falls below
+        ``tolerance``; Picard iterations, under-relaxed by ``relaxation``, until it falls below
+        ``newton_switch``, then Newton's linearisation of the convection.
     central_weight : float
-        1 (default): implicit central differences for convection. Below 1:
-        deferred correction, implicit first-order upwind plus ``central_weight``
-        times (central - upwind) from the previous iterate (0 is pure upwind,
-        whose numerical viscosity U h / 2 far exceeds mu / rho in the throat).
-    newton_switch : float
-        Picard iterations (under-relaxed by ``relaxation``) until the change
-        falls below this, then Newton's linearisation of the convection.
-    tolerance : float
-        Converged when the relative change of the velocity field between
-        iterations (Picard or Newton) falls below it.
+        1 (default): implicit central differences for convection. Below 1: deferred correction, implicit
+        first-order upwind plus ``central_weight`` times (central - upwind) from the previous iterate (0 is
+        pure upwind, whose numerical viscosity U h / 2 far exceeds mu / rho in the throat).
 
-    Raises
-    ------
-    FlowSolveError
-        When the iterations do not converge.
+    Raises :class:`FlowSolveError` when the iterations do not converge.
     """
-    import scipy.sparse as sp
-
     start = time.perf_counter()
     xi_faces, z_faces = np.asarray(xi_faces, float), np.asarray(z_faces, float)
-    nr, nz = xi_faces.size - 1, z_faces.size - 1
-    mu, rho = viscosity, density
     U_in = flow_rate / (np.pi * wall_radius(0.0) ** 2)
-    st = _static(xi_faces, z_faces, wall_radius, mu, rho, U_in, inertia)
-    ncell, n3, volume, rc = st.ncell, 3 * st.ncell, st.volume, st.rc
-    ur, uz, p = st.ur, st.uz, st.p
-    faces, incidence, average, interpolate, difference, face_geometry = st.operators
-    inlet_area, outlet_area, B, h2_in = st.inlet_area, st.outlet_area, st.B, st.h2_in
+    st = _static(xi_faces, z_faces, wall_radius, viscosity, density, U_in, inertia)
     if initial is not None:
-        ur.value, uz.value, p.value = initial.ur.ravel(), initial.uz.ravel(), initial.p.ravel()
+        st.ur.value, st.uz.value, st.p.value = initial.ur.ravel(), initial.uz.ravel(), initial.p.ravel()
     else:
-        ur.value, p.value = 0.0, 0.0
-        uz.value = flow_rate / (np.pi * np.vectorize(wall_radius)(st.zc) ** 2)  # plug flow at the local area
-
-    eps = np.ones(ncell) if fluid_fraction is None else np.asarray(fluid_fraction, float).ravel()
-    beta = np.zeros(ncell) if drag_coefficient is None else np.asarray(drag_coefficient, float).ravel()
-    source = np.zeros((2, ncell)) if momentum_source is None else np.asarray(momentum_source, float).reshape(2, ncell)
-    L0, b0, eps_face = st.system(eps, source)
-
-    I_r, I_z, I_p = 0, ncell, 2 * ncell  # unknowns (u_r, u_z, p); equations (r, z, continuity)
-    cells = np.arange(ncell)
-    static = {
-        # -mu u_r / r² (hoop term of the vector Laplacian), -beta u_r (particle drag)
-        (I_r, I_r): -(eps * mu / rc**2 + beta) * volume,
-        (I_z, I_z): -beta * volume,  # -beta u_z
-        # -eps dp/dr: wall faces (p_f = p_P) and the hoop term +p/r
-        (I_r, I_p): -eps * (st.wall_r - 1.0 / rc) * volume,
-        # -eps dp/dz: wall faces and inlet (p_f = p_P, n_z = -1)
-        (I_z, I_p): -eps * (st.wall_z - inlet_area) * volume,
-        # outflow eps u_z A through the outlet
-        (I_p, I_z): eps * outlet_area * volume,
-    }
-
-    def gradient(var):
-        """Cell gradient (d/dr, d/dz) by Gauss from FiPy face values (constraints honoured)."""
-        face = var.faceValue
-        return (np.asarray((face * [[1.0], [0.0]]).divergence) - var.value / rc,
-                np.asarray((face * [[0.0], [1.0]]).divergence))
-
-    def block(row, col, matrix):
-        m = sp.coo_matrix(matrix)
-        return sp.csr_matrix((m.data, (m.row + row, m.col + col)), shape=(n3, n3))
-
-    def diagonal(row, col, values):
-        return sp.csr_matrix((values, (cells + row, cells + col)), shape=(n3, n3))
-
-    base_matrix = (L0 + sum(diagonal(r0, c0, d) for (r0, c0), d in static.items())).tocsr()
-    normal_area = st.normals[:, faces] * st.areas[faces] * eps_face[faces]  # eps n A on the interior faces
-
-    def rhie_chow(tau):
-        """Continuity rows: -eps tau (lap p - div(face average of grad p)), both halves implicit."""
-        laplacian = incidence @ sp.diags(eps_face[faces] * tau * face_geometry) @ difference  # DiffusionTerm
-        wide = incidence @ sp.diags(eps_face[faces] * tau) @ B
-        return block(I_p, I_p, -laplacian + wide)
-
+        st.ur.value, st.p.value = 0.0, 0.0
+        st.uz.value = flow_rate / (np.pi * np.vectorize(wall_radius)(st.zc) ** 2)  # plug flow at the local area
+    equations = _Equations(st, fluid_fraction, drag_coefficient, momentum_source)
     # linear solves to 1e-4 of the iteration tolerance, at least 1e-9 (a two-way re-solve to 1e-3 stops GMRES
     # after a few steps; the default 1e-5 keeps 1e-9)
     linear = _LinearSolver(factorization=getattr(initial, "factorization", None),
                            residual_tolerance=min(1e-6, max(1e-9, 1e-4 * tolerance)))
-    tau = 0.25 * h2_in / mu
+    residuals, iterations = _iterate(equations, linear, inertia=inertia, warm=initial is not None,
+                                     tolerance=tolerance, max_iterations=max_iterations, relaxation=relaxation,
+                                     newton_switch=newton_switch, central_weight=central_weight)
+    scheme = "central" if central_weight == 1.0 or not inertia else f"deferred correction ({central_weight:g} central)"
+    return equations.solution(xi_faces, z_faces, wall_radius, residuals=residuals, iterations=iterations,
+                              wall_time=time.perf_counter() - start, scheme=scheme, linear=linear)
+
+
+def _iterate(equations: "_Equations", linear: _LinearSolver, *, inertia: bool, warm: bool, tolerance: float,
+             max_iterations: int, relaxation: float, newton_switch: float, central_weight: float):
+    """Picard, then Newton, iterations of ``equations`` until the velocity changes by less than ``tolerance``
+    (relative); the fields are updated in place. Returns the residual history and the iteration count."""
+    st = equations.st
+    ur, uz, p, ncell = st.ur, st.uz, st.p, st.ncell
     residuals: list[float] = []
     newton = False
     for iteration in range(1, max_iterations + 1):
-        u_r, u_z = ur.value, uz.value
         if inertia:
-            face_r, face_z = interpolate @ u_r, interpolate @ u_z
-            tau = 1.0 / (rho * np.hypot(face_r, face_z) / np.sqrt(h2_in) + 4 * mu / h2_in)
-        A = base_matrix + rhie_chow(tau)
-        rhs = b0.copy()
-        if inertia:
-            flux = rho * (normal_area[0] * face_r + normal_area[1] * face_z)  # kg/s through each face, a -> b
-            convection = incidence @ sp.diags(flux) @ average  # int div(rho u phi) dV, central
-            outflow = rho * eps * np.maximum(u_z, 0.0) * outlet_area
-            # outflow of momentum -rho u_z u A / V, and + u div(rho u) (convective form: the face
-            # fluxes are not exactly solenoidal; removing their divergence keeps Picard stable)
-            divergence = (incidence @ flux) / volume + outflow - rho * U_in * inlet_area
-            d = (-outflow + divergence) * volume
-            A = A + block(I_r, I_r, -convection) + block(I_z, I_z, -convection)
-            A = A + diagonal(I_r, I_r, d) + diagonal(I_z, I_z, d)
-            if 0 < central_weight < 1:  # deferred correction: implicit upwind, explicit (central - upwind)
-                # upwind face value = mean + sign(F)/2 (phi_a - phi_b), so F phi_f gains |F|/2 (phi_a - phi_b)
-                dissipation = incidence @ sp.diags(-np.abs(flux) / 2) @ difference  # int div(rho u phi): upwind - central
-                A = A - block(I_r, I_r, dissipation) - block(I_z, I_z, dissipation)
-                for row, values in ((I_r, u_r), (I_z, u_z)):
-                    rhs[row:row + ncell] -= central_weight * (dissipation @ values)
-            newton = newton or bool(residuals and residuals[-1] < newton_switch) or initial is not None
-            if newton:  # Newton part of the convection: -eps rho (u . grad) u* + eps rho (u* . grad) u*
-                (drr, drz), (dzr, dzz) = gradient(ur), gradient(uz)
-                w = eps * rho * volume
-                A = (A + diagonal(I_r, I_r, -w * drr) + diagonal(I_r, I_z, -w * drz)
-                     + diagonal(I_z, I_r, -w * dzr) + diagonal(I_z, I_z, -w * dzz))
-                rhs[I_r:I_r + ncell] -= w * (u_r * drr + u_z * drz)
-                rhs[I_z:I_z + ncell] -= w * (u_r * dzr + u_z * dzz)
+            newton = newton or bool(residuals and residuals[-1] < newton_switch) or warm
+        A, rhs = equations.linearised(inertia, central_weight, newton)
         old = np.concatenate([ur.value, uz.value])
         x = linear.solve(A.tocsr(), rhs, np.concatenate([ur.value, uz.value, p.value]), reuse=newton)
         ur.value, uz.value, p.value = x[:ncell], x[ncell:2 * ncell], x[2 * ncell:]
@@ -574,22 +493,136 @@ def solve_pipe_flow(xi_faces: np.ndarray, z_faces: np.ndarray, wall_radius: Call
         if newton and change > 1.0:  # Newton steps more than double the field: diverging, not converging
             raise FlowSolveError("Newton's iterations diverge", residuals)
         if change < tolerance:
-            break
+            return residuals, iteration
         if inertia and relaxation < 1.0 and not newton:
             blend = relaxation * new + (1 - relaxation) * old
             ur.value, uz.value = blend[:ncell], blend[ncell:]
-    else:
-        raise FlowSolveError(f"no convergence to {tolerance:g} in {max_iterations} iterations", residuals)
+    raise FlowSolveError(f"no convergence to {tolerance:g} in {max_iterations} iterations", residuals)
 
-    shape = (nz, nr)
-    outflow = float(np.sum((eps * uz.value * outlet_area * volume)[outlet_area > 0])) * 2 * np.pi
-    inflow = float(np.sum(U_in * inlet_area * volume)) * 2 * np.pi
-    z_centres = 0.5 * (z_faces[1:] + z_faces[:-1])
-    return RawSolution(xi=0.5 * (xi_faces[1:] + xi_faces[:-1]), z=z_centres,
-                       radius=np.vectorize(wall_radius)(z_centres), ur=ur.value.reshape(shape).copy(),
-                       uz=uz.value.reshape(shape).copy(), p=p.value.reshape(shape).copy(),
-                       residuals=residuals, iterations=iteration,
-                       wall_time=time.perf_counter() - start, inflow=inflow, outflow=outflow,
-                       scheme="central" if central_weight == 1.0 or not inertia else
-                       f"deferred correction ({central_weight:g} central)", factorization=linear.factorization,
-                       factorizations=linear.factorizations, krylov_solves=linear.krylov_solves)
+
+class _Equations:
+    """The coupled sparse system of one solve: unknowns (u_r, u_z, p) and rows (r, z, continuity), each a
+    block of ncell. Its constant part (FiPy's assembly at this fluid fraction plus the hoop, drag, boundary
+    pressure and outflow diagonals) is built once; each iteration adds the Rhie-Chow continuity rows and the
+    convection's Picard or Newton linearisation at the current fields (:meth:`linearised`)."""
+
+    def __init__(self, st: _Static, fluid_fraction, drag_coefficient, momentum_source):
+        ncell, mu, volume, rc = st.ncell, st.mu, st.volume, st.rc
+        self.st, self.n3, self.cells = st, 3 * ncell, np.arange(ncell)
+        self.rows = I_r, I_z, I_p = 0, ncell, 2 * ncell
+        self.eps = eps = np.ones(ncell) if fluid_fraction is None else np.asarray(fluid_fraction, float).ravel()
+        beta = np.zeros(ncell) if drag_coefficient is None else np.asarray(drag_coefficient, float).ravel()
+        source = (np.zeros((2, ncell)) if momentum_source is None
+                  else np.asarray(momentum_source, float).reshape(2, ncell))
+        L0, self.b0, self.eps_face = st.system(eps, source)
+        static = {
+            # -mu u_r / r² (hoop term of the vector Laplacian), -beta u_r (particle drag)
+            (I_r, I_r): -(eps * mu / rc**2 + beta) * volume,
+            (I_z, I_z): -beta * volume,  # -beta u_z
+            # -eps dp/dr: wall faces (p_f = p_P) and the hoop term +p/r
+            (I_r, I_p): -eps * (st.wall_r - 1.0 / rc) * volume,
+            # -eps dp/dz: wall faces and inlet (p_f = p_P, n_z = -1)
+            (I_z, I_p): -eps * (st.wall_z - st.inlet_area) * volume,
+            # outflow eps u_z A through the outlet
+            (I_p, I_z): eps * st.outlet_area * volume,
+        }
+        self.base_matrix = (L0 + sum(self.diagonal(r0, c0, d) for (r0, c0), d in static.items())).tocsr()
+        faces = st.operators[0]
+        self.normal_area = st.normals[:, faces] * st.areas[faces] * self.eps_face[faces]  # eps n A, interior
+
+    def block(self, row: int, col: int, matrix):
+        import scipy.sparse as sp
+
+        m = sp.coo_matrix(matrix)
+        return sp.csr_matrix((m.data, (m.row + row, m.col + col)), shape=(self.n3, self.n3))
+
+    def diagonal(self, row: int, col: int, values):
+        import scipy.sparse as sp
+
+        return sp.csr_matrix((values, (self.cells + row, self.cells + col)), shape=(self.n3, self.n3))
+
+    def gradient(self, var):
+        """Cell gradient (d/dr, d/dz) by Gauss from FiPy face values (constraints honoured)."""
+        face = var.faceValue
+        return (np.asarray((face * [[1.0], [0.0]]).divergence) - var.value / self.st.rc,
+                np.asarray((face * [[0.0], [1.0]]).divergence))
+
+    def rhie_chow(self, tau):
+        """Continuity rows: -eps tau (lap p - div(face average of grad p)), both halves implicit."""
+        import scipy.sparse as sp
+
+        faces, incidence, _, _, difference, face_geometry = self.st.operators
+        laplacian = incidence @ sp.diags(self.eps_face[faces] * tau * face_geometry) @ difference  # DiffusionTerm
+        wide = incidence @ sp.diags(self.eps_face[faces] * tau) @ self.st.B
+        return self.block(self.rows[2], self.rows[2], -laplacian + wide)
+
+    def linearised(self, inertia: bool, central_weight: float, newton: bool):
+        """The matrix and right side at the current fields: Stokes, or with the convection (Picard's, plus
+        Newton's terms when ``newton``)."""
+        st = self.st
+        tau = 0.25 * st.h2_in / st.mu
+        if inertia:
+            interpolate = st.operators[3]
+            face_r, face_z = interpolate @ st.ur.value, interpolate @ st.uz.value
+            tau = 1.0 / (st.rho * np.hypot(face_r, face_z) / np.sqrt(st.h2_in) + 4 * st.mu / st.h2_in)
+        A = self.base_matrix + self.rhie_chow(tau)
+        rhs = self.b0.copy()
+        if inertia:
+            A = self.with_convection(A, rhs, face_r, face_z, central_weight)
+            if newton:
+                A = self.with_newton(A, rhs)
+        return A, rhs
+
+    def with_convection(self, A, rhs, face_r, face_z, central_weight: float):
+        """``A`` plus the central convection int div(rho u phi) dV of both velocity components (deferred
+        correction below a ``central_weight`` of 1, its explicit part taken from ``rhs``)."""
+        import scipy.sparse as sp
+
+        st, eps, (I_r, I_z, _) = self.st, self.eps, self.rows
+        rho, volume, ncell = st.rho, st.volume, st.ncell
+        _, incidence, average, _, difference, _ = st.operators
+        u_r, u_z = st.ur.value, st.uz.value
+        flux = rho * (self.normal_area[0] * face_r + self.normal_area[1] * face_z)  # kg/s through each face, a -> b
+        convection = incidence @ sp.diags(flux) @ average  # int div(rho u phi) dV, central
+        outflow = rho * eps * np.maximum(u_z, 0.0) * st.outlet_area
+        # outflow of momentum -rho u_z u A / V, and + u div(rho u) (convective form: the face
+        # fluxes are not exactly solenoidal; removing their divergence keeps Picard stable)
+        divergence = (incidence @ flux) / volume + outflow - rho * st.U_in * st.inlet_area
+        d = (-outflow + divergence) * volume
+        A = A + self.block(I_r, I_r, -convection) + self.block(I_z, I_z, -convection)
+        A = A + self.diagonal(I_r, I_r, d) + self.diagonal(I_z, I_z, d)
+        if 0 < central_weight < 1:  # deferred correction: implicit upwind, explicit (central - upwind)
+            # upwind face value = mean + sign(F)/2 (phi_a - phi_b), so F phi_f gains |F|/2 (phi_a - phi_b)
+            dissipation = incidence @ sp.diags(-np.abs(flux) / 2) @ difference  # int div(rho u phi): upwind - central
+            A = A - self.block(I_r, I_r, dissipation) - self.block(I_z, I_z, dissipation)
+            for row, values in ((I_r, u_r), (I_z, u_z)):
+                rhs[row:row + ncell] -= central_weight * (dissipation @ values)
+        return A
+
+    def with_newton(self, A, rhs):
+        """``A`` plus Newton's part of the convection, -eps rho (u . grad) u* + eps rho (u* . grad) u* (its
+        explicit half taken from ``rhs``)."""
+        st, (I_r, I_z, _), ncell = self.st, self.rows, self.st.ncell
+        u_r, u_z = st.ur.value, st.uz.value
+        (drr, drz), (dzr, dzz) = self.gradient(st.ur), self.gradient(st.uz)
+        w = self.eps * st.rho * st.volume
+        A = (A + self.diagonal(I_r, I_r, -w * drr) + self.diagonal(I_r, I_z, -w * drz)
+             + self.diagonal(I_z, I_r, -w * dzr) + self.diagonal(I_z, I_z, -w * dzz))
+        rhs[I_r:I_r + ncell] -= w * (u_r * drr + u_z * drz)
+        rhs[I_z:I_z + ncell] -= w * (u_r * dzr + u_z * dzz)
+        return A
+
+    def solution(self, xi_faces, z_faces, wall_radius, *, residuals: list[float], iterations: int,
+                 wall_time: float, scheme: str, linear: _LinearSolver) -> RawSolution:
+        """The converged fields as a :class:`RawSolution` with the discrete inflow and outflow, m³/s."""
+        st = self.st
+        shape = (z_faces.size - 1, xi_faces.size - 1)
+        outflow = float(np.sum((self.eps * st.uz.value * st.outlet_area * st.volume)[st.outlet_area > 0])) * 2 * np.pi
+        inflow = float(np.sum(st.U_in * st.inlet_area * st.volume)) * 2 * np.pi
+        z_centres = 0.5 * (z_faces[1:] + z_faces[:-1])
+        return RawSolution(xi=0.5 * (xi_faces[1:] + xi_faces[:-1]), z=z_centres,
+                           radius=np.vectorize(wall_radius)(z_centres), ur=st.ur.value.reshape(shape).copy(),
+                           uz=st.uz.value.reshape(shape).copy(), p=st.p.value.reshape(shape).copy(),
+                           residuals=residuals, iterations=iterations, wall_time=wall_time, inflow=inflow,
+                           outflow=outflow, scheme=scheme, factorization=linear.factorization,
+                           factorizations=linear.factorizations, krylov_solves=linear.krylov_solves)
