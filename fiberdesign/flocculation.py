@@ -53,12 +53,11 @@ class FlocculationZone:
     def apply(self, x, v, omega, radius, fext, torque, torque_scale: float) -> None:
         """In place, as :meth:`fiberdesign.forces.FluidForces.apply`: the wrapped provider's forces, then the
         pull (in one compiled call when the provider makes one)."""
-        field = getattr(self.provider, "compiled_field", None)
-        if field is None:
+        jet = getattr(self.provider, "compiled_jet", None)
+        if jet is None:
             self.provider.apply(x, v, omega, radius, fext, torque, torque_scale)
             self.inside_last = add_zone_pull(self.pull, np.ascontiguousarray(x), np.ascontiguousarray(radius), fext)
             return
-        tables, outlet_x, outlet_radius = field
         self.provider.largest_coefficient, self.inside_last = one_way_step_with_pull(
-            (x, v, omega, radius), tables, outlet_x, outlet_radius, self.provider.plain_terms,
-            self.provider.work(len(x)), fext, torque, float(torque_scale), self.plain_pull)
+            (x, v, omega, radius), jet, self.provider.plain_terms, self.provider.work(len(x)),
+            (fext, torque, float(torque_scale)), self.plain_pull)

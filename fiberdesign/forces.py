@@ -36,7 +36,7 @@ from numba import njit
 
 from .drag import di_felice_exponent, drag_coefficient, drag_factor, hindrance
 from .errors import InputError
-from .flowfield.sampling import FieldTables, sample
+from .flowfield.sampling import sample
 from .hydrodynamics import OutletJet
 
 
@@ -124,6 +124,22 @@ class Work(NamedTuple):
     torque: np.ndarray
 
 
+class CompiledJet(NamedTuple):
+    """A tabulated flow behind an outlet jet (:class:`fiberdesign.hydrodynamics.OutletJet`), for a compiled call."""
+
+    tables: tuple  # the field's FieldTables as a plain tuple (fiberdesign.flowfield.sampling.sample)
+    outlet_x: float  # m: points past it are moved onto the outlet
+    outlet_radius: float  # m
+
+
+class Output(NamedTuple):
+    """Where a compiled call writes: the force (N, 3), N, set; the torque (N, 3), N m, added times ``scale``."""
+
+    force: np.ndarray
+    torque: np.ndarray
+    torque_scale: float
+
+
 class Spheres(NamedTuple):
     """The local spheres as LAMMPS holds them: positions (m), velocities (m/s), spins (rad/s), radii (m)."""
 
@@ -195,13 +211,14 @@ def sum_fluid_forces(terms, u, grad_p, vorticity, eps, v, omega, radius, force, 
 
 
 @njit(cache=True, error_model="numpy")
-def one_way_step(spheres, field, outlet_x, outlet_radius, terms, work, fext, torque_out, torque_scale):
+def one_way_step(spheres, jet, terms, work, output):
     """The fluid's forces in one compiled call: points past the outlet moved onto it (a straight jet,
-    :class:`fiberdesign.hydrodynamics.OutletJet`), the field sampled there, the terms summed into ``fext``
-    and the torques times ``torque_scale`` added to ``torque_out``. Returns the largest drag coefficient.
-    ``spheres``, ``field``, ``terms`` and ``work`` come as their :func:`plain` tuples."""
-    spheres, field, terms, work = Spheres(*spheres), FieldTables(*field), named_terms(terms), Work(*work)
-    x, points = spheres.x, work.points
+    :class:`fiberdesign.hydrodynamics.OutletJet`), the field sampled there, the terms summed into the
+    output's force and the torques times its scale added to its torque. Returns the largest drag
+    coefficient. ``spheres``, ``jet``, ``terms``, ``work`` and ``output`` come as their :func:`plain` tuples."""
+    spheres, terms, work = Spheres(*spheres), named_terms(terms), Work(*work)
+    jet, output = CompiledJet(*jet), Output(*output)
+    x, points, outlet_x, outlet_radius = spheres.x, work.points, jet.outlet_x, jet.outlet_radius
     for n in range(x.shape[0]):
         px, py, pz = x[n, 0], x[n, 1], x[n, 2]
         if px > outlet_x:
@@ -211,10 +228,10 @@ def one_way_step(spheres, field, outlet_x, outlet_radius, terms, work, fext, tor
                 py *= outlet_radius / r
                 pz *= outlet_radius / r
         points[n, 0], points[n, 1], points[n, 2] = px, py, pz
-    sample(points, field.nodes, field.z_lut, field.xi_lut, field.wall, field.dwall, field.z_first, field.z_last,
-           work.velocity, work.pressure_gradient, work.vorticity)
+    sample(points, jet.tables, work.velocity, work.pressure_gradient, work.vorticity)
     largest = sum_fluid_forces(terms, work.velocity, work.pressure_gradient, work.vorticity, work.fluid_fraction,
-                               spheres.v, spheres.omega, spheres.radius, fext, work.torque)
+                               spheres.v, spheres.omega, spheres.radius, output.force, work.torque)
+    torque_out, torque_scale = output.torque, output.torque_scale
     for n in range(x.shape[0]):
         for k in range(3):
             torque_out[n, k] += torque_scale * work.torque[n, k]
@@ -247,12 +264,11 @@ def add_zone_pull(zone, x, radius, force):
 
 
 @njit(cache=True, error_model="numpy")
-def one_way_step_with_pull(spheres, field, outlet_x, outlet_radius, terms, work, fext, torque_out, torque_scale,
-                           zone):
-    """:func:`one_way_step`, then the zone's pull into the same ``fext``: the zone's hook in one call (the
+def one_way_step_with_pull(spheres, jet, terms, work, output, zone):
+    """:func:`one_way_step`, then the zone's pull into the same force: the zone's hook in one call (the
     records as :func:`plain` tuples). Returns (the largest drag coefficient, the spheres inside the zone)."""
-    largest = one_way_step(spheres, field, outlet_x, outlet_radius, terms, work, fext, torque_out, torque_scale)
-    return largest, add_zone_pull(ZonePull(*zone), spheres[0], spheres[3], fext)
+    largest = one_way_step(spheres, jet, terms, work, output)
+    return largest, add_zone_pull(ZonePull(*zone), spheres[0], spheres[3], output[0])
 
 
 # ------------------------------------------------------------ the provider
@@ -286,16 +302,15 @@ class FluidForces:
         self.largest_coefficient = 0.0  # the largest drag coefficient b = |F_d| / |u - v| of the last call, N s/m
         self._buffers = None  # work arrays (rows for at least this many spheres)
         self._work = None  # (n, Work of the first n rows)
-        self._tables = None  # (the flow they were read from, its (FieldTables, outlet x, outlet radius) or None)
+        self._tables = None  # (the flow they were read from, its plain CompiledJet or None)
 
     @property
-    def compiled_field(self):
-        """(the flow's FieldTables as a plain tuple, outlet x, outlet radius) for the compiled call, or None
-        (the Python path)."""
+    def compiled_jet(self):
+        """The flow as a plain :class:`CompiledJet` for the compiled call, or None (the Python path)."""
         if self._tables is None or self._tables[0] is not self.flow:
             jet = self.flow.sampling_tables() if isinstance(self.flow, OutletJet) else None
             usable = jet is not None and self.fluid_fraction is None
-            self._tables = (self.flow, (tuple(FieldTables(*jet[2])), jet[0], jet[1]) if usable else None)
+            self._tables = (self.flow, tuple(CompiledJet(jet[2], jet[0], jet[1])) if usable else None)
         return self._tables[1]
 
     def work(self, n: int) -> tuple:
@@ -311,15 +326,14 @@ class FluidForces:
     def apply(self, x, v, omega, radius, fext, torque, torque_scale: float) -> None:
         """Write the forces into ``fext`` and add the torques times ``torque_scale`` into ``torque``, in place
         (the engine's hook)."""
-        field = self.compiled_field
-        if field is None:
+        jet = self.compiled_jet
+        if jet is None:
             force, spin = self.evaluate(x, v, omega, radius)
             fext[:] = force
             torque += spin * torque_scale
             return
-        tables, outlet_x, outlet_radius = field
-        self.largest_coefficient = one_way_step((x, v, omega, radius), tables, outlet_x, outlet_radius,
-                                                self.plain_terms, self.work(len(x)), fext, torque, float(torque_scale))
+        self.largest_coefficient = one_way_step((x, v, omega, radius), jet, self.plain_terms, self.work(len(x)),
+                                                (fext, torque, float(torque_scale)))
 
     def evaluate(self, x, v, omega, radius) -> tuple[np.ndarray, np.ndarray]:
         """(force, torque), each (N, 3), from the flow evaluated in Python: the same terms as :meth:`apply`."""

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .sampling import lookup_table, sample, sample_scalar
+from .sampling import FieldTables, lookup_table, sample, sample_scalar
 
 FORMAT_VERSION = 2
 
@@ -86,9 +86,10 @@ class FlowField:
         self._lut_x = lookup_table(self._xn)
 
     def sampling_tables(self) -> tuple:
-        """The arguments after the points of :func:`fiberdesign.flowfield.sampling.sample` (for compiled callers)."""
-        return (self._nodes, self._lut_z, self._lut_x, self._wall_z, self._dwall_z, float(self._zn[0]),
-                float(self._zn[-1]))
+        """The field's :class:`~fiberdesign.flowfield.sampling.FieldTables` as a plain tuple, what
+        :func:`~fiberdesign.flowfield.sampling.sample` reads (for compiled callers)."""
+        return tuple(FieldTables(self._nodes, self._lut_z, self._lut_x, self._wall_z, self._dwall_z,
+                                 float(self._zn[0]), float(self._zn[-1])))
 
     # -------------------------------------------------------- evaluation
     def velocity(self, points) -> np.ndarray:
@@ -112,8 +113,7 @@ class FlowField:
         if pts.ndim != 2 or pts.shape[1] != 3:
             raise ValueError(f"points must be an (N, 3) array, got shape {pts.shape}")
         u, g, w = np.empty(pts.shape), np.empty(pts.shape), np.empty(pts.shape)
-        sample(pts, self._nodes, self._lut_z, self._lut_x, self._wall_z, self._dwall_z,
-               float(self._zn[0]), float(self._zn[-1]), u, g, w)
+        sample(pts, self.sampling_tables(), u, g, w)
         return u, g, w
 
     def cell_values(self, values, outside: float = 0.0) -> "CellValues":
@@ -199,6 +199,5 @@ class CellValues:
         pts = np.ascontiguousarray(points, dtype=float)
         f = self.field
         out = np.empty(len(pts))
-        sample_scalar(pts, self.nodes, f._lut_z, f._lut_x, f._wall_z, f._dwall_z, float(f._zn[0]),
-                      float(f._zn[-1]), self.outside, out)
+        sample_scalar(pts, f.sampling_tables(), self.nodes, self.outside, out)
         return out

@@ -50,13 +50,11 @@ def _locate(x, lo, scale, table, upper, left, inverse_width, last):
 
 
 @njit(cache=True, error_model="numpy", fastmath=True)
-def sample(points, nodes, z_lut, xi_lut, wall, dwall, z_first, z_last, u, grad_p, vorticity):
-    """Fill u, grad_p, vorticity (N, 3) at Cartesian points (N, 3); zero outside the fluid.
-
-    nodes : (nz + 2, nr + 2, 5) the tabulated fields on the node grid.
-    z_lut, xi_lut : (lo, scale, table, upper, left, inverse_width, last) of each axis.
-    wall, dwall : (nz + 2,) wall radius at the z nodes and its increment to the next node.
-    """
+def sample(points, tables, u, grad_p, vorticity):
+    """Fill u, grad_p, vorticity (N, 3) at Cartesian points (N, 3); zero outside the fluid. ``tables``: the
+    field's :class:`FieldTables` as a plain tuple (``tuple(FieldTables(...))``; numba reads an exact tuple's
+    types at a call from Python far faster than a NamedTuple's)."""
+    nodes, z_lut, xi_lut, wall, dwall, z_first, z_last = tables
     zlo, zscale, ztable, zupper, zleft, zinv, zlast = z_lut
     xlo, xscale, xtable, xupper, xleft, xinv, xlast = xi_lut
     for n in range(points.shape[0]):
@@ -117,9 +115,11 @@ def lookup_table(nodes: np.ndarray) -> tuple:
 
 
 @njit(cache=True, error_model="numpy", fastmath=True)
-def sample_scalar(points, nodes, z_lut, xi_lut, wall, dwall, z_first, z_last, outside, out):
-    """Fill out (N,) with a tabulated scalar (nz + 2, nr + 2) at Cartesian points (N, 3), bilinear in
-    (z, xi) as :func:`sample`; ``outside`` beyond the fluid."""
+def sample_scalar(points, tables, nodes, outside, out):
+    """Fill out (N,) with a tabulated scalar ``nodes`` (nz + 2, nr + 2) at Cartesian points (N, 3), bilinear
+    in (z, xi) on the grid of ``tables`` (a plain :class:`FieldTables`) as :func:`sample`; ``outside`` beyond
+    the fluid."""
+    _, z_lut, xi_lut, wall, dwall, z_first, z_last = tables
     zlo, zscale, ztable, zupper, zleft, zinv, zlast = z_lut
     xlo, xscale, xtable, xupper, xleft, xinv, xlast = xi_lut
     for n in range(points.shape[0]):
