@@ -205,9 +205,10 @@ def _solved(geometry, fluid, mass_flow_rate: float, spec: GridSpec, stokes: bool
         raw = solve_pipe_flow(xi_faces, z_faces, geometry.radius_at, 1.0, fluid.density, 1.0,
                               inertia=False, tolerance=tolerance)
     else:
-        raw = _solve_inertial((xi_faces, z_faces, geometry.radius_at, fluid.viscosity, fluid.density,
-                               mass_flow_rate / fluid.density),
-                              dict(initial=_warm_start(initial), tolerance=tolerance, **coupling))
+        raw = _solve_inertial(xi_faces=xi_faces, z_faces=z_faces, wall_radius=geometry.radius_at,
+                              viscosity=fluid.viscosity, density=fluid.density,
+                              flow_rate=mass_flow_rate / fluid.density, initial=_warm_start(initial),
+                              tolerance=tolerance, **coupling)
     meta = _metadata(geometry, fluid, mass_flow_rate, spec, raw,
                      {"regime": "stokes" if stokes else "navier-stokes", "cache_key": key})
     base = _field(raw, xi_faces, z_faces, meta)
@@ -281,17 +282,17 @@ def _warm_start(initial):
                        p=initial.p, factorization=getattr(initial, "factorization", None))
 
 
-def _solve_inertial(args: tuple, options: dict):
+def _solve_inertial(**arguments):
     """Navier-Stokes: central convection with Newton steps (fast, second order); on a grid too coarse for
     central differences at this Reynolds number the Newton iterations wander, and deferred correction
     (upwind + 0.9 central) is slower but robust."""
     from .solver import FlowSolveError, solve_pipe_flow
 
     try:
-        return solve_pipe_flow(*args, inertia=True, **options)
+        return solve_pipe_flow(inertia=True, **arguments)
     except FlowSolveError as err:
         try:
-            raw = solve_pipe_flow(*args, inertia=True, **options, central_weight=0.9, max_iterations=800)
+            raw = solve_pipe_flow(inertia=True, **arguments, central_weight=0.9, max_iterations=800)
         except FlowSolveError as second:
             raise FlowSolveError("no convergence with central differences nor with deferred "
                                  f"correction (first attempt: {err})", second.residuals) from None

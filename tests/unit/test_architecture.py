@@ -1,4 +1,6 @@
-"""The package's import graph follows its layers: no cycle, no upward import, no private across modules.
+"""The package's import graph follows its layers: no cycle, no upward import, no private across modules; and
+its functions stay small: none over 60 lines, no call to another module's function with more than 8
+positional arguments (a positional list that long makes the order the contract).
 
 Layers (docs/architecture.md), each allowed to import only the layers named for it:
 
@@ -145,3 +147,57 @@ def test_the_layer_test_sees_real_imports(probe):
     name = probe.removeprefix("fiberdesign.")
     targets = {t for t, _ in imports(name, known[name], known)}
     assert {"flowfield.api": {"flowfield.field", "groups"}, "surrogate.classifier": {"surrogate.features"}}[name] <= targets
+
+
+MAX_FUNCTION_LINES = 60  # def line to last line, docstring included
+MAX_POSITIONAL = 8
+# functions allowed to be longer, each with its reason (none today)
+LONG_FUNCTIONS: dict = {}
+
+
+def functions(path: Path):
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            yield node
+
+
+def test_no_function_is_over_60_lines():
+    long = {f"{name}.{f.name}": f.end_lineno - f.lineno + 1 for name, path in modules().items()
+            for f in functions(path) if f.end_lineno - f.lineno + 1 > MAX_FUNCTION_LINES}
+    assert set(long) <= set(LONG_FUNCTIONS), {k: v for k, v in long.items() if k not in LONG_FUNCTIONS}
+
+
+def imported_functions(name: str, path: Path, known: dict) -> set[str]:
+    """The names a module imports from the package's other modules ("from .x import f")."""
+    return {item for _, item in imports(name, path, known) if item}
+
+
+def long_calls(source: str, names: set[str]) -> list[str]:
+    """Calls in ``source`` to one of ``names`` with more than 8 positional arguments or a starred tuple (other
+    than a wrapper forwarding its own ``*args``: the package's lazy entry points)."""
+    found = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id in names:
+            starred = [a for a in node.args if isinstance(a, ast.Starred)]
+            forwards = all(isinstance(a.value, ast.Name) and a.value.id == "args" for a in starred)
+            if len(node.args) > MAX_POSITIONAL or (starred and not forwards):
+                found.append(f"{node.lineno} {node.func.id}: {len(node.args)} positional")
+    return found
+
+
+def test_no_call_across_modules_passes_more_than_8_positional_arguments():
+    known = modules()
+    found = [f"{name}:{call}" for name, path in known.items()
+             for call in long_calls(path.read_text(), {item for _, item in imports(name, path, known) if item})]
+    assert not found, "\n".join(found)
+
+
+def test_the_size_tests_see_long_functions_and_long_calls(tmp_path):
+    """A function of 62 lines, a call of 9 positional arguments and one of a starred tuple are found (the
+    tests above can fail)."""
+    body = "\n".join(f"    x{i} = {i}" for i in range(59))
+    source = f"def f(*args):\n{body}\n    g(1, 2, 3, 4, 5, 6, 7, 8, 9)\n    g(*t)\n    g(*args)\n    h(1, 2, 3, 4, 5, 6, 7, 8, 9)\n"
+    (tmp_path / "long.py").write_text(source)
+    (f,) = functions(tmp_path / "long.py")
+    assert f.end_lineno - f.lineno + 1 == 64
+    assert [c.split(" ", 1)[1] for c in long_calls(source, {"g"})] == ["g: 9 positional", "g: 1 positional"]
