@@ -22,7 +22,7 @@ the ring). Fluid values at a sphere are gathered with the same weights,
 u_p = sum_c w_pc u_c (the adjoint of the deposition).
 
 Hindered drag (Di Felice 1994), with the fluid fraction eps at the sphere,
-the superficial slip U_s = eps (u - v) and Re = rho d |U_s| / mu:
+the superficial slip U_s = eps (u - v) and Re = rho d ‖U_s‖ / mu:
 
     F = 3 pi mu d U_s f(Re) eps^(-chi),   chi = 3.7 - 0.65 exp(-(1.5 - log10 Re)² / 2),
 

@@ -1,6 +1,6 @@
 """The drag law of one sphere in the fluid, defined once for the engine, the coupling and the surrogate.
 
-    F_d = 3 pi mu d (u - v) f(Re_p),   Re_p = rho_f |u - v| d / mu,
+    F_d = 3 pi mu d (u - v) f(Re_p),   Re_p = rho_f ‖u - v‖ d / mu,
     f = 1 + 0.15 Re_p^0.687 (Re_p <= 1000),   0.44 Re_p / 24 above
     (Schiller & Naumann 1933; Clift, Grace & Weber 1978: the Newton regime's C_D = 0.44);
 
@@ -23,7 +23,7 @@ NEWTON_REYNOLDS = 1000.0  # Re_p above which the drag coefficient is constant (C
 
 
 def drag_factor(reynolds):
-    """f(Re_p) = F_d / (3 pi mu d |u - v|), dimensionless; numbers or arrays (branch-free, so that numba
+    """f(Re_p) = F_d / (3 pi mu d ‖u - v‖), dimensionless; numbers or arrays (branch-free, so that numba
     compiles it for numbers and numpy applies it elementwise, bit-identical to the two-branch form)."""
     newton = reynolds > NEWTON_REYNOLDS
     return (1.0 + 0.15 * reynolds**0.687) * (1 - newton) + 0.44 * reynolds / 24.0 * newton
@@ -37,7 +37,7 @@ def di_felice_exponent(reynolds):
 
 def drag_coefficient(viscosity, fluid_density, diameter, slip_speed, fluid_fraction):
     """b = 3 pi mu d f(Re_p) eps^(1 - chi(Re_p)) (N s/m), the drag F = b (u - v) on a sphere of ``diameter``
-    (m) with interstitial slip speed |u - v| (m/s) at fluid fraction eps, Re_p = rho_f eps |u - v| d / mu
+    (m) with interstitial slip speed ‖u - v‖ (m/s) at fluid fraction eps, Re_p = rho_f eps ‖u - v‖ d / mu
     (the Reynolds number of the superficial slip, Di Felice 1994); numbers or arrays. At eps = 1 the
     hindrance eps^(1 - chi) is exactly 1 and b is the single sphere's 3 pi mu d f(Re_p)."""
     reynolds = fluid_density * fluid_fraction * slip_speed * diameter / viscosity

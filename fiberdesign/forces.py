@@ -5,7 +5,7 @@ for, ``volume``), velocity v and spin omega, in fluid of viscosity mu and
 density rho_f whose local velocity, pressure gradient, vorticity and fluid
 fraction are u, grad p, Omega and eps:
 
-* :class:`Drag`            F_d = b (u - v), b = 3 pi mu d f(Re_p) eps^(1 - chi), Re_p = rho_f eps |u - v| d / mu
+* :class:`Drag`            F_d = b (u - v), b = 3 pi mu d f(Re_p) eps^(1 - chi), Re_p = rho_f eps ‖u - v‖ d / mu
                            (f Schiller-Naumann, chi Di Felice: :mod:`fiberdesign.drag`; eps = 1: a lone sphere);
 * :class:`PressureGradient` F_p = -V grad p (the undisturbed flow's pressure gradient);
 * :class:`Weight`          F_g = (rho_p - rho_f) V g (gravity and buoyancy);

@@ -10,7 +10,7 @@ and the time step use these. Every function takes SI numbers or numpy arrays
 * floc diameter D_floc = L/2 (1 + N/c), m (Switzer 2002; the paper's eq. 8);
 * mean speed U = m_dot / (rho A), A = pi D²/4, m/s;
 * Reynolds number of a pipe section of diameter D: Re = rho U D / mu = 4 m_dot / (pi D mu);
-* particle Reynolds number Re_p = rho |u| d / mu (the drag law's argument, :mod:`fiberdesign.drag`);
+* particle Reynolds number Re_p = rho ‖u‖ d / mu (the drag law's argument, :mod:`fiberdesign.drag`);
 * elastoviscous number S = E_b I / (mu U L³), I = pi d⁴/64 (bending against viscous stress);
 * cohesion number Co = w / (mu U) (work of cohesion against viscous stress times length).
 """

@@ -9,7 +9,7 @@ From the gathered sphere positions, velocities and fiber (molecule) IDs:
 * two fibers touch when spheres of both are closer than CONTACT x d; the
   largest cluster is the largest connected set of touching fibers
   (union-find over a cKDTree's pairs);
-* the largest bond strain is max |r - L0| / L0 over neighbouring spheres of a
+* the largest bond strain is max abs(r - L0) / L0 over neighbouring spheres of a
   fiber (spheres ordered by ID; a fiber's IDs are consecutive along it).
 """
 
@@ -68,7 +68,7 @@ def _components(a, b, n):
 
 
 def largest_bond_strain(x: np.ndarray, mol: np.ndarray, rest_length: float) -> float:
-    """max |r - L0| / L0 over bonded neighbours (spheres in ID order), 0 without bonds."""
+    """max abs(r - L0) / L0 over bonded neighbours (spheres in ID order), 0 without bonds."""
     if rest_length <= 0 or len(x) < 2:
         return 0.0
     bonded = mol[1:] == mol[:-1]

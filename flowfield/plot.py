@@ -6,12 +6,13 @@ from pathlib import Path
 
 import numpy as np
 
-from fiberdesign.figures import finish
+from fiberdesign.figures import figure_and_axes, finish
 
 
-def plot_field(field, path: str | Path | None = None, title: str = ""):
-    """Speed |u| in the r-z half plane with streamlines, and the centreline profiles; returns the Figure
-    (saved to ``path`` if given)."""
+def plot_field(field, path: str | Path | None = None, title: str = "", *, ax=None):
+    """Speed ‖u‖ in the r-z plane with streamlines, and the centreline profiles; returns the Figure (saved to
+    ``path`` if given). ``ax``: three Axes to draw on (the field, the centreline velocity, the centreline
+    pressure; default: a new figure, the field across its top)."""
     from matplotlib.figure import Figure
 
     L, R = float(field.z_faces[-1]), float(field.wall.max())
@@ -22,8 +23,13 @@ def plot_field(field, path: str | Path | None = None, title: str = ""):
     pts = np.column_stack([Z.ravel(), Rr.ravel(), np.zeros(Z.size)])
     u = field.velocity(pts)
     speed = np.linalg.norm(u, axis=1).reshape(Z.shape)
-    fig = Figure(figsize=(11, 7.5))
-    ax = fig.add_subplot(2, 1, 1)
+    if ax is None:
+        fig = Figure(figsize=(11, 7.5))
+        ax, ax1, ax2 = fig.add_subplot(2, 1, 1), fig.add_subplot(2, 2, 3), fig.add_subplot(2, 2, 4)
+        own = True
+    else:
+        fig, (ax, ax1, ax2) = figure_and_axes(ax, figsize=(11, 7.5), ncols=3)
+        own = False
     mesh = ax.pcolormesh(Z * 1e3, Rr * 1e3, speed, shading="auto", cmap="viridis")
     fig.colorbar(mesh, ax=ax, label="speed (m/s)")
     ux, uy = u[:, 0].reshape(Z.shape), u[:, 1].reshape(Z.shape)
@@ -36,13 +42,11 @@ def plot_field(field, path: str | Path | None = None, title: str = ""):
     ax.set_aspect("equal")
     ax.set_title(title or "flow field")
     centre = np.column_stack([z, np.zeros(nz), np.zeros(nz)])
-    ax1 = fig.add_subplot(2, 2, 3)
     ax1.plot(z * 1e3, field.velocity(centre)[:, 0])
     ax1.set_xlabel("x (mm)")
     ax1.set_ylabel("centreline velocity (m/s)")
-    ax2 = fig.add_subplot(2, 2, 4)
     p_centre = np.interp(z, field.z, field.p[:, 0])
     ax2.plot(z * 1e3, p_centre / 1e3)
     ax2.set_xlabel("x (mm)")
     ax2.set_ylabel("centreline pressure (kPa)")
-    return finish(fig, path, dpi=110)
+    return finish(fig, path, dpi=110, own=own)

@@ -68,3 +68,28 @@ def test_the_wrong_number_of_axes_is_named():
         figure_and_axes(Figure().subplots(1, 3), figsize=(4, 4), nrows=2)
     fig, ax = figure_and_axes(None, figsize=(4, 3))
     assert ax.figure is fig and tuple(fig.get_size_inches()) == (4, 3)
+
+
+def test_the_flow_plot_draws_on_three_given_axes():
+    """plot_field on a caller's three Axes: the field's wall lines on the first, the centreline profiles on the
+    others, the caller's figure returned (a Poiseuille-like field made here, no solve)."""
+    from matplotlib.figure import Figure
+
+    from fiberdesign.flowfield.field import FlowField
+
+    xi_faces, z_faces = np.linspace(0, 1, 9), np.linspace(0, 0.1, 21)
+    xi, z = 0.5 * (xi_faces[1:] + xi_faces[:-1]), 0.5 * (z_faces[1:] + z_faces[:-1])
+    wall = np.full(z.size, 0.01)
+    uz = np.tile(2 * (1 - xi**2), (z.size, 1))
+    p = np.tile((0.1 - z)[:, None] * 1e3, (1, xi.size))
+    field = FlowField(xi=xi, z=z, xi_faces=xi_faces, z_faces=z_faces, ur=np.zeros_like(uz), uz=uz, p=p,
+                      wall=wall, metadata={})
+    fig = Figure()
+    axes = fig.subplots(1, 3)
+    from fiberdesign.flowfield.plot import plot_field
+
+    assert plot_field(field, ax=axes) is fig
+    assert len(axes[0].get_lines()) == 2  # the two wall lines
+    centre = axes[1].get_lines()[0].get_ydata()
+    assert 1.8 < centre.max() <= 2.0  # the centreline speed of the made field
+    assert axes[2].get_ylabel() == "centreline pressure (kPa)"
