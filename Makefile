@@ -2,6 +2,7 @@
 #   make envelope   the main job: a bridging envelope (loading x rate, 60 cP) from the shipped model
 #   make test       the test suite (unit + tiny engine runs, < 10 min)
 #   make validate   long physics checks (pytest -m validation)
+#   make docs       the documentation site into out/docs/html (executes the tutorial; under a minute)
 #   make bench      benchmarks: engine throughput (hook overhead), flow solve and evaluation costs,
 #                   the paper's scene size (one bridging run), check/envelope against one run, two-way against one-way,
 #                   a full bridging run per atom-step against bare LAMMPS (per preset)
@@ -23,7 +24,7 @@ PY     := $(VENV)/bin/python
 # The stamp names a hash of pyproject.toml: editing the dependencies rebuilds the venv.
 STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | sha1sum | cut -c1-12)
 
-.PHONY: envelope test validate bench fig14 ladders table3 table3-two-way table3-two-way-cohesion settings time-vs-error stability \
+.PHONY: envelope test validate docs bench fig14 ladders table3 table3-two-way table3-two-way-cohesion settings time-vs-error stability \
 	calibrate campaign model clean
 
 $(STAMP): pyproject.toml
@@ -45,6 +46,10 @@ test: $(STAMP)
 
 validate: $(STAMP)
 	$(PY) -m pytest -m validation
+
+docs: $(STAMP)
+	$(PY) -m sphinx -b html -W --keep-going docs out/docs/html
+	@echo "open out/docs/html/index.html"
 
 bench: $(STAMP)
 	$(PY) benchmarks/throughput.py

@@ -32,7 +32,7 @@ from .scene import PRESETS
 log = logging.getLogger(__name__)
 
 PRESET_HELP = ("numerics preset: its time step, drag interval, contact softening and flow grid "
-               "(measured cost and error: README, 'Numerics presets'), as if the scene's [numerics] named it; "
+               "(measured cost and error: docs/numerics.md), as if the scene's [numerics] named it; "
                "default: as the scene says")
 OVERWRITE_HELP = "replace an earlier output of this command there (never a folder or file fiberdesign did not write)"
 
