@@ -28,6 +28,10 @@ MAX_GRID = 1000  # points per envelope axis: 10^6 evaluations, about a second fr
 
 @dataclass
 class Envelope:
+    """P(bridge) over a grid of two design variables, the others fixed: the p = 0.5 boundary (segments of
+    (x, y) points, SI), the bootstrap refits' 2.5 % and 97.5 % maps (``low``, ``high``), the pumped volume P
+    is for (m³) and the seed spread of the training runs."""
+
     x: str
     y: str
     x_values: np.ndarray  # SI
@@ -270,6 +274,11 @@ def plot_envelope(env: Envelope, path=None, runs=None, title: str | None = None,
 
 @dataclass
 class DesignCheck:
+    """The answer to "will this design bridge?": P with its 95 % interval over the bootstrap refits, the
+    verdict (bridges at P >= 0.9, does not at P <= 0.1, uncertain between), the least loading with P >= 0.9
+    at these conditions, the nearest simulated runs, and warnings (outside the training ranges, a variable the
+    runs never varied)."""
+
     probability: float
     verdict: str
     least_loading_p90: float | None  # kg/m³ = g/L; None if not reached within the training range
