@@ -84,12 +84,13 @@ class FlowField:
         self._dwall_z = np.append(np.diff(R), 0.0)
         self._lut_z = lookup_table(self._zn)
         self._lut_x = lookup_table(self._xn)
+        self._tables = tuple(FieldTables(self._nodes, self._lut_z, self._lut_x, self._wall_z, self._dwall_z,
+                                         float(self._zn[0]), float(self._zn[-1])))
 
     def sampling_tables(self) -> tuple:
         """The field's :class:`~fiberdesign.flowfield.sampling.FieldTables` as a plain tuple, what
-        :func:`~fiberdesign.flowfield.sampling.sample` reads (for compiled callers)."""
-        return tuple(FieldTables(self._nodes, self._lut_z, self._lut_x, self._wall_z, self._dwall_z,
-                                 float(self._zn[0]), float(self._zn[-1])))
+        :func:`~fiberdesign.flowfield.sampling.sample` reads (for compiled callers; made once)."""
+        return self._tables
 
     # -------------------------------------------------------- evaluation
     def velocity(self, points) -> np.ndarray:
