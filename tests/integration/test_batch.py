@@ -50,7 +50,7 @@ def test_a_step_too_long_for_the_removals_is_refused_before_the_flow_or_the_engi
 def test_the_progress_bar_shows_the_run_in_flight(tmp_path, capsys):
     """A campaign's bar names each run in flight with its simulated time, not only finished runs; a run
     leaves the shared status when it ends (after its last line, the bar shows it finished, never running)."""
-    long = SHORT.replace(operation__injection_time=0.1)  # several seconds of wall time: several reports
+    long = SHORT.replace(operation__injection_time=0.3)  # about 5 s of wall time: several reports (0.1 s gave 2.4 s: one)
     run_all([(tmp_path / "long", long)], workers=1)
     err = capsys.readouterr().err
     times = [float(chunk.split("/")[0]) for chunk in err.split("running long ")[1:]]
