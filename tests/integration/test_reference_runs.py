@@ -2,12 +2,20 @@
 
 Reference: the series written by the code before the redesign of issue 22 (``made_by.json`` names the
 commit of each; the two-way case was written again once, when the coupling took the engine's drag law, whose
-Reynolds number multiplies in another order: the series moved by 1e-11 relative from row 9). Tolerance: none; the same scene and seed give the same ``series.csv`` (one rank, the pinned LAMMPS).
+Reynolds number multiplies in another order: the series moved by 1e-11 relative from row 9). Tolerance: none
+for the one-way, zone and calibration cases; the same scene and seed give the same ``series.csv`` (one rank,
+the pinned LAMMPS). The two-way case re-solves the flow with FiPy at every exchange, which stops at a 1e-2
+velocity change and so turns a round-off of 1e-15 in its input into 4e-10 in the pressure (measured): the
+libraries' own round-off (numpy, scipy, fipy are not pinned) moves it. There its counts must be equal and every
+other number within 1e-5 relative (a fresh environment of 2026-12-24 gave 4e-7 at most, in the largest bond
+strain of the last row, the same counts throughout).
 """
 
 import importlib.util
+import io
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 pytestmark = pytest.mark.engine
@@ -29,5 +37,22 @@ def test_a_run_repeats_its_reference_exactly(case, tmp_path):
     got, want = made.read_text().splitlines(), reference.read_text().splitlines()
     assert got[0] == want[0], f"{case}: columns changed"
     assert len(got) == len(want), f"{case}: {len(got) - 1} rows against the reference's {len(want) - 1}"
+    if case == "two_way":
+        assert_counts_equal_and_numbers_close(made.read_text(), reference.read_text(), 1e-5)
+        return
     first = next((i for i, (a, b) in enumerate(zip(got, want)) if a != b), None)
     assert first is None, f"{case}: row {first} differs:\n got  {got[first]}\n want {want[first]}"
+
+
+def assert_counts_equal_and_numbers_close(got: str, want: str, tolerance: float) -> None:
+    import pandas as pd
+
+    got, want = pd.read_csv(io.StringIO(got)), pd.read_csv(io.StringIO(want))
+    for column in want.columns:
+        a, b = got[column], want[column]
+        if b.dtype.kind in "iub" or b.dtype == object:
+            assert a.astype(str).equals(b.astype(str)), f"{column} differs"
+        else:
+            scale = np.maximum(np.abs(b.to_numpy()), 1e-300)
+            worst = np.nanmax(np.abs(a.to_numpy() - b.to_numpy()) / scale, initial=0.0)
+            assert worst <= tolerance and np.array_equal(np.isnan(a), np.isnan(b)), f"{column}: {worst:.2g}"
