@@ -413,6 +413,7 @@ def _train(table, base, *, candidates, repeats, seed, command, noise_draws, boot
     import platform
 
     import pandas as pd
+    import scipy
     import sklearn
 
     from fiberdesign.version import __version__
@@ -452,8 +453,9 @@ def _train(table, base, *, candidates, repeats, seed, command, noise_draws, boot
         "baseline": {"rule": rule.candidate, "balanced_accuracy": rule.balanced_accuracy, "brier": rule.brier},
         "seed_spread": spread,
         "variable_ranges": {k: list(v) for k, v in ranges.items()},
+        # scipy too: its optimisers fit the classifiers' parameters
         "versions": {"scikit-learn": sklearn.__version__, "numpy": np.__version__, "pandas": pd.__version__,
-                     "python": platform.python_version()},
+                     "scipy": scipy.__version__, "python": platform.python_version()},
     }
     model.runs = [{"run": r["run"], "outcome": r["outcome"], "bridged": bool(r["bridged"]),
                    **{k: float(r[k]) for k in VARIABLES}} for r in data.to_dict("records")]
