@@ -6,7 +6,7 @@ rank's own atoms; this module compiles it once per source and LAMMPS build (g++ 
 (``plugin load``) and hands the fix a flow field and the fluid terms through the plugin's C functions, as
 named structures (no positional contract).
 
-Work in progress for issue 23: one-way terms only (no zone pull, no two-way exchange yet), not yet used by
+Work in progress for issue 23: one-way terms and the zone's pull (no two-way exchange yet), not yet used by
 :func:`fiberdesign.run.simulate`; the numba kernels of :mod:`fiberdesign.forces` are the reference it is
 tested against.
 """
@@ -45,6 +45,13 @@ class Field(ctypes.Structure):
                 ("wall", ctypes.POINTER(ctypes.c_double)), ("dwall", ctypes.POINTER(ctypes.c_double)),
                 ("z_first", ctypes.c_double), ("z_last", ctypes.c_double), ("outlet_x", ctypes.c_double),
                 ("outlet_radius", ctypes.c_double)]
+
+
+class Zone(ctypes.Structure):
+    """The flocculation zone's pull (:class:`fiberdesign.forces.ZonePull`), as the fix reads it."""
+
+    _fields_ = [("centre_x", ctypes.c_double), ("centre_y", ctypes.c_double), ("centre_z", ctypes.c_double),
+                ("radius_squared", ctypes.c_double), ("gain_per_diameter", ctypes.c_double)]
 
 
 class Terms(ctypes.Structure):
@@ -119,7 +126,8 @@ class FluidFix:
         lmp.command(f"plugin load {self.path}")
         lmp.command(f"fix {fix_id} {group} {STYLE} every {int(every)}")
         self.library = ctypes.CDLL(str(self.path))
-        for name in ("fiberdesign_fluid_set_field", "fiberdesign_fluid_set_terms"):
+        for name in ("fiberdesign_fluid_set_field", "fiberdesign_fluid_set_terms", "fiberdesign_fluid_set_zone",
+                     "fiberdesign_fluid_inside_zone"):
             getattr(self.library, name).restype = ctypes.c_int
         self.library.fiberdesign_fluid_largest_coefficient.restype = ctypes.c_double
 
@@ -143,6 +151,16 @@ class FluidFix:
                        gravity=(ctypes.c_double * 3)(*np.asarray(weight.gravity, float)),
                        rotation_viscosity=rotation.viscosity)
         self.check(self.library.fiberdesign_fluid_set_terms(self.lmp.lmp, self.fix_id.encode(), ctypes.byref(record)))
+
+    def set_zone(self, pull) -> None:
+        """Hand over the flocculation zone's pull (a :class:`fiberdesign.forces.ZonePull`), or None for none."""
+        record = None if pull is None else ctypes.byref(Zone(*pull))
+        self.check(self.library.fiberdesign_fluid_set_zone(self.lmp.lmp, self.fix_id.encode(), record))
+
+    @property
+    def inside_zone(self) -> int:
+        """The spheres inside the zone at the last call, over every rank."""
+        return self.library.fiberdesign_fluid_inside_zone(self.lmp.lmp, self.fix_id.encode())
 
     @property
     def largest_coefficient(self) -> float:

@@ -6,6 +6,8 @@
 //   pressure  F_p = -V grad p
 //   weight    F_g = (rho_p - rho_f) V g
 //   rotation  T   = 8 pi mu a^3 (Omega / 2 - omega)
+//   zone pull F_i = g_d d_i (xbar - x_i) for the spheres inside the flocculation zone, when one is handed over,
+//             xbar their mean over every rank (MPI_Allreduce), none with fewer than two inside
 // (the laws of fiberdesign.drag and fiberdesign.forces, whose Python/numba kernels are the reference the tests
 // compare with). u, grad p and Omega are sampled bilinearly on the flow's body-fitted (z, xi) node grid, the
 // tables fiberdesign.flowfield.sampling reads, after moving points past the outlet onto it (the outlet jet).
@@ -21,6 +23,8 @@
 #include "update.h"
 #include "utils.h"
 #include "lammps.h"
+
+#include <mpi.h>
 
 #include <cmath>
 #include <cstdint>
@@ -48,6 +52,11 @@ struct fiberdesign_field {
   fiberdesign_axis z_axis, xi_axis;
   const double *wall, *dwall;  // (nz + 2,)
   double z_first, z_last, outlet_x, outlet_radius;
+};
+
+// the flocculation zone's pull (fiberdesign.forces.ZonePull)
+struct fiberdesign_zone {
+  double centre_x, centre_y, centre_z, radius_squared, gain_per_diameter;
 };
 
 // the fluid terms (fiberdesign.forces.FluidTerms)
@@ -186,6 +195,14 @@ class FixFiberdesignFluid : public Fix {
     has_terms = true;
   }
 
+  void set_zone(const fiberdesign_zone *z)
+  {
+    has_zone = z != nullptr;
+    if (z) zone = *z;
+  }
+
+  int inside_last = 0;    // spheres inside the zone at the last call, over every rank
+
   double largest_coefficient = 0.0;    // the largest drag coefficient b of the last call on this rank, N s/m
 
  private:
@@ -197,6 +214,39 @@ class FixFiberdesignFluid : public Fix {
   Axis z_axis, xi_axis;
   double z_first = 0, z_last = 0, outlet_x = 0, outlet_radius = 0;
   fiberdesign_terms terms{};
+  bool has_zone = false;
+  fiberdesign_zone zone{};
+
+  void add_zone_pull(int nlocal, const int *mask)
+  {
+    double **x = atom->x;
+    const double *radius = atom->radius;
+    double local[4] = {0.0, 0.0, 0.0, 0.0}, total[4];    // count, sum of x, y, z
+    for (int i = 0; i < nlocal; i++)
+      if ((mask[i] & groupbit) && inside(x[i])) {
+        local[0] += 1.0;
+        local[1] += x[i][0];
+        local[2] += x[i][1];
+        local[3] += x[i][2];
+      }
+    MPI_Allreduce(local, total, 4, MPI_DOUBLE, MPI_SUM, world);
+    inside_last = (int) total[0];
+    if (inside_last < 2) return;
+    const double mx = total[1] / total[0], my = total[2] / total[0], mz = total[3] / total[0];
+    for (int i = 0; i < nlocal; i++)
+      if ((mask[i] & groupbit) && inside(x[i])) {
+        const double gain = zone.gain_per_diameter * 2 * radius[i];
+        held[i][0] += gain * (mx - x[i][0]);
+        held[i][1] += gain * (my - x[i][1]);
+        held[i][2] += gain * (mz - x[i][2]);
+      }
+  }
+
+  bool inside(const double *p) const
+  {
+    const double dx = p[0] - zone.centre_x, dy = p[1] - zone.centre_y, dz = p[2] - zone.centre_z;
+    return dx * dx + dy * dy + dz * dz < zone.radius_squared;
+  }
 
   static void copy_axis(const fiberdesign_axis &from, Axis &to)
   {
@@ -272,6 +322,7 @@ class FixFiberdesignFluid : public Fix {
       const double k = rotation * a * a * a;
       for (int i = 0; i < 3; i++) torque[n][i] += (double) every * (k * (0.5 * w[i] - omega[n][i]));
     }
+    if (has_zone) add_zone_pull(nlocal, mask);
   }
 };
 
@@ -336,6 +387,21 @@ int fiberdesign_fluid_set_terms(void *lmp, const char *fix_id, const fiberdesign
   if (!fix) return 1;
   fix->set_terms(*terms);
   return 0;
+}
+
+// zone: the pull, or a null pointer for none
+int fiberdesign_fluid_set_zone(void *lmp, const char *fix_id, const fiberdesign_zone *zone)
+{
+  FixFiberdesignFluid *fix = find_fix(lmp, fix_id);
+  if (!fix) return 1;
+  fix->set_zone(zone);
+  return 0;
+}
+
+int fiberdesign_fluid_inside_zone(void *lmp, const char *fix_id)
+{
+  FixFiberdesignFluid *fix = find_fix(lmp, fix_id);
+  return fix ? fix->inside_last : -1;
 }
 
 double fiberdesign_fluid_largest_coefficient(void *lmp, const char *fix_id)

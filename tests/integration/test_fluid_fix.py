@@ -25,11 +25,12 @@ def random_state(scene, n: int, rng):
     return x, rng.normal(size=(n, 3)) * 0.5, rng.normal(size=(n, 3)) * 50.0
 
 
-@pytest.mark.parametrize("every", [1, 7])
-def test_the_fix_gives_the_kernels_forces_and_torques(every):
+@pytest.mark.parametrize("every, zone", [(1, False), (7, False), (1, True), (5, True)])
+def test_the_fix_gives_the_kernels_forces_and_torques(every, zone):
     from fiberdesign import Scene
     from fiberdesign import flowfield
-    from fiberdesign.forces import one_way_step
+    from fiberdesign.flocculation import FlocculationZone
+    from fiberdesign.forces import one_way_step, one_way_step_with_pull
     from fiberdesign.plugin import FluidFix
     from fiberdesign.provider import forces_for
     from fiberdesign.runtime import lammps_module
@@ -51,6 +52,8 @@ def test_the_fix_gives_the_kernels_forces_and_torques(every):
         fix = FluidFix(lmp, every=every)
         fix.set_field(provider.compiled_jet)
         fix.set_terms(provider.terms)
+        pull = FlocculationZone.for_scene(scene, provider).pull if zone else None
+        fix.set_zone(pull)
         order = np.argsort(lmp.numpy.extract_atom("id")[:n])
         lmp.numpy.extract_atom("x")[:n][order] = x
         lmp.numpy.extract_atom("v")[:n][order] = v
@@ -60,14 +63,22 @@ def test_the_fix_gives_the_kernels_forces_and_torques(every):
         assert np.array_equal(lmp.numpy.extract_atom("x")[:n][order], x)
         got_f = np.array(lmp.numpy.extract_atom("f")[:n][order])
         got_t = np.array(lmp.numpy.extract_atom("torque")[:n][order])
-        got_b = fix.largest_coefficient
+        got_b, got_inside = fix.largest_coefficient, fix.inside_zone
     finally:
         lmp.close()
 
     force, torque = np.zeros((n, 3)), np.zeros((n, 3))
     radius = np.full(n, a)
-    want_b = one_way_step((x, v, omega, radius), provider.compiled_jet, provider.plain_terms, provider.work(n),
-                          (force, torque, float(every)))
+    arguments = ((x, v, omega, radius), provider.compiled_jet, provider.plain_terms, provider.work(n),
+                 (force, torque, float(every)))
+    if zone:
+        want_b, want_inside = one_way_step_with_pull(*arguments, tuple(pull))
+        assert want_inside >= 2 and got_inside == want_inside  # the pull acts on this state
+        without = np.zeros((n, 3))
+        one_way_step(*arguments[:4], (without, np.zeros((n, 3)), float(every)))
+        assert np.abs(force - without).max() > 1e-6 * np.abs(force).max()  # and the test would see it wrong
+    else:
+        want_b = one_way_step(*arguments)
     assert np.abs(force).max() > 0 and np.abs(torque).max() > 0
     print(f"force: {np.abs(got_f - force).max() / np.abs(force).max():.2e}, torque: {np.abs(got_t - torque).max() / np.abs(torque).max():.2e}, b: {abs(got_b / want_b - 1):.2e}")
     assert np.abs(got_f - force).max() <= 1e-12 * np.abs(force).max()
