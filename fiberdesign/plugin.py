@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import os
 import shutil
 import subprocess
 import sysconfig
@@ -64,7 +65,7 @@ class Terms(ctypes.Structure):
 
 
 def lammps_paths() -> dict[str, Path]:
-    """The wheel's headers, library and MPI header, and its version string."""
+    """The wheel's headers and library, and the mpich wheel's MPI headers."""
     from .runtime import lammps_module, preload_mpi
 
     lammps = lammps_module()
@@ -74,25 +75,15 @@ def lammps_paths() -> dict[str, Path]:
     return {"include": root / "include" / "lammps", "library": root / "liblammps.so", "mpi_include": mpi}
 
 
-def lammps_version_string() -> str:
-    """The running LAMMPS's version, as its log's first line prints it ("22 Jul 2025 - Update 4")."""
-    import tempfile
-
-    from .runtime import lammps_module
-
-    with tempfile.TemporaryDirectory() as tmp:
-        log = Path(tmp) / "log"
-        lammps_module().lammps(cmdargs=["-nocite", "-log", str(log), "-screen", "none"]).close()
-        first = log.read_text().splitlines()[0]
-    return first.removeprefix("LAMMPS (").removesuffix(")")
-
-
 def build(folder: Path | None = None) -> Path:
     """The compiled plugin (built into the cache on first use, keyed by its source and the LAMMPS build)."""
     from .outputs import cache_root
 
-    paths, version = lammps_paths(), lammps_version_string()
-    key = hashlib.sha256(SOURCE.read_bytes() + version.encode() + str(paths["library"]).encode()).hexdigest()[:16]
+    from importlib.metadata import version
+
+    paths = lammps_paths()
+    built_for = f"lammps {version('lammps')} at {paths['library']}"
+    key = hashlib.sha256(SOURCE.read_bytes() + built_for.encode()).hexdigest()[:16]
     target = (folder or cache_root() / "plugin") / key / "fiberdesign_fluid.so"
     if target.exists():
         return target
@@ -104,9 +95,9 @@ def build(folder: Path | None = None) -> Path:
         raise EngineError(f"no mpi.h in {paths['mpi_include']}: the mpich wheel's headers are missing "
                           "(pip install mpich)")
     target.parent.mkdir(parents=True, exist_ok=True)
-    partial = target.with_suffix(".partial.so")
-    command = [compiler, "-O2", "-fPIC", "-shared", "-std=c++17", "-DLAMMPS_SMALLBIG",
-               f'-DFIBERDESIGN_LAMMPS_VERSION="{version}"', f"-I{paths['include']}", f"-I{paths['mpi_include']}",
+    # a file of this process's own, renamed into place: under mpiexec every rank builds, and the last rename wins
+    partial = target.with_name(f".{os.getpid()}.partial.so")
+    command = [compiler, "-O2", "-fPIC", "-shared", "-std=c++17", "-DLAMMPS_SMALLBIG", f"-I{paths['include']}", f"-I{paths['mpi_include']}",
                str(SOURCE), f"-L{paths['library'].parent}", "-llammps", f"-Wl,-rpath,{paths['library'].parent}",
                "-o", str(partial)]
     done = subprocess.run(command, capture_output=True, text=True)

@@ -362,7 +362,8 @@ typedef void (*register_function)(plugin_record *, void *);
 void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
 {
   plugin_record plugin;
-  plugin.version = FIBERDESIGN_LAMMPS_VERSION;
+  // built against the headers of the very wheel that loads it (fiberdesign.plugin keys the build by it)
+  plugin.version = static_cast<LAMMPS *>(lmp)->version;
   plugin.style = "fix";
   plugin.name = "fiberdesign/fluid";
   plugin.info = "fiberdesign's fluid forces on bead-chain fibers";

@@ -6,6 +6,12 @@ its outlet (the outlet jet), random velocities and spins. Tolerance: 1e-12 relat
 torque component (the two compile the same arithmetic; numba's fastmath sampling may reassociate).
 """
 
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -84,3 +90,37 @@ def test_the_fix_gives_the_kernels_forces_and_torques(every, zone):
     assert np.abs(got_f - force).max() <= 1e-12 * np.abs(force).max()
     assert np.abs(got_t - torque).max() <= 1e-12 * np.abs(torque).max()
     assert got_b == pytest.approx(want_b, rel=1e-12)
+
+
+JOB = Path(__file__).with_name("fluid_fix_job.py")
+
+
+@pytest.mark.parametrize("ranks", [1, 2])
+def test_on_one_and_two_ranks_the_fix_gives_the_kernels_forces_with_the_zones_pull(ranks, tmp_path):
+    """The zone case on 1 and 2 MPI ranks (the pull's count and mean summed over ranks), against the kernel
+    computed here on the whole state; 1e-12 relative as above."""
+    from fiberdesign import Scene
+    from fiberdesign.forces import one_way_step_with_pull
+    from fiberdesign.runtime import mpiexec
+
+    out = tmp_path / "job.json"
+    command = [sys.executable, str(JOB), str(out), "5", "1"]
+    if ranks > 1:
+        command = [mpiexec(), "-n", str(ranks)] + command
+    done = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    got = json.loads(out.read_text())
+    assert got["ranks"] == ranks and got["positions_kept"]
+
+    spec = importlib.util.spec_from_file_location("fluid_fix_job", JOB)
+    job = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(job)
+    scene = Scene()
+    provider, pull, (x, v, omega) = job.case(scene, 5, True)
+    n = len(x)
+    force, torque = np.zeros((n, 3)), np.zeros((n, 3))
+    _, inside = one_way_step_with_pull((x, v, omega, np.full(n, scene.fiber.diameter / 2)), provider.compiled_jet,
+                                       provider.plain_terms, provider.work(n), (force, torque, 5.0), tuple(pull))
+    assert got["inside"] == inside >= 2
+    assert np.abs(np.array(got["force"]) - force).max() <= 1e-12 * np.abs(force).max()
+    assert np.abs(np.array(got["torque"]) - torque).max() <= 1e-12 * np.abs(torque).max()
