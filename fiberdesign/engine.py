@@ -175,6 +175,7 @@ class Engine:
             shutil.rmtree(self._alias, ignore_errors=True)
             raise EngineError(f"LAMMPS could not start: {err}") from err
         self._provider: ForceProvider | None = None
+        self._fluid_fix = None  # the compiled fluid fix, when it replaces the hook (set_fluid_fix)
         self._sinks: dict[str, int] = {}
         self._provider_every = 1
         self._needs_setup = True
@@ -266,6 +267,25 @@ class Engine:
             self.include("hook.lmp", hook_every=self.system.hook_every)
             self.set_force_provider(provider)
             self._needs_setup = True
+
+    def set_fluid_fix(self, provider) -> None:
+        """Compute ``provider``'s fluid forces inside LAMMPS with the compiled ``fiberdesign/fluid`` fix instead
+        of the Python hook (issue 23, in progress): a :class:`fiberdesign.forces.FluidForces` over a tabulated
+        flow behind the outlet jet, or the flocculation zone wrapping one."""
+        from .plugin import FluidFix
+
+        system = self._require_system()
+        inner = getattr(provider, "provider", provider)
+        jet = getattr(inner, "compiled_jet", None)
+        if jet is None:
+            raise EngineError("the fiberdesign/fluid fix computes one-way forces over a tabulated flow (FluidForces "
+                              f"behind an OutletJet, or the zone around one); got a {type(inner).__name__}")
+        self.command("unfix hook")
+        fix = FluidFix(self._lmp, fix_id="fluid", every=system.hook_every)
+        fix.set_field(jet)
+        fix.set_terms(inner.terms)
+        fix.set_zone(getattr(provider, "pull", None))
+        self._provider, self._fluid_fix, self._needs_setup = provider, fix, True
 
     def set_force_provider(self, provider: ForceProvider | None) -> None:
         """Plug ``provider`` into ``fix hook`` (called every ``system.hook_every`` steps).

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -365,7 +366,10 @@ class RunPlan:
                                     radial_margin=2 * fiber.diameter)
         engine.add_sink("passed", g.length + fiber.length / 2, math.inf, self.sink_every)
         engine.add_sink("backflow", -math.inf, scene.domain_start - fiber.length / 2, self.sink_every)
-        engine.set_force_provider(self.provider)
+        if os.environ.get("FIBERDESIGN_FORCES") == "fix" and self.coupled is None:  # issue 23, in progress
+            engine.set_fluid_fix(self.provider)
+        else:
+            engine.set_force_provider(self.provider)
         if self.coupled is not None:
             self.coupled.step_time = system.timestep * every
         steps = max(every, int(round(scene.numerics.observe_interval / system.timestep / every)) * every)
