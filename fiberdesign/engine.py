@@ -270,20 +270,27 @@ class Engine:
 
     def set_fluid_fix(self, provider) -> None:
         """Compute ``provider``'s fluid forces inside LAMMPS with the compiled ``fiberdesign/fluid`` fix instead
-        of the Python hook (issue 23, in progress): a :class:`fiberdesign.forces.FluidForces` over a tabulated
-        flow behind the outlet jet, or the flocculation zone wrapping one."""
+        of the Python hook (issue 23, in progress), on each rank's own spheres: a
+        :class:`fiberdesign.forces.FluidForces` over a tabulated flow behind the outlet jet, a
+        :class:`fiberdesign.two_way.TwoWayForces` (its exchanges called back from the fix), or the
+        flocculation zone wrapping either."""
         from .plugin import FluidFix
 
         system = self._require_system()
         inner = getattr(provider, "provider", provider)
-        jet = getattr(inner, "compiled_jet", None)
-        if jet is None:
-            raise EngineError("the fiberdesign/fluid fix computes one-way forces over a tabulated flow (FluidForces "
-                              f"behind an OutletJet, or the zone around one); got a {type(inner).__name__}")
+        coupled = callable(getattr(inner, "attach", None))
+        jet = None if coupled else getattr(inner, "compiled_jet", None)
+        if not coupled and jet is None:
+            raise EngineError("the fiberdesign/fluid fix computes the forces of a tabulated flow (FluidForces behind "
+                              "an OutletJet, TwoWayForces, or the zone around either); got a "
+                              f"{type(inner).__name__}")
         self.command("unfix hook")
         fix = FluidFix(self._lmp, fix_id="fluid", every=system.hook_every)
-        fix.set_field(jet)
-        fix.set_terms(inner.terms)
+        if coupled:
+            inner.attach(fix, system.timestep)
+        else:
+            fix.set_field(jet)
+            fix.set_terms(inner.terms)
         fix.set_zone(getattr(provider, "pull", None))
         self._provider, self._fluid_fix, self._needs_setup = provider, fix, True
 

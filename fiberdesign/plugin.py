@@ -64,6 +64,27 @@ class Terms(ctypes.Structure):
                 ("rotation_viscosity", ctypes.c_double)]
 
 
+class Coupling(ctypes.Structure):
+    """The coupling grid (:class:`fiberdesign.coupling.CouplingGrid`) and its kernel, as the fix reads them."""
+
+    _fields_ = [("nz", ctypes.c_int64), ("nr", ctypes.c_int64), ("z_faces", ctypes.POINTER(ctypes.c_double)),
+                ("xi_faces", ctypes.POINTER(ctypes.c_double)), ("wall", ctypes.POINTER(ctypes.c_double)),
+                ("rc", ctypes.POINTER(ctypes.c_double)), ("zc", ctypes.POINTER(ctypes.c_double)),
+                ("volume", ctypes.POINTER(ctypes.c_double)), ("sigma", ctypes.c_double),
+                ("sphere_volume", ctypes.c_double), ("diameter", ctypes.c_double)]
+
+
+class Pipe(ctypes.Structure):
+    """The wall radius R(x) (:meth:`fiberdesign.scene.Geometry.radius_at`) and the volumetric flow rate."""
+
+    _fields_ = [("pipe_radius", ctypes.c_double), ("restriction_radius", ctypes.c_double),
+                ("taper_start", ctypes.c_double), ("throat_start", ctypes.c_double),
+                ("taper_length", ctypes.c_double), ("flow_rate", ctypes.c_double)]
+
+
+EXCHANGE_CALLBACK = ctypes.CFUNCTYPE(None, ctypes.c_int64)  # callback(step), in every rank's fix at one call
+
+
 def lammps_paths() -> dict[str, Path]:
     """The wheel's headers and library, and the mpich wheel's MPI headers."""
     from .runtime import lammps_module, preload_mpi
@@ -118,9 +139,18 @@ class FluidFix:
         lmp.command(f"fix {fix_id} {group} {STYLE} every {int(every)}")
         self.library = ctypes.CDLL(str(self.path))
         for name in ("fiberdesign_fluid_set_field", "fiberdesign_fluid_set_terms", "fiberdesign_fluid_set_zone",
-                     "fiberdesign_fluid_inside_zone"):
+                     "fiberdesign_fluid_inside_zone", "fiberdesign_fluid_set_coupling",
+                     "fiberdesign_fluid_set_fraction", "fiberdesign_fluid_set_exchange",
+                     "fiberdesign_fluid_deposit_volume", "fiberdesign_fluid_exchange_drag"):
             getattr(self.library, name).restype = ctypes.c_int
-        self.library.fiberdesign_fluid_largest_coefficient.restype = ctypes.c_double
+        for name in ("fiberdesign_fluid_largest_coefficient", "fiberdesign_fluid_drag_load",
+                     "fiberdesign_fluid_deposit_drag", "fiberdesign_fluid_largest_since_read"):
+            getattr(self.library, name).restype = ctypes.c_double
+        self.library.fiberdesign_fluid_count_on_grid.restype = ctypes.c_int64
+        self.library.fiberdesign_fluid_set_exchange.argtypes = [ctypes.c_void_p, ctypes.c_char_p, EXCHANGE_CALLBACK,
+                                                                 ctypes.c_int]
+        self._keep: dict[str, object] = {}  # what the fix points into or calls: alive as long as the fix
+        self._shape: tuple[int, int] | None = None  # the coupling grid's cells (nz, nr)
 
     def set_field(self, jet) -> None:
         """Hand over a tabulated flow behind an outlet jet (a plain :class:`fiberdesign.forces.CompiledJet`)."""
@@ -157,6 +187,77 @@ class FluidFix:
     def largest_coefficient(self) -> float:
         """The largest drag coefficient b of the last call on this rank, N s/m."""
         return self.library.fiberdesign_fluid_largest_coefficient(self.lmp.lmp, self.fix_id.encode())
+
+    # ------------------------------------------------------------ two-way coupling
+    def set_coupling(self, grid, geometry, flow_rate: float, sigma: float, sphere_volume: float,
+                     diameter: float) -> None:
+        """Hand over the coupling grid (a :class:`fiberdesign.coupling.CouplingGrid`), the kernel's sigma (m),
+        what each sphere deposits (m³) and its drag diameter (m), the pipe (a :class:`~fiberdesign.scene.Geometry`)
+        and the volumetric flow rate (m³/s)."""
+        arrays = [np.ascontiguousarray(a, float) for a in (grid.z_faces, grid.xi_faces, grid.wall, grid.r, grid.z,
+                                                           grid.volume)]
+        nz, nr = grid.shape
+        record = Coupling(nz, nr, *(pointer(a) for a in arrays), sigma, sphere_volume, diameter)
+        pipe = Pipe(geometry.pipe_diameter / 2, geometry.restriction_diameter / 2, geometry.taper_start,
+                    geometry.throat_start, geometry.taper_length, flow_rate)
+        self.check(self.library.fiberdesign_fluid_set_coupling(self.lmp.lmp, self.fix_id.encode(), ctypes.byref(record),
+                                                               ctypes.byref(pipe)))
+        self._shape = (nz, nr)
+
+    def set_fraction(self, nodes) -> None:
+        """Hand over the fluid fraction on the field's nodes (``CellValues.nodes``), or None for eps = 1; after
+        :meth:`set_field` of the field it belongs to."""
+        values = None if nodes is None else np.ascontiguousarray(nodes, float)
+        self.check(self.library.fiberdesign_fluid_set_fraction(self.lmp.lmp, self.fix_id.encode(),
+                                                               None if values is None else pointer(values)))
+
+    def set_exchange(self, callback, every_calls: int) -> None:
+        """Call ``callback(step)`` at every ``every_calls``-th call (the first included), before its forces;
+        None for none. An exception it raises would be lost inside LAMMPS: it must keep its own."""
+        function = EXCHANGE_CALLBACK(callback) if callback is not None else EXCHANGE_CALLBACK()
+        self._keep["exchange"] = function
+        self.check(self.library.fiberdesign_fluid_set_exchange(self.lmp.lmp, self.fix_id.encode(), function,
+                                                               int(every_calls)))
+
+    def count_on_grid(self) -> int:
+        """The spheres on the coupling grid, over every rank (collective)."""
+        return int(self.library.fiberdesign_fluid_count_on_grid(self.lmp.lmp, self.fix_id.encode()))
+
+    def drag_load(self) -> float:
+        """The drag load L (Pa) of :class:`fiberdesign.two_way.TwoWayForces`, over every rank (collective)."""
+        return float(self.library.fiberdesign_fluid_drag_load(self.lmp.lmp, self.fix_id.encode()))
+
+    def deposit_volume(self) -> np.ndarray:
+        """The solid fraction phi (nz, nr) deposited by the spheres of every rank (collective; the weights
+        are kept for the exchange's next calls)."""
+        phi = np.empty(self._shape)
+        self.check(self.library.fiberdesign_fluid_deposit_volume(self.lmp.lmp, self.fix_id.encode(), pointer(phi)))
+        return phi
+
+    def deposit_drag(self, ur, uz, eps) -> tuple[np.ndarray, np.ndarray, float]:
+        """beta (nz, nr), the explicit part (2, nz, nr: radial, axial) and the largest b (N s/m) of the spheres'
+        drag, b from u (cells ``ur``, ``uz``) and ``eps`` gathered at them (collective; after
+        :meth:`deposit_volume`)."""
+        ur, uz, eps = (np.ascontiguousarray(a, float) for a in (ur, uz, eps))
+        beta, explicit = np.empty(self._shape), np.empty((2, *self._shape))
+        largest = self.library.fiberdesign_fluid_deposit_drag(self.lmp.lmp, self.fix_id.encode(), pointer(ur),
+                                                              pointer(uz), pointer(eps), pointer(beta),
+                                                              pointer(explicit))
+        return beta, explicit, float(largest)
+
+    def exchange_drag(self, ur, uz) -> np.ndarray:
+        """Give the spheres on the grid the exchange's drag b (u - v), u gathered from the new field's cells,
+        for the next call; returns its (axial, radial) sum over every rank, N (collective)."""
+        ur, uz = (np.ascontiguousarray(a, float) for a in (ur, uz))
+        total = np.empty(2)
+        self.check(self.library.fiberdesign_fluid_exchange_drag(self.lmp.lmp, self.fix_id.encode(), pointer(ur),
+                                                                pointer(uz), pointer(total)))
+        return total
+
+    def largest_since_read(self) -> float:
+        """The largest drag coefficient b (N s/m) of every call since the last read, over every rank
+        (collective)."""
+        return float(self.library.fiberdesign_fluid_largest_since_read(self.lmp.lmp, self.fix_id.encode()))
 
     def check(self, code: int) -> None:
         if code != 0:

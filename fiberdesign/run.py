@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -226,8 +225,10 @@ class RunLoop:
         if self.coupled is not None:
             self.coupled.begin_chunk(self.t, engine.step)
         engine.run(self.steps, chunk=self.steps, check=self.guard)
-        if self.coupled is not None and self.coupled.unstable is not None:
-            raise self.coupled.unstable
+        if self.coupled is not None:
+            self.coupled.end_chunk()
+            if self.coupled.unstable is not None:
+                raise self.coupled.unstable
         self.t += self.interval
 
     def observe(self) -> dict:
@@ -357,6 +358,7 @@ class RunPlan:
         """Build the fiber system in ``engine`` with its sinks and forces; return the loop and the system."""
         from .engine import build_fiber_system
         from .injection import Injector
+        from .runtime import force_path
         from .stability import StabilityGuard
         from .timestep import peak_flow_speed
 
@@ -366,7 +368,7 @@ class RunPlan:
                                     radial_margin=2 * fiber.diameter)
         engine.add_sink("passed", g.length + fiber.length / 2, math.inf, self.sink_every)
         engine.add_sink("backflow", -math.inf, scene.domain_start - fiber.length / 2, self.sink_every)
-        if os.environ.get("FIBERDESIGN_FORCES") == "fix" and self.coupled is None:  # issue 23, in progress
+        if force_path() == "fix":  # issue 23, in progress
             engine.set_fluid_fix(self.provider)
         else:
             engine.set_force_provider(self.provider)

@@ -99,14 +99,28 @@ def mpi_ranks() -> int:
     return int(os.environ.get("PMI_SIZE", "1"))
 
 
-def check_ranks(scene) -> None:
-    """The MPI policy of a run, before any engine starts: on several ranks each rank's force hook sees only
-    its own spheres, so a two-way exchange (it deposits every sphere on the flow grid) and the flocculation
-    zone (it pulls toward the centre of every sphere inside) are refused there; one-way runs of dispersed or
-    pre-formed flocs decompose freely."""
+FORCE_PATHS = ("hook", "fix")  # the fluid forces from the Python hook (fix external) or the compiled fix
+
+
+def force_path() -> str:
+    """Where a run computes its fluid forces: ``FIBERDESIGN_FORCES`` (default ``hook``); ``fix``, the compiled
+    ``fiberdesign/fluid`` fix (:mod:`fiberdesign.plugin`; issue 23, in progress)."""
     from .errors import InputError
 
-    if mpi_ranks() <= 1:
+    path = os.environ.get("FIBERDESIGN_FORCES", "hook")
+    if path not in FORCE_PATHS:
+        raise InputError("FIBERDESIGN_FORCES", f"one of {', '.join(FORCE_PATHS)}", path)
+    return path
+
+
+def check_ranks(scene) -> None:
+    """The MPI policy of a run, before any engine starts: on several ranks the Python hook sees only each
+    rank's own spheres, so with it a two-way exchange (it deposits every sphere on the flow grid) and the
+    flocculation zone (it pulls toward the centre of every sphere inside) are refused there; the compiled
+    fix sums both over the ranks, and one-way runs of dispersed or pre-formed flocs decompose freely."""
+    from .errors import InputError
+
+    if mpi_ranks() <= 1 or force_path() == "fix":
         return
     if scene.numerics.coupling != "one-way":
         raise InputError("Numerics.coupling", "'one-way' on several MPI ranks (the two-way exchange deposits "

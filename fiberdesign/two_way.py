@@ -27,6 +27,11 @@ compiled pass (:func:`fiberdesign.forces.sum_fluid_forces`), no kernel, no solve
 A plug that holds still, or fibers that cross the pipe without reaching the
 taper, cost no re-solve; fibers arriving at or leaving a plug do.
 
+With the compiled fix (:meth:`attach`, :class:`fiberdesign.plugin.FluidFix`) the per-sphere work moves into
+LAMMPS, on each rank's own spheres: the fix computes the forces at every call and calls
+:meth:`exchange_call` back at the exchange calls, which asks it for the deposits (summed over ranks),
+re-solves here and hands the field back. The decisions and the record are this class's either way.
+
 In ``auto`` mode the exchanges only measure the solid fraction until some
 cell passes ``solid_threshold``; until then the flow stays the one-way field.
 Spheres outside the flow grid (past the outlet, where the jet carries them to
@@ -93,6 +98,7 @@ class TwoWayForces:
         self.baseline = coarse.pressure_drop  # the clean flow's on the coupled grid, Pa
         self.clean_speed = float(max(np.abs(coarse.uz).max(), np.abs(coarse.ur).max()))  # m/s
         self.cold_solves = 0  # re-solves that diverged warm and were solved again from the plug flow
+        self.fix = None  # the compiled fix doing the per-sphere work (attach), or None: the hook's calls
         self._set_field(field, None)
         self.calls, self.active, self.switched_on_at = 0, mode == "two-way", None
         self.checks = 0  # exchange calls with spheres on the grid while coupled (each one re-solves or skips)
@@ -104,6 +110,8 @@ class TwoWayForces:
         self.step_time = None  # s the held force acts (time step x drag interval), set by the run
         self.step = 0  # the engine's step counter, set by the run (for the report)
         self.unstable = None  # a SimulationUnstable seen in a call, for the run to raise
+        self.timestep = None  # s, with the fix: the engine's step (the time of an exchange from its step)
+        self._call_step = 0  # the step of the exchange call in progress (with the fix)
 
     def begin_chunk(self, time: float, step: int) -> None:
         """The run's time (s) and step at the start of the next chunk of steps."""
@@ -111,16 +119,87 @@ class TwoWayForces:
 
     @property
     def now(self) -> float:
-        """s: the time of the current call (the chunk's start plus the calls since, one force interval each)."""
+        """s: the time of the current call (the chunk's start plus the calls since, one force interval each;
+        with the fix, the steps since)."""
+        if self.fix is not None:
+            return self.time + (self._call_step - self.step) * self.timestep
         return self.time + (self.calls - 1 - self._chunk_calls) * (self.step_time or 0.0)
 
     def _set_field(self, field, eps):
-        """Hold ``field`` and the fluid fraction ``eps`` (nz, nr; None: 1) for the calls until the next exchange."""
+        """Hold ``field`` and the fluid fraction ``eps`` (nz, nr; None: 1) for the calls until the next exchange
+        (and hand both to the fix, when there is one)."""
         g = self.scene.geometry
         self.field, self.eps = field, np.ones(self.grid.shape) if eps is None else eps
         fraction = None if eps is None else field.cell_values(eps, outside=1.0)
         self.forces = FluidForces(OutletJet(field, g.length, g.restriction_diameter / 2),
                                   fluid_terms(self.scene, self.gravity), fluid_fraction=fraction)
+        if self.fix is not None:
+            self._hand_over()
+
+    # ------------------------------------------------------------ with the compiled fix
+    def attach(self, fix, timestep: float) -> None:
+        """Do the per-sphere work in ``fix`` (a :class:`fiberdesign.plugin.FluidFix` whose calls are this
+        provider's): the terms, the coupling grid and the held field handed over, :meth:`exchange_call`
+        called back at every ``exchange_every``-th call. ``timestep``: the engine's, s."""
+        self.fix, self.timestep = fix, float(timestep)
+        fix.set_terms(self.forces.terms)
+        fix.set_coupling(self.grid, self.scene.geometry, self.scene.volumetric_flow_rate, self.kernel_width / 2,
+                         self.volume, self.diameter)
+        self._hand_over()
+        fix.set_exchange(self.exchange_call, self.exchange_every)
+
+    def _hand_over(self) -> None:
+        jet = self.forces.flow.sampling_tables()  # (outlet x, outlet radius, the field's tables)
+        self.fix.set_field((jet[2], jet[0], jet[1]))
+        fraction = self.forces.fluid_fraction
+        self.fix.set_fraction(None if fraction is None else fraction.nodes)
+
+    def exchange_call(self, step: int) -> None:
+        """The fix's exchange call at ``step`` (on every rank): :meth:`evaluate`'s decisions, the deposits and
+        gathers done by the fix over every rank's spheres. Whatever it raises is kept for the run (an
+        exception cannot cross LAMMPS)."""
+        self.calls += self.exchange_every
+        self._call_step = int(step)
+        try:
+            self._exchange_in_fix()
+        except Exception as err:  # kept: raised by the run after the chunk
+            self.unstable = self.unstable or err
+
+    def _exchange_in_fix(self) -> None:
+        fix = self.fix
+        if fix.count_on_grid() == 0:
+            if self.field is not self.clean:
+                self._set_field(self.clean, None)  # the grid emptied: the clean flow, no solve needed
+                self._load = None
+            return
+        if self.active:
+            self.checks += 1
+            if self.tolerance > 0 and self._load is not None and abs(
+                    fix.drag_load() - self._load) <= self.tolerance * abs(self.field.pressure_drop):
+                return  # the fibers' load has not moved enough to change the flow
+        phi = fix.deposit_volume()
+        if not self.active and phi.max() >= self.solid_threshold:
+            self.active, self.switched_on_at = True, self.now
+            self.checks += 1
+        if not self.active:
+            return
+        start = time.perf_counter()
+        eps = 1.0 - np.minimum(phi, MAX_SOLID_FRACTION)
+        previous = self.field if self.field is not self.clean else self.coupled_clean
+        beta, explicit, largest = fix.deposit_drag(previous.ur, previous.uz, eps)
+        field = self._resolve(eps, beta, explicit, previous, phi)
+        if field is None:
+            return
+        self._set_field(field, eps)
+        on_spheres = fix.exchange_drag(field.ur, field.uz)
+        self._record(start, field, phi, beta, explicit, on_spheres)
+        self._load = fix.drag_load()
+        self._check_drag_step(largest)
+
+    def end_chunk(self) -> None:
+        """After a chunk of steps (on every rank): the stability check of the drag the fix applied in it."""
+        if self.fix is not None and self.active:
+            self._check_drag_step(self.fix.largest_since_read())
 
     def _inside(self, x):
         return (x[:, 0] >= self.grid.z_faces[0]) & (x[:, 0] <= self.grid.z_faces[-1])
@@ -238,6 +317,19 @@ class TwoWayForces:
         previous = self.field if self.field is not self.clean else self.coupled_clean
         b, _ = self._coefficients(previous, weights, x, v, eps)
         beta, explicit = deposit_drag(self.grid, weights, x, b, v)
+        field = self._resolve(eps, beta, explicit, previous, phi)
+        if field is None:
+            return None
+        self._set_field(field, eps)
+        # the exchange's drag on the spheres: the deposited coefficients on the new field's velocity, which
+        # is what the fluid received (implicit -beta u); the calls until the next exchange use their own
+        drag = b[:, None] * (gather_velocity(weights, x, field.ur, field.uz) - v)
+        self._record(start, field, phi, beta, explicit, axial_radial(x, drag).sum(axis=0))
+        return drag, b
+
+    def _resolve(self, eps, beta, explicit, previous, phi):
+        """The flow re-solved with the deposits, warm from ``previous`` and else cold; None when both diverged
+        (``self.unstable`` then says why)."""
         field, why = self._solve(eps, beta, explicit, previous)  # warm: Newton from the previous field
         if field is None:  # diverged: again from the plug flow, Picard iterations first
             self.cold_solves += 1
@@ -253,12 +345,12 @@ class TwoWayForces:
                 "plug's drag grows in smaller steps; above a throat Re of about 1e4 the steady laminar flow "
                 "model itself is outside its range")
             return None
+        return field
+
+    def _record(self, start: float, field, phi, beta, explicit, on_spheres) -> None:
+        """The exchange's record: the drag on the spheres (``on_spheres``: axial, radial, N) beside what the
+        fluid received, -sum_c V_c (beta_c u_c - explicit_c)."""
         dp = field.pressure_drop
-        self._set_field(field, eps)
-        # the exchange's drag on the spheres: the deposited coefficients on the new field's velocity, which
-        # is what the fluid received (implicit -beta u); the calls until the next exchange use their own
-        drag = b[:, None] * (gather_velocity(weights, x, field.ur, field.uz) - v)
-        on_spheres = axial_radial(x, drag).sum(axis=0)
         received = -np.array([(self.grid.volume * (beta * field.uz - explicit[1])).sum(),
                               (self.grid.volume * (beta * field.ur - explicit[0])).sum()])
         self.exchanges.append({"time": self.now, "pressure_drop_Pa": dp,
@@ -267,4 +359,3 @@ class TwoWayForces:
                                "fluid_received_radial_N": float(received[1]),
                                "flow_iterations": int(field.metadata.get("iterations", 0)),
                                "solve_time_s": time.perf_counter() - start})
-        return drag, b

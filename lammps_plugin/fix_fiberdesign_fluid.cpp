@@ -14,6 +14,15 @@
 // The force is held between calls and applied at every step; the torque acts on call steps, times N (the same
 // angular impulse), as the fix-external hook it replaces. Python hands the field and the terms over through
 // the C functions at the end of this file (fiberdesign.plugin), once per solve.
+//
+// Two-way coupling (fiberdesign.coupling, fiberdesign.two_way): with a fluid fraction eps handed over, the
+// drag is hindered, b = 3 pi mu d f(Re) eps^(1 - chi(Re)), Re = rho eps |u - v| d / mu (Di Felice). Every M
+// calls the fix calls Python back (the exchange); Python then asks it, collectively on every rank, for the
+// solid fraction phi_c = sum_p w_pc V_p / V_c, and for beta_c = sum_p w_pc b_p / V_c and the explicit part
+// sum_p w_pc b_p v_p / V_c, each rank over its own spheres with the kernel weights w_pc of
+// coupling.kernel_weights and the sum over ranks taken by MPI_Allreduce; it re-solves the flow and hands
+// back the field, and the fix gives each sphere on the grid the exchange's drag b_p (u_p - v_p), u_p gathered
+// with the same weights, so that the spheres feel exactly minus what the fluid received.
 
 #include "atom.h"
 #include "error.h"
@@ -26,6 +35,7 @@
 
 #include <mpi.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -59,6 +69,23 @@ struct fiberdesign_zone {
   double centre_x, centre_y, centre_z, radius_squared, gain_per_diameter;
 };
 
+// the coupling grid (fiberdesign.coupling.CouplingGrid) and its kernel
+struct fiberdesign_coupling {
+  int64_t nz, nr;
+  const double *z_faces, *xi_faces;  // (nz + 1,), (nr + 1,)
+  const double *wall;                // (nz,): R at the cell rows
+  const double *rc, *zc, *volume;    // (nz, nr): cell centres and ring volumes
+  double sigma;                      // the kernel's standard deviation, m (its width / 2)
+  double sphere_volume, diameter;    // what a sphere deposits, m^3, and its drag diameter, m
+};
+
+// the pipe's wall radius R(x) (fiberdesign.scene.Geometry.radius_at) and the volumetric flow rate
+struct fiberdesign_pipe {
+  double pipe_radius, restriction_radius, taper_start, throat_start, taper_length, flow_rate;
+};
+
+typedef void (*fiberdesign_exchange_callback)(int64_t step);
+
 // the fluid terms (fiberdesign.forces.FluidTerms)
 struct fiberdesign_terms {
   double viscosity, fluid_density;       // Drag
@@ -91,11 +118,52 @@ struct Axis {
   }
 };
 
+// fiberdesign.drag: f(Re) (Schiller-Naumann, Newton's C_D = 0.44 above Re 1000)
 double drag_factor(double re)
 {
   const double newton = re > 1000.0 ? 1.0 : 0.0;
   return (1.0 + 0.15 * std::pow(re, 0.687)) * (1.0 - newton) + 0.44 * re / 24.0 * newton;
 }
+
+// fiberdesign.drag.hindrance: eps^(1 - chi(Re)), chi = 3.7 - 0.65 exp(-(1.5 - log10 Re)^2 / 2); exactly 1 at eps = 1
+double hindrance(double eps, double re)
+{
+  if (!(eps < 1.0)) return 1.0;
+  const double q = 1.5 - std::log10(re > 1e-12 ? re : 1e-12);
+  return std::pow(eps, 1.0 - (3.7 - 0.65 * std::exp(-0.5 * q * q)));
+}
+
+// fiberdesign.drag.drag_coefficient: b (N s/m) of F = b (u - v) at slip speed |u - v| and fluid fraction eps
+double drag_coefficient(double mu, double rho, double d, double slip, double eps)
+{
+  const double re = rho * eps * slip * d / mu;
+  return 3.0 * M_PI * mu * d * drag_factor(re) * hindrance(eps, re);
+}
+
+// exp(-q) I0(q), q >= 0 (Abramowitz & Stegun 9.8.1-9.8.2; coupling._i0e)
+double i0e(double q)
+{
+  if (q < 3.75) {
+    const double t = (q / 3.75) * (q / 3.75);
+    return std::exp(-q) *
+        (1.0 + t * (3.5156229 + t * (3.0899424 + t * (1.2067492 + t * (0.2659732 + t * (0.0360768 + t * 0.0045813))))));
+  }
+  const double t = 3.75 / q;
+  return (0.39894228 +
+          t * (0.01328592 +
+               t * (0.00225319 +
+                    t * (-0.00157565 +
+                         t * (0.00916281 + t * (-0.02057706 + t * (0.02635537 + t * (-0.01647633 + t * 0.00392377)))))))) /
+      std::sqrt(q);
+}
+
+// numpy.searchsorted(a[0:n], v) (side 'left'): the first index whose value is >= v
+int64_t search(const std::vector<double> &a, double v)
+{
+  return std::lower_bound(a.begin(), a.end(), v) - a.begin();
+}
+
+int64_t clamp(int64_t v, int64_t lo, int64_t hi) { return v < lo ? lo : (v > hi ? hi : v); }
 
 }    // namespace
 
@@ -138,7 +206,11 @@ class FixFiberdesignFluid : public Fix {
     const int nlocal = atom->nlocal;
     int *mask = atom->mask;
     double **f = atom->f;
-    if (update->ntimestep % every == 0) compute(nlocal, mask);
+    if (update->ntimestep % every == 0) {
+      calls += 1;
+      if (exchange && (calls - 1) % exchange_every == 0) exchange(update->ntimestep);    // Python's turn
+      compute(atom->nlocal, mask);
+    }
     for (int i = 0; i < nlocal; i++)
       if (mask[i] & groupbit) {
         f[i][0] += held[i][0];
@@ -204,6 +276,156 @@ class FixFiberdesignFluid : public Fix {
   int inside_last = 0;    // spheres inside the zone at the last call, over every rank
 
   double largest_coefficient = 0.0;    // the largest drag coefficient b of the last call on this rank, N s/m
+  double largest_since = 0.0;          // and of every call since it was last read (largest_since_read)
+
+  // ---------------------------------------------------------- two-way coupling
+  // Each function below that sums or takes the largest over ranks is collective: every rank calls it at the
+  // same step (from the exchange callback, which every rank's fix calls at the same call).
+
+  void set_coupling(const fiberdesign_coupling &c, const fiberdesign_pipe &p)
+  {
+    nz = c.nz;
+    nr = c.nr;
+    z_faces.assign(c.z_faces, c.z_faces + nz + 1);
+    xi_faces.assign(c.xi_faces, c.xi_faces + nr + 1);
+    cell_wall.assign(c.wall, c.wall + nz);
+    rc.assign(c.rc, c.rc + nz * nr);
+    zc.assign(c.zc, c.zc + nz * nr);
+    cell_volume.assign(c.volume, c.volume + nz * nr);
+    sigma = c.sigma;
+    deposited_volume = c.sphere_volume;
+    coupling_diameter = c.diameter;
+    pipe = p;
+    has_coupling = true;
+  }
+
+  // the fluid fraction's node table (the field's shape, one value a node), or none (eps = 1)
+  void set_fraction(const double *values)
+  {
+    if (values) fraction.assign(values, values + nz_nodes * nr_nodes);
+    else fraction.clear();
+  }
+
+  void set_exchange(fiberdesign_exchange_callback callback, int every_calls)
+  {
+    exchange = callback;
+    exchange_every = every_calls > 0 ? every_calls : 1;
+    calls = 0;
+  }
+
+  bool on_grid(const double *p) const { return p[0] >= z_faces.front() && p[0] <= z_faces.back(); }
+
+  // the spheres on the coupling grid, over every rank
+  int64_t count_on_grid()
+  {
+    double **x = atom->x;
+    int64_t local = 0, total = 0;
+    for (int i = 0; i < atom->nlocal; i++)
+      if ((atom->mask[i] & groupbit) && on_grid(x[i])) local += 1;
+    MPI_Allreduce(&local, &total, 1, MPI_INT64_T, MPI_SUM, world);
+    return total;
+  }
+
+  // L = sum_p b_p (U(x_p) - v_p,x) / A(x_p), Pa, over the spheres on the grid of every rank (TwoWayForces's
+  // drag load): U = Q / A, A = pi R(x)^2, b at the slip (U - v_x, -v_y, -v_z) and the held fluid fraction
+  double drag_load()
+  {
+    double **x = atom->x, **v = atom->v;
+    double local = 0.0, total = 0.0;
+    for (int i = 0; i < atom->nlocal; i++) {
+      if (!(atom->mask[i] & groupbit) || !on_grid(x[i])) continue;
+      const double radius = wall_radius(x[i][0]), area = M_PI * radius * radius;
+      const double sx = pipe.flow_rate / area - v[i][0], sy = -v[i][1], sz = -v[i][2];
+      const double b = drag_coefficient(terms.viscosity, terms.fluid_density, coupling_diameter,
+                                        std::sqrt(sx * sx + sy * sy + sz * sz), fluid_fraction_at(x[i]));
+      local += b * sx / area;
+    }
+    MPI_Allreduce(&local, &total, 1, MPI_DOUBLE, MPI_SUM, world);
+    return total;
+  }
+
+  // the kernel weights of this rank's spheres on the grid (kept for the exchange's other calls), and the
+  // solid fraction phi (nz * nr) they and every other rank's deposit
+  void deposit_volume(double *phi)
+  {
+    weights_of_spheres();
+    std::vector<double> local(nz * nr, 0.0);
+    for (size_t k = 0; k < spheres.size(); k++)
+      for (int64_t m = start[k]; m < start[k + 1]; m++) local[cells[m]] += weights[m] * deposited_volume;
+    MPI_Allreduce(local.data(), phi, (int) (nz * nr), MPI_DOUBLE, MPI_SUM, world);
+    for (int64_t c = 0; c < nz * nr; c++) phi[c] /= cell_volume[c];
+  }
+
+  // the spheres' coefficients b_p from u (cells ur, uz) and eps gathered with their weights, and the drag
+  // deposited: beta (nz * nr) and the explicit part (2, nz * nr: radial, axial) over every rank (Python's
+  // coupling.deposit_drag); returns the largest b over every rank
+  double deposit_drag(const double *ur, const double *uz, const double *eps, double *beta, double *explicit_part)
+  {
+    double **x = atom->x, **v = atom->v;
+    const int64_t cells_n = nz * nr;
+    std::vector<double> local(3 * cells_n, 0.0);
+    coefficients.assign(spheres.size(), 0.0);
+    double largest = 0.0, overall = 0.0;
+    for (size_t k = 0; k < spheres.size(); k++) {
+      const int i = spheres[k];
+      double u[3], e;
+      gather(k, x[i], ur, uz, u);
+      e = gather_scalar(k, eps);
+      const double wx = u[0] - v[i][0], wy = u[1] - v[i][1], wz = u[2] - v[i][2];
+      const double b = drag_coefficient(terms.viscosity, terms.fluid_density, coupling_diameter,
+                                        std::sqrt(wx * wx + wy * wy + wz * wz), e);
+      coefficients[k] = b;
+      if (b > largest) largest = b;
+      double axial, radial;
+      axial_radial(x[i], v[i], axial, radial);
+      for (int64_t m = start[k]; m < start[k + 1]; m++) {
+        local[cells[m]] += weights[m] * b;
+        local[cells_n + cells[m]] += weights[m] * (b * radial);
+        local[2 * cells_n + cells[m]] += weights[m] * (b * axial);
+      }
+    }
+    std::vector<double> total(3 * cells_n);
+    MPI_Allreduce(local.data(), total.data(), (int) (3 * cells_n), MPI_DOUBLE, MPI_SUM, world);
+    for (int64_t c = 0; c < cells_n; c++) {
+      beta[c] = total[c] / cell_volume[c];
+      explicit_part[c] = total[cells_n + c] / cell_volume[c];
+      explicit_part[cells_n + c] = total[2 * cells_n + c] / cell_volume[c];
+    }
+    MPI_Allreduce(&largest, &overall, 1, MPI_DOUBLE, MPI_MAX, world);
+    return overall;
+  }
+
+  // the exchange's drag b_p (u_p - v_p) on this rank's spheres on the grid, u_p gathered from the new field's
+  // cells (ur, uz), which the next call gives them in place of the bilinear drag; its (axial, radial) sum over
+  // every rank into on_spheres (2)
+  void exchange_drag(const double *ur, const double *uz, double *on_spheres)
+  {
+    double **x = atom->x, **v = atom->v;
+    exchange_force.assign(3 * spheres.size(), 0.0);
+    exchange_slot.assign(atom->nlocal, -1);
+    double local[2] = {0.0, 0.0};
+    for (size_t k = 0; k < spheres.size(); k++) {
+      const int i = spheres[k];
+      double u[3];
+      gather(k, x[i], ur, uz, u);
+      for (int d = 0; d < 3; d++) exchange_force[3 * k + d] = coefficients[k] * (u[d] - v[i][d]);
+      exchange_slot[i] = (int) k;
+      double axial, radial;
+      axial_radial(x[i], &exchange_force[3 * k], axial, radial);
+      local[0] += axial;
+      local[1] += radial;
+    }
+    MPI_Allreduce(local, on_spheres, 2, MPI_DOUBLE, MPI_SUM, world);
+  }
+
+  // the largest drag coefficient of every call since the last read, over every rank; starts again from 0
+  double largest_since_read()
+  {
+    double overall = 0.0;
+    MPI_Allreduce(&largest_since, &overall, 1, MPI_DOUBLE, MPI_MAX, world);
+    largest_since = 0.0;
+    return overall;
+  }
 
  private:
   int every;
@@ -216,6 +438,122 @@ class FixFiberdesignFluid : public Fix {
   fiberdesign_terms terms{};
   bool has_zone = false;
   fiberdesign_zone zone{};
+
+  // two-way coupling: the grid, the pipe, the fluid fraction's nodes, the exchange callback
+  bool has_coupling = false;
+  int64_t nz = 0, nr = 0;
+  std::vector<double> z_faces, xi_faces, cell_wall, rc, zc, cell_volume, fraction;
+  double sigma = 0.0, deposited_volume = 0.0, coupling_diameter = 0.0;
+  fiberdesign_pipe pipe{};
+  fiberdesign_exchange_callback exchange = nullptr;
+  int exchange_every = 1;
+  int64_t calls = 0;
+  // the exchange in progress: this rank's spheres on the grid (local indices), their weights (the cells of
+  // sphere k are start[k] .. start[k + 1] - 1), coefficients and drag; the slot of each local atom (-1: none)
+  std::vector<int> spheres, exchange_slot;
+  std::vector<int64_t> start, cells;
+  std::vector<double> weights, coefficients, exchange_force;
+
+  double wall_radius(double x) const
+  {
+    if (x <= pipe.taper_start) return pipe.pipe_radius;
+    if (x >= pipe.throat_start) return pipe.restriction_radius;
+    return pipe.pipe_radius + (pipe.restriction_radius - pipe.pipe_radius) * (x - pipe.taper_start) / pipe.taper_length;
+  }
+
+  // (axial, radial) components of a Cartesian vector at a point (coupling.axial_radial)
+  static void axial_radial(const double *p, const double *vector, double &axial, double &radial)
+  {
+    const double r = std::sqrt(p[1] * p[1] + p[2] * p[2]);
+    axial = vector[0];
+    radial = r > 0.0 ? (vector[1] * p[1] + vector[2] * p[2]) / r : 0.0;
+  }
+
+  // the weights w_pc of coupling._weights for this rank's spheres on the grid, normalised to sum to 1
+  void weights_of_spheres()
+  {
+    double **x = atom->x;
+    spheres.clear();
+    start.assign(1, 0);
+    cells.clear();
+    weights.clear();
+    const double reach = 3.0 * sigma;
+    for (int p = 0; p < atom->nlocal; p++) {
+      if (!(atom->mask[p] & groupbit) || !on_grid(x[p])) continue;
+      const double px = x[p][0], r = std::sqrt(x[p][1] * x[p][1] + x[p][2] * x[p][2]);
+      const int64_t i = clamp(search(z_faces, px) - 1, 0, nz - 1);
+      const int64_t j = clamp(search(xi_faces, r / cell_wall[i]) - 1, 0, nr - 1);
+      const int64_t a0 = std::min(std::max(search(z_faces, px - reach) - 1, (int64_t) 0), std::max(i - 1, (int64_t) 0));
+      const int64_t a1 = std::max(std::min(search(z_faces, px + reach), nz), std::min(i + 2, nz));
+      double narrow = cell_wall[a0], wide = cell_wall[a0];
+      for (int64_t a = a0; a < a1; a++) {
+        narrow = std::min(narrow, cell_wall[a]);
+        wide = std::max(wide, cell_wall[a]);
+      }
+      const int64_t b0 = std::min(std::max(search(xi_faces, (r - reach) / wide) - 1, (int64_t) 0), std::max(j - 1, (int64_t) 0));
+      const int64_t b1 = std::max(std::min(search(xi_faces, (r + reach) / narrow), nr), std::min(j + 2, nr));
+      const int64_t first = (int64_t) weights.size();
+      double total = 0.0;
+      for (int64_t a = a0; a < a1; a++)
+        for (int64_t b = b0; b < b1; b++) {
+          const int64_t c = a * nr + b;
+          const double dz = zc[c] - px, dr = rc[c] - r;
+          const double w = cell_volume[c] * std::exp(-(dz * dz + dr * dr) / (2.0 * sigma * sigma)) *
+              i0e(rc[c] * r / (sigma * sigma));
+          cells.push_back(c);
+          weights.push_back(w);
+          total += w;
+        }
+      if (total > 0.0) {
+        for (size_t m = first; m < weights.size(); m++) weights[m] /= total;
+      } else {    // far below the kernel's scale: all of it into the sphere's own cell
+        cells.resize(first);
+        weights.resize(first);
+        cells.push_back(i * nr + j);
+        weights.push_back(1.0);
+      }
+      spheres.push_back(p);
+      start.push_back((int64_t) weights.size());
+    }
+  }
+
+  // the Cartesian fluid velocity at sphere k (at p) gathered from the cells (coupling.gather_velocity)
+  void gather(size_t k, const double *p, const double *ur, const double *uz, double *u) const
+  {
+    double radial = 0.0, axial = 0.0;
+    for (int64_t m = start[k]; m < start[k + 1]; m++) {
+      radial += weights[m] * ur[cells[m]];
+      axial += weights[m] * uz[cells[m]];
+    }
+    const double r = std::sqrt(p[1] * p[1] + p[2] * p[2]), safe = r > 0.0 ? r : 1.0;
+    u[0] = axial;
+    u[1] = r > 0.0 ? radial * p[1] / safe : 0.0;
+    u[2] = r > 0.0 ? radial * p[2] / safe : 0.0;
+  }
+
+  double gather_scalar(size_t k, const double *values) const
+  {
+    double sum = 0.0;
+    for (int64_t m = start[k]; m < start[k + 1]; m++) sum += weights[m] * values[cells[m]];
+    return sum;
+  }
+
+  // the held fluid fraction at a point (FluidForces's fluid_fraction.at: bilinear on the field's nodes, 1
+  // beyond the fluid or without coupling)
+  double fluid_fraction_at(const double *p) const
+  {
+    if (fraction.empty()) return 1.0;
+    const double r = std::sqrt(p[1] * p[1] + p[2] * p[2]);
+    int64_t i, j;
+    double tz, tr;
+    z_axis.locate(p[0], i, tz);
+    const double radius = wall[i] + tz * dwall[i];
+    if (r > radius || p[0] < z_first || p[0] > z_last) return 1.0;
+    xi_axis.locate(r / radius, j, tr);
+    const double *f = fraction.data();
+    return (1.0 - tz) * ((1.0 - tr) * f[i * nr_nodes + j] + tr * f[i * nr_nodes + j + 1]) +
+        tz * ((1.0 - tr) * f[(i + 1) * nr_nodes + j] + tr * f[(i + 1) * nr_nodes + j + 1]);
+  }
 
   void add_zone_pull(int nlocal, const int *mask)
   {
@@ -309,19 +647,26 @@ class FixFiberdesignFluid : public Fix {
       sample(px, py, pz, u, gp, w);
       const double a = radius[n], d = 2.0 * a;
       const double wx = u[0] - v[n][0], wy = u[1] - v[n][1], wz = u[2] - v[n][2];
-      const double slip = std::sqrt(wx * wx + wy * wy + wz * wz);
-      const double re = rho * 1.0 * slip * d / mu;
-      const double c = 3.0 * M_PI * mu * d * drag_factor(re);
+      const double c = drag_coefficient(mu, rho, d, std::sqrt(wx * wx + wy * wy + wz * wz), fluid_fraction_at(x[n]));
       if (c > largest_coefficient) largest_coefficient = c;
       const double own = 4.0 / 3.0 * M_PI * a * a * a;
       const double volume = terms.pressure_volume > 0.0 ? terms.pressure_volume : own;
       const double buoyant = terms.buoyant_density * (terms.weight_volume > 0.0 ? terms.weight_volume : own);
-      held[n][0] = c * wx - volume * gp[0] + buoyant * terms.gravity[0];
-      held[n][1] = c * wy - volume * gp[1] + buoyant * terms.gravity[1];
-      held[n][2] = c * wz - volume * gp[2] + buoyant * terms.gravity[2];
+      double drag[3] = {c * wx, c * wy, c * wz};
+      const int slot = n < (int) exchange_slot.size() ? exchange_slot[n] : -1;
+      if (slot >= 0) {    // at an exchange: the kernel's drag, and the pressure gradient where the sphere is
+        double u_here[3], w_here[3];
+        sample(x[n][0], x[n][1], x[n][2], u_here, gp, w_here);
+        for (int k = 0; k < 3; k++) drag[k] = exchange_force[3 * slot + k];
+      }
+      held[n][0] = drag[0] - volume * gp[0] + buoyant * terms.gravity[0];
+      held[n][1] = drag[1] - volume * gp[1] + buoyant * terms.gravity[1];
+      held[n][2] = drag[2] - volume * gp[2] + buoyant * terms.gravity[2];
       const double k = rotation * a * a * a;
       for (int i = 0; i < 3; i++) torque[n][i] += (double) every * (k * (0.5 * w[i] - omega[n][i]));
     }
+    exchange_slot.clear();    // the exchange's drag acts at its own call only
+    if (largest_coefficient > largest_since) largest_since = largest_coefficient;
     if (has_zone) add_zone_pull(nlocal, mask);
   }
 };
@@ -409,5 +754,77 @@ double fiberdesign_fluid_largest_coefficient(void *lmp, const char *fix_id)
 {
   FixFiberdesignFluid *fix = find_fix(lmp, fix_id);
   return fix ? fix->largest_coefficient : -1.0;
+}
+}
+
+// ---------------------------------------------------------------- two-way coupling (fiberdesign.plugin)
+extern "C" {
+
+int fiberdesign_fluid_set_coupling(void *lmp, const char *fix_id, const fiberdesign_coupling *grid,
+                                   const fiberdesign_pipe *pipe)
+{
+  FixFiberdesignFluid *fix = find_fix(lmp, fix_id);
+  if (!fix) return 1;
+  fix->set_coupling(*grid, *pipe);
+  return 0;
+}
+
+// values: the fluid fraction on the field's nodes (nz_nodes, nr_nodes), after the field; null: eps = 1
+int fiberdesign_fluid_set_fraction(void *lmp, const char *fix_id, const double *values)
+{
+  FixFiberdesignFluid *fix = find_fix(lmp, fix_id);
+  if (!fix) return 1;
+  fix->set_fraction(values);
+  return 0;
+}
+
+// callback(step) at every every_calls-th call, the first included, before the call's forces; null: none
+int fiberdesign_fluid_set_exchange(void *lmp, const char *fix_id, fiberdesign_exchange_callback callback,
+                                   int every_calls)
+{
+  FixFiberdesignFluid *fix = find_fix(lmp, fix_id);
+  if (!fix) return 1;
+  fix->set_exchange(callback, every_calls);
+  return 0;
+}
+
+// the collective calls of an exchange: every rank at the same step (in its callback)
+int64_t fiberdesign_fluid_count_on_grid(void *lmp, const char *fix_id)
+{
+  FixFiberdesignFluid *fix = find_fix(lmp, fix_id);
+  return fix ? fix->count_on_grid() : -1;
+}
+
+double fiberdesign_fluid_drag_load(void *lmp, const char *fix_id)
+{
+  return find_fix(lmp, fix_id)->drag_load();
+}
+
+int fiberdesign_fluid_deposit_volume(void *lmp, const char *fix_id, double *phi)
+{
+  FixFiberdesignFluid *fix = find_fix(lmp, fix_id);
+  if (!fix) return 1;
+  fix->deposit_volume(phi);
+  return 0;
+}
+
+double fiberdesign_fluid_deposit_drag(void *lmp, const char *fix_id, const double *ur, const double *uz,
+                                      const double *eps, double *beta, double *explicit_part)
+{
+  return find_fix(lmp, fix_id)->deposit_drag(ur, uz, eps, beta, explicit_part);
+}
+
+int fiberdesign_fluid_exchange_drag(void *lmp, const char *fix_id, const double *ur, const double *uz,
+                                    double *on_spheres)
+{
+  FixFiberdesignFluid *fix = find_fix(lmp, fix_id);
+  if (!fix) return 1;
+  fix->exchange_drag(ur, uz, on_spheres);
+  return 0;
+}
+
+double fiberdesign_fluid_largest_since_read(void *lmp, const char *fix_id)
+{
+  return find_fix(lmp, fix_id)->largest_since_read();
 }
 }

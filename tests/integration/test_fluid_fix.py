@@ -1,9 +1,16 @@
-"""The compiled fiberdesign/fluid fix against the numba kernels it replaces (issue 23).
+"""The compiled fiberdesign/fluid fix against the numba kernels and the two-way exchange it replaces (issue 23).
 
 Reference: ``fiberdesign.forces.one_way_step`` (the Python/numba path, itself tested against the laws'
 references), on random states of the Table 4 scene's spheres: positions anywhere in the simulated pipe and past
 its outlet (the outlet jet), random velocities and spins. Tolerance: 1e-12 relative to the largest force and
 torque component (the two compile the same arithmetic; numba's fastmath sampling may reassociate).
+
+Two-way: ``fiberdesign.coupling`` (kernel_weights, deposit, deposit_drag, gather_velocity; tested against
+the bed's Ergun law and exact deposition sums) and ``TwoWayForces.evaluate`` on a dense cloud of spheres in
+the taper. The deposits and the exchange's forces on a given field: 1e-12 relative. A whole exchange includes
+the FiPy re-solve, which turns a change of 1e-15 in beta into 6.6e-10 in u and 4.3e-10 in p (measured: it
+stops at a 1e-2 velocity change, SOLVE_TOLERANCE): 1e-8 relative there. Momentum, the drag on the spheres
+against what the fluid received, balances to 1e-12 at the exchange, on 1 and 2 ranks.
 """
 
 import importlib.util
@@ -124,3 +131,84 @@ def test_on_one_and_two_ranks_the_fix_gives_the_kernels_forces_with_the_zones_pu
     assert got["inside"] == inside >= 2
     assert np.abs(np.array(got["force"]) - force).max() <= 1e-12 * np.abs(force).max()
     assert np.abs(np.array(got["torque"]) - torque).max() <= 1e-12 * np.abs(torque).max()
+
+
+def run_job(tmp_path, ranks: int, mode: str) -> dict:
+    from fiberdesign.runtime import mpiexec
+
+    out = tmp_path / f"{mode}-{ranks}.json"
+    command = [sys.executable, str(JOB), str(out), "1", "0", mode]
+    if ranks > 1:
+        command = [mpiexec(), "-n", str(ranks)] + command
+    done = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    got = json.loads(out.read_text())
+    assert got["ranks"] == ranks and got["positions_kept"]
+    return got
+
+
+def job_module():
+    spec = importlib.util.spec_from_file_location("fluid_fix_job", JOB)
+    job = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(job)
+    return job
+
+
+def relative(got, want) -> float:
+    return float(np.abs(np.asarray(got) - want).max() / np.abs(want).max())
+
+
+@pytest.mark.parametrize("ranks", [1, 2])
+def test_the_fix_deposits_and_gathers_with_the_coupling_kernel_on_one_and_two_ranks(ranks, tmp_path):
+    """phi, beta, the explicit part and the exchange's forces from the fix (each rank its own spheres, summed
+    over ranks) against fiberdesign.coupling on the whole state, on the clean flow; 1e-12 relative."""
+    from fiberdesign import Scene
+    from fiberdesign.coupling import axial_radial, deposit, deposit_drag, drag_coefficients, gather, gather_velocity
+    from fiberdesign.coupling import kernel_weights
+
+    got = run_job(tmp_path, ranks, "deposits")
+    scene = Scene()
+    coupled, (x, v, omega) = job_module().two_way_case(scene)
+    field, n = coupled.coupled_clean, len(x)
+    weights = kernel_weights(coupled.grid, x, coupled.kernel_width, coupled.diameter)
+    phi, _ = deposit(coupled.grid, weights, x, np.full(n, coupled.volume), np.zeros_like(x))
+    assert 0.05 < phi.max() < 0.6  # a dense cloud: hindered drag, no capped cell
+    eps = 1.0 - np.minimum(phi, 0.6)
+    b = drag_coefficients(gather_velocity(weights, x, field.ur, field.uz) - v, gather(weights, eps),
+                          coupled.diameter, coupled.mu, coupled.rho)
+    beta, explicit = deposit_drag(coupled.grid, weights, x, b, v)
+    drag = b[:, None] * (gather_velocity(weights, x, field.ur, field.uz) - v)
+    # the exchange's force: its drag, the pressure gradient and weight where the sphere is (the clean flow)
+    _, grad_p, _ = field.evaluate(x)
+    terms = coupled.forces.terms
+    force = drag - terms.pressure.volume * grad_p + terms.weight.buoyant_density * terms.weight.volume * np.asarray(
+        terms.weight.gravity)
+    _, torque = coupled.forces.evaluate(x, v, omega, np.full(n, scene.fiber.diameter / 2))
+    errors = {"phi": relative(got["phi"], phi), "beta": relative(got["beta"], beta),
+              "explicit": relative(got["explicit"], explicit), "force": relative(got["force"], force),
+              "torque": relative(got["torque"], torque), "largest b": abs(got["largest"] / b.max() - 1),
+              "drag sum": relative(got["on_spheres"], axial_radial(x, drag).sum(axis=0))}
+    print(", ".join(f"{k} {e:.1e}" for k, e in errors.items()))
+    assert max(errors.values()) <= 1e-12
+
+
+@pytest.mark.parametrize("ranks", [1, 2])
+def test_a_whole_exchange_in_the_fix_balances_momentum_and_gives_the_python_exchange(ranks, tmp_path):
+    """One exchange (deposit, FiPy re-solve, field handed back, the kernel's drag) in the fix on 1 and 2
+    ranks: the drag on the spheres equals minus what the fluid received to 1e-12; forces, torques, pressure
+    drop and drag as TwoWayForces.evaluate gives them on the whole state, to 1e-8 (the re-solve's own
+    sensitivity, module docstring)."""
+    from fiberdesign import Scene
+
+    got = run_job(tmp_path, ranks, "two-way")
+    scene = Scene()
+    coupled, (x, v, omega) = job_module().two_way_case(scene)
+    force, torque = coupled.evaluate(x, v, omega, np.full(len(x), scene.fiber.diameter / 2))
+    (mine,), (want,) = got["exchanges"], coupled.exchanges
+    for e in (mine, want):
+        assert abs(e["drag_axial_N"] + e["fluid_received_axial_N"]) <= 1e-12 * abs(e["drag_axial_N"])
+        assert abs(e["drag_radial_N"] + e["fluid_received_radial_N"]) <= 1e-12 * abs(e["drag_axial_N"])
+    assert mine["pressure_drop_Pa"] > 1.003 * coupled.baseline  # the cloud raised it (by 0.64 %; the throat holds most)
+    for key in ("pressure_drop_Pa", "drag_axial_N", "max_solid_fraction"):
+        assert mine[key] == pytest.approx(want[key], rel=1e-8)
+    assert relative(got["force"], force) <= 1e-8 and relative(got["torque"], torque) <= 1e-8
