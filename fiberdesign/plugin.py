@@ -1,13 +1,14 @@
 """The ``fiberdesign/fluid`` LAMMPS fix: built against the installed lammps wheel, loaded, handed its field.
 
-The fix (``lammps_plugin/fix_fiberdesign_fluid.cpp``) computes the fluid's one-way forces inside LAMMPS on each
-rank's own atoms; this module compiles it once per source and LAMMPS build (g++ against the headers and
-``liblammps.so`` the wheel ships, ``mpi.h`` from the mpich wheel) into the cache, loads it into an instance
-(``plugin load``) and hands the fix a flow field and the fluid terms through the plugin's C functions, as
-named structures (no positional contract).
+The fix (``lammps_plugin/fix_fiberdesign_fluid.cpp``, installed as ``fiberdesign.lammps_plugin``) computes the
+fluid's forces inside LAMMPS on each rank's own atoms. ``pip install`` compiles it against the pinned lammps
+wheel's headers (``lammps_plugin/build.py``, called by ``setup.py``); :func:`build` finds that build, or makes
+one in the cache when the installed one does not match. :class:`FluidFix` loads it into an instance
+(``plugin load``) and hands the fix a flow field, the fluid terms, the zone and the two-way coupling's grid
+through the plugin's C functions, as named structures (no positional contract).
 
-Work in progress for issue 23: one-way terms and the zone's pull (no two-way exchange yet), not yet used by
-:func:`fiberdesign.run.simulate`; the numba kernels of :mod:`fiberdesign.forces` are the reference it is
+Issue 23, in progress: ``FIBERDESIGN_FORCES=fix`` (:func:`fiberdesign.runtime.force_path`) runs a simulation
+with it; the numba kernels of :mod:`fiberdesign.forces` and :mod:`fiberdesign.coupling` are the reference it is
 tested against.
 """
 
@@ -15,17 +16,12 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
-import os
-import shutil
-import subprocess
-import sysconfig
 from pathlib import Path
 
 import numpy as np
 
 from .errors import EngineError
 
-SOURCE = Path(__file__).resolve().parents[1] / "lammps_plugin" / "fix_fiberdesign_fluid.cpp"
 STYLE = "fiberdesign/fluid"
 
 
@@ -85,47 +81,27 @@ class Pipe(ctypes.Structure):
 EXCHANGE_CALLBACK = ctypes.CFUNCTYPE(None, ctypes.c_int64)  # callback(step), in every rank's fix at one call
 
 
-def lammps_paths() -> dict[str, Path]:
-    """The wheel's headers and library, and the mpich wheel's MPI headers."""
-    from .runtime import lammps_module, preload_mpi
-
-    lammps = lammps_module()
-    root = Path(lammps.__file__).parent
-    library = preload_mpi()  # the mpich wheel's lib/libmpi.so.12: its headers are in the include/ beside lib/
-    mpi = library.resolve().parent.parent / "include" if library else Path(sysconfig.get_paths()["data"]) / "include"
-    return {"include": root / "include" / "lammps", "library": root / "liblammps.so", "mpi_include": mpi}
-
-
 def build(folder: Path | None = None) -> Path:
-    """The compiled plugin (built into the cache on first use, keyed by its source and the LAMMPS build)."""
+    """The compiled plugin: the one ``pip install`` built into the package (``setup.py``), when it was built
+    from today's source for the lammps that is installed; else one built into the cache (``folder``, default
+    the fiberdesign cache), keyed by the source and the lammps version, on first use. Without a compiler,
+    an :class:`~fiberdesign.errors.EngineError` that says what to install."""
+    from .lammps_plugin import build as plugin_build
     from .outputs import cache_root
+    from .runtime import lammps_module
 
-    from importlib.metadata import version
-
-    paths = lammps_paths()
-    built_for = f"lammps {version('lammps')} at {paths['library']}"
-    key = hashlib.sha256(SOURCE.read_bytes() + built_for.encode()).hexdigest()[:16]
-    target = (folder or cache_root() / "plugin") / key / "fiberdesign_fluid.so"
-    if target.exists():
+    lammps_module()  # the engine loads (and MPI is preloaded) before anything is built against it
+    installed = Path(plugin_build.__file__).with_name(plugin_build.LIBRARY)
+    if folder is None and plugin_build.matches(installed):
+        return installed
+    key = hashlib.sha256(plugin_build.built_for().encode()).hexdigest()[:16]
+    target = (folder or cache_root() / "plugin") / key / plugin_build.LIBRARY
+    if plugin_build.matches(target):
         return target
-    compiler = shutil.which("g++") or shutil.which("c++")
-    if compiler is None:
-        raise EngineError("the fiberdesign/fluid LAMMPS fix needs a C++ compiler: install g++ (Debian: apt-get "
-                          "install g++)")
-    if not (paths["mpi_include"] / "mpi.h").exists():
-        raise EngineError(f"no mpi.h in {paths['mpi_include']}: the mpich wheel's headers are missing "
-                          "(pip install mpich)")
-    target.parent.mkdir(parents=True, exist_ok=True)
-    # a file of this process's own, renamed into place: under mpiexec every rank builds, and the last rename wins
-    partial = target.with_name(f".{os.getpid()}.partial.so")
-    command = [compiler, "-O2", "-fPIC", "-shared", "-std=c++17", "-DLAMMPS_SMALLBIG", f"-I{paths['include']}", f"-I{paths['mpi_include']}",
-               str(SOURCE), f"-L{paths['library'].parent}", "-llammps", f"-Wl,-rpath,{paths['library'].parent}",
-               "-o", str(partial)]
-    done = subprocess.run(command, capture_output=True, text=True)
-    if done.returncode != 0:
-        raise EngineError(f"building the fiberdesign/fluid fix failed:\n{done.stderr[-2000:]}")
-    partial.replace(target)
-    return target
+    try:
+        return plugin_build.compile_plugin(target)
+    except plugin_build.PluginBuildError as err:
+        raise EngineError(str(err)) from err
 
 
 class FluidFix:

@@ -691,6 +691,12 @@ Fix *create_fix(LAMMPS *lmp, int narg, char **arg)
 // ---------------------------------------------------------------- the C interface (ctypes, fiberdesign.plugin)
 extern "C" {
 
+#ifndef FIBERDESIGN_BUILT_FOR
+#define FIBERDESIGN_BUILT_FOR "fiberdesign-built-for:unknown"
+#endif
+// what the build was made for (lammps_plugin/build.py reads it from the file)
+__attribute__((used)) const char fiberdesign_fluid_built_for[] = FIBERDESIGN_BUILT_FOR;
+
 typedef void *(factory_v2)(void *, int, char **);
 
 struct plugin_record {    // LAMMPS's lammpsplugin_t (the wheel ships no lammpsplugin.h)

@@ -1,5 +1,6 @@
-"""A non-editable install carries the LAMMPS templates, the data folder and the license, all inside the
-fiberdesign namespace: it takes no top-level name another project may own."""
+"""A non-editable install carries the LAMMPS templates, the data folder, the license and the compiled LAMMPS
+fix, all inside the fiberdesign namespace: it takes no top-level name another project may own. The install
+builds the fix, and says what to install when no compiler is there."""
 
 import os
 import subprocess
@@ -27,6 +28,9 @@ def test_wheel_holds_packages_templates_and_data(wheel):
     for template in (ROOT / "lammps_inputs").glob("*.lmp"):
         assert f"fiberdesign/lammps_inputs/{template.name}" in names
     assert "fiberdesign/data/README.md" in names
+    # the fiberdesign/fluid fix, compiled by the install (setup.py), and its source for a rebuild at run time
+    assert {"fiberdesign/lammps_plugin/fiberdesign_fluid.so", "fiberdesign/lammps_plugin/fix_fiberdesign_fluid.cpp",
+            "fiberdesign/lammps_plugin/build.py"} <= names
     assert {"fiberdesign/flowfield/__init__.py", "fiberdesign/surrogate/__init__.py", "fiberdesign/engine.py"} <= names
     assert {name.split("/")[0] for name in names if not name.split("/")[0].endswith(".dist-info")} == {"fiberdesign"}
     assert any(name.endswith(".dist-info/licenses/LICENSE") for name in names)
@@ -66,3 +70,31 @@ def test_installs_beside_unrelated_packages_named_surrogate_and_flowfield(wheel,
     run = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True)
     assert run.returncode == 0, run.stderr[-2000:]
     assert int(run.stdout) >= 5
+
+
+def test_the_installed_copy_uses_the_fix_its_install_built(wheel, tmp_path):
+    """The plugin in the wheel says it was built from this source for the installed lammps, and the installed
+    package loads that one (no build at run time) into a LAMMPS instance."""
+    target = tmp_path / "site"
+    done = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target),
+                           str(wheel)], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    code = ("from fiberdesign.plugin import build; from fiberdesign.lammps_plugin import build as b; "
+            "path = build(); assert 'site' in str(path) and b.matches(path), path; print(b.recorded_in(path))")
+    env = dict(os.environ, PYTHONPATH=str(target), FIBERDESIGN_CACHE=str(tmp_path / "cache"))
+    run = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert "lammps=2025.7.22.4.0" in run.stdout and not (tmp_path / "cache").exists()
+
+
+def test_an_install_without_a_compiler_stops_with_what_to_install(tmp_path):
+    """No g++, c++ or CXX: pip's build fails with the message that names the compiler to install."""
+    bare = tmp_path / "bin"
+    bare.mkdir()
+    env = {k: v for k, v in os.environ.items() if k != "CXX"}
+    env["PATH"] = str(bare)
+    done = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
+                           "-w", str(tmp_path / "out"), str(ROOT)], capture_output=True, text=True, timeout=300,
+                          env=env)
+    assert done.returncode != 0
+    assert "needs a C++17 compiler" in done.stdout + done.stderr and "apt-get install g++" in done.stdout + done.stderr

@@ -201,3 +201,13 @@ def test_the_size_tests_see_long_functions_and_long_calls(tmp_path):
     (f,) = functions(tmp_path / "long.py")
     assert f.end_lineno - f.lineno + 1 == 64
     assert [c.split(" ", 1)[1] for c in long_calls(source, {"g"})] == ["g: 9 positional", "g: 1 positional"]
+
+
+def test_the_build_pins_the_lammps_the_package_runs_with():
+    """The plugin is compiled at install against the lammps wheel in the build environment: the same pin."""
+    import tomllib
+
+    project = tomllib.loads((Path(__file__).resolve().parents[2] / "pyproject.toml").read_text())
+    build = [r for r in project["build-system"]["requires"] if r.startswith("lammps")]
+    run = [r for r in project["project"]["dependencies"] if r.startswith("lammps")]
+    assert build == run and len(run) == 1 and "==" in run[0]
