@@ -2,8 +2,8 @@
 
 Usage::
 
-    python benchmarks/overhead.py [--scene data/campaign/base.toml] [--presets balanced accurate]
-        [--presets accurate balanced fast] [--injection-time 1] [--steps 4000] [--json FILE]
+    python benchmarks/overhead.py [--scene data/campaign/base.toml] [--presets accurate balanced fast]
+        [--injection-time 1] [--loading 30] [--steps 4000] [--json FILE]
 
 For each preset, one bridging run of the scene (fiberdesign.simulate, early stop as usual) is timed
 in two ways, in this one process on this machine:
@@ -16,13 +16,15 @@ in two ways, in this one process on this machine:
 2. **Side by side on one state**: the run's final state when a plug held 10 fibers or more,
    else the same scene run again to the time it had the most fibers in the pipe (there, timings of
    ``--steps`` / 20 steps, five times, as the fibers flow out); on its atoms, bonds and walls, ``--steps`` steps with the hook plugged, then the same number with
-   ``fix external`` removed (bare LAMMPS), then with the hook again; hook cost = mean hooked / bare
+   ``fix external`` removed (bare LAMMPS), then with the hook again; hook cost = median hooked / bare
    - 1. This also counts what the Python timer in (1) cannot see: LAMMPS calling into Python for
-   ``fix external``.
+   ``fix external``. The compiled ``fiberdesign/fluid`` fix (issue 23) is timed in the same rotation
+   (hook, fix, bare, three times): fix cost = median fix / bare - 1.
 3. **LAMMPS's own split** of bare steps on that state (Pair, Bond, Neigh, Comm, Modify, ...): where a
    cheaper bond model or contact model would save.
 
-Target (issue "Run time against error"): <= 20 % per atom-step over bare LAMMPS.
+Targets: <= 20 % per atom-step over bare LAMMPS (issue "Run time against error"); <= 10 % for every
+preset with the compiled fix (issue 23).
 """
 
 from __future__ import annotations
@@ -65,20 +67,28 @@ def lammps_breakdown(engine, steps: int) -> dict:
     return parse_timing_table(Path(engine.log_path).read_text(errors="replace"))
 
 
-def side_by_side(engine, steps: int, repeats: int = 3) -> dict:
-    """Hooked and bare (``fix external`` removed) steps on the engine's state, alternated ``repeats`` times."""
+def side_by_side(engine, steps: int, repeats: int = 3, paths=("hook", "fix")) -> dict:
+    """Steps with the fluid forces from each of ``paths`` (the Python hook, the compiled fix) and bare
+    (``fix external`` removed), alternated ``repeats`` times on the engine's state."""
     import statistics
 
-    hooked, bare, atoms = [], [], engine.natoms
+    times, bare, atoms = {path: [] for path in paths}, [], engine.natoms
     for _ in range(repeats):
-        hooked.append(timed_steps(engine, steps))
+        for path in paths:
+            engine.use_forces(path)
+            times[path].append(timed_steps(engine, steps))
         with engine.bare():  # bare LAMMPS: the same atoms, bonds, contacts and walls
             bare.append(timed_steps(engine, steps))
-    h, b = statistics.median(hooked), statistics.median(bare)
+    b = statistics.median(bare)
     with engine.bare():
         split = lammps_breakdown(engine, steps)  # bare LAMMPS's own sections
-    return {"lammps_percent": split, "atoms": atoms, "atoms_after": engine.natoms, "steps": steps,
-            "hooked_s_per_atom_step": h, "bare_s_per_atom_step": b, "hook_cost": h / b - 1}
+    out = {"lammps_percent": split, "atoms": atoms, "atoms_after": engine.natoms, "steps": steps,
+           "bare_s_per_atom_step": b}
+    for path in paths:
+        name = "hooked" if path == "hook" else path
+        out[f"{name}_s_per_atom_step"] = statistics.median(times[path])
+        out[f"{path}_cost"] = out[f"{name}_s_per_atom_step"] / b - 1
+    return out
 
 
 class AtTheEnd:
@@ -96,13 +106,13 @@ class AtTheEnd:
             self.side.update(side_by_side(engine, self.steps, repeats=self.repeats), state=self.state)
 
 
-def measure(scene, steps: int) -> dict:
+def measure(scene, steps: int, repeats: int = 3) -> dict:
     """Run ``scene``; split its loop's time; then time hooked and bare steps on a state half-way through."""
     from fiberdesign.run import simulate
 
     side: dict = {}
     result = simulate(scene, plot=False, reporters=[AtTheEnd(side, steps, lambda engine: engine.natoms >= 10 *
-                                                             scene.fiber.spheres, "the run's end")])
+                                                             scene.fiber.spheres, "the run's end", repeats)])
     if not side:  # no plug held: time on the state with the most fibers in the pipe instead, in short
         series = result.series  # timings, as its fibers keep flowing out
         busiest = float(series.time[series.fibers_present.idxmax()])
@@ -121,29 +131,37 @@ def main() -> None:
     parser.add_argument("--presets", nargs="+", default=["accurate", "balanced", "fast"])
     parser.add_argument("--injection-time", type=float, default=1.0, help="s of injection (default 1)")
     parser.add_argument("--steps", type=int, default=4000, help="steps of each side-by-side timing")
+    parser.add_argument("--repeats", type=int, default=3, help="rounds of the side-by-side rotation (default 3)")
+    parser.add_argument("--loading", type=float, help="g/L of fiber instead of the scene's (a loading that plugs "
+                        "leaves a held plug to time on, which does not drain while timed)")
     parser.add_argument("--json", help="also write the figures to this file")
     args = parser.parse_args()
     warnings.simplefilter("ignore")
     from fiberdesign import Scene, __version__
 
     base = Scene.from_toml(args.scene).replace(operation__injection_time=args.injection_time)
+    if args.loading is not None:
+        base = base.replace(operation__fiber_loading=args.loading)
     from fiberdesign.run import simulate
 
     simulate(base, max_time=0.02, early_stop=False, plot=False)  # compiles the kernels, so that no run times it
     rows = []
     for preset in args.presets:
-        row = measure(base.replace(numerics=base.numerics.with_preset(preset)), args.steps)
+        row = measure(base.replace(numerics=base.numerics.with_preset(preset)), args.steps, args.repeats)
         rows.append(row)
         print(f"{preset}: {row['outcome']}, {row['atom_steps']:.3g} atom-steps in {row['stepping_s']:.1f} s of "
               f"stepping: LAMMPS {row['lammps_s']:.1f} s, hook {row['hook_s']:.1f} s, injection "
               f"{row['injection_s']:.2f} s, observation {row['observation_s']:.2f} s, other {row['other_s']:.2f} s"
               f" -> overhead {row['overhead_per_atom_step']:+.1%} per atom-step over LAMMPS proper")
-        print(f"  {row['state']}, {row['atoms']} atoms ({row['atoms_after']} after), {row['steps']} steps a timing: hooked {row['hooked_s_per_atom_step'] * 1e9:.0f} ns, bare "
-              f"{row['bare_s_per_atom_step'] * 1e9:.0f} ns per atom-step -> hook {row['hook_cost']:+.1%}")
+        print(f"  {row['state']}, {row['atoms']} atoms ({row['atoms_after']} after), {row['steps']} steps a timing: "
+              f"hooked {row['hooked_s_per_atom_step'] * 1e9:.0f} ns, fix {row['fix_s_per_atom_step'] * 1e9:.0f} ns, "
+              f"bare {row['bare_s_per_atom_step'] * 1e9:.0f} ns per atom-step -> hook {row['hook_cost']:+.1%}, "
+              f"fix {row['fix_cost']:+.1%}")
         print("  bare LAMMPS's own split: " + ", ".join(f"{k} {v:.1f} %" for k, v in row["lammps_percent"].items()))
     if args.json:
         Path(args.json).write_text(json.dumps({"command": " ".join(["python", *sys.argv]),
                                                "fiberdesign_version": __version__, "scene": args.scene,
+                                               "loading_g_per_L": base.operation.fiber_loading,
                                                "injection_time_s": args.injection_time, "rows": rows}, indent=2))
 
 

@@ -256,17 +256,34 @@ class Engine:
     # ------------------------------------------------------------- hook
     @contextmanager
     def bare(self):
-        """Steps run inside are bare LAMMPS: ``fix hook`` removed, then put back with its provider (for
-        measuring what the hook costs on the same atoms, bonds and walls)."""
-        provider = self._provider
-        self.command("unfix hook")
-        self._needs_setup = True
+        """Steps run inside are bare LAMMPS: the fluid forces (``fix hook`` or the compiled ``fix fluid``)
+        removed, then put back with their provider (for measuring what they cost on the same atoms, bonds
+        and walls)."""
+        provider, compiled = self._provider, self._fluid_fix is not None
+        self.command("unfix fluid" if compiled else "unfix hook")
+        self._fluid_fix, self._needs_setup = None, True
         try:
             yield self
         finally:
             self.include("hook.lmp", hook_every=self.system.hook_every)
-            self.set_force_provider(provider)
+            if compiled:
+                self.set_fluid_fix(provider)
+            else:
+                self.set_force_provider(provider)
             self._needs_setup = True
+
+    def use_forces(self, path: str) -> None:
+        """Compute the fluid forces of the provider in place with the Python hook (``hook``) or the compiled
+        fix (``fix``), from the next step on (for timing both on one state)."""
+        provider = self._provider
+        if path == "fix" and self._fluid_fix is None:
+            self.set_fluid_fix(provider)
+        elif path == "hook" and self._fluid_fix is not None:
+            self.command("unfix fluid")
+            self._fluid_fix = None
+            self.include("hook.lmp", hook_every=self.system.hook_every)
+            self.set_force_provider(provider)
+        self._needs_setup = True
 
     def set_fluid_fix(self, provider) -> None:
         """Compute ``provider``'s fluid forces inside LAMMPS with the compiled ``fiberdesign/fluid`` fix instead

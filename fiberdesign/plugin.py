@@ -111,7 +111,8 @@ class FluidFix:
     def __init__(self, lmp, fix_id: str = "fluid", group: str = "all", every: int = 1):
         self.path = build()
         self.lmp, self.fix_id = lmp, fix_id
-        lmp.command(f"plugin load {self.path}")
+        if not lmp.has_style("fix", STYLE):  # loaded once an instance (a second load only warns)
+            lmp.command(f"plugin load {self.path}")
         lmp.command(f"fix {fix_id} {group} {STYLE} every {int(every)}")
         self.library = ctypes.CDLL(str(self.path))
         for name in ("fiberdesign_fluid_set_field", "fiberdesign_fluid_set_terms", "fiberdesign_fluid_set_zone",

@@ -88,7 +88,7 @@ def compile_plugin(target: Path) -> Path:
     """Compile the plugin into ``target`` (a file of this process's own, renamed into place: under mpiexec
     every rank may build, and the last rename wins); returns ``target``."""
     record = MARK.decode() + built_for()
-    command = [compiler(), "-O2", "-fPIC", "-shared", "-std=c++17", "-DLAMMPS_SMALLBIG",
+    command = [compiler(), "-O3", "-fno-math-errno", "-fPIC", "-shared", "-std=c++17", "-DLAMMPS_SMALLBIG",
                f'-DFIBERDESIGN_BUILT_FOR="{record}"', *(f"-I{folder}" for folder in include_dirs())]
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
