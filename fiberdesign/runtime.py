@@ -120,14 +120,16 @@ def check_ranks(scene) -> None:
     fix sums both over the ranks, and one-way runs of dispersed or pre-formed flocs decompose freely."""
     from .errors import InputError
 
-    if mpi_ranks() <= 1 or force_path() == "fix":
+    if force_path() == "fix" or mpi_ranks() <= 1:  # (reads FIBERDESIGN_FORCES before any engine starts)
         return
     if scene.numerics.coupling != "one-way":
-        raise InputError("Numerics.coupling", "'one-way' on several MPI ranks (the two-way exchange deposits "
-                         "the spheres of one rank)", scene.numerics.coupling)
+        raise InputError("Numerics.coupling", "'one-way' on several MPI ranks with the Python hook (it deposits "
+                         "the spheres of one rank; FIBERDESIGN_FORCES=fix sums them over the ranks)",
+                         scene.numerics.coupling)
     if scene.operation.injection_mode == "flocculation-zone":
-        raise InputError("Operation.injection_mode", "'dispersed' or 'flocs' on several MPI ranks (the "
-                         "flocculation zone gathers the spheres of one rank)", scene.operation.injection_mode)
+        raise InputError("Operation.injection_mode", "'dispersed' or 'flocs' on several MPI ranks with the Python "
+                         "hook (the zone gathers the spheres of one rank; FIBERDESIGN_FORCES=fix sums them over the "
+                         "ranks)", scene.operation.injection_mode)
 
 
 def finalize_ranks() -> None:

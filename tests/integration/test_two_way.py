@@ -58,8 +58,21 @@ def test_two_way_needs_a_solved_flow_field(tmp_path):
         simulate(scene, tmp_path / "x", flow=Poiseuille(0.0127, 1.0, 0.06), plot=False)
 
 
-def test_two_way_is_refused_on_several_ranks(tmp_path, monkeypatch):
-    """Each rank's callback sees its own spheres only: a two-way exchange there would deposit part of them."""
+def test_two_way_is_refused_on_several_ranks_with_the_hook_and_allowed_with_the_fix(tmp_path, monkeypatch):
+    """Each rank's callback sees its own spheres only: a two-way exchange there would deposit part of them.
+    The compiled fix sums the deposits over the ranks (tests/integration/test_fluid_fix.py), so it may."""
+    from fiberdesign.runtime import check_ranks
+
     monkeypatch.setenv("PMI_SIZE", "2")
-    with pytest.raises(InputError, match="Numerics.coupling.*several MPI ranks"):
+    monkeypatch.delenv("FIBERDESIGN_FORCES", raising=False)
+    with pytest.raises(InputError, match="Numerics.coupling.*several MPI ranks with the Python hook"):
         simulate(SHORT.replace(numerics__coupling="two-way"), tmp_path / "x", plot=False)
+    monkeypatch.setenv("FIBERDESIGN_FORCES", "fix")
+    check_ranks(SHORT.replace(numerics__coupling="two-way", operation__injection_mode="flocculation-zone"))
+    monkeypatch.setenv("FIBERDESIGN_FORCES", "numba")
+    with pytest.raises(InputError, match="FIBERDESIGN_FORCES must be one of hook, fix; got 'numba'"):
+        check_ranks(SHORT)
+    monkeypatch.delenv("PMI_SIZE")  # on one rank too, before the flow or the engine
+    with pytest.raises(InputError, match="FIBERDESIGN_FORCES must be one of hook, fix"):
+        simulate(SHORT, tmp_path / "y", plot=False)
+    assert not (tmp_path / "y").exists()
