@@ -13,8 +13,10 @@ runs at the default numerics (the base scene's: ``accurate``'s values for
 studies/fig14_base.toml) and at each candidate setting (cheaper ones: larger
 time-step safety factor, drag evaluated every few steps, or a preset of
 fiberdesign.scene.PRESETS by name). The scenes include temporary plugs, the
-outcomes a setting is likeliest to flip. For each
-setting the script prints the mean wall time per run, its ratio to the
+outcomes a setting is likeliest to flip. A setting may compute the fluid
+forces with the compiled fix (``"forces": "fix"``; its runs go in a pool of
+their own with ``FIBERDESIGN_FORCES=fix``). For each
+setting the script prints the mean wall time per run (and runs per core-hour), its ratio to the
 default (measured side by side in this one invocation on this machine), the
 outcome agreement with the default (none / temporary / permanent, and
 bridged or not) and the failures, and names the cheapest setting with
@@ -38,6 +40,9 @@ SETTINGS = {
     "safety 0.3, drag every 5": {"numerics__timestep_safety": 0.3, "numerics__drag_interval": 5},
     "balanced": "balanced",  # a preset name: that preset's numerics (fiberdesign.scene.PRESETS)
     "fast": "fast",
+    # the compiled fluid fix (issue 23): {"preset": ..., "forces": "fix", numerics overrides}
+    "fast, fix": {"preset": "fast", "forces": "fix"},
+    "fast, fix, inertia 3": {"preset": "fast", "forces": "fix", "numerics__rotational_inertia": 3.0},
 }
 AGREEMENT_TARGET = 0.9
 
@@ -47,7 +52,16 @@ def with_setting(scene, name: str):
     change = SETTINGS[name]
     if isinstance(change, str):
         return scene.replace(numerics=scene.numerics.with_preset(change))
+    change = {k: v for k, v in change.items() if k != "forces"}
+    if "preset" in change:
+        scene = scene.replace(numerics=scene.numerics.with_preset(change.pop("preset")))
     return scene.replace(**change)
+
+
+def forces_of(name: str) -> str:
+    """Where setting ``name`` computes the fluid forces: the hook, or the compiled fix (FIBERDESIGN_FORCES)."""
+    change = SETTINGS[name]
+    return change.get("forces", "hook") if isinstance(change, dict) else "hook"
 
 
 def scenes(base, count: int, injection_time: float):
@@ -97,8 +111,17 @@ def main() -> None:
             labels.append({"setting": name, "scene": i, "loading": scene.operation.fiber_loading,
                            "rate": scene.operation.mass_flow_rate, "youngs_modulus": scene.fiber.youngs_modulus,
                            "viscosity": scene.fluid.viscosity})
-    runs = run_all(jobs, workers=args.workers, label="settings x scenes")
-    runs = pd.concat([pd.DataFrame(labels), runs], axis=1)
+    import os
+
+    parts = []
+    for path in ("hook", "fix"):  # each force path in its own pool: its workers inherit FIBERDESIGN_FORCES
+        chosen = [i for i, label in enumerate(labels) if forces_of(label["setting"]) == path]
+        if chosen:
+            os.environ["FIBERDESIGN_FORCES"] = path
+            done = run_all([jobs[i] for i in chosen], workers=args.workers, label=f"settings x scenes ({path})")
+            parts.append(pd.concat([pd.DataFrame([labels[i] for i in chosen]), done], axis=1))
+    os.environ.pop("FIBERDESIGN_FORCES")
+    runs = pd.concat(parts, ignore_index=True)
     runs.to_csv(out / "runs.csv", index=False)
     reference = runs[runs.setting == "default"].set_index("scene")
     rows = []
@@ -112,6 +135,7 @@ def main() -> None:
                      "failed": int((mine.outcome == "failed").sum()), "bridged_share": bridged.mean()})
     table = pd.DataFrame(rows)
     table["cost_ratio"] = table.mean_wall_time_s / table.mean_wall_time_s[table.setting == "default"].iloc[0]
+    table["runs_per_core_hour"] = 3600 / table.mean_wall_time_s  # each run on one core
     table.to_csv(out / "settings.csv", index=False)
     print(table.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
     good = table[(table.outcome_agreement >= AGREEMENT_TARGET) & (table.failed == 0)]

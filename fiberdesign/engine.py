@@ -176,6 +176,7 @@ class Engine:
             raise EngineError(f"LAMMPS could not start: {err}") from err
         self._provider: ForceProvider | None = None
         self._fluid_fix = None  # the compiled fluid fix, when it replaces the hook (set_fluid_fix)
+        self._fluid_inertia = 1.0  # its rotational inertia scale
         self._sinks: dict[str, int] = {}
         self._provider_every = 1
         self._needs_setup = True
@@ -267,7 +268,7 @@ class Engine:
         finally:
             self.include("hook.lmp", hook_every=self.system.hook_every)
             if compiled:
-                self.set_fluid_fix(provider)
+                self.set_fluid_fix(provider, self._fluid_inertia)
             else:
                 self.set_force_provider(provider)
             self._needs_setup = True
@@ -277,7 +278,7 @@ class Engine:
         fix (``fix``), from the next step on (for timing both on one state)."""
         provider = self._provider
         if path == "fix" and self._fluid_fix is None:
-            self.set_fluid_fix(provider)
+            self.set_fluid_fix(provider, self._fluid_inertia)
         elif path == "hook" and self._fluid_fix is not None:
             self.command("unfix fluid")
             self._fluid_fix = None
@@ -285,12 +286,13 @@ class Engine:
             self.set_force_provider(provider)
         self._needs_setup = True
 
-    def set_fluid_fix(self, provider) -> None:
+    def set_fluid_fix(self, provider, inertia: float = 1.0) -> None:
         """Compute ``provider``'s fluid forces inside LAMMPS with the compiled ``fiberdesign/fluid`` fix instead
         of the Python hook (issue 23, in progress), on each rank's own spheres: a
         :class:`fiberdesign.forces.FluidForces` over a tabulated flow behind the outlet jet, a
         :class:`fiberdesign.two_way.TwoWayForces` (its exchanges called back from the fix), or the
-        flocculation zone wrapping either."""
+        flocculation zone wrapping either. ``inertia``: the spheres' rotational inertia, x (2/5) m a²
+        (``Numerics.rotational_inertia``)."""
         from .plugin import FluidFix
 
         system = self._require_system()
@@ -302,7 +304,8 @@ class Engine:
                               "an OutletJet, TwoWayForces, or the zone around either); got a "
                               f"{type(inner).__name__}")
         self.command("unfix hook")
-        fix = FluidFix(self._lmp, fix_id="fluid", every=system.hook_every)
+        fix = FluidFix(self._lmp, fix_id="fluid", every=system.hook_every, inertia=inertia)
+        self._fluid_inertia = inertia
         if coupled:
             inner.attach(fix, system.timestep)
         else:

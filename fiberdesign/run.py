@@ -369,7 +369,7 @@ class RunPlan:
         engine.add_sink("passed", g.length + fiber.length / 2, math.inf, self.sink_every)
         engine.add_sink("backflow", -math.inf, scene.domain_start - fiber.length / 2, self.sink_every)
         if force_path() == "fix":  # issue 23, in progress
-            engine.set_fluid_fix(self.provider)
+            engine.set_fluid_fix(self.provider, scene.numerics.rotational_inertia)
         else:
             engine.set_force_provider(self.provider)
         if self.coupled is not None:

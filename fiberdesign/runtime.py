@@ -117,10 +117,14 @@ def check_ranks(scene) -> None:
     """The MPI policy of a run, before any engine starts: on several ranks the Python hook sees only each
     rank's own spheres, so with it a two-way exchange (it deposits every sphere on the flow grid) and the
     flocculation zone (it pulls toward the centre of every sphere inside) are refused there; the compiled
-    fix sums both over the ranks, and one-way runs of dispersed or pre-formed flocs decompose freely."""
+    fix sums both over the ranks, and one-way runs of dispersed or pre-formed flocs decompose freely. A scaled
+    rotational inertia needs the fix too."""
     from .errors import InputError
 
-    if force_path() == "fix" or mpi_ranks() <= 1:  # (reads FIBERDESIGN_FORCES before any engine starts)
+    if force_path() != "fix" and scene.numerics.rotational_inertia != 1:  # (read before any engine starts)
+        raise InputError("Numerics.rotational_inertia", "1 with the Python hook (a scaled inertia is the compiled "
+                         "fix's: FIBERDESIGN_FORCES=fix)", scene.numerics.rotational_inertia)
+    if force_path() == "fix" or mpi_ranks() <= 1:
         return
     if scene.numerics.coupling != "one-way":
         raise InputError("Numerics.coupling", "'one-way' on several MPI ranks with the Python hook (it deposits "

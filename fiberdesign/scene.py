@@ -336,6 +336,10 @@ class Numerics:
                                    doc="bond damping, fraction of critical for each bond mode (0: none)")
     upstream_length: float = quantity(0.03, "length", doc="m of straight pipe simulated upstream of the taper")
     drag_interval: int = 1  # steps between evaluations of the hydrodynamic forces
+    rotational_inertia: float = quantity(1.0, "dimensionless", "positive",
+                                         doc="the spheres' rotational inertia, x 2/5 m a^2 (>= 1; the bond "
+                                             "rotation limit of the time step rises by its square root; with the "
+                                             "compiled fix, FIBERDESIGN_FORCES=fix)")
     flow_resolution: float = quantity(1.0, "dimensionless", "positive",
                                       doc="the one-way flow's grid, x the default grid's cell counts")
     observe_interval: float = quantity(1e-3, "time", doc="s between observations of the run")
@@ -345,6 +349,9 @@ class Numerics:
         _check_choice(self, "coupling", COUPLING_MODES)
         _check_int(self, "coupling_interval", 1)
         _check_int(self, "drag_interval", 1)
+        if not self.rotational_inertia >= 1:
+            raise InputError("Numerics.rotational_inertia", ">= 1 (the spheres' own inertia times it)",
+                             self.rotational_inertia)
         _check_choice(self, "preset", tuple(PRESETS))
         defaults = {f.name: f.default for f in dataclasses.fields(self)}
         for name, value in PRESETS[self.preset].items():

@@ -12,6 +12,9 @@ Each limit is the largest stable step of one mechanism for velocity Verlet,
 * hydrodynamic relaxation: explicit drag is stable for dt < 2 tau, with tau
   the shorter of the translational m / (3 pi mu d) and the rotational
   I_s / (8 pi mu a³) = m / (10 pi mu d) (0.3 of the translational);
+* with ``Numerics.rotational_inertia`` = s > 1, I_s is s (2/5) m a²: the bending and twist limits and the
+  rotational relaxation rise by sqrt(s) and s (the compiled fix divides every torque by s, which is the
+  same for velocity Verlet);
 * travel: v_max dt <= d/2 (with the default safety 0.15, a sphere moves at most
   7.5 % of its diameter a step).
 
@@ -84,7 +87,8 @@ def rayleigh_step(radius: float, density: float, modulus: float, poisson: float)
 
 
 def timestep_limits(fiber: Fiber, viscosity: float | None, max_speed: float,
-                    contact_softening: float = 1.0, contacts: bool = True) -> TimestepLimits:
+                    contact_softening: float = 1.0, contacts: bool = True,
+                    inertia_scale: float = 1.0) -> TimestepLimits:
     """All critical steps of a scene's fibers, s.
 
     Parameters
@@ -98,6 +102,8 @@ def timestep_limits(fiber: Fiber, viscosity: float | None, max_speed: float,
         Multiplier of the contact modulus.
     contacts : bool
         False when no sphere can touch another or a wall (no Rayleigh limit).
+    inertia_scale : float
+        The spheres' rotational inertia, times (2/5) m a² (``Numerics.rotational_inertia``).
     """
     inf = math.inf
     a = fiber.diameter / 2
@@ -107,13 +113,15 @@ def timestep_limits(fiber: Fiber, viscosity: float | None, max_speed: float,
                               fiber.poisson_ratio) if contacts else inf)
     if fiber.spheres > 1:
         k = BondStiffness.for_fiber(fiber)
-        inertia = 0.4 * m * a * a
+        inertia = 0.4 * m * a * a * inertia_scale
         axial = 2 / math.sqrt(4 * k.axial / m)
         shear = 2 / math.sqrt(4 * k.shear / m)
         rotation = 2 / math.sqrt(max(4 * k.bending + k.shear * k.rest_length**2, 4 * k.twist) / inertia)
     else:
         axial = shear = rotation = inf
-    hydro = 2 * m / (10 * math.pi * viscosity * fiber.diameter) if viscosity else inf  # rotational relaxation
+    # rotational relaxation, I_s / (8 pi mu a^3); translational m / (3 pi mu d) once the inertia is scaled past it
+    hydro = (min(2 * m * inertia_scale / (10 * math.pi * viscosity * fiber.diameter),
+                 2 * m / (3 * math.pi * viscosity * fiber.diameter)) if viscosity else inf)
     travel = TRAVEL_FRACTION * fiber.diameter / max_speed if max_speed > 0 else inf
     return TimestepLimits(rayleigh, axial, shear, rotation, hydro, travel)
 
@@ -139,4 +147,5 @@ def limits_for_scene(scene: Scene, *, viscosity: float | None | str = "scene",
     """
     mu = scene.fluid.viscosity if viscosity == "scene" else viscosity
     speed = peak_flow_speed(scene) if max_speed is None else max_speed
-    return timestep_limits(scene.fiber, mu, speed, scene.numerics.contact_softening, contacts=True)
+    return timestep_limits(scene.fiber, mu, speed, scene.numerics.contact_softening, contacts=True,
+                           inertia_scale=scene.numerics.rotational_inertia)

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-2.0-or-later
-// fix ID group fiberdesign/fluid every N
+// fix ID group fiberdesign/fluid every N [inertia S]
 //
 // The fluid's one-way forces on the spheres, computed inside LAMMPS on each rank's own atoms, every N steps:
 //   drag      F_d = b (u - v), b = 3 pi mu d f(Re_p), Re_p = rho_f |u - v| d / mu, f Schiller-Naumann
@@ -14,6 +14,10 @@
 // The force is held between calls and applied at every step; the torque acts on call steps, times N (the same
 // angular impulse), as the fix-external hook it replaces. Python hands the field and the terms over through
 // the C functions at the end of this file (fiberdesign.plugin), once per solve.
+//
+// inertia S (>= 1): every torque on the group's spheres is divided by S at every step, after every other
+// force and torque of the step (the fix must be the last post_force fix): for velocity Verlet that is a
+// rotational inertia S (2/5) m a^2 (Numerics.rotational_inertia), which lifts the bond rotation limit of the step.
 //
 // Two-way coupling (fiberdesign.coupling, fiberdesign.two_way): with a fluid fraction eps handed over, the
 // drag is hindered, b = 3 pi mu d f(Re) eps^(1 - chi(Re)), Re = rho eps |u - v| d / mu (Di Felice). Every M
@@ -39,6 +43,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <string>
 #include <vector>
 
 using namespace LAMMPS_NS;
@@ -173,10 +178,12 @@ class FixFiberdesignFluid : public Fix {
  public:
   FixFiberdesignFluid(LAMMPS *lmp, int narg, char **arg) : Fix(lmp, narg, arg)
   {
-    if (narg != 5 || strcmp(arg[3], "every") != 0)
-      error->all(FLERR, "Illegal fix fiberdesign/fluid command: fix ID group fiberdesign/fluid every N");
+    if ((narg != 5 && narg != 7) || strcmp(arg[3], "every") != 0 || (narg == 7 && strcmp(arg[5], "inertia") != 0))
+      error->all(FLERR, "Illegal fix fiberdesign/fluid command: fix ID group fiberdesign/fluid every N [inertia S]");
     every = utils::inumeric(FLERR, arg[4], false, lmp);
     if (every < 1) error->all(FLERR, "fix fiberdesign/fluid: every must be >= 1");
+    if (narg == 7) inertia = utils::numeric(FLERR, arg[6], false, lmp);
+    if (!(inertia >= 1.0)) error->all(FLERR, "fix fiberdesign/fluid: inertia must be >= 1");
     if (!atom->radius_flag || !atom->omega_flag || !atom->torque_flag)
       error->all(FLERR, "fix fiberdesign/fluid needs atoms with radius, omega and torque (atom style sphere)");
     held = nullptr;
@@ -197,6 +204,16 @@ class FixFiberdesignFluid : public Fix {
   {
     if (!has_field || !has_terms)
       error->all(FLERR, "fix fiberdesign/fluid: no field or terms handed over (fiberdesign.plugin)");
+    if (inertia != 1.0) {    // the torques it divides must all be in: no post_force fix may come after it
+      const auto fixes = modify->get_fix_list();
+      bool after = false;
+      for (size_t i = 0; i < fixes.size(); i++) {
+        if (fixes[i] == this) after = true;
+        else if (after && (modify->fmask[i] & POST_FORCE))
+          error->all(FLERR, std::string("fix fiberdesign/fluid with inertia must be the last post_force fix; fix ") +
+                                fixes[i]->id + " comes after it");
+      }
+    }
   }
 
   void setup(int vflag) override { post_force(vflag); }
@@ -217,6 +234,16 @@ class FixFiberdesignFluid : public Fix {
         f[i][1] += held[i][1];
         f[i][2] += held[i][2];
       }
+    if (inertia != 1.0) {
+      double **torque = atom->torque;
+      const double inverse = 1.0 / inertia;
+      for (int i = 0; i < nlocal; i++)
+        if (mask[i] & groupbit) {
+          torque[i][0] *= inverse;
+          torque[i][1] *= inverse;
+          torque[i][2] *= inverse;
+        }
+    }
   }
 
   void grow_arrays(int nmax) override { memory->grow(held, nmax, 3, "fiberdesign/fluid:held"); }
@@ -429,6 +456,7 @@ class FixFiberdesignFluid : public Fix {
 
  private:
   int every;
+  double inertia = 1.0;    // the spheres' rotational inertia, x 2/5 m a^2: every torque divided by it
   double **held;
   bool has_field = false, has_terms = false;
   std::vector<double> nodes, wall, dwall;

@@ -212,3 +212,53 @@ def test_a_whole_exchange_in_the_fix_balances_momentum_and_gives_the_python_exch
     for key in ("pressure_drop_Pa", "drag_axial_N", "max_solid_fraction"):
         assert mine[key] == pytest.approx(want[key], rel=1e-8)
     assert relative(got["force"], force) <= 1e-8 and relative(got["torque"], torque) <= 1e-8
+
+
+@pytest.mark.parametrize("inertia", [1.0, 4.0])
+def test_a_scaled_rotational_inertia_slows_the_spin_up_by_its_factor(inertia):
+    """``inertia S``: a sphere at rest in a fluid of uniform vorticity Omega spins up as
+    omega(t) = Omega / 2 (1 - exp(-t / tau)), tau = S (2/5) m a² / (8 pi mu a³) (the rotational drag
+    T = 8 pi mu a³ (Omega / 2 - omega), Stokes). Reference: that solution, at t = tau and 3 tau; tolerance 1e-3
+    relative (velocity Verlet with dt = tau / 5000 lags it by O(dt / tau))."""
+    from fiberdesign import Scene
+    from fiberdesign import flowfield
+    from fiberdesign.forces import FluidTerms, fluid_terms
+    from fiberdesign.plugin import FluidFix
+    from fiberdesign.provider import forces_for
+    from fiberdesign.runtime import lammps_module
+
+    scene = Scene()
+    flow = flowfield.solve(scene.geometry, scene.fluid, scene.operation.mass_flow_rate, resolution=0.5)
+    tables, outlet_x, outlet_radius = forces_for(scene, flow).compiled_jet
+    nodes = np.array(tables[0])
+    vorticity = 40.0  # 1/s
+    nodes[..., :4], nodes[..., 4] = 0.0, vorticity  # no flow, no pressure gradient: Omega alone
+    jet = ((nodes, *tables[1:]), outlet_x, outlet_radius)
+    terms = fluid_terms(scene)
+    terms = FluidTerms(terms.drag, terms.pressure, terms.weight._replace(buoyant_density=0.0), terms.rotation)
+    a, mu, rho = scene.fiber.diameter / 2, scene.fluid.viscosity, 1500.0
+    mass = rho * 4 / 3 * np.pi * a**3
+    tau = inertia * 0.4 * mass * a * a / (8 * np.pi * mu * a**3)
+    dt = tau / 5000
+    lmp = lammps_module().lammps(cmdargs=["-nocite", "-log", "none", "-screen", "none"])
+    try:
+        lmp.commands_list(["units si", "atom_style sphere", "atom_modify map array", "boundary f f f",
+                           "region box block -0.1 0.2 -0.02 0.02 -0.02 0.02", "create_box 1 box",
+                           f"create_atoms 1 single 0.01 {0.3 * scene.geometry.pipe_diameter / 2} 0.0",
+                           f"set group all diameter {2 * a}", f"set group all density {rho}",
+                           "pair_style zero 0.001", "pair_coeff * *", "fix move all nve/sphere",
+                           f"timestep {dt!r}"])
+        fix = FluidFix(lmp, every=1, inertia=inertia)
+        fix.set_field(jet)
+        fix.set_terms(terms)
+        fix.set_zone(None)
+        spins = []
+        for steps in (5000, 10000):
+            lmp.command(f"run {steps}")
+            spins.append(float(lmp.numpy.extract_atom("omega")[0, 2]))
+        speed = np.linalg.norm(lmp.numpy.extract_atom("v")[0])
+    finally:
+        lmp.close()
+    want = [vorticity / 2 * (1 - np.exp(-t)) for t in (1.0, 3.0)]
+    assert speed == 0.0  # no force acts: the sphere stays where Omega is what the field holds
+    assert spins == pytest.approx(want, rel=1e-3)

@@ -80,3 +80,22 @@ def test_a_drag_held_past_the_resonance_phase_pumps_the_fastest_mode_and_the_fai
         system = FiberSystem(Scene(), 0.3e-6, limits, None, every, True, tmp_path / "fiber.mol")
         assert ("Numerics.drag_interval" in system.describe_timestep()) == warned
         assert system.metadata()["held_force_phase_rad"] == pytest.approx(0.6 * every)
+
+
+def test_a_scaled_rotational_inertia_lifts_the_rotation_limit_by_its_square_root():
+    """I_s = s (2/5) m a²: the bending/twist limit scales by sqrt(s), the rotational relaxation by s until the
+    translational one, 2 m / (3 pi mu d), is the shorter; the others do not move."""
+    f = Fiber(spheres=25)
+    one, many = (timestep_limits(f, viscosity=0.06, max_speed=10.0, inertia_scale=s) for s in (1.0, 25.0))
+    assert many.bond_rotation == pytest.approx(5 * one.bond_rotation, rel=1e-12)
+    assert many.hydrodynamic == pytest.approx(2 * f.sphere_mass / (3 * math.pi * 0.06 * f.diameter), rel=1e-12)
+    assert (many.bond_axial, many.bond_shear, many.travel) == (one.bond_axial, one.bond_shear, one.travel)
+    scene = Scene().replace(numerics__rotational_inertia=25.0)
+    assert limits_for_scene(scene).bond_rotation == pytest.approx(5 * limits_for_scene(Scene()).bond_rotation)
+
+
+def test_the_rotational_inertia_is_refused_below_one():
+    from fiberdesign import InputError
+
+    with pytest.raises(InputError, match=r"Numerics.rotational_inertia must be >= 1 .*; got 0.5"):
+        Scene().replace(numerics__rotational_inertia=0.5)
