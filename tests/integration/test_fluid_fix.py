@@ -108,22 +108,10 @@ def test_on_one_and_two_ranks_the_fix_gives_the_kernels_forces_with_the_zones_pu
     computed here on the whole state; 1e-12 relative as above."""
     from fiberdesign import Scene
     from fiberdesign.forces import one_way_step_with_pull
-    from fiberdesign.runtime import mpiexec
 
-    out = tmp_path / "job.json"
-    command = [sys.executable, str(JOB), str(out), "5", "1"]
-    if ranks > 1:
-        command = [mpiexec(), "-n", str(ranks)] + command
-    done = subprocess.run(command, capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0, done.stderr[-2000:]
-    got = json.loads(out.read_text())
-    assert got["ranks"] == ranks and got["positions_kept"]
-
-    spec = importlib.util.spec_from_file_location("fluid_fix_job", JOB)
-    job = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(job)
+    got = run_job(tmp_path, ranks, "one-way", every=5, zone=True)
     scene = Scene()
-    provider, pull, (x, v, omega) = job.case(scene, 5, True)
+    provider, pull, (x, v, omega) = job_module().case(scene, 5, True)
     n = len(x)
     force, torque = np.zeros((n, 3)), np.zeros((n, 3))
     _, inside = one_way_step_with_pull((x, v, omega, np.full(n, scene.fiber.diameter / 2)), provider.compiled_jet,
@@ -133,11 +121,12 @@ def test_on_one_and_two_ranks_the_fix_gives_the_kernels_forces_with_the_zones_pu
     assert np.abs(np.array(got["torque"]) - torque).max() <= 1e-12 * np.abs(torque).max()
 
 
-def run_job(tmp_path, ranks: int, mode: str) -> dict:
+def run_job(tmp_path, ranks: int, mode: str, every: int = 1, zone: bool = False) -> dict:
+    """The job's JSON (fluid_fix_job.py in ``mode`` on ``ranks`` ranks), its ranks and positions checked."""
     from fiberdesign.runtime import mpiexec
 
     out = tmp_path / f"{mode}-{ranks}.json"
-    command = [sys.executable, str(JOB), str(out), "1", "0", mode]
+    command = [sys.executable, str(JOB), str(out), str(every), "1" if zone else "0", mode]
     if ranks > 1:
         command = [mpiexec(), "-n", str(ranks)] + command
     done = subprocess.run(command, capture_output=True, text=True, timeout=600)
