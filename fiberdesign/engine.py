@@ -288,18 +288,18 @@ class Engine:
 
     def set_fluid_fix(self, provider, inertia: float = 1.0) -> None:
         """Compute ``provider``'s fluid forces inside LAMMPS with the compiled ``fiberdesign/fluid`` fix instead
-        of the Python hook (issue 23, in progress), on each rank's own spheres: a
+        of the Python hook, on each rank's own spheres: a
         :class:`fiberdesign.forces.FluidForces` over a tabulated flow behind the outlet jet, a
         :class:`fiberdesign.two_way.TwoWayForces` (its exchanges called back from the fix), or the
         flocculation zone wrapping either. ``inertia``: the spheres' rotational inertia, x (2/5) m a²
         (``Numerics.rotational_inertia``)."""
-        from .plugin import FluidFix
+        from .plugin import FluidFix, compiles
 
         system = self._require_system()
         inner = getattr(provider, "provider", provider)
         coupled = callable(getattr(inner, "attach", None))
         jet = None if coupled else getattr(inner, "compiled_jet", None)
-        if not coupled and jet is None:
+        if not compiles(provider):
             raise EngineError("the fiberdesign/fluid fix computes the forces of a tabulated flow (FluidForces behind "
                               "an OutletJet, TwoWayForces, or the zone around either); got a "
                               f"{type(inner).__name__}")

@@ -7,9 +7,9 @@ one in the cache when the installed one does not match. :class:`FluidFix` loads 
 (``plugin load``) and hands the fix a flow field, the fluid terms, the zone and the two-way coupling's grid
 through the plugin's C functions, as named structures (no positional contract).
 
-Issue 23, in progress: ``FIBERDESIGN_FORCES=fix`` (:func:`fiberdesign.runtime.force_path`) runs a simulation
-with it; the numba kernels of :mod:`fiberdesign.forces` and :mod:`fiberdesign.coupling` are the reference it is
-tested against.
+Every run uses it (:func:`fiberdesign.runtime.force_path`; ``FIBERDESIGN_FORCES=hook`` for the Python hook);
+the numba kernels of :mod:`fiberdesign.forces` and :mod:`fiberdesign.coupling` are the reference it is tested
+against, and the path of the flows it cannot take (:func:`compiles`).
 """
 
 from __future__ import annotations
@@ -102,6 +102,13 @@ def build(folder: Path | None = None) -> Path:
         return plugin_build.compile_plugin(target)
     except plugin_build.PluginBuildError as err:
         raise EngineError(str(err)) from err
+
+
+def compiles(provider) -> bool:
+    """Whether the fix can compute ``provider``'s forces: a two-way exchange, or fluid forces over a tabulated
+    flow behind the outlet jet, either of them inside the flocculation zone or not (an analytic flow cannot)."""
+    inner = getattr(provider, "provider", provider)
+    return callable(getattr(inner, "attach", None)) or getattr(inner, "compiled_jet", None) is not None
 
 
 class FluidFix:

@@ -333,6 +333,7 @@ class RunPlan:
     max_time: float  # s
     provider: Any  # the force provider of :func:`fiberdesign.provider.forces_for`
     coupled: Any  # the two-way exchange, or None for a one-way run
+    forces: str = "fix"  # where start() put the fluid forces: the compiled fix, or the Python hook
 
     @classmethod
     def of(cls, scene: Scene, flow=None, max_time: float | None = None) -> "RunPlan":
@@ -358,6 +359,8 @@ class RunPlan:
         """Build the fiber system in ``engine`` with its sinks and forces; return the loop and the system."""
         from .engine import build_fiber_system
         from .injection import Injector
+        from .errors import EngineError
+        from .plugin import compiles
         from .runtime import force_path
         from .stability import StabilityGuard
         from .timestep import peak_flow_speed
@@ -368,8 +371,12 @@ class RunPlan:
                                     radial_margin=2 * fiber.diameter)
         engine.add_sink("passed", g.length + fiber.length / 2, math.inf, self.sink_every)
         engine.add_sink("backflow", -math.inf, scene.domain_start - fiber.length / 2, self.sink_every)
-        if force_path() == "fix":  # issue 23, in progress
+        self.forces = "fix" if force_path() == "fix" and compiles(self.provider) else "hook"
+        if self.forces == "fix":
             engine.set_fluid_fix(self.provider, scene.numerics.rotational_inertia)
+        elif scene.numerics.rotational_inertia != 1:
+            raise EngineError("Numerics.rotational_inertia needs the compiled fix, which computes the forces of a "
+                              f"tabulated flow; this run's flow is a {type(self.flow).__name__}")
         else:
             engine.set_force_provider(self.provider)
         if self.coupled is not None:
@@ -387,7 +394,7 @@ class RunPlan:
     def forces_metadata(self, rows: list[dict], fibers_outcome: str) -> dict:
         """What the forces record beside the run: the two-way exchanges with the pressure signal and the
         verdict that combines it with the fibers' outcome; the flocculation zone's place and time."""
-        meta = {}
+        meta = {"forces": self.forces}  # the compiled fix, or the Python hook (fiberdesign.runtime.force_path)
         if self.coupled is not None:
             meta["two_way"] = exchange_summary(self.coupled)
             if rows:  # the outcome as the experiments read it, from the pressure drop (against the clean flow's)

@@ -103,11 +103,12 @@ FORCE_PATHS = ("hook", "fix")  # the fluid forces from the Python hook (fix exte
 
 
 def force_path() -> str:
-    """Where a run computes its fluid forces: ``FIBERDESIGN_FORCES`` (default ``hook``); ``fix``, the compiled
-    ``fiberdesign/fluid`` fix (:mod:`fiberdesign.plugin`; issue 23, in progress)."""
+    """Where a run computes its fluid forces: ``FIBERDESIGN_FORCES``, default ``fix``, the compiled
+    ``fiberdesign/fluid`` fix (:mod:`fiberdesign.plugin`); ``hook``, the Python hook over the numba kernels
+    (the reference the fix is tested against, and the path of flows the fix cannot take: analytic ones)."""
     from .errors import InputError
 
-    path = os.environ.get("FIBERDESIGN_FORCES", "hook")
+    path = os.environ.get("FIBERDESIGN_FORCES", "fix")
     if path not in FORCE_PATHS:
         raise InputError("FIBERDESIGN_FORCES", f"one of {', '.join(FORCE_PATHS)}", path)
     return path

@@ -6,7 +6,8 @@ Usage::
     python tests/reference_runs.py --write two_way     # only the named cases
 
 A one-way run, a flocculation-zone run, a two-way coupled run (Table 4 scene, 20 ms of injection) and a
-three-point bending calibration (one modulus, 5 spheres). ``tests/integration/test_reference_runs.py`` runs
+three-point bending calibration (one modulus, 5 spheres); the three runs with the Python hook (``one_way``,
+...) and with the compiled fix (``one_way_fix``, ...). ``tests/integration/test_reference_runs.py`` runs
 each again and requires the same ``series.csv`` byte for byte (and, for the calibration, the same deflection
 to the last bit): the same scene and seed give the same trajectory on this machine's kind (one MPI rank, the
 LAMMPS wheel the package pins). Rewrite the references only for a change that is meant to move the physics,
@@ -21,7 +22,14 @@ import sys
 from pathlib import Path
 
 REFERENCES = Path(__file__).parent / "data" / "reference_runs"
-CASES = ("one_way", "zone", "two_way", "calibration")
+# the run cases with the Python hook (written before the redesign of issue 22), the calibration, and the same
+# runs with the compiled fix, the default path since issue 23 (written when it became the default)
+CASES = ("one_way", "zone", "two_way", "calibration", "one_way_fix", "zone_fix", "two_way_fix")
+
+
+def forces_of(name: str) -> str:
+    """The force path of a case: the compiled fix for the ``_fix`` cases, else the Python hook."""
+    return "fix" if name.endswith("_fix") else "hook"
 
 
 def case_scene(name: str):
@@ -29,6 +37,7 @@ def case_scene(name: str):
     from fiberdesign import Scene
 
     short = Scene().replace(operation__injection_time=0.02)
+    name = name.removesuffix("_fix")
     if name == "one_way":
         return short
     if name == "zone":  # denser, so that the zone's pull gathers fibers while they pass
@@ -54,15 +63,26 @@ def run_case(name: str, folder: Path) -> Path:
     from fiberdesign.outcome import FIRST_RULE
     from fiberdesign.run import simulate
 
+    import os
+
     flow = None
     scene = case_scene(name)
-    if name == "two_way":
+    if scene.numerics.coupling == "two-way":
         from fiberdesign import flowfield
 
         flow = flowfield.solve(scene.geometry, scene.fluid, scene.operation.mass_flow_rate, resolution=0.5)
     # the rule the references were written under, named: a run stops when it is decided, so a change of
     # the default rule (issue 21's) would change where the series ends, not the physics the test guards
-    simulate(scene, folder / "run", flow=flow, criteria=FIRST_RULE, plot=False)
+    before = os.environ.get("FIBERDESIGN_FORCES")
+    os.environ["FIBERDESIGN_FORCES"] = forces_of(name)
+    try:
+        result = simulate(scene, folder / "run", flow=flow, criteria=FIRST_RULE, plot=False)
+    finally:
+        if before is None:
+            os.environ.pop("FIBERDESIGN_FORCES")
+        else:
+            os.environ["FIBERDESIGN_FORCES"] = before
+    assert result.metadata["forces"] == forces_of(name)
     return folder / "run" / "series.csv"
 
 

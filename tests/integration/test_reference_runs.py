@@ -1,6 +1,7 @@
 """Behaviour unchanged: each kind of run gives its kept reference byte for byte (tests/reference_runs.py).
 
-Reference: the series written by the code before the redesign of issue 22 (``made_by.json`` names the
+Reference: the series written by the code before the redesign of issue 22, with the Python hook, and the same
+runs with the compiled fix, written when it became the default (issue 23) (``made_by.json`` names the
 commit of each; the two-way case was written again once, when the coupling took the engine's drag law, whose
 Reynolds number multiplies in another order: the series moved by 1e-11 relative from row 9). Tolerance: none
 for the one-way, zone and calibration cases; the same scene and seed give the same ``series.csv`` (one rank,
@@ -37,7 +38,7 @@ def test_a_run_repeats_its_reference_exactly(case, tmp_path):
     got, want = made.read_text().splitlines(), reference.read_text().splitlines()
     assert got[0] == want[0], f"{case}: columns changed"
     assert len(got) == len(want), f"{case}: {len(got) - 1} rows against the reference's {len(want) - 1}"
-    if case == "two_way":
+    if case.startswith("two_way"):
         assert_counts_equal_and_numbers_close(made.read_text(), reference.read_text(), 1e-5)
         return
     first = next((i for i, (a, b) in enumerate(zip(got, want)) if a != b), None)
