@@ -10,6 +10,10 @@ velocity change and so turns a round-off of 1e-15 in its input into 4e-10 in the
 libraries' own round-off (numpy, scipy, fipy are not pinned) moves it. There its counts must be equal and every
 other number within 1e-5 relative (a fresh environment of 2026-12-24 gave 4e-7 at most, in the largest bond
 strain of the last row, the same counts throughout).
+
+The fix's runs against the hook's (the same scenes and seeds, 20 ms): the same counts at every row, the
+other numbers within 5e-7 relative (the two sum the same laws in another order, 1e-16, and a run amplifies
+it), so each path keeps a reference of its own.
 """
 
 import importlib.util
