@@ -126,7 +126,8 @@ def test_flocculation_zone_gathers_dispersed_fibers_into_flocs(tmp_path):
     assert zone.series.largest_cluster.max() > dispersed.series.largest_cluster.max()
 
 
-def test_flocculation_zone_is_refused_on_several_ranks(tmp_path, monkeypatch):
+def test_flocculation_zone_is_refused_on_several_ranks_with_the_hook(tmp_path, monkeypatch):
     monkeypatch.setenv("PMI_SIZE", "2")
+    monkeypatch.setenv("FIBERDESIGN_FORCES", "hook")
     with pytest.raises(InputError, match="Operation.injection_mode.*several MPI ranks"):
         simulate(SHORT.replace(operation__injection_mode="flocculation-zone"), tmp_path / "x", plot=False)

@@ -64,10 +64,10 @@ def test_two_way_is_refused_on_several_ranks_with_the_hook_and_allowed_with_the_
     from fiberdesign.runtime import check_ranks
 
     monkeypatch.setenv("PMI_SIZE", "2")
-    monkeypatch.delenv("FIBERDESIGN_FORCES", raising=False)
+    monkeypatch.setenv("FIBERDESIGN_FORCES", "hook")
     with pytest.raises(InputError, match="Numerics.coupling.*several MPI ranks with the Python hook"):
         simulate(SHORT.replace(numerics__coupling="two-way"), tmp_path / "x", plot=False)
-    monkeypatch.setenv("FIBERDESIGN_FORCES", "fix")
+    monkeypatch.delenv("FIBERDESIGN_FORCES")  # the default: the fix
     check_ranks(SHORT.replace(numerics__coupling="two-way", operation__injection_mode="flocculation-zone"))
     monkeypatch.setenv("FIBERDESIGN_FORCES", "numba")
     with pytest.raises(InputError, match="FIBERDESIGN_FORCES must be one of hook, fix; got 'numba'"):
