@@ -260,29 +260,34 @@ class Engine:
         """Steps run inside are bare LAMMPS: the fluid forces (``fix hook`` or the compiled ``fix fluid``)
         removed, then put back with their provider (for measuring what they cost on the same atoms, bonds
         and walls)."""
-        provider, compiled = self._provider, self._fluid_fix is not None
-        self.command("unfix fluid" if compiled else "unfix hook")
-        self._fluid_fix, self._needs_setup = None, True
+        provider, compiled = self._provider, self._remove_forces()
         try:
             yield self
         finally:
-            self.include("hook.lmp", hook_every=self.system.hook_every)
-            if compiled:
-                self.set_fluid_fix(provider, self._fluid_inertia)
-            else:
-                self.set_force_provider(provider)
-            self._needs_setup = True
+            self._put_forces(provider, compiled)
 
     def use_forces(self, path: str) -> None:
         """Compute the fluid forces of the provider in place with the Python hook (``hook``) or the compiled
         fix (``fix``), from the next step on (for timing both on one state)."""
-        provider = self._provider
-        if path == "fix" and self._fluid_fix is None:
+        compiled = path == "fix"
+        if compiled != (self._fluid_fix is not None):
+            provider = self._provider
+            self._remove_forces()
+            self._put_forces(provider, compiled)
+
+    def _remove_forces(self) -> bool:
+        """Remove the fix that computes the fluid forces; return whether it was the compiled one."""
+        compiled = self._fluid_fix is not None
+        self.command("unfix fluid" if compiled else "unfix hook")
+        self._fluid_fix, self._needs_setup = None, True
+        return compiled
+
+    def _put_forces(self, provider, compiled: bool) -> None:
+        """Compute ``provider``'s fluid forces again, with the compiled fix or with the hook."""
+        self.include("hook.lmp", hook_every=self.system.hook_every)  # (set_fluid_fix replaces it)
+        if compiled:
             self.set_fluid_fix(provider, self._fluid_inertia)
-        elif path == "hook" and self._fluid_fix is not None:
-            self.command("unfix fluid")
-            self._fluid_fix = None
-            self.include("hook.lmp", hook_every=self.system.hook_every)
+        else:
             self.set_force_provider(provider)
         self._needs_setup = True
 
@@ -297,8 +302,6 @@ class Engine:
 
         system = self._require_system()
         inner = getattr(provider, "provider", provider)
-        coupled = callable(getattr(inner, "attach", None))
-        jet = None if coupled else getattr(inner, "compiled_jet", None)
         if not compiles(provider):
             raise EngineError("the fiberdesign/fluid fix computes the forces of a tabulated flow (FluidForces behind "
                               "an OutletJet, TwoWayForces, or the zone around either); got a "
@@ -306,10 +309,10 @@ class Engine:
         self.command("unfix hook")
         fix = FluidFix(self._lmp, fix_id="fluid", every=system.hook_every, inertia=inertia)
         self._fluid_inertia = inertia
-        if coupled:
+        if callable(getattr(inner, "attach", None)):  # the two-way exchange hands over its own field
             inner.attach(fix, system.timestep)
         else:
-            fix.set_field(jet)
+            fix.set_field(inner.compiled_jet)
             fix.set_terms(inner.terms)
         fix.set_zone(getattr(provider, "pull", None))
         self._provider, self._fluid_fix, self._needs_setup = provider, fix, True
