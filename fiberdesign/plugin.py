@@ -104,6 +104,12 @@ def build(folder: Path | None = None) -> Path:
         raise EngineError(str(err)) from err
 
 
+def powers_four_at_once() -> bool:
+    """Whether the fix takes the drag law's powers four at once (glibc's libmvec on a CPU with AVX2), which
+    round in the last bit otherwise than one at a time: runs are the same bit for bit only where this agrees."""
+    return bool(ctypes.CDLL(str(build())).fiberdesign_fluid_powers_four_at_once())
+
+
 def compiles(provider) -> bool:
     """Whether the fix can compute ``provider``'s forces: a two-way exchange, or fluid forces over a tabulated
     flow behind the outlet jet, either of them inside the flocculation zone or not (an analytic flow cannot)."""

@@ -395,6 +395,10 @@ class RunPlan:
         """What the forces record beside the run: the two-way exchanges with the pressure signal and the
         verdict that combines it with the fibers' outcome; the flocculation zone's place and time."""
         meta = {"forces": self.forces}  # the compiled fix, or the Python hook (fiberdesign.runtime.force_path)
+        if self.forces == "fix":  # the last bit of the drag law's power (plugin.powers_four_at_once)
+            from .plugin import powers_four_at_once
+
+            meta["fix_powers"] = "four at once (libmvec)" if powers_four_at_once() else "one at a time"
         if self.coupled is not None:
             meta["two_way"] = exchange_summary(self.coupled)
             if rows:  # the outcome as the experiments read it, from the pressure drop (against the clean flow's)

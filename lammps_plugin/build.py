@@ -58,8 +58,16 @@ def include_dirs() -> list[Path]:
 
 
 def built_for() -> str:
-    """What a build depends on: the source's digest and the lammps version (plain text, no quotes)."""
-    return f"source_sha256={hashlib.sha256(SOURCE.read_bytes()).hexdigest()};lammps={metadata.version('lammps')}"
+    """What a build depends on: the source's digest, the lammps version and whether vector math is allowed
+    (:func:`vector_math_allowed`) (plain text, no quotes)."""
+    return (f"source_sha256={hashlib.sha256(SOURCE.read_bytes()).hexdigest()};lammps={metadata.version('lammps')};"
+            f"vector_math={'auto' if vector_math_allowed() else 'off'}")
+
+
+def vector_math_allowed() -> bool:
+    """False when ``FIBERDESIGN_VECTOR_MATH=off``: the fix is then built to take the drag law's powers one at a
+    time, as on a machine without libmvec or AVX2, so that runs repeat such a machine's bit for bit."""
+    return os.environ.get("FIBERDESIGN_VECTOR_MATH", "auto") != "off"
 
 
 def recorded_in(target: Path) -> str | None:
@@ -84,22 +92,42 @@ def compiler() -> str:
     return found
 
 
+def vector_math() -> list[str]:
+    """The flags that let the fix take the drag law's power four at a time from glibc's libmvec: on x86-64
+    Linux where libmvec is installed (the fix itself checks at run time that the CPU has AVX2 and FMA), unless
+    :func:`vector_math_allowed` says no; else none (the fix takes it one at a time)."""
+    import ctypes.util
+    import platform
+
+    if vector_math_allowed() and platform.system() == "Linux" and platform.machine() in ("x86_64", "AMD64") and ctypes.util.find_library("mvec"):
+        return ["-DFIBERDESIGN_LIBMVEC", "-lmvec"]
+    return []
+
+
 def compile_plugin(target: Path) -> Path:
     """Compile the plugin into ``target`` (a file of this process's own, renamed into place: under mpiexec
-    every rank may build, and the last rename wins); returns ``target``."""
+    every rank may build, and the last rename wins); returns ``target``. With :func:`vector_math`'s flags where
+    they build, else without them."""
     record = MARK.decode() + built_for()
     command = [compiler(), "-O3", "-fno-math-errno", "-fPIC", "-shared", "-std=c++17", "-DLAMMPS_SMALLBIG",
                f'-DFIBERDESIGN_BUILT_FOR="{record}"', *(f"-I{folder}" for folder in include_dirs())]
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
     partial = target.with_name(f".{os.getpid()}.partial.so")
-    try:
-        done = subprocess.run([*command, str(SOURCE), "-o", str(partial)], capture_output=True, text=True)
-    except OSError as err:
-        raise PluginBuildError(f"{NO_COMPILER} ({err})") from err
+    vector = vector_math()
+    done = run_compiler([*command, str(SOURCE), "-o", str(partial), *vector])
+    if done.returncode != 0 and vector:  # a libmvec that does not link here: the plain build
+        done = run_compiler([*command, str(SOURCE), "-o", str(partial)])
     if done.returncode != 0:
         partial.unlink(missing_ok=True)
         raise PluginBuildError(f"building the fiberdesign/fluid LAMMPS fix failed ({command[0]}):\n"
                                f"{done.stderr[-3000:]}")
     partial.replace(target)
     return target
+
+
+def run_compiler(command: list[str]) -> subprocess.CompletedProcess:
+    try:
+        return subprocess.run(command, capture_output=True, text=True)
+    except OSError as err:
+        raise PluginBuildError(f"{NO_COMPILER} ({err})") from err

@@ -46,6 +46,10 @@
 #include <string>
 #include <vector>
 
+#ifdef FIBERDESIGN_LIBMVEC
+#include <immintrin.h>
+#endif
+
 using namespace LAMMPS_NS;
 using namespace FixConst;
 
@@ -123,12 +127,15 @@ struct Axis {
   }
 };
 
-// fiberdesign.drag: f(Re) (Schiller-Naumann, Newton's C_D = 0.44 above Re 1000)
-double drag_factor(double re)
+// fiberdesign.drag: f(Re) (Schiller-Naumann, Newton's C_D = 0.44 above Re 1000), given Re^0.687
+double drag_factor(double re, double re_power)
 {
   const double newton = re > 1000.0 ? 1.0 : 0.0;
-  return (1.0 + 0.15 * std::pow(re, 0.687)) * (1.0 - newton) + 0.44 * re / 24.0 * newton;
+  return (1.0 + 0.15 * re_power) * (1.0 - newton) + 0.44 * re / 24.0 * newton;
 }
+
+// the exponent of Re in the Schiller-Naumann factor
+constexpr double SCHILLER_NAUMANN_EXPONENT = 0.687;
 
 // fiberdesign.drag.hindrance: eps^(1 - chi(Re)), chi = 3.7 - 0.65 exp(-(1.5 - log10 Re)^2 / 2); exactly 1 at eps = 1
 double hindrance(double eps, double re)
@@ -138,11 +145,54 @@ double hindrance(double eps, double re)
   return std::pow(eps, 1.0 - (3.7 - 0.65 * std::exp(-0.5 * q * q)));
 }
 
+// the particle Reynolds number of fiberdesign.drag.drag_coefficient: Re = rho eps |u - v| d / mu
+double reynolds_number(double mu, double rho, double d, double slip, double eps)
+{
+  return rho * eps * slip * d / mu;
+}
+
+// b (N s/m) of F = b (u - v) at Reynolds number re (re_power = re^0.687) and fluid fraction eps
+double drag_coefficient_at(double mu, double d, double re, double re_power, double eps)
+{
+  return 3.0 * M_PI * mu * d * drag_factor(re, re_power) * hindrance(eps, re);
+}
+
 // fiberdesign.drag.drag_coefficient: b (N s/m) of F = b (u - v) at slip speed |u - v| and fluid fraction eps
 double drag_coefficient(double mu, double rho, double d, double slip, double eps)
 {
-  const double re = rho * eps * slip * d / mu;
-  return 3.0 * M_PI * mu * d * drag_factor(re) * hindrance(eps, re);
+  const double re = reynolds_number(mu, rho, d, slip, eps);
+  return drag_coefficient_at(mu, d, re, std::pow(re, SCHILLER_NAUMANN_EXPONENT), eps);
+}
+
+#ifdef FIBERDESIGN_LIBMVEC
+// glibc's vector math library (libmvec, x86-64 vector function ABI): pow on four doubles at once, AVX2, within
+// 4 ulp of the correctly rounded result (glibc's manual). Its own, well-kept code rather than ours; the build
+// links it where it exists (lammps_plugin/build.py), and the fix uses it where the CPU has AVX2 and FMA.
+extern "C" __m256d _ZGVdN4vv_pow(__m256d, __m256d);
+
+__attribute__((target("avx2,fma"))) void powers_four_at_once(const double *in, double *out, size_t count)
+{
+  const __m256d exponent = _mm256_set1_pd(SCHILLER_NAUMANN_EXPONENT);
+  size_t k = 0;
+  for (; k + 4 <= count; k += 4) _mm256_storeu_pd(out + k, _ZGVdN4vv_pow(_mm256_loadu_pd(in + k), exponent));
+  if (k == count) return;
+  double last_in[4] = {1.0, 1.0, 1.0, 1.0}, last_out[4];    // the last few, by the same function
+  std::copy(in + k, in + count, last_in);
+  _mm256_storeu_pd(last_out, _ZGVdN4vv_pow(_mm256_loadu_pd(last_in), exponent));
+  std::copy(last_out, last_out + (count - k), out + k);
+}
+
+const bool FOUR_AT_ONCE = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+#endif
+
+// out[k] = in[k]^SCHILLER_NAUMANN_EXPONENT for k < count: four at once where libmvec and the CPU allow (the
+// power of the drag law was half of what the fix cost a sphere, one at a time), else one by one
+void schiller_naumann_powers(const double *in, double *out, size_t count)
+{
+#ifdef FIBERDESIGN_LIBMVEC
+  if (FOUR_AT_ONCE) return powers_four_at_once(in, out, count);
+#endif
+  for (size_t k = 0; k < count; k++) out[k] = std::pow(in[k], SCHILLER_NAUMANN_EXPONENT);
 }
 
 // exp(-q) I0(q), q >= 0 (Abramowitz & Stegun 9.8.1-9.8.2; coupling._i0e)
@@ -626,42 +676,118 @@ class FixFiberdesignFluid : public Fix {
     to.last = from.last;
   }
 
-  // u (3), grad p (3), Omega (3) at a point; zero outside the fluid
-  void sample(double px, double py, double pz, double *u, double *gp, double *w) const
+  // where a point lies on the field's grid: its z interval i and weight tz, its xi = r / R(z), the direction
+  // (cy, cz) of its radius, and whether it is in the fluid (the first half of sample())
+  struct Located {
+    int64_t i;
+    double tz, xi, cy, cz;
+    bool inside;
+  };
+
+  Located locate_point(double px, double py, double pz) const
+  {
+    Located at{0, 0.0, 0.0, 0.0, 0.0, false};
+    const double r = std::sqrt(py * py + pz * pz);
+    z_axis.locate(px, at.i, at.tz);
+    const double radius = wall[at.i] + at.tz * dwall[at.i];
+    if (r > radius || px < z_first || px > z_last) return at;
+    at.inside = true;
+    at.xi = r / radius;
+    const double inverse = r > 0.0 ? 1.0 / r : 0.0;
+    at.cy = py * inverse;
+    at.cz = pz * inverse;
+    return at;
+  }
+
+  // u (3), grad p (3), Omega (3) at a located point, bilinear on the (z, xi) nodes; zero outside the fluid
+  void interpolate(const Located &at, double *u, double *gp, double *w) const
   {
     for (int k = 0; k < 3; k++) u[k] = gp[k] = w[k] = 0.0;
-    const double r = std::sqrt(py * py + pz * pz);
-    int64_t i, j;
-    double tz, tr;
-    z_axis.locate(px, i, tz);
-    const double radius = wall[i] + tz * dwall[i];
-    if (r > radius || px < z_first || px > z_last) return;
-    xi_axis.locate(r / radius, j, tr);
+    if (!at.inside) return;
+    int64_t j;
+    double tr;
+    const int64_t i = at.i;
+    const double tz = at.tz;
+    xi_axis.locate(at.xi, j, tr);
     const double w00 = (1.0 - tz) * (1.0 - tr), w01 = (1.0 - tz) * tr, w10 = tz * (1.0 - tr), w11 = tz * tr;
     const double *a = &nodes[(i * nr_nodes + j) * 5], *b = &nodes[(i * nr_nodes + j + 1) * 5];
     const double *c = &nodes[((i + 1) * nr_nodes + j) * 5], *d = &nodes[((i + 1) * nr_nodes + j + 1) * 5];
     double v[5];
     for (int k = 0; k < 5; k++) v[k] = w00 * a[k] + w01 * b[k] + w10 * c[k] + w11 * d[k];
-    const double inverse = r > 0.0 ? 1.0 / r : 0.0, cy = py * inverse, cz = pz * inverse;
     u[0] = v[1];
-    u[1] = v[0] * cy;
-    u[2] = v[0] * cz;
+    u[1] = v[0] * at.cy;
+    u[2] = v[0] * at.cz;
     gp[0] = v[3];
-    gp[1] = v[2] * cy;
-    gp[2] = v[2] * cz;
+    gp[1] = v[2] * at.cy;
+    gp[2] = v[2] * at.cz;
     w[0] = 0.0;
-    w[1] = -v[4] * cz;
-    w[2] = v[4] * cy;
+    w[1] = -v[4] * at.cz;
+    w[2] = v[4] * at.cy;
   }
 
+  // u (3), grad p (3), Omega (3) at a point; zero outside the fluid
+  void sample(double px, double py, double pz, double *u, double *gp, double *w) const
+  {
+    interpolate(locate_point(px, py, pz), u, gp, w);
+  }
+
+  // The forces of one call, in three passes over the group's spheres, so that the slow steps of one sphere
+  // (the grid lookups, the power of the drag law) overlap with the next sphere's instead of waiting on each
+  // other: where each is and what the fluid does there; Re^0.687 for all of them at once; the forces.
   void compute(int nlocal, const int *mask)
   {
-    double **x = atom->x, **v = atom->v, **omega = atom->omega, **torque = atom->torque;
+    const size_t count = sample_group(nlocal, mask);
+    power.resize(count);
+    schiller_naumann_powers(reynolds.data(), power.data(), count);
+    double **x = atom->x, **omega = atom->omega, **torque = atom->torque;
     const double *radius = atom->radius;
-    const double mu = terms.viscosity, rho = terms.fluid_density, rotation = 8.0 * M_PI * terms.rotation_viscosity;
+    const double mu = terms.viscosity, rotation = 8.0 * M_PI * terms.rotation_viscosity;
     largest_coefficient = 0.0;
-    for (int n = 0; n < nlocal; n++) {
-      if (!(mask[n] & groupbit)) continue;
+    for (size_t k = 0; k < count; k++) {
+      const int n = members[k];
+      const double a = radius[n], d = 2.0 * a;
+      const double c = drag_coefficient_at(mu, d, reynolds[k], power[k], fraction_here[k]);
+      if (c > largest_coefficient) largest_coefficient = c;
+      const double own = 4.0 / 3.0 * M_PI * a * a * a;
+      const double volume = terms.pressure_volume > 0.0 ? terms.pressure_volume : own;
+      const double buoyant = terms.buoyant_density * (terms.weight_volume > 0.0 ? terms.weight_volume : own);
+      const double *s = &slip[3 * k], *w = &vorticity[3 * k];
+      double *gp = &gradient[3 * k];
+      double drag[3] = {c * s[0], c * s[1], c * s[2]};
+      const int slot = n < (int) exchange_slot.size() ? exchange_slot[n] : -1;
+      if (slot >= 0) {    // at an exchange: the kernel's drag, and the pressure gradient where the sphere is
+        double u_here[3], w_here[3];
+        sample(x[n][0], x[n][1], x[n][2], u_here, gp, w_here);
+        for (int i = 0; i < 3; i++) drag[i] = exchange_force[3 * slot + i];
+      }
+      held[n][0] = drag[0] - volume * gp[0] + buoyant * terms.gravity[0];
+      held[n][1] = drag[1] - volume * gp[1] + buoyant * terms.gravity[1];
+      held[n][2] = drag[2] - volume * gp[2] + buoyant * terms.gravity[2];
+      const double kr = rotation * a * a * a;
+      for (int i = 0; i < 3; i++) torque[n][i] += (double) every * (kr * (0.5 * w[i] - omega[n][i]));
+    }
+    exchange_slot.clear();    // the exchange's drag acts at its own call only
+    if (largest_coefficient > largest_since) largest_since = largest_coefficient;
+    if (has_zone) add_zone_pull(nlocal, mask);
+  }
+
+  // the first pass of compute(): the group's spheres (members), the slip u - v, grad p and Omega at each
+  // (sampled past the outlet on the outlet jet), the fluid fraction where it is and its Reynolds number; the count
+  size_t sample_group(int nlocal, const int *mask)
+  {
+    double **x = atom->x, **v = atom->v;
+    const double *radius = atom->radius;
+    const double mu = terms.viscosity, rho = terms.fluid_density;
+    members.resize(nlocal);
+    slip.resize(3 * (size_t) nlocal);
+    gradient.resize(3 * (size_t) nlocal);
+    vorticity.resize(3 * (size_t) nlocal);
+    fraction_here.resize(nlocal);
+    reynolds.resize(nlocal);
+    located.resize(nlocal);
+    size_t count = 0;
+    for (int n = 0; n < nlocal; n++) {    // where each is (apart from the interpolation: shorter chains of
+      if (!(mask[n] & groupbit)) continue;    // dependent steps, so that the CPU works on several spheres at once)
       double px = x[n][0], py = x[n][1], pz = x[n][2];
       if (px > outlet_x) {    // the outlet jet: a straight jet of the outlet's cross-section
         px = outlet_x;
@@ -671,32 +797,26 @@ class FixFiberdesignFluid : public Fix {
           pz *= outlet_radius / r;
         }
       }
-      double u[3], gp[3], w[3];
-      sample(px, py, pz, u, gp, w);
-      const double a = radius[n], d = 2.0 * a;
-      const double wx = u[0] - v[n][0], wy = u[1] - v[n][1], wz = u[2] - v[n][2];
-      const double c = drag_coefficient(mu, rho, d, std::sqrt(wx * wx + wy * wy + wz * wz), fluid_fraction_at(x[n]));
-      if (c > largest_coefficient) largest_coefficient = c;
-      const double own = 4.0 / 3.0 * M_PI * a * a * a;
-      const double volume = terms.pressure_volume > 0.0 ? terms.pressure_volume : own;
-      const double buoyant = terms.buoyant_density * (terms.weight_volume > 0.0 ? terms.weight_volume : own);
-      double drag[3] = {c * wx, c * wy, c * wz};
-      const int slot = n < (int) exchange_slot.size() ? exchange_slot[n] : -1;
-      if (slot >= 0) {    // at an exchange: the kernel's drag, and the pressure gradient where the sphere is
-        double u_here[3], w_here[3];
-        sample(x[n][0], x[n][1], x[n][2], u_here, gp, w_here);
-        for (int k = 0; k < 3; k++) drag[k] = exchange_force[3 * slot + k];
-      }
-      held[n][0] = drag[0] - volume * gp[0] + buoyant * terms.gravity[0];
-      held[n][1] = drag[1] - volume * gp[1] + buoyant * terms.gravity[1];
-      held[n][2] = drag[2] - volume * gp[2] + buoyant * terms.gravity[2];
-      const double k = rotation * a * a * a;
-      for (int i = 0; i < 3; i++) torque[n][i] += (double) every * (k * (0.5 * w[i] - omega[n][i]));
+      members[count] = n;
+      located[count] = locate_point(px, py, pz);
+      count += 1;
     }
-    exchange_slot.clear();    // the exchange's drag acts at its own call only
-    if (largest_coefficient > largest_since) largest_since = largest_coefficient;
-    if (has_zone) add_zone_pull(nlocal, mask);
+    for (size_t k = 0; k < count; k++) {
+      const int n = members[k];
+      double u[3];
+      interpolate(located[k], u, &gradient[3 * k], &vorticity[3 * k]);
+      double *s = &slip[3 * k];
+      for (int i = 0; i < 3; i++) s[i] = u[i] - v[n][i];
+      const double eps = fluid_fraction_at(x[n]);
+      fraction_here[k] = eps;
+      reynolds[k] = reynolds_number(mu, rho, 2.0 * radius[n], std::sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2]), eps);
+    }
+    return count;
   }
+
+  std::vector<int> members;    // compute()'s passes: the group's local spheres, and per member
+  std::vector<Located> located;
+  std::vector<double> slip, gradient, vorticity, fraction_here, reynolds, power;
 };
 
 }    // namespace LAMMPS_NS
@@ -724,6 +844,17 @@ extern "C" {
 #endif
 // what the build was made for (lammps_plugin/build.py reads it from the file)
 __attribute__((used)) const char fiberdesign_fluid_built_for[] = FIBERDESIGN_BUILT_FOR;
+
+// 1 where the drag law's powers are taken four at once (libmvec, AVX2), 0 where one by one: the two round
+// differently in the last bit, so a run's series is the same bit for bit only between builds that agree here
+int fiberdesign_fluid_powers_four_at_once(void)
+{
+#ifdef FIBERDESIGN_LIBMVEC
+  return FOUR_AT_ONCE ? 1 : 0;
+#else
+  return 0;
+#endif
+}
 
 typedef void *(factory_v2)(void *, int, char **);
 

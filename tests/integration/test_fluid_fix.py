@@ -3,7 +3,8 @@
 Reference: ``fiberdesign.forces.one_way_step`` (the Python/numba path, itself tested against the laws'
 references), on random states of the Table 4 scene's spheres: positions anywhere in the simulated pipe and past
 its outlet (the outlet jet), random velocities and spins. Tolerance: 1e-12 relative to the largest force and
-torque component (the two compile the same arithmetic; numba's fastmath sampling may reassociate).
+torque component (the two compile the same arithmetic; numba's fastmath sampling may reassociate, and the
+fix's vector power, libmvec's, is within 4 ulp), with the fix built with vector math and without it.
 
 Two-way: ``fiberdesign.coupling`` (kernel_weights, deposit, deposit_drag, gather_velocity; tested against
 the bed's Ergun law and exact deposition sums) and ``TwoWayForces.evaluate`` on a dense cloud of spheres in
@@ -15,6 +16,7 @@ against what the fluid received, balances to 1e-12 at the exchange, on 1 and 2 r
 
 import importlib.util
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -27,7 +29,8 @@ pytestmark = pytest.mark.engine
 
 @pytest.fixture(autouse=True)
 def private_cache(tmp_path, monkeypatch):
-    monkeypatch.setenv("FIBERDESIGN_CACHE", str(tmp_path / "cache"))
+    if os.environ.get("FIBERDESIGN_TEST_OWN_CACHE") != "1":  # (a child process given a private cache keeps it)
+        monkeypatch.setenv("FIBERDESIGN_CACHE", str(tmp_path / "cache"))
 
 
 def random_state(scene, n: int, rng):
@@ -97,6 +100,29 @@ def test_the_fix_gives_the_kernels_forces_and_torques(every, zone):
     assert np.abs(got_f - force).max() <= 1e-12 * np.abs(force).max()
     assert np.abs(got_t - torque).max() <= 1e-12 * np.abs(torque).max()
     assert got_b == pytest.approx(want_b, rel=1e-12)
+
+
+def test_the_fix_takes_the_powers_four_at_once_where_it_can():
+    """Four at once (libmvec) where the build links libmvec and the CPU has AVX2 and FMA, unless
+    FIBERDESIGN_VECTOR_MATH=off; one at a time otherwise."""
+    import fiberdesign.lammps_plugin.build as plugin_build
+    from fiberdesign.plugin import powers_four_at_once
+
+    flags = Path("/proc/cpuinfo").read_text().split() if Path("/proc/cpuinfo").exists() else []
+    expected = bool(plugin_build.vector_math()) and "avx2" in flags and "fma" in flags
+    assert powers_four_at_once() == expected
+
+
+def test_built_without_vector_math_the_fix_gives_the_kernels_forces_too(tmp_path):
+    """The plain build (FIBERDESIGN_VECTOR_MATH=off, as on a machine without libmvec or AVX2), in a process of
+    its own (two builds of the plugin in one process could share their inline functions): the same 1e-12."""
+    env = {**os.environ, "FIBERDESIGN_VECTOR_MATH": "off", "FIBERDESIGN_CACHE": str(tmp_path / "cache"),
+           "FIBERDESIGN_TEST_OWN_CACHE": "1"}
+    done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-W", "ignore",
+                           f"{__file__}::test_the_fix_gives_the_kernels_forces_and_torques",
+                           f"{__file__}::test_the_fix_takes_the_powers_four_at_once_where_it_can"],
+                          env=env, capture_output=True, text=True, cwd=tmp_path)
+    assert done.returncode == 0 and "5 passed" in done.stdout, done.stdout[-2000:] + done.stderr[-2000:]
 
 
 JOB = Path(__file__).with_name("fluid_fix_job.py")

@@ -11,6 +11,11 @@ libraries' own round-off (numpy, scipy, fipy are not pinned) moves it. There its
 other number within 1e-5 relative (a fresh environment of 2026-12-24 gave 4e-7 at most, in the largest bond
 strain of the last row, the same counts throughout).
 
+The fix takes the drag law's powers four at once where glibc's libmvec and an AVX2 CPU are there, else one by
+one; the two differ in the last bit (the series by 3e-7 at most over 20 ms, measured), so a fix case repeats
+its reference bit for bit where the machine does what the reference's did (``made_by.json``), and otherwise
+within the two-way case's tolerance.
+
 The fix's runs against the hook's (the same scenes and seeds, 20 ms): the same counts at every row, the
 other numbers within 5e-7 relative (the two sum the same laws in another order, 1e-16, and a run amplifies
 it), so each path keeps a reference of its own.
@@ -18,6 +23,7 @@ it), so each path keeps a reference of its own.
 
 import importlib.util
 import io
+import json
 from pathlib import Path
 
 import numpy as np
@@ -42,7 +48,10 @@ def test_a_run_repeats_its_reference_exactly(case, tmp_path):
     got, want = made.read_text().splitlines(), reference.read_text().splitlines()
     assert got[0] == want[0], f"{case}: columns changed"
     assert len(got) == len(want), f"{case}: {len(got) - 1} rows against the reference's {len(want) - 1}"
-    if case.startswith("two_way"):
+    written = json.loads((reference_runs.REFERENCES / "made_by.json").read_text())["cases"][case]
+    other_powers = reference_runs.forces_of(case) == "fix" and \
+        written.get("powers_four_at_once") != reference_runs.fix_powers_four_at_once()
+    if case.startswith("two_way") or other_powers:
         assert_counts_equal_and_numbers_close(made.read_text(), reference.read_text(), 1e-5)
         return
     first = next((i for i, (a, b) in enumerate(zip(got, want)) if a != b), None)
