@@ -59,6 +59,45 @@ SOLVE_TOLERANCE = 1e-2  # a re-solve stops at this relative velocity change: New
 # on the Table 4 zone scene's exchanges
 
 
+class HookSpheres:
+    """The spheres on the coupling grid at one of the hook's exchange calls, asked what the compiled fix is
+    asked (:class:`fiberdesign.plugin.FluidFix`: count_on_grid, drag_load, deposit_volume, deposit_drag,
+    exchange_drag, in that order) and answering with :mod:`fiberdesign.coupling`'s numpy kernels on this
+    process's spheres: one set of decisions, :meth:`TwoWayForces._exchange_with`, for both paths. After
+    exchange_drag, ``drag`` (N, 3) is the exchange's drag on the spheres ``x`` (those ``inside``)."""
+
+    def __init__(self, provider: TwoWayForces, x, v):
+        self.provider = provider
+        self.inside = provider.on_grid(x)
+        self.x, self.v = x[self.inside], v[self.inside]
+        self.weights = self.coefficients = self.drag = None
+
+    def count_on_grid(self) -> int:
+        return int(self.inside.sum())
+
+    def drag_load(self) -> float:
+        return self.provider.drag_load(self.x, self.v)
+
+    def deposit_volume(self) -> np.ndarray:
+        p = self.provider
+        self.weights = kernel_weights(p.grid, self.x, p.kernel_width, p.diameter)
+        phi, _ = deposit(p.grid, self.weights, self.x, np.full(len(self.x), p.volume), np.zeros_like(self.x))
+        return phi
+
+    def deposit_drag(self, ur, uz, eps) -> tuple[np.ndarray, np.ndarray, float]:
+        p = self.provider
+        slip = gather_velocity(self.weights, self.x, ur, uz) - self.v
+        self.coefficients = drag_coefficients(slip, gather(self.weights, eps), p.diameter, p.mu, p.rho)
+        beta, explicit = deposit_drag(p.grid, self.weights, self.x, self.coefficients, self.v)
+        return beta, explicit, float(self.coefficients.max())
+
+    def exchange_drag(self, ur, uz) -> np.ndarray:
+        """The deposited coefficients on the new field's velocity, which is what the fluid received (implicit
+        -beta u); the calls until the next exchange use their own."""
+        self.drag = self.coefficients[:, None] * (gather_velocity(self.weights, self.x, ur, uz) - self.v)
+        return axial_radial(self.x, self.drag).sum(axis=0)
+
+
 class TwoWayForces:
     def __init__(self, scene, field, *, gravity=(0.0, 0.0, 0.0), exchange_every: int = 100,
                  mode: str = "two-way", solid_threshold: float = 0.3, tolerance: float = 0.0,
@@ -155,53 +194,60 @@ class TwoWayForces:
         self.fix.set_fraction(None if fraction is None else fraction.nodes)
 
     def exchange_call(self, step: int) -> None:
-        """The fix's exchange call at ``step`` (on every rank): :meth:`evaluate`'s decisions, the deposits and
-        gathers done by the fix over every rank's spheres. Whatever it raises is kept for the run (an
-        exception cannot cross LAMMPS)."""
+        """The fix's exchange call at ``step`` (on every rank): :meth:`_exchange_with` the fix, which deposits
+        and gathers over every rank's spheres. Whatever it raises is kept for the run (an exception cannot
+        cross LAMMPS)."""
         self.calls += self.exchange_every
         self._call_step = int(step)
         try:
-            self._exchange_in_fix()
+            self._exchange_with(self.fix)
         except Exception as err:  # kept: raised by the run after the chunk
             self.unstable = self.unstable or err
 
-    def _exchange_in_fix(self) -> None:
-        fix = self.fix
-        if fix.count_on_grid() == 0:
+    def _exchange_with(self, spheres) -> bool:
+        """One exchange call, the same decisions for the compiled fix and the hook (``spheres``: the
+        :class:`fiberdesign.plugin.FluidFix`, or :class:`HookSpheres`, which answer the same questions): no
+        sphere on the grid, the clean flow; coupled and the drag load within the tolerance, nothing; not yet
+        coupled, couple once the solid fraction reaches the threshold; then deposit, re-solve, hand the new
+        field over, give the spheres the exchange's drag and record it. Returns whether the flow was
+        exchanged (not when the re-solve diverged: ``self.unstable`` says so)."""
+        if spheres.count_on_grid() == 0:
             if self.field is not self.clean:
                 self._set_field(self.clean, None)  # the grid emptied: the clean flow, no solve needed
                 self._load = None
-            return
+            return False
         if self.active:
             self.checks += 1
             if self.tolerance > 0 and self._load is not None and abs(
-                    fix.drag_load() - self._load) <= self.tolerance * abs(self.field.pressure_drop):
-                return  # the fibers' load has not moved enough to change the flow
-        phi = fix.deposit_volume()
+                    spheres.drag_load() - self._load) <= self.tolerance * abs(self.field.pressure_drop):
+                return False  # the fibers' load has not moved enough to change the flow
+        phi = spheres.deposit_volume()
         if not self.active and phi.max() >= self.solid_threshold:
             self.active, self.switched_on_at = True, self.now
             self.checks += 1
         if not self.active:
-            return
+            return False
         start = time.perf_counter()
         eps = 1.0 - np.minimum(phi, MAX_SOLID_FRACTION)
         previous = self.field if self.field is not self.clean else self.coupled_clean
-        beta, explicit, largest = fix.deposit_drag(previous.ur, previous.uz, eps)
+        beta, explicit, largest = spheres.deposit_drag(previous.ur, previous.uz, eps)
         field = self._resolve(eps, beta, explicit, previous, phi)
         if field is None:
-            return
+            return False
         self._set_field(field, eps)
-        on_spheres = fix.exchange_drag(field.ur, field.uz)
+        on_spheres = spheres.exchange_drag(field.ur, field.uz)
         self._record(start, field, phi, beta, explicit, on_spheres)
-        self._load = fix.drag_load()
+        self._load = spheres.drag_load()
         self._check_drag_step(largest)
+        return True
 
     def end_chunk(self) -> None:
         """After a chunk of steps (on every rank): the stability check of the drag the fix applied in it."""
         if self.fix is not None and self.active:
             self._check_drag_step(self.fix.largest_since_read())
 
-    def _inside(self, x):
+    def on_grid(self, x):
+        """Which of the points x (N, 3) lie along the coupling grid."""
         return (x[:, 0] >= self.grid.z_faces[0]) & (x[:, 0] <= self.grid.z_faces[-1])
 
     def apply(self, x, v, omega, radius, fext, torque, torque_scale: float) -> None:
@@ -211,49 +257,26 @@ class TwoWayForces:
         torque += spin * torque_scale
 
     def evaluate(self, x, v, omega, radius):
-        """(force, torque) on the spheres, the flow exchanged with them every ``exchange_every`` calls."""
+        """(force, torque) on the spheres, the flow exchanged with them every ``exchange_every`` calls
+        (:meth:`_exchange_with`); at an exchange the spheres on the grid feel the exchange's drag."""
         self.calls += 1
-        if (self.calls - 1) % self.exchange_every:
-            force, torque = self.forces.evaluate(x, v, omega, radius)
+        exchanged = False
+        if (self.calls - 1) % self.exchange_every == 0:
+            x, v = np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(v, dtype=float)
+            spheres = HookSpheres(self, x, v)
+            exchanged = self._exchange_with(spheres)
+        force, torque = self.forces.evaluate(x, v, omega, radius)  # on the held (or new) field
+        if not exchanged:
             if self.active:
                 self._check_drag_step(self.forces.largest_coefficient)
             return force, torque
-        x, v = np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(v, dtype=float)
-        inside = self._inside(x)
-        if not inside.any():
-            if self.field is not self.clean:
-                self._set_field(self.clean, None)  # the grid emptied: the clean flow, no solve needed
-                self._load = None
-            return self.forces.evaluate(x, v, omega, radius)
-        xi, vi = x[inside], v[inside]
-        if self.active:
-            self.checks += 1
-            force, torque = self.forces.evaluate(x, v, omega, radius)
-            self._check_drag_step(self.forces.largest_coefficient)
-            if self.tolerance > 0 and self._load is not None and abs(
-                    self._drag_load(xi, vi) - self._load) <= self.tolerance * abs(self.field.pressure_drop):
-                return force, torque  # the fibers' load has not moved enough to change the flow
-        weights = kernel_weights(self.grid, xi, self.kernel_width, self.diameter)
-        phi, _ = deposit(self.grid, weights, xi, np.full(len(xi), self.volume), np.zeros_like(xi))
-        if not self.active and phi.max() >= self.solid_threshold:
-            self.active, self.switched_on_at = True, self.now
-            self.checks += 1
-        if not self.active:
-            return self.forces.evaluate(x, v, omega, radius)
-        exchanged = self._exchange(weights, xi, vi, phi)
-        force, torque = self.forces.evaluate(x, v, omega, radius)  # on the new field: torque, pressure, outside
-        if exchanged is None:
-            return force, torque  # the re-solve diverged: the run raises it after this chunk
-        self._load = self._drag_load(xi, vi)
-        drag, b = exchanged
-        self._check_drag_step(float(b.max()))
-        _, grad_p, _ = self.field.evaluate(xi)
+        _, grad_p, _ = self.field.evaluate(spheres.x)
         terms = self.forces.terms  # the pressure and weight terms, as between exchanges (the drag: the kernel's)
         buoyant = terms.weight.buoyant_density * terms.weight.volume * terms.weight.gravity
-        force[inside] = drag - terms.pressure.volume * grad_p + buoyant
+        force[spheres.inside] = spheres.drag - terms.pressure.volume * grad_p + buoyant
         return force, torque
 
-    def _drag_load(self, x, v):
+    def drag_load(self, x, v):
         """L = sum_p b_p (U(x_p) - v_p,x) / A(x_p), Pa: the drag the spheres at x (N, 3) with velocities v
         would carry at the section's mean speed U = Q / A, b their Di Felice coefficient at the held fluid
         fraction. It does not use the held field's local velocity, which is slow where the plug was: when
@@ -280,11 +303,6 @@ class TwoWayForces:
                 f"b dt / m = {ratio:.3g} > 1 (explicit drag unstable)",
                 "reduce Numerics.timestep_safety or Numerics.drag_interval by that factor")
 
-    def _coefficients(self, field, weights, x, v, eps):
-        """Di Felice coefficients b (N,) and the slip u - v (N, 3), u (of ``field``) and eps gathered."""
-        slip = gather_velocity(weights, x, field.ur, field.uz) - v
-        return drag_coefficients(slip, gather(weights, eps), self.diameter, self.mu, self.rho), slip
-
     def _solve(self, eps, beta, explicit, initial):
         """The re-solved field, or None and why when it diverged: no convergence, or a field that is not
         finite, has a pressure drop beyond MAX_PRESSURE_RISE x the clean flow's either way, or speeds above
@@ -308,24 +326,6 @@ class TwoWayForces:
         if speed > MAX_SPEED_RISE * self.clean_speed:
             return None, f"largest speed {speed:.3g} m/s, {speed / self.clean_speed:.3g} x the clean flow's"
         return field, ""
-
-    def _exchange(self, weights, x, v, phi):
-        """Deposit, re-solve, record; returns the exchange's drag on the spheres (N, 3) and the coefficients
-        deposited (N,), or None when the re-solve diverged (``self.unstable`` then says so)."""
-        start = time.perf_counter()
-        eps = 1.0 - np.minimum(phi, MAX_SOLID_FRACTION)
-        previous = self.field if self.field is not self.clean else self.coupled_clean
-        b, _ = self._coefficients(previous, weights, x, v, eps)
-        beta, explicit = deposit_drag(self.grid, weights, x, b, v)
-        field = self._resolve(eps, beta, explicit, previous, phi)
-        if field is None:
-            return None
-        self._set_field(field, eps)
-        # the exchange's drag on the spheres: the deposited coefficients on the new field's velocity, which
-        # is what the fluid received (implicit -beta u); the calls until the next exchange use their own
-        drag = b[:, None] * (gather_velocity(weights, x, field.ur, field.uz) - v)
-        self._record(start, field, phi, beta, explicit, axial_radial(x, drag).sum(axis=0))
-        return drag, b
 
     def _resolve(self, eps, beta, explicit, previous, phi):
         """The flow re-solved with the deposits, warm from ``previous`` and else cold; None when both diverged
