@@ -78,6 +78,12 @@ SETTINGS = {
     "drag every 20": {"numerics__drag_interval": 20},
     "softening 0.1": {"numerics__contact_softening": 0.1},
     "flow grid 0.5": {"numerics__flow_resolution": 0.5},
+    "drag every 2": {"numerics__drag_interval": 2},
+    # the spheres' rotational inertia scaled (the compiled fix divides every torque by it): lifts the bond
+    # rotation limit of the step by its square root (Numerics.rotational_inertia, issue 23)
+    "inertia 3": {"numerics__rotational_inertia": 3.0},
+    "inertia 10": {"numerics__rotational_inertia": 10.0},
+    "fast, inertia 3": {"preset": "fast", "numerics__rotational_inertia": 3.0},
     "upstream 2.54 cm": {"numerics__upstream_length": 0.0254},
     "upstream 5 cm": {"numerics__upstream_length": 0.05},
     # two-way coupled on the ``balanced`` preset: the coupling interval (steps between exchanges with the flow)

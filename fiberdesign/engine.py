@@ -317,6 +317,20 @@ class Engine:
         fix.set_zone(getattr(provider, "pull", None))
         self._provider, self._fluid_fix, self._needs_setup = provider, fix, True
 
+    def scale_rotational_inertia(self, inertia: float) -> None:
+        """Give the spheres ``inertia`` times their rotational inertia (2/5) m a² beside the Python hook's forces:
+        the compiled fix with ``forces no`` divides every torque by it at every step, after every other fix
+        (call it after the forces are plugged; with the compiled fix's own forces pass ``inertia`` to
+        :meth:`set_fluid_fix` instead)."""
+        from .plugin import FluidFix
+
+        self._require_system()
+        if self._fluid_fix is not None:
+            raise EngineError("the compiled fix computes the forces here: pass the inertia to set_fluid_fix")
+        if inertia != 1.0:
+            FluidFix(self._lmp, fix_id="inertia", every=1, inertia=inertia, forces=False)
+            self._needs_setup = True
+
     def set_force_provider(self, provider: ForceProvider | None) -> None:
         """Plug ``provider`` into ``fix hook`` (called every ``system.hook_every`` steps).
 

@@ -55,6 +55,7 @@ def measure_period(scene: Scene, shear_rate: float, folder: str | Path, *, expec
         phi0 = math.radians(-80)
         engine.add_fibers([[0.07, 0, 0]], [[math.cos(phi0), math.sin(phi0), 0]])
         engine.set_force_provider(FluidForces(SimpleShear(shear_rate), fluid_terms(scene)))
+        engine.scale_rotational_inertia(scene.numerics.rotational_inertia)  # (the hook's forces: an analytic flow)
         chunk = max(every, int(expected / samples_per_period / system.timestep) // every * every)
         crossings, previous, t = [], None, 0.0
         while len(crossings) < 3 and t < 2 * expected:

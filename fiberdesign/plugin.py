@@ -118,16 +118,19 @@ def compiles(provider) -> bool:
 
 
 class FluidFix:
-    """A ``fix ID group fiberdesign/fluid every N [inertia S]`` in a running LAMMPS instance (``lmp``: the
-    lammps module's object), its plugin loaded from :func:`build`; ``inertia`` > 1 scales the spheres'
-    rotational inertia (every torque divided by it, after every other fix's)."""
+    """A ``fix ID group fiberdesign/fluid every N [inertia S] [forces no]`` in a running LAMMPS instance
+    (``lmp``: the lammps module's object), its plugin loaded from :func:`build`; ``inertia`` > 1 scales the
+    spheres' rotational inertia (every torque divided by it, after every other fix's); ``forces=False``: that
+    alone, beside forces computed elsewhere (the Python hook)."""
 
-    def __init__(self, lmp, fix_id: str = "fluid", group: str = "all", every: int = 1, inertia: float = 1.0):
+    def __init__(self, lmp, fix_id: str = "fluid", group: str = "all", every: int = 1, inertia: float = 1.0,
+                 forces: bool = True):
         self.path = build()
         self.lmp, self.fix_id = lmp, fix_id
         if not lmp.has_style("fix", STYLE):  # loaded once an instance (a second load only warns)
             lmp.command(f"plugin load {self.path}")
         extra = f" inertia {inertia!r}" if inertia != 1.0 else ""  # every torque / inertia (the last post_force fix)
+        extra += "" if forces else " forces no"  # only the inertia: the forces come from elsewhere
         lmp.command(f"fix {fix_id} {group} {STYLE} every {int(every)}{extra}")
         self.library = ctypes.CDLL(str(self.path))
         for name in ("fiberdesign_fluid_set_field", "fiberdesign_fluid_set_terms", "fiberdesign_fluid_set_zone",

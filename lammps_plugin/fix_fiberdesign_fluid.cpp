@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-2.0-or-later
-// fix ID group fiberdesign/fluid every N [inertia S]
+// fix ID group fiberdesign/fluid every N [inertia S] [forces yes|no]
 //
 // The fluid's one-way forces on the spheres, computed inside LAMMPS on each rank's own atoms, every N steps:
 //   drag      F_d = b (u - v), b = 3 pi mu d f(Re_p), Re_p = rho_f |u - v| d / mu, f Schiller-Naumann
@@ -14,6 +14,9 @@
 // The force is held between calls and applied at every step; the torque acts on call steps, times N (the same
 // angular impulse), as the fix-external hook it replaces. Python hands the field and the terms over through
 // the C functions at the end of this file (fiberdesign.plugin), once per solve.
+//
+// forces no (with inertia S > 1): no fluid forces, only the torques divided by S, for a run whose fluid forces
+// come from elsewhere (the Python hook of an analytic flow, fiberdesign.engine.Engine.scale_rotational_inertia).
 //
 // inertia S (>= 1): every torque on the group's spheres is divided by S at every step, after every other
 // force and torque of the step (the fix must be the last post_force fix): for velocity Verlet that is a
@@ -228,12 +231,20 @@ class FixFiberdesignFluid : public Fix {
  public:
   FixFiberdesignFluid(LAMMPS *lmp, int narg, char **arg) : Fix(lmp, narg, arg)
   {
-    if ((narg != 5 && narg != 7) || strcmp(arg[3], "every") != 0 || (narg == 7 && strcmp(arg[5], "inertia") != 0))
-      error->all(FLERR, "Illegal fix fiberdesign/fluid command: fix ID group fiberdesign/fluid every N [inertia S]");
+    const char *usage = "Illegal fix fiberdesign/fluid command: fix ID group fiberdesign/fluid every N [inertia S] "
+                        "[forces yes|no]";
+    if (narg < 5 || strcmp(arg[3], "every") != 0) error->all(FLERR, usage);
     every = utils::inumeric(FLERR, arg[4], false, lmp);
     if (every < 1) error->all(FLERR, "fix fiberdesign/fluid: every must be >= 1");
-    if (narg == 7) inertia = utils::numeric(FLERR, arg[6], false, lmp);
+    for (int a = 5; a < narg; a += 2) {
+      if (a + 1 >= narg) error->all(FLERR, usage);
+      if (strcmp(arg[a], "inertia") == 0) inertia = utils::numeric(FLERR, arg[a + 1], false, lmp);
+      else if (strcmp(arg[a], "forces") == 0) forces = utils::logical(FLERR, arg[a + 1], false, lmp) == 1;
+      else error->all(FLERR, usage);
+    }
     if (!(inertia >= 1.0)) error->all(FLERR, "fix fiberdesign/fluid: inertia must be >= 1");
+    if (!forces && inertia == 1.0)
+      error->all(FLERR, "fix fiberdesign/fluid: forces no leaves nothing to do without an inertia S > 1");
     if (!atom->radius_flag || !atom->omega_flag || !atom->torque_flag)
       error->all(FLERR, "fix fiberdesign/fluid needs atoms with radius, omega and torque (atom style sphere)");
     held = nullptr;
@@ -252,7 +263,7 @@ class FixFiberdesignFluid : public Fix {
 
   void init() override
   {
-    if (!has_field || !has_terms)
+    if (forces && (!has_field || !has_terms))
       error->all(FLERR, "fix fiberdesign/fluid: no field or terms handed over (fiberdesign.plugin)");
     if (inertia != 1.0) {    // the torques it divides must all be in: no post_force fix may come after it
       const auto fixes = modify->get_fix_list();
@@ -273,12 +284,12 @@ class FixFiberdesignFluid : public Fix {
     const int nlocal = atom->nlocal;
     int *mask = atom->mask;
     double **f = atom->f;
-    if (update->ntimestep % every == 0) {
+    if (forces && update->ntimestep % every == 0) {
       calls += 1;
       if (exchange && (calls - 1) % exchange_every == 0) exchange(update->ntimestep);    // Python's turn
       compute(atom->nlocal, mask);
     }
-    for (int i = 0; i < nlocal; i++)
+    for (int i = 0; forces && i < nlocal; i++)
       if (mask[i] & groupbit) {
         f[i][0] += held[i][0];
         f[i][1] += held[i][1];
@@ -509,6 +520,7 @@ class FixFiberdesignFluid : public Fix {
   double inertia = 1.0;    // the spheres' rotational inertia, x 2/5 m a^2: every torque divided by it
   double **held;
   bool has_field = false, has_terms = false;
+  bool forces = true;    // forces no: only the inertia's scaling of the torques (beside the Python hook)
   std::vector<double> nodes, wall, dwall;
   int64_t nz_nodes = 0, nr_nodes = 0;
   Axis z_axis, xi_axis;

@@ -277,3 +277,23 @@ def test_a_scaled_rotational_inertia_slows_the_spin_up_by_its_factor(inertia):
     want = [vorticity / 2 * (1 - np.exp(-t)) for t in (1.0, 3.0)]
     assert speed == 0.0  # no force acts: the sphere stays where Omega is what the field holds
     assert spins == pytest.approx(want, rel=1e-3)
+
+
+def test_forces_no_needs_an_inertia_and_leaves_the_forces_alone():
+    """``forces no``: only the torque scaling; without an inertia S > 1 it has nothing to do and is refused."""
+    from fiberdesign.plugin import FluidFix
+    from fiberdesign.runtime import lammps_module
+
+    lmp = lammps_module().lammps(cmdargs=["-nocite", "-log", "none", "-screen", "none"])
+    try:
+        lmp.commands_list(["units si", "atom_style sphere", "atom_modify map array", "boundary f f f",
+                           "region box block -1 1 -1 1 -1 1", "create_box 1 box", "create_atoms 1 single 0 0 0",
+                           "set group all diameter 0.001", "pair_style zero 0.01", "pair_coeff * *",
+                           "fix push all addforce 1e-6 0 0", "fix move all nve/sphere", "timestep 1e-4"])
+        with pytest.raises(Exception, match="forces no leaves nothing to do"):
+            FluidFix(lmp, fix_id="bad", every=1, forces=False)
+        FluidFix(lmp, fix_id="inertia", every=1, inertia=2.0, forces=False)  # no field, no terms: allowed
+        lmp.command("run 10")
+        assert lmp.numpy.extract_atom("f")[0, 0] == pytest.approx(1e-6)  # the force as addforce set it
+    finally:
+        lmp.close()

@@ -63,17 +63,21 @@ def test_schiller_naumann_settling_at_re_10(tmp_path):
     assert speed == pytest.approx(expected, rel=0.03)
 
 
-@pytest.mark.parametrize("beads", [5, 10])
-def test_jeffery_period_of_a_stiff_bead_chain(beads, tmp_path):
+@pytest.mark.parametrize("beads, inertia", [(5, 1.0), (10, 1.0), (5, 4.0)])
+def test_jeffery_period_of_a_stiff_bead_chain(beads, inertia, tmp_path):
+    """Reference: Jeffery's period for the chain's equivalent aspect ratio (jeffery.bead_chain_period);
+    tolerance 5 %. With the spheres' rotational inertia scaled by 4 (Numerics.rotational_inertia, the hook's
+    forces beside the fix's torque scaling), the same: the fiber turns with the viscous torques, not its inertia."""
     from fiberdesign.jeffery import bead_chain_period, measure_period
+    from fiberdesign.scene import Numerics
 
     shear_rate, viscosity = 20.0, 0.1
     # touching beads (centres one diameter apart), neutrally buoyant; stiff against the shear:
     # E I / (mu shear L⁴) = 146 (N = 5) and 9 (N = 10); Stokes number tau_p shear = 0.03
     scene = Scene(fiber=Fiber(spheres=beads, length=beads * D, diameter=D, density=RHO_F),
-                  fluid=Fluid(viscosity=viscosity, density=RHO_F))
+                  fluid=Fluid(viscosity=viscosity, density=RHO_F), numerics=Numerics(rotational_inertia=inertia))
     period = bead_chain_period(beads, shear_rate)
     # the drag relaxes in ~1e-4 s, 40 steps: calling the provider every 10 steps is exact enough
     measured = measure_period(scene, shear_rate, tmp_path, expected=period, hook_every=10)
-    print(f"Jeffery N={beads}: period {measured:.4f} s, expected {period:.4f} s ({measured / period - 1:+.2%})")
+    print(f"Jeffery N={beads}, inertia {inertia:g}: period {measured:.4f} s, expected {period:.4f} s ({measured / period - 1:+.2%})")
     assert measured == pytest.approx(period, rel=0.05)
