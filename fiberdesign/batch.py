@@ -31,7 +31,8 @@ if TYPE_CHECKING:
 # so that the runs of older scenes keep their names
 LATER_FIELDS = (("operation", "flocculation_time"), ("fiber", "stiffness_calibration"),
                 ("numerics", "coupling_solid_fraction"), ("numerics", "coupling_tolerance"),
-                ("numerics", "coupling_resolution"), ("numerics", "flow_resolution"))
+                ("numerics", "coupling_resolution"), ("numerics", "flow_resolution"),
+                ("numerics", "rotational_inertia"))
 
 
 def scene_key(scene: "Scene") -> str:

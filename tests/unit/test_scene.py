@@ -168,6 +168,22 @@ def test_geometry_profile():
     assert g.volume == pytest.approx(expected)
 
 
+def test_the_shipped_run_folders_keep_the_names_of_their_scenes():
+    """A field added to the scene must not rename the runs made before it (batch.LATER_FIELDS): every shipped
+    folder's name is still its scene's key (the first 20 of each folder of runs), so that campaigns resume,
+    studies share runs and reruns find their stored run."""
+    from pathlib import Path
+
+    from fiberdesign.batch import scene_key
+
+    data = Path(__file__).parents[2] / "data"
+    folders = [f for root in [data / "campaign" / "runs", *sorted((data / "studies").glob("*/runs"))]
+               for f in sorted(root.iterdir())[:20] if (f / "scene.toml").exists()]
+    assert len(folders) >= 100
+    renamed = [f.name for f in folders if scene_key(Scene.from_toml(f / "scene.toml")) != f.name]
+    assert not renamed, f"{len(renamed)} of {len(folders)} shipped runs named otherwise, e.g. {renamed[:3]}"
+
+
 def test_scene_key_names_equal_scenes_alike_and_different_ones_apart():
     from fiberdesign.batch import scene_key
 
@@ -193,12 +209,14 @@ def test_fields_added_later_keep_older_scene_names_at_their_default():
     del data["numerics"]["coupling_tolerance"]
     del data["numerics"]["coupling_resolution"]
     del data["numerics"]["flow_resolution"]
+    del data["numerics"]["rotational_inertia"]
     text = json.dumps({k: v for k, v in sorted(data.items())}, sort_keys=True)
     assert scene_key(Scene()) == hashlib.sha1(text.encode()).hexdigest()[:12]
     assert scene_key(Scene().replace(numerics__coupling_tolerance=0.1)) != scene_key(Scene())
     assert scene_key(Scene().replace(operation__flocculation_time="3 ms")) != scene_key(Scene())
     assert scene_key(Scene().replace(fiber__stiffness_calibration=2.0)) != scene_key(Scene())
     assert scene_key(Scene().replace(numerics__flow_resolution=0.5)) != scene_key(Scene())
+    assert scene_key(Scene().replace(numerics__rotational_inertia=3.0)) != scene_key(Scene())
 
 
 def test_a_preset_fixes_its_knobs_and_names_the_same_run_as_its_values():
