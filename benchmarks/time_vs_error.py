@@ -84,6 +84,8 @@ SETTINGS = {
     "inertia 3": {"numerics__rotational_inertia": 3.0},
     "inertia 10": {"numerics__rotational_inertia": 10.0},
     "fast, inertia 3": {"preset": "fast", "numerics__rotational_inertia": 3.0},
+    # past the rotation limit the bond shear mode sets the step: k_s softened by 2 (bending -1.1 %, measured)
+    "inertia 3, shear 0.5": {"numerics__rotational_inertia": 3.0, "numerics__bond_shear_softening": 0.5},
     "upstream 2.54 cm": {"numerics__upstream_length": 0.0254},
     "upstream 5 cm": {"numerics__upstream_length": 0.05},
     # two-way coupled on the ``balanced`` preset: the coupling interval (steps between exchanges with the flow)

@@ -32,7 +32,7 @@ if TYPE_CHECKING:
 LATER_FIELDS = (("operation", "flocculation_time"), ("fiber", "stiffness_calibration"),
                 ("numerics", "coupling_solid_fraction"), ("numerics", "coupling_tolerance"),
                 ("numerics", "coupling_resolution"), ("numerics", "flow_resolution"),
-                ("numerics", "rotational_inertia"))
+                ("numerics", "rotational_inertia"), ("numerics", "bond_shear_softening"))
 
 
 def scene_key(scene: "Scene") -> str:

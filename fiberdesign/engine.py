@@ -732,7 +732,7 @@ def _include_bonds(engine: Engine, scene: Scene) -> BondStiffness | None:
         engine.command("bond_style zero")
         engine.command("bond_coeff *")
         return None
-    bonds = BondStiffness.for_fiber(fiber)
+    bonds = BondStiffness.for_fiber(fiber, shear_softening=numerics.bond_shear_softening)
     engine.include("fiber_bonds.lmp", **bond_variables(bonds, numerics.bond_strain_limit, fiber.sphere_mass,
                                                        numerics.bond_damping))
     return bonds

@@ -40,8 +40,10 @@ class BondStiffness:
     rest_length: float  # L0, m
 
     @classmethod
-    def for_fiber(cls, fiber: Fiber, youngs_modulus: float | None = None) -> "BondStiffness":
-        """Stiffness of the bonds of ``fiber`` at its bond modulus (optionally at another modulus, Pa)."""
+    def for_fiber(cls, fiber: Fiber, youngs_modulus: float | None = None,
+                  shear_softening: float = 1.0) -> "BondStiffness":
+        """Stiffness of the bonds of ``fiber`` at its bond modulus (optionally at another modulus, Pa), the
+        shear stiffness times ``shear_softening`` (``Numerics.bond_shear_softening``)."""
         E = fiber.bond_modulus if youngs_modulus is None else youngs_modulus
         axial_modulus = math.sqrt(E * fiber.contact_modulus)
         L0 = fiber.bond_length
@@ -52,7 +54,7 @@ class BondStiffness:
         inertia = math.pi * d**4 / 64
         polar = math.pi * d**4 / 32
         shear_modulus = E / (2 * (1 + fiber.poisson_ratio))
-        return cls(axial=axial_modulus * area / L0, shear=12 * E * inertia / L0**3,
+        return cls(axial=axial_modulus * area / L0, shear=12 * E * inertia / L0**3 * shear_softening,
                    twist=shear_modulus * polar / L0, bending=E * inertia / L0, rest_length=L0)
 
 

@@ -336,6 +336,11 @@ class Numerics:
                                    doc="bond damping, fraction of critical for each bond mode (0: none)")
     upstream_length: float = quantity(0.03, "length", doc="m of straight pipe simulated upstream of the taper")
     drag_interval: int = 1  # steps between evaluations of the hydrodynamic forces
+    bond_shear_softening: float = quantity(1.0, "dimensionless", "fraction",
+                                           doc="multiplies the bonds' shear stiffness k_s = 12 E I / L0^3: the "
+                                               "bond shear limit of the time step rises by 1 / sqrt of it; a "
+                                               "fiber of N spheres bends about (1/s - 1) / N^2 more under a "
+                                               "transverse load")
     rotational_inertia: float = quantity(1.0, "dimensionless", "positive",
                                          doc="the spheres' rotational inertia, x 2/5 m a^2 (>= 1; the bond "
                                              "rotation limit of the time step rises by its square root; with the "

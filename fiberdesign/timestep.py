@@ -15,6 +15,8 @@ Each limit is the largest stable step of one mechanism for velocity Verlet,
 * with ``Numerics.rotational_inertia`` = s > 1, I_s is s (2/5) m a²: the bending and twist limits and the
   rotational relaxation rise by sqrt(s) and s (the compiled fix divides every torque by s, which is the
   same for velocity Verlet);
+* with ``Numerics.bond_shear_softening`` = s_k < 1, k_s is s_k 12 E I / L0³: the shear limit rises by
+  1 / sqrt(s_k) (and the bending limit a little, through k_s L0²);
 * travel: v_max dt <= d/2 (with the default safety 0.15, a sphere moves at most
   7.5 % of its diameter a step).
 
@@ -88,7 +90,7 @@ def rayleigh_step(radius: float, density: float, modulus: float, poisson: float)
 
 def timestep_limits(fiber: Fiber, viscosity: float | None, max_speed: float,
                     contact_softening: float = 1.0, contacts: bool = True,
-                    inertia_scale: float = 1.0) -> TimestepLimits:
+                    inertia_scale: float = 1.0, shear_softening: float = 1.0) -> TimestepLimits:
     """All critical steps of a scene's fibers, s.
 
     Parameters
@@ -104,6 +106,8 @@ def timestep_limits(fiber: Fiber, viscosity: float | None, max_speed: float,
         False when no sphere can touch another or a wall (no Rayleigh limit).
     inertia_scale : float
         The spheres' rotational inertia, times (2/5) m a² (``Numerics.rotational_inertia``).
+    shear_softening : float
+        Multiplier of the bonds' shear stiffness (``Numerics.bond_shear_softening``).
     """
     inf = math.inf
     a = fiber.diameter / 2
@@ -112,7 +116,7 @@ def timestep_limits(fiber: Fiber, viscosity: float | None, max_speed: float,
     rayleigh = (rayleigh_step(a, m / sphere_volume, fiber.contact_modulus * contact_softening,
                               fiber.poisson_ratio) if contacts else inf)
     if fiber.spheres > 1:
-        k = BondStiffness.for_fiber(fiber)
+        k = BondStiffness.for_fiber(fiber, shear_softening=shear_softening)
         inertia = 0.4 * m * a * a * inertia_scale
         axial = 2 / math.sqrt(4 * k.axial / m)
         shear = 2 / math.sqrt(4 * k.shear / m)
@@ -148,4 +152,5 @@ def limits_for_scene(scene: Scene, *, viscosity: float | None | str = "scene",
     mu = scene.fluid.viscosity if viscosity == "scene" else viscosity
     speed = peak_flow_speed(scene) if max_speed is None else max_speed
     return timestep_limits(scene.fiber, mu, speed, scene.numerics.contact_softening, contacts=True,
-                           inertia_scale=scene.numerics.rotational_inertia)
+                           inertia_scale=scene.numerics.rotational_inertia,
+                           shear_softening=scene.numerics.bond_shear_softening)

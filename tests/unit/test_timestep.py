@@ -99,3 +99,15 @@ def test_the_rotational_inertia_is_refused_below_one():
 
     with pytest.raises(InputError, match=r"Numerics.rotational_inertia must be >= 1 .*; got 0.5"):
         Scene().replace(numerics__rotational_inertia=0.5)
+
+
+def test_a_softened_bond_shear_lifts_the_shear_limit_by_one_over_its_square_root():
+    """k_s = s 12 E I / L0³: the shear limit scales by 1 / sqrt(s) (omega² = 4 k_s / m), the rotation limit
+    rises a little (its k_s L0² term), the axial, Rayleigh and travel limits do not move."""
+    f = Fiber(spheres=25)
+    one, soft = (timestep_limits(f, viscosity=0.06, max_speed=10.0, shear_softening=s) for s in (1.0, 0.25))
+    assert soft.bond_shear == pytest.approx(2 * one.bond_shear, rel=1e-12)
+    assert one.bond_rotation < soft.bond_rotation < 2 * one.bond_rotation
+    assert (soft.bond_axial, soft.rayleigh, soft.travel) == (one.bond_axial, one.rayleigh, one.travel)
+    scene = Scene().replace(numerics__bond_shear_softening=0.25)
+    assert limits_for_scene(scene).bond_shear == pytest.approx(2 * limits_for_scene(Scene()).bond_shear)

@@ -62,3 +62,17 @@ def test_cli_bad_input_is_one_line_and_exit_2(capsys):
     assert main(["calibrate", "--moduli", "-3", "--out", "/tmp/never"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("fiberdesign: error: --moduli must be ") and "\n" not in err
+
+
+def test_a_softened_bond_shear_stays_within_the_bending_tolerance(tmp_path):
+    """Numerics.bond_shear_softening 0.5 (the bond shear limit of the step 1.41x longer): the 10-sphere chain
+    still bends as Euler-Bernoulli within the 2 % tolerance (measured -1.1 %), more compliant than at 1, and
+    at 0.25 outside it (-3.3 %): the knob is a change of the chain's mechanics, measured here."""
+    from fiberdesign import Scene
+    from fiberdesign.calibration import bend_once
+
+    fiber = Fiber()
+    errors = {s: bend_once(fiber, tmp_path / f"s{s}", scene=Scene().replace(numerics__bond_shear_softening=s))
+              .relative_error for s in (1.0, 0.5, 0.25)}
+    assert abs(errors[0.5]) <= TOLERANCE and errors[0.5] < errors[1.0] - 0.005
+    assert errors[0.25] < -TOLERANCE
