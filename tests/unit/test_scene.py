@@ -210,6 +210,7 @@ def test_fields_added_later_keep_older_scene_names_at_their_default():
     del data["numerics"]["coupling_resolution"]
     del data["numerics"]["flow_resolution"]
     del data["numerics"]["rotational_inertia"]
+    del data["numerics"]["bond_shear_softening"]
     text = json.dumps({k: v for k, v in sorted(data.items())}, sort_keys=True)
     assert scene_key(Scene()) == hashlib.sha1(text.encode()).hexdigest()[:12]
     assert scene_key(Scene().replace(numerics__coupling_tolerance=0.1)) != scene_key(Scene())
@@ -217,6 +218,7 @@ def test_fields_added_later_keep_older_scene_names_at_their_default():
     assert scene_key(Scene().replace(fiber__stiffness_calibration=2.0)) != scene_key(Scene())
     assert scene_key(Scene().replace(numerics__flow_resolution=0.5)) != scene_key(Scene())
     assert scene_key(Scene().replace(numerics__rotational_inertia=3.0)) != scene_key(Scene())
+    assert scene_key(Scene().replace(numerics__bond_shear_softening=0.5)) != scene_key(Scene())
 
 
 def test_a_preset_fixes_its_knobs_and_names_the_same_run_as_its_values():
