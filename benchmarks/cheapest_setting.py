@@ -44,6 +44,11 @@ SETTINGS = {
     # the compiled fluid fix (issue 23): {"preset": ..., "forces": "fix", numerics overrides}
     "fast, fix": {"preset": "fast", "forces": "fix"},
     "fast, fix, inertia 3": {"preset": "fast", "forces": "fix", "numerics__rotational_inertia": 3.0},
+    "fast, fix, inertia 3, shear 0.5": {"preset": "fast", "forces": "fix", "numerics__rotational_inertia": 3.0,
+                                        "numerics__bond_shear_softening": 0.5},
+    # the default's numerics with the fix: its outcomes differ from the default's by the runs' chaos alone
+    # (the two paths sum the same forces in another order, 1e-16): the floor of any setting's agreement
+    "default, fix": {"forces": "fix"},
 }
 AGREEMENT_TARGET = 0.9
 
