@@ -712,17 +712,20 @@ def build_fiber_system(engine: Engine, scene: Scene, *, walls: bool = True, hook
     return system
 
 
+NEIGHBOR_SKIN = 0.3  # the neighbour lists' skin, sphere diameters (a list is rebuilt once a sphere moved half of it)
+
+
 def _include_box(engine: Engine, scene: Scene, domain_start: float, margin: float, side: float) -> None:
     """The LAMMPS box around the simulated pipe (``margin`` beyond its ends, ``side`` beyond its wall), the
     atom style, neighbour lists and communication cut-off (system.lmp)."""
     fiber, geometry = scene.fiber, scene.geometry
     R = geometry.pipe_diameter / 2
     engine.include("system.lmp", xlo=domain_start - margin, xhi=geometry.length + margin, ylo=-R - side, yhi=R + side,
-                   zlo=-R - side, zhi=R + side, skin=0.3 * fiber.diameter,
+                   zlo=-R - side, zhi=R + side, skin=NEIGHBOR_SKIN * fiber.diameter,
                    bonds_per_atom=2, specials_per_atom=8,
                    intra_neighbors=("one 2000" if fiber.spheres > 1 and 2 * fiber.bond_length >= fiber.diameter * 1.02
                                     else "exclude molecule/intra all"),
-                   comm_cutoff=2 * (max(fiber.diameter, fiber.bond_length) + 0.3 * fiber.diameter))
+                   comm_cutoff=2 * (max(fiber.diameter, fiber.bond_length) + NEIGHBOR_SKIN * fiber.diameter))
 
 
 def _include_bonds(engine: Engine, scene: Scene) -> BondStiffness | None:
