@@ -185,7 +185,14 @@ __attribute__((target("avx2,fma"))) void powers_four_at_once(const double *in, d
   std::copy(last_out, last_out + (count - k), out + k);
 }
 
-const bool FOUR_AT_ONCE = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+// (read while the library loads, before any constructor that would have set up the CPU model: so set it up)
+bool cpu_has_avx2_and_fma()
+{
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+}
+
+const bool FOUR_AT_ONCE = cpu_has_avx2_and_fma();
 #endif
 
 // out[k] = in[k]^SCHILLER_NAUMANN_EXPONENT for k < count: four at once where libmvec and the CPU allow (the
