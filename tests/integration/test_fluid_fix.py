@@ -297,3 +297,20 @@ def test_forces_no_needs_an_inertia_and_leaves_the_forces_alone():
         assert lmp.numpy.extract_atom("f")[0, 0] == pytest.approx(1e-6)  # the force as addforce set it
     finally:
         lmp.close()
+
+
+def test_a_libmvec_that_does_not_link_gives_the_plain_build(tmp_path, monkeypatch):
+    """Where the vector math flags fail (no libmvec to link), the build is made again without them: the fix
+    still builds, takes its powers one at a time and needs no libmvec."""
+    import shutil
+
+    import fiberdesign.lammps_plugin.build as plugin_build
+
+    if shutil.which("readelf") is None:
+        pytest.skip("readelf (binutils) reads the library's needed libraries")
+    monkeypatch.setattr(plugin_build, "vector_math", lambda: ["-DFIBERDESIGN_LIBMVEC", "-lno_such_library_here"])
+    built = plugin_build.compile_plugin(tmp_path / plugin_build.LIBRARY)
+    needed = subprocess.run(["readelf", "-d", str(built)], capture_output=True, text=True).stdout
+    assert plugin_build.matches(built) and "NEEDED" in needed and "libmvec" not in needed
+    symbols = subprocess.run(["readelf", "-Ws", str(built)], capture_output=True, text=True).stdout
+    assert "_ZGVdN4vv_pow" not in symbols
