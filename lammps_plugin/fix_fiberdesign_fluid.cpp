@@ -750,9 +750,9 @@ class FixFiberdesignFluid : public Fix {
     interpolate(locate_point(px, py, pz), u, gp, w);
   }
 
-  // The forces of one call, in three passes over the group's spheres, so that the slow steps of one sphere
-  // (the grid lookups, the power of the drag law) overlap with the next sphere's instead of waiting on each
-  // other: where each is and what the fluid does there; Re^0.687 for all of them at once; the forces.
+  // The forces of one call, in passes over the group's spheres, so that the slow steps of one sphere (the grid
+  // lookups, the power of the drag law) overlap with the next sphere's instead of waiting on each other: where
+  // each is, then what the fluid does there (sample_group); Re^0.687 for all of them at once; the forces.
   void compute(int nlocal, const int *mask)
   {
     const size_t count = sample_group(nlocal, mask);
@@ -790,7 +790,7 @@ class FixFiberdesignFluid : public Fix {
     if (has_zone) add_zone_pull(nlocal, mask);
   }
 
-  // the first pass of compute(): the group's spheres (members), the slip u - v, grad p and Omega at each
+  // the first passes of compute(): the group's spheres (members), the slip u - v, grad p and Omega at each
   // (sampled past the outlet on the outlet jet), the fluid fraction where it is and its Reynolds number; the count
   size_t sample_group(int nlocal, const int *mask)
   {
