@@ -15,6 +15,7 @@ against, and the path of the flows it cannot take (:func:`compiles`).
 from __future__ import annotations
 
 import ctypes
+import functools
 import hashlib
 from pathlib import Path
 
@@ -104,6 +105,7 @@ def build(folder: Path | None = None) -> Path:
         raise EngineError(str(err)) from err
 
 
+@functools.cache  # one answer a process: the build and the CPU do not change while it runs
 def powers_four_at_once() -> bool:
     """Whether the fix takes the drag law's powers four at once (glibc's libmvec on a CPU with AVX2), which
     round in the last bit otherwise than one at a time: runs are the same bit for bit only where this agrees."""

@@ -640,13 +640,13 @@ class FixFiberdesignFluid : public Fix {
   double fluid_fraction_at(const double *p) const
   {
     if (fraction.empty()) return 1.0;
-    const double r = std::sqrt(p[1] * p[1] + p[2] * p[2]);
-    int64_t i, j;
-    double tz, tr;
-    z_axis.locate(p[0], i, tz);
-    const double radius = wall[i] + tz * dwall[i];
-    if (r > radius || p[0] < z_first || p[0] > z_last) return 1.0;
-    xi_axis.locate(r / radius, j, tr);
+    const Located at = locate_point(p[0], p[1], p[2]);
+    if (!at.inside) return 1.0;
+    int64_t j;
+    double tr;
+    const int64_t i = at.i;
+    const double tz = at.tz;
+    xi_axis.locate(at.xi, j, tr);
     const double *f = fraction.data();
     return (1.0 - tz) * ((1.0 - tr) * f[i * nr_nodes + j] + tr * f[i * nr_nodes + j + 1]) +
         tz * ((1.0 - tr) * f[(i + 1) * nr_nodes + j] + tr * f[(i + 1) * nr_nodes + j + 1]);

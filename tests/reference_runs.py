@@ -32,14 +32,6 @@ def forces_of(name: str) -> str:
     return "fix" if name.endswith("_fix") else "hook"
 
 
-def fix_powers_four_at_once() -> bool:
-    """Whether this machine's fix takes the drag law's powers four at once (fiberdesign.plugin): a fix case
-    repeats its reference bit for bit only where this is what the reference was written with."""
-    from fiberdesign.plugin import powers_four_at_once
-
-    return powers_four_at_once()
-
-
 def case_scene(name: str):
     """The scene of a run case (Table 4, 20 ms of injection: 9 fibers)."""
     from fiberdesign import Scene
@@ -100,6 +92,7 @@ def write_references(names=CASES) -> None:
     import tempfile
 
     import fiberdesign
+    from fiberdesign.plugin import powers_four_at_once
 
     REFERENCES.mkdir(parents=True, exist_ok=True)
     commit = subprocess.run(["git", "-C", str(REFERENCES), "rev-parse", "HEAD"], capture_output=True,
@@ -113,8 +106,8 @@ def write_references(names=CASES) -> None:
             (REFERENCES / f"{name}.csv").write_bytes(made.read_bytes())
         cases[name] = {"command": f"python tests/reference_runs.py --write {name}",
                        "fiberdesign_version": fiberdesign.__version__, "source_commit": commit}
-        if forces_of(name) == "fix":
-            cases[name]["powers_four_at_once"] = fix_powers_four_at_once()
+        if forces_of(name) == "fix":  # a fix case repeats bit for bit only where the powers are taken alike
+            cases[name]["powers_four_at_once"] = powers_four_at_once()
         print(f"wrote {REFERENCES / (name + '.csv')}")
     record_path.write_text(json.dumps({"cases": {n: cases[n] for n in CASES if n in cases}}, indent=2) + "\n")
 

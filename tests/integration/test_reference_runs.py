@@ -43,6 +43,8 @@ def private_cache(tmp_path, monkeypatch):
 
 @pytest.mark.parametrize("case", reference_runs.CASES)
 def test_a_run_repeats_its_reference_exactly(case, tmp_path):
+    from fiberdesign.plugin import powers_four_at_once
+
     made = reference_runs.run_case(case, tmp_path)
     reference = reference_runs.REFERENCES / f"{case}.csv"
     got, want = made.read_text().splitlines(), reference.read_text().splitlines()
@@ -50,7 +52,7 @@ def test_a_run_repeats_its_reference_exactly(case, tmp_path):
     assert len(got) == len(want), f"{case}: {len(got) - 1} rows against the reference's {len(want) - 1}"
     written = json.loads((reference_runs.REFERENCES / "made_by.json").read_text())["cases"][case]
     other_powers = reference_runs.forces_of(case) == "fix" and \
-        written.get("powers_four_at_once") != reference_runs.fix_powers_four_at_once()
+        written.get("powers_four_at_once") != powers_four_at_once()
     if case.startswith("two_way") or other_powers:
         assert_counts_equal_and_numbers_close(made.read_text(), reference.read_text(), 1e-5)
         return
