@@ -72,6 +72,11 @@ FULL_PIPE = rule_criteria(CHOSEN_RULE).as_dict()  # also stops where a plug fill
 # and at 350 read the checks were about 10 of the 32 core-hours left at one in 8.
 CHECK_PHASES = ((0, 4, "strictest"), (262, 8, "strictest"), (333, 4, "end"), (349, 8, "end"), (350, 16, "end"))
 CHECK_EVERY = CHECK_PHASES[-1][1]  # today's
+# Check reruns cut by their cost, not by anything they showed: each stops at the chosen rule like any other
+# rerun, and is no check. The one (campaign, 0.14 kg/s, 7 s of injection, the pipe full from early on) had run
+# on 45 min of one core to 2.2 s of its injection at 903 read, its run-on estimated at 11.8 core-hours
+# (accumulating_cost) while the other 90 runs left needed about 2.5.
+CHECK_CUT = {"ce31c221c000": "cut at 903 read: run-on estimated at 11.8 core-hours (2.2 s of 7 s done)"}
 
 
 def rerun_rule(run: str) -> dict | None:
@@ -79,7 +84,7 @@ def rerun_rule(run: str) -> dict | None:
     which runs to the end of its injection (None), so that the chosen rule's early decisions are checked
     against the end on runs it was not written from (:func:`early_decision_check`; earlier phases:
     :data:`CHECK_PHASES`)."""
-    return None if int(run, 16) % CHECK_EVERY == 0 else FULL_PIPE
+    return None if int(run, 16) % CHECK_EVERY == 0 and run not in CHECK_CUT else FULL_PIPE
 
 
 def stored_outcome(folder: Path, outcome: str) -> str:
@@ -223,6 +228,7 @@ def write_tables(to_read, scenes, root: Path, out: Path, command: str, borrowed:
     seen = set(pd.read_csv(out / SEEN_AT_FULL_PIPE).run) if (out / SEEN_AT_FULL_PIPE).exists() else set()
     check = full_pipe_check(done, seen)
     phases = "; ".join(f"one in {every} from {start} read" for start, every, _ in CHECK_PHASES)
+    phases += "".join(f"; {run} no check, {why}" for run, why in CHECK_CUT.items())
     check_text = (f"it agrees on {int(check.agree.sum())} of {len(check)} reruns it decided, "
                   f"{int((check.agree & check.blind).sum())} of {int(check.blind.sum())} read after it was written")
     seen_quiet = set(pd.read_csv(SEEN_AT_QUIET).run) if SEEN_AT_QUIET.exists() else set()
@@ -271,6 +277,7 @@ labels once every run is read, and `--read-prefix` writes them on the read prefi
     (out / "study.json").write_text(json.dumps({
         "command": command, "fiberdesign_version": __version__, "rerun_rules": {
             "full_pipe": FULL_PIPE, "check": "to the end of injection", "check_every": CHECK_EVERY,
+            "check_cut": CHECK_CUT,
             "check_phases": [{"from_runs_read": start, "one_in": every, "runs_on_to": "the end of injection"
                               if to == "end" else STRICTEST} for start, every, to in CHECK_PHASES]},
         "rules": RULES,
