@@ -488,7 +488,10 @@ def _iterate(equations: "_Equations", linear: _LinearSolver, *, inertia: bool, w
             newton = newton or bool(residuals and residuals[-1] < newton_switch) or warm
         A, rhs = equations.linearised(inertia, central_weight, newton)
         old = np.concatenate([ur.value, uz.value])
-        x = linear.solve(A.tocsr(), rhs, np.concatenate([ur.value, uz.value, p.value]), reuse=newton)
+        try:
+            x = linear.solve(A.tocsr(), rhs, np.concatenate([ur.value, uz.value, p.value]), reuse=newton)
+        except RuntimeError as error:  # SuperLU: "Factor is exactly singular"
+            raise FlowSolveError(f"the linearised flow equations are singular ({error})", residuals) from error
         ur.value, uz.value, p.value = x[:ncell], x[ncell:2 * ncell], x[2 * ncell:]
         new = x[:2 * ncell]
         change = float(np.linalg.norm(new - old) / max(np.linalg.norm(new), 1e-300))

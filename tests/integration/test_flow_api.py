@@ -114,6 +114,20 @@ def test_non_convergence_raises_with_residual_history():
     assert len(info.value.residuals) == 2
 
 
+def test_a_singular_linear_system_is_a_flow_solve_error(monkeypatch):
+    # A taper a grain long closing a silo's radius made SuperLU raise "Factor is exactly singular" (a
+    # RuntimeError) out of the iterations: it is a failure of this geometry, reported as a flow solve's
+    from fiberdesign.flowfield import solver
+
+    def singular(self, A, b, x0, reuse):
+        raise RuntimeError("Factor is exactly singular")
+
+    monkeypatch.setattr(solver._LinearSolver, "solve", singular)
+    xi, z = grid_faces(GEOMETRY, COARSE)
+    with pytest.raises(FlowSolveError, match="singular"):
+        solve_pipe_flow(xi, z, GEOMETRY.radius_at, 0.06, 923.0, 1e-3, inertia=True, max_iterations=2)
+
+
 def test_bad_rate_is_an_input_error():
     with pytest.raises(InputError, match="mass_flow_rate must be a finite number > 0"):
         flowfield.solve(GEOMETRY, Fluid(), -1.0)
