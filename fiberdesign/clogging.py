@@ -93,15 +93,34 @@ class Avalanches:
                                "unmeasured_clogs": self.unmeasured_clogs, "rule": dict(self.rule.__dict__)}}
 
 
+HOPPER_TAPER = 6e-3  # m: closes the default silo's radius at 32-34 degrees from the horizontal
+FLAT_TAPER = 3e-3  # m: 17-19 degrees, below the beads' angle of repose: grains rest on it as on a flat bottom
+GLASS_REPOSE_ANGLE = 22.0  # degrees: the lower end of glass beads' angle of repose (22-25 degrees)
+
+
+def bottom_angle(scene: Scene) -> float:
+    """Degrees from the horizontal of a silo scene's conical bottom: atan(taper length / (R_pipe - R_orifice))."""
+    import math
+
+    g = scene.geometry
+    return math.degrees(math.atan2(g.taper_length, (g.pipe_diameter - g.restriction_diameter) / 2))
+
+
 def silo_scene(ratio: float, seed: int = 1, grain_diameter: float = 2e-3, silo_diameter: float = 24e-3,
-               column: float = 30e-3, contact_softening: float = 0.1) -> Scene:
+               column: float = 30e-3, contact_softening: float = 0.1, taper_length: float = HOPPER_TAPER) -> Scene:
     """A silo of glass beads (``grain_diameter``, 2500 kg/m³, friction 0.5) discharging through an orifice of
-    ``ratio`` grain diameters: a pipe of ``silo_diameter`` and ``column`` (m) above a steep hopper (closing
-    the radius over 6 mm: 27 degrees from the horizontal at the default sizes) and a throat one grain
-    diameter long; fed from the top with beads at a solid fraction of 0.5 in air at 1e-5 kg/s, about 900
-    grains a second, more than any orifice here passes, so the column stays full. The numerics are `fast`'s
-    with the contacts' modulus softened to 10 MPa (``contact_softening``; the time step grows as its inverse
-    square root): still stiff for a silo, where the column's weight presses a contact at about 1e-5 of it."""
+    ``ratio`` grain diameters: a pipe of ``silo_diameter`` and ``column`` (m) above a conical bottom that
+    closes the radius over ``taper_length`` (m) onto a throat one grain diameter long; fed from the top with
+    beads at a solid fraction of 0.5 in air at 1e-5 kg/s, about 900 grains a second, more than any orifice
+    here passes, so the column stays full. The numerics are `fast`'s with the contacts' modulus softened to
+    10 MPa (``contact_softening``; the time step grows as its inverse square root): still stiff for a silo,
+    where the column's weight presses a contact at about 1e-5 of it.
+
+    :data:`HOPPER_TAPER` makes a hopper whose walls are steeper than the beads' angle of repose
+    (:data:`GLASS_REPOSE_ANGLE`; :func:`bottom_angle`), so the grains slide along them; :data:`FLAT_TAPER` a bottom shallower than it,
+    on which a dead zone of grains rests as on the flat bottom of Zuriguel's silo. The flow solver cannot
+    close the radius much faster (a 1 mm taper does not converge, 2 mm not at every ratio): a silo of one
+    grain's taper, or a flat plate, would need a scene without a flow solve."""
     d = grain_diameter
     return Scene.from_dict({
         "seed": seed,
@@ -109,7 +128,7 @@ def silo_scene(ratio: float, seed: int = 1, grain_diameter: float = 2e-3, silo_d
                   "wall_friction": 0.5, "restitution": 0.5, "wall_restitution": 0.5},
         "fluid": {"density": 1.2, "viscosity": 1.8e-5},  # air
         "geometry": {"pipe_diameter": silo_diameter, "restriction_diameter": ratio * d,
-                     "length": column + 30e-3, "taper_length": 6e-3, "throat_length": d},
+                     "length": column + 30e-3, "taper_length": taper_length, "throat_length": d},
         "operation": {"mass_flow_rate": 1e-5, "fiber_loading": 0.5 * 2500.0, "injection_time": 1e3,
                       "gravity": "downward-flow"},
         "numerics": {"preset": "custom", "timestep_safety": 0.45, "drag_interval": 5,

@@ -3,7 +3,7 @@
 Usage::
 
     python studies/silo.py --out studies/results/silo --runs out/silo_runs \\
-        [--ratios 2.5 2.75 3 3.25] [--avalanches 30] [--seeds 3] [--workers 2]
+        [--ratios 2.5 2.75 3 3.25] [--avalanches 30] [--seeds 3] [--workers 2] [--taper-length 3e-3]
 
 Reference: Zuriguel, Garcimartín, Maza, Pugnaloni & Pastor 2005, "Jamming during the discharge of granular
 matter from a silo", Phys. Rev. E 71, 051303: glass beads in a flat-bottomed 3-D silo, the flow restarted by
@@ -12,7 +12,9 @@ a blow of air after each jam; the mean avalanche size (grains between two jams) 
 avalanche sizes are exponentially distributed away from the smallest.
 
 Each (ratio, seed) run is a silo scene (:func:`fiberdesign.clogging.silo_scene`: 2 mm beads in a 24 mm
-silo with a steep hopper, fed from the top) that runs until it has measured its share of ``--avalanches``
+silo above a conical bottom, fed from the top; ``--taper-length`` sets how steep: the default a hopper
+steeper than the beads' angle of repose, :data:`fiberdesign.clogging.FLAT_TAPER` one shallower, which
+holds a dead zone as a flat bottom does) that runs until it has measured its share of ``--avalanches``
 (:class:`fiberdesign.clogging.Avalanches`: a clog is no grain passing for 0.2 s with an arch held; each is
 blown open) or reaches ``--max-time``. Writes ``avalanches.csv`` (every avalanche), ``ratios.csv`` (per
 ratio: avalanches, mean size with its 95 % bootstrap interval, Zuriguel's fit there; the grains passed per
@@ -68,7 +70,7 @@ def zuriguel_mean_size(ratio: float) -> float:
     return z["prefactor"] * (z["critical_ratio"] - ratio) ** -z["exponent"]
 
 
-def run_silo(folder: str, ratio: float, seed: int, wanted: int, max_time: float) -> dict:
+def run_silo(folder: str, ratio: float, seed: int, wanted: int, max_time: float, taper_length: float) -> dict:
     """One silo run (in a worker process): its avalanches, or why it failed."""
     from fiberdesign.clogging import Avalanches, silo_scene
     from fiberdesign.errors import FiberDesignError
@@ -77,7 +79,7 @@ def run_silo(folder: str, ratio: float, seed: int, wanted: int, max_time: float)
     path = Path(folder)
     if (path / "result.json").exists():
         return RunResult.load(path).metadata["avalanches"]
-    scene = silo_scene(ratio, seed=seed)
+    scene = silo_scene(ratio, seed=seed, taper_length=taper_length)
     reporter = Avalanches(scene, wanted=wanted)
     try:
         result = simulate(scene, path, early_stop=False, max_time=max_time, reporters=[reporter], plot=False)
@@ -109,7 +111,7 @@ def main() -> None:
     from tqdm import tqdm
 
     from fiberdesign import __version__
-    from fiberdesign.clogging import silo_scene
+    from fiberdesign.clogging import HOPPER_TAPER, silo_scene
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="out/silo")
@@ -119,15 +121,19 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=3, help="runs per ratio (the avalanches shared out)")
     parser.add_argument("--max-time", type=float, default=60.0, help="simulated s at most per run")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--taper-length", type=float, default=HOPPER_TAPER,
+                        help="m over which the bottom closes the silo's radius onto the orifice")
     args = parser.parse_args()
     out, runs = Path(args.out), Path(args.runs)
     out.mkdir(parents=True, exist_ok=True)
     wanted = math.ceil(args.avalanches / args.seeds)
-    jobs = {(ratio, seed): str(runs / f"ratio_{ratio:g}_seed_{seed}") for ratio in args.ratios
+    bottom = "" if args.taper_length == HOPPER_TAPER else f"_taper_{args.taper_length * 1e3:g}mm"
+    jobs = {(ratio, seed): str(runs / f"ratio_{ratio:g}_seed_{seed}{bottom}") for ratio in args.ratios
             for seed in range(1, args.seeds + 1)}
     done = {}
     with ProcessPoolExecutor(max_workers=max(1, args.workers)) as pool:
-        futures = {pool.submit(run_silo, folder, ratio, seed, wanted, args.max_time): (ratio, seed)
+        futures = {pool.submit(run_silo, folder, ratio, seed, wanted, args.max_time, args.taper_length):
+                   (ratio, seed)
                    for (ratio, seed), folder in jobs.items()}
         for future in tqdm(as_completed(futures), total=len(futures), desc="silo runs", unit="run", file=sys.stderr):
             done[futures[future]] = future.result()
@@ -162,7 +168,8 @@ def main() -> None:
     (out / "study.json").write_text(json.dumps({
         "command": shlex.join(["python", "studies/silo.py", *sys.argv[1:]]), "fiberdesign_version": __version__,
         "ratios": args.ratios, "avalanches_per_ratio": args.avalanches, "seeds": args.seeds,
-        "max_time_s": args.max_time, "reference": ZURIGUEL_2005, "beverloo": BEVERLOO, "failed": failed}, indent=2))
+        "max_time_s": args.max_time, "taper_length_m": args.taper_length, "reference": ZURIGUEL_2005,
+        "beverloo": BEVERLOO, "failed": failed}, indent=2))
 
 
 def plot(ratios, avalanches, path: Path) -> None:

@@ -2,7 +2,8 @@
 
 import pytest
 
-from fiberdesign.clogging import Avalanches, ClogRule, air_drag_share, silo_scene
+from fiberdesign.clogging import (FLAT_TAPER, GLASS_REPOSE_ANGLE, Avalanches, ClogRule, air_drag_share, bottom_angle,
+                                  silo_scene)
 from fiberdesign.run import runnable_steps
 
 
@@ -33,6 +34,12 @@ def test_a_silo_scene_is_valid_runnable_and_its_air_does_not_matter():
     assert dt > 0 and every >= 1
     assert air_drag_share(scene) < 0.01  # the fluid pushes a grain with under 1 % of its weight
     assert scene.fiber_injection_rate > 500  # fed faster than a 3.5 d orifice passes grains (about 300 a second)
+
+
+def test_the_hopper_is_steeper_than_the_angle_of_repose_and_the_flat_bottom_shallower_at_every_ratio():
+    for ratio in (2.5, 2.75, 3.0, 3.25):
+        assert 32 < bottom_angle(silo_scene(ratio)) < 35  # the hopper of studies/results/silo
+        assert bottom_angle(silo_scene(ratio, taper_length=FLAT_TAPER)) < GLASS_REPOSE_ANGLE - 2
 
 
 def test_avalanches_are_the_grains_passed_between_clogs_and_each_clog_is_blown_open():

@@ -9,7 +9,7 @@ Tolerance, named before the study ran: at each of the study's ratios (at least f
 measured mean avalanche size within a factor of 2 of the fit; and the growth between the smallest and the
 largest ratio, which does not need A, within a factor of 2 of the fit's ((R_c - R_1) / (R_c - R_4))^6.9
 (12.6 from 2.5 to 3.25).
-The differences of set-up that the factor allows for: a hopper closing at 27 degrees from the horizontal
+The differences of set-up that the factor allows for: a hopper closing at 32-34 degrees from the horizontal
 instead of a flat bottom, 2 mm beads of a softened modulus (10 MPa) in a silo 12 beads wide.
 
 The discharge between clogs, against Beverloo, Leniger & van de Velde 1961 (W = C rho_b sqrt(g) (D - k d)^2.5,
