@@ -44,7 +44,8 @@ def check_design(model=None, **values):
     from fiberdesign.surrogate.variables import si_values
 
     surrogate = model if isinstance(model, Surrogate) else resolve_model(model)
-    return _check(surrogate, si_values(values, "check_design"), runs=surrogate.run_columns)
+    density = surrogate.base.fluid.density  # a volume rate ("10 bpm") is of the model's fluid
+    return _check(surrogate, si_values(values, "check_design", density), runs=surrogate.run_columns)
 
 
 def envelope(x: str = "loading", y: str = "rate", model=None, n: int = 100, out=None, **fixed):
@@ -59,7 +60,7 @@ def envelope(x: str = "loading", y: str = "rate", model=None, n: int = 100, out=
     from fiberdesign.surrogate.variables import si_values
 
     surrogate = model if isinstance(model, Surrogate) else resolve_model(model)
-    env = _envelope(surrogate, x, y, si_values(fixed, "envelope"), n=n)
+    env = _envelope(surrogate, x, y, si_values(fixed, "envelope", surrogate.base.fluid.density), n=n)
     if out is not None:
         write_envelope(env, out, runs=surrogate.run_columns)
     return env

@@ -42,6 +42,7 @@ class InputError(FiberDesignError, ValueError):
         self.where = where
         self.constraint = constraint
         self.value = value
+        self.hint = hint
         message = f"{one_line(where)} must be {one_line(constraint, 400)}; got {short_repr(value)}"
         if hint:
             message += f" ({one_line(hint, 400)})"

@@ -27,7 +27,7 @@ from typing import Any
 
 from . import groups
 from .errors import InputError
-from .units import SI_UNITS, to_si
+from .units import SI_UNITS, mass_rate_to_si, to_si
 
 INCH = 0.0254  # m
 
@@ -109,13 +109,25 @@ def _convert_and_check(obj) -> None:
         if kind is None:
             continue
         where = f"{cls}.{f.name}"
-        value = check_quantity(to_si(getattr(obj, f.name), kind, where), kind, f.metadata["check"], where)
+        given = getattr(obj, f.name)
+        # a volume rate needs the fluid's density: a Scene converts it first (with_mass_rate), a lone part refuses it
+        si = mass_rate_to_si(given, None, where) if kind == "mass_flow_rate" else to_si(given, kind, where)
+        value = check_quantity(si, kind, f.metadata["check"], where)
         object.__setattr__(obj, f.name, value)
 
 
 MAX_SPECIES = 8  # a fiber and particle species in one scene (LAMMPS atom types 1, 2, ...)
 MAX_SEED = 2**31 - 1000  # LAMMPS takes 32-bit seeds; the engine adds small offsets to a scene's
 MAX_COUNT = 10**6  # spheres per fiber, steps between exchanges: beyond any run this model can afford
+
+
+def with_mass_rate(operation: dict[str, Any], fluid) -> dict[str, Any]:
+    """Operation fields with a volume rate given for ``mass_flow_rate`` (``"10 bbl/min"``) converted with
+    ``fluid``'s density: ṁ = ρ Q (kg/s)."""
+    rate = operation.get("mass_flow_rate")
+    if rate is None or isinstance(rate, (int, float)):
+        return operation
+    return {**operation, "mass_flow_rate": mass_rate_to_si(rate, fluid.density, "Operation.mass_flow_rate")}
 
 
 def _check_int(obj, name: str, minimum: int, maximum: int = MAX_COUNT) -> None:
@@ -550,10 +562,12 @@ class Scene:
                 nested.setdefault(part, {})[name] = value
         if "particles" in nested:  # a blend's one species: scene.replace(particles__share=0.25)
             direct["particles"] = self._replaced_species(nested.pop("particles"))
-        for part, values in nested.items():
+        for part, values in sorted(nested.items(), key=lambda item: item[0] != "fluid"):  # the fluid first
             if part not in PARTS:
                 raise InputError("Scene", f"a part among {', '.join(PARTS)} (or particles)", part)
             base = direct.get(part, getattr(self, part))
+            if part == "operation":
+                values = with_mass_rate(values, direct.get("fluid", self.fluid))
             direct[part] = dataclasses.replace(base, **_checked_keys(PARTS[part], values))
         return dataclasses.replace(self, **direct)
 
@@ -583,10 +597,12 @@ class Scene:
         """Build from a nested dict; values may carry units (``"60 cP"``)."""
         data = _checked_keys(cls, dict(data))
         kwargs: dict[str, Any] = {}
-        for name, value in data.items():
+        for name, value in sorted(data.items(), key=lambda item: item[0] != "fluid"):  # the fluid first
             if name in PARTS:
                 if not isinstance(value, dict):
                     raise InputError(f"Scene.{name}", "a table of fields", value)
+                if name == "operation":  # a volume rate takes the fluid's density
+                    value = with_mass_rate(_checked_keys(PARTS[name], value), kwargs.get("fluid", Fluid()))
                 kwargs[name] = PARTS[name](**_checked_keys(PARTS[name], value))
             elif name == "particles":
                 if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):

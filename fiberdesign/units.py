@@ -31,6 +31,7 @@ SI_UNITS = {
     "time": "s",
     "surface_energy": "J/m**2",
     "volume": "m**3",
+    "volume_flow_rate": "m**3/s",
     "dimensionless": "",
 }
 
@@ -44,16 +45,28 @@ def registry():
     """
     import pint
 
+    # the redefinitions of DEFINITIONS are deliberate (pint would log a warning for each)
     try:
-        ureg = pint.UnitRegistry(cache_folder=":auto:")
+        ureg = pint.UnitRegistry(cache_folder=":auto:", on_redefinition="ignore")
     except Exception:  # no writable cache folder
-        ureg = pint.UnitRegistry()
+        ureg = pint.UnitRegistry(on_redefinition="ignore")
     for definition in DEFINITIONS:
         ureg.define(definition)
     return ureg
 
 
-DEFINITIONS = ("cP = centipoise",)  # added to pint's defaults
+# Added to pint's defaults. The oilfield units take their conventional meanings, which pint's own names do
+# not: pint's "bbl" is a 31.5-gallon barrel (the oil barrel is 42), its "Mgal" a megagallon (the oilfield's M
+# is a thousand: Mgal = 1 000 gal) and its "ppt" a picopint (the oilfield's is lb per 1 000 gal).
+DEFINITIONS = (
+    "cP = centipoise",
+    "bbl = oil_barrel",  # the oil barrel (42 gal), 0.158987 m³
+    "Mgal = 1000 * gallon",  # a thousand US gallons
+    "ppt = pound / Mgal",  # lb per 1 000 gal, a fiber or gel loading: 0.1198 kg/m³
+    "ppg = pound / gallon",  # lb per gallon, a fluid density or a proppant concentration
+    "bpm = bbl / minute",  # barrels per minute, a pump rate
+    "gpm = gallon / minute",
+)
 
 
 # A quantity text that is a plain number times a product or quotient of unit names ("12 g/L", "1e-3 Pa*s",
@@ -219,6 +232,37 @@ def to_si(value, kind: str, where: str) -> float:
             message = str(err).splitlines()[0] if str(err) else type(err).__name__
             raise InputError(where, f"a quantity convertible to {expected}", value, hint=message[:120]) from None
     return _finite(si, value, where)
+
+
+def is_volume_rate(value) -> bool:
+    """True for a volume rate given with its unit (``"10 bpm"``, a pint Quantity in m³/s); a bare number is
+    never one (it is a mass rate in kg/s)."""
+    if isinstance(value, bool) or isinstance(value, Real):
+        return False
+    try:
+        to_si(value, "volume_flow_rate", "rate")
+    except InputError:
+        return False
+    return True
+
+
+def mass_rate_to_si(value, density: float | None, where: str) -> float:
+    """kg/s from a mass rate (``"0.8 kg/s"``, ``"100 lb/min"``, a bare number: kg/s), or from a volume rate
+    (``"10 bbl/min"``, ``"10 bpm"``, ``"300 gpm"``, ``"0.01 m**3/s"``) times the fluid's ``density`` (kg/m³):
+    ṁ = ρ Q. ``density`` None refuses a volume rate (nothing to convert it with)."""
+    if not is_volume_rate(value):
+        try:
+            return to_si(value, "mass_flow_rate", where)
+        except InputError as error:
+            if isinstance(value, Real):
+                raise
+            raise InputError(where, "a mass rate (kg/s, lb/min) or a volume rate (m**3/s, bbl/min, bpm, gpm)",
+                             value, hint=error.hint) from None
+    volume_rate = to_si(value, "volume_flow_rate", where)
+    if density is None:
+        raise InputError(where, "a mass rate here (a volume rate needs the fluid's density: give it in a "
+                         "scene, or as kg/s)", value)
+    return volume_rate * density
 
 
 def _finite(si: float, value, where: str) -> float:

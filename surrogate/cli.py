@@ -150,9 +150,9 @@ def cmd_envelope(args) -> int:
     from fiberdesign.outputs import begin_folder, check_folder, commit_folder
 
     from .envelope import MAX_GRID, envelope, parse_fixed, write_envelope
-    from .model import resolve_fast
+    from .model import base_density, resolve_fast
 
-    fixed = parse_fixed(args.fix)
+    fixed = parse_fixed(args.fix, lambda: base_density(args.model))
     if not 2 <= args.n <= MAX_GRID:
         raise InputError("--n", f"a whole number in [2, {MAX_GRID}]", args.n)
     final = Path(args.out)
@@ -214,11 +214,14 @@ def _volume_text(volume: float, model) -> str:
 
 
 def cmd_check(args) -> int:
+    from fiberdesign.units import is_volume_rate
+
     from .envelope import check_design
-    from .model import resolve_fast
+    from .model import base_density, resolve_fast
 
     values = {}
     labels = {name: f"--{name.replace('_', '-')}" for name in VARIABLES}
+    scene = None
     if args.scene:
         from fiberdesign.scene import Scene
 
@@ -227,7 +230,9 @@ def cmd_check(args) -> int:
     for name, var in VARIABLES.items():
         given = getattr(args, name)
         if given is not None:
-            value = var.to_si(given, labels[name])
+            # a volume rate ("10 bpm") is of the scene's fluid, else of the model's base scene
+            density = (scene.fluid.density if scene else base_density(args.model)) if is_volume_rate(given) else None
+            value = var.to_si(given, labels[name], density)
             if args.scene and value != values[name]:  # documented, and said: never a silent substitution
                 log.info("%s %s replaces the scene's %s", labels[name], var.format(value), var.format(values[name]))
             values[name] = value

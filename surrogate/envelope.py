@@ -74,8 +74,12 @@ def _axis(model, name: str, n: int) -> np.ndarray:
     return VARIABLES[name].axis(low, high, n)
 
 
-def parse_fixed(items) -> dict[str, float]:
-    """``["viscosity=60cP", "stiffness=3.7MPa"]`` -> SI values by variable name (each named once)."""
+def parse_fixed(items, density=None) -> dict[str, float]:
+    """``["viscosity=60cP", "stiffness=3.7MPa"]`` -> SI values by variable name (each named once); a volume
+    rate (``rate=10bpm``) is converted with ``density()``, the model's fluid density (kg/m³), asked for only
+    then."""
+    from fiberdesign.units import is_volume_rate
+
     fixed = {}
     for item in items or []:
         if "=" not in item:
@@ -84,7 +88,8 @@ def parse_fixed(items) -> dict[str, float]:
         var = variable(name.strip(), "--fix")
         if var.name in fixed:
             raise InputError("--fix", f"each variable at most once ({var.name} is given twice)", item)
-        fixed[var.name] = var.to_si(value.strip(), f"--fix {var.name}")
+        needs = density is not None and is_volume_rate(value.strip())
+        fixed[var.name] = var.to_si(value.strip(), f"--fix {var.name}", density() if needs else None)
     return fixed
 
 

@@ -367,6 +367,18 @@ def _model_path(path) -> Path:
     return Path(path)
 
 
+def base_density(path: str | Path | None) -> float:
+    """The fluid density (kg/m³) of the model's base scene, which a volume rate given to ``check`` or
+    ``envelope`` is converted with (ṁ = ρ Q): read from the fast table beside the model when there is one
+    (milliseconds), else from the model."""
+    from .table import file_sha256, load_table, table_path
+
+    path = _model_path(path)
+    if table_path(path).is_file():
+        return load_table(table_path(path), file_sha256(path)).base.fluid.density
+    return resolve_model(path).base.fluid.density
+
+
 def resolve_model(path: str | Path | None) -> Surrogate:
     """``path``, or the shipped model; a clear error when neither exists."""
     return load_model(_model_path(path))

@@ -251,7 +251,7 @@ class SamplingPlan:
             var = variable(name, "variables")
             if not isinstance(spec, dict) or not {"low", "high"} <= set(spec) or set(spec) - {"low", "high", "scale"}:
                 raise InputError(f"variables.{name}", "a table with low, high and optionally scale", spec)
-            ends = {end: var.to_si(spec[end], f"variables.{name}.{end}") for end in ("low", "high")}
+            ends = {end: var.to_si(spec[end], f"variables.{name}.{end}", scene.fluid.density) for end in ("low", "high")}
             for end, value in ends.items():  # each end is a scene of the base: finite, physical, below packing
                 design_scene(scene, {name: value}, {name: f"variables.{name}.{end}"})
             ranges.append(Range(name, ends["low"], ends["high"], spec.get("scale", "log")))

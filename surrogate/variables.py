@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from fiberdesign.errors import InputError
-from fiberdesign.units import convert, format_si, to_si
+from fiberdesign.units import convert, format_si, mass_rate_to_si, to_si
 
 
 @dataclass(frozen=True)
@@ -37,7 +37,11 @@ class Variable:
         """Column holding the value in the field unit."""
         return f"{self.name}_{self.unit.replace('/', '_per_').replace('**', '')}"
 
-    def to_si(self, value, where: str | None = None) -> float:
+    def to_si(self, value, where: str | None = None, density: float | None = None) -> float:
+        """The SI value of ``value``; a rate may be a volume rate, converted with the fluid ``density``
+        (kg/m³; None refuses one)."""
+        if self.kind == "mass_flow_rate":
+            return mass_rate_to_si(value, density, where or self.name)
         return to_si(value, self.kind, where or self.name)
 
     def in_unit(self, si_value):
@@ -174,9 +178,12 @@ def check_design_arrays(values) -> None:
             raise InputError(name, f"finite values {said}", float(x[~ok].flat[0]))
 
 
-def si_values(values: dict, where: str) -> dict[str, float]:
-    """``{"loading": "12 g/L", ...}`` -> SI floats by variable name; an InputError names a bad key or value."""
-    return {variable(name, where).name: VARIABLES[name].to_si(value, name) for name, value in values.items()}
+def si_values(values: dict, where: str, density: float | None = None) -> dict[str, float]:
+    """``{"loading": "12 g/L", "rate": "10 bpm", ...}`` -> SI floats by variable name; a volume rate is
+    converted with the fluid ``density`` (kg/m³, the model's base scene's); an InputError names a bad key or
+    value."""
+    return {variable(name, where).name: VARIABLES[name].to_si(value, name, density)
+            for name, value in values.items()}
 
 
 def variable(name: str, where: str = "variable") -> Variable:
