@@ -464,6 +464,6 @@ def _add_check(sub) -> None:
 MODEL_HELP = "model file (default: the shipped data/bridging_model.skops)"
 EXACT_HELP = ("use the scikit-learn model itself, not its fast table (same answer within the table's measured "
               "error, printed by train; about 1.5 s more start-up)")
-EXAMPLES = {"loading": "12g/L", "stiffness": "3.7MPa", "rate": "0.8kg/s", "viscosity": "60cP",
+EXAMPLES = {"loading": "12g/L or 100ppt", "stiffness": "3.7MPa", "rate": "0.8kg/s or 12gpm", "viscosity": "60cP",
             "cohesion": "50J/m**2", "fiber_length": "15mm", "restriction_diameter": "0.25in"}
 
