@@ -213,15 +213,14 @@ def _volume_text(volume: float, model) -> str:
     return f"{volume:.4g} m³ pumped ({volume / training:.3g} x the training runs' {training * 1e3:.3g} L)"
 
 
-def cmd_check(args) -> int:
+def _check_values(args, labels: dict):
+    """The design values of ``check`` (SI by variable name: the scene's, each option replacing one) and the
+    scene (or None)."""
     from fiberdesign.units import is_volume_rate
 
-    from .envelope import check_design
-    from .model import base_density, resolve_fast
+    from .model import base_density
 
-    values = {}
-    labels = {name: f"--{name.replace('_', '-')}" for name in VARIABLES}
-    scene = None
+    values, scene = {}, None
     if args.scene:
         from fiberdesign.scene import Scene
 
@@ -238,8 +237,35 @@ def cmd_check(args) -> int:
             values[name] = value
     if not values:
         raise InputError("check", "a scene TOML or at least one of --loading, --rate, --viscosity, ...", "nothing")
+    return values, scene
+
+
+def _stage_model(args, values: dict, stage, labels: dict):
+    """The model for a stage: the fast table only when it answers its highest and its lowest entrance rate."""
+    from .model import resolve_fast
+    from .table import ProbabilityTable
+
+    for share in sorted({stage.shares.max(), stage.shares.min()}, reverse=True):
+        model = resolve_fast(args.model, {**values, "rate": float(stage.rate * share)}, exact=args.exact,
+                             labels={**labels, "rate": "--stage-rate"})
+        if not isinstance(model, ProbabilityTable):
+            break
+    return model
+
+
+def cmd_check(args) -> int:
+    from .envelope import check_design
+    from .model import resolve_fast
+
+    labels = {name: f"--{name.replace('_', '-')}" for name in VARIABLES}
+    values, scene = _check_values(args, labels)
     volume = _pumped_volume(args.pumped_volume)
-    model = resolve_fast(args.model, values, exact=args.exact, labels=labels)
+    stage = _stage(args, scene, volume)
+    if stage is None:
+        model = resolve_fast(args.model, values, exact=args.exact, labels=labels)
+    else:
+        values = {k: v for k, v in values.items() if k != "rate"}
+        model = _stage_model(args, values, stage, labels)
     other_physics = []
     if args.scene:
         from .dataset import physics_differences
@@ -249,6 +275,8 @@ def cmd_check(args) -> int:
             raise InputError(f"scene file {args.scene}", "a scene whose physics is the model's base scene apart "
                              "from the design variables (--other-scene answers anyway, with a warning)",
                              f"{len(other_physics)} other fields", hint="differs in " + "; ".join(other_physics))
+    if stage is not None:
+        return _print_stage(model, values, stage, labels, args, other_physics)
     result = check_design(model, values, runs=model.run_columns, labels=labels, volume=volume)
     result.warnings[:0] = [f"the scene differs from the model's base scene in {d}: the model never simulated that "
                            "(--other-scene)" for d in other_physics]
@@ -271,6 +299,79 @@ def cmd_check(args) -> int:
         print(f"  nearest run {run['run']}: {run['outcome']} at {shown_values} (distance {run['distance']:.2f})")
     print(f"  ({source})")
     for warning in result.warnings:  # on stderr, as every warning (in the JSON: its "warnings")
+        log.warning("%s", warning)
+    return 0
+
+
+def _stage(args, scene, volume):
+    """The stage the options describe (``--stage-rate``, ``--entrances``, ``--split``), or None."""
+    if args.stage_rate is None:
+        for name in ("entrances", "split", "at_least"):
+            if getattr(args, name) is not None:
+                raise InputError(f"--{name.replace('_', '-')}", "given with --stage-rate (a stage's total rate)",
+                                 getattr(args, name))
+        return None
+    from fiberdesign.units import is_volume_rate
+
+    from .model import base_density
+    from .stage import Stage
+
+    if args.rate is not None:
+        raise InputError("--rate", "left out with --stage-rate (the stage sets each entrance's rate)", args.rate)
+    if args.entrances is None:
+        raise InputError("--entrances", "the number of open entrances that share --stage-rate", None)
+    density = (scene.fluid.density if scene else base_density(args.model)) if is_volume_rate(args.stage_rate) \
+        else None
+    rate = VARIABLES["rate"].to_si(args.stage_rate, "--stage-rate", density)
+    split = ()
+    if args.split is not None:
+        try:
+            split = tuple(float(w) for w in args.split.split(","))
+        except ValueError:
+            raise InputError("--split", "comma-separated numbers, one per entrance", args.split) from None
+    return Stage(rate, args.entrances, split, volume)
+
+
+def _print_stage(model, values: dict, stage, labels: dict, args, other_physics) -> int:
+    """``check`` for a stage: each entrance's rate and P, and P(at least k bridge)."""
+    import numpy as np
+
+    from .stage import check_stage
+
+    result = check_stage(model, values, stage, runs=model.run_columns, labels=labels)
+    warnings = [f"the scene differs from the model's base scene in {d}: the model never simulated that "
+                "(--other-scene)" for d in other_physics]
+    warnings += list(dict.fromkeys(w for check in result.checks for w in check.warnings))
+    n = stage.entrances
+    ks = sorted({k for k in (args.at_least or (1, max(1, n // 4), max(1, n // 2), max(1, 3 * n // 4), n))})
+    for k in ks:
+        if not 1 <= k <= n:
+            raise InputError("--at-least", f"whole numbers in [1, {n}] (the entrances)", k)
+    if args.json:
+        print(json.dumps({**result.as_dict(), "bridge_means": result.checks[0].bridge_means, "warnings": warnings,
+                          "answered_by": _answered_by(model)}, indent=2))
+        return 0
+    first = result.checks[0]
+    shown = ", ".join(f"{k} {VARIABLES[k].format(v)}" for k, v in first.values.items()
+                      if k in model.ranges and k != "rate")
+    split = "uniform split" if not stage.split else "split as given"
+    print(f"a stage of {VARIABLES['rate'].format(stage.rate)} over {n} entrances ({split}), at {shown}:")
+    print(f"  bridge: {first.bridge_means}")
+    shares = stage.shares
+    for share in dict.fromkeys(float(s) for s in shares):
+        i = int(np.flatnonzero(shares == share)[0])
+        count = int(np.sum(shares == share))
+        low, high = result.intervals[i]
+        volume = (f", {_volume_text(stage.volume * share, model)}" if stage.volume is not None else
+                  f", {_volume_text(model.pumped_volume, model)}")
+        print(f"  {count} entrance{'s' if count > 1 else ''} at {VARIABLES['rate'].format(result.rates[i])} each"
+              f"{volume}: P(bridge) = {result.probabilities[i]:.3f} (95 % interval {low:.3f}-{high:.3f})")
+    print(f"  P(at least k of {n} entrances bridge), with the 95 % interval over the model's refits:")
+    for k in ks:
+        low, high = result.at_least_intervals[k - 1]
+        print(f"    k = {k:>4}: {result.at_least[k - 1]:.3f} ({low:.3f}-{high:.3f})")
+    print(f"  ({_answered_by(model)})")
+    for warning in warnings:
         log.warning("%s", warning)
     return 0
 
@@ -456,7 +557,15 @@ def _add_check(sub) -> None:
     p.add_argument("--other-scene", action="store_true",
                    help="answer for a scene whose physics differs from the model's base scene in fields other than "
                         "the design variables (each named in a warning; default: refused)")
-    p.add_argument("--pumped-volume", metavar="VOLUME", help=PUMPED_HELP)
+    p.add_argument("--pumped-volume", metavar="VOLUME", help=PUMPED_HELP + "; for a stage, the stage's volume")
+    stage = p.add_argument_group("a stage over its entrances (each perforation or fracture entrance takes its "
+                                 "share of the rate and volume)")
+    stage.add_argument("--stage-rate", metavar="VALUE", help="the stage's total rate, mass or volume "
+                       "(e.g. 40bpm, 25kg/s); replaces --rate")
+    stage.add_argument("--entrances", type=int, metavar="N", help="open perforations or entrances sharing it")
+    stage.add_argument("--split", metavar="W,W,...", help="relative share of each entrance (default: uniform)")
+    stage.add_argument("--at-least", type=int, nargs="+", metavar="K",
+                       help="print P(at least K entrances bridge) for these K (default: 1, n/4, n/2, 3n/4, n)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_check)
 

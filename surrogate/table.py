@@ -165,14 +165,24 @@ class ProbabilityTable:
         return self._at(self.low, values, volume), self._at(self.high, values, volume)
 
     def _refit_band(self, values, volume) -> tuple[np.ndarray, np.ndarray]:
-        """2.5 % and 97.5 % points of the refits' P = G (1 - exp(-exp(eta))) from their corner values."""
+        """2.5 % and 97.5 % points of the refits' P (:meth:`member_probabilities`)."""
+        low, high = np.percentile(self._refit_probabilities(values, volume), [2.5, 97.5], axis=0)
+        return low, high
+
+    def member_probabilities(self, values, volume: float | None = None) -> np.ndarray:
+        """P at each point from every bootstrap refit (refits x points), as the model's own."""
+        if self.member_eta is None:
+            raise InputError("table", "a table that holds the refits' corner values (format 4)", "none",
+                             hint="write it again: fiberdesign table MODEL --overwrite")
+        return self._refit_probabilities(values, self.checked_volume(volume))
+
+    def _refit_probabilities(self, values, volume) -> np.ndarray:
+        """The refits' P = G (1 - exp(-exp(eta))) from their corner values (refits x points)."""
         t = self._coordinates(values) / (np.array([len(n) for n in self.nodes]) - 1)  # 0..1 across each axis
         eta = multilinear(self.member_eta, t, leading=1)  # refits x points (the corners: indices 0..1)
         if volume is not None:
             eta = eta + np.log(volume / self.pumped_volume)
-        p = gated_probability(eta, multilinear(self.member_gate, t, leading=1))
-        low, high = np.percentile(p, [2.5, 97.5], axis=0)
-        return low, high
+        return gated_probability(eta, multilinear(self.member_gate, t, leading=1))
 
     def _at(self, grid, values, volume) -> np.ndarray:
         volume = self.checked_volume(volume)

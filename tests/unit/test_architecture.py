@@ -37,7 +37,7 @@ LAYERS = {
     "dataset": {"surrogate.dataset"},
     "campaign": {"batch", "surrogate.campaign", "surrogate.plan"},
     "surrogate": {"surrogate", "surrogate.classifier", "surrogate.model", "surrogate.table", "surrogate.training",
-                  "surrogate.envelope", "surrogate.sensitivity"},
+                  "surrogate.envelope", "surrogate.sensitivity", "surrogate.stage"},
     "api": {"", "__main__", "cli", "surrogate.cli", "surrogate.adaptive"},
 }
 ALLOWED = {

@@ -1,0 +1,116 @@
+"""A treatment stage split over its entrances: the rate each perforation (or fracture entrance) takes, P per
+entrance, and the chance that at least k of them bridge.
+
+A stage pumps its rate and volume through n open entrances; each takes its share w_i (uniform unless a split
+is given), so entrance i sees the rate w_i ṁ and, for the exposure form, the volume w_i V (the fibers travel
+with the fluid). The model answers per entrance (:func:`fiberdesign.surrogate.envelope.check_design`, which
+also refuses a rate beyond the laminar flow model). Entrances bridge independently given their P (each is its
+own restriction, fed by its own share of fibers), so the number that bridge is Poisson-binomial over the P_i
+(binomial for a uniform split; ``scipy.stats.poisson_binom``). Its interval is taken over the model's
+bootstrap refits: each refit's P_i give one P(at least k), and the 2.5 % and 97.5 % points of those are the
+band (the refits carry the model's uncertainty jointly across the entrances, which a product of per-entrance
+intervals would not).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fiberdesign.errors import InputError
+
+MAX_ENTRANCES = 10_000  # open perforations or entrances in one stage: beyond any completion
+
+
+@dataclass(frozen=True)
+class Stage:
+    """A stage's total ``rate`` (kg/s) over ``entrances`` open entrances, split by ``split`` (relative
+    weights, one per entrance; uniform when empty) and pumping ``volume`` m³ (None: each entrance the model's
+    training volume)."""
+
+    rate: float
+    entrances: int
+    split: tuple[float, ...] = ()
+    volume: float | None = None
+
+    def __post_init__(self):
+        if isinstance(self.entrances, bool) or not isinstance(self.entrances, int) \
+                or not 1 <= self.entrances <= MAX_ENTRANCES:
+            raise InputError("--entrances", f"a whole number of open entrances in [1, {MAX_ENTRANCES}]",
+                             self.entrances)
+        if self.split:
+            weights = np.asarray(self.split, float)
+            if len(weights) != self.entrances:
+                raise InputError("--split", f"one weight per entrance ({self.entrances})", len(weights))
+            if not (np.all(np.isfinite(weights)) and np.all(weights >= 0) and weights.sum() > 0):
+                raise InputError("--split", "finite weights >= 0, not all zero", list(self.split))
+
+    @property
+    def shares(self) -> np.ndarray:
+        """Each entrance's share of the stage's rate and volume (sums to 1)."""
+        if not self.split:
+            return np.full(self.entrances, 1.0 / self.entrances)
+        weights = np.asarray(self.split, float)
+        return weights / weights.sum()
+
+
+@dataclass
+class StageCheck:
+    """Per entrance: rate (kg/s), P and its 95 % interval; ``at_least[k - 1]`` the chance that at least k
+    entrances bridge, with its interval; ``checks`` the design check of each distinct entrance (warnings,
+    least loading, nearest runs)."""
+
+    stage: Stage
+    rates: np.ndarray
+    probabilities: np.ndarray
+    intervals: np.ndarray  # entrances x 2
+    at_least: np.ndarray  # P(at least k bridge), k = 1..n
+    at_least_intervals: np.ndarray  # n x 2
+    checks: list = field(default_factory=list)
+
+    def as_dict(self) -> dict:
+        return {"entrances": self.stage.entrances, "stage_rate_kg_per_s": self.stage.rate,
+                "stage_volume_m3": self.stage.volume, "shares": self.stage.shares.tolist(),
+                "rates_kg_per_s": self.rates.tolist(), "probabilities": self.probabilities.tolist(),
+                "intervals_95": self.intervals.tolist(),
+                "at_least": [{"k": k + 1, "probability": float(p), "interval_95": [float(lo), float(hi)]}
+                             for k, (p, (lo, hi)) in enumerate(zip(self.at_least, self.at_least_intervals))]}
+
+
+def at_least(probabilities) -> np.ndarray:
+    """P(at least k of the entrances bridge), k = 1..n, when entrance i bridges with ``probabilities[i]``,
+    independently: the survival function of the Poisson-binomial distribution."""
+    from scipy import stats
+
+    p = np.asarray(probabilities, float)
+    return stats.poisson_binom(p).sf(np.arange(len(p)))
+
+
+def check_stage(model, values: dict, stage: Stage, runs=None, labels: dict | None = None) -> StageCheck:
+    """P per entrance, and of at least k of them bridging, for ``stage`` at the design ``values`` (SI by
+    variable name, without the rate: the stage sets it)."""
+    from .envelope import check_design
+
+    if "rate" in values:
+        raise InputError("--rate", "left out for a stage (--stage-rate sets each entrance's rate)", values["rate"])
+    shares = stage.shares
+    rates = stage.rate * shares
+    probabilities, intervals, draws, checks = [], [], [], {}
+    for share, rate in zip(shares, rates):
+        key = float(share)
+        if key not in checks:  # entrances of one share are one check
+            volume = None if stage.volume is None else stage.volume * share
+            point = {**values, "rate": float(rate)}
+            result = check_design(model, point, runs=runs, labels=labels, volume=volume)
+            full = {k: [v] for k, v in result.values.items()}
+            checks[key] = (result, model.member_probabilities(full, volume)[:, 0])
+        result, member = checks[key]
+        probabilities.append(result.probability)
+        intervals.append(result.interval if result.interval is not None else (np.nan, np.nan))
+        draws.append(member)
+    draws = np.stack(draws, axis=1)  # refits x entrances
+    per_refit = np.stack([at_least(row) for row in draws])
+    low, high = np.percentile(per_refit, [2.5, 97.5], axis=0)
+    return StageCheck(stage, rates, np.asarray(probabilities), np.asarray(intervals, float),
+                      at_least(probabilities), np.stack([low, high], axis=1), [c[0] for c in checks.values()])
