@@ -54,7 +54,8 @@ def test_a_blend_that_cannot_run_is_refused_naming_its_field(change, where):
 
 def test_a_blend_runs_and_counts_each_species_from_the_cli(tmp_path, capsys):
     path = BLEND.to_toml(tmp_path / "blend.toml")
-    assert main(["run", str(path), "--out", str(tmp_path / "run"), "--json"]) == 0
+    # to the end: a run decided at the end of injection stops before the bodies due in its last interval
+    assert main(["run", str(path), "--out", str(tmp_path / "run"), "--json", "--no-early-stop"]) == 0
     out = json.loads(capsys.readouterr().out)
     record = json.loads((tmp_path / "run" / "result.json").read_text())
     species = record["metadata"]["species"]

@@ -50,7 +50,8 @@ def test_a_particle_scene_runs_end_to_end_from_the_cli(tmp_path, capsys):
     path = particle_scene(operation__mass_flow_rate=0.3).to_toml(tmp_path / "particle.toml")
     assert main(["scene", "check", str(path), "--json"]) == 0
     checked = json.loads(capsys.readouterr().out)
-    assert main(["run", str(path), "--out", str(tmp_path / "run"), "--json"]) == 0
+    # to the end of the run: the outcome is decided at the end of injection, before the last spheres pass
+    assert main(["run", str(path), "--out", str(tmp_path / "run"), "--json", "--no-early-stop"]) == 0
     out = json.loads(capsys.readouterr().out)
     m = json.loads((tmp_path / "run" / "result.json").read_text())["metadata"]
     assert m["timestep_s"] == checked["timestep_s"] and checked["removal_interval_steps"] >= 1
@@ -61,7 +62,7 @@ def test_a_particle_scene_runs_end_to_end_from_the_cli(tmp_path, capsys):
 def test_the_fastest_particles_are_removed_before_they_leave_the_box(tmp_path):
     """At 3 kg/s (peak speed about 3 m/s in the throat) the removals come often enough: no sphere is lost."""
     scene = particle_scene(operation__mass_flow_rate=3.0, operation__injection_time=0.005)
-    result = simulate(scene, tmp_path / "fast")
+    result = simulate(scene, tmp_path / "fast", early_stop=False)  # until every sphere has left
     m = result.metadata
     assert result.outcome == "none" and m["fibers_injected"] > 5 and m["fibers_passed"] == m["fibers_injected"]
 

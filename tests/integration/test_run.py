@@ -26,7 +26,7 @@ def private_cache(tmp_path, monkeypatch):
 def test_short_run_folder_result_and_reload(tmp_path):
     import fiberdesign
 
-    result = fiberdesign.simulate(SHORT, tmp_path / "run")
+    result = fiberdesign.simulate(SHORT, tmp_path / "run", early_stop=False)  # until every fiber has left
     folder = tmp_path / "run"
     for name in ("scene.toml", "result.json", "series.csv", "summary.png", "log.lammps"):
         assert (folder / name).is_file(), name
@@ -34,7 +34,7 @@ def test_short_run_folder_result_and_reload(tmp_path):
     assert result.outcome == "none" and result.time_to_bridge is None
     m = result.metadata
     assert m["fibers_injected"] == int(SHORT.fiber_injection_rate * 0.02)
-    assert m["fibers_passed"] == m["fibers_injected"] and m["stopped_early"]  # all left: decided
+    assert m["fibers_passed"] == m["fibers_injected"] and not m["stopped_early"]  # all left by the time limit
     assert m["timestep_s"] > 0 and m["atom_steps_per_s"] > 0 and m["criteria"]["plug_fibers"] == 3
     assert 0 < m["cpu_time_s"] <= m["wall_time_s"] * os.cpu_count() + 0.5  # every thread at most every core
     assert m["versions"]["lammps"].startswith("2025.") and m["fiberdesign_version"] == fiberdesign.__version__
@@ -76,9 +76,9 @@ def test_fibers_wider_than_the_hole_plug_it_permanently(tmp_path):
 
 def test_cli_run_json(tmp_path, capsys):
     path = SHORT.to_toml(tmp_path / "scene.toml")
-    assert main(["run", str(path), "--out", str(tmp_path / "cli"), "--json", "--dump"]) == 0
+    assert main(["run", str(path), "--out", str(tmp_path / "cli"), "--json", "--dump", "--no-early-stop"]) == 0
     summary = json.loads(capsys.readouterr().out)
-    assert summary["outcome"] == "none" and summary["fibers_passed"] == summary["fibers_injected"]
+    assert summary["outcome"] == "none" and summary["fibers_passed"] == summary["fibers_injected"]  # all left
     assert (tmp_path / "cli" / "result.json").is_file()
     dump = (tmp_path / "cli" / "fibers.dump").read_text()  # LAMMPS text dump, which OVITO reads
     assert dump.count("ITEM: TIMESTEP") == len(pd.read_csv(tmp_path / "cli" / "series.csv")) + 1
