@@ -106,7 +106,7 @@ def main() -> None:
     table = gathered.table[gathered.table.outcome != "failed"].reset_index(drop=True)
     shipped = {k: v for k, v in {**CANDIDATES, **(FORM_TRIALS if args.with_trials else {})}.items()
                if v["family"] in SHIPPED_FAMILIES}
-    names = list(VARIABLES)
+    names = [v for v in VARIABLES if v in table]  # a fiber dataset carries no particle_share column
     found = set(s for entry in table.studies for s in entry.split(";"))
     missing = [s for s in args.hold_out if s not in found]
     if missing:
