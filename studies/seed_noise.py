@@ -69,7 +69,8 @@ def main() -> None:
     seconds = time.perf_counter() - start
     plan = SamplingPlan.from_toml(args.plan)
     design = plan.design()
-    design = design.assign(**{name: var.of(plan.base) for name, var in VARIABLES.items() if name not in design})
+    design = design.assign(**{name: var.of(plan.base) for name, var in VARIABLES.items()  # as the dataset has
+                              if name not in design and name in data})  # them (a blend's share only for a blend)
     in_design = points.design_point.isin(set(design_points(design))).to_numpy()
     # a point any of whose runs came from a study folder (data/studies), not from a campaign batch
     campaign_only = data.groupby("design_point").studies.apply(
