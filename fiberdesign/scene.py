@@ -124,10 +124,10 @@ MAX_COUNT = 10**6  # spheres per fiber, steps between exchanges: beyond any run 
 def with_mass_rate(operation: dict[str, Any], fluid) -> dict[str, Any]:
     """Operation fields with a volume rate given for ``mass_flow_rate`` (``"10 bbl/min"``) converted with
     ``fluid``'s density: ṁ = ρ Q (kg/s)."""
-    rate = operation.get("mass_flow_rate")
-    if rate is None or isinstance(rate, (int, float)):
+    if "mass_flow_rate" not in operation:
         return operation
-    return {**operation, "mass_flow_rate": mass_rate_to_si(rate, fluid.density, "Operation.mass_flow_rate")}
+    return {**operation, "mass_flow_rate": mass_rate_to_si(operation["mass_flow_rate"], fluid.density,
+                                                           "Operation.mass_flow_rate")}
 
 
 def _check_int(obj, name: str, minimum: int, maximum: int = MAX_COUNT) -> None:

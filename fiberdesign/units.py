@@ -234,23 +234,29 @@ def to_si(value, kind: str, where: str) -> float:
     return _finite(si, value, where)
 
 
+def _volume_rate(value, where: str) -> float | None:
+    """``value`` in m³/s when it is a volume rate given with its unit, else None (a bare number never is)."""
+    if isinstance(value, bool) or isinstance(value, Real):
+        return None
+    try:
+        return to_si(value, "volume_flow_rate", where)
+    except InputError:
+        return None
+
+
 def is_volume_rate(value) -> bool:
     """True for a volume rate given with its unit (``"10 bpm"``, a pint Quantity in m³/s); a bare number is
     never one (it is a mass rate in kg/s)."""
-    if isinstance(value, bool) or isinstance(value, Real):
-        return False
-    try:
-        to_si(value, "volume_flow_rate", "rate")
-    except InputError:
-        return False
-    return True
+    return _volume_rate(value, "rate") is not None
 
 
-def mass_rate_to_si(value, density: float | None, where: str) -> float:
+def mass_rate_to_si(value, density, where: str) -> float:
     """kg/s from a mass rate (``"0.8 kg/s"``, ``"100 lb/min"``, a bare number: kg/s), or from a volume rate
     (``"10 bbl/min"``, ``"10 bpm"``, ``"300 gpm"``, ``"0.01 m**3/s"``) times the fluid's ``density`` (kg/m³):
-    ṁ = ρ Q. ``density`` None refuses a volume rate (nothing to convert it with)."""
-    if not is_volume_rate(value):
+    ṁ = ρ Q. ``density`` may be a function returning it, called only for a volume rate (looking it up can
+    cost a file read); None refuses a volume rate (nothing to convert it with)."""
+    volume_rate = _volume_rate(value, where)
+    if volume_rate is None:
         try:
             return to_si(value, "mass_flow_rate", where)
         except InputError as error:
@@ -258,7 +264,7 @@ def mass_rate_to_si(value, density: float | None, where: str) -> float:
                 raise
             raise InputError(where, "a mass rate (kg/s, lb/min) or a volume rate (m**3/s, bbl/min, bpm, gpm)",
                              value, hint=error.hint) from None
-    volume_rate = to_si(value, "volume_flow_rate", where)
+    density = density() if callable(density) else density
     if density is None:
         raise InputError(where, "a mass rate here (a volume rate needs the fluid's density: give it in a "
                          "scene, or as kg/s)", value)

@@ -150,9 +150,9 @@ def cmd_envelope(args) -> int:
     from fiberdesign.outputs import begin_folder, check_folder, commit_folder
 
     from .envelope import MAX_GRID, envelope, parse_fixed, write_envelope
-    from .model import base_density, resolve_fast
+    from .model import resolve_fast
 
-    fixed = parse_fixed(args.fix, lambda: base_density(args.model))
+    fixed = parse_fixed(args.fix, _rate_density(args, None))
     if not 2 <= args.n <= MAX_GRID:
         raise InputError("--n", f"a whole number in [2, {MAX_GRID}]", args.n)
     final = Path(args.out)
@@ -216,10 +216,6 @@ def _volume_text(volume: float, model) -> str:
 def _check_values(args, labels: dict):
     """The design values of ``check`` (SI by variable name: the scene's, each option replacing one) and the
     scene (or None)."""
-    from fiberdesign.units import is_volume_rate
-
-    from .model import base_density
-
     values, scene = {}, None
     if args.scene:
         from fiberdesign.scene import Scene
@@ -229,15 +225,21 @@ def _check_values(args, labels: dict):
     for name, var in VARIABLES.items():
         given = getattr(args, name)
         if given is not None:
-            # a volume rate ("10 bpm") is of the scene's fluid, else of the model's base scene
-            density = (scene.fluid.density if scene else base_density(args.model)) if is_volume_rate(given) else None
-            value = var.to_si(given, labels[name], density)
+            value = var.to_si(given, labels[name], _rate_density(args, scene))
             if args.scene and value != values[name]:  # documented, and said: never a silent substitution
                 log.info("%s %s replaces the scene's %s", labels[name], var.format(value), var.format(values[name]))
             values[name] = value
     if not values:
         raise InputError("check", "a scene TOML or at least one of --loading, --rate, --viscosity, ...", "nothing")
     return values, scene
+
+
+def _rate_density(args, scene):
+    """The fluid density a volume rate ("10 bpm") is converted with: the scene's fluid, else the model's base
+    scene's (a function: the model's is read only when a volume rate needs it)."""
+    from .model import base_density
+
+    return (lambda: scene.fluid.density) if scene else (lambda: base_density(args.model))
 
 
 def _stage_model(args, values: dict, stage, labels: dict):
@@ -311,18 +313,13 @@ def _stage(args, scene, volume):
                 raise InputError(f"--{name.replace('_', '-')}", "given with --stage-rate (a stage's total rate)",
                                  getattr(args, name))
         return None
-    from fiberdesign.units import is_volume_rate
-
-    from .model import base_density
     from .stage import Stage
 
     if args.rate is not None:
         raise InputError("--rate", "left out with --stage-rate (the stage sets each entrance's rate)", args.rate)
     if args.entrances is None:
         raise InputError("--entrances", "the number of open entrances that share --stage-rate", None)
-    density = (scene.fluid.density if scene else base_density(args.model)) if is_volume_rate(args.stage_rate) \
-        else None
-    rate = VARIABLES["rate"].to_si(args.stage_rate, "--stage-rate", density)
+    rate = VARIABLES["rate"].to_si(args.stage_rate, "--stage-rate", _rate_density(args, scene))
     split = ()
     if args.split is not None:
         try:

@@ -76,10 +76,8 @@ def _axis(model, name: str, n: int) -> np.ndarray:
 
 def parse_fixed(items, density=None) -> dict[str, float]:
     """``["viscosity=60cP", "stiffness=3.7MPa"]`` -> SI values by variable name (each named once); a volume
-    rate (``rate=10bpm``) is converted with ``density()``, the model's fluid density (kg/m³), asked for only
-    then."""
-    from fiberdesign.units import is_volume_rate
-
+    rate (``rate=10bpm``) is converted with ``density`` (the model's fluid density, kg/m³, or a function
+    returning it, called only then)."""
     fixed = {}
     for item in items or []:
         if "=" not in item:
@@ -88,8 +86,7 @@ def parse_fixed(items, density=None) -> dict[str, float]:
         var = variable(name.strip(), "--fix")
         if var.name in fixed:
             raise InputError("--fix", f"each variable at most once ({var.name} is given twice)", item)
-        needs = density is not None and is_volume_rate(value.strip())
-        fixed[var.name] = var.to_si(value.strip(), f"--fix {var.name}", density() if needs else None)
+        fixed[var.name] = var.to_si(value.strip(), f"--fix {var.name}", density)
     return fixed
 
 

@@ -37,9 +37,9 @@ class Variable:
         """Column holding the value in the field unit."""
         return f"{self.name}_{self.unit.replace('/', '_per_').replace('**', '')}"
 
-    def to_si(self, value, where: str | None = None, density: float | None = None) -> float:
+    def to_si(self, value, where: str | None = None, density=None) -> float:
         """The SI value of ``value``; a rate may be a volume rate, converted with the fluid ``density``
-        (kg/m³; None refuses one)."""
+        (kg/m³, or a function returning it: :func:`fiberdesign.units.mass_rate_to_si`; None refuses one)."""
         if self.kind == "mass_flow_rate":
             return mass_rate_to_si(value, density, where or self.name)
         return to_si(value, self.kind, where or self.name)
