@@ -10,7 +10,7 @@ Criteria (:class:`OutcomeCriteria`, recorded in every result):
   bridge, counted from the start of injection);
 * a bridged plug **cleared** when it then stayed absent for ``clear_time``;
 * **permanent**: the plug is present at the end, or has held for
-  ``confirm_time`` while fibers were still being injected, or (after
+  ``confirm_time`` (0.3 s) while fibers were still being injected, or (after
   injection) while every fiber left in the pipe is held in it (the run may
   stop there); **temporary**: it bridged and cleared and did not bridge again to
   the end; **none**: it never bridged.
@@ -18,8 +18,8 @@ Criteria (:class:`OutcomeCriteria`, recorded in every result):
   the definition of a permanent plug that issue 21 measures the rules
   against) when it is bridged then and no fiber has passed since it formed or
   over the end window (:func:`end_window`), whichever is shorter.
-* three further readings, off by default (``studies/label_rule.py`` scores
-  them against that definition): with ``quiet_outlet`` a plug is confirmed
+* three further readings, on by default since the relabel (issue 21;
+  ``studies/label_rule.py`` scored them against that definition): with ``quiet_outlet`` a plug is confirmed
   only when no fiber passed during its ``confirm_time`` either; with
   ``quiet_end`` a run still unconfirmed when injection ends is permanent only
   if its plug blocks then (else temporary when it bridged, or none), and is
@@ -77,10 +77,13 @@ class OutcomeCriteria:
     plug_fibers: int = 3
     hold_time: float = 0.02  # s
     clear_time: float = 0.02  # s
-    confirm_time: float = 0.1  # s
-    quiet_outlet: bool = False  # confirm a plug only when no fiber passed while it held for confirm_time
-    quiet_end: bool = False  # unconfirmed at the end of injection: permanent only if the plug blocks then
-    full_pipe: bool = False  # confirm a bridged plug once the simulated pipe is full: a fiber due finds no room
+    # the defaults are the rule "0.3 s, quiet outlet and end, or a full pipe" that the label study chose and
+    # the relabel applied to every shipped run (issue 21, studies/results/relabel): new runs and shipped
+    # labels mean the same
+    confirm_time: float = 0.3  # s
+    quiet_outlet: bool = True  # confirm a plug only when no fiber passed while it held for confirm_time
+    quiet_end: bool = True  # unconfirmed at the end of injection: permanent only if the plug blocks then
+    full_pipe: bool = True  # confirm a bridged plug once the simulated pipe is full: a fiber due finds no room
 
     def as_dict(self) -> dict:
         return asdict(self)
