@@ -30,7 +30,8 @@ seed of any held-out cell). Each held-out cell (design point) then gets:
   when it sees it, and more runs of the same kind will not help.
 
 For the Fig. 14 study also the least loading at 1 and 2 kg/s (P = 0.5, with
-the refits' 95 % interval) against the direct study's logistic estimate.
+the refits' 95 % interval) against the direct study's logistic estimate, fitted
+on the held-out runs' labels as they are now (the fit of ``studies/fig14.py``).
 Prints a table per study and one summary line; writes ``cells.csv``,
 ``summary.csv``, ``least_loading.csv``, ``holdout.json`` and ``fig14.png``.
 """
@@ -47,7 +48,8 @@ from pathlib import Path
 import numpy as np
 
 FIG14 = "fig14_zone"
-FIG14_DIRECT = {1.0: (12.1, 9.3, 15.7)}  # g/L: least loading at 1 kg/s, logistic fit, 95 % (studies/results/fig14_zone)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "studies"))
+from bridging_statistics import logistic_half_point  # noqa: E402  (the Fig. 14 study's own fit, studies/fig14.py)
 
 
 def predictive_interval(n: int, members: np.ndarray, level: float = 0.95) -> tuple[int, int]:
@@ -167,16 +169,18 @@ def main() -> None:
                 at = {**point, "rate": float(rate)}
                 refits = np.array([least_loading(model, at, which=m) for m in model.members])
                 finite = refits[np.isfinite(refits)]
-                direct = FIG14_DIRECT.get(round(float(rate), 6))
+                at_rate = held[np.isclose(held.rate, rate)]
+                direct = logistic_half_point(at_rate.loading, at_rate.bridged) if at_rate.bridged.any() else None
                 least_rows.append({"rate_kg_per_s": rate, "model_least_loading_g_per_L": least_loading(model, at),
                                    "model_95_low": float(np.percentile(finite, 2.5)) if len(finite) else float("nan"),
                                    "model_95_high": float(np.percentile(finite, 97.5)) if len(finite) else float("nan"),
                                    "refits_above_200_g_per_L": int((~np.isfinite(refits)).sum()),
                                    "model_p_at_30_g_per_L": float(model.probability({**{k: [v] for k, v in at.items()},
                                                                                      "loading": [30.0]})[0]),
-                                   "direct_least_loading_g_per_L": direct[0] if direct else None,
-                                   "direct_95": [direct[1], direct[2]] if direct else None})
-            fig14_model = (model, point)
+                                   "direct_least_loading_g_per_L": direct["value"] if direct else None,
+                                   "direct_95_low": direct["low"] if direct else None,
+                                   "direct_95_high": direct["high"] if direct else None})
+            fig14_model = (model, point, least_rows)
         line = summary[-1]
         print(f"\n{study}: trained on {line['training_runs']} runs ({line['chosen']}, {fit_s:.0f} s); "
               f"{line['inside_predictive']}/{line['cells']} cells inside the 95 % predictive interval "
@@ -212,7 +216,7 @@ def main() -> None:
         _plot_fig14(cells_table[cells_table.study == FIG14], *fig14_model, out / "fig14.png")
 
 
-def _plot_fig14(cells, model, point, path) -> None:
+def _plot_fig14(cells, model, point, least_rows, path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -232,7 +236,10 @@ def _plot_fig14(cells, model, point, path) -> None:
         lo, hi = np.array([c.low for c in ci]), np.array([c.high for c in ci])
         ax.errorbar(at.loading_g_per_L, at.observed, yerr=[at.observed - lo, hi - at.observed], fmt="o",
                     color=color, capsize=3, label=f"direct runs, {rate:g} kg/s (Wilson 95 %)")
-    ax.axvspan(9.3, 15.7, color="grey", alpha=0.15, label="direct least loading at 1 kg/s, 95 %")
+    for row in least_rows:
+        if row["direct_least_loading_g_per_L"] is not None and np.isfinite(row["direct_95_low"]):
+            ax.axvspan(row["direct_95_low"], row["direct_95_high"], color="grey", alpha=0.15,
+                       label=f"direct least loading at {row['rate_kg_per_s']:g} kg/s, 95 % (logistic fit)")
     ax.axvline(15, color="k", ls="--", lw=1, label="experiment, 1 kg/s (paper Fig. 14)")
     ax.set_xscale("log")
     ticks = [2, 5, 10, 20, 40]
