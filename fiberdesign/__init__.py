@@ -41,11 +41,13 @@ def check_design(model=None, **values):
     """
     from fiberdesign.surrogate.envelope import check_design as _check
     from fiberdesign.surrogate.model import Surrogate, resolve_model
-    from fiberdesign.surrogate.variables import si_values
+    from fiberdesign.surrogate.variables import refuse_unit_slips, si_values
 
     surrogate = model if isinstance(model, Surrogate) else resolve_model(model)
     density = surrogate.base.fluid.density  # a volume rate ("10 bpm") is of the model's fluid
-    return _check(surrogate, si_values(values, "check_design", density), runs=surrogate.run_columns)
+    si = si_values(values, "check_design", density)
+    refuse_unit_slips(values, surrogate.ranges)  # a bare number is SI (fiberdesign.units)
+    return _check(surrogate, si, runs=surrogate.run_columns)
 
 
 def envelope(x: str = "loading", y: str = "rate", model=None, n: int = 100, out=None, **fixed):
@@ -57,10 +59,12 @@ def envelope(x: str = "loading", y: str = "rate", model=None, n: int = 100, out=
     from fiberdesign.surrogate.envelope import envelope as _envelope
     from fiberdesign.surrogate.envelope import write_envelope
     from fiberdesign.surrogate.model import Surrogate, resolve_model
-    from fiberdesign.surrogate.variables import si_values
+    from fiberdesign.surrogate.variables import refuse_unit_slips, si_values
 
     surrogate = model if isinstance(model, Surrogate) else resolve_model(model)
-    env = _envelope(surrogate, x, y, si_values(fixed, "envelope", surrogate.base.fluid.density), n=n)
+    si = si_values(fixed, "envelope", surrogate.base.fluid.density)
+    refuse_unit_slips(fixed, surrogate.ranges)  # a bare number is SI (fiberdesign.units)
+    env = _envelope(surrogate, x, y, si, n=n)
     if out is not None:
         write_envelope(env, out, runs=surrogate.run_columns)
     return env

@@ -37,21 +37,22 @@ PRESET_HELP = ("numerics preset: its time step, drag interval, contact softening
 OVERWRITE_HELP = "replace an earlier output of this command there (never a folder or file fiberdesign did not write)"
 
 
-def _moduli(tokens: list[str] | None) -> list[float] | None:
-    """Moduli from the command line: bare numbers are MPa, or give a unit ("500 kPa")."""
+def parse_moduli(tokens: list[str] | None) -> list[float] | None:
+    """Moduli from the command line, with a unit ("3.7 MPa", "500 kPa"); a bare number is Pa (SI), and one
+    more than ten times outside the paper's moduli is refused as a unit slip (:mod:`fiberdesign.units`)."""
     if tokens is None:
         return None
-    from .units import to_si
+    from .calibration import PAPER_MODULI
+    from .units import refuse_unit_slip, to_si
 
     values = []
     for token in tokens:
-        try:
-            values.append(float(token) * 1e6)
-        except ValueError:
-            values.append(to_si(token, "pressure", "--moduli"))
-    for value in values:
+        value = to_si(token, "pressure", "--moduli")
         if not value > 0:
-            raise InputError("--moduli", "moduli > 0", value)
+            raise InputError("--moduli", "moduli > 0", token)
+        refuse_unit_slip(token, value, (min(PAPER_MODULI), max(PAPER_MODULI)), "--moduli", "Pa", "MPa",
+                         "the paper's fiber moduli")
+        values.append(value)
     return values
 
 
@@ -89,7 +90,7 @@ def cmd_calibrate(args) -> int:
     from .scene import Scene
 
     scene = Scene.from_toml(args.scene) if args.scene else Scene()
-    moduli = _moduli(args.moduli)
+    moduli = parse_moduli(args.moduli)
     spheres = None if args.spheres is None else _positive_ints(args.spheres, "--spheres")
     multipliers = _floats(args.multipliers, "--multipliers")
     final = Path(args.out)
@@ -309,7 +310,7 @@ def _add_calibrate(sub) -> None:
     p = sub.add_parser("calibrate", help="three-point bending calibration of the fiber model (paper Fig. 11)")
     p.add_argument("--scene", help="scene TOML whose fiber is calibrated (default: Table 4 fiber)")
     p.add_argument("--moduli", nargs="+", metavar="E",
-                   help="target Young's moduli; bare numbers are MPa (default: 0.5 1 3.7 5 50)")
+                   help="target Young's moduli with a unit, e.g. 3.7MPa (a bare number is Pa; default: 0.5 1 3.7 5 50 MPa)")
     p.add_argument("--multipliers", nargs="+", metavar="LAMBDA",
                    help="bond-radius multipliers instead of moduli: E = E_contact * lambda^4 (Fig. 11b)")
     p.add_argument("--spheres", nargs="+", metavar="N",

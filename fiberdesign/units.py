@@ -1,8 +1,17 @@
 """Field units at the edges, SI inside: the one place where pint converts.
 
-Accepted forms of a quantity: a float or int (already SI), a string with a
-unit (``"60 cP"``, ``"15 g/L"``, ``"1 kg/s"``, ``"0.25 in"``, ``"3.7 MPa"``),
-or a :class:`pint.Quantity`. Every value that reaches a formula comes through
+Accepted forms of a quantity: a string with a unit (``"60 cP"``, ``"15 g/L"``,
+``"1 kg/s"``, ``"0.25 in"``, ``"3.7 MPa"``), a :class:`pint.Quantity`, or a bare
+number.
+
+**The bare-number rule, the same in the CLI, the API and TOML:** a bare number
+(a float, an int, or text that is a number alone, ``"0.06"``) is in SI units.
+Where the program knows the range a value should lie in (a model's training
+range; the paper's fiber moduli for a calibration), a bare number more than
+:data:`UNIT_SLIP_FACTOR` times outside it is refused as a likely unit slip
+(``viscosity=60`` meant as cP is 60 Pa·s, 200 times the training range's top):
+:func:`refuse_unit_slip`. Written with its unit, the same value is answered
+(with an extrapolation warning). Every value that reaches a formula comes through
 :func:`to_si`: it refuses anything but these forms, values that are not finite,
 and text that pint would have to evaluate at length (see :func:`check_quantity_text`).
 """
@@ -192,7 +201,7 @@ def to_si(value, kind: str, where: str) -> float:
     Parameters
     ----------
     value : float, str or pint.Quantity
-        A bare number is taken as SI already.
+        A bare number (also as text, ``"0.06"``) is taken as SI already.
     kind : str
         A key of :data:`SI_UNITS` (``"viscosity"``, ``"length"``...).
     where : str
@@ -208,7 +217,7 @@ def to_si(value, kind: str, where: str) -> float:
     expected = SI_UNITS[kind] or "a dimensionless number"
     if isinstance(value, bool) or not isinstance(value, (Real, str)) and not hasattr(value, "to"):
         raise InputError(where, f"a number or a quantity in {SI_UNITS[kind] or 'no unit'}", value)
-    if isinstance(value, Real):
+    if is_bare_number(value):
         try:
             si = float(value)
         except OverflowError:  # an integer of hundreds of digits
@@ -234,9 +243,44 @@ def to_si(value, kind: str, where: str) -> float:
     return _finite(si, value, where)
 
 
+def is_bare_number(value) -> bool:
+    """True for a number without a unit: a float or an int (not a bool), or text that is a number alone
+    (``"0.06"``, ``" 12 "``, ``"1e-3"``)."""
+    if isinstance(value, bool):
+        return False
+    if isinstance(value, Real):
+        return True
+    if isinstance(value, str) and len(value) <= MAX_QUANTITY_TEXT:
+        try:
+            float(value)
+        except ValueError:
+            return False
+        return True
+    return False
+
+
+UNIT_SLIP_FACTOR = 10.0  # a bare number this many times outside the known range is taken for a unit slip
+
+
+def refuse_unit_slip(value, si: float, known: tuple[float, float], where: str, si_unit: str, unit: str,
+                     range_name: str) -> None:
+    """An InputError when ``value`` is a bare number whose SI reading ``si`` lies more than
+    :data:`UNIT_SLIP_FACTOR` times outside ``known`` (low, high; SI), named ``range_name``. The message gives
+    the SI reading in the field ``unit`` and asks for the unit; a value given with its unit is never
+    refused here."""
+    low, high = known
+    if not is_bare_number(value) or not math.isfinite(si) or low / UNIT_SLIP_FACTOR <= si <= high * UNIT_SLIP_FACTOR:
+        return
+    factor, side = (si / high, "above") if si > high else ((low / si, "below") if si > 0 else (math.inf, "below"))
+    reading = f"{si:g} {si_unit}" + (f" = {format_si(si, si_unit, unit)}" if unit != si_unit else "")
+    raise InputError(where, f"written with its unit (a bare number is SI: {reading}, {factor:.3g} x {side} "
+                     f"{range_name} {format_si(low, si_unit, unit)} - {format_si(high, si_unit, unit)})", value,
+                     hint=f"e.g. '{value} {unit}' if {unit} was meant")
+
+
 def _volume_rate(value, where: str) -> float | None:
     """``value`` in m³/s when it is a volume rate given with its unit, else None (a bare number never is)."""
-    if isinstance(value, bool) or isinstance(value, Real):
+    if isinstance(value, bool) or is_bare_number(value):
         return None
     try:
         return to_si(value, "volume_flow_rate", where)
@@ -260,7 +304,7 @@ def mass_rate_to_si(value, density, where: str) -> float:
         try:
             return to_si(value, "mass_flow_rate", where)
         except InputError as error:
-            if isinstance(value, Real):
+            if is_bare_number(value):
                 raise
             raise InputError(where, "a mass rate (kg/s, lb/min) or a volume rate (m**3/s, bbl/min, bpm, gpm)",
                              value, hint=error.hint) from None

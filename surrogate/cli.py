@@ -12,7 +12,7 @@ from pathlib import Path
 
 from fiberdesign.errors import InputError
 
-from .variables import VARIABLES
+from .variables import VARIABLES, bare_design_values
 
 log = logging.getLogger(__name__)
 
@@ -152,13 +152,14 @@ def cmd_envelope(args) -> int:
     from .envelope import MAX_GRID, envelope, parse_fixed, write_envelope
     from .model import resolve_fast
 
-    fixed = parse_fixed(args.fix, _rate_density(args, None))
+    fixed, written = parse_fixed(args.fix, _rate_density(args, None))
     if not 2 <= args.n <= MAX_GRID:
         raise InputError("--n", f"a whole number in [2, {MAX_GRID}]", args.n)
     final = Path(args.out)
     check_folder(final, "envelope", overwrite=args.overwrite, where="--out")
     volume = _pumped_volume(args.pumped_volume)
-    model = resolve_fast(args.model, fixed, exact=args.exact, labels={k: f"--fix {k}" for k in fixed})
+    model = resolve_fast(args.model, fixed, exact=args.exact, labels={k: f"--fix {k}" for k in fixed},
+                         written=written)
     env = envelope(model, args.x, args.y, fixed, n=args.n, volume=volume)
     work = begin_folder(final, "envelope", overwrite=args.overwrite, where="--out", version=__version__)
     _, table = write_envelope(env, work, runs=model.run_columns)
@@ -214,14 +215,17 @@ def _volume_text(volume: float, model) -> str:
 
 
 def _check_values(args, labels: dict):
-    """The design values of ``check`` (SI by variable name: the scene's, each option replacing one) and the
-    scene (or None)."""
-    values, scene = {}, None
+    """The design values of ``check`` (SI by variable name: the scene's, each option replacing one), the
+    scene (or None), the values as written (options, and the scene file's bare numbers) for the bare-number
+    rule, and the labels of those written in the scene file (``fluid.viscosity in scene.toml``)."""
+    values, scene, written, written_labels = {}, None, {}, {}
     if args.scene:
-        from fiberdesign.scene import Scene
+        from fiberdesign.scene import Scene, read_toml
 
         scene = Scene.from_toml(args.scene)
         values = {name: var.of(scene) for name, var in VARIABLES.items()}
+        written = bare_design_values(read_toml(args.scene, "scene file"))
+        written_labels = {name: f"{VARIABLES[name].part}.{VARIABLES[name].field} in {args.scene}" for name in written}
     for name, var in VARIABLES.items():
         given = getattr(args, name)
         if given is not None:
@@ -229,9 +233,11 @@ def _check_values(args, labels: dict):
             if args.scene and value != values[name]:  # documented, and said: never a silent substitution
                 log.info("%s %s replaces the scene's %s", labels[name], var.format(value), var.format(values[name]))
             values[name] = value
+            written[name] = given
+            written_labels.pop(name, None)  # the option's own label names it
     if not values:
         raise InputError("check", "a scene TOML or at least one of --loading, --rate, --viscosity, ...", "nothing")
-    return values, scene
+    return values, scene, written, written_labels
 
 
 def _rate_density(args, scene):
@@ -242,14 +248,14 @@ def _rate_density(args, scene):
     return (lambda: scene.fluid.density) if scene else (lambda: base_density(args.model))
 
 
-def _stage_model(args, values: dict, stage, labels: dict):
+def _stage_model(args, values: dict, stage, labels: dict, written: dict):
     """The model for a stage: the fast table only when it answers its highest and its lowest entrance rate."""
     from .model import resolve_fast
     from .table import ProbabilityTable
 
     for share in sorted({stage.shares.max(), stage.shares.min()}, reverse=True):
         model = resolve_fast(args.model, {**values, "rate": float(stage.rate * share)}, exact=args.exact,
-                             labels={**labels, "rate": "--stage-rate"})
+                             labels={**labels, "rate": "--stage-rate"}, written=written)
         if not isinstance(model, ProbabilityTable):
             break
     return model
@@ -260,14 +266,16 @@ def cmd_check(args) -> int:
     from .model import resolve_fast
 
     labels = {name: f"--{name.replace('_', '-')}" for name in VARIABLES}
-    values, scene = _check_values(args, labels)
+    values, scene, written, written_labels = _check_values(args, labels)
     volume = _pumped_volume(args.pumped_volume)
     stage = _stage(args, scene, volume)
     if stage is None:
-        model = resolve_fast(args.model, values, exact=args.exact, labels=labels)
+        model = resolve_fast(args.model, values, exact=args.exact, labels={**labels, **written_labels},
+                             written=written)
     else:
         values = {k: v for k, v in values.items() if k != "rate"}
-        model = _stage_model(args, values, stage, labels)
+        written.pop("rate", None)  # a stage's rate is the stage's, not an entrance's
+        model = _stage_model(args, values, stage, {**labels, **written_labels}, written)
     other_physics = []
     if args.scene:
         from .dataset import physics_differences

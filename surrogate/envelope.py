@@ -74,11 +74,12 @@ def _axis(model, name: str, n: int) -> np.ndarray:
     return VARIABLES[name].axis(low, high, n)
 
 
-def parse_fixed(items, density=None) -> dict[str, float]:
-    """``["viscosity=60cP", "stiffness=3.7MPa"]`` -> SI values by variable name (each named once); a volume
-    rate (``rate=10bpm``) is converted with ``density`` (the model's fluid density, kg/m³, or a function
-    returning it, called only then)."""
-    fixed = {}
+def parse_fixed(items, density=None) -> tuple[dict[str, float], dict[str, str]]:
+    """``["viscosity=60cP", "stiffness=3.7MPa"]`` -> SI values by variable name (each named once), and the
+    values as written (for :func:`~fiberdesign.surrogate.variables.refuse_unit_slips`); a volume rate
+    (``rate=10bpm``) is converted with ``density`` (the model's fluid density, kg/m³, or a function returning
+    it, called only then)."""
+    fixed, written = {}, {}
     for item in items or []:
         if "=" not in item:
             raise InputError("--fix", "name=value with a unit, e.g. viscosity=60cP", item)
@@ -87,7 +88,8 @@ def parse_fixed(items, density=None) -> dict[str, float]:
         if var.name in fixed:
             raise InputError("--fix", f"each variable at most once ({var.name} is given twice)", item)
         fixed[var.name] = var.to_si(value.strip(), f"--fix {var.name}", density)
-    return fixed
+        written[var.name] = value.strip()
+    return fixed, written
 
 
 def envelope(model, x: str = "loading", y: str = "rate", fixed: dict | None = None, n: int = 100,

@@ -385,15 +385,16 @@ def resolve_model(path: str | Path | None) -> Surrogate:
 
 
 def resolve_fast(path: str | Path | None, values: dict | None = None, exact: bool = False,
-                 labels: dict | None = None):
+                 labels: dict | None = None, written: dict | None = None):
     """The model's fast table (:mod:`fiberdesign.surrogate.table`) when it exists and can answer for ``values``, else
     the exact model (with a note on stderr saying why). A table or card copy beside the model that does not
     belong to it is refused (module docstring), whichever answers; ``exact`` skips the table. ``values``
-    (SI by variable name) are validated against the base scene first, before the slower model loads;
-    ``labels`` names them in the error."""
+    (SI by variable name) are validated against the base scene first, and ``written`` (the same values as
+    the user wrote them) against the bare-number rule (:func:`~fiberdesign.surrogate.variables.refuse_unit_slips`),
+    before the slower model loads; ``labels`` names them in the error."""
 
     from .table import file_sha256, load_table, table_path
-    from .variables import checked_point
+    from .variables import checked_point, refuse_unit_slips
 
     path = _model_path(path)
     if not exact:
@@ -406,6 +407,7 @@ def resolve_fast(path: str | Path | None, values: dict | None = None, exact: boo
             table = load_table(tpath, file_sha256(path))
             check_card_copy(path, table.card)
             checked_point(table.base, values or {}, labels)
+            refuse_unit_slips(written or {}, table.ranges, labels)
             if not table.error.get("within_tolerance", False):
                 error = table.error
                 if error["max_abs"] > error["tolerance"]:
@@ -423,6 +425,7 @@ def resolve_fast(path: str | Path | None, values: dict | None = None, exact: boo
                 return table
     model = load_model(path)
     checked_point(model.base, values or {}, labels)
+    refuse_unit_slips(written or {}, model.ranges, labels)
     return model
 
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from fiberdesign.errors import InputError
-from fiberdesign.units import convert, format_si, mass_rate_to_si, to_si
+from fiberdesign.units import convert, format_si, is_bare_number, mass_rate_to_si, refuse_unit_slip, to_si
 
 
 @dataclass(frozen=True)
@@ -184,6 +184,30 @@ def si_values(values: dict, where: str, density: float | None = None) -> dict[st
     value."""
     return {variable(name, where).name: VARIABLES[name].to_si(value, name, density)
             for name, value in values.items()}
+
+
+def refuse_unit_slips(given: dict, ranges: dict, labels: dict | None = None) -> None:
+    """The bare-number rule where a model answers (:func:`fiberdesign.units.refuse_unit_slip`): an InputError
+    for a design value ``given`` as a bare number (by variable name, as the user wrote it) more than
+    ``UNIT_SLIP_FACTOR`` times outside the model's training ``ranges`` (SI)."""
+    for name, value in given.items():
+        var = variable(name, "design values")
+        if var.name in ranges and is_bare_number(value):
+            refuse_unit_slip(value, var.to_si(value, name), ranges[var.name], (labels or {}).get(var.name, var.name),
+                             var.si_unit, var.unit, "the model's training range")
+
+
+def bare_design_values(data: dict) -> dict:
+    """The design values a scene's TOML tables (``data``, as read) give as bare numbers, by variable name."""
+    from numbers import Real
+
+    bare = {}
+    for name, var in VARIABLES.items():
+        table = data.get(var.part)
+        value = table.get(var.field) if isinstance(table, dict) else None
+        if isinstance(value, Real) and not isinstance(value, bool):
+            bare[name] = value
+    return bare
 
 
 def variable(name: str, where: str = "variable") -> Variable:

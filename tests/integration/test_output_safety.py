@@ -131,7 +131,7 @@ def test_envelope_and_calibrate_folders_follow_the_same_rule(tmp_path, capsys, m
     assert main(["envelope", "--fix", "viscosity=60cP", "--n", "6", "--out", "env", "--overwrite"]) == 0
     assert sorted(p.name for p in (tmp_path / "env").iterdir()) == [MARKER, "boundary.csv", "envelope.png", "seed_spread.csv"]
     capsys.readouterr()
-    code = main(["calibrate", "--moduli", "3.7", "--out", "mine"])
+    code = main(["calibrate", "--moduli", "3.7MPa", "--out", "mine"])
     only_error_line(capsys.readouterr().err, 2, code)
     assert sorted(p.name for p in folder.iterdir()) == ["notes.txt"]
     code = main(["sample", str(tmp_path / "no-plan.toml"), "--out", "mine"])

@@ -220,7 +220,7 @@ def quantity_texts(draw, kind: str, typical: tuple[float, float], wild: bool = T
         unit = draw(st.sampled_from(others))
         magnitude = draw(st.sampled_from([1.0, 12.0, 0.5, 60.0]))
         return Quantity(f"{magnitude:g} {unit}", why=f"unit {unit!r} is not a {kind.replace('_', ' ')}")
-    if branch == "bare":  # a number without a unit: SI or field unit are both fair readings
+    if branch == "bare":  # a number without a unit is SI, and refused far outside a known range: not judged here
         return Quantity(repr(draw(st.floats(allow_nan=False, allow_infinity=False))))
     if branch == "text":
         return Quantity(draw(st.text(max_size=30)))

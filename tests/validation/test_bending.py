@@ -49,7 +49,7 @@ def test_bond_radius_multipliers_map_to_moduli():
 
 
 def test_cli_json_table_and_png(tmp_path, capsys):
-    code = main(["calibrate", "--moduli", "3.7", "500 kPa", "--spheres", "5", "--out", str(tmp_path), "--json"])
+    code = main(["calibrate", "--moduli", "3.7MPa", "500 kPa", "--spheres", "5", "--out", str(tmp_path), "--json"])
     assert code == 0
     data = json.loads(capsys.readouterr().out)
     assert [round(p["target_modulus"]) for p in data["points"]] == [3700000, 500000]
