@@ -12,7 +12,7 @@ from pathlib import Path
 
 from fiberdesign.errors import InputError
 
-from .variables import VARIABLES, bare_design_values
+from .variables import UNIT_SYSTEMS, VARIABLES, Display, bare_design_values
 
 log = logging.getLogger(__name__)
 
@@ -160,7 +160,8 @@ def cmd_envelope(args) -> int:
     volume = _pumped_volume(args.pumped_volume)
     model = resolve_fast(args.model, fixed, exact=args.exact, labels={k: f"--fix {k}" for k in fixed},
                          written=written)
-    env = envelope(model, args.x, args.y, fixed, n=args.n, volume=volume)
+    env = envelope(model, args.x, args.y, fixed, n=args.n, volume=volume,
+                   display=Display(args.units, model.base.fluid.density))
     work = begin_folder(final, "envelope", overwrite=args.overwrite, where="--out", version=__version__)
     _, table = write_envelope(env, work, runs=model.run_columns)
     commit_folder(work, final)
@@ -191,6 +192,8 @@ def cmd_envelope(args) -> int:
     return 0
 
 
+UNITS_HELP = ("units of the output: lab (g/L, MPa, kg/s, cP, in; default) or field (ppt = lb/1000 gal, psi, bpm "
+              "of the model's fluid, cP, in); input takes any unit either way")
 PUMPED_HELP = ("fluid volume pumped with the fibers, with a unit (e.g. 10m**3, 2000L; default: the training runs' "
                "volume, about 1 L): P for a 10 m³ stage is not P for 1 L")
 
@@ -285,16 +288,17 @@ def cmd_check(args) -> int:
             raise InputError(f"scene file {args.scene}", "a scene whose physics is the model's base scene apart "
                              "from the design variables (--other-scene answers anyway, with a warning)",
                              f"{len(other_physics)} other fields", hint="differs in " + "; ".join(other_physics))
+    display = Display(args.units, model.base.fluid.density)
     if stage is not None:
-        return _print_stage(model, values, stage, labels, args, other_physics)
-    result = check_design(model, values, runs=model.run_columns, labels=labels, volume=volume)
+        return _print_stage(model, values, stage, labels, args, other_physics, display)
+    result = check_design(model, values, runs=model.run_columns, labels=labels, volume=volume, display=display)
     result.warnings[:0] = [f"the scene differs from the model's base scene in {d}: the model never simulated that "
                            "(--other-scene)" for d in other_physics]
     source = _answered_by(model)
     if args.json:
         print(json.dumps({**result.as_dict(), "answered_by": source}, indent=2))
         return 0
-    shown = ", ".join(f"{k} {VARIABLES[k].format(v)}" for k, v in result.values.items() if k in model.ranges)
+    shown = ", ".join(f"{k} {display.format(VARIABLES[k], v)}" for k, v in result.values.items() if k in model.ranges)
     print(f"at {shown}:")
     interval = (f" (95 % interval {result.interval[0]:.2f}-{result.interval[1]:.2f}, the model's own uncertainty)"
                 if result.interval is not None else "")
@@ -302,8 +306,9 @@ def cmd_check(args) -> int:
     print(f"  bridge: {result.bridge_means}")
     print(f"  for {_volume_text(result.pumped_volume_m3, model)}")
     least = result.least_loading_p90
-    print("  least loading for P >= 0.9 here: " + (f"{least:.3g} g/L" if least is not None else
-                                                   "not reached within the training range"))
+    loading = VARIABLES["loading"]
+    print("  least loading for P >= 0.9 here: " + (f"{display.value(loading, least):.3g} {display.unit(loading)}"
+                                                   if least is not None else "not reached within the training range"))
     for run in result.nearest_runs:
         shown_values = ", ".join(f"{k} {run[k]}" for k in model.ranges if k in run)
         print(f"  nearest run {run['run']}: {run['outcome']} at {shown_values} (distance {run['distance']:.2f})")
@@ -337,13 +342,13 @@ def _stage(args, scene, volume):
     return Stage(rate, args.entrances, split, volume)
 
 
-def _print_stage(model, values: dict, stage, labels: dict, args, other_physics) -> int:
-    """``check`` for a stage: each entrance's rate and P, and P(at least k bridge)."""
+def _print_stage(model, values: dict, stage, labels: dict, args, other_physics, display) -> int:
+    """``check`` for a stage: each entrance's rate and P, and P(at least k bridge), in ``display``'s units."""
     import numpy as np
 
     from .stage import check_stage
 
-    result = check_stage(model, values, stage, runs=model.run_columns, labels=labels)
+    result = check_stage(model, values, stage, runs=model.run_columns, labels=labels, display=display)
     warnings = [f"the scene differs from the model's base scene in {d}: the model never simulated that "
                 "(--other-scene)" for d in other_physics]
     warnings += list(dict.fromkeys(w for check in result.checks for w in check.warnings))
@@ -357,10 +362,10 @@ def _print_stage(model, values: dict, stage, labels: dict, args, other_physics) 
                           "answered_by": _answered_by(model)}, indent=2))
         return 0
     first = result.checks[0]
-    shown = ", ".join(f"{k} {VARIABLES[k].format(v)}" for k, v in first.values.items()
+    shown = ", ".join(f"{k} {display.format(VARIABLES[k], v)}" for k, v in first.values.items()
                       if k in model.ranges and k != "rate")
     split = "uniform split" if not stage.split else "split as given"
-    print(f"a stage of {VARIABLES['rate'].format(stage.rate)} over {n} entrances ({split}), at {shown}:")
+    print(f"a stage of {display.format(VARIABLES['rate'], stage.rate)} over {n} entrances ({split}), at {shown}:")
     print(f"  bridge: {first.bridge_means}")
     shares = stage.shares
     for share in dict.fromkeys(float(s) for s in shares):
@@ -369,7 +374,7 @@ def _print_stage(model, values: dict, stage, labels: dict, args, other_physics) 
         low, high = result.intervals[i]
         volume = (f", {_volume_text(stage.volume * share, model)}" if stage.volume is not None else
                   f", {_volume_text(model.pumped_volume, model)}")
-        print(f"  {count} entrance{'s' if count > 1 else ''} at {VARIABLES['rate'].format(result.rates[i])} each"
+        print(f"  {count} entrance{'s' if count > 1 else ''} at {display.format(VARIABLES['rate'], result.rates[i])} each"
               f"{volume}: P(bridge) = {result.probabilities[i]:.3f} (95 % interval {low:.3f}-{high:.3f})")
     print(f"  P(at least k of {n} entrances bridge), with the 95 % interval over the model's refits:")
     for k in ks:
@@ -545,6 +550,7 @@ def _add_envelope(sub) -> None:
     p.add_argument("--overwrite", action="store_true", help="replace an earlier envelope folder there")
     p.add_argument("--exact", action="store_true", help=EXACT_HELP)
     p.add_argument("--pumped-volume", metavar="VOLUME", help=PUMPED_HELP)
+    p.add_argument("--units", choices=UNIT_SYSTEMS, default="lab", help=UNITS_HELP)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_envelope)
 
@@ -563,6 +569,7 @@ def _add_check(sub) -> None:
                    help="answer for a scene whose physics differs from the model's base scene in fields other than "
                         "the design variables (each named in a warning; default: refused)")
     p.add_argument("--pumped-volume", metavar="VOLUME", help=PUMPED_HELP + "; for a stage, the stage's volume")
+    p.add_argument("--units", choices=UNIT_SYSTEMS, default="lab", help=UNITS_HELP)
     stage = p.add_argument_group("a stage over its entrances (each perforation or fracture entrance takes its "
                                  "share of the rate and volume)")
     stage.add_argument("--stage-rate", metavar="VALUE", help="the stage's total rate, mass or volume "

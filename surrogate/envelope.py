@@ -21,7 +21,7 @@ from fiberdesign.errors import InputError
 from fiberdesign.groups import ANSWER_THROAT_REYNOLDS
 from fiberdesign.outcome import OutcomeCriteria
 
-from .variables import VARIABLES, checked_point, variable
+from .variables import VARIABLES, Display, checked_point, variable
 
 MAX_GRID = 1000  # points per envelope axis: 10^6 evaluations, about a second from the fast table
 
@@ -43,6 +43,7 @@ class Envelope:
     high: np.ndarray | None = None
     volume: float | None = None  # m³ pumped (None: the training runs' volume)
     seed_spread: list = field(default_factory=list)  # replicated training points in this plane (seed_spread())
+    display: Display = field(default_factory=Display)  # the units its tables, plot and text show
 
     @property
     def unanswered(self) -> int:
@@ -51,12 +52,12 @@ class Envelope:
 
     @property
     def boundary_columns(self) -> list[str]:
-        return ["segment", VARIABLES[self.x].field_column, VARIABLES[self.y].field_column]
+        return ["segment", self.display.column(VARIABLES[self.x]), self.display.column(VARIABLES[self.y])]
 
     def boundary_rows(self) -> list[dict]:
-        """The p = 0.5 boundary as rows (segment, x and y in their field units)."""
-        vx, vy = VARIABLES[self.x], VARIABLES[self.y]
-        return [{"segment": k, vx.field_column: float(vx.in_unit(xs)), vy.field_column: float(vy.in_unit(ys))}
+        """The p = 0.5 boundary as rows (segment, x and y in the display's units)."""
+        vx, vy, show = VARIABLES[self.x], VARIABLES[self.y], self.display
+        return [{"segment": k, show.column(vx): float(show.value(vx, xs)), show.column(vy): float(show.value(vy, ys))}
                 for k, segment in enumerate(self.boundary) for xs, ys in segment]
 
     def boundary_table(self):
@@ -93,10 +94,11 @@ def parse_fixed(items, density=None) -> tuple[dict[str, float], dict[str, str]]:
 
 
 def envelope(model, x: str = "loading", y: str = "rate", fixed: dict | None = None, n: int = 100,
-             volume: float | None = None) -> Envelope:
+             volume: float | None = None, display: Display | None = None) -> Envelope:
     """P(bridge) and its bootstrap 95 % band over an n x n grid of ``x`` and ``y`` (training ranges), the other
     variables at ``fixed``, for ``volume`` m³ pumped (default: the training runs'); NaN where the throat
-    Reynolds number exceeds :data:`ANSWER_THROAT_REYNOLDS` (as :func:`check_design`)."""
+    Reynolds number exceeds :data:`ANSWER_THROAT_REYNOLDS` (as :func:`check_design`). ``display``: the
+    units its tables and plot show (default: lab units)."""
     import contourpy
 
     from .features import throat_reynolds
@@ -127,7 +129,7 @@ def envelope(model, x: str = "loading", y: str = "rate", fixed: dict | None = No
     lines = contourpy.contour_generator(X, Y, np.ma.masked_invalid(p)).lines(0.5)
     boundary = [list(zip(line[:, 0], line[:, 1])) for line in lines]
     spread = seed_spread(model, vx.name, vy.name, fixed, volume) if volume is None else []
-    return Envelope(vx.name, vy.name, xs, ys, p, boundary, fixed, low, high, volume, spread)
+    return Envelope(vx.name, vy.name, xs, ys, p, boundary, fixed, low, high, volume, spread, display or Display())
 
 
 SPREAD_COLUMNS = ("k", "n", "observed", "seeds_low", "seeds_high", "model_p", "model_low", "model_high")
@@ -206,11 +208,12 @@ def write_envelope(env: Envelope, out, runs=None) -> tuple:
         writer.writerows({k: repr(v) if isinstance(v, float) else v for k, v in row.items()} for row in rows)
     if env.seed_spread:
         with open(out / "seed_spread.csv", "w", newline="", encoding="utf-8") as handle:
-            vx, vy = VARIABLES[env.x], VARIABLES[env.y]
-            writer = csv.DictWriter(handle, fieldnames=[vx.field_column, vy.field_column, *SPREAD_COLUMNS],
+            vx, vy, show = VARIABLES[env.x], VARIABLES[env.y], env.display
+            writer = csv.DictWriter(handle, fieldnames=[show.column(vx), show.column(vy), *SPREAD_COLUMNS],
                                     lineterminator="\n")
             writer.writeheader()
-            writer.writerows({vx.field_column: float(vx.in_unit(r[env.x])), vy.field_column: float(vy.in_unit(r[env.y])),
+            writer.writerows({show.column(vx): float(show.value(vx, r[env.x])),
+                              show.column(vy): float(show.value(vy, r[env.y])),
                               **{k: r[k] for k in SPREAD_COLUMNS}} for r in env.seed_spread)
     plot_envelope(env, out / "envelope.png", runs=runs if runs is not None and len(runs["run"]) else None)
     return out / "envelope.png", rows
@@ -221,8 +224,8 @@ def plot_envelope(env: Envelope, path=None, runs=None, title: str | None = None,
     spread; draws on ``ax`` (default: a new figure) and returns the Figure (saved to ``path`` if given)."""
     from fiberdesign.figures import figure_and_axes, finish
 
-    vx, vy = VARIABLES[env.x], VARIABLES[env.y]
-    X, Y = np.meshgrid(vx.in_unit(env.x_values), vy.in_unit(env.y_values))
+    vx, vy, show = VARIABLES[env.x], VARIABLES[env.y], env.display
+    X, Y = np.meshgrid(show.value(vx, env.x_values), show.value(vy, env.y_values))
     own = ax is None
     fig, ax = figure_and_axes(ax, figsize=(7, 6))
     if env.unanswered:  # the cells left blank show this grey
@@ -246,11 +249,11 @@ def plot_envelope(env: Envelope, path=None, runs=None, title: str | None = None,
         for bridged, marker, label in ((True, "o", "training run bridged (any other values)"),
                                        (False, "x", "training run did not bridge")):
             sel = bridged_runs == bridged
-            ax.scatter(vx.in_unit(np.asarray(runs[env.x], float)[sel]), vy.in_unit(np.asarray(runs[env.y], float)[sel]),
+            ax.scatter(show.value(vx, np.asarray(runs[env.x], float)[sel]), show.value(vy, np.asarray(runs[env.y], float)[sel]),
                        marker=marker, c="k", s=18, label=label, alpha=0.6)
     if env.seed_spread:  # the seed spread beside the model: observed share k/n in the same colours as P
-        sx = vx.in_unit(np.array([r[env.x] for r in env.seed_spread]))
-        sy = vy.in_unit(np.array([r[env.y] for r in env.seed_spread]))
+        sx = show.value(vx, np.array([r[env.x] for r in env.seed_spread]))
+        sy = show.value(vy, np.array([r[env.y] for r in env.seed_spread]))
         ax.scatter(sx, sy, c=[r["observed"] for r in env.seed_spread], cmap="RdYlGn", vmin=0, vmax=1, s=70,
                    edgecolors="k", linewidths=1.2, zorder=5, clip_on=False,
                    label="replicated runs: share of seeds bridged (colour), k/n")
@@ -267,9 +270,9 @@ def plot_envelope(env: Envelope, path=None, runs=None, title: str | None = None,
             axis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
             axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
             axis.set_minor_formatter(NullFormatter())
-    ax.set_xlabel(f"{vx.label}, {vx.unit}")
-    ax.set_ylabel(f"{vy.label}, {vy.unit}")
-    fixed = ", ".join(f"{k} {VARIABLES[k].format(v)}" for k, v in env.fixed.items()) or "others at the base scene"
+    ax.set_xlabel(f"{vx.label}, {show.unit(vx)}")
+    ax.set_ylabel(f"{vy.label}, {show.unit(vy)}")
+    fixed = ", ".join(f"{k} {show.format(VARIABLES[k], v)}" for k, v in env.fixed.items()) or "others at the base scene"
     if env.volume is not None:
         fixed += f"; {env.volume:.3g} m³ pumped"
     ax.set_title(title or f"Bridging envelope (p = 0.5 bold, 0.1 and 0.9 dotted)\n{fixed}", fontsize=10)
@@ -292,13 +295,15 @@ class DesignCheck:
     interval: tuple | None = None  # 95 % of P over the model's bootstrap refits
     pumped_volume_m3: float | None = None  # the volume P is for
     bridge_means: str = ""  # what the model's labels call bridged (OutcomeCriteria.meaning of its label rule)
+    display: Display = field(default_factory=Display)  # the units its values are shown in
 
     def as_dict(self) -> dict:
         return {"probability": self.probability, "bridge_means": self.bridge_means,
                 "interval_95": list(self.interval) if self.interval is not None else None,
                 "pumped_volume_m3": self.pumped_volume_m3, "verdict": self.verdict,
                 "least_loading_p90_g_per_L": self.least_loading_p90,
-                "values": {k: VARIABLES[k].format(v) for k, v in self.values.items()},
+                "values": {k: self.display.format(VARIABLES[k], v) for k, v in self.values.items()},
+                "units": self.display.system,
                 "nearest_runs": self.nearest_runs, "warnings": self.warnings}
 
 
@@ -331,23 +336,23 @@ def least_loading(model, point: dict, low: float, high: float, volume: float | N
     return b
 
 
-def scope_warnings(model, full: dict) -> list[str]:
+def scope_warnings(model, full: dict, display: Display | None = None) -> list[str]:
     """A warning for each value outside the model's training range (2 % of a range's span on its axis scale
     counts as inside) and for each variable the training runs did not vary that differs from theirs."""
-    warnings = []
+    warnings, show = [], display or Display()
     for name, (low, high) in model.ranges.items():
         v, var = full[name], VARIABLES[name]
         if not -0.02 <= float(var.to_unit(low, high, v)) <= 1.02:
-            warnings.append(f"{name} = {var.format(v)} lies outside the training range "
-                            f"{var.format(low)} - {var.format(high)}: the model extrapolates")
+            warnings.append(f"{name} = {show.format(var, v)} lies outside the training range "
+                            f"{show.format(var, low)} - {show.format(var, high)}: the model extrapolates")
     for name, var in VARIABLES.items():
         if name not in model.ranges and not math.isclose(full[name], model.defaults[name], rel_tol=1e-9):
-            warnings.append(f"{name} = {var.format(full[name])}: every training run had {var.format(model.defaults[name])}"
-                            " (the model was not trained over it)")
+            warnings.append(f"{name} = {show.format(var, full[name])}: every training run had "
+                            f"{show.format(var, model.defaults[name])} (the model was not trained over it)")
     return warnings
 
 
-def nearest_runs(model, full: dict, runs, nearest: int) -> list[dict]:
+def nearest_runs(model, full: dict, runs, nearest: int, display: Display | None = None) -> list[dict]:
     """The ``nearest`` training runs to the point ``full`` (distance in the box's unit coordinates), with their
     outcome and values."""
     distance = np.zeros(len(runs["run"]))
@@ -356,12 +361,12 @@ def nearest_runs(model, full: dict, runs, nearest: int) -> list[dict]:
         distance += (var.to_unit(lo, hi, runs[name]) - var.to_unit(lo, hi, full[name])) ** 2
     distance = np.sqrt(distance)
     return [{"run": str(runs["run"][i]), "outcome": str(runs["outcome"][i]), "distance": float(distance[i]),
-             **{k: VARIABLES[k].format(float(runs[k][i])) for k in model.ranges}}
+             **{k: (display or Display()).format(VARIABLES[k], float(runs[k][i])) for k in model.ranges}}
             for i in np.argsort(distance)[:nearest]]
 
 
 def check_design(model, values: dict, runs=None, nearest: int = 3, labels: dict | None = None,
-                 volume: float | None = None) -> DesignCheck:
+                 volume: float | None = None, display: Display | None = None) -> DesignCheck:
     """Probability with its bootstrap 95 % interval, verdict, least loading for P >= 0.9, nearest runs and
     warnings at one design point, for ``volume`` m³ pumped (default: the training runs' volume).
 
@@ -377,7 +382,8 @@ def check_design(model, values: dict, runs=None, nearest: int = 3, labels: dict 
     point = {k: [v] for k, v in full.items()}
     p = float(model.probability(point, checked)[0])
     interval = tuple(float(b[0]) for b in model.band(point, volume=checked)) if has_band(model) else None
-    warnings = scope_warnings(model, full)
+    display = display or Display()
+    warnings = scope_warnings(model, full, display)
     if checked is not None:
         warnings.append(f"P is for {checked:.4g} m³ pumped, {checked / model.pumped_volume:.3g} x the "
                         f"{model.pumped_volume * 1e3:.3g} L every training run pumped: it assumes the chance of a "
@@ -387,13 +393,13 @@ def check_design(model, values: dict, runs=None, nearest: int = 3, labels: dict 
     if re > ANSWER_THROAT_REYNOLDS:
         raise InputError("design point", f"a throat Reynolds number 4 m_dot / (pi D_t mu) <= "
                          f"{ANSWER_THROAT_REYNOLDS:.3g}, the laminar flow model's range the training runs kept to",
-                         f"{re:.3g}", hint=f"rate {VARIABLES['rate'].format(full['rate'])}, viscosity "
-                         f"{VARIABLES['viscosity'].format(full['viscosity'])}, restriction "
-                         f"{VARIABLES['restriction_diameter'].format(full['restriction_diameter'])}: the flow "
+                         f"{re:.3g}", hint=f"rate {display.format(VARIABLES['rate'], full['rate'])}, viscosity "
+                         f"{display.format(VARIABLES['viscosity'], full['viscosity'])}, restriction "
+                         f"{display.format(VARIABLES['restriction_diameter'], full['restriction_diameter'])}: the flow "
                          "there is a turbulent jet; no answer is given")
     low, high = model.ranges.get("loading", (None, None))
     least = None if low is None else least_loading(model, point, low, high, checked)
-    near = nearest_runs(model, full, runs, nearest) if runs is not None and len(runs["run"]) else []
+    near = nearest_runs(model, full, runs, nearest, display) if runs is not None and len(runs["run"]) else []
     from .model import label_rule
 
     rule = label_rule(model.card)
@@ -401,4 +407,4 @@ def check_design(model, values: dict, runs=None, nearest: int = 3, labels: dict 
         warnings.append(f"the model's labels follow another outcome rule than new runs do ({rule.meaning()}; new "
                         f"runs: {OutcomeCriteria().meaning()}): retrain it on runs labelled by today's rule")
     return DesignCheck(p, verdict(p), least, full, near, warnings, interval,
-                       model.pumped_volume if checked is None else checked, rule.meaning())
+                       model.pumped_volume if checked is None else checked, rule.meaning(), display)

@@ -87,9 +87,11 @@ def at_least(probabilities) -> np.ndarray:
     return stats.poisson_binom(p).sf(np.arange(len(p)))
 
 
-def check_stage(model, values: dict, stage: Stage, runs=None, labels: dict | None = None) -> StageCheck:
+def check_stage(model, values: dict, stage: Stage, runs=None, labels: dict | None = None,
+                display=None) -> StageCheck:
     """P per entrance, and of at least k of them bridging, for ``stage`` at the design ``values`` (SI by
-    variable name, without the rate: the stage sets it)."""
+    variable name, without the rate: the stage sets it); ``display``: the units its checks show
+    (:class:`~fiberdesign.surrogate.variables.Display`)."""
     from .envelope import check_design
 
     if "rate" in values:
@@ -102,7 +104,7 @@ def check_stage(model, values: dict, stage: Stage, runs=None, labels: dict | Non
         if key not in checks:  # entrances of one share are one check
             volume = None if stage.volume is None else stage.volume * share
             point = {**values, "rate": float(rate)}
-            result = check_design(model, point, runs=runs, labels=labels, volume=volume)
+            result = check_design(model, point, runs=runs, labels=labels, volume=volume, display=display)
             full = {k: [v] for k, v in result.values.items()}
             checks[key] = (result, model.member_probabilities(full, volume)[:, 0])
         result, member = checks[key]

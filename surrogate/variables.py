@@ -113,6 +113,52 @@ VARIABLES: dict[str, Variable] = {v.name: v for v in (
 )}
 REQUIRED = ("loading", "stiffness", "rate", "viscosity")
 
+# The units of each output system (`check`/`envelope --units`): "lab" is each variable's own unit (above);
+# "field" the oilfield's, a loading in lb per 1 000 gal, a modulus in psi, a rate as a volume rate in barrels
+# per minute (fiberdesign.units.DEFINITIONS), a restriction in inches.
+FIELD_UNITS = {"loading": "ppt", "stiffness": "psi", "rate": "bpm", "viscosity": "cP", "cohesion": "J/m**2",
+               "fiber_length": "mm", "restriction_diameter": "in", "particle_share": "percent"}
+UNIT_SYSTEMS = ("lab", "field")
+
+
+@dataclass(frozen=True)
+class Display:
+    """How design values are shown: in ``system`` "lab" (each variable's :attr:`Variable.unit`: g/L, MPa,
+    kg/s, cP) or "field" (:data:`FIELD_UNITS`: ppt, psi, bpm, cP, in). A mass rate shown as a volume rate is
+    Q = ṁ / ρ with the fluid ``density`` (kg/m³, the model's base scene's)."""
+
+    system: str = "lab"
+    density: float | None = None
+
+    def __post_init__(self):
+        if self.system not in UNIT_SYSTEMS:
+            raise InputError("--units", f"one of {', '.join(UNIT_SYSTEMS)}", self.system)
+
+    def unit(self, var: Variable) -> str:
+        return FIELD_UNITS[var.name] if self.system == "field" else var.unit
+
+    def value(self, var: Variable, si_value):
+        """The SI value (a number or an array) in this display's unit."""
+        if self.system == "lab":
+            return var.in_unit(si_value)
+        source = var.si_unit
+        if var.kind == "mass_flow_rate":
+            if self.density is None:
+                raise InputError("--units", "lab here (a rate shown in bpm needs the fluid's density)", self.system)
+            si_value, source = si_value / self.density, "m**3/s"
+        factor = convert(1.0, source, self.unit(var))
+        return si_value * factor if not isinstance(si_value, (int, float)) else float(si_value) * factor
+
+    def format(self, var: Variable, si_value: float) -> str:
+        if self.system == "lab":
+            return var.format(si_value)
+        return f"{self.value(var, float(si_value)):.6g} {self.unit(var)}"
+
+    def column(self, var: Variable) -> str:
+        """A table column holding the variable in this display's unit (``loading_g_per_L``, ``rate_bpm``)."""
+        unit = self.unit(var)
+        return f"{var.name}_{unit.replace('/', '_per_').replace('**', '')}"
+
 
 def design_scene(base, values: dict[str, float], labels: dict[str, str] | None = None):
     """``base`` with the design ``values`` (SI floats by variable name), validated as every scene is: finite,

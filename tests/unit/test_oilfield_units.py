@@ -94,3 +94,41 @@ def test_check_and_envelope_from_the_cli_take_field_units(capsys, tmp_path):
     assert main(["envelope", "--fix", "viscosity=60cP", "--fix", "rate=12gpm", "--x", "loading", "--y",
                  "stiffness", "--n", "5", "--out", str(out), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["fixed"]["rate"] == pytest.approx(12 * GALLON / 60 * 923.0)
+
+
+def test_output_in_field_units_shows_the_same_answer_in_ppt_psi_and_bpm(tmp_path, capsys):
+    """`--units field`: the same P as lab units; each value is its SI value converted (ppt = lb/1000 gal,
+    psi = 6894.757 Pa, bpm = 42 gal/min of the model's fluid, Q = m_dot / rho); the envelope's boundary is
+    the lab one in those units."""
+    import csv
+    import json
+
+    from fiberdesign.cli import main
+    from fiberdesign.surrogate.model import resolve_fast
+
+    density = resolve_fast(None).base.fluid.density
+    design = ["check", "--loading", "100ppt", "--rate", "0.3bpm", "--viscosity", "60cP", "--json"]
+    assert main(design) == 0
+    lab = json.loads(capsys.readouterr().out)
+    assert main(design + ["--units", "field"]) == 0
+    field = json.loads(capsys.readouterr().out)
+    assert field["probability"] == lab["probability"] and field["units"] == "field"
+    assert field["values"]["loading"] == "100 ppt" and field["values"]["rate"] == "0.3 bpm"
+    assert lab["values"]["loading"] == f"{100 * POUND / (1000 * GALLON):.6g} g/L"
+    assert lab["values"]["rate"] == f"{0.3 * 42 * GALLON / 60 * density:.6g} kg/s"
+    assert field["values"]["stiffness"] == f"{float(lab['values']['stiffness'].split()[0]) * 1e6 / 6894.757293168:.6g} psi"
+    assert main(design[:-1] + ["--units", "field"]) == 0
+    text = capsys.readouterr().out
+    assert text.startswith("at loading 100 ppt, stiffness ") and ", rate 0.3 bpm, viscosity 60 cP" in text
+    rows = {}
+    for units in ("lab", "field"):
+        assert main(["envelope", "--fix", "viscosity=60cP", "--n", "20", "--units", units, "--out",
+                     str(tmp_path / units), "--json"]) == 0
+        capsys.readouterr()
+        with open(tmp_path / units / "boundary.csv") as handle:
+            rows[units] = list(csv.DictReader(handle))
+    assert list(rows["field"][0]) == ["segment", "loading_ppt", "rate_bpm"]
+    assert len(rows["field"]) == len(rows["lab"]) > 0
+    for a, b in zip(rows["lab"], rows["field"]):
+        assert float(b["loading_ppt"]) == pytest.approx(float(a["loading_g_per_L"]) * 1000 * GALLON / POUND, rel=1e-9)
+        assert float(b["rate_bpm"]) == pytest.approx(float(a["rate_kg_per_s"]) / density * 60 / (42 * GALLON), rel=1e-9)
