@@ -158,10 +158,15 @@ def cmd_envelope(args) -> int:
     final = Path(args.out)
     check_folder(final, "envelope", overwrite=args.overwrite, where="--out")
     volume = _pumped_volume(args.pumped_volume)
-    model = resolve_fast(args.model, fixed, exact=args.exact, labels={k: f"--fix {k}" for k in fixed},
+    each = dict(fixed)  # what one entrance sees: a stage's fixed rate is shared out
+    if args.entrances is not None and "rate" in fixed:
+        each["rate"] = fixed["rate"] / args.entrances
+        written.pop("rate", None)  # a stage's rate is the stage's, not an entrance's
+    model = resolve_fast(args.model, each, exact=args.exact, labels={k: f"--fix {k}" for k in fixed},
                          written=written)
     env = envelope(model, args.x, args.y, fixed, n=args.n, volume=volume,
-                   display=Display(args.units, model.base.fluid.density))
+                   display=Display(args.units, model.base.fluid.density), entrances=args.entrances,
+                   at_least=args.at_least)
     work = begin_folder(final, "envelope", overwrite=args.overwrite, where="--out", version=__version__)
     _, table = write_envelope(env, work, runs=model.run_columns)
     commit_folder(work, final)
@@ -172,7 +177,9 @@ def cmd_envelope(args) -> int:
                "model": model.card.get("candidate"), "model_runs": model.card.get("runs"),
                "unanswered_points": env.unanswered,
                "pumped_volume_m3": env.volume if env.volume is not None else model.pumped_volume,
-               "band": "bootstrap 95 %" if env.low is not None else None, "seed_spread": env.seed_spread}
+               "band": "bootstrap 95 %" if env.low is not None else None, "seed_spread": env.seed_spread,
+               "probability_of": env.quantity, "entrances": env.entrances, "at_least": env.at_least,
+               "units": env.display.system}
     if args.json:
         summary["boundary"] = table
         print(json.dumps(summary, indent=2))
@@ -180,6 +187,11 @@ def cmd_envelope(args) -> int:
         print(f"bridging envelope over {env.x} x {env.y} ({args.n} x {args.n}; model {summary['model']}, "
               f"{summary['model_runs']} runs): {len(table)} points on the p = 0.5 boundary, for "
               f"{_volume_text(summary['pumped_volume_m3'], model)}")
+        if env.entrances:
+            each = ("each entrance the training runs' volume" if env.volume is None else
+                    f"{env.volume / env.entrances:.4g} m³ per entrance")
+            print(f"  a stage split evenly over {env.entrances} entrances (the rate is the stage's, {each}): "
+                  f"{env.quantity}")
         if env.low is not None:
             print("  dashed: where the boundary lies at the model's 2.5 % and 97.5 % (bootstrap refits)")
         if env.seed_spread:
@@ -551,6 +563,10 @@ def _add_envelope(sub) -> None:
     p.add_argument("--exact", action="store_true", help=EXACT_HELP)
     p.add_argument("--pumped-volume", metavar="VOLUME", help=PUMPED_HELP)
     p.add_argument("--units", choices=UNIT_SYSTEMS, default="lab", help=UNITS_HELP)
+    p.add_argument("--entrances", type=int, metavar="N",
+                   help="a stage split evenly over N entrances: the rate axis (or --fix rate) and --pumped-volume are "
+                        "the stage's, and P is per entrance")
+    p.add_argument("--at-least", type=int, metavar="K", help="with --entrances: P that at least K of them bridge")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_envelope)
 

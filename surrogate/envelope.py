@@ -44,6 +44,22 @@ class Envelope:
     volume: float | None = None  # m³ pumped (None: the training runs' volume)
     seed_spread: list = field(default_factory=list)  # replicated training points in this plane (seed_spread())
     display: Display = field(default_factory=Display)  # the units its tables, plot and text show
+    entrances: int | None = None  # a stage split evenly over this many entrances: the rate is the stage's
+    at_least: int | None = None  # with entrances: P is that of at least this many bridging (None: per entrance)
+
+    @property
+    def quantity(self) -> str:
+        """What the envelope's P is the chance of."""
+        if self.entrances is None:
+            return "P(bridge)"
+        if self.at_least is None:
+            return f"P(bridge) per entrance of {self.entrances}"
+        return f"P(at least {self.at_least} of {self.entrances} bridge)"
+
+    def column(self, name: str) -> str:
+        """The table column of axis ``name`` in the display's units (a stage's rate: ``stage_rate_...``)."""
+        column = self.display.column(VARIABLES[name])
+        return f"stage_{column}" if name == "rate" and self.entrances is not None else column
 
     @property
     def unanswered(self) -> int:
@@ -52,12 +68,13 @@ class Envelope:
 
     @property
     def boundary_columns(self) -> list[str]:
-        return ["segment", self.display.column(VARIABLES[self.x]), self.display.column(VARIABLES[self.y])]
+        return ["segment", self.column(self.x), self.column(self.y)]
 
     def boundary_rows(self) -> list[dict]:
         """The p = 0.5 boundary as rows (segment, x and y in the display's units)."""
         vx, vy, show = VARIABLES[self.x], VARIABLES[self.y], self.display
-        return [{"segment": k, show.column(vx): float(show.value(vx, xs)), show.column(vy): float(show.value(vy, ys))}
+        return [{"segment": k, self.column(self.x): float(show.value(vx, xs)),
+                 self.column(self.y): float(show.value(vy, ys))}
                 for k, segment in enumerate(self.boundary) for xs, ys in segment]
 
     def boundary_table(self):
@@ -67,12 +84,14 @@ class Envelope:
         return pd.DataFrame(self.boundary_rows(), columns=self.boundary_columns)
 
 
-def _axis(model, name: str, n: int) -> np.ndarray:
+def _axis(model, name: str, n: int, entrances: int | None = None) -> np.ndarray:
+    """``n`` values over the training range of ``name``; a stage's rate: ``entrances`` times each entrance's."""
     low, high = model.ranges.get(name, (None, None))
     if low is None:
         raise InputError(f"--{name}", "a variable the model was trained over", name,
                          hint=f"trained over: {', '.join(model.ranges)}")
-    return VARIABLES[name].axis(low, high, n)
+    scale = entrances if name == "rate" and entrances is not None else 1
+    return VARIABLES[name].axis(low * scale, high * scale, n)
 
 
 def parse_fixed(items, density=None) -> tuple[dict[str, float], dict[str, str]]:
@@ -94,11 +113,14 @@ def parse_fixed(items, density=None) -> tuple[dict[str, float], dict[str, str]]:
 
 
 def envelope(model, x: str = "loading", y: str = "rate", fixed: dict | None = None, n: int = 100,
-             volume: float | None = None, display: Display | None = None) -> Envelope:
+             volume: float | None = None, display: Display | None = None, entrances: int | None = None,
+             at_least: int | None = None) -> Envelope:
     """P(bridge) and its bootstrap 95 % band over an n x n grid of ``x`` and ``y`` (training ranges), the other
     variables at ``fixed``, for ``volume`` m³ pumped (default: the training runs'); NaN where the throat
     Reynolds number exceeds :data:`ANSWER_THROAT_REYNOLDS` (as :func:`check_design`). ``display``: the
-    units its tables and plot show (default: lab units)."""
+    units its tables and plot show (default: lab units). With ``entrances``, a stage split evenly over them
+    (:mod:`fiberdesign.surrogate.stage`): the rate (an axis or fixed) and the volume are the stage's, each
+    entrance takes 1/n of both, and P is per entrance, or with ``at_least`` that of at least k bridging."""
     import contourpy
 
     from .features import throat_reynolds
@@ -112,24 +134,49 @@ def envelope(model, x: str = "loading", y: str = "rate", fixed: dict | None = No
     for name in (vx.name, vy.name):
         if name in fixed:
             raise InputError("--fix", f"variables other than the axes {x} and {y}", name)
-    checked_point(model.base, fixed, {k: f"--fix {k}" for k in fixed})
-    xs, ys = _axis(model, vx.name, n), _axis(model, vy.name, n)
+    if entrances is not None:
+        from .stage import Stage
+
+        Stage(1.0, entrances)  # the same limits as a stage's check
+        if at_least is not None and (isinstance(at_least, bool) or not isinstance(at_least, int)
+                                     or not 1 <= at_least <= entrances):
+            raise InputError("--at-least", f"a whole number in [1, {entrances}] (the entrances)", at_least)
+    elif at_least is not None:
+        raise InputError("--at-least", "given with --entrances (a stage's entrances)", at_least)
+    each = dict(fixed)
+    if entrances is not None and "rate" in fixed:
+        each["rate"] = fixed["rate"] / entrances
+    checked_point(model.base, each, {k: f"--fix {k}" for k in fixed})
+    xs, ys = _axis(model, vx.name, n, entrances), _axis(model, vy.name, n, entrances)
     X, Y = np.meshgrid(xs, ys)
     values = {vx.name: X.ravel(), vy.name: Y.ravel(), **{k: np.full(X.size, v) for k, v in fixed.items()}}
     volume = model.checked_volume(volume)
-    p = model.probability(values, volume).reshape(X.shape)
+    if entrances is None:
+        p = model.probability(values, volume).reshape(X.shape)
+    else:
+        from .stage import stage_probability
+
+        values.setdefault("rate", np.full(X.size, model.defaults["rate"] * entrances))
+        p, stage_low, stage_high = stage_probability(model, values, entrances, at_least, volume)
+        p = p.reshape(X.shape)
     full = {name: values.get(name, np.full(X.size, model.defaults[name])) for name in
             ("rate", "viscosity", "restriction_diameter")}
+    if entrances is not None:
+        full["rate"] = full["rate"] / entrances  # each entrance's
     beyond = (throat_reynolds(full["rate"], full["viscosity"], full["restriction_diameter"])
               > ANSWER_THROAT_REYNOLDS).reshape(X.shape)
     p = np.where(beyond, np.nan, p)  # as check_design: no answer beyond the laminar flow model
     low = high = None
-    if has_band(model):
+    if entrances is not None:
+        if stage_low is not None:
+            low, high = (np.where(beyond, np.nan, b.reshape(X.shape)) for b in (stage_low, stage_high))
+    elif has_band(model):
         low, high = (np.where(beyond, np.nan, b.reshape(X.shape)) for b in model.band(values, volume=volume))
     lines = contourpy.contour_generator(X, Y, np.ma.masked_invalid(p)).lines(0.5)
     boundary = [list(zip(line[:, 0], line[:, 1])) for line in lines]
-    spread = seed_spread(model, vx.name, vy.name, fixed, volume) if volume is None else []
-    return Envelope(vx.name, vy.name, xs, ys, p, boundary, fixed, low, high, volume, spread, display or Display())
+    spread = seed_spread(model, vx.name, vy.name, fixed, volume) if volume is None and entrances is None else []
+    return Envelope(vx.name, vy.name, xs, ys, p, boundary, fixed, low, high, volume, spread, display or Display(),
+                    entrances, at_least)
 
 
 SPREAD_COLUMNS = ("k", "n", "observed", "seeds_low", "seeds_high", "model_p", "model_low", "model_high")
@@ -215,7 +262,9 @@ def write_envelope(env: Envelope, out, runs=None) -> tuple:
             writer.writerows({show.column(vx): float(show.value(vx, r[env.x])),
                               show.column(vy): float(show.value(vy, r[env.y])),
                               **{k: r[k] for k in SPREAD_COLUMNS}} for r in env.seed_spread)
-    plot_envelope(env, out / "envelope.png", runs=runs if runs is not None and len(runs["run"]) else None)
+    # a stage's axes are not a run's: the training runs are left off its plot
+    shown_runs = runs if runs is not None and len(runs["run"]) and env.entrances is None else None
+    plot_envelope(env, out / "envelope.png", runs=shown_runs)
     return out / "envelope.png", rows
 
 
@@ -234,7 +283,7 @@ def plot_envelope(env: Envelope, path=None, runs=None, title: str | None = None,
                 "answer", transform=ax.transAxes, ha="right", va="bottom", fontsize=7)
     mesh = ax.pcolormesh(X, Y, np.ma.masked_invalid(env.probability), cmap="RdYlGn", vmin=0, vmax=1,
                          shading="auto")
-    fig.colorbar(mesh, ax=ax, label="P(bridge)")
+    fig.colorbar(mesh, ax=ax, label=env.quantity)
     masked = np.ma.masked_invalid(env.probability)
     ax.contourf(X, Y, masked, levels=[0.1, 0.9], colors="none", hatches=["//"], alpha=0)
     band = ax.contour(X, Y, masked, levels=[0.1, 0.9], colors="k", linestyles=":", linewidths=1)
@@ -270,9 +319,12 @@ def plot_envelope(env: Envelope, path=None, runs=None, title: str | None = None,
             axis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
             axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
             axis.set_minor_formatter(NullFormatter())
-    ax.set_xlabel(f"{vx.label}, {show.unit(vx)}")
-    ax.set_ylabel(f"{vy.label}, {show.unit(vy)}")
+    for setter, var in ((ax.set_xlabel, vx), (ax.set_ylabel, vy)):
+        stage = "stage " if var.name == "rate" and env.entrances else ""
+        setter(f"{stage}{show.label(var)}, {show.unit(var)}")
     fixed = ", ".join(f"{k} {show.format(VARIABLES[k], v)}" for k, v in env.fixed.items()) or "others at the base scene"
+    if env.entrances:
+        fixed += f"\na stage over {env.entrances} entrances (even split): {env.quantity}"
     if env.volume is not None:
         fixed += f"; {env.volume:.3g} m³ pumped"
     ax.set_title(title or f"Bridging envelope (p = 0.5 bold, 0.1 and 0.9 dotted)\n{fixed}", fontsize=10)

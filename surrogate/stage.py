@@ -87,6 +87,38 @@ def at_least(probabilities) -> np.ndarray:
     return stats.poisson_binom(p).sf(np.arange(len(p)))
 
 
+def uniform_at_least(probability, entrances: int, k: int):
+    """P(at least ``k`` of ``entrances`` bridge) when each bridges with ``probability`` (an array),
+    independently: the binomial survival function P(X >= k), :func:`scipy.special.bdtrc` (k - 1, n, p)
+    (scipy.special rather than scipy.stats: the latter's import would take half of a fast envelope's budget)."""
+    from scipy.special import bdtrc
+
+    return bdtrc(k - 1, entrances, np.asarray(probability, float))
+
+
+def stage_probability(model, values: dict, entrances: int, at_least_k: int | None, volume: float | None):
+    """P over design ``values`` (SI arrays by name, the rate the stage's total) for a stage split evenly over
+    ``entrances``: per entrance (each at rate / n and volume / n) when ``at_least_k`` is None, else P(at least
+    k of n bridge); with its 95 % band over the model's refits (None without refits). Returns (P, low, high)."""
+    from .envelope import has_band
+
+    each = {**values, "rate": np.asarray(values["rate"], float) / entrances}
+    volume = None if volume is None else volume / entrances
+    p = model.probability(each, volume)
+    if not has_band(model):
+        return (p if at_least_k is None else uniform_at_least(p, entrances, at_least_k)), None, None
+    if at_least_k is None:
+        low, high = model.band(each, volume=volume)
+        return p, low, high
+    size = len(p)
+    low, high = np.empty(size), np.empty(size)
+    for start in range(0, size, 20_000):  # refits x chunk at a time: a grid's draws would fill GBs
+        chunk = {k: np.asarray(v)[start:start + 20_000] if np.ndim(v) else v for k, v in each.items()}
+        draws = uniform_at_least(model.member_probabilities(chunk, volume), entrances, at_least_k)
+        low[start:start + draws.shape[1]], high[start:start + draws.shape[1]] = np.percentile(draws, [2.5, 97.5], axis=0)
+    return uniform_at_least(p, entrances, at_least_k), low, high
+
+
 def check_stage(model, values: dict, stage: Stage, runs=None, labels: dict | None = None,
                 display=None) -> StageCheck:
     """P per entrance, and of at least k of them bridging, for ``stage`` at the design ``values`` (SI by

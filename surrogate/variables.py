@@ -137,6 +137,10 @@ class Display:
     def unit(self, var: Variable) -> str:
         return FIELD_UNITS[var.name] if self.system == "field" else var.unit
 
+    def label(self, var: Variable) -> str:
+        """An axis label's name: a rate shown as a volume rate is a "pump rate", not a mass flow rate."""
+        return "pump rate" if self.system == "field" and var.kind == "mass_flow_rate" else var.label
+
     def value(self, var: Variable, si_value):
         """The SI value (a number or an array) in this display's unit."""
         if self.system == "lab":

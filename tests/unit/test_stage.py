@@ -76,3 +76,31 @@ def test_check_for_a_stage_prints_the_rate_per_perforation_p_per_entrance_and_at
     assert "--entrances must be" in capsys.readouterr().err
     assert main(["check", "--loading", "12g/L", "--rate", "1kg/s", "--entrances", "4"]) == 2
     assert "--entrances must be given with --stage-rate" in capsys.readouterr().err
+
+
+def test_an_envelope_for_a_stage_is_the_stage_check_at_each_grid_point(tmp_path, capsys):
+    """Reference: check_stage at the same stage rate and volume (P(at least k) and its refits' interval, to
+    1e-12); without --at-least the envelope is the single check at rate / n and volume / n."""
+    from fiberdesign.cli import main
+    from fiberdesign.surrogate.envelope import check_design, envelope
+    from fiberdesign.surrogate.model import resolve_model
+
+    model = resolve_model(None)
+    fixed = {"viscosity": 0.06}
+    env = envelope(model, "loading", "rate", fixed, n=4, volume=0.2, entrances=24, at_least=18)
+    per = envelope(model, "loading", "rate", fixed, n=4, volume=0.2, entrances=24)
+    low, high = model.ranges["rate"]
+    assert env.y_values == pytest.approx(np.geomspace(24 * low, 24 * high, 4), rel=1e-12)
+    for j, i in [(0, 0), (1, 2), (2, 3), (3, 1)]:
+        point = {**fixed, "loading": float(env.x_values[i])}
+        stage = check_stage(model, point, Stage(rate=float(env.y_values[j]), entrances=24, volume=0.2))
+        assert env.probability[j, i] == pytest.approx(stage.at_least[17], abs=1e-12)
+        assert (env.low[j, i], env.high[j, i]) == pytest.approx(tuple(stage.at_least_intervals[17]), abs=1e-12)
+        single = check_design(model, {**point, "rate": float(env.y_values[j]) / 24}, volume=0.2 / 24)
+        assert per.probability[j, i] == pytest.approx(single.probability, abs=1e-12)
+    assert env.quantity == "P(at least 18 of 24 bridge)" and env.boundary_columns[2] == "stage_rate_kg_per_s"
+    assert main(["envelope", "--fix", "viscosity=60cP", "--at-least", "3", "--out", str(tmp_path / "a")]) == 2
+    assert capsys.readouterr().err.startswith("fiberdesign: error: --at-least must be given with --entrances")
+    assert main(["envelope", "--fix", "viscosity=60cP", "--entrances", "4", "--at-least", "5",
+                 "--out", str(tmp_path / "b")]) == 2
+    assert "--at-least must be a whole number in [1, 4]" in capsys.readouterr().err
