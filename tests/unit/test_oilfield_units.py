@@ -117,6 +117,12 @@ def test_output_in_field_units_shows_the_same_answer_in_ppt_psi_and_bpm(tmp_path
     assert lab["values"]["loading"] == f"{100 * POUND / (1000 * GALLON):.6g} g/L"
     assert lab["values"]["rate"] == f"{0.3 * 42 * GALLON / 60 * density:.6g} kg/s"
     assert field["values"]["stiffness"] == f"{float(lab['values']['stiffness'].split()[0]) * 1e6 / 6894.757293168:.6g} psi"
+    from fiberdesign import check_design, envelope
+
+    api = check_design(loading="100ppt", rate="0.3bpm", viscosity="60cP", units="field").as_dict()
+    # the API answers from the model, the CLI from its fast table (within the 7e-7 the table prints)
+    assert api["values"] == field["values"] and api["probability"] == pytest.approx(field["probability"], abs=1e-6)
+    assert envelope(viscosity="60cP", n=5, units="field").boundary_columns == ["segment", "loading_ppt", "rate_bpm"]
     assert main(design[:-1] + ["--units", "field"]) == 0
     text = capsys.readouterr().out
     assert text.startswith("at loading 100 ppt, stiffness ") and ", rate 0.3 bpm, viscosity 60 cP" in text
