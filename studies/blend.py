@@ -24,11 +24,15 @@ from pathlib import Path
 
 
 def make_up(folder: str) -> dict:
-    """The plug's make-up of a run folder (``metadata.species``): bodies of each species held."""
+    """The plug's make-up of a run folder (``metadata.species``): bodies of each species held; a run of
+    fibers alone records no species, and its plug is its ``fibers_in_plug``."""
     path = Path(folder) / "result.json"
     if not path.exists():
         return {}
-    species = json.loads(path.read_text())["metadata"].get("species", {})
+    result = json.loads(path.read_text())
+    species = result["metadata"].get("species")
+    if not species:
+        return {"in_plug_fiber": result.get("fibers_in_plug", 0)}
     return {f"in_plug_{name}": record["in_plug"] for name, record in species.items()}
 
 
