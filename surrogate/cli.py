@@ -151,8 +151,10 @@ def cmd_envelope(args) -> int:
 
     from .envelope import MAX_GRID, envelope, parse_fixed, write_envelope
     from .model import resolve_fast
+    from .stage import even_stage
 
     fixed, written = parse_fixed(args.fix, _rate_density(args, None))
+    stage = even_stage(args.entrances, args.at_least)
     if not 2 <= args.n <= MAX_GRID:
         raise InputError("--n", f"a whole number in [2, {MAX_GRID}]", args.n)
     final = Path(args.out)
@@ -165,8 +167,7 @@ def cmd_envelope(args) -> int:
     model = resolve_fast(args.model, each, exact=args.exact, labels={k: f"--fix {k}" for k in fixed},
                          written=written)
     env = envelope(model, args.x, args.y, fixed, n=args.n, volume=volume,
-                   display=Display(args.units, model.base.fluid.density), entrances=args.entrances,
-                   at_least=args.at_least)
+                   display=Display(args.units, model.base.fluid.density), stage=stage)
     work = begin_folder(final, "envelope", overwrite=args.overwrite, where="--out", version=__version__)
     _, table = write_envelope(env, work, runs=model.run_columns)
     commit_folder(work, final)

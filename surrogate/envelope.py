@@ -84,13 +84,13 @@ class Envelope:
         return pd.DataFrame(self.boundary_rows(), columns=self.boundary_columns)
 
 
-def _axis(model, name: str, n: int, entrances: int | None = None) -> np.ndarray:
+def _axis(model, name: str, n: int, entrances: float = 1.0) -> np.ndarray:
     """``n`` values over the training range of ``name``; a stage's rate: ``entrances`` times each entrance's."""
     low, high = model.ranges.get(name, (None, None))
     if low is None:
         raise InputError(f"--{name}", "a variable the model was trained over", name,
                          hint=f"trained over: {', '.join(model.ranges)}")
-    scale = entrances if name == "rate" and entrances is not None else 1
+    scale = entrances if name == "rate" else 1
     return VARIABLES[name].axis(low * scale, high * scale, n)
 
 
@@ -113,14 +113,13 @@ def parse_fixed(items, density=None) -> tuple[dict[str, float], dict[str, str]]:
 
 
 def envelope(model, x: str = "loading", y: str = "rate", fixed: dict | None = None, n: int = 100,
-             volume: float | None = None, display: Display | None = None, entrances: int | None = None,
-             at_least: int | None = None) -> Envelope:
+             volume: float | None = None, display: Display | None = None, stage=None) -> Envelope:
     """P(bridge) and its bootstrap 95 % band over an n x n grid of ``x`` and ``y`` (training ranges), the other
     variables at ``fixed``, for ``volume`` m³ pumped (default: the training runs'); NaN where the throat
     Reynolds number exceeds :data:`ANSWER_THROAT_REYNOLDS` (as :func:`check_design`). ``display``: the
-    units its tables and plot show (default: lab units). With ``entrances``, a stage split evenly over them
-    (:mod:`fiberdesign.surrogate.stage`): the rate (an axis or fixed) and the volume are the stage's, each
-    entrance takes 1/n of both, and P is per entrance, or with ``at_least`` that of at least k bridging."""
+    units its tables and plot show (default: lab units). ``stage``: a
+    :class:`~fiberdesign.surrogate.stage.EvenStage`, whose rate (an axis or fixed) and volume are the stage's,
+    each of its entrances taking 1/n of both; P is then its ``probability``."""
     import contourpy
 
     from .features import throat_reynolds
@@ -134,49 +133,29 @@ def envelope(model, x: str = "loading", y: str = "rate", fixed: dict | None = No
     for name in (vx.name, vy.name):
         if name in fixed:
             raise InputError("--fix", f"variables other than the axes {x} and {y}", name)
-    if entrances is not None:
-        from .stage import Stage
-
-        Stage(1.0, entrances)  # the same limits as a stage's check
-        if at_least is not None and (isinstance(at_least, bool) or not isinstance(at_least, int)
-                                     or not 1 <= at_least <= entrances):
-            raise InputError("--at-least", f"a whole number in [1, {entrances}] (the entrances)", at_least)
-    elif at_least is not None:
-        raise InputError("--at-least", "given with --entrances (a stage's entrances)", at_least)
-    each = dict(fixed)
-    if entrances is not None and "rate" in fixed:
-        each["rate"] = fixed["rate"] / entrances
-    checked_point(model.base, each, {k: f"--fix {k}" for k in fixed})
-    xs, ys = _axis(model, vx.name, n, entrances), _axis(model, vy.name, n, entrances)
+    share = 1 / stage.entrances if stage is not None else 1.0  # of the rate each restriction takes
+    checked_point(model.base, {**fixed, **({"rate": fixed["rate"] * share} if "rate" in fixed else {})},
+                  {k: f"--fix {k}" for k in fixed})
+    xs, ys = _axis(model, vx.name, n, 1 / share), _axis(model, vy.name, n, 1 / share)
     X, Y = np.meshgrid(xs, ys)
     values = {vx.name: X.ravel(), vy.name: Y.ravel(), **{k: np.full(X.size, v) for k, v in fixed.items()}}
+    values.setdefault("rate", np.full(X.size, model.defaults["rate"] / share))
     volume = model.checked_volume(volume)
-    if entrances is None:
-        p = model.probability(values, volume).reshape(X.shape)
+    if stage is None:
+        p, band = model.probability(values, volume), (model.band(values, volume=volume) if has_band(model) else None)
     else:
-        from .stage import stage_probability
-
-        values.setdefault("rate", np.full(X.size, model.defaults["rate"] * entrances))
-        p, stage_low, stage_high = stage_probability(model, values, entrances, at_least, volume)
-        p = p.reshape(X.shape)
-    full = {name: values.get(name, np.full(X.size, model.defaults[name])) for name in
-            ("rate", "viscosity", "restriction_diameter")}
-    if entrances is not None:
-        full["rate"] = full["rate"] / entrances  # each entrance's
-    beyond = (throat_reynolds(full["rate"], full["viscosity"], full["restriction_diameter"])
+        p, *band = stage.probability(model, values, volume)
+        band = band if band[0] is not None else None
+    full = {name: values.get(name, np.full(X.size, model.defaults[name])) for name in ("viscosity", "restriction_diameter")}
+    beyond = (throat_reynolds(values["rate"] * share, full["viscosity"], full["restriction_diameter"])
               > ANSWER_THROAT_REYNOLDS).reshape(X.shape)
-    p = np.where(beyond, np.nan, p)  # as check_design: no answer beyond the laminar flow model
-    low = high = None
-    if entrances is not None:
-        if stage_low is not None:
-            low, high = (np.where(beyond, np.nan, b.reshape(X.shape)) for b in (stage_low, stage_high))
-    elif has_band(model):
-        low, high = (np.where(beyond, np.nan, b.reshape(X.shape)) for b in model.band(values, volume=volume))
+    p = np.where(beyond, np.nan, p.reshape(X.shape))  # as check_design: no answer beyond the laminar flow model
+    low, high = (np.where(beyond, np.nan, b.reshape(X.shape)) for b in band) if band is not None else (None, None)
     lines = contourpy.contour_generator(X, Y, np.ma.masked_invalid(p)).lines(0.5)
     boundary = [list(zip(line[:, 0], line[:, 1])) for line in lines]
-    spread = seed_spread(model, vx.name, vy.name, fixed, volume) if volume is None and entrances is None else []
+    spread = seed_spread(model, vx.name, vy.name, fixed, volume) if volume is None and stage is None else []
     return Envelope(vx.name, vy.name, xs, ys, p, boundary, fixed, low, high, volume, spread, display or Display(),
-                    entrances, at_least)
+                    stage.entrances if stage else None, stage.at_least if stage else None)
 
 
 SPREAD_COLUMNS = ("k", "n", "observed", "seeds_low", "seeds_high", "model_p", "model_low", "model_high")
@@ -323,8 +302,7 @@ def plot_envelope(env: Envelope, path=None, runs=None, title: str | None = None,
         stage = "stage " if var.name == "rate" and env.entrances else ""
         setter(f"{stage}{show.label(var)}, {show.unit(var)}")
     fixed = ", ".join(f"{k} {show.format(VARIABLES[k], v)}" for k, v in env.fixed.items()) or "others at the base scene"
-    if env.entrances:
-        fixed += f"\na stage over {env.entrances} entrances (even split): {env.quantity}"
+    fixed += f"\na stage over {env.entrances} entrances (even split): {env.quantity}" if env.entrances else ""
     if env.volume is not None:
         fixed += f"; {env.volume:.3g} m³ pumped"
     ax.set_title(title or f"Bridging envelope (p = 0.5 bold, 0.1 and 0.9 dotted)\n{fixed}", fontsize=10)

@@ -119,6 +119,35 @@ def stage_probability(model, values: dict, entrances: int, at_least_k: int | Non
     return uniform_at_least(p, entrances, at_least_k), low, high
 
 
+@dataclass(frozen=True)
+class EvenStage:
+    """A stage split evenly over ``entrances`` for an envelope (:func:`~fiberdesign.surrogate.envelope.envelope`):
+    its rate and volume are the stage's, each entrance takes 1/n of both; P per entrance, or with ``at_least``
+    the chance that at least that many bridge."""
+
+    entrances: int
+    at_least: int | None = None
+
+    def __post_init__(self):
+        Stage(1.0, self.entrances)  # the same limits as a stage's check
+        k = self.at_least
+        if k is not None and (isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= self.entrances):
+            raise InputError("--at-least", f"a whole number in [1, {self.entrances}] (the entrances)", k)
+
+    def probability(self, model, values: dict, volume: float | None):
+        """(P, low, high) over ``values`` (the stage's rate): :func:`stage_probability`."""
+        return stage_probability(model, values, self.entrances, self.at_least, volume)
+
+
+def even_stage(entrances: int | None, at_least: int | None) -> EvenStage | None:
+    """The :class:`EvenStage` of ``--entrances`` and ``--at-least`` (None without entrances)."""
+    if entrances is None:
+        if at_least is not None:
+            raise InputError("--at-least", "given with --entrances (a stage's entrances)", at_least)
+        return None
+    return EvenStage(entrances, at_least)
+
+
 def check_stage(model, values: dict, stage: Stage, runs=None, labels: dict | None = None,
                 display=None) -> StageCheck:
     """P per entrance, and of at least k of them bridging, for ``stage`` at the design ``values`` (SI by

@@ -8,7 +8,7 @@ import pytest
 from scipy import stats
 
 from fiberdesign.errors import InputError
-from fiberdesign.surrogate.stage import Stage, at_least, check_stage
+from fiberdesign.surrogate.stage import EvenStage, Stage, at_least, check_stage
 
 GALLON = 3.785411784e-3  # m³, exact
 BBL = 42 * GALLON
@@ -87,8 +87,8 @@ def test_an_envelope_for_a_stage_is_the_stage_check_at_each_grid_point(tmp_path,
 
     model = resolve_model(None)
     fixed = {"viscosity": 0.06}
-    env = envelope(model, "loading", "rate", fixed, n=4, volume=0.2, entrances=24, at_least=18)
-    per = envelope(model, "loading", "rate", fixed, n=4, volume=0.2, entrances=24)
+    env = envelope(model, "loading", "rate", fixed, n=4, volume=0.2, stage=EvenStage(24, 18))
+    per = envelope(model, "loading", "rate", fixed, n=4, volume=0.2, stage=EvenStage(24))
     low, high = model.ranges["rate"]
     assert env.y_values == pytest.approx(np.geomspace(24 * low, 24 * high, 4), rel=1e-12)
     for j, i in [(0, 0), (1, 2), (2, 3), (3, 1)]:
