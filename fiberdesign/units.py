@@ -280,7 +280,7 @@ def refuse_unit_slip(value, si: float, known: tuple[float, float], where: str, s
 
 def _volume_rate(value, where: str) -> float | None:
     """``value`` in m³/s when it is a volume rate given with its unit, else None (a bare number never is)."""
-    if isinstance(value, bool) or is_bare_number(value):
+    if is_bare_number(value):
         return None
     try:
         return to_si(value, "volume_flow_rate", where)

@@ -161,8 +161,8 @@ def cmd_envelope(args) -> int:
     check_folder(final, "envelope", overwrite=args.overwrite, where="--out")
     volume = _pumped_volume(args.pumped_volume)
     each = dict(fixed)  # what one entrance sees: a stage's fixed rate is shared out
-    if args.entrances is not None and "rate" in fixed:
-        each["rate"] = fixed["rate"] / args.entrances
+    if stage is not None and "rate" in fixed:
+        each["rate"] = fixed["rate"] / stage.entrances
         written.pop("rate", None)  # a stage's rate is the stage's, not an entrance's
     model = resolve_fast(args.model, each, exact=args.exact, labels={k: f"--fix {k}" for k in fixed},
                          written=written)
@@ -238,9 +238,10 @@ def _check_values(args, labels: dict):
     if args.scene:
         from fiberdesign.scene import Scene, read_toml
 
-        scene = Scene.from_toml(args.scene)
+        data = read_toml(args.scene, "scene file")  # read once: the scene, and the numbers written bare in it
+        scene = Scene.from_dict(data)
         values = {name: var.of(scene) for name, var in VARIABLES.items()}
-        written = bare_design_values(read_toml(args.scene, "scene file"))
+        written = bare_design_values(data)
         written_labels = {name: f"{VARIABLES[name].part}.{VARIABLES[name].field} in {args.scene}" for name in written}
     for name, var in VARIABLES.items():
         given = getattr(args, name)

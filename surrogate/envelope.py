@@ -235,11 +235,11 @@ def write_envelope(env: Envelope, out, runs=None) -> tuple:
     if env.seed_spread:
         with open(out / "seed_spread.csv", "w", newline="", encoding="utf-8") as handle:
             vx, vy, show = VARIABLES[env.x], VARIABLES[env.y], env.display
-            writer = csv.DictWriter(handle, fieldnames=[show.column(vx), show.column(vy), *SPREAD_COLUMNS],
+            writer = csv.DictWriter(handle, fieldnames=[env.column(env.x), env.column(env.y), *SPREAD_COLUMNS],
                                     lineterminator="\n")
             writer.writeheader()
-            writer.writerows({show.column(vx): float(show.value(vx, r[env.x])),
-                              show.column(vy): float(show.value(vy, r[env.y])),
+            writer.writerows({env.column(env.x): float(show.value(vx, r[env.x])),
+                              env.column(env.y): float(show.value(vy, r[env.y])),
                               **{k: r[k] for k in SPREAD_COLUMNS}} for r in env.seed_spread)
     # a stage's axes are not a run's: the training runs are left off its plot
     shown_runs = runs if runs is not None and len(runs["run"]) and env.entrances is None else None

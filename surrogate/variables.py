@@ -35,7 +35,11 @@ class Variable:
     @property
     def field_column(self) -> str:
         """Column holding the value in the field unit."""
-        return f"{self.name}_{self.unit.replace('/', '_per_').replace('**', '')}"
+        return self.column_in(self.unit)
+
+    def column_in(self, unit: str) -> str:
+        """Column holding the value in ``unit`` (``loading_g_per_L``, ``rate_bpm``)."""
+        return f"{self.name}_{unit.replace('/', '_per_').replace('**', '')}"
 
     def to_si(self, value, where: str | None = None, density=None) -> float:
         """The SI value of ``value``; a rate may be a volume rate, converted with the fluid ``density``
@@ -44,9 +48,10 @@ class Variable:
             return mass_rate_to_si(value, density, where or self.name)
         return to_si(value, self.kind, where or self.name)
 
-    def in_unit(self, si_value):
-        """The SI value (a number or an array) in the field unit (all units here are proportional to SI)."""
-        factor = convert(1.0, self.si_unit, self.unit)
+    def in_unit(self, si_value, unit: str | None = None, si_unit: str | None = None):
+        """The SI value (a number or an array) in the field unit, or in ``unit`` (all units here are
+        proportional to SI; ``si_unit``: the unit the value is in, when not this variable's)."""
+        factor = convert(1.0, si_unit or self.si_unit, unit or self.unit)
         return si_value * factor if not isinstance(si_value, (int, float)) else float(si_value) * factor
 
     def format(self, si_value: float) -> str:
@@ -145,13 +150,11 @@ class Display:
         """The SI value (a number or an array) in this display's unit."""
         if self.system == "lab":
             return var.in_unit(si_value)
-        source = var.si_unit
-        if var.kind == "mass_flow_rate":
-            if self.density is None:
-                raise InputError("--units", "lab here (a rate shown in bpm needs the fluid's density)", self.system)
-            si_value, source = si_value / self.density, "m**3/s"
-        factor = convert(1.0, source, self.unit(var))
-        return si_value * factor if not isinstance(si_value, (int, float)) else float(si_value) * factor
+        if var.kind != "mass_flow_rate":
+            return var.in_unit(si_value, self.unit(var))
+        if self.density is None:
+            raise InputError("--units", "lab here (a rate shown in bpm needs the fluid's density)", self.system)
+        return var.in_unit(si_value / self.density, self.unit(var), si_unit="m**3/s")
 
     def format(self, var: Variable, si_value: float) -> str:
         if self.system == "lab":
@@ -160,8 +163,7 @@ class Display:
 
     def column(self, var: Variable) -> str:
         """A table column holding the variable in this display's unit (``loading_g_per_L``, ``rate_bpm``)."""
-        unit = self.unit(var)
-        return f"{var.name}_{unit.replace('/', '_per_').replace('**', '')}"
+        return var.column_in(self.unit(var))
 
 
 def design_scene(base, values: dict[str, float], labels: dict[str, str] | None = None):
@@ -248,14 +250,13 @@ def refuse_unit_slips(given: dict, ranges: dict, labels: dict | None = None) -> 
 
 
 def bare_design_values(data: dict) -> dict:
-    """The design values a scene's TOML tables (``data``, as read) give as bare numbers, by variable name."""
-    from numbers import Real
-
+    """The design values a scene's TOML tables (``data``, as read) give as bare numbers
+    (:func:`fiberdesign.units.is_bare_number`: a TOML number, or a string of a number alone), by variable name."""
     bare = {}
     for name, var in VARIABLES.items():
         table = data.get(var.part)
         value = table.get(var.field) if isinstance(table, dict) else None
-        if isinstance(value, Real) and not isinstance(value, bool):
+        if is_bare_number(value):
             bare[name] = value
     return bare
 

@@ -68,6 +68,11 @@ def test_a_bare_viscosity_meant_as_cp_is_refused_in_the_cli_the_api_and_toml(tmp
     assert main(["check", str(path)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith(f"fiberdesign: error: fluid.viscosity in {path} {SLIP}") and "\n" not in err
+    text = tmp_path / "slip_text.toml"  # a number written as a string is bare too
+    text.write_text(path.read_text().replace("viscosity = 60.0\n", 'viscosity = "60"\n', 1))
+    assert 'viscosity = "60"' in text.read_text()
+    assert main(["check", str(text)]) == 2
+    assert capsys.readouterr().err.strip().startswith(f"fiberdesign: error: fluid.viscosity in {text} {SLIP}")
 
 
 def test_the_same_value_with_its_unit_is_answered_with_a_warning(capsys):
