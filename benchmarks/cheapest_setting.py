@@ -12,7 +12,7 @@ fixed pumped volume (``--injection-time`` at the base rate, 0.5 s by default). E
 runs at the default numerics (the base scene's: ``accurate``'s values for
 studies/fig14_base.toml) and at each candidate setting (cheaper ones: larger
 time-step safety factor, drag evaluated every few steps, or a preset of
-fiberdesign.scene.PRESETS by name). The scenes include temporary plugs, the
+fiberdesign.scene.PRESETS by name, run with the compiled fix as every run is). The scenes include temporary plugs, the
 outcomes a setting is likeliest to flip. A setting may compute the fluid
 forces with the compiled fix (``"forces": "fix"``; the others run with the Python hook, the path of the
 campaigns before issue 23; each path's runs go in a pool of
@@ -29,23 +29,33 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 import warnings
 from pathlib import Path
 
-# name: numerics overrides (the default is the scene's own numerics)
+# name: numerics overrides (the default is the scene's own numerics), on the Python hook unless "forces" names the
+# compiled fix; or a preset's name (fiberdesign.scene.PRESETS), run as every run is, with the fix
+FAST_BEFORE_23 = {"numerics__timestep_safety": 0.45, "numerics__drag_interval": 5}  # the fast preset before issue 23
 SETTINGS = {
     "default": {},
     "drag every 5 steps": {"numerics__drag_interval": 5},
     "safety 0.3": {"numerics__timestep_safety": 0.3},
     "safety 0.3, drag every 5": {"numerics__timestep_safety": 0.3, "numerics__drag_interval": 5},
-    "balanced": "balanced",  # a preset name: that preset's numerics (fiberdesign.scene.PRESETS)
+    "balanced": "balanced",  # a preset name: that preset's numerics (fiberdesign.scene.PRESETS), with the fix
     "fast": "fast",
-    # the compiled fluid fix (issue 23): {"preset": ..., "forces": "fix", numerics overrides}
-    "fast, fix": {"preset": "fast", "forces": "fix"},
-    "fast, fix, inertia 3": {"preset": "fast", "forces": "fix", "numerics__rotational_inertia": 3.0},
-    "fast, fix, inertia 3, shear 0.5": {"preset": "fast", "forces": "fix", "numerics__rotational_inertia": 3.0,
+    "accurate": "accurate",
+    # today's campaigns before issue 23: the fast preset's values then, on the hook (the throughput's denominator)
+    "fast, hook": FAST_BEFORE_23,
+    # the compiled fluid fix (issue 23), written out so that they stay what they are when a preset moves
+    "fast, fix": {"forces": "fix", **FAST_BEFORE_23},
+    "fast, fix, inertia 3": {"forces": "fix", **FAST_BEFORE_23, "numerics__rotational_inertia": 3.0},
+    "fast, fix, inertia 3, shear 0.5": {"forces": "fix", **FAST_BEFORE_23, "numerics__rotational_inertia": 3.0,
                                         "numerics__bond_shear_softening": 0.5},
+    # the inertia's longer step taken further: 4 x the automatic step (benchmarks/stability.py
+    # --rotational-inertia 3 --multipliers 3 4: completed at every corner that completes at x1)
+    "fix, inertia 3, safety 0.6, drag every 5": {"forces": "fix", "numerics__rotational_inertia": 3.0,
+                                                 "numerics__timestep_safety": 0.6, "numerics__drag_interval": 5},
     # the default's numerics with the fix: its outcomes differ from the default's by the runs' chaos alone
     # (the two paths sum the same forces in another order, 1e-16): the floor of any setting's agreement
     "default, fix": {"forces": "fix"},
@@ -67,7 +77,7 @@ def with_setting(scene, name: str):
 def forces_of(name: str) -> str:
     """Where setting ``name`` computes the fluid forces: the hook, or the compiled fix (FIBERDESIGN_FORCES)."""
     change = SETTINGS[name]
-    return change.get("forces", "hook") if isinstance(change, dict) else "hook"
+    return change.get("forces", "hook") if isinstance(change, dict) else "fix"
 
 
 def scenes(base, count: int, injection_time: float):
@@ -154,7 +164,7 @@ def main() -> None:
               f"{cheapest.mean_wall_time_s:.1f} s per run ({cheapest.cost_ratio:.2f} x default), "
               f"agreement {cheapest.outcome_agreement:.0%}")
     (out / "summary.json").write_text(json.dumps({
-        "command": " ".join(["python", *sys.argv]), "fiberdesign_version": __version__, "base": base.to_dict(),
+        "command": shlex.join(["python", *sys.argv]), "fiberdesign_version": __version__, "base": base.to_dict(),
         "settings": {k: SETTINGS[k] for k in args.settings}, "table": table.to_dict("records"),
         "cheapest": None if cheapest is None else cheapest.setting}, indent=2, default=float))
 

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 import time
 import warnings
@@ -159,7 +160,7 @@ def main() -> None:
               f"fix {row['fix_cost']:+.1%}")
         print("  bare LAMMPS's own split: " + ", ".join(f"{k} {v:.1f} %" for k, v in row["lammps_percent"].items()))
     if args.json:
-        Path(args.json).write_text(json.dumps({"command": " ".join(["python", *sys.argv]),
+        Path(args.json).write_text(json.dumps({"command": shlex.join(["python", *sys.argv]),
                                                "fiberdesign_version": __version__, "scene": args.scene,
                                                "loading_g_per_L": base.operation.fiber_loading,
                                                "injection_time_s": args.injection_time, "rows": rows}, indent=2))

@@ -32,6 +32,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
+import shlex
 import math
 import subprocess
 import sys
@@ -152,6 +153,9 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=20000, help="simulated time, in automatic steps")
     parser.add_argument("--budget", type=float, default=600.0, help="wall seconds per run before it counts as a hang")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--rotational-inertia", type=float, default=1.0,
+                        help="Numerics.rotational_inertia of every run (the step's rotation limit rises by its "
+                             "square root: a larger automatic step)")
     parser.add_argument("--one", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.one:
@@ -170,6 +174,7 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     jobs = []
     for c, (name, scene) in enumerate(corner_scenes()):
+        scene = scene.replace(numerics__rotational_inertia=args.rotational_inertia)
         limits = limits_for_scene(scene)
         auto = automatic_timestep(limits, AUTO_SAFETY)
         first_floc = Injector(scene, np.random.default_rng(scene.seed)).floc_size / scene.fiber_injection_rate
@@ -203,8 +208,9 @@ def main() -> None:
         print(corners.drop(columns=["corner", "auto_timestep_s"]).to_string(index=False))
     print(f"{len(runs)} runs: {counts}; NaN results {nan}; hangs {counts.get('hang', 0)}; unnamed failures {unnamed}")
     (out / "summary.json").write_text(json.dumps({
-        "command": " ".join(["python", *sys.argv]), "fiberdesign_version": __version__,
+        "command": shlex.join(["python", *sys.argv]), "fiberdesign_version": __version__,
         "multipliers": args.multipliers, "steps": args.steps, "budget_s": args.budget, "auto_safety": AUTO_SAFETY,
+        "rotational_inertia": args.rotational_inertia,
         "counts": counts, "nan_results": nan, "hangs": counts.get("hang", 0), "unnamed_failures": unnamed,
         "corners": corners.to_dict("records")}, indent=2, default=str))
 

@@ -6,18 +6,20 @@ Usage::
         [--out benchmarks/results/time_vs_error] [--runs out/time_vs_error/runs] [--workers 2]
         [--settings NAME ...]
 
-Each setting changes one knob of the ``accurate`` preset (time-step safety 0.15, drag every step,
-contacts unsoftened, the default flow grid; 10 spheres per fiber, 3 cm of pipe upstream), or is a
+Each setting changes one knob of the sweep's ``base`` (:data:`SWEEP_BASE`: time-step safety 0.15, drag
+every step, contacts unsoftened, the default flow grid, the spheres' own rotational inertia, unsoftened bond
+shear; 10 spheres per fiber, 3 cm of pipe upstream: the ``accurate`` preset before issue 23 re-chose the
+presets, written out so that the sweep and its run folders stay what they are when a preset moves), or is a
 preset (``accurate``, ``balanced``, ``fast``: fiberdesign.scene.PRESETS). Errors are measured against
-the high-fidelity reference ``fine`` (``accurate`` with half its time step and a flow grid twice as
+the high-fidelity reference ``fine`` (``base`` with half its time step and a flow grid twice as
 fine in each direction). For each setting:
 
 * **wall time**: mean wall time of its bridging runs, over the same scenes, in this one invocation
-  on this machine (``cost`` = ratio to ``accurate``, the front's axis); also the median of the
-  per-scene ratios, and ``step_price``: the median stepping time per atom-step over ``accurate``'s (what
+  on this machine (``cost`` = ratio to ``base``, the front's axis); also the median of the
+  per-scene ratios, and ``step_price``: the median stepping time per atom-step over ``base``'s (what
   a step costs, apart from how long a run lasts until its outcome is decided);
 * **outcome**: the bridging outcome (none / temporary / permanent) of each scene against ``fine``'s
-  and against ``accurate``'s; **time to bridge**: median |t - t_fine| where both bridged;
+  and against ``base``'s; **time to bridge**: median |t - t_fine| where both bridged;
 * **bending**: the three-point bending modulus of the setting's fiber against Euler-Bernoulli
   (E_measured / E_target - 1, calibration.bend_once);
 * **Jeffery**: the tumbling period of one stiff fiber of the scene in simple shear (200 1/s, 100 cP)
@@ -52,6 +54,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import shlex
 import math
 import sys
 import tempfile
@@ -60,7 +63,11 @@ import warnings
 from pathlib import Path
 
 REFERENCE = "fine"
-ACCURATE = "accurate"
+BASE = "base"
+# the numerics every one-way setting changes one knob of (the accurate preset before issue 23 re-chose the
+# presets), written out: a preset may move, the sweep does not
+SWEEP_BASE = {"timestep_safety": 0.15, "drag_interval": 1, "contact_softening": 1.0, "flow_resolution": 1.0,
+              "rotational_inertia": 1.0, "bond_shear_softening": 1.0}
 TWO_WAY = {"numerics__coupling": "two-way"}
 # the two-way family is measured against its own reference: an exchange at every drag evaluation (balanced
 # evaluates the drag every 5 steps), on the same one-way numerics (whose physics checks it shares)
@@ -68,6 +75,7 @@ TWO_WAY_REFERENCE, TWO_WAY_BASE = "two-way every 5", "balanced"
 # name: scene.replace() keys on top of the reference (a preset name instead: that preset's numerics)
 SETTINGS = {
     "fine": {"numerics__timestep_safety": 0.075, "numerics__flow_resolution": 2.0},
+    "base": {},
     "accurate": "accurate",
     "balanced": "balanced",
     "fast": "fast",
@@ -84,6 +92,12 @@ SETTINGS = {
     "inertia 3": {"numerics__rotational_inertia": 3.0},
     "inertia 10": {"numerics__rotational_inertia": 10.0},
     "fast, inertia 3": {"preset": "fast", "numerics__rotational_inertia": 3.0},
+    "balanced, inertia 3": {"preset": "balanced", "numerics__rotational_inertia": 3.0},
+    # the inertia's longer step taken further: 4 x the automatic step (the stability grid's corners are tested
+    # at 3 x, fast's), with drag every step and every 5
+    "safety 0.6, inertia 3": {"numerics__timestep_safety": 0.6, "numerics__rotational_inertia": 3.0},
+    "safety 0.6, drag every 5, inertia 3": {"numerics__timestep_safety": 0.6, "numerics__drag_interval": 5,
+                                            "numerics__rotational_inertia": 3.0},
     # past the rotation limit the bond shear mode sets the step: k_s softened by 2 (bending -1.1 %, measured)
     "inertia 3, shear 0.5": {"numerics__rotational_inertia": 3.0, "numerics__bond_shear_softening": 0.5},
     "upstream 2.54 cm": {"numerics__upstream_length": 0.0254},
@@ -102,7 +116,7 @@ JEFFERY_SHEAR, JEFFERY_VISCOSITY = 200.0, 0.1  # 1/s, Pa s: E I / (mu shear L⁴
 
 
 def setting_scene(scene, name: str):
-    """``scene`` (with the ``accurate`` numerics) under setting ``name``."""
+    """``scene`` (with the sweep's numerics) under setting ``name``."""
     change = SETTINGS[name]
     change = {"preset": change} if isinstance(change, str) else dict(change)
     preset = change.pop("preset", None)
@@ -139,18 +153,19 @@ def run_columns(folder, two_way: bool) -> dict:
     return out
 
 
-def accurate_base(plan):
-    """The plan's base scene (the calibrated Table 4 scene) with the ``accurate`` numerics."""
-    return plan.base.replace(numerics=plan.base.numerics.with_preset("accurate").with_preset("custom"))
+def sweep_base(plan):
+    """The plan's base scene (the calibrated Table 4 scene) with the sweep's numerics (:data:`SWEEP_BASE`)."""
+    numerics = plan.base.numerics.with_preset("custom")
+    return plan.base.replace(numerics=dataclasses.replace(numerics, **SWEEP_BASE))
 
 
 def reference_scenes(plan_path: str, count: int, pumped: float):
-    """``count`` scenes of the campaign plan (rate cut to 0.3-2 kg/s), ``pumped`` kg each, ``accurate`` numerics."""
+    """``count`` scenes of the campaign plan (rate cut to 0.3-2 kg/s), ``pumped`` kg each, the sweep's numerics."""
     from fiberdesign.surrogate.plan import SamplingPlan
 
     plan = SamplingPlan.from_toml(plan_path)
     ranges = tuple(dataclasses.replace(r, low=max(r.low, 0.3)) if r.name == "rate" else r for r in plan.ranges)
-    base = accurate_base(plan).replace(operation__mass_flow_rate=1.0, operation__injection_time=pumped)
+    base = sweep_base(plan).replace(operation__mass_flow_rate=1.0, operation__injection_time=pumped)
     plan = dataclasses.replace(plan, base=base, ranges=ranges, points=count, sampler_seed=20261214,
                                seeds_per_point=1, first_seed=1)
     return [(scene, dict(row)) for (_, _, scene), row in zip(plan.scenes(), plan.design().to_dict("records"))]
@@ -233,10 +248,10 @@ def plot(table, path: Path) -> None:
     for ax in axes.flat:
         ax.set_xscale("log")
         ax.set_ylim(bottom=0)
-        ax.set_xlabel("wall time per run / 'accurate' (same scenes, this machine)")
+        ax.set_xlabel("wall time per run / the sweep base's (same scenes, this machine)")
         ax.grid(alpha=0.3)
     for ax in axes.flat[:3]:
-        ax.set_title("one-way knobs, each changed alone from 'accurate' (squares: presets)", fontsize=10)
+        ax.set_title("one-way knobs, each changed alone from the sweep base (squares: presets)", fontsize=10)
     fig.suptitle("run time against error; in brackets: outcomes equal to the reference's ('fine'; two-way: "
                  f"{TWO_WAY_REFERENCE!r})")
     fig.tight_layout()
@@ -263,7 +278,7 @@ def main() -> None:
     from fiberdesign.batch import run_all, scene_key
     from fiberdesign.outcome import FORMED_PLUG
 
-    names = [REFERENCE, ACCURATE, *args.settings]  # with bridging runs
+    names = [REFERENCE, BASE, *args.settings]  # with bridging runs
     if any(is_two_way(n) for n in names):  # the two-way family's reference, and the one-way run it costs against
         names += [TWO_WAY_BASE, TWO_WAY_REFERENCE]
     names = list(dict.fromkeys(names))
@@ -284,7 +299,7 @@ def main() -> None:
 
     from fiberdesign.surrogate.plan import SamplingPlan
 
-    base = accurate_base(SamplingPlan.from_toml(args.plan))  # the physics checks: the calibrated Table 4 scene
+    base = sweep_base(SamplingPlan.from_toml(args.plan))  # the physics checks: the calibrated Table 4 scene
     rows, fine_period = [], None
     with tempfile.TemporaryDirectory(prefix="fiberdesign-tve-") as tmp:
         for name in (n for n in every if not is_two_way(n)):  # two-way: its one-way base's (free shear)
@@ -296,7 +311,7 @@ def main() -> None:
                   f"dp {errors['pressure_drop_Pa'] / 1e3:.4g} kPa", file=sys.stderr)
     physics = pd.DataFrame(rows).set_index("setting")
     fine_dp = physics.pressure_drop_Pa[REFERENCE]
-    acc = runs[runs.setting == ACCURATE].set_index("scene")
+    acc = runs[runs.setting == BASE].set_index("scene")
     table = []
     for name in every:
         two_way = is_two_way(name)
@@ -322,15 +337,15 @@ def main() -> None:
             "step_price": float(mine.stepping_s_per_atom_step.median() / acc.stepping_s_per_atom_step.median()),
             "outcome_agreement": (mine.outcome == ref.outcome).mean(),
             "bridged_agreement": (mine.outcome.isin(FORMED_PLUG) == ref.outcome.isin(FORMED_PLUG)).mean(),
-            "agreement_with_accurate": (mine.outcome == acc.outcome).mean(),
+            "agreement_with_base": (mine.outcome == acc.outcome).mean(),
             "time_to_bridge_error_s": float(dt_bridge.median()) if len(dt_bridge) else math.nan,
             "scenes": len(mine),
             "both_bridged": int(both.sum()), "failed": int((mine.outcome == "failed").sum())})
     table = pd.DataFrame(table)
     wall = table.set_index("setting").mean_wall_time_s
-    table["cost"] = table.mean_wall_time_s / wall[ACCURATE]
+    table["cost"] = table.mean_wall_time_s / wall[BASE]
     table["family"] = ["two-way" if is_two_way(n) else "one-way" for n in table.setting]
-    two_way = table.family == "two-way"
+    two_way = (table.family == "two-way") & table.cost.notna()  # a two-way setting whose runs were made
     if two_way.any():
         table.loc[two_way, "cost_over_one_way"] = table.mean_wall_time_s[two_way] / wall[TWO_WAY_BASE]
     table["outcome_disagreement"] = 1 - table.outcome_agreement
@@ -347,9 +362,9 @@ def main() -> None:
     table.to_csv(out / "settings.csv", index=False)
     plot(table[measured], out / "pareto.png")
     shown = table[["setting", "mean_wall_time_s", "cost", "median_wall_ratio", "step_price", "outcome_agreement",
-                   "agreement_with_accurate",
+                   "agreement_with_base",
                    "time_to_bridge_error_s", "bending_error", "jeffery_error", "flow_dp_error", "failed", "pareto"]]
-    print(shown[~two_way].to_string(index=False, float_format=lambda v: f"{v:.3g}"))
+    print(shown[table.family == "one-way"].to_string(index=False, float_format=lambda v: f"{v:.3g}"))
     if two_way.any():
         print(f"two-way family, against {TWO_WAY_REFERENCE!r} (outcomes from the fibers and from the pressure):")
         print(table[two_way][["setting", "mean_wall_time_s", "cost", "cost_over_one_way", "mean_resolves",
@@ -357,7 +372,7 @@ def main() -> None:
                               "peak_dp_error", "mean_dp_error", "failed", "pareto"]].to_string(
             index=False, float_format=lambda v: f"{v:.3g}"))
     (out / "summary.json").write_text(json.dumps({
-        "command": " ".join(["python", *sys.argv]), "fiberdesign_version": __version__,
+        "command": shlex.join(["python", *sys.argv]), "fiberdesign_version": __version__,
         "reference": REFERENCE, "settings": {k: SETTINGS[k] for k in every}, "runs_made_for": names,
         "scenes": [values for _, values in sample], "base": base.to_dict(),
         "table": table.to_dict("records")}, indent=2, default=float))

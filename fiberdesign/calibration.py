@@ -184,6 +184,7 @@ def bend_once(fiber: Fiber, folder: str | Path, *, scene: Scene | None = None,
         engine.add_fibers([[scene.geometry.length / 2, 0.0, 0.0]], [[1.0, 0.0, 0.0]])
         engine.include("bending_test.lmp", id_first=1, id_last=n, load_ids=" ".join(map(str, loaded)),
                        load_per_sphere=load / len(loaded), gamma_t=gamma_t, gamma_r=gamma_r)
+        engine.scale_rotational_inertia(scene.numerics.rotational_inertia)  # the inertia the step was chosen for
         chunk = max(100, int(math.ceil(SETTLE_RATES / omega1 / system.timestep / 8)))
         previous = math.nan
         deflection = math.nan

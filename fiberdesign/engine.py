@@ -182,7 +182,8 @@ class Engine:
             raise EngineError(f"LAMMPS could not start: {err}") from err
         self._provider: ForceProvider | None = None
         self._fluid_fix = None  # the compiled fluid fix, when it replaces the hook (set_fluid_fix)
-        self._fluid_inertia = 1.0  # its rotational inertia scale
+        self._fluid_inertia = 1.0  # the spheres' rotational inertia scale (Numerics.rotational_inertia)
+        self._inertia_alone = False  # that scale kept by an inertia-only fix (forces no), beside the hook or bare
         self._sinks: dict[str, tuple[str, str, int]] = {}  # fix -> (its region, species, bodies removed)
         self._provider_every = 1
         self._needs_setup = True
@@ -282,20 +283,31 @@ class Engine:
             self._put_forces(provider, compiled)
 
     def _remove_forces(self) -> bool:
-        """Remove the fix that computes the fluid forces; return whether it was the compiled one."""
+        """Remove the fix that computes the fluid forces; return whether it was the compiled one. A scaled
+        rotational inertia stays (an inertia-only fix): the time step was chosen for it."""
         compiled = self._fluid_fix is not None
+        self._drop_inertia_alone()
         self.command("unfix fluid" if compiled else "unfix hook")
         self._fluid_fix, self._needs_setup = None, True
+        self.scale_rotational_inertia(self._fluid_inertia)
         return compiled
 
     def _put_forces(self, provider, compiled: bool) -> None:
-        """Compute ``provider``'s fluid forces again, with the compiled fix or with the hook."""
+        """Compute ``provider``'s fluid forces again, with the compiled fix or with the hook (and the spheres'
+        scaled rotational inertia, if any)."""
+        self._drop_inertia_alone()
         self.include("hook.lmp", hook_every=self.system.hook_every)  # (set_fluid_fix replaces it)
         if compiled:
             self.set_fluid_fix(provider, self._fluid_inertia)
         else:
             self.set_force_provider(provider)
+            self.scale_rotational_inertia(self._fluid_inertia)
         self._needs_setup = True
+
+    def _drop_inertia_alone(self) -> None:
+        if self._inertia_alone:
+            self.command("unfix inertia")
+            self._inertia_alone = False
 
     def set_fluid_fix(self, provider, inertia: float = 1.0) -> None:
         """Compute ``provider``'s fluid forces inside LAMMPS with the compiled ``fiberdesign/fluid`` fix instead
@@ -312,6 +324,7 @@ class Engine:
             raise EngineError("the fiberdesign/fluid fix computes the forces of a tabulated flow (FluidForces behind "
                               "an OutletJet, TwoWayForces, or the zone around either); got a "
                               f"{type(inner).__name__}")
+        self._drop_inertia_alone()  # the fix divides the torques itself
         self.command("unfix hook")
         fix = FluidFix(self._lmp, fix_id="fluid", every=system.hook_every, inertia=inertia)
         self._fluid_inertia = inertia
@@ -335,9 +348,11 @@ class Engine:
         self._require_system()
         if self._fluid_fix is not None:
             raise EngineError("the compiled fix computes the forces here: pass the inertia to set_fluid_fix")
+        self._drop_inertia_alone()
+        self._fluid_inertia = inertia
         if inertia != 1.0:
             FluidFix(self._lmp, fix_id="inertia", every=1, inertia=inertia, forces=False)
-            self._needs_setup = True
+            self._inertia_alone, self._needs_setup = True, True
 
     def set_force_provider(self, provider: ForceProvider | None) -> None:
         """Plug ``provider`` into ``fix hook`` (called every ``system.hook_every`` steps).

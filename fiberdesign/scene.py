@@ -41,12 +41,17 @@ INJECTION_MODES = ("dispersed", "flocs", "flocculation-zone")
 GRAVITY_MODES = ("horizontal", "upward-flow", "downward-flow", "off")  # pipe placement; g along -z, -x, +x, none
 STANDARD_GRAVITY = 9.80665  # m/s²
 # Named numerics (Numerics.preset): the knobs each one fixes. Chosen from the measured time-against-error
-# front (benchmarks/time_vs_error.py, results in benchmarks/results/time_vs_error); "custom" fixes none.
+# front (benchmarks/time_vs_error.py, results in benchmarks/results/time_vs_error) and the 20 boundary scenes
+# (benchmarks/cheapest_setting.py, benchmarks/results/fix_throughput); re-chosen with the compiled fix (issue
+# 23): accurate evaluates the forces every 2 steps (the same outcomes and a 1e-4 Jeffery error, at half the
+# fix's cost per step), fast scales the spheres' rotational inertia by 3 (its step 1.7x longer); balanced
+# stays the shipped campaign's numerics. "custom" fixes none.
+SHARED_PRESET_KNOBS = {"contact_softening": 1.0, "flow_resolution": 1.0}
 PRESETS: dict[str, dict[str, Any]] = {
     "custom": {},
-    "accurate": {"timestep_safety": 0.15, "drag_interval": 1, "contact_softening": 1.0, "flow_resolution": 1.0},
-    "balanced": {"timestep_safety": 0.3, "drag_interval": 5, "contact_softening": 1.0, "flow_resolution": 1.0},
-    "fast": {"timestep_safety": 0.45, "drag_interval": 5, "contact_softening": 1.0, "flow_resolution": 1.0},
+    "accurate": {"timestep_safety": 0.15, "drag_interval": 2, "rotational_inertia": 1.0, **SHARED_PRESET_KNOBS},
+    "balanced": {"timestep_safety": 0.3, "drag_interval": 5, "rotational_inertia": 1.0, **SHARED_PRESET_KNOBS},
+    "fast": {"timestep_safety": 0.45, "drag_interval": 5, "rotational_inertia": 3.0, **SHARED_PRESET_KNOBS},
 }
 
 

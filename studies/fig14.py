@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import math
 import sys
 
@@ -103,7 +104,7 @@ def main() -> None:
     if len(failed):
         print(f"{len(failed)} run(s) failed; reasons in runs.csv")
     _plot(cells, least, out / "fig14.png")
-    (out / "study.json").write_text(json.dumps({"command": " ".join(["python", *sys.argv]),
+    (out / "study.json").write_text(json.dumps({"command": shlex.join(["python", *sys.argv]),
                                                 "fiberdesign_version": __version__, "base": base.to_dict(),
                                                 "seeds": args.seeds, "first_seed": args.first_seed,
                                                 "loadings": args.loadings,

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 
 # factor: (scene field, low multiplier, high multiplier, paper's sign of d(bridging)/d(factor))
@@ -134,7 +135,7 @@ def main() -> None:
     _plot(table, out / "trends.png")
     from fiberdesign import __version__
 
-    (out / "sweep.json").write_text(json.dumps({"command": " ".join(["python", *sys.argv]),
+    (out / "sweep.json").write_text(json.dumps({"command": shlex.join(["python", *sys.argv]),
                                                 "fiberdesign_version": __version__,
                                                 "base": base.to_dict(), "seeds": args.seeds,
                                                 "first_seed": args.first_seed,

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 from pathlib import Path
 
@@ -60,7 +61,7 @@ def main() -> None:
     print(table[["rate", "seed", "outcome", "pressure_outcome", "time_to_bridge_s", "rose_at_s", "peak_kPa",
                  "wall_time_s"]].to_string(index=False))
     _plot(table, out, out / "pressure.png")
-    (out / "study.json").write_text(json.dumps({"command": " ".join(["python", *sys.argv]),
+    (out / "study.json").write_text(json.dumps({"command": shlex.join(["python", *sys.argv]),
                                                 "fiberdesign_version": __version__, "base": base.to_dict(),
                                                 "rates": args.rates, "seeds": args.seeds}, indent=2))
 

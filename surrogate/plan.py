@@ -99,9 +99,10 @@ class Range:
 
 
 # Numerics preset of a campaign's runs unless its plan names another ([plan] preset; "custom": the base
-# scene's numerics as they are): the cheapest preset whose outcomes agreed with "accurate" on >= 90 % of the
-# time-against-error scenes and of the 20 scenes with temporary plugs (10/10 at 0.18 x accurate's wall time,
-# benchmarks/results/time_vs_error; 18/20 at 0.29 x, benchmarks/results/cheapest_setting).
+# scene's numerics as they are): the cheapest preset whose outcomes agreed with accurate's numerics on >= 90 %
+# of the 20 scenes with temporary plugs and within the chaos floor of the time-against-error scenes (with the
+# compiled fix and a scaled inertia since issue 23: 18/20 at 0.22 x their wall time,
+# benchmarks/results/fix_throughput; 9/10 at 0.11 x, benchmarks/results/time_vs_error).
 CAMPAIGN_PRESET = "fast"
 
 

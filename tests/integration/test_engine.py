@@ -59,6 +59,25 @@ def test_bare_steps_run_without_the_hook_and_put_it_back(tmp_path):
         assert engine.velocities()[0] == pytest.approx(force * 200 * system.timestep / m, rel=1e-9)
 
 
+def test_a_scaled_rotational_inertia_outlives_bare_steps(tmp_path):
+    """Numerics.rotational_inertia S beside the hook: omega = T t / (S I) under a constant torque, before and
+    after steps run bare (the time step was chosen for S: the benchmarks' bare and hook timings of a preset
+    with S > 1 must keep it, or the chain tears; issue 23's overhead benchmark found it)."""
+    torque, scale = np.array([0.0, 0.0, 4e-10]), 3.0
+    with Engine(tmp_path) as engine:
+        system = build_fiber_system(engine, PARTICLE, walls=False, viscosity=None, max_speed=0.0)
+        engine.add_fibers([[0.07, 0, 0]], [[1, 0, 0]])
+        engine.set_force_provider(ForceFunction(lambda x, v, w, r: (np.zeros_like(x), np.tile(torque, (len(x), 1)))))
+        engine.scale_rotational_inertia(scale)
+        engine.run(100, chunk=100)
+        inertia = scale * 0.4 * engine.masses()[0] * engine.radii()[0] ** 2
+        assert engine.angular_velocities()[0] == pytest.approx(torque * 100 * system.timestep / inertia, rel=1e-9)
+        with engine.bare():
+            engine.run(100, chunk=100)
+        engine.run(100, chunk=100)
+        assert engine.angular_velocities()[0] == pytest.approx(torque * 200 * system.timestep / inertia, rel=1e-9)
+
+
 def test_torque_called_every_n_steps_keeps_the_impulse(tmp_path):
     torque = np.array([0.0, 4e-10, 0.0])
     with Engine(tmp_path) as engine:

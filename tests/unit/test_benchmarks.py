@@ -42,6 +42,18 @@ def test_time_vs_error_settings_change_only_their_knob():
     assert fine.timestep_safety == scene.numerics.timestep_safety / 2 and fine.flow_resolution == 2
 
 
+def test_time_vs_error_sweep_base_is_written_out_not_a_preset():
+    """The sweep's base keeps its numerics when a preset moves (issue 23 re-chose them from this sweep)."""
+    from fiberdesign.surrogate.plan import SamplingPlan
+
+    tve = _load("time_vs_error")
+    plan = SamplingPlan.from_toml(Path(__file__).resolve().parents[2] / "data" / "campaign" / "plan.toml")
+    numerics = tve.sweep_base(plan).numerics
+    assert numerics.preset == "custom"
+    assert {name: getattr(numerics, name) for name in tve.SWEEP_BASE} == tve.SWEEP_BASE
+    assert tve.setting_scene(tve.sweep_base(plan), tve.BASE) == tve.sweep_base(plan)
+
+
 def test_time_vs_error_two_way_family_changes_the_coupling_interval_on_balanced():
     from fiberdesign import Scene
     from fiberdesign.scene import PRESETS

@@ -76,3 +76,18 @@ def test_a_softened_bond_shear_stays_within_the_bending_tolerance(tmp_path):
               .relative_error for s in (1.0, 0.5, 0.25)}
     assert abs(errors[0.5]) <= TOLERANCE and errors[0.5] < errors[1.0] - 0.005
     assert errors[0.25] < -TOLERANCE
+
+
+def test_a_scaled_rotational_inertia_bends_the_same_at_its_longer_step(tmp_path):
+    """Numerics.rotational_inertia 3 lengthens the step (the bond rotation limit x sqrt 3; the fast preset's
+    numerics, 0.45 of the limits): the bending test gives the spheres that inertia, so it stays stable and a
+    static deflection, which no inertia changes, stays within 0.1 % of the unscaled chain's. Before, the
+    step was taken on the spheres' own inertia and the chain tore within 134 steps."""
+    from fiberdesign import Scene
+    from fiberdesign.calibration import bend_once
+
+    base = Scene().replace(fiber__youngs_modulus=150e6, numerics__timestep_safety=0.45)  # calibrated: rotation sets dt
+    plain = bend_once(base.fiber, tmp_path / "plain", scene=base)
+    scaled = bend_once(base.fiber, tmp_path / "scaled", scene=base.replace(numerics__rotational_inertia=3.0))
+    assert abs(scaled.relative_error) <= TOLERANCE
+    assert scaled.deflection == pytest.approx(plain.deflection, rel=1e-3)
