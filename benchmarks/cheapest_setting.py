@@ -13,10 +13,10 @@ runs at the default numerics (the base scene's: ``accurate``'s values for
 studies/fig14_base.toml) and at each candidate setting (cheaper ones: larger
 time-step safety factor, drag evaluated every few steps, or a preset of
 fiberdesign.scene.PRESETS by name, run with the compiled fix as every run is). The scenes include temporary plugs, the
-outcomes a setting is likeliest to flip. A setting may compute the fluid
-forces with the compiled fix (``"forces": "fix"``; the others run with the Python hook, the path of the
-campaigns before issue 23; each path's runs go in a pool of
-their own with its ``FIBERDESIGN_FORCES``). For each
+outcomes a setting is likeliest to flip. A setting written as overrides runs on the Python hook (the path of
+the campaigns before issue 23, and of ``default``, the reference) unless it names the compiled fix
+(``"forces": "fix"``); a preset runs on the fix. Each path's runs go in a pool of their own with its
+``FIBERDESIGN_FORCES``. For each
 setting the script prints the mean wall time per run (and runs per core-hour), its ratio to the
 default (measured side by side in this one invocation on this machine), the
 outcome agreement with the default (none / temporary / permanent, and
