@@ -91,8 +91,12 @@ SETTINGS = {
     # rotation limit of the step by its square root (Numerics.rotational_inertia, issue 23)
     "inertia 3": {"numerics__rotational_inertia": 3.0},
     "inertia 10": {"numerics__rotational_inertia": 10.0},
-    "fast, inertia 3": {"preset": "fast", "numerics__rotational_inertia": 3.0},
-    "balanced, inertia 3": {"preset": "balanced", "numerics__rotational_inertia": 3.0},
+    # the presets' values written out, so that these stay what they are when a preset moves
+    "fast, inertia 3": {"numerics__timestep_safety": 0.45, "numerics__drag_interval": 5,
+                        "numerics__rotational_inertia": 3.0},
+    "balanced, inertia 3": {"numerics__timestep_safety": 0.3, "numerics__drag_interval": 5,
+                            "numerics__rotational_inertia": 3.0},
+    "fast before issue 23": {"numerics__timestep_safety": 0.45, "numerics__drag_interval": 5},
     # the inertia's longer step taken further: 4 x the automatic step (the stability grid's corners are tested
     # at 3 x, fast's), with drag every step and every 5
     "safety 0.6, inertia 3": {"numerics__timestep_safety": 0.6, "numerics__rotational_inertia": 3.0},

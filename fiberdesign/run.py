@@ -34,7 +34,7 @@ from .fibers import box_margin
 from .groups import mean_speed
 from .outputs import RunFolder, check_folder, write_atomic
 from .outcome import OutcomeCriteria, OutcomeTracker, end_window
-from .scene import Scene
+from .scene import Scene, read_recorded_scene
 
 RESULT_VERSION = 1
 # steps between removals of the fibers that left (at most; fewer when a fiber would travel half its length):
@@ -95,7 +95,7 @@ class RunResult:
         try:
             record = json.loads((folder / "result.json").read_text())
             series = pd.read_csv(folder / "series.csv")
-            scene = Scene.from_toml(folder / "scene.toml")
+            scene = read_recorded_scene(folder / "scene.toml")
         except FileNotFoundError as err:
             raise InputError("run folder", "a folder written by fiberdesign run (scene.toml, result.json, "
                              "series.csv)", str(folder), hint=f"missing {Path(err.filename).name}") from None

@@ -642,6 +642,16 @@ class Scene:
         return cls.from_dict(data)
 
 
+def read_recorded_scene(path: str | Path) -> "Scene":
+    """The scene a run recorded (its folder's scene.toml), read as the values it was run with: its numerics as
+    ``custom``, so that a preset re-chosen since (issue 23 moved ``accurate`` and ``fast``) neither refuses the
+    record nor silently reads a knob written at its default as the preset's new value."""
+    data = read_toml(path, "scene file")
+    if isinstance(data.get("numerics"), dict):
+        data["numerics"] = {**data["numerics"], "preset": "custom"}
+    return Scene.from_dict(data)
+
+
 def _with_preset_option(data: dict[str, Any], preset: str, path) -> dict[str, Any]:
     """The scene tables with ``[numerics] preset = preset``; an InputError when the file says otherwise."""
     if preset not in PRESETS:

@@ -60,9 +60,9 @@ def _row(folder: Path, base=None) -> dict:
 
 
 def _read_row(folder: Path, base=None) -> dict:
-    from fiberdesign.scene import Scene
+    from fiberdesign.scene import read_recorded_scene
 
-    scene = Scene.from_toml(folder / "scene.toml") if (folder / "scene.toml").exists() else None
+    scene = read_recorded_scene(folder / "scene.toml") if (folder / "scene.toml").exists() else None
     if scene is not None and base is not None:
         scene = in_base_terms(scene, base)
     row: dict = {"run": folder.name, "folder": str(folder)}
@@ -245,14 +245,14 @@ def gather(roots, base=None, accept_numerics: bool = False, leave_out_other_rule
     """
     import pandas as pd
 
-    from fiberdesign.scene import Scene
+    from fiberdesign.scene import Scene, read_recorded_scene
 
     per_root = [(Path(root), run_folders([root])) for root in roots]
     if not any(folders for _, folders in per_root):
         raise InputError("run folders", "at least one finished run", ", ".join(map(str, roots)))
     if base is None:
         first = next(folders for _, folders in per_root if folders)[0]
-        base = Scene.from_dict(base_scene(Scene.from_toml(first / "scene.toml")))
+        base = Scene.from_dict(base_scene(read_recorded_scene(first / "scene.toml")))
     rows = []
     for root, folders in per_root:
         name = study_name(root)

@@ -54,6 +54,18 @@ def test_time_vs_error_sweep_base_is_written_out_not_a_preset():
     assert tve.setting_scene(tve.sweep_base(plan), tve.BASE) == tve.sweep_base(plan)
 
 
+def test_every_setting_of_the_sweeps_makes_a_valid_scene():
+    """A setting that stacks a knob on a preset which fixes it is refused by the scene (it stopped the sweep once,
+    when fast took the inertia): every named setting of both sweeps must build."""
+    from fiberdesign import Scene
+
+    tve, cheapest = _load("time_vs_error"), _load("cheapest_setting")
+    for name in tve.SETTINGS:
+        tve.setting_scene(Scene(), name)
+    for name in cheapest.SETTINGS:
+        cheapest.with_setting(Scene(), name)
+
+
 def test_time_vs_error_two_way_family_changes_the_coupling_interval_on_balanced():
     from fiberdesign import Scene
     from fiberdesign.scene import PRESETS

@@ -280,3 +280,26 @@ def test_cli_preset_sets_the_time_step_a_scene_check_reports(tmp_path, capsys):
     with pytest.raises(SystemExit):  # argparse refuses an unknown preset, naming the choices
         main(["scene", "check", str(path), "--preset", "quick"])
     assert "invalid choice: 'quick'" in capsys.readouterr().err
+
+
+def test_a_recorded_scene_reads_as_the_values_it_ran_with_when_a_preset_moves(tmp_path):
+    """A run folder's scene.toml names its preset and writes every knob. Read back after the preset moved (issue
+    23: fast took rotational_inertia 3, accurate drag every 2), it keeps its written values: neither refused
+    (balanced with an inertia of 3) nor silently given the new ones (fast at inertia 1, accurate every step)."""
+    from fiberdesign.scene import read_recorded_scene
+
+    old_fast = Scene().replace(numerics__timestep_safety=0.45, numerics__drag_interval=5).to_dict()
+    old_fast["numerics"]["preset"] = "fast"  # as a run made before the move recorded it
+    balanced_3 = Scene().replace(numerics__timestep_safety=0.3, numerics__drag_interval=5,
+                                 numerics__rotational_inertia=3.0).to_dict()
+    balanced_3["numerics"]["preset"] = "balanced"
+    import tomli_w
+
+    for name, data, knob, value in [("fast", old_fast, "rotational_inertia", 1.0),
+                                    ("balanced", balanced_3, "rotational_inertia", 3.0)]:
+        path = tmp_path / f"{name}.toml"
+        path.write_text(tomli_w.dumps(data))
+        numerics = read_recorded_scene(path).numerics
+        assert getattr(numerics, knob) == value and numerics.preset == "custom"
+    with pytest.raises(InputError, match="rotational_inertia"):  # read as a new scene, the record is refused
+        Scene.from_toml(tmp_path / "balanced.toml")
