@@ -32,8 +32,8 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
-import shlex
 import math
+import shlex
 import subprocess
 import sys
 import time

@@ -54,8 +54,8 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import shlex
 import math
+import shlex
 import sys
 import tempfile
 import time
@@ -315,7 +315,7 @@ def main() -> None:
                   f"dp {errors['pressure_drop_Pa'] / 1e3:.4g} kPa", file=sys.stderr)
     physics = pd.DataFrame(rows).set_index("setting")
     fine_dp = physics.pressure_drop_Pa[REFERENCE]
-    acc = runs[runs.setting == BASE].set_index("scene")
+    base_runs = runs[runs.setting == BASE].set_index("scene")
     table = []
     for name in every:
         two_way = is_two_way(name)
@@ -337,11 +337,11 @@ def main() -> None:
         dt_bridge = (mine.time_to_bridge_s - ref.time_to_bridge_s)[both].abs()
         table.append({
             **row, "mean_wall_time_s": mine.wall_time_s.mean(),
-            "median_wall_ratio": float((mine.wall_time_s / acc.wall_time_s).median()),
-            "step_price": float(mine.stepping_s_per_atom_step.median() / acc.stepping_s_per_atom_step.median()),
+            "median_wall_ratio": float((mine.wall_time_s / base_runs.wall_time_s).median()),
+            "step_price": float(mine.stepping_s_per_atom_step.median() / base_runs.stepping_s_per_atom_step.median()),
             "outcome_agreement": (mine.outcome == ref.outcome).mean(),
             "bridged_agreement": (mine.outcome.isin(FORMED_PLUG) == ref.outcome.isin(FORMED_PLUG)).mean(),
-            "agreement_with_base": (mine.outcome == acc.outcome).mean(),
+            "agreement_with_base": (mine.outcome == base_runs.outcome).mean(),
             "time_to_bridge_error_s": float(dt_bridge.median()) if len(dt_bridge) else math.nan,
             "scenes": len(mine),
             "both_bridged": int(both.sum()), "failed": int((mine.outcome == "failed").sum())})

@@ -28,8 +28,8 @@ from __future__ import annotations
 
 import argparse
 import json
-import shlex
 import math
+import shlex
 import sys
 
 from bridging_statistics import half_chance_loading, hazard_interval, logistic_half_point

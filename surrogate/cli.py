@@ -160,9 +160,8 @@ def cmd_envelope(args) -> int:
     final = Path(args.out)
     check_folder(final, "envelope", overwrite=args.overwrite, where="--out")
     volume = _pumped_volume(args.pumped_volume)
-    each = dict(fixed)  # what one entrance sees: a stage's fixed rate is shared out
-    if stage is not None and "rate" in fixed:
-        each["rate"] = fixed["rate"] / stage.entrances
+    each = stage.entrance_values(fixed) if stage is not None else dict(fixed)  # what one entrance sees
+    if stage is not None:
         written.pop("rate", None)  # a stage's rate is the stage's, not an entrance's
     model = resolve_fast(args.model, each, exact=args.exact, labels={k: f"--fix {k}" for k in fixed},
                          written=written)

@@ -134,7 +134,7 @@ def envelope(model, x: str = "loading", y: str = "rate", fixed: dict | None = No
         if name in fixed:
             raise InputError("--fix", f"variables other than the axes {x} and {y}", name)
     share = 1 / stage.entrances if stage is not None else 1.0  # of the rate each restriction takes
-    checked_point(model.base, {**fixed, **({"rate": fixed["rate"] * share} if "rate" in fixed else {})},
+    checked_point(model.base, stage.entrance_values(fixed) if stage is not None else fixed,
                   {k: f"--fix {k}" for k in fixed})
     xs, ys = _axis(model, vx.name, n, 1 / share), _axis(model, vy.name, n, 1 / share)
     X, Y = np.meshgrid(xs, ys)

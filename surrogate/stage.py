@@ -134,6 +134,10 @@ class EvenStage:
         if k is not None and (isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= self.entrances):
             raise InputError("--at-least", f"a whole number in [1, {self.entrances}] (the entrances)", k)
 
+    def entrance_values(self, fixed: dict) -> dict:
+        """The fixed design values one entrance sees: the stage's rate shared out evenly, the others as given."""
+        return {**fixed, "rate": fixed["rate"] / self.entrances} if "rate" in fixed else dict(fixed)
+
     def probability(self, model, values: dict, volume: float | None):
         """(P, low, high) over ``values`` (the stage's rate): :func:`stage_probability`."""
         return stage_probability(model, values, self.entrances, self.at_least, volume)
