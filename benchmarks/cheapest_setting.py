@@ -29,8 +29,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import shlex
-import sys
 import warnings
 from pathlib import Path
 
@@ -112,6 +110,7 @@ def main() -> None:
     import pandas as pd
 
     from fiberdesign import Scene, __version__
+    from fiberdesign.provenance import script_command
     from fiberdesign.batch import run_all
     from fiberdesign.outcome import FORMED_PLUG
 
@@ -164,7 +163,7 @@ def main() -> None:
               f"{cheapest.mean_wall_time_s:.1f} s per run ({cheapest.cost_ratio:.2f} x default), "
               f"agreement {cheapest.outcome_agreement:.0%}")
     (out / "summary.json").write_text(json.dumps({
-        "command": shlex.join(["python", *sys.argv]), "fiberdesign_version": __version__, "base": base.to_dict(),
+        "command": script_command(), "fiberdesign_version": __version__, "base": base.to_dict(),
         "settings": {k: SETTINGS[k] for k in args.settings}, "table": table.to_dict("records"),
         "cheapest": None if cheapest is None else cheapest.setting}, indent=2, default=float))
 

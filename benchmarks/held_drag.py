@@ -29,8 +29,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import shlex
-import sys
 import tempfile
 import time
 import warnings
@@ -121,6 +119,7 @@ def main() -> None:
     import pandas as pd
 
     from fiberdesign import __version__
+    from fiberdesign.provenance import script_command
     from fiberdesign.scene import Scene
     from fiberdesign.timestep import HELD_FORCE_RESONANCE
 
@@ -151,7 +150,7 @@ def main() -> None:
         runs.to_csv(out / "results.csv", index=False)
     plot(oscillator, runs, out / "held_drag.png", HELD_FORCE_RESONANCE)
     (out / "summary.json").write_text(json.dumps({
-        "command": shlex.join(["python", "benchmarks/held_drag.py", *sys.argv[1:]]),
+        "command": script_command(),
         "fiberdesign_version": __version__, "scene": args.scene, "oscillator_onset_rad": found,
         "held_force_resonance_rad": HELD_FORCE_RESONANCE, "drags": DRAGS,
         "runs": None if runs is None else runs.to_dict("records")}, indent=2))

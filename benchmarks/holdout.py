@@ -83,6 +83,7 @@ def main() -> None:
     from threadpoolctl import threadpool_limits
 
     from fiberdesign import InputError, __version__
+    from fiberdesign.provenance import script_command
     from fiberdesign.surrogate.dataset import gather, shipped_run_roots
     from fiberdesign.surrogate.model import Surrogate
     from fiberdesign.surrogate.training import (CANDIDATES, FORM_TRIALS, SHIPPED_FAMILIES, feature_table, make_classifier,
@@ -208,7 +209,7 @@ def main() -> None:
           f"{'; NOT CHECKED (too few training runs without them): ' + ', '.join(unchecked) if unchecked else ''}; "
           f"{time.perf_counter() - start:.0f} s")
     (out / "holdout.json").write_text(json.dumps({
-        "command": "python benchmarks/holdout.py " + " ".join(sys.argv[1:]), "fiberdesign_version": __version__,
+        "command": script_command(), "fiberdesign_version": __version__,
         "runs": args.runs, "draws": args.draws, "repeats": args.repeats, "left_out": gathered.left_out,
         "cells": len(cells_table), "inside_predictive": total, "unchecked": unchecked,
         "wall_s": time.perf_counter() - start}, indent=2))

@@ -31,8 +31,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import shlex
-import sys
 import time
 import warnings
 from pathlib import Path
@@ -139,6 +137,7 @@ def main() -> None:
     args = parser.parse_args()
     warnings.simplefilter("ignore")
     from fiberdesign import Scene, __version__
+    from fiberdesign.provenance import script_command
 
     base = Scene.from_toml(args.scene).replace(operation__injection_time=args.injection_time)
     if args.loading is not None:
@@ -160,7 +159,7 @@ def main() -> None:
               f"fix {row['fix_cost']:+.1%}")
         print("  bare LAMMPS's own split: " + ", ".join(f"{k} {v:.1f} %" for k, v in row["lammps_percent"].items()))
     if args.json:
-        Path(args.json).write_text(json.dumps({"command": shlex.join(["python", *sys.argv]),
+        Path(args.json).write_text(json.dumps({"command": script_command(),
                                                "fiberdesign_version": __version__, "scene": args.scene,
                                                "loading_g_per_L": base.operation.fiber_loading,
                                                "injection_time_s": args.injection_time, "rows": rows}, indent=2))

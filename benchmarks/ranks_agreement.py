@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shlex
 import subprocess
 import sys
 import warnings
@@ -58,6 +57,7 @@ def main() -> None:
 
     from cheapest_setting import scenes
     from fiberdesign import Scene, __version__
+    from fiberdesign.provenance import script_command
     from fiberdesign.outcome import ends_plugged
 
     base = Scene.from_toml(args.base)
@@ -85,7 +85,7 @@ def main() -> None:
     bridged = {r: int(sum(ends_plugged(o) for o in ok[f"outcome_np{r}"])) for r in (1, 2)}
     _, p = fisher_exact([[bridged[1], len(ok) - bridged[1]], [bridged[2], len(ok) - bridged[2]]])
     residuals = table.filter(like="momentum_residual").to_numpy(float)
-    summary = {"command": shlex.join(["python", *sys.argv]), "fiberdesign_version": __version__,
+    summary = {"command": script_command(), "fiberdesign_version": __version__,
                "scenes": len(table), "compared": len(ok), "failed": int(len(table) - len(ok)),
                "outcome_agreement": int((ok.outcome_np1 == ok.outcome_np2).sum()),
                "bridged_agreement": int(sum(ends_plugged(a) == ends_plugged(b)

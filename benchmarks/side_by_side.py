@@ -137,7 +137,9 @@ def main() -> None:
     print("same results (pressure drop, hook forces): " + ", ".join(f"{k} {v}" for k, v in same.items()))
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
-        record = {"command": "python benchmarks/side_by_side.py " + " ".join(sys.argv[1:]),
+        from fiberdesign.provenance import script_command  # this checkout's, not the other's
+
+        record = {"command": script_command(),
                   "this": {"folder": str(here), "commit": source_commit(here)},
                   "other": {"folder": str(args.other), "commit": source_commit(args.other)},
                   "rounds": rounds, "best": table, "same_results": same}

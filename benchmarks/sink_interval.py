@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import json
 import re
-import sys
 import tempfile
 import time
 import warnings
@@ -62,6 +61,7 @@ def main() -> None:
     import numpy as np
 
     from fiberdesign import Scene, __version__
+    from fiberdesign.provenance import script_command
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scene", default="data/campaign/runs/8d0cec50fbc6/scene.toml",
@@ -83,7 +83,7 @@ def main() -> None:
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps({
-            "command": "python benchmarks/sink_interval.py " + " ".join(sys.argv[1:]),
+            "command": script_command(),
             "fiberdesign_version": __version__, "scene": args.scene, "time_s": args.time, "rows": rows,
             "stepping_ratio": ratio}, indent=2))
 

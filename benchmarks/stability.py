@@ -33,7 +33,6 @@ import argparse
 import itertools
 import json
 import math
-import shlex
 import subprocess
 import sys
 import time
@@ -167,6 +166,7 @@ def main() -> None:
     import numpy as np
 
     from fiberdesign import __version__
+    from fiberdesign.provenance import script_command
     from fiberdesign.injection import Injector
     from fiberdesign.timestep import automatic_timestep, limits_for_scene
 
@@ -208,7 +208,7 @@ def main() -> None:
         print(corners.drop(columns=["corner", "auto_timestep_s"]).to_string(index=False))
     print(f"{len(runs)} runs: {counts}; NaN results {nan}; hangs {counts.get('hang', 0)}; unnamed failures {unnamed}")
     (out / "summary.json").write_text(json.dumps({
-        "command": shlex.join(["python", *sys.argv]), "fiberdesign_version": __version__,
+        "command": script_command(), "fiberdesign_version": __version__,
         "multipliers": args.multipliers, "steps": args.steps, "budget_s": args.budget, "auto_safety": AUTO_SAFETY,
         "rotational_inertia": args.rotational_inertia,
         "counts": counts, "nan_results": nan, "hangs": counts.get("hang", 0), "unnamed_failures": unnamed,

@@ -55,7 +55,6 @@ import argparse
 import dataclasses
 import json
 import math
-import shlex
 import sys
 import tempfile
 import time
@@ -279,6 +278,7 @@ def main() -> None:
     import pandas as pd
 
     from fiberdesign import __version__
+    from fiberdesign.provenance import script_command
     from fiberdesign.batch import run_all, scene_key
     from fiberdesign.outcome import FORMED_PLUG
 
@@ -376,7 +376,7 @@ def main() -> None:
                               "peak_dp_error", "mean_dp_error", "failed", "pareto"]].to_string(
             index=False, float_format=lambda v: f"{v:.3g}"))
     (out / "summary.json").write_text(json.dumps({
-        "command": shlex.join(["python", *sys.argv]), "fiberdesign_version": __version__,
+        "command": script_command(), "fiberdesign_version": __version__,
         "reference": REFERENCE, "settings": {k: SETTINGS[k] for k in every}, "runs_made_for": names,
         "scenes": [values for _, values in sample], "base": base.to_dict(),
         "table": table.to_dict("records")}, indent=2, default=float))

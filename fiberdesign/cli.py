@@ -21,12 +21,12 @@ import contextlib
 import json
 import logging
 import os
-import shlex
 import sys
 import warnings
 from pathlib import Path
 
 from .errors import FiberDesignError, InputError
+from .provenance import cli_command
 from .scene import PRESETS
 
 log = logging.getLogger(__name__)
@@ -173,7 +173,7 @@ def cmd_flow(args) -> int:
     from fiberdesign.version import __version__
 
     meta = field.metadata
-    meta["made_by"] = {"command": "fiberdesign " + shlex.join(args.argv), "fiberdesign_version": __version__,
+    meta["made_by"] = {"command": cli_command(args.argv), "fiberdesign_version": __version__,
                        "scene": scene.to_dict()}
     field.save(out / f"{name}.npz")
     png = out / f"{name}.png"

@@ -46,7 +46,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import shlex
 import sys
 from pathlib import Path
 
@@ -223,6 +222,7 @@ def main() -> None:
     import pandas as pd
 
     from fiberdesign import __version__
+    from fiberdesign.provenance import script_command
     from fiberdesign.outcome import OutcomeCriteria
     from fiberdesign.outputs import write_atomic
     from relabel import read_prefix, rerun_order, runs_to_read
@@ -239,7 +239,7 @@ def main() -> None:
     parser.add_argument("--dry-run", action="store_true", help="write the report from the reruns read so far; "
                         "leave data/ alone")
     args = parser.parse_args()
-    command = shlex.join(["python", "studies/apply_labels.py", *sys.argv[1:]])
+    command = script_command()
     criteria, data = rule_criteria(args.rule), Path(args.data)
     if criteria != OutcomeCriteria() and not args.dry_run:
         sys.exit(f"apply_labels: --rule must be the rule new runs use (OutcomeCriteria's defaults "

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import shlex
 import sys
 from pathlib import Path
 
@@ -41,6 +40,7 @@ def main() -> None:
     from scipy import stats
 
     from fiberdesign import __version__
+    from fiberdesign.provenance import script_command
     from fiberdesign.batch import add_study_arguments, open_study, run_all, scene_key
     from fiberdesign.outcome import ends_plugged
     from fiberdesign.scene import Particles
@@ -85,7 +85,7 @@ def main() -> None:
         print(f"{len(failed)} run(s) failed; reasons in runs.csv", file=sys.stderr)
     plot(shares, out / "blend.png", args)
     (out / "study.json").write_text(json.dumps({
-        "command": shlex.join(["python", "studies/blend.py", *sys.argv[1:]]), "fiberdesign_version": __version__,
+        "command": script_command(), "fiberdesign_version": __version__,
         "base": base.to_dict(), "shares": args.shares, "particle_diameter_m": args.particle_diameter,
         "loading_g_per_L": args.loading, "seeds": args.seeds, "first_seed": args.first_seed}, indent=2))
 

@@ -19,8 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import shlex
-import sys
 
 from bridging_statistics import logistic_half_point, proportion_error_bars
 from fig14 import EXPERIMENT_LEAST_LOADING
@@ -28,6 +26,7 @@ from fig14 import EXPERIMENT_LEAST_LOADING
 
 def main() -> None:
     from fiberdesign import __version__
+    from fiberdesign.provenance import script_command
     from fiberdesign.batch import add_study_arguments, open_study, run_all, scene_key
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -56,7 +55,7 @@ def main() -> None:
     print(f"half the runs bridge at {args.target_loading:g} g/L for E = {fit['value']:.0f} MPa "
           f"(95 %: {fit['low']:.0f}-{fit['high']:.0f}; slope d logit / d ln E = {fit['slope']:.2f})")
     (out / "calibration.json").write_text(json.dumps({
-        "command": shlex.join(["python", *sys.argv]), "fiberdesign_version": __version__, "base": base.to_dict(),
+        "command": script_command(), "fiberdesign_version": __version__, "base": base.to_dict(),
         "target_loading_g_per_L": args.target_loading, "seeds": args.seeds, "first_seed": args.first_seed,
         "levels": levels.to_dict("records"), "youngs_modulus_MPa": fit["value"],
         "youngs_modulus_95_MPa": [fit["low"], fit["high"]], "logit_slope_per_ln_E": fit["slope"],

@@ -57,6 +57,7 @@ def main() -> None:
     import pandas as pd
 
     from fiberdesign import Scene, __version__
+    from fiberdesign.provenance import script_command
     from fiberdesign.batch import FAILED, scene_key
     from fiberdesign.outputs import mark_folder, write_atomic
 
@@ -97,7 +98,7 @@ def main() -> None:
                                  "restored_from": source, "study_command": record.get("command")}}, indent=2))
             written += 1
         (target / "export.json").write_text(json.dumps({
-            "command": "python studies/export_runs.py " + " ".join(sys.argv[1:]), "fiberdesign_version": __version__,
+            "command": script_command(), "fiberdesign_version": __version__,
             "study": folder.as_posix(), "study_command": record.get("command"), "runs": written,
             "distinct_scenes": int(runs.folder.map(lambda f: Path(f).name).nunique())}, indent=2))
         print(f"{folder.name}: {written} rows -> {target}/runs ({runs.folder.nunique()} distinct scenes, every "

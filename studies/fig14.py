@@ -29,8 +29,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import shlex
-import sys
 
 from bridging_statistics import half_chance_loading, hazard_interval, logistic_half_point
 
@@ -60,6 +58,7 @@ def main() -> None:
     import pandas as pd
 
     from fiberdesign import __version__
+    from fiberdesign.provenance import script_command
 
     base, out, runs_dir = open_study(args)
     jobs, labels = [], []
@@ -104,7 +103,7 @@ def main() -> None:
     if len(failed):
         print(f"{len(failed)} run(s) failed; reasons in runs.csv")
     _plot(cells, least, out / "fig14.png")
-    (out / "study.json").write_text(json.dumps({"command": shlex.join(["python", *sys.argv]),
+    (out / "study.json").write_text(json.dumps({"command": script_command(),
                                                 "fiberdesign_version": __version__, "base": base.to_dict(),
                                                 "seeds": args.seeds, "first_seed": args.first_seed,
                                                 "loadings": args.loadings,

@@ -45,7 +45,6 @@ import argparse
 import json
 import math
 import os
-import shlex
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -258,6 +257,7 @@ def main() -> None:
 
     from tqdm import tqdm
 
+    from fiberdesign.provenance import script_command
     from fiberdesign.scene import Scene
     from fiberdesign.surrogate.dataset import build_dataset
     from fiberdesign.surrogate.plan import SamplingPlan
@@ -296,8 +296,7 @@ def main() -> None:
             and run not in restored
             and not ((root / run / "result.json").exists() or (root / run / "failed.json").exists())}
     tables = dict(picked=picked, scenes=scenes, root=root, restored=restored, out=out, scales=scales,
-                  command=shlex.join(["python", "studies/label_rule.py",
-                                      *(a for a in sys.argv[1:] if a != "--tables-only")]))
+                  command=script_command(leave_out=["--tables-only"]))
     if jobs and not args.tables_only:
         with ProcessPoolExecutor(max_workers=max(1, args.workers)) as pool:
             futures = {pool.submit(rerun, folder, scene): folder for folder, scene in jobs.items()}

@@ -45,7 +45,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import shlex
 import sys
 import time
 from itertools import takewhile
@@ -393,6 +392,7 @@ def main() -> None:
 
     from tqdm import tqdm
 
+    from fiberdesign.provenance import script_command
     from fiberdesign.surrogate.dataset import shipped_run_roots
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -427,7 +427,7 @@ def main() -> None:
     jobs = {str(root / run): scenes[run].to_dict() for i, run in enumerate(order) if i % shards == shard
             and run not in done
             and not ((root / run / "result.json").exists() or (root / run / "failed.json").exists())}
-    command = shlex.join(["python", "studies/relabel.py", *(a for a in sys.argv[1:] if a != "--tables-only")])
+    command = script_command(leave_out=["--tables-only"])
     read = {}  # the rows replayed so far, kept between the writes
     if jobs and not args.tables_only:
         with ProcessPoolExecutor(max_workers=max(1, args.workers)) as pool:

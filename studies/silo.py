@@ -28,7 +28,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import shlex
 import sys
 from pathlib import Path
 
@@ -111,6 +110,7 @@ def main() -> None:
     from tqdm import tqdm
 
     from fiberdesign import __version__
+    from fiberdesign.provenance import script_command
     from fiberdesign.clogging import HOPPER_TAPER, silo_scene
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -166,7 +166,7 @@ def main() -> None:
     if len(ratios):
         plot(ratios, avalanches, out / "silo.png")
     (out / "study.json").write_text(json.dumps({
-        "command": shlex.join(["python", "studies/silo.py", *sys.argv[1:]]), "fiberdesign_version": __version__,
+        "command": script_command(), "fiberdesign_version": __version__,
         "ratios": args.ratios, "avalanches_per_ratio": args.avalanches, "seeds": args.seeds,
         "max_time_s": args.max_time, "taper_length_m": args.taper_length, "reference": ZURIGUEL_2005,
         "beverloo": BEVERLOO, "failed": failed}, indent=2))

@@ -24,8 +24,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import shlex
-import sys
 
 # factor: (scene field, low multiplier, high multiplier, paper's sign of d(bridging)/d(factor))
 FACTORS = {
@@ -134,8 +132,9 @@ def main() -> None:
         print(f"{len(failed)} run(s) failed; reasons in runs.csv")
     _plot(table, out / "trends.png")
     from fiberdesign import __version__
+    from fiberdesign.provenance import script_command
 
-    (out / "sweep.json").write_text(json.dumps({"command": shlex.join(["python", *sys.argv]),
+    (out / "sweep.json").write_text(json.dumps({"command": script_command(),
                                                 "fiberdesign_version": __version__,
                                                 "base": base.to_dict(), "seeds": args.seeds,
                                                 "first_seed": args.first_seed,

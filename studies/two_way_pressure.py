@@ -21,13 +21,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import shlex
-import sys
 from pathlib import Path
 
 
 def main() -> None:
     from fiberdesign import Scene, __version__
+    from fiberdesign.provenance import script_command
     from fiberdesign.batch import run_all, scene_key
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -61,7 +60,7 @@ def main() -> None:
     print(table[["rate", "seed", "outcome", "pressure_outcome", "time_to_bridge_s", "rose_at_s", "peak_kPa",
                  "wall_time_s"]].to_string(index=False))
     _plot(table, out, out / "pressure.png")
-    (out / "study.json").write_text(json.dumps({"command": shlex.join(["python", *sys.argv]),
+    (out / "study.json").write_text(json.dumps({"command": script_command(),
                                                 "fiberdesign_version": __version__, "base": base.to_dict(),
                                                 "rates": args.rates, "seeds": args.seeds}, indent=2))
 

@@ -40,10 +40,11 @@ def record_batch(out: Path, plan, command: str | None, runs: list[str]) -> None:
     import tomli_w
 
     from fiberdesign.version import __version__
+    from fiberdesign.provenance import cli_command
 
     record_path = out / RECORD
     record = json.loads(record_path.read_text()) if record_path.exists() else {"batches": []}
-    batch = {"command": command or " ".join(["fiberdesign", *sys.argv[1:]]), "fiberdesign_version": __version__,
+    batch = {"command": command or cli_command(sys.argv[1:]), "fiberdesign_version": __version__,
              "plan": tomli_w.dumps(plan.source) if plan.source else None, "base_scene": plan.base.to_dict(),
              "runs": runs}
     if not any(b.get("plan") == batch["plan"] and b.get("runs") == runs for b in record["batches"]):

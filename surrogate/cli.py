@@ -7,10 +7,10 @@ from __future__ import annotations
 
 import json
 import logging
-import shlex
 from pathlib import Path
 
 from fiberdesign.errors import InputError
+from fiberdesign.provenance import cli_command
 
 from .variables import UNIT_SYSTEMS, VARIABLES, Display, bare_design_values
 
@@ -40,7 +40,7 @@ def cmd_sample(args) -> int:
 
         for path in trained_files(args.model_out):
             check_file(path, overwrite=args.overwrite, where="--model-out")
-    command = "fiberdesign " + shlex.join(args.argv)
+    command = cli_command(args.argv)
     if args.adaptive is not None:
         from .adaptive import sample_adaptive
 
@@ -107,7 +107,7 @@ def cmd_train(args) -> int:
     for line in gathered.left_out + gathered.accepted_numerics:
         log.info("%s", line)
     table, base = gathered.table, gathered.base
-    command = "fiberdesign " + shlex.join(args.argv)
+    command = cli_command(args.argv)
     log.info("%d runs: %s; comparing candidates (%d x 5-fold cross-validation)...", len(table),
              table.outcome.value_counts().to_dict(), args.repeats)
     model, comparison, curve = train(table, base, repeats=args.repeats, command=command,
@@ -439,7 +439,7 @@ def cmd_table(args) -> int:
     from .table import table_path
 
     check_file(table_path(args.model), overwrite=args.overwrite, where="MODEL")
-    table = write_table(args.model, made_by={"command": "fiberdesign " + shlex.join(args.argv),
+    table = write_table(args.model, made_by={"command": cli_command(args.argv),
                                             "fiberdesign_version": __version__})
     error = table.error
     within = "within" if error["within_tolerance"] else "NOT within"

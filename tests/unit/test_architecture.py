@@ -4,7 +4,7 @@ positional arguments (a positional list that long makes the order the contract).
 
 Layers (docs/architecture.md), each allowed to import only the layers named for it:
 
-* core: errors, version, units, groups, drag, scene, outcome, outputs, figures (nothing above);
+* core: errors, version, provenance, units, groups, drag, scene, outcome, outputs, figures (nothing above);
 * design: the design variables and their dimensionless features (core);
 * flow: fiberdesign.flowfield (core);
 * dem: the LAMMPS engine, its forces, a run (core, flow);
@@ -27,7 +27,7 @@ FOLDERS = {"fiberdesign": ROOT / "fiberdesign", "fiberdesign.flowfield": ROOT / 
            "fiberdesign.surrogate": ROOT / "surrogate"}
 
 LAYERS = {
-    "core": {"errors", "version", "units", "groups", "drag", "scene", "outcome", "outputs", "figures"},
+    "core": {"errors", "version", "provenance", "units", "groups", "drag", "scene", "outcome", "outputs", "figures"},
     "design": {"surrogate.variables", "surrogate.features"},
     "flow": {"flowfield", "flowfield.api", "flowfield.field", "flowfield.grid", "flowfield.plot",
              "flowfield.sampling", "flowfield.solver"},
