@@ -63,14 +63,15 @@ def envelope(x: str = "loading", y: str = "rate", model=None, n: int = 100, out=
     from fiberdesign.surrogate.envelope import envelope as _envelope
     from fiberdesign.surrogate.envelope import write_envelope
     from fiberdesign.surrogate.model import Surrogate, resolve_model
-    from fiberdesign.surrogate.stage import even_stage
+    from fiberdesign.surrogate.stage import even_stage, slip_checked
     from fiberdesign.surrogate.variables import Display, refuse_unit_slips, si_values
 
     surrogate = model if isinstance(model, Surrogate) else resolve_model(model)
     density = surrogate.base.fluid.density
     si = si_values(fixed, "envelope", density)
-    refuse_unit_slips({k: v for k, v in fixed.items() if not (entrances and k == "rate")}, surrogate.ranges)
-    env = _envelope(surrogate, x, y, si, n=n, display=Display(units, density), stage=even_stage(entrances, at_least))
+    stage = even_stage(entrances, at_least)
+    refuse_unit_slips(slip_checked(fixed, stage), surrogate.ranges)
+    env = _envelope(surrogate, x, y, si, n=n, display=Display(units, density), stage=stage)
     if out is not None:
         write_envelope(env, out, runs=surrogate.run_columns)
     return env

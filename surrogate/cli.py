@@ -151,7 +151,7 @@ def cmd_envelope(args) -> int:
 
     from .envelope import MAX_GRID, envelope, parse_fixed, write_envelope
     from .model import resolve_fast
-    from .stage import even_stage
+    from .stage import even_stage, slip_checked
 
     fixed, written = parse_fixed(args.fix, _rate_density(args, None))
     stage = even_stage(args.entrances, args.at_least)
@@ -161,10 +161,8 @@ def cmd_envelope(args) -> int:
     check_folder(final, "envelope", overwrite=args.overwrite, where="--out")
     volume = _pumped_volume(args.pumped_volume)
     each = stage.entrance_values(fixed) if stage is not None else dict(fixed)  # what one entrance sees
-    if stage is not None:
-        written.pop("rate", None)  # a stage's rate is the stage's, not an entrance's
     model = resolve_fast(args.model, each, exact=args.exact, labels={k: f"--fix {k}" for k in fixed},
-                         written=written)
+                         written=slip_checked(written, stage))
     env = envelope(model, args.x, args.y, fixed, n=args.n, volume=volume,
                    display=Display(args.units, model.base.fluid.density), stage=stage)
     work = begin_folder(final, "envelope", overwrite=args.overwrite, where="--out", version=__version__)
@@ -280,6 +278,7 @@ def _stage_model(args, values: dict, stage, labels: dict, written: dict):
 def cmd_check(args) -> int:
     from .envelope import check_design
     from .model import resolve_fast
+    from .stage import slip_checked
 
     labels = {name: f"--{name.replace('_', '-')}" for name in VARIABLES}
     values, scene, written, written_labels = _check_values(args, labels)
@@ -290,8 +289,7 @@ def cmd_check(args) -> int:
                              written=written)
     else:
         values = {k: v for k, v in values.items() if k != "rate"}
-        written.pop("rate", None)  # a stage's rate is the stage's, not an entrance's
-        model = _stage_model(args, values, stage, {**labels, **written_labels}, written)
+        model = _stage_model(args, values, stage, {**labels, **written_labels}, slip_checked(written, stage))
     other_physics = []
     if args.scene:
         from .dataset import physics_differences

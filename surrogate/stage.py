@@ -143,6 +143,13 @@ class EvenStage:
         return stage_probability(model, values, self.entrances, self.at_least, volume)
 
 
+def slip_checked(written: dict, stage) -> dict:
+    """The design values as written (by variable name) that the bare-number rule checks against the model's
+    training ranges (:func:`~fiberdesign.surrogate.variables.refuse_unit_slips`): with a stage (a :class:`Stage`
+    or :class:`EvenStage`), all but the rate, which is the stage's and not an entrance's."""
+    return {k: v for k, v in written.items() if stage is None or k != "rate"}
+
+
 def even_stage(entrances: int | None, at_least: int | None) -> EvenStage | None:
     """The :class:`EvenStage` of ``--entrances`` and ``--at-least`` (None without entrances)."""
     if entrances is None:

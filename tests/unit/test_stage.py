@@ -104,3 +104,26 @@ def test_an_envelope_for_a_stage_is_the_stage_check_at_each_grid_point(tmp_path,
     assert main(["envelope", "--fix", "viscosity=60cP", "--entrances", "4", "--at-least", "5",
                  "--out", str(tmp_path / "b")]) == 2
     assert "--at-least must be a whole number in [1, 4]" in capsys.readouterr().err
+
+
+def test_a_bare_stage_rate_is_checked_as_the_stage_s_not_an_entrance_s(tmp_path, capsys):
+    """The bare-number rule (fiberdesign.units: a bare number is SI; refused when more than ten times outside
+    the training range) checks an entrance's values against the model's ranges: a stage's rate, 24 times an
+    entrance's, is left out of it (surrogate.stage.slip_checked), the same way in the API and the CLI."""
+    import fiberdesign
+    from fiberdesign.cli import main
+    from fiberdesign.surrogate.model import resolve_model
+    from fiberdesign.surrogate.stage import slip_checked
+
+    high = resolve_model(None).ranges["rate"][1]
+    stage_rate = 20 * high  # kg/s, bare: an entrance's would be a unit slip; 24 entrances take 0.83 x high
+    assert slip_checked({"rate": stage_rate, "loading": 12}, EvenStage(24)) == {"loading": 12}
+    assert slip_checked({"rate": stage_rate}, None) == {"rate": stage_rate}
+    with pytest.raises(InputError, match="rate"):
+        fiberdesign.envelope("loading", "viscosity", n=2, rate=stage_rate)
+    env = fiberdesign.envelope("loading", "viscosity", n=2, rate=stage_rate, entrances=24)
+    assert env.probability.shape == (2, 2)
+    fix = ["--fix", f"rate={stage_rate}", "--n", "2", "--x", "loading", "--y", "viscosity"]
+    assert main(["envelope", *fix, "--out", str(tmp_path / "one")]) == 2
+    assert "rate" in capsys.readouterr().err
+    assert main(["envelope", *fix, "--entrances", "24", "--out", str(tmp_path / "stage")]) == 0
