@@ -54,6 +54,12 @@ SETTINGS = {
     # --rotational-inertia 3 --multipliers 3 4: completed at every corner that completes at x1)
     "fix, inertia 3, safety 0.6, drag every 5": {"forces": "fix", "numerics__rotational_inertia": 3.0,
                                                  "numerics__timestep_safety": 0.6, "numerics__drag_interval": 5},
+    # the same step with the forces held for fewer steps: 2.4 and 1.2 rad of the fastest mode, under the
+    # 2.6 rad past which a held drag pumps it (fiberdesign.timestep.HELD_FORCE_RESONANCE; every 5 held 6 rad)
+    "fix, inertia 3, safety 0.6, drag every 2": {"forces": "fix", "numerics__rotational_inertia": 3.0,
+                                                 "numerics__timestep_safety": 0.6, "numerics__drag_interval": 2},
+    "fix, inertia 3, safety 0.6, every step": {"forces": "fix", "numerics__rotational_inertia": 3.0,
+                                               "numerics__timestep_safety": 0.6, "numerics__drag_interval": 1},
     # the default's numerics with the fix: its outcomes differ from the default's by the runs' chaos alone
     # (the two paths sum the same forces in another order, 1e-16): the floor of any setting's agreement
     "default, fix": {"forces": "fix"},
@@ -110,9 +116,9 @@ def main() -> None:
     import pandas as pd
 
     from fiberdesign import Scene, __version__
-    from fiberdesign.provenance import script_command
     from fiberdesign.batch import run_all
     from fiberdesign.outcome import FORMED_PLUG
+    from fiberdesign.provenance import script_command
 
     base = Scene.from_toml(args.base)
     out = Path(args.out)

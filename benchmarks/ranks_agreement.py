@@ -57,8 +57,8 @@ def main() -> None:
 
     from cheapest_setting import scenes
     from fiberdesign import Scene, __version__
-    from fiberdesign.provenance import script_command
     from fiberdesign.outcome import ends_plugged
+    from fiberdesign.provenance import script_command
 
     base = Scene.from_toml(args.base)
     out, rows = Path(args.out), []

@@ -166,8 +166,8 @@ def main() -> None:
     import numpy as np
 
     from fiberdesign import __version__
-    from fiberdesign.provenance import script_command
     from fiberdesign.injection import Injector
+    from fiberdesign.provenance import script_command
     from fiberdesign.timestep import automatic_timestep, limits_for_scene
 
     out, root = Path(args.out), Path(args.runs)

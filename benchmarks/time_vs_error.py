@@ -278,9 +278,9 @@ def main() -> None:
     import pandas as pd
 
     from fiberdesign import __version__
-    from fiberdesign.provenance import script_command
     from fiberdesign.batch import run_all, scene_key
     from fiberdesign.outcome import FORMED_PLUG
+    from fiberdesign.provenance import script_command
 
     names = [REFERENCE, BASE, *args.settings]  # with bridging runs
     if any(is_two_way(n) for n in names):  # the two-way family's reference, and the one-way run it costs against

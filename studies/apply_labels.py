@@ -222,9 +222,9 @@ def main() -> None:
     import pandas as pd
 
     from fiberdesign import __version__
-    from fiberdesign.provenance import script_command
     from fiberdesign.outcome import OutcomeCriteria
     from fiberdesign.outputs import write_atomic
+    from fiberdesign.provenance import script_command
     from relabel import read_prefix, rerun_order, runs_to_read
     from fiberdesign.surrogate.dataset import run_folders, shipped_run_roots
 

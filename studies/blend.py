@@ -40,9 +40,9 @@ def main() -> None:
     from scipy import stats
 
     from fiberdesign import __version__
-    from fiberdesign.provenance import script_command
     from fiberdesign.batch import add_study_arguments, open_study, run_all, scene_key
     from fiberdesign.outcome import ends_plugged
+    from fiberdesign.provenance import script_command
     from fiberdesign.scene import Particles
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])

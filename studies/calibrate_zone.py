@@ -26,8 +26,8 @@ from fig14 import EXPERIMENT_LEAST_LOADING
 
 def main() -> None:
     from fiberdesign import __version__
-    from fiberdesign.provenance import script_command
     from fiberdesign.batch import add_study_arguments, open_study, run_all, scene_key
+    from fiberdesign.provenance import script_command
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_study_arguments(parser, "out/calibrate_zone", seeds=20)

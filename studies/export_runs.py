@@ -57,9 +57,9 @@ def main() -> None:
     import pandas as pd
 
     from fiberdesign import Scene, __version__
-    from fiberdesign.provenance import script_command
     from fiberdesign.batch import FAILED, scene_key
     from fiberdesign.outputs import mark_folder, write_atomic
+    from fiberdesign.provenance import script_command
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("studies", nargs="+", help="study result folders (studies/results/NAME)")

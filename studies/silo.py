@@ -110,8 +110,8 @@ def main() -> None:
     from tqdm import tqdm
 
     from fiberdesign import __version__
-    from fiberdesign.provenance import script_command
     from fiberdesign.clogging import HOPPER_TAPER, silo_scene
+    from fiberdesign.provenance import script_command
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="out/silo")

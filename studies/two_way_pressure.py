@@ -26,8 +26,8 @@ from pathlib import Path
 
 def main() -> None:
     from fiberdesign import Scene, __version__
-    from fiberdesign.provenance import script_command
     from fiberdesign.batch import run_all, scene_key
+    from fiberdesign.provenance import script_command
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--base", default="studies/two_way_base.toml")

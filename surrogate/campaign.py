@@ -39,8 +39,8 @@ def record_batch(out: Path, plan, command: str | None, runs: list[str]) -> None:
     (:data:`RECORD`), once: the same plan and runs again are not added twice."""
     import tomli_w
 
-    from fiberdesign.version import __version__
     from fiberdesign.provenance import cli_command
+    from fiberdesign.version import __version__
 
     record_path = out / RECORD
     record = json.loads(record_path.read_text()) if record_path.exists() else {"batches": []}
