@@ -36,14 +36,16 @@ import warnings
 from pathlib import Path
 
 
-def timed_steps(engine, steps: int) -> float:
-    """Wall seconds per atom-step over ``steps`` steps, after ten hook intervals that absorb any set-up."""
+def timed_steps(engine, steps: int) -> tuple[float, int]:
+    """Wall seconds per atom-step over ``steps`` steps (one ``run``), after ten hook intervals that absorb any
+    set-up; and the neighbour-list builds in them (a plug that moves rebuilds more often than one at rest)."""
     warm = 10 * engine.system.hook_every
     engine.run(warm, chunk=warm)
     atoms = engine.natoms
     start = time.perf_counter()
     engine.run(steps, chunk=steps)
-    return (time.perf_counter() - start) / (steps * max(1.0, (atoms + engine.natoms) / 2))
+    seconds = time.perf_counter() - start
+    return seconds / (steps * max(1.0, (atoms + engine.natoms) / 2)), engine.neighbor_builds
 
 
 def parse_timing_table(text: str) -> dict:
@@ -71,22 +73,28 @@ def side_by_side(engine, steps: int, repeats: int = 3, paths=("hook", "fix")) ->
     (``fix external`` removed), alternated ``repeats`` times on the engine's state."""
     import statistics
 
-    times, bare, atoms = {path: [] for path in paths}, [], engine.natoms
+    rotation = (*paths, "bare")
+    times, builds, atoms = {path: [] for path in rotation}, {path: [] for path in rotation}, engine.natoms
     for _ in range(repeats):
-        for path in paths:
-            engine.use_forces(path)
-            times[path].append(timed_steps(engine, steps))
-        with engine.bare():  # bare LAMMPS: the same atoms, bonds, contacts and walls
-            bare.append(timed_steps(engine, steps))
-    b = statistics.median(bare)
+        for path in rotation:
+            if path == "bare":
+                with engine.bare():  # bare LAMMPS: the same atoms, bonds, contacts and walls
+                    seconds, built = timed_steps(engine, steps)
+            else:
+                engine.use_forces(path)
+                seconds, built = timed_steps(engine, steps)
+            times[path].append(seconds)
+            builds[path].append(built)
+    b = statistics.median(times["bare"])
     with engine.bare():
         split = lammps_breakdown(engine, steps)  # bare LAMMPS's own sections
     out = {"lammps_percent": split, "atoms": atoms, "atoms_after": engine.natoms, "steps": steps,
-           "bare_s_per_atom_step": b}
+           "bare_s_per_atom_step": b, "bare_builds_per_1000_steps": 1000 * statistics.median(builds["bare"]) / steps}
     for path in paths:
         name = "hooked" if path == "hook" else path
         out[f"{name}_s_per_atom_step"] = statistics.median(times[path])
         out[f"{path}_cost"] = out[f"{name}_s_per_atom_step"] / b - 1
+        out[f"{path}_builds_per_1000_steps"] = 1000 * statistics.median(builds[path]) / steps
     return out
 
 
@@ -156,7 +164,9 @@ def main() -> None:
         print(f"  {row['state']}, {row['atoms']} atoms ({row['atoms_after']} after), {row['steps']} steps a timing: "
               f"hooked {row['hooked_s_per_atom_step'] * 1e9:.0f} ns, fix {row['fix_s_per_atom_step'] * 1e9:.0f} ns, "
               f"bare {row['bare_s_per_atom_step'] * 1e9:.0f} ns per atom-step -> hook {row['hook_cost']:+.1%}, "
-              f"fix {row['fix_cost']:+.1%}")
+              f"fix {row['fix_cost']:+.1%}; neighbour-list builds per 1000 steps: hooked "
+              f"{row['hook_builds_per_1000_steps']:.3g}, fix {row['fix_builds_per_1000_steps']:.3g}, bare "
+              f"{row['bare_builds_per_1000_steps']:.3g}")
         print("  bare LAMMPS's own split: " + ", ".join(f"{k} {v:.1f} %" for k, v in row["lammps_percent"].items()))
     if args.json:
         Path(args.json).write_text(json.dumps({"command": script_command(),

@@ -449,6 +449,11 @@ class Engine:
         return int(self._lmp.get_thermo("step"))
 
     @property
+    def neighbor_builds(self) -> int:
+        """Neighbour-list builds during the last ``run`` command (LAMMPS's ``nbuild``)."""
+        return int(self._lmp.get_thermo("nbuild"))
+
+    @property
     def natoms(self) -> int:
         """Number of spheres in the whole system (all ranks)."""
         return int(self._lmp.get_natoms())

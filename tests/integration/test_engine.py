@@ -159,3 +159,18 @@ def test_two_ranks_give_the_serial_answer(tmp_path):
     assert np.abs(x2 - x1).max() <= 1e-6 * 1.6e-3
     assert np.abs(v2 - v1).max() <= 1e-3 * np.abs(v1).max()
     assert math.isclose(parallel["kinetic_energy"], serial["kinetic_energy"], rel_tol=1e-4)
+
+
+def test_neighbor_builds_count_a_moving_sphere_s_rebuilds_not_a_resting_one_s(tmp_path):
+    """LAMMPS rebuilds its neighbour lists when a sphere has moved half the skin (``neigh_modify check yes``):
+    none in 200 steps at rest, at least one for a sphere moving 2 diameters in them."""
+    with Engine(tmp_path) as engine:
+        system = build_fiber_system(engine, PARTICLE, walls=False, viscosity=None, max_speed=0.0)
+        engine.add_fibers([[0.07, 0, 0]], [[1, 0, 0]])
+        engine.run(10, chunk=10)  # the set-up's own build
+        engine.run(200, chunk=200)
+        assert engine.neighbor_builds == 0
+        speed = 2 * PARTICLE.fiber.diameter / (200 * system.timestep)
+        engine.command(f"velocity all set {speed} 0 0")
+        engine.run(200, chunk=200)
+        assert engine.neighbor_builds >= 1
