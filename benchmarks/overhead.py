@@ -36,26 +36,32 @@ import warnings
 from pathlib import Path
 
 
-def timed_steps(engine, steps: int) -> tuple[float, int]:
-    """Wall seconds per atom-step over ``steps`` steps (one ``run``), after ten hook intervals that absorb any
-    set-up; and the neighbour-list builds in them (a plug that moves rebuilds more often than one at rest)."""
+def timed_steps(engine, steps: int) -> dict:
+    """One ``run`` of ``steps`` steps, after ten hook intervals that absorb any set-up: its wall seconds per
+    atom-step (``s``), LAMMPS's own seconds per atom-step in its Modify and Neigh sections (``modify``: the
+    fixes, the fluid forces' among them; ``neigh``), and its neighbour-list builds (``builds``: a plug that
+    moves under the forces rebuilds more often than one at rest)."""
     warm = 10 * engine.system.hook_every
     engine.run(warm, chunk=warm)
     atoms = engine.natoms
     start = time.perf_counter()
-    engine.run(steps, chunk=steps)
+    engine.command(f"run {steps} pre no post yes")  # the set-up was the warm steps'
     seconds = time.perf_counter() - start
-    return seconds / (steps * max(1.0, (atoms + engine.natoms) / 2)), engine.neighbor_builds
+    engine.flush_log()
+    sections = parse_timing_table(Path(engine.log_path).read_text(errors="replace"), column=2)
+    atom_steps = steps * max(1.0, (atoms + engine.natoms) / 2)
+    return {"s": seconds / atom_steps, "modify": sections["modify"] / atom_steps,
+            "neigh": sections["neigh"] / atom_steps, "builds": engine.neighbor_builds}
 
 
-def parse_timing_table(text: str) -> dict:
-    """Section -> percent of the time (the %total column) from the last "MPI task timing breakdown" of
-    a LAMMPS log."""
+def parse_timing_table(text: str, column: int = 5) -> dict:
+    """Section -> a column of the last "MPI task timing breakdown" of a LAMMPS log: %total (``column`` 5, the
+    default) or the mean seconds over the ranks (2)."""
     out = {}
     for line in text.split("MPI task timing breakdown:")[-1].splitlines()[3:12]:
         cells = [c.strip() for c in line.split("|")]
         if len(cells) == 6 and cells[0]:
-            out[cells[0].lower()] = float(cells[5])
+            out[cells[0].lower()] = float(cells[column])
     return out
 
 
@@ -70,31 +76,44 @@ def lammps_breakdown(engine, steps: int) -> dict:
 
 def side_by_side(engine, steps: int, repeats: int = 3, paths=("hook", "fix")) -> dict:
     """Steps with the fluid forces from each of ``paths`` (the Python hook, the compiled fix) and bare
-    (``fix external`` removed), alternated ``repeats`` times on the engine's state."""
+    (``fix external`` removed), alternated ``repeats`` times on the engine's state.
+
+    ``{path}_cost`` is the whole difference per atom-step over bare; ``{path}_own_cost`` only the time LAMMPS
+    spends in its Modify section beyond bare's (where the fluid forces are computed and added), over bare's
+    whole time: the first also charges the forces for what they make the plug do (it moves and rebuilds its
+    neighbour lists, ``{path}_builds_per_1000_steps``, where bare it rests). Each is the median over the
+    rounds of the round's own figure (a path against the bare timing of its own round, minutes apart at most),
+    so that a slow spell of the machine, which lasts longer than a round, cancels."""
     import statistics
 
     rotation = (*paths, "bare")
-    times, builds, atoms = {path: [] for path in rotation}, {path: [] for path in rotation}, engine.natoms
+    timings, atoms = {path: [] for path in rotation}, engine.natoms
     for _ in range(repeats):
         for path in rotation:
             if path == "bare":
                 with engine.bare():  # bare LAMMPS: the same atoms, bonds, contacts and walls
-                    seconds, built = timed_steps(engine, steps)
+                    timings[path].append(timed_steps(engine, steps))
             else:
                 engine.use_forces(path)
-                seconds, built = timed_steps(engine, steps)
-            times[path].append(seconds)
-            builds[path].append(built)
-    b = statistics.median(times["bare"])
+                timings[path].append(timed_steps(engine, steps))
+
+    def median(path, key):
+        return statistics.median(t[key] for t in timings[path])
+
+    def paired(path, figure):  # the median over the rounds of figure(the path's timing, its round's bare timing)
+        return statistics.median(figure(mine, bare) for mine, bare in zip(timings[path], timings["bare"]))
+
     with engine.bare():
         split = lammps_breakdown(engine, steps)  # bare LAMMPS's own sections
     out = {"lammps_percent": split, "atoms": atoms, "atoms_after": engine.natoms, "steps": steps,
-           "bare_s_per_atom_step": b, "bare_builds_per_1000_steps": 1000 * statistics.median(builds["bare"]) / steps}
+           "bare_s_per_atom_step": median("bare", "s"),
+           "bare_builds_per_1000_steps": 1000 * median("bare", "builds") / steps, "timings": timings}
     for path in paths:
         name = "hooked" if path == "hook" else path
-        out[f"{name}_s_per_atom_step"] = statistics.median(times[path])
-        out[f"{path}_cost"] = out[f"{name}_s_per_atom_step"] / b - 1
-        out[f"{path}_builds_per_1000_steps"] = 1000 * statistics.median(builds[path]) / steps
+        out[f"{name}_s_per_atom_step"] = median(path, "s")
+        out[f"{path}_cost"] = paired(path, lambda mine, bare: mine["s"] / bare["s"] - 1)
+        out[f"{path}_own_cost"] = paired(path, lambda mine, bare: (mine["modify"] - bare["modify"]) / bare["s"])
+        out[f"{path}_builds_per_1000_steps"] = 1000 * median(path, "builds") / steps
     return out
 
 
@@ -164,7 +183,8 @@ def main() -> None:
         print(f"  {row['state']}, {row['atoms']} atoms ({row['atoms_after']} after), {row['steps']} steps a timing: "
               f"hooked {row['hooked_s_per_atom_step'] * 1e9:.0f} ns, fix {row['fix_s_per_atom_step'] * 1e9:.0f} ns, "
               f"bare {row['bare_s_per_atom_step'] * 1e9:.0f} ns per atom-step -> hook {row['hook_cost']:+.1%}, "
-              f"fix {row['fix_cost']:+.1%}; neighbour-list builds per 1000 steps: hooked "
+              f"fix {row['fix_cost']:+.1%}; in LAMMPS's Modify section alone: hook {row['hook_own_cost']:+.1%}, fix "
+              f"{row['fix_own_cost']:+.1%}; neighbour-list builds per 1000 steps: hooked "
               f"{row['hook_builds_per_1000_steps']:.3g}, fix {row['fix_builds_per_1000_steps']:.3g}, bare "
               f"{row['bare_builds_per_1000_steps']:.3g}")
         print("  bare LAMMPS's own split: " + ", ".join(f"{k} {v:.1f} %" for k, v in row["lammps_percent"].items()))

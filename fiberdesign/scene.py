@@ -44,14 +44,16 @@ STANDARD_GRAVITY = 9.80665  # m/s²
 # front (benchmarks/time_vs_error.py, results in benchmarks/results/time_vs_error) and the 20 boundary scenes
 # (benchmarks/cheapest_setting.py, benchmarks/results/fix_throughput); re-chosen with the compiled fix (issue
 # 23): accurate evaluates the forces every 2 steps (the same outcomes and a 1e-4 Jeffery error, at half the
-# fix's cost per step), fast scales the spheres' rotational inertia by 3 (its step 1.7x longer); balanced
-# stays the shipped campaign's numerics. "custom" fixes none.
+# fix's cost per step); fast scales the spheres' rotational inertia by 3 (the bond rotation limit x sqrt 3,
+# so bond shear sets the step) and takes 0.6 of it with the forces every step (held for more steps at that
+# step, the drag pumps the fastest mode and tore a fiber on the boundary scenes: timestep.HELD_FORCE_RESONANCE);
+# balanced stays the shipped campaign's numerics. "custom" fixes none.
 SHARED_PRESET_KNOBS = {"contact_softening": 1.0, "flow_resolution": 1.0}
 PRESETS: dict[str, dict[str, Any]] = {
     "custom": {},
     "accurate": {"timestep_safety": 0.15, "drag_interval": 2, "rotational_inertia": 1.0, **SHARED_PRESET_KNOBS},
     "balanced": {"timestep_safety": 0.3, "drag_interval": 5, "rotational_inertia": 1.0, **SHARED_PRESET_KNOBS},
-    "fast": {"timestep_safety": 0.45, "drag_interval": 5, "rotational_inertia": 3.0, **SHARED_PRESET_KNOBS},
+    "fast": {"timestep_safety": 0.6, "drag_interval": 1, "rotational_inertia": 3.0, **SHARED_PRESET_KNOBS},
 }
 
 

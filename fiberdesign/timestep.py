@@ -32,7 +32,9 @@ oscillator with a sample-and-hold drag, and a campaign scene that tears a
 fiber at 3.0 and runs at 1.8): the bond damping absorbs that where the drag
 is weak, and a fiber held in the fast jet of the throat, whose drag is tens of
 times the Stokes drag, can tear. ``balanced`` (0.3, N = 5) runs at 3.0,
-``fast`` (0.45, 5) at 4.5, ``accurate`` (0.15, 1) at 0.3.
+``fast`` (0.6, 1) at 1.2, ``accurate`` (0.15, 2) at 0.6; 0.6 with N = 2 (2.4)
+and N = 5 (6) each tore a fiber in one of the 20 boundary scenes of
+``benchmarks/cheapest_setting.py`` (``benchmarks/results/fix_throughput``).
 """
 
 from __future__ import annotations

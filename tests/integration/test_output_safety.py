@@ -151,7 +151,7 @@ def test_a_preset_option_that_conflicts_with_the_scene_file_is_an_error_naming_b
     assert "preset = 'balanced'" in line and not (tmp_path / "r").exists()
     SHORT.to_toml(path)  # a complete scene file: knobs at their defaults take the preset's values
     assert main(["scene", "check", str(path), "--preset", "fast", "--json"]) == 0
-    assert json.loads(capsys.readouterr().out)["scene"]["numerics"]["timestep_safety"] == 0.45
+    assert json.loads(capsys.readouterr().out)["scene"]["numerics"]["timestep_safety"] == 0.6  # PRESETS["fast"]
 
 
 def test_bending_calibration_uses_the_fibers_own_sphere_count(monkeypatch):

@@ -148,6 +148,8 @@ Nlocal:            330 ave         330 max         330 min
 """
     assert overhead.parse_timing_table("an earlier table\nMPI task timing breakdown:\n" + log) == {
         "pair": 8.33, "bond": 50.0, "neigh": 16.67, "modify": 25.0}
+    assert overhead.parse_timing_table(log.replace("| 0.3        |   0.0", "| 0.4        |   0.0"), column=2) == {
+        "pair": 0.1, "bond": 0.6, "neigh": 0.2, "modify": 0.3}  # the mean over the ranks, not the max
 
 
 def test_cheapest_setting_runs_presets_by_name():

@@ -86,7 +86,7 @@ def test_train_refuses_other_numerics_naming_them_unless_accepted(tmp_path, caps
     run_folder(tmp_path / "b" / "b0", base.replace(numerics=base.numerics.with_preset("fast"), seed=9))
     code = main(["train", str(tmp_path / "a"), str(tmp_path / "b"), "--out", str(tmp_path / "model")])
     err = capsys.readouterr().err
-    assert code == 2 and "got '1 runs of b (e.g. b0)'" in err and "numerics.timestep_safety 0.45 vs 0.3" in err
+    assert code == 2 and "got '1 runs of b (e.g. b0)'" in err and "numerics.timestep_safety 0.6 vs 0.3" in err
     assert "--accept-numerics" in err and "\n" not in err.strip()
     assert not list(tmp_path.glob("model*"))
     gathered = gather([tmp_path / "a", tmp_path / "b"], accept_numerics=True)
