@@ -15,8 +15,9 @@ time-step safety factor, drag evaluated every few steps, or a preset of
 fiberdesign.scene.PRESETS by name, run with the compiled fix as every run is). The scenes include temporary plugs, the
 outcomes a setting is likeliest to flip. A setting written as overrides runs on the Python hook (the path of
 the campaigns before issue 23, and of ``default``, the reference) unless it names the compiled fix
-(``"forces": "fix"``); a preset runs on the fix. Each path's runs go in a pool of their own with its
-``FIBERDESIGN_FORCES``. For each
+(``"forces": "fix"``); a preset runs on the fix. Each run gets its path's ``FIBERDESIGN_FORCES`` for itself,
+and every run goes in one pool, interleaved: scene by scene, every setting's run of a scene started before the
+next scene's, so that a slower spell of the machine falls on every setting alike. For each
 setting the script prints the mean wall time per run (and runs per core-hour), its ratio to the
 default (measured side by side in this one invocation on this machine), the
 outcome agreement with the default (none / temporary / permanent, and
@@ -124,25 +125,17 @@ def main() -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     sample = scenes(base, args.scenes, args.injection_time)
-    jobs, labels = [], []
-    for name in args.settings:
-        for i, scene in enumerate(sample):
-            jobs.append((out / f"{name.replace(' ', '_').replace(',', '')}-scene{i:02d}",
-                         with_setting(scene, name)))
+    jobs, labels, environments = [], [], {}
+    for i, scene in enumerate(sample):  # scene by scene, every setting's run of a scene before the next scene's:
+        for name in args.settings:  # a slow spell of the machine falls on every setting alike
+            folder = out / f"{name.replace(' ', '_').replace(',', '')}-scene{i:02d}"
+            jobs.append((folder, with_setting(scene, name)))
+            environments[folder] = {"FIBERDESIGN_FORCES": forces_of(name)}  # hook and fix in one pool
             labels.append({"setting": name, "scene": i, "loading": scene.operation.fiber_loading,
                            "rate": scene.operation.mass_flow_rate, "youngs_modulus": scene.fiber.youngs_modulus,
                            "viscosity": scene.fluid.viscosity})
-    import os
-
-    parts = []
-    for path in ("hook", "fix"):  # each force path in its own pool: its workers inherit FIBERDESIGN_FORCES
-        chosen = [i for i, label in enumerate(labels) if forces_of(label["setting"]) == path]
-        if chosen:
-            os.environ["FIBERDESIGN_FORCES"] = path
-            done = run_all([jobs[i] for i in chosen], workers=args.workers, label=f"settings x scenes ({path})")
-            parts.append(pd.concat([pd.DataFrame([labels[i] for i in chosen]), done], axis=1))
-    os.environ.pop("FIBERDESIGN_FORCES")
-    runs = pd.concat(parts, ignore_index=True)
+    done = run_all(jobs, workers=args.workers, label="settings x scenes", environments=environments)
+    runs = pd.concat([pd.DataFrame(labels), done], axis=1)
     runs.to_csv(out / "runs.csv", index=False)
     reference = runs[runs.setting == "default"].set_index("scene")
     rows = []

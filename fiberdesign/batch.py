@@ -12,8 +12,10 @@ distributed campaigns (Dask) come with the surrogate.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
+import os
 import sys
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -150,9 +152,26 @@ def follow(futures, on_done, bar, in_flight: InFlight | None, poll: float = 1.0)
             bar.set_postfix_str(line, refresh=True)
 
 
-def run_one(folder: str, scene_dict: dict, in_flight=None) -> dict:
+@contextlib.contextmanager
+def job_environment(variables: dict[str, str] | None):
+    """Environment ``variables`` (``{"FIBERDESIGN_FORCES": "hook"}``) set for one job, the process's own put back
+    after it."""
+    before = {name: os.environ.get(name) for name in variables or {}}
+    os.environ.update(variables or {})
+    try:
+        yield
+    finally:
+        for name, value in before.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
+def run_one(folder: str, scene_dict: dict, in_flight=None, environment: dict[str, str] | None = None) -> dict:
     """Run one scene into ``folder`` (run_all skips finished ones); never raises for a failed run.
-    ``in_flight``: the ``status`` dict of an :class:`InFlight`, where the run reports where it has got to."""
+    ``in_flight``: the ``status`` dict of an :class:`InFlight`, where the run reports where it has got to;
+    ``environment``: variables set for this run only (:func:`job_environment`)."""
     import warnings
 
     warnings.simplefilter("ignore")
@@ -164,7 +183,8 @@ def run_one(folder: str, scene_dict: dict, in_flight=None) -> dict:
     scene = Scene.from_dict(scene_dict)
     reporter = RunReporter(in_flight, folder_path.name, REPORT_EVERY) if in_flight is not None else None
     try:
-        simulate(scene, folder_path, plot=False, overwrite=True, progress=reporter)  # a failed run's, retried
+        with job_environment(environment):
+            simulate(scene, folder_path, plot=False, overwrite=True, progress=reporter)  # a failed run's, retried
     except Exception as err:  # recorded, never dropped
         row = {"folder": folder, "seed": scene.seed, "outcome": "failed", "time_to_bridge_s": None,
                "fibers_in_plug": 0, "wall_time_s": None, "simulated_time_s": None, "fibers_injected": None,
@@ -182,12 +202,15 @@ def run_one(folder: str, scene_dict: dict, in_flight=None) -> dict:
 
 
 def run_all(jobs: Iterable[tuple[str | Path, "Scene"]], workers: int = 2, retry_failed: bool = False,
-            label: str = "runs"):
-    """Run ``(folder, scene)`` jobs on ``workers`` local processes; one summary row per job, in job order."""
+            label: str = "runs", environments: dict[str, dict[str, str]] | None = None):
+    """Run ``(folder, scene)`` jobs on ``workers`` local processes, started in job order; one summary row per job,
+    in job order. ``environments``: folder -> the environment variables of that job alone (runs that compute
+    their forces on another path, ``FIBERDESIGN_FORCES``, side by side in one pool)."""
     import pandas as pd
     from tqdm import tqdm
 
     jobs = [(str(folder), scene.to_dict()) for folder, scene in jobs]
+    environments = {str(folder): variables for folder, variables in (environments or {}).items()}
     rows: dict[str, dict] = {}
     todo = []
     for folder, scene in jobs:
@@ -210,7 +233,8 @@ def run_all(jobs: Iterable[tuple[str | Path, "Scene"]], workers: int = 2, retry_
 
         try:
             with ProcessPoolExecutor(max_workers=max(1, workers)) as pool:
-                futures = {pool.submit(run_one, folder, scene, in_flight.status): folder for folder, scene in todo}
+                futures = {pool.submit(run_one, folder, scene, in_flight.status, environments.get(folder)):
+                           folder for folder, scene in todo}
                 follow(futures, done, bar, in_flight)
         finally:
             in_flight.close()

@@ -101,3 +101,19 @@ def test_in_flight_text_survives_runs_ending_while_it_reads():
         worker.join()
         in_flight.close()
     assert all(t.startswith("running ") for t in texts)
+
+
+def test_each_job_runs_with_its_own_environment_in_one_pool(tmp_path, monkeypatch):
+    """run_all's environments: a job's variables are its own (the hook's and the fix's runs side by side in one
+    pool, benchmarks/cheapest_setting.py). A scaled inertia is refused on the hook before any engine starts, so
+    the same scene fails on the hook and runs on the fix; the process's own variable is untouched."""
+    import os
+
+    monkeypatch.setenv("FIBERDESIGN_FORCES", "fix")
+    scene = SHORT.replace(numerics__rotational_inertia=3.0)
+    jobs = [(tmp_path / "hook", scene), (tmp_path / "fix", scene)]
+    rows = run_all(jobs, workers=1, environments={tmp_path / "hook": {"FIBERDESIGN_FORCES": "hook"}})
+    assert list(rows.outcome) == ["failed", "none"]
+    assert "rotational_inertia" in rows.reason[0] and "FIBERDESIGN_FORCES=fix" in rows.reason[0]
+    assert os.environ["FIBERDESIGN_FORCES"] == "fix"
+    assert json.loads((tmp_path / "fix" / "result.json").read_text())["metadata"]["forces"] == "fix"
