@@ -165,15 +165,41 @@ def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float |
                                                              viscosity=fluid.viscosity, mass_flow_rate=mass_flow_rate)
     path = cache_dir() / f"{key}.npz"
     base = _cached(path, key) if use_cache else None
-    if base is None:
+    solved = base is None
+    if solved:
         coupling = dict(momentum_source=momentum_source, fluid_fraction=fluid_fraction,
                         drag_coefficient=drag_coefficient)
         base = _solved(geometry, fluid, mass_flow_rate, spec, stokes, key, coupling=coupling, initial=initial,
                        tolerance=tolerance)
         base.metadata["cache"] = {"hit": False, "path": str(path) if use_cache else None}
-        if use_cache:
-            base.save(path)
-    return _stokes_scaled(base, fluid, mass_flow_rate, re) if stokes else base
+    field = _stokes_scaled(base, fluid, mass_flow_rate, re) if stokes else base
+    if not coupled:  # (a coupled re-solve is checked against its clean flow by fiberdesign.two_way)
+        _refuse_spurious(field, geometry, fluid, mass_flow_rate)  # solved or read: never cached, never used
+    if solved and use_cache:
+        base.save(path)
+    return field
+
+
+# A steady contraction flow's largest speed is a few times the throat's mean (Poiseuille's centreline: 2 x); a
+# converged field past this many times it is a spurious solution of the discrete equations (at a throat
+# Reynolds number of 1.4e4 on the half-resolution grid, Newton settled at 7e109 m/s), never a flow
+SPURIOUS_SPEED_FACTOR = 10.0
+
+
+def _refuse_spurious(field: FlowField, geometry, fluid, mass_flow_rate: float) -> None:
+    """Raise FlowSolveError when ``field`` (solved or read from the cache) moves faster than
+    :data:`SPURIOUS_SPEED_FACTOR` x the throat's mean speed Q / (pi R_t²)."""
+    import numpy as np
+
+    from .solver import FlowSolveError
+
+    throat = mass_flow_rate / fluid.density / (math.pi * (geometry.restriction_diameter / 2) ** 2)
+    speed = float(max(np.abs(field.uz).max(), np.abs(field.ur).max()))
+    if not speed <= SPURIOUS_SPEED_FACTOR * throat:
+        raise FlowSolveError(f"it converged to a spurious field: its largest speed, {speed:.3g} m/s, is "
+                             f"{speed / throat:.3g} x the throat's mean {throat:.3g} m/s (a contraction flow stays "
+                             f"within a few times it; {SPURIOUS_SPEED_FACTOR:g} at most); a finer grid may converge "
+                             "to the physical flow", field.metadata.get("residuals", []))
 
 
 def grid_spec(resolution: GridSpec | float | None) -> GridSpec:

@@ -114,6 +114,29 @@ def test_non_convergence_raises_with_residual_history():
     assert len(info.value.residuals) == 2
 
 
+def test_a_spurious_converged_field_is_a_flow_solve_error_not_a_flow(tmp_path, monkeypatch):
+    """Reference: a steady contraction flow's largest speed is a few times the throat's mean (Poiseuille's
+    centreline 2 x; every field of this machine's cache lay within 1.16-2.0 x). At a throat Reynolds number of
+    1.4e4 on the coarse grid Newton's iterations settle at 7e109 m/s with a relative change of 0 (a campaign
+    scene of the time-against-error sweep, used by its two-way runs); the solve must refuse it (tolerance:
+    10 x the throat's mean), and so must the cache if such a field is in it."""
+    fluid, rate = Fluid(viscosity=0.014060128118422395), 0.9843110557246861
+    with pytest.raises(FlowSolveError, match="spurious field: its largest speed, 7.29e\\+109 m/s"):
+        flowfield.solve(GEOMETRY, fluid, rate, resolution=COARSE, cache=True)
+    assert not list((tmp_path / "cache").rglob("*.npz"))  # nothing cached either
+    from fiberdesign.flowfield import api
+
+    with monkeypatch.context() as m:  # a cache filled before the check (as this machine's was)
+        m.setattr(api, "_refuse_spurious", lambda *args: None)
+        flowfield.solve(GEOMETRY, fluid, rate, resolution=COARSE, cache=True)
+    assert len(list((tmp_path / "cache").rglob("*.npz"))) == 1
+    with pytest.raises(FlowSolveError, match="spurious field"):  # read back: refused all the same
+        flowfield.solve(GEOMETRY, fluid, rate, resolution=COARSE, cache=True)
+    healthy = flowfield.solve(GEOMETRY, Fluid(viscosity=0.06), rate, resolution=COARSE, cache=False)
+    throat = rate / 923.0 / (np.pi * (GEOMETRY.restriction_diameter / 2) ** 2)
+    assert 1.0 < np.abs(healthy.uz).max() / throat < 2.5
+
+
 def test_a_singular_linear_system_is_a_flow_solve_error(monkeypatch):
     # A taper a grain long closing a silo's radius made SuperLU raise "Factor is exactly singular" (a
     # RuntimeError) out of the iterations: it is a failure of this geometry, reported as a flow solve's
