@@ -122,8 +122,6 @@ def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float |
     Parameters
     ----------
     geometry, fluid : fiberdesign.Geometry, fiberdesign.Fluid
-    mass_flow_rate : float
-        kg/s.
     resolution : GridSpec or float, optional
         The grid, or a refinement factor of the default (1 = default).
     solid_fraction, momentum_source, drag_coefficient : arrays, optional
@@ -138,16 +136,15 @@ def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float |
     cache : bool
         Read and fill the on-disk cache.
     tolerance : float
-        Stop when the relative change of the velocity field between iterations falls below it; the iterations
-        converge linearly (factor ~0.3), so the remaining iteration error is about half of it, far below the
-        grid error.
+        Stop when the relative change of the velocity between iterations falls below it (linear convergence,
+        factor ~0.3: the remaining iteration error is about half of it, far below the grid error).
 
     Raises
     ------
     fiberdesign.InputError
         For a non-positive rate, a turbulent throat, or coupling arrays of the wrong shape or range.
     fiberdesign.flowfield.solver.FlowSolveError
-        When the solve does not converge (with its residual history).
+        When the solve does not converge (with its residual history), or converges to a spurious field.
     """
     from fiberdesign.errors import InputError
 
@@ -158,17 +155,15 @@ def solve(geometry, fluid, mass_flow_rate: float, resolution: GridSpec | float |
     fluid_fraction = _checked_coupling(solid_fraction, drag_coefficient, (z_faces.size - 1, xi_faces.size - 1))
     re = check_regime(geometry, fluid, mass_flow_rate, stacklevel=3)
     _refuse_turbulent(re, fluid, mass_flow_rate)
-    coupled = momentum_source is not None or fluid_fraction is not None or drag_coefficient is not None
+    coupling = dict(momentum_source=momentum_source, fluid_fraction=fluid_fraction, drag_coefficient=drag_coefficient)
+    coupled = any(value is not None for value in coupling.values())
     stokes = re["reynolds_throat"] < STOKES_REYNOLDS and not coupled
     use_cache = cache and not coupled and initial is None
     key = _key("stokes", geometry, spec) if stokes else _key("navier-stokes", geometry, spec, density=fluid.density,
                                                              viscosity=fluid.viscosity, mass_flow_rate=mass_flow_rate)
     path = cache_dir() / f"{key}.npz"
     base = _cached(path, key) if use_cache else None
-    solved = base is None
-    if solved:
-        coupling = dict(momentum_source=momentum_source, fluid_fraction=fluid_fraction,
-                        drag_coefficient=drag_coefficient)
+    if solved := base is None:
         base = _solved(geometry, fluid, mass_flow_rate, spec, stokes, key, coupling=coupling, initial=initial,
                        tolerance=tolerance)
         base.metadata["cache"] = {"hit": False, "path": str(path) if use_cache else None}
