@@ -104,6 +104,7 @@ class TwoWayForces:
                  resolution: float | None = None, kernel_width: float | None = None):
         from fiberdesign import flowfield
         from fiberdesign.flowfield import DEFAULT_GRID, GridSpec
+        from fiberdesign.flowfield.solver import FlowSolveError
 
         if mode not in ("two-way", "auto"):
             raise InputError("Numerics.coupling", "'two-way' or 'auto' for TwoWayForces", mode)
@@ -131,7 +132,11 @@ class TwoWayForces:
         if self.spec == own:
             self.coupled_clean = field
         else:
-            self.coupled_clean = flowfield.solve(g, fluid, scene.operation.mass_flow_rate, self.spec)
+            try:
+                self.coupled_clean = flowfield.solve(g, fluid, scene.operation.mass_flow_rate, self.spec)
+            except FlowSolveError as err:  # name the knob that chose the grid
+                raise FlowSolveError(f"{err.reason}, on the coupling grid of Numerics.coupling_resolution = "
+                                     f"{resolution:g} (1: the one-way field's grid)", err.residuals) from err
         coarse = self.coupled_clean
         self.grid = CouplingGrid.build(coarse.xi_faces, coarse.z_faces, g.radius_at)
         self.baseline = coarse.pressure_drop  # the clean flow's on the coupled grid, Pa

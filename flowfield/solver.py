@@ -386,7 +386,7 @@ class FlowSolveError(FiberDesignError, RuntimeError):
     reported as such, not as a fault of the program)."""
 
     def __init__(self, message: str, residuals: list[float]):
-        self.residuals = residuals
+        self.residuals, self.reason = residuals, message
         last = ", ".join(f"{r:.3g}" for r in residuals[-3:])
         super().__init__(f"the flow solve failed: {message}; residuals (first, last 3): "
                          f"{residuals[0] if residuals else float('nan'):.3g} ... {last} (a taper much shorter than "

@@ -76,3 +76,20 @@ def test_two_way_is_refused_on_several_ranks_with_the_hook_and_allowed_with_the_
     with pytest.raises(InputError, match="FIBERDESIGN_FORCES must be one of hook, fix"):
         simulate(SHORT, tmp_path / "y", plot=False)
     assert not (tmp_path / "y").exists()
+
+
+def test_a_coupling_grid_whose_clean_flow_is_spurious_is_refused_naming_its_knob(tmp_path, monkeypatch):
+    """A two-way run at a throat Reynolds number of 1.4e4 (a scene of the time-against-error sweep): its
+    coupling grid's clean flow (Numerics.coupling_resolution 0.5) converges to a spurious field (7e109 m/s),
+    whose re-solves once ran for hours; the run is refused before the engine starts, naming the knob, and
+    the one-way field's grid (resolution 1) gives a physical flow."""
+    from fiberdesign.flowfield.solver import FlowSolveError
+    from fiberdesign.two_way import TwoWayForces
+
+    monkeypatch.setenv("FIBERDESIGN_CACHE", str(tmp_path / "cache"))
+    scene = Scene().replace(fluid__viscosity=0.014060128118422395, operation__mass_flow_rate=0.9843110557246861,
+                            numerics__coupling="two-way")
+    field = flowfield.solve(scene.geometry, scene.fluid, scene.operation.mass_flow_rate)  # the one-way grid
+    with pytest.raises(FlowSolveError, match="spurious field.*Numerics.coupling_resolution = 0.5"):
+        TwoWayForces(scene, field, resolution=0.5)
+    assert TwoWayForces(scene, field, resolution=1.0).baseline == pytest.approx(field.pressure_drop)
