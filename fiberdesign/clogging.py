@@ -95,6 +95,8 @@ class Avalanches:
 
 HOPPER_TAPER = 6e-3  # m: closes the default silo's radius at 32-34 degrees from the horizontal
 FLAT_TAPER = 3e-3  # m: 17-19 degrees, below the beads' angle of repose: grains rest on it as on a flat bottom
+SILO_DIAMETER = 24e-3  # m: 12 beads of 2 mm (Zuriguel's silo was about 75 wide)
+SILO_CONTACT_SOFTENING = 0.1  # the contacts' modulus, x 100 MPa: 10 MPa
 GLASS_REPOSE_ANGLE = 22.0  # degrees: the lower end of glass beads' angle of repose (22-25 degrees)
 
 
@@ -106,8 +108,9 @@ def bottom_angle(scene: Scene) -> float:
     return math.degrees(math.atan2(g.taper_length, (g.pipe_diameter - g.restriction_diameter) / 2))
 
 
-def silo_scene(ratio: float, seed: int = 1, grain_diameter: float = 2e-3, silo_diameter: float = 24e-3,
-               column: float = 30e-3, contact_softening: float = 0.1, taper_length: float = HOPPER_TAPER) -> Scene:
+def silo_scene(ratio: float, seed: int = 1, grain_diameter: float = 2e-3, silo_diameter: float = SILO_DIAMETER,
+               column: float = 30e-3, contact_softening: float = SILO_CONTACT_SOFTENING,
+               taper_length: float = HOPPER_TAPER) -> Scene:
     """A silo of glass beads (``grain_diameter``, 2500 kg/m³, friction 0.5) discharging through an orifice of
     ``ratio`` grain diameters: a pipe of ``silo_diameter`` and ``column`` (m) above a conical bottom that
     closes the radius over ``taper_length`` (m) onto a throat one grain diameter long; fed from the top with

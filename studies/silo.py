@@ -4,6 +4,7 @@ Usage::
 
     python studies/silo.py --out studies/results/silo --runs out/silo_runs \\
         [--ratios 2.5 2.75 3 3.25] [--avalanches 30] [--seeds 3] [--workers 2] [--taper-length 3e-3]
+        [--contact-softening 0.1] [--silo-diameter 0.024]
 
 Reference: Zuriguel, Garcimartín, Maza, Pugnaloni & Pastor 2005, "Jamming during the discharge of granular
 matter from a silo", Phys. Rev. E 71, 051303: glass beads in a flat-bottomed 3-D silo, the flow restarted by
@@ -69,8 +70,10 @@ def zuriguel_mean_size(ratio: float) -> float:
     return z["prefactor"] * (z["critical_ratio"] - ratio) ** -z["exponent"]
 
 
-def run_silo(folder: str, ratio: float, seed: int, wanted: int, max_time: float, taper_length: float) -> dict:
-    """One silo run (in a worker process): its avalanches, or why it failed."""
+def run_silo(folder: str, ratio: float, seed: int, wanted: int, max_time: float, shape: dict) -> dict:
+    """One silo run (in a worker process): its avalanches, or why it failed. ``shape``: the keywords of
+    :func:`fiberdesign.clogging.silo_scene` that the options set (taper_length, contact_softening,
+    silo_diameter)."""
     from fiberdesign.clogging import Avalanches, silo_scene
     from fiberdesign.errors import FiberDesignError
     from fiberdesign.run import RunResult, simulate
@@ -78,7 +81,7 @@ def run_silo(folder: str, ratio: float, seed: int, wanted: int, max_time: float,
     path = Path(folder)
     if (path / "result.json").exists():
         return RunResult.load(path).metadata["avalanches"]
-    scene = silo_scene(ratio, seed=seed, taper_length=taper_length)
+    scene = silo_scene(ratio, seed=seed, **shape)
     reporter = Avalanches(scene, wanted=wanted)
     try:
         result = simulate(scene, path, early_stop=False, max_time=max_time, reporters=[reporter], plot=False)
@@ -110,7 +113,7 @@ def main() -> None:
     from tqdm import tqdm
 
     from fiberdesign import __version__
-    from fiberdesign.clogging import HOPPER_TAPER, silo_scene
+    from fiberdesign.clogging import HOPPER_TAPER, SILO_CONTACT_SOFTENING, SILO_DIAMETER, silo_scene
     from fiberdesign.provenance import script_command
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -123,16 +126,24 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--taper-length", type=float, default=HOPPER_TAPER,
                         help="m over which the bottom closes the silo's radius onto the orifice")
+    parser.add_argument("--contact-softening", type=float, default=SILO_CONTACT_SOFTENING,
+                        help=f"the contacts' modulus x 100 MPa (default {SILO_CONTACT_SOFTENING:g}; the step shrinks "
+                        "as its inverse square root)")
+    parser.add_argument("--silo-diameter", type=float, default=SILO_DIAMETER, help="m")
     args = parser.parse_args()
     out, runs = Path(args.out), Path(args.runs)
     out.mkdir(parents=True, exist_ok=True)
     wanted = math.ceil(args.avalanches / args.seeds)
+    shape = {"taper_length": args.taper_length, "contact_softening": args.contact_softening,
+             "silo_diameter": args.silo_diameter}
     bottom = "" if args.taper_length == HOPPER_TAPER else f"_taper_{args.taper_length * 1e3:g}mm"
+    bottom += "" if args.contact_softening == SILO_CONTACT_SOFTENING else f"_contacts_{args.contact_softening:g}"
+    bottom += "" if args.silo_diameter == SILO_DIAMETER else f"_silo_{args.silo_diameter * 1e3:g}mm"
     jobs = {(ratio, seed): str(runs / f"ratio_{ratio:g}_seed_{seed}{bottom}") for ratio in args.ratios
             for seed in range(1, args.seeds + 1)}
     done = {}
     with ProcessPoolExecutor(max_workers=max(1, args.workers)) as pool:
-        futures = {pool.submit(run_silo, folder, ratio, seed, wanted, args.max_time, args.taper_length):
+        futures = {pool.submit(run_silo, folder, ratio, seed, wanted, args.max_time, shape):
                    (ratio, seed)
                    for (ratio, seed), folder in jobs.items()}
         for future in tqdm(as_completed(futures), total=len(futures), desc="silo runs", unit="run", file=sys.stderr):
@@ -149,7 +160,7 @@ def main() -> None:
     avalanches = pd.DataFrame(rows, columns=["ratio", "seed", "avalanche", "size", "clogged_at_s"])
     avalanches.to_csv(out / "avalanches.csv", index=False)
     table = []
-    grain = silo_scene(args.ratios[0]).fiber
+    grain = silo_scene(args.ratios[0], **shape).fiber
     for ratio, group in avalanches.groupby("ratio"):
         low, high = mean_interval(group["size"])
         passed, seconds = flowing[ratio]
@@ -168,7 +179,8 @@ def main() -> None:
     (out / "study.json").write_text(json.dumps({
         "command": script_command(), "fiberdesign_version": __version__,
         "ratios": args.ratios, "avalanches_per_ratio": args.avalanches, "seeds": args.seeds,
-        "max_time_s": args.max_time, "taper_length_m": args.taper_length, "reference": ZURIGUEL_2005,
+        "max_time_s": args.max_time, "taper_length_m": args.taper_length,
+        "contact_softening": args.contact_softening, "silo_diameter_m": args.silo_diameter, "reference": ZURIGUEL_2005,
         "beverloo": BEVERLOO, "failed": failed}, indent=2))
 
 
