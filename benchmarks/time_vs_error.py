@@ -96,8 +96,9 @@ SETTINGS = {
     "balanced, inertia 3": {"numerics__timestep_safety": 0.3, "numerics__drag_interval": 5,
                             "numerics__rotational_inertia": 3.0},
     "fast before issue 23": {"numerics__timestep_safety": 0.45, "numerics__drag_interval": 5},
-    # the inertia's longer step taken further: 4 x the automatic step (the stability grid's corners are tested
-    # at 3 x, fast's), with drag every step and every 5
+    # the inertia's longer step taken further: 4 x the automatic step (the stability grid's corners completed at
+    # 3 x and 4 x with the inertia: benchmarks/results/stability_inertia3), with drag every step (fast's values
+    # since it was re-chosen) and every 5
     "safety 0.6, inertia 3": {"numerics__timestep_safety": 0.6, "numerics__rotational_inertia": 3.0},
     "safety 0.6, drag every 5, inertia 3": {"numerics__timestep_safety": 0.6, "numerics__drag_interval": 5,
                                             "numerics__rotational_inertia": 3.0},

@@ -100,9 +100,10 @@ class Range:
 
 # Numerics preset of a campaign's runs unless its plan names another ([plan] preset; "custom": the base
 # scene's numerics as they are): the cheapest preset whose outcomes agreed with accurate's numerics on >= 90 %
-# of the 20 scenes with temporary plugs and within the chaos floor of the time-against-error scenes (with the
-# compiled fix and a scaled inertia since issue 23: 18/20 at 0.22 x their wall time,
-# benchmarks/results/fix_throughput; 9/10 at 0.11 x, benchmarks/results/time_vs_error).
+# of the 20 scenes with temporary plugs (with the compiled fix, safety 0.6 and a scaled inertia since issue 23:
+# 18/20 at 0.17 x their wall time, benchmarks/results/fix_throughput/fast_rechosen); on the 10 time-against-error
+# scenes 8/10 with the sweep's base and 7/10 with fine, against a chaos floor of 8/10, at 0.11 x the base's
+# wall time (benchmarks/results/time_vs_error).
 CAMPAIGN_PRESET = "fast"
 
 
