@@ -36,7 +36,8 @@ def _run(folder: str, scene_dict: dict, in_flight=None) -> dict:
 
 def record_batch(out: Path, plan, command: str | None, runs: list[str]) -> None:
     """Add a batch (its command, version, plan, base scene and run names) to the campaign record of ``out``
-    (:data:`RECORD`), once: the same plan and runs again are not added twice."""
+    (:data:`RECORD`), once: the same plan and runs again are not added twice, but a resume by another command
+    (the folder moved, other workers) is listed under the batch's ``resumed_by``."""
     import tomli_w
 
     from fiberdesign.provenance import cli_command
@@ -47,8 +48,11 @@ def record_batch(out: Path, plan, command: str | None, runs: list[str]) -> None:
     batch = {"command": command or cli_command(sys.argv[1:]), "fiberdesign_version": __version__,
              "plan": tomli_w.dumps(plan.source) if plan.source else None, "base_scene": plan.base.to_dict(),
              "runs": runs}
-    if not any(b.get("plan") == batch["plan"] and b.get("runs") == runs for b in record["batches"]):
+    same = [b for b in record["batches"] if b.get("plan") == batch["plan"] and b.get("runs") == runs]
+    if not same:
         record["batches"].append(batch)
+    elif batch["command"] not in [same[0]["command"], *same[0].get("resumed_by", [])]:
+        same[0].setdefault("resumed_by", []).append(batch["command"])
     tmp = record_path.with_name(RECORD + ".tmp")
     tmp.write_text(json.dumps(record, indent=2))
     tmp.replace(record_path)
