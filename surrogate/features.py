@@ -20,7 +20,8 @@ fluid mass):
 * cohesion number Co = w / (mu U) (work of cohesion against viscous stress
   times length);
 * fibers pumped n = loading x pumped volume / fiber mass (the pumped volume: the base scene's, or the
-  one a design check asks about).
+  one a design check asks about), and the fibers' volume pumped, phi x pumped volume;
+* the geometry's groups: L / D_t (fiber length over restriction diameter) and D_t / d.
 
 The monotone model inputs (:data:`MODEL_FEATURES`) carry a Table 3 sign each
 that agrees with every variable they contain: S rises with E and falls with mu
@@ -28,6 +29,8 @@ and U; Co rises with w and falls with mu and U; beta and n rise with the
 loading. The Reynolds numbers (rate up, viscosity down) would break that and
 are kept for the record only. The ``exposure`` set puts ln n first: the
 catch-hazard model takes it as the exposure (weight 1), not as a fitted input.
+The ``+geometry`` sets (runs that vary the fiber length or the restriction
+diameter) add ln(L/D_t) (+1) and ln(D_t/d) (-1), signs that agree with beta's.
 """
 
 from __future__ import annotations
@@ -54,7 +57,8 @@ MODEL_FEATURES["combined"] = {**MODEL_FEATURES["physics"], "log_rate": -1, "log_
 # fibers); both scale with V at a fixed loading, so both answer for another pumped volume alike.
 EXPOSURE = "log_fibers_pumped"
 VOLUME_EXPOSURE = "log_pumped_volume"
-EXPOSURES = (EXPOSURE, VOLUME_EXPOSURE)
+FIBER_VOLUME_EXPOSURE = "log_fiber_volume_pumped"  # the geometry sets' (below): m³ of fiber pumped
+EXPOSURES = (EXPOSURE, VOLUME_EXPOSURE, FIBER_VOLUME_EXPOSURE)
 MODEL_FEATURES["exposure"] = {EXPOSURE: 0, **MODEL_FEATURES["raw"]}
 MODEL_FEATURES["exposure_physics"] = {EXPOSURE: 0, "log_elastoviscous": +1, "log_beta": +1, "cohesion_number": +1,
                                       "log_rate": -1, "log_viscosity": -1}
@@ -62,18 +66,34 @@ MODEL_FEATURES["volume"] = {VOLUME_EXPOSURE: 0, **MODEL_FEATURES["raw"]}
 # the viscosity through the drag it makes (falls with mu, rises with the rate: both signs agree with Table 3)
 MODEL_FEATURES["exposure_drag"] = {EXPOSURE: 0, "log_loading": +1, "log_stiffness": +1, "log_rate": -1,
                                    "log_drag_viscosity": -1, "cohesion": +1}
+# each of the sets whose inputs agree with the geometry's signs once more for runs that vary the fiber length
+# or the restriction diameter (training.geometry_candidates), with two inputs of the paper's groups: ln(L/D_t)
+# (+1: beta = D_floc / D_t rises with it, eq. 8) and ln(D_t/d) (-1: a hole more fiber diameters wide takes
+# more fibers to span). An exposure set's exposure becomes the fibers' volume pumped, not their number: at one
+# fiber length the two differ by a constant (the intercept's), but at a fixed loading longer fibers are fewer,
+# so per fiber the exposure falls as L rises and no sign on ln(L/D_t) could keep P from falling with L. The
+# sets with S = E I / (mu U L^3) are left out: S falls with L, against the fiber length's sign.
+GEOMETRY = "+geometry"
+GEOMETRY_INPUTS = {"log_length_ratio": +1, "log_hole_ratio": -1}
+GEOMETRY_SETS = ("raw", "exposure", "volume", "exposure_drag")
+for _name in GEOMETRY_SETS:
+    _inputs = {k: v for k, v in MODEL_FEATURES[_name].items() if k != EXPOSURE}
+    _exposure = {FIBER_VOLUME_EXPOSURE: 0} if EXPOSURE in MODEL_FEATURES[_name] else {}
+    MODEL_FEATURES[_name + GEOMETRY] = {**_exposure, **_inputs, **GEOMETRY_INPUTS}
 # each set once more with a blend's particle share as an input of no set sign (training.blend_candidates: used
 # when the training runs vary it)
 BLEND = "+blend"
 for _name in list(MODEL_FEATURES):
     MODEL_FEATURES[_name + BLEND] = {**MODEL_FEATURES[_name], "particle_share": 0}
 EXPOSURE_SETS = ("exposure", "exposure_physics", "volume", "exposure_drag")
+EXPOSURE_SETS += tuple(name + GEOMETRY for name in EXPOSURE_SETS if name in GEOMETRY_SETS)
 EXPOSURE_SETS += tuple(name + BLEND for name in EXPOSURE_SETS)
 # a feature set whose input combines variables (mu_d of the rate and the viscosity) gives the fast table
 # (surrogate.table) that quantity as the coordinate of one variable's axis: every input of the set is then
 # linear in the log of an axis coordinate, and the table is exact between its nodes (variable -> quantity)
 AXIS_QUANTITIES = {"exposure_drag": {"viscosity": "drag_viscosity"}}
-AXIS_QUANTITIES["exposure_drag" + BLEND] = AXIS_QUANTITIES["exposure_drag"]
+for _name in ("exposure_drag" + BLEND, "exposure_drag" + GEOMETRY, "exposure_drag" + GEOMETRY + BLEND):
+    AXIS_QUANTITIES[_name] = AXIS_QUANTITIES["exposure_drag"]
 
 
 def design_values(values, base) -> dict[str, np.ndarray]:
@@ -156,6 +176,9 @@ def physics_features(values, base, volume: float | None = None) -> "pandas.DataF
     table["log_drag_viscosity"] = np.log(drag)
     table["log_fibers_pumped"] = np.log(table.fibers_pumped)
     table["log_pumped_volume"] = np.log(np.broadcast_to(volume, c.shape))
+    table["log_fiber_volume_pumped"] = np.log(phi * volume)  # m³ of fiber pumped
+    table["log_length_ratio"] = np.log(L / D_t)
+    table["log_hole_ratio"] = np.log(D_t / d)
     for name in ("loading", "stiffness", "rate", "viscosity"):
         table[f"log_{name}"] = np.log(v[name])
     table["cohesion"] = v["cohesion"]

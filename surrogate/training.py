@@ -25,7 +25,7 @@ import time
 import numpy as np
 
 from .classifier import BridgingClassifier
-from .features import BLEND, EXPOSURE_SETS, MODEL_FEATURES
+from .features import BLEND, EXPOSURE_SETS, GEOMETRY, GEOMETRY_SETS, MODEL_FEATURES
 from .variables import VARIABLES
 
 CANDIDATES = {
@@ -71,6 +71,20 @@ BOOTSTRAP_DRAWS = 200  # refits on design points drawn with replacement: the mod
 NOISE_DRAWS = 200  # parametric-bootstrap draws of the seed-spread test in training (studies/seed_noise.py: more)
 RULE_FEATURES = ("beta", "elastoviscous", "fibers_pumped", "reynolds_throat", "cohesion_number", "loading",
                  "stiffness", "rate", "viscosity")
+
+
+GEOMETRY_VARIABLES = ("fiber_length", "restriction_diameter")
+
+
+def geometry_candidates(candidates: dict, table) -> dict:
+    """``candidates`` as they are, or, when the runs vary the fiber length or the restriction diameter, those
+    whose inputs agree with the geometry's signs, each with the geometry's groups
+    (:data:`fiberdesign.surrogate.features.GEOMETRY`); the others are left out (they would leave P blind to
+    the geometry, or move it against beta)."""
+    if not any(name in table and table[name].max() > table[name].min() for name in GEOMETRY_VARIABLES):
+        return candidates
+    return {name + GEOMETRY: {**spec, "features": spec["features"] + GEOMETRY} for name, spec in candidates.items()
+            if spec["features"] in GEOMETRY_SETS}
 
 
 def blend_candidates(candidates: dict, table) -> dict:
@@ -435,7 +449,7 @@ def _train(table, base, *, candidates, repeats, seed, command, noise_draws, boot
     if len(counts) < 2 or counts.min() < 10:
         raise InputError("training runs", "at least 10 runs of each outcome (bridged and not)",
                          f"{int(counts.get(True, 0))} bridged, {int(counts.get(False, 0))} not")
-    candidates = blend_candidates(candidates, data)
+    candidates = blend_candidates(geometry_candidates(candidates, data), data)
     comparison = compare_candidates(data, candidates, repeats=repeats, seed=seed)
     ranges = {name: (float(data[name].min()), float(data[name].max())) for name in VARIABLES if name in data
               if data[name].max() > data[name].min()}

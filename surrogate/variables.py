@@ -4,7 +4,9 @@ One table (:data:`VARIABLES`) shared by sampling plans, datasets, the
 classifier's monotone constraints, envelopes and design checks. ``sign`` is
 the direction in which bridging moves when the variable grows (paper,
 Table 3): +1 loading, stiffness, cohesion; -1 rate, viscosity; 0 where the
-paper gives none.
+paper gives none. The geometry's signs are those of the paper's floc-to-restriction ratio
+beta = D_floc / D_t (eq. 8 and Fig. 13: bridging rises with beta, D_floc rises with the fiber length):
++1 fiber length, -1 restriction diameter.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ class Variable:
     kind: str  # fiberdesign.units kind
     si_unit: str
     unit: str  # field unit for tables and plots
-    sign: int  # paper's Table 3: +1 bridging rises with it, -1 falls, 0 none given
+    sign: int  # paper's Table 3 (the geometry: beta's): +1 bridging rises with it, -1 falls, 0 none given
     label: str
     log_axis: bool = True  # plotted and compared on a log scale (False: may be zero)
 
@@ -109,8 +111,8 @@ VARIABLES: dict[str, Variable] = {v.name: v for v in (
     Variable("viscosity", "fluid", "viscosity", "viscosity", "Pa*s", "cP", -1, "viscosity"),
     Variable("cohesion", "fiber", "cohesion", "surface_energy", "J/m**2", "J/m**2", +1, "work of cohesion",
              log_axis=False),
-    Variable("fiber_length", "fiber", "length", "length", "m", "mm", 0, "fiber length"),
-    Variable("restriction_diameter", "geometry", "restriction_diameter", "length", "m", "in", 0,
+    Variable("fiber_length", "fiber", "length", "length", "m", "mm", +1, "fiber length"),
+    Variable("restriction_diameter", "geometry", "restriction_diameter", "length", "m", "in", -1,
              "restriction diameter"),
     # a blend's one particle species (Scene.particles): its share of the loading by mass; no Table 3 sign
     Variable("particle_share", "particles", "share", "dimensionless", "", "percent", 0,

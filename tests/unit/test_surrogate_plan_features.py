@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from fiberdesign import InputError, Scene
-from fiberdesign.surrogate.features import EXPOSURE, MODEL_FEATURES, physics_features
+from fiberdesign.surrogate.features import EXPOSURES, GEOMETRY, MODEL_FEATURES, physics_features
+from fiberdesign.surrogate.training import GEOMETRY_VARIABLES
 from fiberdesign.surrogate.plan import SamplingPlan
 from fiberdesign.surrogate.variables import VARIABLES
 
@@ -90,19 +91,43 @@ def test_physics_features_at_table4_match_the_scene_and_the_readme():
 
 
 def test_model_features_move_the_way_table3_says():
-    """Each model feature, as each design variable grows, moves with the sign it is constrained to."""
+    """Each model feature, as each design variable grows, moves with the sign it is constrained to: the Table 3
+    variables in every set, the geometry (fiber length, restriction diameter; beta's signs) in the sets made
+    for it (``+geometry``)."""
     scene = Scene().replace(fiber__cohesion=50.0)
-    base = {"loading": 10.0, "stiffness": 5e6, "rate": 0.5, "viscosity": 0.02, "cohesion": 50.0}
+    base = {"loading": 10.0, "stiffness": 5e6, "rate": 0.5, "viscosity": 0.02, "cohesion": 50.0,
+            "fiber_length": 0.012, "restriction_diameter": 0.008}
     at = physics_features({k: [v] for k, v in base.items()}, scene).iloc[0]
+    checked = 0
     for name, var in VARIABLES.items():
         if var.sign == 0:
             continue
         moved = physics_features({k: [v * 1.5 if k == name else v] for k, v in base.items()}, scene).iloc[0]
-        for feature_set in MODEL_FEATURES.values():
+        for set_name, feature_set in MODEL_FEATURES.items():
+            if name in GEOMETRY_VARIABLES and GEOMETRY not in set_name:
+                continue
             for feature, sign in feature_set.items():
-                sign = 1 if feature == EXPOSURE else sign  # the exposure enters with weight +1, not a fitted slope
+                sign = 1 if feature in EXPOSURES else sign  # the exposure enters with weight +1, not a fitted slope
                 change = np.sign(moved[feature] - at[feature])
-                assert change in (0, sign * var.sign), (name, feature)
+                assert change in (0, sign * var.sign), (name, set_name, feature)
+                checked += change != 0
+    assert checked > 50
+
+
+def test_the_geometry_groups_and_the_fiber_volume_pumped():
+    """ln(L/D_t), ln(D_t/d) and the fibers' volume pumped, phi V (reference: their definitions, features.py;
+    tolerance 1e-12): 15 mm over 0.25 in is 2.362; at 15 g/L of 1400 kg/m³ fibers in 1.083 L, 11.6 cm³."""
+    scene = Scene()
+    f = physics_features({"loading": [15.0], "fiber_length": [0.015], "restriction_diameter": [0.00635]},
+                         scene).iloc[0]
+    assert math.exp(f.log_length_ratio) == pytest.approx(0.015 / 0.00635, rel=1e-12)
+    assert math.exp(f.log_hole_ratio) == pytest.approx(0.00635 / scene.fiber.diameter, rel=1e-12)
+    volume = scene.operation.injection_time * scene.operation.mass_flow_rate / scene.fluid.density
+    assert math.exp(f.log_fiber_volume_pumped) == pytest.approx(15.0 / scene.fiber.density * volume, rel=1e-12)
+    # at one fiber length the fiber volume and the fiber count differ by the fiber's volume alone
+    longer = physics_features({"loading": [15.0], "fiber_length": [0.02]}, scene).iloc[0]
+    assert longer.log_fiber_volume_pumped == pytest.approx(f.log_fiber_volume_pumped, rel=1e-12)
+    assert longer.log_fibers_pumped < f.log_fibers_pumped
 
 
 def test_unit_scale_round_trips_on_each_variables_axis():

@@ -1,0 +1,67 @@
+"""A campaign over the fiber length and the restriction diameter, and a surrogate trained over them (issue 25,
+item 3), on synthetic run folders drawn from a known rule: training offers only the forms with the geometry's
+groups (ln L/D_t, ln D_t/d), the model is monotone in both as beta is (longer fibers and smaller holes bridge
+more), and its answers follow the rule."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from fiberdesign import Scene
+from fiberdesign.outcome import OutcomeCriteria
+from fiberdesign.run import RunResult
+from fiberdesign.surrogate.dataset import gather
+from fiberdesign.surrogate.envelope import check_design
+from fiberdesign.surrogate.plan import SamplingPlan
+from fiberdesign.surrogate.training import monotone_violations, train
+
+BASE = Scene().replace(fiber__stiffness_calibration=59.5, operation__fiber_loading=15.0)
+RANGES = {"loading": {"low": "7.5 g/L", "high": "30 g/L"}, "stiffness": {"low": "2 MPa", "high": "6 MPa"},
+          "rate": {"low": "0.5 kg/s", "high": "2 kg/s"}, "viscosity": {"low": "12 cP", "high": "200 cP"},
+          "restriction_diameter": {"low": "0.2 in", "high": "0.6 in"},
+          "fiber_length": {"low": "6 mm", "high": "20 mm"}}
+
+
+def truth(loading, length, hole):
+    """logit = 2 ln(loading / 15 g/L) + 4 ln((L / D_t) / 1.5): bridging rises with L/D_t and the loading."""
+    return 1 / (1 + np.exp(-(2 * np.log(loading / 15.0) + 4.0 * np.log(length / hole / 1.5))))
+
+
+@pytest.fixture(scope="module")
+def campaign(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("geometry")
+    root = folder / "runs"
+    BASE.to_toml(folder / "base.toml")
+    plan = SamplingPlan.from_dict({"plan": {"base": "base.toml", "points": 256, "sampler_seed": 5},
+                                   "variables": RANGES}, root=folder)
+    rng = np.random.default_rng(2)
+    design = plan.design()
+    for i, _, scene in plan.scenes():
+        assert scene.fiber.length == pytest.approx(design.fiber_length[i])  # the plan moves the geometry
+        assert scene.geometry.restriction_diameter == pytest.approx(design.restriction_diameter[i])
+        p = truth(design.loading[i], design.fiber_length[i], design.restriction_diameter[i])
+        outcome = "permanent" if rng.uniform() < p else "none"
+        meta = {"fibers_injected": 100, "wall_time_s": 1.0, "simulated_time_s": 0.5, "timestep_s": 1e-7,
+                "fiberdesign_version": "test", "criteria": OutcomeCriteria().as_dict()}
+        RunResult(outcome, 0.1 if outcome == "permanent" else None, 5, pd.DataFrame(), scene, meta).save(
+            root / f"run{i:03d}")
+    return root
+
+
+def test_a_model_trained_over_the_geometry_is_monotone_in_it_and_follows_the_rule(campaign):
+    gathered = gather([campaign])
+    model, comparison, _ = train(gathered.table, gathered.base, repeats=1, bootstrap_draws=0, noise_draws=0)
+    forms = comparison[comparison.family != "threshold"].candidate
+    assert model.feature_set.endswith("+geometry") and forms.str.endswith("+geometry").all()
+    assert {"fiber_length", "restriction_diameter"} <= set(model.ranges)
+    ranges = {k: model.ranges[k] for k in ("fiber_length", "restriction_diameter", "loading")}
+    assert max(monotone_violations(model, ranges).values()) <= 1e-9  # beta's signs on a Sobol grid
+    inside = {"loading": 15.0, "stiffness": 3.7e6, "rate": 1.0, "viscosity": 0.06}
+    lengths, holes = (0.008, 0.012, 0.018), (0.014, 0.0095, 0.006)
+    p_length = [check_design(model, {**inside, "fiber_length": L, "restriction_diameter": 0.0095}).probability
+                for L in lengths]
+    p_hole = [check_design(model, {**inside, "fiber_length": 0.012, "restriction_diameter": D}).probability
+              for D in holes]
+    assert p_length[0] < p_length[1] < p_length[2] and p_hole[0] < p_hole[1] < p_hole[2]
+    want = [truth(15.0, L, 0.0095) for L in lengths] + [truth(15.0, 0.012, D) for D in holes]
+    assert np.abs(np.subtract(p_length + p_hole, want)).max() < 0.2, (p_length, p_hole, want)
