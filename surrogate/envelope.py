@@ -288,7 +288,8 @@ def plot_envelope(env: Envelope, path=None, runs=None, title: str | None = None,
         for xv, yv, r in zip(sx, sy, env.seed_spread):
             ax.annotate(f"{r['k']}/{r['n']}", (xv, yv), textcoords="offset points", xytext=(0, -11), fontsize=6,
                         ha="center", va="top", zorder=6, annotation_clip=False)
-    if (runs is not None and len(runs["run"])) or env.low is not None or env.seed_spread:
+    paper = mark_paper_point(ax, env)
+    if (runs is not None and len(runs["run"])) or env.low is not None or env.seed_spread or paper:
         ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, fontsize=7, frameon=False)
     from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
@@ -307,6 +308,21 @@ def plot_envelope(env: Envelope, path=None, runs=None, title: str | None = None,
         fixed += f"; {env.volume:.3g} m³ pumped"
     ax.set_title(title or f"Bridging envelope (p = 0.5 bold, 0.1 and 0.9 dotted)\n{fixed}", fontsize=10)
     return finish(fig, path, own=own)
+
+
+def mark_paper_point(ax, env: Envelope) -> bool:
+    """Mark the paper's Table 4 set-up (the package's default scene: 17 g/L, 3.7 MPa, 1 kg/s, 60 cP, fibers
+    15 mm long, a 0.25 in restriction) on ``ax`` when it lies on the envelope's axes; True if marked."""
+    from fiberdesign.scene import Scene
+
+    vx, vy, show = VARIABLES[env.x], VARIABLES[env.y], env.display
+    x, y = vx.of(Scene()), vy.of(Scene())
+    if env.entrances or not (min(env.x_values) <= x <= max(env.x_values)
+                             and min(env.y_values) <= y <= max(env.y_values)):
+        return False
+    ax.plot([show.value(vx, x)], [show.value(vy, y)], "*", color="tab:blue", mec="k", ms=16, zorder=7,
+            label="the paper's Table 4 set-up")
+    return True
 
 
 @dataclass

@@ -65,3 +65,29 @@ def test_a_model_trained_over_the_geometry_is_monotone_in_it_and_follows_the_rul
     assert p_length[0] < p_length[1] < p_length[2] and p_hole[0] < p_hole[1] < p_hole[2]
     want = [truth(15.0, L, 0.0095) for L in lengths] + [truth(15.0, 0.012, D) for D in holes]
     assert np.abs(np.subtract(p_length + p_hole, want)).max() < 0.2, (p_length, p_hole, want)
+
+
+def test_the_envelope_over_fiber_length_and_restriction_diameter_marks_the_papers_point(campaign, tmp_path):
+    """P over L x D_t rises with L and falls with D_t everywhere on the grid, and the plot marks the paper's
+    Table 4 set-up (15 mm fibers, a 0.25 in restriction), which lies inside the box."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from fiberdesign.surrogate.envelope import envelope, mark_paper_point, write_envelope
+
+    gathered = gather([campaign])
+    model, _, _ = train(gathered.table, gathered.base, repeats=1, bootstrap_draws=0, noise_draws=0)
+    env = envelope(model, x="fiber_length", y="restriction_diameter", n=12,
+                   fixed={"loading": 15.0, "rate": 1.0, "viscosity": 0.06, "stiffness": 3.7e6})
+    p = env.probability  # rows: restriction diameter, columns: fiber length
+    assert np.diff(p, axis=1).min() >= -1e-12 and np.diff(p, axis=0).max() <= 1e-12
+    assert p.min() < 0.2 and p.max() > 0.8  # the box spans both answers, as the rule does
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots()
+    assert mark_paper_point(ax, env)
+    (x,), (y,) = ax.lines[-1].get_data()
+    assert (x, y) == pytest.approx((15.0, 0.25))  # shown in mm and in
+    plt.close(fig)
+    png, rows = write_envelope(env, tmp_path / "env")
+    assert png.stat().st_size > 10_000 and rows
