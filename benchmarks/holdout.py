@@ -31,9 +31,11 @@ seed of any held-out cell). Each held-out cell (design point) then gets:
 
 For the Fig. 14 study also the least loading at 1 and 2 kg/s (P = 0.5, with
 the refits' 95 % interval) against the direct study's logistic estimate, fitted
-on the held-out runs' labels as they are now (the fit of ``studies/fig14.py``).
-Prints a table per study and one summary line; writes ``cells.csv``,
-``summary.csv``, ``least_loading.csv``, ``holdout.json`` and ``fig14.png``.
+on the held-out runs' labels as they are now (the fit of ``studies/fig14.py``);
+for the geometry study (``studies/geometry.py``) the same at each restriction
+diameter. Prints a table per study and one summary line; writes ``cells.csv``,
+``summary.csv``, ``least_loading.csv``, ``holdout.json``, ``fig14.png`` and
+``geometry.png``.
 """
 
 from __future__ import annotations
@@ -48,6 +50,8 @@ from pathlib import Path
 import numpy as np
 
 FIG14 = "fig14_zone"
+GEOMETRY = "geometry"
+LEAST_LOADING_ALONG = {FIG14: "rate", GEOMETRY: "restriction_diameter"}  # study -> the variable its ladders move
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "studies"))
 from bridging_statistics import logistic_half_point  # noqa: E402  (the Fig. 14 study's own fit, studies/fig14.py)
 
@@ -75,6 +79,28 @@ def least_loading(model, point: dict, low: float = 0.5, high: float = 200.0, whi
         mid = math.sqrt(low * high)
         low, high = (mid, high) if p(mid) < 0.5 else (low, mid)
     return math.sqrt(low * high)
+
+
+def least_loading_row(model, at: dict, held, study: str, along: str) -> dict:
+    """The model's least loading at ``at`` (P = 0.5; its refits' 95 % interval) beside the held-out runs'
+    logistic estimate there (``held``: the study's runs, ``along``: the variable its ladders move)."""
+    from fiberdesign.surrogate.variables import VARIABLES
+
+    var = VARIABLES[along]
+    refits = np.array([least_loading(model, at, which=m) for m in model.members])
+    finite = refits[np.isfinite(refits)]
+    ladder = held[np.isclose(held[along], at[along])]
+    direct = logistic_half_point(ladder.loading, ladder.bridged) if ladder.bridged.any() else None
+    p30 = float(model.probability({**{k: [v] for k, v in at.items()}, "loading": [30.0]})[0])
+    return {"study": study, var.field_column: var.in_unit(at[along]),
+            "model_least_loading_g_per_L": least_loading(model, at),
+            "model_95_low": float(np.percentile(finite, 2.5)) if len(finite) else float("nan"),
+            "model_95_high": float(np.percentile(finite, 97.5)) if len(finite) else float("nan"),
+            "refits_above_200_g_per_L": int((~np.isfinite(refits)).sum()), "model_p_at_30_g_per_L": p30,
+            "direct_bridged": int(ladder.bridged.sum()), "direct_runs": len(ladder),
+            "direct_least_loading_g_per_L": direct["value"] if direct else None,
+            "direct_95_low": direct["low"] if direct else None,
+            "direct_95_high": direct["high"] if direct else None}
 
 
 def main() -> None:
@@ -115,7 +141,7 @@ def main() -> None:
     if missing:
         raise SystemExit(f"--hold-out: no runs of {', '.join(missing)} among --runs")
     studies = list(args.hold_out)
-    cells_out, summary, least_rows = [], [], []
+    cells_out, summary, least_rows, least_models = [], [], [], {}
     for study in studies:
         in_study = table.studies.str.split(";").apply(lambda s: study in s)
         held_points = set(table.design_point[in_study])
@@ -164,29 +190,19 @@ def main() -> None:
                         "cells_in_box": len(boxed), "in_box_inside_predictive": int(boxed.inside_predictive.sum()),
                         "share_in_box_inside": float(boxed.inside_predictive.mean()) if len(boxed) else float("nan"),
                         "training_runs": len(training), "chosen": model.card["candidate"], "fit_s": fit_s})
-        if study == FIG14:
+        if study in LEAST_LOADING_ALONG:
+            along = LEAST_LOADING_ALONG[study]
             point = {v: float(cells[v].iloc[0]) for v in names}
-            for rate in sorted(cells.rate.unique()):
-                at = {**point, "rate": float(rate)}
-                refits = np.array([least_loading(model, at, which=m) for m in model.members])
-                finite = refits[np.isfinite(refits)]
-                at_rate = held[np.isclose(held.rate, rate)]
-                direct = logistic_half_point(at_rate.loading, at_rate.bridged) if at_rate.bridged.any() else None
-                least_rows.append({"rate_kg_per_s": rate, "model_least_loading_g_per_L": least_loading(model, at),
-                                   "model_95_low": float(np.percentile(finite, 2.5)) if len(finite) else float("nan"),
-                                   "model_95_high": float(np.percentile(finite, 97.5)) if len(finite) else float("nan"),
-                                   "refits_above_200_g_per_L": int((~np.isfinite(refits)).sum()),
-                                   "model_p_at_30_g_per_L": float(model.probability({**{k: [v] for k, v in at.items()},
-                                                                                     "loading": [30.0]})[0]),
-                                   "direct_least_loading_g_per_L": direct["value"] if direct else None,
-                                   "direct_95_low": direct["low"] if direct else None,
-                                   "direct_95_high": direct["high"] if direct else None})
-            fig14_model = (model, point, least_rows)
+            for value in sorted(cells[along].unique()):
+                least_rows.append(least_loading_row(model, {**point, along: float(value)}, held, study, along))
+            least_models[study] = (model, point)
         line = summary[-1]
         print(f"\n{study}: trained on {line['training_runs']} runs ({line['chosen']}, {fit_s:.0f} s); "
               f"{line['inside_predictive']}/{line['cells']} cells inside the 95 % predictive interval "
               f"({line['in_box_inside_predictive']}/{line['cells_in_box']} of those inside the training box)")
-        show = mine[["loading_g_per_L", "stiffness_MPa", "rate_kg_per_s", "viscosity_cP", "cohesion_J_per_m2",
+        shown = ["loading_g_per_L", "stiffness_MPa", "rate_kg_per_s", "viscosity_cP", "cohesion_J_per_m2",
+                 "fiber_length_mm", "restriction_diameter_in"]
+        show = mine[[c for c in shown if mine[c].nunique() > 1 or c == "loading_g_per_L"] + [
                      "bridged", "runs", "model_p", "model_p_95_low", "model_p_95_high", "fitted_with_cell_p",
                      "predictive_k_low",
                      "predictive_k_high", "binomial_p_value", "inside_training_box"]]
@@ -213,8 +229,12 @@ def main() -> None:
         "runs": args.runs, "draws": args.draws, "repeats": args.repeats, "left_out": gathered.left_out,
         "cells": len(cells_table), "inside_predictive": total, "unchecked": unchecked,
         "wall_s": time.perf_counter() - start}, indent=2))
-    if len(least):
-        _plot_fig14(cells_table[cells_table.study == FIG14], *fig14_model, out / "fig14.png")
+    if FIG14 in least_models:
+        _plot_fig14(cells_table[cells_table.study == FIG14], *least_models[FIG14],
+                    [r for r in least_rows if r["study"] == FIG14], out / "fig14.png")
+    if GEOMETRY in least_models:
+        _plot_geometry(*least_models[GEOMETRY], [r for r in least_rows if r["study"] == GEOMETRY],
+                       out / "geometry.png")
 
 
 def _plot_fig14(cells, model, point, least_rows, path) -> None:
@@ -250,6 +270,47 @@ def _plot_fig14(cells, model, point, least_rows, path) -> None:
     ax.set_ylabel("P(permanent plug)")
     ax.set_ylim(-0.03, 1.03)
     ax.set_title("Fig. 14 study held out: model trained without it, band = bootstrap 95 %", fontsize=9)
+    ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def _plot_geometry(model, point, least_rows, path) -> None:
+    """The held-out model's least loading against the restriction diameter (a line; its refits' 95 % at the
+    study's diameters) beside the direct runs' logistic estimate (95 % bootstrap)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from fiberdesign.surrogate.variables import VARIABLES
+
+    inch = VARIABLES["restriction_diameter"]
+    rows = sorted(least_rows, key=lambda r: r["restriction_diameter_in"])
+    at = np.array([r["restriction_diameter_in"] for r in rows])
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    dense = np.linspace(min(at.min(), 0.2), max(at.max(), 0.6), 25)
+    line = [least_loading(model, {**point, "restriction_diameter": inch.to_si(f"{d} in")}) for d in dense]
+    ax.plot(dense, line, color="tab:blue", label="model trained without the study (P = 0.5)")
+    model_mid = np.array([r["model_least_loading_g_per_L"] for r in rows], float)
+    ax.errorbar(at - 0.004, model_mid, yerr=[model_mid - [r["model_95_low"] for r in rows],
+                                             np.array([r["model_95_high"] for r in rows]) - model_mid],
+                fmt="o", mfc="none", color="tab:blue", capsize=3, label="its bootstrap refits, 95 %")
+    for r in rows:
+        d = r["restriction_diameter_in"]
+        if r["direct_least_loading_g_per_L"] is not None and np.isfinite(r["direct_95_low"]):
+            mid = r["direct_least_loading_g_per_L"]
+            ax.errorbar([d + 0.004], [mid], yerr=[[mid - r["direct_95_low"]], [r["direct_95_high"] - mid]],
+                        fmt="ks", capsize=4)
+        else:
+            ax.annotate(f"{r['direct_bridged']}/{r['direct_runs']} bridged", (d, 30), ha="center", fontsize=7)
+    ax.plot([], [], "ks", label="direct runs: half bridge (logistic fit, 95 %)")
+    ax.axhline(30, color="grey", ls=":", lw=1, label="largest loading run (30 g/L)")
+    ax.plot([0.25], [15], "*", color="tab:orange", mec="k", ms=14, label="flow-loop experiment, 0.25 in (Fig. 14)")
+    ax.set_yscale("log")
+    ax.set(xlabel="restriction diameter, in", ylabel="least loading, g/L")
+    ax.set_title("Geometry study held out (60 cP, 1 kg/s, 15 mm fibers)", fontsize=9)
     ax.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
     fig.savefig(path, dpi=120)

@@ -36,9 +36,10 @@ EXPERIMENT_LEAST_LOADING = 15.0  # g/L at 1 kg/s (paper, Fig. 14, dashed line)
 PAPER_SIMULATION_LEAST_LOADING = 17.0  # g/L at 1 kg/s (paper, Table 4)
 
 
-def least_loading(cells, rate: float) -> float:
-    """Lowest loading at ``rate`` from which every higher loading bridges (NaN if none does)."""
-    at_rate = cells[cells.rate == rate].sort_values("loading")
+def least_loading(cells, rate: float, column: str = "rate") -> float:
+    """Lowest loading at ``rate`` (or at this value of another ``column``) from which every higher loading
+    bridges (NaN if none does)."""
+    at_rate = cells[cells[column] == rate].sort_values("loading")
     least = float("nan")
     for loading, bridges in zip(at_rate.loading[::-1], at_rate.bridges[::-1]):
         if not bridges:

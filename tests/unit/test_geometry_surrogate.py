@@ -48,9 +48,14 @@ def campaign(tmp_path_factory):
     return root
 
 
-def test_a_model_trained_over_the_geometry_is_monotone_in_it_and_follows_the_rule(campaign):
+@pytest.fixture(scope="module")
+def trained(campaign):
     gathered = gather([campaign])
-    model, comparison, _ = train(gathered.table, gathered.base, repeats=1, bootstrap_draws=0, noise_draws=0)
+    return train(gathered.table, gathered.base, repeats=1, bootstrap_draws=20, noise_draws=0)[:2]
+
+
+def test_a_model_trained_over_the_geometry_is_monotone_in_it_and_follows_the_rule(trained):
+    model, comparison = trained
     forms = comparison[comparison.family != "threshold"].candidate
     assert model.feature_set.endswith("+geometry") and forms.str.endswith("+geometry").all()
     assert {"fiber_length", "restriction_diameter"} <= set(model.ranges)
@@ -67,7 +72,7 @@ def test_a_model_trained_over_the_geometry_is_monotone_in_it_and_follows_the_rul
     assert np.abs(np.subtract(p_length + p_hole, want)).max() < 0.2, (p_length, p_hole, want)
 
 
-def test_the_envelope_over_fiber_length_and_restriction_diameter_marks_the_papers_point(campaign, tmp_path):
+def test_the_envelope_over_fiber_length_and_restriction_diameter_marks_the_papers_point(trained, tmp_path):
     """P over L x D_t rises with L and falls with D_t everywhere on the grid, and the plot marks the paper's
     Table 4 set-up (15 mm fibers, a 0.25 in restriction), which lies inside the box."""
     import matplotlib
@@ -75,8 +80,7 @@ def test_the_envelope_over_fiber_length_and_restriction_diameter_marks_the_paper
     matplotlib.use("Agg")
     from fiberdesign.surrogate.envelope import envelope, mark_paper_point, write_envelope
 
-    gathered = gather([campaign])
-    model, _, _ = train(gathered.table, gathered.base, repeats=1, bootstrap_draws=0, noise_draws=0)
+    model = trained[0]
     env = envelope(model, x="fiber_length", y="restriction_diameter", n=12,
                    fixed={"loading": 15.0, "rate": 1.0, "viscosity": 0.06, "stiffness": 3.7e6})
     p = env.probability  # rows: restriction diameter, columns: fiber length
@@ -91,3 +95,37 @@ def test_the_envelope_over_fiber_length_and_restriction_diameter_marks_the_paper
     plt.close(fig)
     png, rows = write_envelope(env, tmp_path / "env")
     assert png.stat().st_size > 10_000 and rows
+
+
+def test_the_holdout_benchmark_reads_the_least_loading_along_the_restriction_diameter(trained, tmp_path):
+    """benchmarks/holdout.py's geometry rows: the model's least loading where P = 1/2 (reference: the rule's
+    own, 15 g/L x ((L/D_t) / 1.5)^-2, tolerance 35 %) and the direct runs' logistic fit of a ladder drawn from
+    the rule, and its figure."""
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location("bench_holdout", Path("benchmarks/holdout.py"))
+    holdout = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = holdout
+    spec.loader.exec_module(holdout)
+    model = trained[0]
+    point = {"loading": 15.0, "stiffness": 3.7e6, "rate": 1.0, "viscosity": 0.06, "cohesion": 0.0,
+             "fiber_length": 0.015}
+    rng = np.random.default_rng(3)
+    rows = []
+    for diameter in (0.3, 0.4):
+        D = diameter * 0.0254
+        ladder = pd.DataFrame({"loading": np.repeat([7.5, 15.0, 30.0], 40), "restriction_diameter": D})
+        ladder["bridged"] = rng.uniform(size=len(ladder)) < truth(ladder.loading, 0.015, D)
+        row = holdout.least_loading_row(model, {**point, "restriction_diameter": D}, ladder, "geometry",
+                                        "restriction_diameter")
+        rule = 15.0 * (0.015 / D / 1.5) ** -2
+        assert row["restriction_diameter_in"] == pytest.approx(diameter)
+        assert row["model_least_loading_g_per_L"] == pytest.approx(rule, rel=0.35)
+        assert row["direct_least_loading_g_per_L"] == pytest.approx(rule, rel=0.35)
+        assert row["model_95_low"] <= row["model_least_loading_g_per_L"] <= row["model_95_high"]
+        rows.append(row)
+    assert rows[0]["model_least_loading_g_per_L"] < rows[1]["model_least_loading_g_per_L"]  # a wider hole
+    holdout._plot_geometry(model, point, rows, tmp_path / "geometry.png")
+    assert (tmp_path / "geometry.png").stat().st_size > 10_000

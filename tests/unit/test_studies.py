@@ -61,6 +61,8 @@ def test_least_loading_is_where_every_higher_loading_bridges():
                           "bridges": [True, False, True, True, True, False, False, False]})
     assert fig14.least_loading(cells, 1.0) == 15  # the lone plug at 5 g/L does not count
     assert math.isnan(fig14.least_loading(cells, 2.0))
+    by_diameter = cells.rename(columns={"rate": "restriction_diameter_in"})  # the geometry study's ladders
+    assert fig14.least_loading(by_diameter, 1.0, "restriction_diameter_in") == 15
 
 
 def test_half_chance_loading_inverts_the_constant_hazard_model():
