@@ -34,7 +34,8 @@ if TYPE_CHECKING:
 LATER_FIELDS = (("operation", "flocculation_time"), ("fiber", "stiffness_calibration"),
                 ("numerics", "coupling_solid_fraction"), ("numerics", "coupling_tolerance"),
                 ("numerics", "coupling_resolution"), ("numerics", "flow_resolution"),
-                ("numerics", "rotational_inertia"), ("numerics", "bond_shear_softening"))
+                ("numerics", "rotational_inertia"), ("numerics", "bond_shear_softening"),
+                ("fiber", "sphere_spacing"))
 
 
 def scene_key(scene: "Scene") -> str:

@@ -152,9 +152,15 @@ def _check_choice(obj, name: str, choices: tuple[str, ...]) -> None:
         raise InputError(f"{type(obj).__name__}.{name}", f"one of {', '.join(choices)}", value)
 
 
+def spheres_at_spacing(length: float, diameter: float, spacing: float) -> int:
+    """Spheres of a chain ``length`` long (end to end) whose centres are nearest ``spacing`` apart:
+    round((length - diameter) / spacing) + 1, at least 2 (m, m, m)."""
+    return max(2, round((length - diameter) / spacing) + 1)
+
+
 @dataclass(frozen=True)
 class Fiber:
-    """A flexible fiber: a chain of ``spheres`` bonded spheres.
+    """A flexible fiber: a chain of ``spheres`` bonded spheres (or as many as ``sphere_spacing`` asks).
 
     The chain spans ``length`` from end to end: sphere centres are
     ``(length - diameter) / (spheres - 1)`` apart (a :class:`FiberModelWarning`
@@ -182,9 +188,14 @@ class Fiber:
     cohesion: float = quantity(0.0, "surface_energy", "nonnegative", doc="J/m^2, work of cohesion; 0 = off")
     stiffness_calibration: float = quantity(1.0, "dimensionless", doc="the bonds use youngs_modulus x this "
                                             "(1 = none; see bond_modulus)")
+    sphere_spacing: float = quantity(0.0, "length", "nonnegative", doc="m; 0: ``spheres`` as given; > 0: "
+                                     "spheres = round((length - diameter) / sphere_spacing) + 1 (at least 2), so "
+                                     "a longer fiber is a longer chain of the same spheres and bonds")
 
     def __post_init__(self):
         _convert_and_check(self)
+        if self.sphere_spacing > 0:  # the chain's resolution follows the length (a campaign over the length)
+            object.__setattr__(self, "spheres", spheres_at_spacing(self.length, self.diameter, self.sphere_spacing))
         _check_int(self, "spheres", 1)
         if self.length < self.diameter * (1 - 1e-12):
             raise InputError("Fiber.length", f">= Fiber.diameter = {self.diameter:g} m", self.length)

@@ -102,7 +102,7 @@ def _read_row(folder: Path, base=None) -> dict:
 def base_scene(scene) -> dict:
     """The scene with its design variables and seed blanked (the pumped mass kept): what the runs of one
     campaign share, as a dict for :meth:`fiberdesign.Scene.from_dict`."""
-    from fiberdesign.scene import Scene
+    from fiberdesign.scene import Scene, spheres_at_spacing
 
     data = scene.to_dict()
     data["seed"] = 0
@@ -116,6 +116,12 @@ def base_scene(scene) -> dict:
                 species[var.field] = var.of(default)
         else:
             data[var.part][var.field] = var.of(default)
+    # the chain's spacing is what runs of another fiber length share (a plan over the length keeps it,
+    # Fiber.sphere_spacing): the base has it, and the spheres it gives at the default length
+    spacing = scene.fiber.sphere_spacing or scene.fiber.bond_length
+    if spacing > 0:
+        data["fiber"]["sphere_spacing"] = float(f"{spacing:.10g}")
+        data["fiber"]["spheres"] = spheres_at_spacing(default.fiber.length, scene.fiber.diameter, spacing)
     return data
 
 

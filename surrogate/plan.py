@@ -33,6 +33,11 @@ low-discrepancy sequence). The steady laminar flow field is no model of the
 turbulent jet of thin fluid at high rate, and there one-way runs blow up
 (the shipped campaign's first runs at throat Re 3.6e4-3e5 did).
 
+A plan over the fiber length keeps the base fiber's sphere spacing
+(``Fiber.sphere_spacing``, unless the base sets its own): a 6 mm fiber is a
+chain of 4 of the 1.6 mm spheres 1.49 mm apart, a 20 mm one of 13, as the 15 mm
+fiber is of 10, so the length moves and the chain's resolution does not.
+
 ``preset`` sets the runs' numerics (``fiberdesign.scene.PRESETS``; default
 :data:`CAMPAIGN_PRESET`, the cheapest preset whose outcomes agree with
 ``accurate`` on >= 90 % of the scenes measured: benchmarks/results/time_vs_error
@@ -248,6 +253,8 @@ class SamplingPlan:
             scene = scene.replace(numerics=scene.numerics.with_preset(preset))
         from .variables import design_scene
 
+        if "fiber_length" in data.get("variables", {}) and not scene.fiber.sphere_spacing:
+            scene = scene.replace(fiber__sphere_spacing=scene.fiber.bond_length)  # module docstring
         ranges = []
         for name, spec in data.get("variables", {}).items():
             var = variable(name, "variables")

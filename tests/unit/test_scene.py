@@ -211,6 +211,7 @@ def test_fields_added_later_keep_older_scene_names_at_their_default():
     del data["numerics"]["flow_resolution"]
     del data["numerics"]["rotational_inertia"]
     del data["numerics"]["bond_shear_softening"]
+    del data["fiber"]["sphere_spacing"]
     text = json.dumps({k: v for k, v in sorted(data.items())}, sort_keys=True)
     assert scene_key(Scene()) == hashlib.sha1(text.encode()).hexdigest()[:12]
     assert scene_key(Scene().replace(numerics__coupling_tolerance=0.1)) != scene_key(Scene())
