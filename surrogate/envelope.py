@@ -288,8 +288,7 @@ def plot_envelope(env: Envelope, path=None, runs=None, title: str | None = None,
         for xv, yv, r in zip(sx, sy, env.seed_spread):
             ax.annotate(f"{r['k']}/{r['n']}", (xv, yv), textcoords="offset points", xytext=(0, -11), fontsize=6,
                         ha="center", va="top", zorder=6, annotation_clip=False)
-    paper = mark_paper_point(ax, env)
-    if (runs is not None and len(runs["run"])) or env.low is not None or env.seed_spread or paper:
+    if mark_paper_point(ax, env) or (runs is not None and len(runs["run"])) or env.low is not None or env.seed_spread:
         ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, fontsize=7, frameon=False)
     from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
