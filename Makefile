@@ -7,6 +7,7 @@
 #                   the paper's scene size (one bridging run), check/envelope against one run, two-way against one-way,
 #                   a full bridging run per atom-step against bare LAMMPS (per preset)
 #   make fig14      the paper's Fig. 14 study (least bridging loading against rate; about 50 min on 2 cores)
+#   make geometry   least loading against the restriction diameter (0.2-0.5 in, 7.5/15/30 g/L, 8 seeds; hours on 2 cores)
 #   make ladders    loading ladders (7.5/15/30 g/L, 1 kg/s, 12 seeds) at E = 180 and 270 MPa beside Fig. 14 (about 25 min)
 #   make table3     the paper's Table 3 sweep (about 1 h on 2 cores; fig14 then reuses its shared runs)
 #   make table3-two-way  cohesion and viscosity with two-way coupled runs (32 runs, about 40 min on 2 cores)
@@ -15,7 +16,8 @@
 #   make time-vs-error  run time against error of the numerical knobs and the coupling interval, Pareto fronts (about 80 min)
 #   make stability  extreme inputs x time-step multipliers: completed or named, none hangs (about 1 h)
 #   make campaign   the shipped campaign (data/campaign/plan.toml, then replicates.toml: 32 of its points
-#                   with 4 more seeds; resumable; hours on 2 cores; the adaptive batches: README)
+#                   with 4 more seeds; the Table 3 box and geometry batches; resumable; hours on 2 cores; the
+#                   adaptive batches: README)
 #   make model      train the shipped model on it (data/bridging_model.skops + card, dataset, plots)
 
 PYTHON ?= python3
@@ -24,7 +26,7 @@ PY     := $(VENV)/bin/python
 # The stamp names a hash of pyproject.toml: editing the dependencies rebuilds the venv.
 STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | sha1sum | cut -c1-12)
 
-.PHONY: envelope test validate docs bench fig14 ladders table3 table3-two-way table3-two-way-cohesion settings time-vs-error stability \
+.PHONY: envelope test validate docs bench fig14 geometry ladders table3 table3-two-way table3-two-way-cohesion settings time-vs-error stability \
 	calibrate campaign model clean
 
 $(STAMP): pyproject.toml
@@ -93,6 +95,10 @@ campaign: $(STAMP)
 	$(VENV)/bin/fiberdesign sample data/campaign/plan.toml --out data/campaign
 	$(VENV)/bin/fiberdesign sample data/campaign/replicates.toml --out data/campaign
 	$(VENV)/bin/fiberdesign sample studies/plans/table3_box.toml --out data/campaign_table3_box
+	$(VENV)/bin/fiberdesign sample studies/plans/geometry.toml --out data/campaign_geometry --workers 2
+
+geometry: $(STAMP)
+	$(PY) studies/geometry.py --base data/campaign/base.toml --out out/geometry --runs out/runs --seeds 8
 
 model: $(STAMP)
 	$(VENV)/bin/fiberdesign train data/campaign data/campaign_* data/studies/* --out data/bridging_model --overwrite
