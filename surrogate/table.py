@@ -416,12 +416,13 @@ def build_table(model, model_sha256: str = "", tolerance: float = 0.02, band_tol
     """Tabulate ``model`` (a :class:`~fiberdesign.surrogate.model.Surrogate`) on a grid fine enough that P differs from
     the exact model by at most ``tolerance`` at ``probes`` Sobol points of the training box (nodes per axis
     9, 11, 13 ... while the grid stays under ``max_cells``: the smallest such table, as it is shipped and
-    read at every ``check``), and its bootstrap band within ``band_tolerance`` (the band's percentiles
-    switch from refit to refit, so they are not smooth; the 2.5 % point of 200 refits has a sampling error of
-    that size itself); the measured errors go into ``table.error``.
-    An exposure-form model is tabulated as eta = ln(expected plugs), multilinear in the log axes for the
-    pairwise hazard (interpolated exactly up to float32); a gated one as its hazard's eta and its gate's
-    logit (linear in the log axes), exact alike."""
+    read at every ``check``; with many axes, from the most nodes under ``max_cells``), and its bootstrap band
+    within ``band_tolerance`` (the band's percentiles switch from refit to refit, so they are not smooth; the
+    2.5 % point of 200 refits has a sampling error of that size itself); the measured errors go into
+    ``table.error``. An exposure-form model is tabulated as eta = ln(expected plugs), multilinear in the log
+    axes for the pairwise hazard (interpolated exactly up to float32, but for the product of two inputs of one
+    axis, such as ln(L/D_t) ln(D_t/d)); a gated one as its hazard's eta and its gate's logit (linear in the
+    log axes), exact alike."""
     from scipy.stats import qmc
 
     names = list(model.ranges)
@@ -432,6 +433,8 @@ def build_table(model, model_sha256: str = "", tolerance: float = 0.02, band_tol
     exact_band = None
     quantities = {name: q for name, q in AXIS_QUANTITIES.get(model.feature_set, {}).items() if name in names}
     n = start
+    while n ** len(names) > max_cells and n > 3:  # many axes (a geometry campaign's seven): fewer nodes first
+        n -= 2
     while True:
         nodes = [quantity_axis(model, quantities[name], n) if name in quantities else
                  VARIABLES[name].axis(*model.ranges[name], n) for name in names]

@@ -129,3 +129,16 @@ def test_the_holdout_benchmark_reads_the_least_loading_along_the_restriction_dia
     assert rows[0]["model_least_loading_g_per_L"] < rows[1]["model_least_loading_g_per_L"]  # a wider hole
     holdout._plot_geometry(model, point, rows, tmp_path / "geometry.png")
     assert (tmp_path / "geometry.png").stat().st_size > 10_000
+
+
+def test_the_fast_table_of_a_geometry_model_is_within_its_tolerance(trained):
+    """Six axes (the four design variables and the two of the geometry): the fast table meets the 0.02 it is
+    built to (reference: the exact model at 4096 Sobol points), and with a cap of 100 000 cells it starts
+    from 5 nodes an axis instead of 9 (9^6 = 531 441 would pass the cap) and still reports its error."""
+    from fiberdesign.surrogate.table import build_table
+
+    model = trained[0]
+    table = build_table(model, probes=1024)
+    assert len(table.names) == 6 and table.error["within_tolerance"], table.error
+    small = build_table(model, max_cells=100_000, probes=256)
+    assert small.error["nodes_per_axis"] == 5 and small.error["max_abs"] < 0.2
