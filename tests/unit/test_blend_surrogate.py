@@ -3,12 +3,9 @@ run folders drawn from a known rule: the plan varies the share of its base's one
 dataset carries it, training gives every form the share as one more input, and the answers follow it."""
 
 import numpy as np
-import pandas as pd
 import pytest
 
 from fiberdesign import Scene
-from fiberdesign.outcome import OutcomeCriteria
-from fiberdesign.run import RunResult
 from fiberdesign.scene import Particles
 from fiberdesign.surrogate.dataset import build_dataset, dataset_hash, gather
 from fiberdesign.surrogate.envelope import check_design
@@ -28,7 +25,7 @@ def truth(loading, share):
 
 
 @pytest.fixture(scope="module")
-def campaign(tmp_path_factory):
+def campaign(tmp_path_factory, save_synthetic_run):
     folder = tmp_path_factory.mktemp("blend")
     root = folder / "runs"
     BASE.to_toml(folder / "base.toml")
@@ -39,22 +36,16 @@ def campaign(tmp_path_factory):
     for i, _, scene in plan.scenes():
         assert scene.particles[0].share == pytest.approx(design.particle_share[i])  # the plan moves the share
         p = truth(design.loading[i], design.particle_share[i])
-        outcome = "permanent" if rng.uniform() < p else "none"
-        meta = {"fibers_injected": 100, "wall_time_s": 1.0, "simulated_time_s": 0.5, "timestep_s": 1e-7,
-                "fiberdesign_version": "test", "criteria": OutcomeCriteria().as_dict()}
-        RunResult(outcome, 0.1 if outcome == "permanent" else None, 5, pd.DataFrame(), scene, meta).save(
-            root / f"run{i:03d}")
+        save_synthetic_run(root / f"run{i:03d}", scene, "permanent" if rng.uniform() < p else "none")
     return root
 
 
-def test_the_dataset_of_a_share_campaign_carries_the_share_and_a_fiber_dataset_does_not(campaign, tmp_path):
+def test_the_dataset_of_a_share_campaign_carries_the_share_and_a_fiber_dataset_does_not(campaign, tmp_path,
+                                                                                         save_synthetic_run):
     table = build_dataset([campaign])
     assert table.particle_share.between(0, 0.75).all() and table.particle_share.nunique() > 100
     assert "particle_share_percent" in table and dataset_hash(table) == dataset_hash(table.sample(frac=1.0))
-    fiber = Scene()
-    RunResult("none", None, 0, pd.DataFrame(), fiber, {"fibers_injected": 1, "wall_time_s": 1.0,
-              "simulated_time_s": 0.1, "timestep_s": 1e-7, "criteria": OutcomeCriteria().as_dict()}).save(
-        tmp_path / "fiber" / "run")
+    save_synthetic_run(tmp_path / "fiber" / "run", Scene(), "none")
     assert "particle_share" not in build_dataset([tmp_path / "fiber"])
 
 

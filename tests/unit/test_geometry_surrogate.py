@@ -8,8 +8,6 @@ import pandas as pd
 import pytest
 
 from fiberdesign import Scene
-from fiberdesign.outcome import OutcomeCriteria
-from fiberdesign.run import RunResult
 from fiberdesign.surrogate.dataset import gather
 from fiberdesign.surrogate.envelope import check_design
 from fiberdesign.surrogate.plan import SamplingPlan
@@ -28,7 +26,7 @@ def truth(loading, length, hole):
 
 
 @pytest.fixture(scope="module")
-def campaign(tmp_path_factory):
+def campaign(tmp_path_factory, save_synthetic_run):
     folder = tmp_path_factory.mktemp("geometry")
     root = folder / "runs"
     BASE.to_toml(folder / "base.toml")
@@ -40,11 +38,7 @@ def campaign(tmp_path_factory):
         assert scene.fiber.length == pytest.approx(design.fiber_length[i])  # the plan moves the geometry
         assert scene.geometry.restriction_diameter == pytest.approx(design.restriction_diameter[i])
         p = truth(design.loading[i], design.fiber_length[i], design.restriction_diameter[i])
-        outcome = "permanent" if rng.uniform() < p else "none"
-        meta = {"fibers_injected": 100, "wall_time_s": 1.0, "simulated_time_s": 0.5, "timestep_s": 1e-7,
-                "fiberdesign_version": "test", "criteria": OutcomeCriteria().as_dict()}
-        RunResult(outcome, 0.1 if outcome == "permanent" else None, 5, pd.DataFrame(), scene, meta).save(
-            root / f"run{i:03d}")
+        save_synthetic_run(root / f"run{i:03d}", scene, "permanent" if rng.uniform() < p else "none")
     return root
 
 
