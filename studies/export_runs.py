@@ -4,13 +4,14 @@ Usage::
 
     python studies/export_runs.py studies/results/fig14_zone [more studies] --out data/studies
 
-The Fig. 14, Table 3 and calibration studies keep their runs as rows of
-``runs.csv`` (their run folders were scratch). Each row names its run folder
+The Fig. 14, Table 3, calibration and geometry studies keep their runs as rows of
+``runs.csv`` (their run folders were scratch; where a run's folder is still there,
+its ``result.json`` is copied as it is, with the outcome rule it was labelled by). Each row names its run folder
 by :func:`fiberdesign.batch.scene_key`, a hash of the whole scene (seed
 included), and the study's ``study.json``, ``sweep.json`` or
 ``calibration.json`` holds the base scene. This script rebuilds each run's
 scene exactly as the study built it (the same ``Scene.replace`` calls as
-``fig14.py``, ``table3.py`` and ``calibrate_zone.py``) and **refuses any row
+``fig14.py``, ``geometry.py``, ``table3.py`` and ``calibrate_zone.py``) and **refuses any row
 whose rebuilt scene does not hash to the folder name it ran in**, so an exported
 scene is the scene that ran. It writes ``OUT/STUDY/runs/KEY/`` with
 ``scene.toml`` and ``result.json`` (the row's outcome, time to bridge, fibers
@@ -29,10 +30,11 @@ from pathlib import Path
 
 
 def study_kind(folder: Path) -> tuple[str, dict]:
-    """("fig14" | "table3" | "calibration", the study's record)."""
+    """("fig14" | "geometry" | "table3" | "calibration", the study's record)."""
     for name, kind in (("study.json", "fig14"), ("sweep.json", "table3"), ("calibration.json", "calibration")):
         if (folder / name).exists():
-            return kind, json.loads((folder / name).read_text())
+            record = json.loads((folder / name).read_text())
+            return ("geometry" if "diameters_in" in record else kind), record
     sys.exit(f"export_runs: {folder} holds none of study.json, sweep.json, calibration.json")
 
 
@@ -42,6 +44,11 @@ def scene_of(kind: str, base, row):
         pumped = base.operation.injection_time * base.operation.mass_flow_rate
         return base.replace(seed=int(row.seed), operation__mass_flow_rate=float(row.rate),
                             operation__fiber_loading=float(row.loading), operation__injection_time=pumped / row.rate)
+    if kind == "geometry":
+        from geometry import INCH
+
+        return base.replace(seed=int(row.seed), operation__fiber_loading=float(row.loading),
+                            geometry__restriction_diameter=float(row.restriction_diameter_in) * INCH)
     if kind == "calibration":
         return base.replace(seed=int(row.seed), fiber__youngs_modulus=float(row.youngs_modulus_MPa) * 1e6)
     changes = {}
@@ -82,7 +89,10 @@ def main() -> None:
             mark_folder(run, "run")
             scene.to_toml(run / "scene.toml")
             source = f"{folder.as_posix()}/runs.csv row {row.Index + 1}"
-            if row.outcome == "failed":
+            ran = Path(row.folder) / "result.json"
+            if ran.exists() and row.outcome != "failed":  # the run folder is still there: its own result, verbatim
+                write_atomic(run / "result.json", ran.read_text())
+            elif row.outcome == "failed":
                 write_atomic(run / FAILED, json.dumps({"outcome": "failed", "reason": row.reason,
                                                        "restored_from": source}, indent=2))
             else:

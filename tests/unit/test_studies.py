@@ -426,3 +426,42 @@ def test_relabel_tables_keep_a_failed_rerun_whose_folder_is_gone(tmp_path):
     table = pd.read_csv(out / "runs.csv", keep_default_na=False)
     assert table.set_index("run").failed[run] == "SimulationUnstable: bonds broke"
     assert json.loads((out / "study.json").read_text())["read_prefix"] == 1
+
+
+def test_export_rebuilds_a_geometry_study_and_keeps_a_run_folders_own_result(tmp_path):
+    """studies/export_runs.py on a geometry study: each row's scene rebuilt as studies/geometry.py builds it
+    and matched to its folder name; a run folder still on disk gives its result.json verbatim, a row without
+    one a result rebuilt from the row; a row whose scene does not match its folder stops the export."""
+    import subprocess
+
+    from fiberdesign import Scene
+    from fiberdesign.batch import scene_key
+
+    base = Scene().replace(fiber__stiffness_calibration=59.5)
+    study = tmp_path / "geometry"
+    study.mkdir()
+    (study / "study.json").write_text(json.dumps({"command": "python studies/geometry.py", "base": base.to_dict(),
+                                                  "diameters_in": [0.3, 0.4], "fiberdesign_version": "test"}))
+    rows = []
+    for seed, diameter, loading in ((1, 0.3, 15.0), (2, 0.4, 30.0)):
+        scene = base.replace(seed=seed, geometry__restriction_diameter=diameter * 0.0254,
+                             operation__fiber_loading=loading)
+        folder = tmp_path / "runs" / scene_key(scene)
+        rows.append({"restriction_diameter_in": diameter, "loading": loading, "folder": str(folder), "seed": seed,
+                     "outcome": "permanent", "time_to_bridge_s": 0.2, "fibers_in_plug": 30, "wall_time_s": 9.0,
+                     "simulated_time_s": 0.5, "fibers_injected": 300, "reason": ""})
+    ran = Path(rows[0]["folder"])
+    ran.mkdir(parents=True)
+    (ran / "result.json").write_text('{"outcome": "permanent", "metadata": {"criteria": {"kept": true}}}')
+    pd.DataFrame(rows).to_csv(study / "runs.csv", index=False)
+    out = tmp_path / "exported"
+    command = [sys.executable, str(STUDIES / "export_runs.py"), str(study), "--out", str(out)]
+    subprocess.run(command, check=True, capture_output=True)
+    first, second = (out / "geometry" / "runs" / Path(r["folder"]).name for r in rows)
+    assert (first / "result.json").read_text() == (ran / "result.json").read_text()
+    rebuilt = json.loads((second / "result.json").read_text())
+    assert rebuilt["outcome"] == "permanent" and rebuilt["fibers_in_plug"] == 30
+    assert Scene.from_toml(second / "scene.toml").geometry.restriction_diameter == pytest.approx(0.4 * 0.0254)
+    pd.DataFrame([{**rows[1], "loading": 20.0}]).to_csv(study / "runs.csv", index=False)  # not the scene it ran
+    failed = subprocess.run(command, capture_output=True, text=True)
+    assert failed.returncode != 0 and "nothing of it is exported" in failed.stderr
