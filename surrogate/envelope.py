@@ -84,11 +84,11 @@ class Envelope:
         return pd.DataFrame(self.boundary_rows(), columns=self.boundary_columns)
 
 
-def _axis(model, name: str, n: int, entrances: float = 1.0) -> np.ndarray:
+def _axis(model, name: str, n: int, entrances: float = 1.0, where: str = "--x") -> np.ndarray:
     """``n`` values over the training range of ``name``; a stage's rate: ``entrances`` times each entrance's."""
     low, high = model.ranges.get(name, (None, None))
     if low is None:
-        raise InputError(f"--{name}", "a variable the model was trained over", name,
+        raise InputError(where, "a variable the model was trained over", name,
                          hint=f"trained over: {', '.join(model.ranges)}")
     scale = entrances if name == "rate" else 1
     return VARIABLES[name].axis(low * scale, high * scale, n)
@@ -136,7 +136,7 @@ def envelope(model, x: str = "loading", y: str = "rate", fixed: dict | None = No
     share = 1 / stage.entrances if stage is not None else 1.0  # of the rate each restriction takes
     checked_point(model.base, stage.entrance_values(fixed) if stage is not None else fixed,
                   {k: f"--fix {k}" for k in fixed})
-    xs, ys = _axis(model, vx.name, n, 1 / share), _axis(model, vy.name, n, 1 / share)
+    xs, ys = _axis(model, vx.name, n, 1 / share), _axis(model, vy.name, n, 1 / share, "--y")
     X, Y = np.meshgrid(xs, ys)
     values = {vx.name: X.ravel(), vy.name: Y.ravel(), **{k: np.full(X.size, v) for k, v in fixed.items()}}
     values.setdefault("rate", np.full(X.size, model.defaults["rate"] / share))

@@ -118,6 +118,8 @@ def test_the_fitted_model_keeps_table3_on_a_grid_and_checks_a_design(trained):
         check_design(model, {"loading": 60.0, "rate": 5.0, "viscosity": 0.001})
     with pytest.raises(InputError, match="--y must be a variable other than --x"):
         envelope(model, "loading", "loading")
+    with pytest.raises(InputError, match="--y must be a variable the model was trained over; got 'fiber_length'"):
+        envelope(model, "loading", "fiber_length")  # the option named, not the variable as if it were one
 
 
 def test_a_model_whose_labels_follow_another_rule_says_so_beside_its_answer(trained):
