@@ -25,6 +25,8 @@ seed of any held-out cell). Each held-out cell (design point) then gets:
   (:func:`scipy.stats.binomtest`);
 * whether the cell lies inside the training box (every design variable within
   the training runs' range);
+* per study, the held-out runs' mean log loss and Brier score
+  (:func:`held_out_scores`), to compare one model with another on the same runs;
 * the P of the same candidate fitted on every run, the held-out cells included
   (``fitted_with_cell_p``): far from k/n, the form cannot fit the cell even
   when it sees it, and more runs of the same kind will not help.
@@ -79,6 +81,16 @@ def least_loading(model, point: dict, low: float = 0.5, high: float = 200.0, whi
         mid = math.sqrt(low * high)
         low, high = (mid, high) if p(mid) < 0.5 else (low, mid)
     return math.sqrt(low * high)
+
+
+def held_out_scores(bridged, runs, p) -> dict:
+    """The held-out runs' mean log loss and Brier score under the model's P of their cells (k of n bridged at
+    P: -(k ln P + (n - k) ln(1 - P)) and k (1 - P)^2 + (n - k) P^2, summed and divided by the runs); P is
+    clipped to [1e-12, 1 - 1e-12] for the log."""
+    k, n = np.asarray(bridged, float), np.asarray(runs, float)
+    p = np.clip(np.asarray(p, float), 1e-12, 1 - 1e-12)
+    return {"held_out_log_loss": float(-(k * np.log(p) + (n - k) * np.log1p(-p)).sum() / n.sum()),
+            "held_out_brier": float((k * (1 - p) ** 2 + (n - k) * p**2).sum() / n.sum())}
 
 
 def least_loading_row(model, at: dict, held, study: str, along: str) -> dict:
@@ -189,7 +201,8 @@ def main() -> None:
                         "inside_predictive": int(mine.inside_predictive.sum()),
                         "cells_in_box": len(boxed), "in_box_inside_predictive": int(boxed.inside_predictive.sum()),
                         "share_in_box_inside": float(boxed.inside_predictive.mean()) if len(boxed) else float("nan"),
-                        "training_runs": len(training), "chosen": model.card["candidate"], "fit_s": fit_s})
+                        "training_runs": len(training), "chosen": model.card["candidate"], "fit_s": fit_s,
+                        **held_out_scores(mine.bridged, mine.runs, mine.model_p)})
         if study in LEAST_LOADING_ALONG:
             along = LEAST_LOADING_ALONG[study]
             point = {v: float(cells[v].iloc[0]) for v in names}

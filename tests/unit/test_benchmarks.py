@@ -177,3 +177,17 @@ def test_holdout_predictive_interval_of_one_refit_is_the_binomial_central_interv
     assert wide[0] <= low and wide[1] >= high
     if n >= 12:  # five seeds have too few counts for a 0.3 spread of P to move both ends
         assert wide != (int(low), int(high))
+
+
+def test_holdout_scores_are_the_log_loss_and_brier_of_the_runs_behind_each_cell():
+    """Reference: sklearn.metrics.log_loss and brier_score_loss on the runs spelt out one by one (tolerance
+    1e-12)."""
+    from sklearn.metrics import brier_score_loss, log_loss
+
+    holdout = _load("holdout")
+    k, n, p = [3, 0, 8], [8, 4, 8], [0.3, 0.1, 0.9]
+    y = [1] * 3 + [0] * 5 + [0] * 4 + [1] * 8
+    q = [0.3] * 8 + [0.1] * 4 + [0.9] * 8
+    scores = holdout.held_out_scores(k, n, p)
+    assert scores["held_out_log_loss"] == pytest.approx(log_loss(y, q), abs=1e-12)
+    assert scores["held_out_brier"] == pytest.approx(brier_score_loss(y, q), abs=1e-12)
