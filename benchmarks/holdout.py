@@ -56,6 +56,7 @@ GEOMETRY = "geometry"
 LEAST_LOADING_ALONG = {FIG14: "rate", GEOMETRY: "restriction_diameter"}  # study -> the variable its ladders move
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "studies"))
 from bridging_statistics import logistic_half_point  # noqa: E402  (the Fig. 14 study's own fit, studies/fig14.py)
+from geometry import INCH  # noqa: E402  (the geometry study's diameters are in inches)
 
 
 def predictive_interval(n: int, members: np.ndarray, level: float = 0.95) -> tuple[int, int]:
@@ -297,14 +298,11 @@ def _plot_geometry(model, point, least_rows, path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from fiberdesign.surrogate.variables import VARIABLES
-
-    inch = VARIABLES["restriction_diameter"]
     rows = sorted(least_rows, key=lambda r: r["restriction_diameter_in"])
     at = np.array([r["restriction_diameter_in"] for r in rows])
     fig, ax = plt.subplots(figsize=(7, 4.5))
     dense = np.linspace(min(at.min(), 0.2), max(at.max(), 0.6), 25)
-    line = [least_loading(model, {**point, "restriction_diameter": inch.to_si(f"{d} in")}) for d in dense]
+    line = [least_loading(model, {**point, "restriction_diameter": d * INCH}) for d in dense]
     ax.plot(dense, line, color="tab:blue", label="model trained without the study (P = 0.5)")
     model_mid = np.array([r["model_least_loading_g_per_L"] for r in rows], float)
     ax.errorbar(at - 0.004, model_mid, yerr=[model_mid - [r["model_95_low"] for r in rows],

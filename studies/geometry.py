@@ -6,7 +6,8 @@ Usage::
         [--diameters 0.2 0.3 0.4 0.5] [--loadings 7.5 15 30] [--seeds 8] [--workers 2]
 
 The base is the shipped model's (the campaign's scene: Table 4's 60 cP fluid at 1 kg/s, fibers of 15 mm
-and 3.7 MPa, the fast preset), so the study asks the model about the geometry alone. Each restriction
+and 3.7 MPa, in its own numerics: time-step safety 0.3, drag every 5 steps), so the study asks the model about
+the geometry alone. Each restriction
 diameter (``--diameters``, inches; the base's 0.25 in is left out, so no cell shares a design point with
 the campaign's base runs) runs a loading ladder with ``--seeds`` seeds; a run bridges when it ends with a
 permanent plug (the outcome's rule, as in :mod:`fig14`). Per diameter the least loading is read two ways

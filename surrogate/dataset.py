@@ -120,7 +120,7 @@ def base_scene(scene) -> dict:
     # Fiber.sphere_spacing): the base has it, and the spheres it gives at the default length
     spacing = scene.fiber.sphere_spacing or scene.fiber.bond_length
     if spacing > 0:
-        data["fiber"]["sphere_spacing"] = float(f"{spacing:.10g}")
+        data["fiber"]["sphere_spacing"] = _canonical(spacing)
         data["fiber"]["spheres"] = spheres_at_spacing(default.fiber.length, scene.fiber.diameter, spacing)
     return data
 

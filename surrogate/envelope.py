@@ -315,7 +315,8 @@ def mark_paper_point(ax, env: Envelope) -> bool:
     from fiberdesign.scene import Scene
 
     vx, vy, show = VARIABLES[env.x], VARIABLES[env.y], env.display
-    x, y = vx.of(Scene()), vy.of(Scene())
+    paper = Scene()
+    x, y = vx.of(paper), vy.of(paper)
     if env.entrances or not (min(env.x_values) <= x <= max(env.x_values)
                              and min(env.y_values) <= y <= max(env.y_values)):
         return False

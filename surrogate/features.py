@@ -92,8 +92,9 @@ EXPOSURE_SETS += tuple(name + BLEND for name in EXPOSURE_SETS)
 # (surrogate.table) that quantity as the coordinate of one variable's axis: every input of the set is then
 # linear in the log of an axis coordinate, and the table is exact between its nodes (variable -> quantity)
 AXIS_QUANTITIES = {"exposure_drag": {"viscosity": "drag_viscosity"}}
-for _name in ("exposure_drag" + BLEND, "exposure_drag" + GEOMETRY, "exposure_drag" + GEOMETRY + BLEND):
-    AXIS_QUANTITIES[_name] = AXIS_QUANTITIES["exposure_drag"]
+for _name in MODEL_FEATURES:  # its +geometry and +blend variants alike
+    if _name.startswith("exposure_drag+"):
+        AXIS_QUANTITIES[_name] = AXIS_QUANTITIES["exposure_drag"]
 
 
 def design_values(values, base) -> dict[str, np.ndarray]:

@@ -76,12 +76,17 @@ RULE_FEATURES = ("beta", "elastoviscous", "fibers_pumped", "reynolds_throat", "c
 GEOMETRY_VARIABLES = ("fiber_length", "restriction_diameter")
 
 
+def varies(table, name: str) -> bool:
+    """True when the runs of ``table`` hold ``name`` and it takes more than one value among them."""
+    return name in table and bool(table[name].max() > table[name].min())
+
+
 def geometry_candidates(candidates: dict, table) -> dict:
     """``candidates`` as they are, or, when the runs vary the fiber length or the restriction diameter, those
     whose inputs agree with the geometry's signs, each with the geometry's groups
     (:data:`fiberdesign.surrogate.features.GEOMETRY`); the others are left out (they would leave P blind to
     the geometry, or move it against beta)."""
-    if not any(name in table and table[name].max() > table[name].min() for name in GEOMETRY_VARIABLES):
+    if not any(varies(table, name) for name in GEOMETRY_VARIABLES):
         return candidates
     return {name + GEOMETRY: {**spec, "features": spec["features"] + GEOMETRY} for name, spec in candidates.items()
             if spec["features"] in GEOMETRY_SETS}
@@ -90,8 +95,7 @@ def geometry_candidates(candidates: dict, table) -> dict:
 def blend_candidates(candidates: dict, table) -> dict:
     """``candidates`` as they are, or, when the runs vary a blend's particle share, each with the share as one
     more input (:data:`fiberdesign.surrogate.features.BLEND`; no Table 3 sign, so no monotone constraint)."""
-    share = table["particle_share"] if "particle_share" in table else None
-    if share is None or share.max() <= share.min():
+    if not varies(table, "particle_share"):
         return candidates
     return {name + BLEND: {**spec, "features": spec["features"] + BLEND} for name, spec in candidates.items()}
 
@@ -451,8 +455,7 @@ def _train(table, base, *, candidates, repeats, seed, command, noise_draws, boot
                          f"{int(counts.get(True, 0))} bridged, {int(counts.get(False, 0))} not")
     candidates = blend_candidates(geometry_candidates(candidates, data), data)
     comparison = compare_candidates(data, candidates, repeats=repeats, seed=seed)
-    ranges = {name: (float(data[name].min()), float(data[name].max())) for name in VARIABLES if name in data
-              if data[name].max() > data[name].min()}
+    ranges = {name: (float(data[name].min()), float(data[name].max())) for name in VARIABLES if varies(data, name)}
     name, model, limit = choose(comparison, data, base, candidates, ranges, repeats)
     spec = candidates[name]
     model.members = bootstrap_members(data, spec, draws=bootstrap_draws, seed=seed)
