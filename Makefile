@@ -96,6 +96,8 @@ campaign: $(STAMP)
 	$(VENV)/bin/fiberdesign sample data/campaign/replicates.toml --out data/campaign
 	$(VENV)/bin/fiberdesign sample studies/plans/table3_box.toml --out data/campaign_table3_box
 	$(VENV)/bin/fiberdesign sample studies/plans/geometry.toml --out data/campaign_geometry --workers 2
+	$(PY) studies/campaign_summary.py data/campaign_geometry --plan studies/plans/geometry.toml \
+		--out studies/results/campaign_geometry --by fiber_length restriction_diameter
 
 geometry: $(STAMP)
 	$(PY) studies/geometry.py --base data/campaign/base.toml --out out/geometry --runs out/runs --seeds 8

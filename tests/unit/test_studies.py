@@ -465,3 +465,40 @@ def test_export_rebuilds_a_geometry_study_and_keeps_a_run_folders_own_result(tmp
     pd.DataFrame([{**rows[1], "loading": 20.0}]).to_csv(study / "runs.csv", index=False)  # not the scene it ran
     failed = subprocess.run(command, capture_output=True, text=True)
     assert failed.returncode != 0 and "nothing of it is exported" in failed.stderr
+
+
+def test_campaign_summary_counts_the_runs_their_cost_and_the_share_bridged_by_bins(tmp_path, save_synthetic_run):
+    """studies/campaign_summary.py on a synthetic campaign whose fibers bridge when longer than 12 mm: every
+    run joined with its plan scene's estimate (fiberdesign.cost.run_cost, to round-off), core-hours the sum of
+    the wall times (1 s a run), and the share bridged 0 in the shortest third of fiber lengths and 1 in the
+    longest, each with its exact binomial interval (reference: scipy.stats.binomtest, to 1e-12)."""
+    from scipy.stats import binomtest
+
+    from fiberdesign import Scene
+    from fiberdesign.batch import scene_key
+    from fiberdesign.cost import run_cost
+    from fiberdesign.surrogate.plan import SamplingPlan
+
+    summary_module = _load("campaign_summary")
+    Scene().replace(fiber__stiffness_calibration=59.5).to_toml(tmp_path / "base.toml")
+    plan = SamplingPlan.from_dict({"plan": {"base": "base.toml", "points": 12, "sampler_seed": 3}, "variables": {
+        "loading": {"low": "7.5 g/L", "high": "30 g/L"}, "stiffness": {"low": "2 MPa", "high": "6 MPa"},
+        "rate": {"low": "0.5 kg/s", "high": "2 kg/s"}, "viscosity": {"low": "12 cP", "high": "200 cP"},
+        "fiber_length": {"low": "6 mm", "high": "20 mm"}}}, root=tmp_path)
+    scenes = [scene for _, _, scene in plan.scenes()]
+    for scene in scenes:
+        save_synthetic_run(tmp_path / "c" / "runs" / scene_key(scene), scene,
+                           "permanent" if scene.fiber.length > 0.012 else "none")
+    table, failed, planned = summary_module.run_rows(tmp_path / "c", plan)
+    assert planned == len(table) == 12 and not failed
+    for scene in scenes:
+        row = table.set_index("run").loc[scene_key(scene)]
+        assert (row.estimate_passing_s, row.estimate_held_s) == pytest.approx(run_cost(scene), rel=1e-12)
+    result = summary_module.summary(table, failed, planned, ["fiber_length"], 3)
+    assert result["core_hours_measured"] == pytest.approx(12 / 3600)
+    assert result["outcomes"]["permanent"] + result["outcomes"]["none"] == 12
+    bins = result["bridged_by_bins"]
+    assert [b["runs"] for b in bins] == [4, 4, 4] and bins[0]["share"] == 0 and bins[-1]["share"] == 1
+    for b in bins:
+        exact = binomtest(b["bridged"], b["runs"]).proportion_ci(0.95, method="exact")
+        assert (b["share_low"], b["share_high"]) == pytest.approx((exact.low, exact.high), abs=1e-12)
