@@ -125,8 +125,8 @@ def main() -> None:
     from fiberdesign.provenance import script_command
     from fiberdesign.surrogate.dataset import gather, shipped_run_roots
     from fiberdesign.surrogate.model import Surrogate
-    from fiberdesign.surrogate.training import (CANDIDATES, FORM_TRIALS, SHIPPED_FAMILIES, feature_table, make_classifier,
-                                    train)
+    from fiberdesign.surrogate.training import (CANDIDATES, FORM_TRIALS, SHIPPED_FAMILIES, candidates_for,
+                                                feature_table, make_classifier, train)
     from fiberdesign.surrogate.variables import VARIABLES
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -178,7 +178,7 @@ def main() -> None:
         p = model.probability(values)
         draws = model.member_probabilities(values)
         # the same candidate fitted on every run, the cell's own included: can the form fit the cell at all?
-        spec = shipped[model.card["candidate"]]
+        spec = candidates_for(shipped, table)[model.card["candidate"]]  # the forms train compared
         with_cells = Surrogate(make_classifier(spec).fit(feature_table(table, spec["features"]),
                                                          table.bridged.astype(int)), spec["features"], gathered.base)
         p_with = with_cells.probability(values)

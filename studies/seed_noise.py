@@ -47,13 +47,14 @@ def main() -> None:
     from fiberdesign.surrogate.dataset import design_points, training_rows
     from fiberdesign.surrogate.features import MODEL_FEATURES
     from fiberdesign.surrogate.plan import SamplingPlan
-    from fiberdesign.surrogate.training import CANDIDATES, FORM_TRIALS, bootstrap_verdict, noise_bootstrap, seed_spread, spread_summary
+    from fiberdesign.surrogate.training import (CANDIDATES, FORM_TRIALS, bootstrap_verdict, candidates_for,
+                                                noise_bootstrap, seed_spread, spread_summary)
     from fiberdesign.surrogate.variables import VARIABLES
 
     stem = Path(args.model).with_suffix("")
     card = json.loads(Path(f"{stem}.card.json").read_text())
     data = training_rows(pd.read_csv(f"{stem}.dataset.csv"))
-    forms = {**CANDIDATES, **FORM_TRIALS}
+    forms = candidates_for({**CANDIDATES, **FORM_TRIALS}, data)  # the forms train compares on these runs
     name = args.candidate or card["candidate"]
     if name not in forms:
         raise SystemExit(f"--candidate must be one of {', '.join(forms)}; got {name!r}")

@@ -100,6 +100,12 @@ def blend_candidates(candidates: dict, table) -> dict:
     return {name + BLEND: {**spec, "features": spec["features"] + BLEND} for name, spec in candidates.items()}
 
 
+def candidates_for(candidates: dict, table) -> dict:
+    """The forms ``train`` compares on ``table``: ``candidates`` with the geometry's and then a blend's
+    inputs where the runs vary them (:func:`geometry_candidates`, :func:`blend_candidates`)."""
+    return blend_candidates(geometry_candidates(candidates, table), table)
+
+
 def make_classifier(spec: dict) -> BridgingClassifier:
     params = {k: v for k, v in spec.items() if k != "features"}
     return BridgingClassifier(monotone=MODEL_FEATURES[spec["features"]], **params)
@@ -453,7 +459,7 @@ def _train(table, base, *, candidates, repeats, seed, command, noise_draws, boot
     if len(counts) < 2 or counts.min() < 10:
         raise InputError("training runs", "at least 10 runs of each outcome (bridged and not)",
                          f"{int(counts.get(True, 0))} bridged, {int(counts.get(False, 0))} not")
-    candidates = blend_candidates(geometry_candidates(candidates, data), data)
+    candidates = candidates_for(candidates, data)
     comparison = compare_candidates(data, candidates, repeats=repeats, seed=seed)
     ranges = {name: (float(data[name].min()), float(data[name].max())) for name in VARIABLES if varies(data, name)}
     name, model, limit = choose(comparison, data, base, candidates, ranges, repeats)

@@ -21,6 +21,7 @@ from fiberdesign.surrogate.table import file_sha256, load_table, table_path
 from fiberdesign.surrogate.variables import VARIABLES
 
 RESOLVED_IN_ONE_WAY_RUNS = ("loading", "stiffness", "rate", "viscosity")
+GEOMETRY = ("fiber_length", "restriction_diameter")  # the geometry campaign's axes (issue 25, eq. 8's signs)
 DATA = Path(__file__).parents[2] / "data"
 SHIPPED_RUNS = shipped_run_roots(DATA)  # as `make model` trains it
 
@@ -42,13 +43,13 @@ def _grid(ranges, n=6):
 def test_all_five_table3_trends_hold_at_every_grid_point(shipped, source):
     path, model = shipped
     answer = model if source == "model" else load_table(table_path(path), file_sha256(path))
-    assert {"loading", "stiffness", "rate", "viscosity", "cohesion"} <= set(model.ranges)
+    assert {"loading", "stiffness", "rate", "viscosity", "cohesion", *GEOMETRY} <= set(model.ranges)
     names, mesh = _grid(model.ranges)
     p = answer.probability({k: m.ravel() for k, m in zip(names, mesh)}).reshape(mesh[0].shape)
     for axis, name in enumerate(names):
         step = VARIABLES[name].sign * np.diff(p, axis=axis)
         assert step.min() >= -1e-12, f"{source}: P falls against Table 3 along {name} by {-step.min():.3g}"
-        if name in RESOLVED_IN_ONE_WAY_RUNS:
+        if name in RESOLVED_IN_ONE_WAY_RUNS + GEOMETRY:
             assert step.max() > 0, f"{source}: P does not respond to {name} anywhere on the grid"
 
 
@@ -123,3 +124,18 @@ def test_the_envelope_shows_the_fig14_seeds_beside_the_model(shipped):
         assert row["model_low"] <= row["model_p"] <= row["model_high"]
     fixed_cohesion = envelope(model, "loading", "rate", {"viscosity": 0.06, "cohesion": 50.0}, n=10)
     assert not {(round(r["loading"], 6), round(r["rate"], 6)) for r in fixed_cohesion.seed_spread} & cells
+
+
+def test_a_check_at_a_0_40_in_perforation_with_a_10_mm_fiber_is_inside_the_training_ranges(shipped):
+    """Issue 25: the geometry campaign spans 0.2-0.6 in and 6-20 mm, so a user with 0.40 in perforations or a
+    shorter fiber gets an answer without an extrapolation warning, and the answer moves with them the way the
+    paper's eq. 8 says (beta = D_floc / D_t: a larger hole bridges less, a longer fiber more)."""
+    from fiberdesign.surrogate.envelope import check_design
+
+    _, model = shipped
+    point = {"loading": 15.0, "rate": 1.0, "viscosity": 0.06}
+    at_040 = check_design(model, {**point, "restriction_diameter": 0.40 * 0.0254, "fiber_length": 0.010})
+    assert not at_040.warnings, at_040.warnings
+    at_025 = check_design(model, {**point, "restriction_diameter": 0.25 * 0.0254, "fiber_length": 0.010})
+    longer = check_design(model, {**point, "restriction_diameter": 0.40 * 0.0254, "fiber_length": 0.018})
+    assert at_040.probability < at_025.probability and at_040.probability < longer.probability
