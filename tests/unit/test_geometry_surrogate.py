@@ -91,6 +91,17 @@ def test_the_envelope_over_fiber_length_and_restriction_diameter_marks_the_paper
     assert png.stat().st_size > 10_000 and rows
 
 
+def test_the_chosen_geometry_form_is_found_among_the_forms_train_compared(trained, campaign):
+    """benchmarks/holdout.py and studies/seed_noise.py refit the chosen form by its name: a geometry model's is
+    a `+geometry` name that CANDIDATES alone does not hold, so they look it up in training.candidates_for."""
+    from fiberdesign.surrogate.training import CANDIDATES, candidates_for
+
+    model = trained[0]
+    assert model.card["candidate"] not in CANDIDATES
+    spec = candidates_for(CANDIDATES, gather([campaign]).table)[model.card["candidate"]]
+    assert spec["features"] == model.feature_set
+
+
 def test_the_holdout_benchmark_reads_the_least_loading_along_the_restriction_diameter(trained, tmp_path):
     """benchmarks/holdout.py's geometry rows: the model's least loading where P = 1/2 (reference: the rule's
     own, 15 g/L x ((L/D_t) / 1.5)^-2, tolerance 35 %) and the direct runs' logistic fit of a ladder drawn from
