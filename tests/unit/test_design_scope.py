@@ -169,7 +169,9 @@ def test_sensitivity_of_the_shipped_model_agrees_with_every_table3_sign(tmp_path
     assert main(["sensitivity", "--out", str(out), "--n", "1024", "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     rows = {r["variable"]: r for r in result["indices"]}
-    assert set(rows) == {"loading", "stiffness", "rate", "viscosity", "cohesion"}
+    # Table 3's five, and the geometry's two (beta's signs) since the geometry batch
+    assert set(rows) == {"loading", "stiffness", "rate", "viscosity", "cohesion", "fiber_length",
+                         "restriction_diameter"}
     assert all(r["sign_agrees"] for r in rows.values()) and (out.with_suffix(".png")).is_file()
     assert all(0 <= r["ST"] + r["ST_conf"] and r["S1"] <= r["ST"] + r["ST_conf"] + r["S1_conf"] for r in rows.values())
     assert main(["sensitivity", "--out", str(out), "--n", "1024"]) == 2  # its files are there: not replaced
