@@ -23,23 +23,22 @@ OUTCOME_COLOURS = {"permanent": "tab:red", "temporary": "tab:orange", "none": "t
 
 
 def run_rows(campaign: Path, plan):
-    """The campaign's runs joined with their plan scene's estimated cost (by the scene key, the run's folder)."""
+    """The campaign's finished runs joined with their plan scene's estimated cost (by the scene key, the run's
+    folder), the failed ones as "run: reason" lines, and the number of scenes the plan holds."""
     from fiberdesign.batch import scene_key
     from fiberdesign.cost import run_cost
     from fiberdesign.surrogate.dataset import gather
 
-    table = gather([campaign]).table.copy()
+    gathered = gather([campaign]).table  # a failed run is a row too, its outcome "failed" with its reason
+    failed = [f"{row.run}: {row.reason}" for row in gathered[gathered.outcome == "failed"].itertuples()]
+    table = gathered[gathered.outcome != "failed"].copy()
     estimates = {scene_key(scene): run_cost(scene) for _, _, scene in plan.scenes()}
-    table["estimate_passing_s"] = [estimates.get(run, (float("nan"),) * 2)[0] for run in table.run]
-    table["estimate_held_s"] = [estimates.get(run, (float("nan"),) * 2)[1] for run in table.run]
-    ranks = []
-    for folder in table.folder:
-        meta = json.loads((Path(folder) / "result.json").read_text())["metadata"]
-        ranks.append(int(meta.get("ranks", 1)))
-    table["ranks"] = ranks
+    passing, held = zip(*(estimates.get(run, (float("nan"), float("nan"))) for run in table.run))
+    table["estimate_passing_s"], table["estimate_held_s"] = passing, held
+    # the ranks each run used are in its result.json only (the training table has no column for them)
+    table["ranks"] = [int(json.loads((Path(folder) / "result.json").read_text())["metadata"].get("ranks", 1))
+                      for folder in table.folder]
     table["core_s"] = table.wall_time_s * table.ranks
-    failed = [json.loads(path.read_text()).get("reason", path.parent.name)
-              for path in sorted(campaign.glob("runs/*/failed.json"))]
     return table, failed, len(estimates)
 
 

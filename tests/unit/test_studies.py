@@ -502,3 +502,11 @@ def test_campaign_summary_counts_the_runs_their_cost_and_the_share_bridged_by_bi
     for b in bins:
         exact = binomtest(b["bridged"], b["runs"]).proportion_ci(0.95, method="exact")
         assert (b["share_low"], b["share_high"]) == pytest.approx((exact.low, exact.high), abs=1e-12)
+    unstable = scenes[0].replace(seed=scenes[0].seed + 1000)  # a run that failed: counted once, not as an outcome
+    folder = tmp_path / "c" / "runs" / scene_key(unstable)
+    folder.mkdir()
+    unstable.to_toml(folder / "scene.toml")
+    (folder / "failed.json").write_text(json.dumps({"reason": "SimulationUnstable: bonds broke"}))
+    table, failed, planned = summary_module.run_rows(tmp_path / "c", plan)
+    assert failed == [f"{folder.name}: SimulationUnstable: bonds broke"] and len(table) == planned == 12
+    assert "failed" not in summary_module.summary(table, failed, planned, [], 3)["outcomes"]
