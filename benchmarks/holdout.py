@@ -85,13 +85,15 @@ def least_loading(model, point: dict, low: float = 0.5, high: float = 200.0, whi
 
 
 def held_out_scores(bridged, runs, p) -> dict:
-    """The held-out runs' mean log loss and Brier score under the model's P of their cells (k of n bridged at
-    P: -(k ln P + (n - k) ln(1 - P)) and k (1 - P)^2 + (n - k) P^2, summed and divided by the runs); P is
-    clipped to [1e-12, 1 - 1e-12] for the log."""
+    """The held-out runs' mean log loss and Brier score under the model's P of their cells (sklearn.metrics,
+    each cell's k bridged and n - k not as two weighted labels at its P); P is clipped to [1e-12, 1 - 1e-12]."""
+    from sklearn.metrics import brier_score_loss, log_loss
+
     k, n = np.asarray(bridged, float), np.asarray(runs, float)
     p = np.clip(np.asarray(p, float), 1e-12, 1 - 1e-12)
-    return {"held_out_log_loss": float(-(k * np.log(p) + (n - k) * np.log1p(-p)).sum() / n.sum()),
-            "held_out_brier": float((k * (1 - p) ** 2 + (n - k) * p**2).sum() / n.sum())}
+    labels, probability, weight = np.r_[np.ones_like(k), np.zeros_like(k)], np.r_[p, p], np.r_[k, n - k]
+    return {"held_out_log_loss": float(log_loss(labels, probability, sample_weight=weight, labels=[0, 1])),
+            "held_out_brier": float(brier_score_loss(labels, probability, sample_weight=weight))}
 
 
 def least_loading_row(model, at: dict, held, study: str, along: str) -> dict:
