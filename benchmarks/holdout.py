@@ -53,10 +53,11 @@ import numpy as np
 
 FIG14 = "fig14_zone"
 GEOMETRY = "geometry"
-LEAST_LOADING_ALONG = {FIG14: "rate", GEOMETRY: "restriction_diameter"}  # study -> the variable its ladders move
+GEOMETRY_LENGTH = "geometry_length"  # studies/geometry.py --lengths: a fiber-length ladder, exported by that name
+# study -> the variable its ladders move
+LEAST_LOADING_ALONG = {FIG14: "rate", GEOMETRY: "restriction_diameter", GEOMETRY_LENGTH: "fiber_length"}
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "studies"))
 from bridging_statistics import logistic_half_point  # noqa: E402  (the Fig. 14 study's own fit, studies/fig14.py)
-from geometry import INCH  # noqa: E402  (the geometry study's diameters are in inches)
 
 
 def predictive_interval(n: int, members: np.ndarray, level: float = 0.95) -> tuple[int, int]:
@@ -248,9 +249,10 @@ def main() -> None:
     if FIG14 in least_models:
         _plot_fig14(cells_table[cells_table.study == FIG14], *least_models[FIG14],
                     [r for r in least_rows if r["study"] == FIG14], out / "fig14.png")
-    if GEOMETRY in least_models:
-        _plot_geometry(*least_models[GEOMETRY], [r for r in least_rows if r["study"] == GEOMETRY],
-                       out / "geometry.png")
+    for study in (GEOMETRY, GEOMETRY_LENGTH):
+        if study in least_models:
+            _plot_geometry(*least_models[study], [r for r in least_rows if r["study"] == study],
+                           out / f"{study}.png", LEAST_LOADING_ALONG[study])
 
 
 def _plot_fig14(cells, model, point, least_rows, path) -> None:
@@ -292,43 +294,50 @@ def _plot_fig14(cells, model, point, least_rows, path) -> None:
     plt.close(fig)
 
 
-def _plot_geometry(model, point, least_rows, path) -> None:
-    """The held-out model's least loading against the restriction diameter (a line; its refits' 95 % at the
-    study's diameters) beside the direct runs' logistic estimate (95 % bootstrap)."""
+def _plot_geometry(model, point, least_rows, path, along: str = "restriction_diameter") -> None:
+    """The held-out model's least loading along the restriction diameter or the fiber length (``along``; a
+    line; its refits' 95 % at the study's values) beside the direct runs' logistic estimate (95 % bootstrap)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rows = sorted(least_rows, key=lambda r: r["restriction_diameter_in"])
-    at = np.array([r["restriction_diameter_in"] for r in rows])
+    from fiberdesign.surrogate.variables import VARIABLES
+
+    var = VARIABLES[along]
+    column, unit, per_si = var.field_column, var.unit, var.in_unit(1.0)
+    rows = sorted(least_rows, key=lambda r: r[column])
+    at = np.array([r[column] for r in rows])
+    span = (0.2, 0.6) if along == "restriction_diameter" else (6.0, 20.0)  # the geometry campaign's box
+    nudge = 0.01 * (span[1] - span[0])
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    dense = np.linspace(min(at.min(), 0.2), max(at.max(), 0.6), 25)
-    line = [least_loading(model, {**point, "restriction_diameter": d * INCH}) for d in dense]
+    dense = np.linspace(min(at.min(), span[0]), max(at.max(), span[1]), 25)
+    line = [least_loading(model, {**point, along: v / per_si}) for v in dense]
     ax.plot(dense, line, color="tab:blue", label="model trained without the study (P = 0.5)")
     model_mid = np.array([r["model_least_loading_g_per_L"] for r in rows], float)
-    ax.errorbar(at - 0.004, model_mid, yerr=[model_mid - [r["model_95_low"] for r in rows],
+    ax.errorbar(at - nudge, model_mid, yerr=[model_mid - [r["model_95_low"] for r in rows],
                                              np.array([r["model_95_high"] for r in rows]) - model_mid],
                 fmt="o", mfc="none", color="tab:blue", capsize=3, label="its bootstrap refits, 95 %")
     for r in rows:
-        d = r["restriction_diameter_in"]
         if r["direct_least_loading_g_per_L"] is not None and np.isfinite(r["direct_95_low"]):
             mid = r["direct_least_loading_g_per_L"]
-            ax.errorbar([d + 0.004], [mid], yerr=[[mid - r["direct_95_low"]], [r["direct_95_high"] - mid]],
+            ax.errorbar([r[column] + nudge], [mid], yerr=[[mid - r["direct_95_low"]], [r["direct_95_high"] - mid]],
                         fmt="ks", capsize=4)
         else:
-            ax.annotate(f"{r['direct_bridged']}/{r['direct_runs']} bridged", (d, 30), ha="center", fontsize=7)
+            ax.annotate(f"{r['direct_bridged']}/{r['direct_runs']} bridged", (r[column], 30), ha="center", fontsize=7)
     ax.plot([], [], "ks", label="direct runs: half bridge (logistic fit, 95 %)")
     ax.axhline(30, color="grey", ls=":", lw=1, label="largest loading run (30 g/L)")
-    ax.plot([0.25], [15], "*", color="tab:orange", mec="k", ms=14, label="flow-loop experiment, 0.25 in (Fig. 14)")
+    if along == "restriction_diameter":
+        ax.plot([0.25], [15], "*", color="tab:orange", mec="k", ms=14, label="flow-loop experiment, 0.25 in (Fig. 14)")
     ax.set_yscale("log")
-    ax.set(xlabel="restriction diameter, in", ylabel="least loading, g/L")
-    ax.set_title("Geometry study held out (60 cP, 1 kg/s, 15 mm fibers)", fontsize=9)
+    ax.set(xlabel=f"{var.label}, {unit}", ylabel="least loading, g/L")
+    other = "fiber_length" if along == "restriction_diameter" else "restriction_diameter"  # the one held fixed
+    fixed = f"{VARIABLES[other].in_unit(point[other]):g} {VARIABLES[other].unit} {VARIABLES[other].label}"
+    ax.set_title(f"Geometry study held out (60 cP, 1 kg/s, {fixed})", fontsize=9)
     ax.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
-
 
 if __name__ == "__main__":
     main()

@@ -45,10 +45,12 @@ def scene_of(kind: str, base, row):
         return base.replace(seed=int(row.seed), operation__mass_flow_rate=float(row.rate),
                             operation__fiber_loading=float(row.loading), operation__injection_time=pumped / row.rate)
     if kind == "geometry":
-        from geometry import INCH
+        from geometry import MM, geometry_changes
 
+        length = getattr(row, "fiber_length_mm", None)  # a study of the diameter alone: the base's fibers
+        length = base.fiber.length / MM if length is None or length != length else float(length)
         return base.replace(seed=int(row.seed), operation__fiber_loading=float(row.loading),
-                            geometry__restriction_diameter=float(row.restriction_diameter_in) * INCH)
+                            **geometry_changes(base, float(row.restriction_diameter_in), length))
     if kind == "calibration":
         return base.replace(seed=int(row.seed), fiber__youngs_modulus=float(row.youngs_modulus_MPa) * 1e6)
     changes = {}

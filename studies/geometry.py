@@ -1,21 +1,24 @@
-"""Least loading that bridges against the restriction diameter, at the Table 4 fluid and rate (issue 25).
+"""Least loading that bridges against the restriction diameter or the fiber length, at the Table 4 fluid and rate
+(issue 25).
 
 Usage::
 
     python studies/geometry.py --base data/campaign/base.toml --out studies/results/geometry --runs RUNS \\
-        [--diameters 0.2 0.3 0.4 0.5] [--loadings 7.5 15 30] [--seeds 8] [--workers 2]
+        [--diameters 0.2 0.3 0.4 0.5] [--lengths 15] [--loadings 7.5 15 30] [--seeds 8] [--workers 2]
 
 The base is the shipped model's (the campaign's scene: Table 4's 60 cP fluid at 1 kg/s, fibers of 15 mm
 and 3.7 MPa, in its own numerics: time-step safety 0.3, drag every 5 steps), so the study asks the model about
-the geometry alone. Each restriction
-diameter (``--diameters``, inches; the base's 0.25 in is left out, so no cell shares a design point with
-the campaign's base runs) runs a loading ladder with ``--seeds`` seeds; a run bridges when it ends with a
-permanent plug (the outcome's rule, as in :mod:`fig14`). Per diameter the least loading is read two ways
-as in :mod:`fig14`: the lowest loading from which every higher one bridges in at least half its seeds, and
-the loading at which half the runs bridge from a logistic fit in ln(loading) with its bootstrap 95 %
-interval. Writes ``runs.csv``, ``cells.csv``, ``least_loading.csv``, ``geometry.png`` and ``study.json``.
-Resumable: the run folders are named by scene. ``benchmarks/holdout.py --hold-out geometry`` trains the
-model without these runs and compares.
+the geometry alone. Each restriction diameter (``--diameters``, inches) and fiber length (``--lengths``, mm;
+the base's by default) runs a loading ladder with ``--seeds`` seeds; leave the base's own pair (0.25 in,
+15 mm) out, so no cell shares a design point with the campaign's base runs. A fiber of another length keeps
+the base chain's sphere spacing, as the geometry campaign's do (``Fiber.sphere_spacing``: a 6 mm fiber is 4
+spheres, a 20 mm one 13). A run bridges when it ends with a permanent plug (the outcome's rule, as in
+:mod:`fig14`). Per ladder the least loading is read two ways as in :mod:`fig14`: the lowest loading from
+which every higher one bridges in at least half its seeds, and the loading at which half the runs bridge
+from a logistic fit in ln(loading) with its bootstrap 95 % interval. Writes ``runs.csv``, ``cells.csv``,
+``least_loading.csv``, ``geometry.png`` and ``study.json``. Resumable: the run folders are named by scene.
+``benchmarks/holdout.py --hold-out NAME`` (NAME: the study's folder once exported to ``data/studies``)
+trains the model without these runs and compares.
 """
 
 from __future__ import annotations
@@ -27,6 +30,23 @@ from bridging_statistics import logistic_half_point, proportion_error_bars
 from fig14 import least_loading
 
 INCH = 0.0254  # m
+MM = 1e-3  # m
+LADDER = ["restriction_diameter_in", "fiber_length_mm"]  # the columns that name a cell's ladder
+
+
+def geometry_changes(base, diameter_in: float, length_mm: float) -> dict:
+    """``Scene.replace`` changes for a restriction diameter (in) and a fiber length (mm): a fiber of another
+    length than the base's keeps the base chain's sphere spacing (the base's own fiber: no change, so the
+    study's first ladders, all at 15 mm, keep their scenes)."""
+    changes = {"geometry__restriction_diameter": diameter_in * INCH}
+    if abs(length_mm * MM - base.fiber.length) > 1e-12:
+        changes.update(fiber__length=length_mm * MM, fiber__sphere_spacing=base.fiber.bond_length)
+    return changes
+
+
+def moved(values: dict) -> str:
+    """The ladder column a study moves: the fiber length when it runs more than one, else the diameter."""
+    return "fiber_length_mm" if len(set(values["fiber_length_mm"])) > 1 else "restriction_diameter_in"
 
 
 def main() -> None:
@@ -35,6 +55,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_study_arguments(parser, "out/geometry", seeds=8)
     parser.add_argument("--diameters", type=float, nargs="+", default=[0.2, 0.3, 0.4, 0.5], help="inches")
+    parser.add_argument("--lengths", type=float, nargs="+", help="fiber lengths, mm (default: the base's)")
     parser.add_argument("--loadings", type=float, nargs="+", default=[7.5, 15, 30], help="g/L")
     args = parser.parse_args()
     import pandas as pd
@@ -43,34 +64,25 @@ def main() -> None:
     from fiberdesign.provenance import script_command
 
     base, out, runs_dir = open_study(args)
+    lengths = args.lengths or [base.fiber.length / MM]
     jobs, labels = [], []
     for diameter in args.diameters:
-        for loading in args.loadings:
-            for seed in range(args.first_seed, args.first_seed + args.seeds):
-                scene = base.replace(seed=seed, geometry__restriction_diameter=diameter * INCH,
-                                     operation__fiber_loading=loading)
-                jobs.append((runs_dir / scene_key(scene), scene))
-                labels.append({"restriction_diameter_in": diameter, "loading": loading})
+        for length in lengths:
+            for loading in args.loadings:
+                for seed in range(args.first_seed, args.first_seed + args.seeds):
+                    scene = base.replace(seed=seed, operation__fiber_loading=loading,
+                                         **geometry_changes(base, diameter, length))
+                    jobs.append((runs_dir / scene_key(scene), scene))
+                    labels.append({"restriction_diameter_in": diameter, "fiber_length_mm": length, "loading": loading})
     done = run_all(jobs, workers=args.workers, label="geometry ladders")
     runs = pd.DataFrame([{**label, **row} for label, row in zip(labels, done.to_dict("records"))])
     runs.to_csv(out / "runs.csv", index=False)
     ok = runs[runs.outcome != "failed"].assign(bridged=lambda r: r.outcome == "permanent")
-    cells = (ok.groupby(["restriction_diameter_in", "loading"])
-             .agg(bridged=("bridged", "sum"), runs=("bridged", "size"), fraction=("bridged", "mean")).reset_index())
-    cells["bridges"] = cells.fraction >= 0.5
+    cells, least = ladder_tables(ok)
     cells.to_csv(out / "cells.csv", index=False)
-    rows = []
-    for diameter in args.diameters:
-        at = ok[ok.restriction_diameter_in == diameter]
-        fit = logistic_half_point(at.loading, at.bridged)
-        rows.append({"restriction_diameter_in": diameter, "fiber_length_over_diameter": base.fiber.length /
-                     (diameter * INCH), "least_loading": least_loading(cells, diameter, "restriction_diameter_in"),
-                     "least_loading_logistic": fit["value"], "least_loading_logistic_95_low": fit["low"],
-                     "least_loading_logistic_95_high": fit["high"], "logistic_slope": fit["slope"],
-                     "plugs": int(at.bridged.sum()), "runs": len(at)})
-    least = pd.DataFrame(rows)
     least.to_csv(out / "least_loading.csv", index=False)
-    print(cells.pivot(index="loading", columns="restriction_diameter_in", values="fraction").to_string())
+    along = moved(cells)
+    print(cells.pivot(index="loading", columns=along, values="fraction").to_string())
     print(least.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
     failed = runs[runs.outcome == "failed"]
     if len(failed):
@@ -79,7 +91,28 @@ def main() -> None:
     (out / "study.json").write_text(json.dumps({"command": script_command(), "fiberdesign_version": __version__,
                                                 "base": base.to_dict(), "seeds": args.seeds,
                                                 "first_seed": args.first_seed, "loadings": args.loadings,
-                                                "diameters_in": args.diameters}, indent=2))
+                                                "diameters_in": args.diameters, "lengths_mm": lengths}, indent=2))
+
+
+def ladder_tables(ok):
+    """(cells: seeds bridged per diameter, length and loading; least: the least loading per ladder) from the
+    finished runs ``ok`` (a column ``bridged``)."""
+    import pandas as pd
+
+    cells = (ok.groupby([*LADDER, "loading"])
+             .agg(bridged=("bridged", "sum"), runs=("bridged", "size"), fraction=("bridged", "mean")).reset_index())
+    cells["bridges"] = cells.fraction >= 0.5
+    rows = []
+    for (diameter, length), at in ok.groupby(LADDER):
+        ladder = cells[(cells.restriction_diameter_in == diameter) & (cells.fiber_length_mm == length)]
+        fit = logistic_half_point(at.loading, at.bridged)
+        rows.append({"restriction_diameter_in": diameter, "fiber_length_mm": length,
+                     "fiber_length_over_diameter": length * MM / (diameter * INCH),
+                     "least_loading": least_loading(ladder, diameter, "restriction_diameter_in"),
+                     "least_loading_logistic": fit["value"], "least_loading_logistic_95_low": fit["low"],
+                     "least_loading_logistic_95_high": fit["high"], "logistic_slope": fit["slope"],
+                     "plugs": int(at.bridged.sum()), "runs": len(at)})
+    return cells, pd.DataFrame(rows)
 
 
 def plot(cells, least, path) -> None:
@@ -90,24 +123,30 @@ def plot(cells, least, path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    along = moved(cells)
+    unit = "mm" if along == "fiber_length_mm" else "in"
     fig, (ax, right) = plt.subplots(1, 2, figsize=(11, 4.5))
-    for diameter, at in cells.groupby("restriction_diameter_in"):
+    for value, at in cells.groupby(along):
         low, high = proportion_error_bars(at.bridged, at.runs)
-        ax.errorbar(at.loading, at.fraction, yerr=[low, high], fmt="o-", capsize=3, label=f"{diameter:g} in")
+        ax.errorbar(at.loading, at.fraction, yerr=[low, high], fmt="o-", capsize=3, label=f"{value:g} {unit}")
     ax.set_xscale("log")
     ax.set_xticks(sorted(cells.loading.unique()), [f"{v:g}" for v in sorted(cells.loading.unique())])
     ax.set_xticks([], minor=True)
     ax.set(xlabel="fiber loading, g/L", ylabel="share of seeds with a permanent plug", ylim=(-0.03, 1.03))
-    ax.legend(title="restriction", fontsize=8)
+    ax.legend(title="fiber length" if unit == "mm" else "restriction", fontsize=8)
     fitted = least.dropna(subset=["least_loading_logistic_95_low"])
-    right.errorbar(fitted.restriction_diameter_in, fitted.least_loading_logistic,
+    right.errorbar(fitted[along], fitted.least_loading_logistic,
                    yerr=[fitted.least_loading_logistic - fitted.least_loading_logistic_95_low,
                          fitted.least_loading_logistic_95_high - fitted.least_loading_logistic],
                    fmt="ks", capsize=4, label="half the runs bridge (logistic fit, 95 %)")
-    right.set(xlabel="restriction diameter, in", ylabel="least loading, g/L", yscale="log")
+    right.set(xlabel="fiber length, mm" if unit == "mm" else "restriction diameter, in",
+              ylabel="least loading, g/L", yscale="log")
     right.axhline(max(cells.loading), color="grey", ls=":", lw=1, label="largest loading run")
     right.legend(fontsize=8)
-    fig.suptitle("Least loading against the restriction diameter (60 cP, 1 kg/s, 15 mm fibers)", fontsize=10)
+    fixed = (f"{cells.restriction_diameter_in.iloc[0]:g} in restriction" if unit == "mm"
+             else f"{cells.fiber_length_mm.iloc[0]:g} mm fibers")
+    what = "the fiber length" if unit == "mm" else "the restriction diameter"
+    fig.suptitle(f"Least loading against {what} (60 cP, 1 kg/s, {fixed})", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -134,6 +134,22 @@ def test_the_holdout_benchmark_reads_the_least_loading_along_the_restriction_dia
     assert rows[0]["model_least_loading_g_per_L"] < rows[1]["model_least_loading_g_per_L"]  # a wider hole
     holdout._plot_geometry(model, point, rows, tmp_path / "geometry.png")
     assert (tmp_path / "geometry.png").stat().st_size > 10_000
+    # a fiber-length ladder (studies/geometry.py --lengths; LEAST_LOADING_ALONG's geometry_length): the rule's
+    # least loading falls as the fibers lengthen, and the rows name the length in mm
+    assert holdout.LEAST_LOADING_ALONG[holdout.GEOMETRY_LENGTH] == "fiber_length"
+    at_hole = {**point, "restriction_diameter": 0.3 * 0.0254}
+    rows = []
+    for length in (0.012, 0.018):
+        ladder = pd.DataFrame({"loading": np.repeat([7.5, 15.0, 30.0], 40), "fiber_length": length})
+        ladder["bridged"] = rng.uniform(size=len(ladder)) < truth(ladder.loading, length, 0.3 * 0.0254)
+        row = holdout.least_loading_row(model, {**at_hole, "fiber_length": length}, ladder, "geometry_length",
+                                        "fiber_length")
+        assert row["fiber_length_mm"] == pytest.approx(length * 1e3)
+        assert row["model_least_loading_g_per_L"] == pytest.approx(15.0 * (length / 0.00762 / 1.5) ** -2, rel=0.35)
+        rows.append(row)
+    assert rows[0]["model_least_loading_g_per_L"] > rows[1]["model_least_loading_g_per_L"]  # longer fibers
+    holdout._plot_geometry(model, at_hole, rows, tmp_path / "geometry_length.png", "fiber_length")
+    assert (tmp_path / "geometry_length.png").stat().st_size > 10_000
 
 
 def test_the_fast_table_of_a_geometry_model_is_within_its_tolerance(trained):

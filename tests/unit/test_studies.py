@@ -510,3 +510,46 @@ def test_campaign_summary_counts_the_runs_their_cost_and_the_share_bridged_by_bi
     table, failed, planned = summary_module.run_rows(tmp_path / "c", plan)
     assert failed == [f"{folder.name}: SimulationUnstable: bonds broke"] and len(table) == planned == 12
     assert "failed" not in summary_module.summary(table, failed, planned, [], 3)["outcomes"]
+
+
+def test_a_fiber_length_ladder_keeps_the_base_chains_sphere_spacing_and_is_read_per_ladder(tmp_path):
+    """studies/geometry.py --lengths: a fiber of another length than the base's keeps the base chain's sphere
+    spacing (as the geometry campaign's fibers do: a 6 mm fiber of 1.6 mm spheres 4 spheres, a 20 mm one 13),
+    the base's own length leaves the scene as it was (the diameter study's scenes keep their names); its
+    cells and least loadings come one per (diameter, length) ladder, and studies/export_runs.py rebuilds a
+    length ladder's scenes as the study built them."""
+    import subprocess
+
+    from fiberdesign import Scene
+    from fiberdesign.batch import scene_key
+
+    geometry = _load("geometry")
+    base = Scene().replace(fiber__length=0.015, fiber__diameter=0.0016, fiber__spheres=10)
+    assert geometry.geometry_changes(base, 0.25, 15.0) == {"geometry__restriction_diameter": pytest.approx(0.00635)}
+    for length, spheres in ((6.0, 4), (20.0, 13)):
+        scene = base.replace(**geometry.geometry_changes(base, 0.25, length))
+        assert scene.fiber.length == pytest.approx(length * 1e-3) and scene.fiber.spheres == spheres
+        assert scene.fiber.sphere_spacing == pytest.approx(base.fiber.bond_length)
+    runs = pd.DataFrame({"restriction_diameter_in": 0.25, "fiber_length_mm": [6.0] * 4 + [20.0] * 4,
+                         "loading": [7.5, 7.5, 30.0, 30.0] * 2,
+                         "bridged": [False, False, False, True, False, True, True, True]})
+    cells, least = geometry.ladder_tables(runs)
+    assert len(cells) == 4 and geometry.moved(cells) == "fiber_length_mm"
+    assert cells.set_index(["fiber_length_mm", "loading"]).fraction.to_dict() == {
+        (6.0, 7.5): 0.0, (6.0, 30.0): 0.5, (20.0, 7.5): 0.5, (20.0, 30.0): 1.0}
+    assert least.set_index("fiber_length_mm").least_loading.to_dict() == {6.0: 30.0, 20.0: 7.5}
+    assert least.set_index("fiber_length_mm").fiber_length_over_diameter[20.0] == pytest.approx(20 / 6.35)
+    study = tmp_path / "geometry_length"
+    study.mkdir()
+    (study / "study.json").write_text(json.dumps({"command": "python studies/geometry.py", "base": base.to_dict(),
+                                                  "diameters_in": [0.25], "lengths_mm": [6.0],
+                                                  "fiberdesign_version": "test"}))
+    scene = base.replace(seed=3, operation__fiber_loading=15.0, **geometry.geometry_changes(base, 0.25, 6.0))
+    row = {"restriction_diameter_in": 0.25, "fiber_length_mm": 6.0, "loading": 15.0, "seed": 3,
+           "folder": str(tmp_path / "runs" / scene_key(scene)), "outcome": "none", "time_to_bridge_s": "",
+           "fibers_in_plug": 0, "wall_time_s": 5.0, "simulated_time_s": 1.0, "fibers_injected": 900, "reason": ""}
+    pd.DataFrame([row]).to_csv(study / "runs.csv", index=False)
+    subprocess.run([sys.executable, str(STUDIES / "export_runs.py"), str(study), "--out", str(tmp_path / "out")],
+                   check=True, capture_output=True)
+    exported = Scene.from_toml(tmp_path / "out" / "geometry_length" / "runs" / scene_key(scene) / "scene.toml")
+    assert exported.fiber.spheres == 4 and exported.fiber.length == pytest.approx(0.006)
