@@ -2,8 +2,9 @@
 
 Reference: direct runs (``data/studies/geometry_length``, exported from ``studies/results/geometry_length``,
 made by ``make geometry``: fibers 6, 10 and 20 mm long at the base's 0.25 in restriction, loadings 7.5, 15 and
-30 g/L, 8 seeds a cell, the shipped model's base scene otherwise: 60 cP, 1 kg/s, 3.7 MPa; the fibers keep the
-base chain's sphere spacing, as the geometry campaign's do). ``benchmarks/holdout.py --hold-out
+30 g/L, 6 seeds a cell (not the diameter study's 8: the session's cores held 54 runs, not 72), the shipped
+model's base scene otherwise: 60 cP, 1 kg/s, 3.7 MPa; the fibers keep the base chain's sphere spacing, as
+the geometry campaign's do). ``benchmarks/holdout.py --hold-out
 geometry_length`` trains the model, by the shipped selection, on every shipped run but those at the study's
 design points, and gives each cell the 95 % predictive interval of its count of seeds bridged.
 
@@ -11,7 +12,8 @@ The study was designed, and these tolerances written, on 2026-12-25 before any o
 after the first geometry study (the diameter ladder) had been looked at, so this one is the check no choice
 of the model's form has seen:
 
-* issue 25's: at least 90 % of the study's cells inside their interval;
+* issue 25's: at least 90 % of the study's cells inside their interval (9 cells: all 9; with 6 seeds a
+  cell's interval is wider than with 8, so this check is the weaker one);
 * the physics the model is built to (beta = D_floc / D_t rises with the fiber length, the paper's eq. 8):
   the held-out model's least loading does not rise as the fibers lengthen, and falls from 6 to 20 mm;
 * the model trained over the geometry scores the held-out runs better (mean log loss, the same runs) than a
@@ -63,6 +65,6 @@ def test_the_held_out_models_least_loading_does_not_rise_with_the_fiber_length(h
 def test_the_geometry_model_scores_the_held_out_length_runs_better_than_a_model_blind_to_the_geometry(held_out):
     scores = pd.read_csv(held_out / "summary.csv").set_index("study").loc[STUDY]
     blind = pd.read_csv(BLIND / "summary.csv").set_index("study").loc[STUDY]
-    assert scores.runs == blind.runs == 72
+    assert scores.runs == blind.runs == 54
     assert scores.held_out_log_loss < blind.held_out_log_loss, (scores.held_out_log_loss, blind.held_out_log_loss)
     assert json.loads((held_out / "holdout.json").read_text())["cells"] == 9
