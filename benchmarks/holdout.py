@@ -57,18 +57,7 @@ GEOMETRY_LENGTH = "geometry_length"  # studies/geometry.py --lengths: a fiber-le
 # study -> the variable its ladders move
 LEAST_LOADING_ALONG = {FIG14: "rate", GEOMETRY: "restriction_diameter", GEOMETRY_LENGTH: "fiber_length"}
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "studies"))
-from bridging_statistics import logistic_half_point  # noqa: E402  (the Fig. 14 study's own fit, studies/fig14.py)
-
-
-def predictive_interval(n: int, members: np.ndarray, level: float = 0.95) -> tuple[int, int]:
-    """Central ``level`` interval of k under the mixture over refits of Binomial(n, P_b)."""
-    from scipy.stats import binom
-
-    k = np.arange(n + 1)
-    pmf = binom.pmf(k[:, None], n, members[None, :]).mean(axis=1)
-    cdf = np.cumsum(pmf)
-    tail = (1 - level) / 2
-    return int(np.searchsorted(cdf, tail - 1e-12)), int(np.searchsorted(cdf, 1 - tail - 1e-12))
+from bridging_statistics import logistic_half_point, predictive_interval  # noqa: E402  (the studies' own statistics)
 
 
 def least_loading(model, point: dict, low: float = 0.5, high: float = 200.0, which=None) -> float:

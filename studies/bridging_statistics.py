@@ -2,7 +2,8 @@
 
 A study counts runs that end with a permanent plug; these helpers turn counts
 into intervals (Clopper-Pearson for fractions of runs, Garwood for plugs per
-fiber) and fits (logistic in ln x for the value where half the runs bridge).
+fiber, a model's predictive interval of a count) and fits (logistic in ln x for
+the value where half the runs bridge).
 """
 
 from __future__ import annotations
@@ -24,6 +25,19 @@ def proportion_error_bars(successes, trials, level: float = 0.95):
         ci = binomtest(k, n).proportion_ci(confidence_level=level)
         lower.append(k / n - ci.low), upper.append(ci.high - k / n)
     return lower, upper
+
+
+def predictive_interval(n: int, members, level: float = 0.95) -> tuple[int, int]:
+    """Central ``level`` interval of k of ``n`` seeds under the mixture over a model's refits b of
+    Binomial(n, P_b) (``members``: the refits' P at one cell): the model's uncertainty and the seeds' chance."""
+    import numpy as np
+    from scipy.stats import binom
+
+    k = np.arange(n + 1)
+    pmf = binom.pmf(k[:, None], n, np.asarray(members, float)[None, :]).mean(axis=1)
+    cdf = np.cumsum(pmf)
+    tail = (1 - level) / 2
+    return int(np.searchsorted(cdf, tail - 1e-12)), int(np.searchsorted(cdf, 1 - tail - 1e-12))
 
 
 def half_chance_loading(plugs: int, exposure: float, fibers_per_loading: float) -> tuple[float, float]:

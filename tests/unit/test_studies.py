@@ -7,6 +7,7 @@ import shutil
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -553,3 +554,24 @@ def test_a_fiber_length_ladder_keeps_the_base_chains_sphere_spacing_and_is_read_
                    check=True, capture_output=True)
     exported = Scene.from_toml(tmp_path / "out" / "geometry_length" / "runs" / scene_key(scene) / "scene.toml")
     assert exported.fiber.spheres == 4 and exported.fiber.length == pytest.approx(0.006)
+
+
+def test_geometry_slopes_recovers_the_slopes_of_a_known_complementary_log_log_law():
+    """studies/geometry_slopes.py's free fit: 4000 Bernoulli draws from P = 1 - exp(-exp(b + w ln x)) give
+    back b and w (reference: the law drawn from; tolerance 0.15, about 3 standard errors at this size), and a
+    study cell's predictive interval under refits all equal to the law is its binomial central interval."""
+    from scipy.stats import binom
+
+    slopes = _load("geometry_slopes")
+    rng = np.random.default_rng(5)
+    X = np.log(rng.uniform(0.5, 2.0, size=(4000, 2)))
+    truth = np.array([-0.5, 1.5, -2.0])
+    y = rng.uniform(size=4000) < slopes.cloglog_p(truth, X)
+    assert slopes.cloglog_fit(X, y) == pytest.approx(truth, abs=0.15)
+    cell = pd.DataFrame({"design_point": ["a"] * 8, "bridged": [True] * 3 + [False] * 5,
+                         **{v: [1.0] * 8 for v in slopes.VARIABLES}})
+    theta = np.array([-0.4, *np.zeros(len(slopes.VARIABLES))])
+    row = slopes.study_cells(cell, theta, np.array([theta] * 20)).iloc[0]
+    p = slopes.cloglog_p(theta, np.zeros((1, len(slopes.VARIABLES))))[0]
+    assert (row.predictive_k_low, row.predictive_k_high) == (int(binom.ppf(0.025, 8, p)), int(binom.ppf(0.975, 8, p)))
+    assert row.inside_predictive and row.k == 3
