@@ -21,7 +21,8 @@ fluid mass):
   times length);
 * fibers pumped n = loading x pumped volume / fiber mass (the pumped volume: the base scene's, or the
   one a design check asks about), and the fibers' volume pumped, phi x pumped volume;
-* the geometry's groups: L / D_t (fiber length over restriction diameter) and D_t / d.
+* the geometry's groups: L / D_t (fiber length over restriction diameter), L / d (the aspect ratio c) and
+  D_t / d.
 
 The monotone model inputs (:data:`MODEL_FEATURES`) carry a Table 3 sign each
 that agrees with every variable they contain: S rises with E and falls with mu
@@ -30,7 +31,8 @@ loading. The Reynolds numbers (rate up, viscosity down) would break that and
 are kept for the record only. The ``exposure`` set puts ln n first: the
 catch-hazard model takes it as the exposure (weight 1), not as a fitted input.
 The ``+geometry`` sets (runs that vary the fiber length or the restriction
-diameter) add ln(L/D_t) (+1) and ln(D_t/d) (-1), signs that agree with beta's.
+diameter) add ln(L/D_t) (+1) and ln(L/d) (+1): beta's signs, and beta's order (the length matters at least
+as much as the hole).
 """
 
 from __future__ import annotations
@@ -68,13 +70,20 @@ MODEL_FEATURES["exposure_drag"] = {EXPOSURE: 0, "log_loading": +1, "log_stiffnes
                                    "log_drag_viscosity": -1, "cohesion": +1}
 # each of the sets whose inputs agree with the geometry's signs once more for runs that vary the fiber length
 # or the restriction diameter (training.geometry_candidates), with two inputs of the paper's groups: ln(L/D_t)
-# (+1: beta = D_floc / D_t rises with it, eq. 8) and ln(D_t/d) (-1: a hole more fiber diameters wide takes
-# more fibers to span). An exposure set's exposure becomes the fibers' volume pumped, not their number: at one
-# fiber length the two differ by a constant (the intercept's), but at a fixed loading longer fibers are fewer,
-# so per fiber the exposure falls as L rises and no sign on ln(L/D_t) could keep P from falling with L. The
-# sets with S = E I / (mu U L^3) are left out: S falls with L, against the fiber length's sign.
+# (+1: beta = D_floc / D_t rises with it, eq. 8) and ln(L/d) (+1: the floc grows with the aspect ratio c, as
+# D_floc = L/2 (1 + N/c) with N = 2/3 phi c^2 does). Their slopes w1, w2 >= 0 give ln L the slope w1 + w2 and
+# ln D_t -w1: P falls with the hole and rises with the length at least as steeply, as beta does
+# (d ln beta / d ln L = 1 + N/(c + N) >= 1 = -d ln beta / d ln D_t). The first form, ln(D_t/d) (-1) in place of
+# ln(L/d), ordered them the other way; fitted on the geometry batches its slope sat at its bound, 0, in the
+# hazard and the gate (96 % and 100 % of the bootstrap refits), so P fell with D_t exactly as steeply as it
+# rose with L, where the batches' free fit (studies/geometry_slopes.py) gives L 3.1 and D_t -1.7 per ln
+# (docs/surrogate.md, "The geometry"). An exposure set's exposure becomes the fibers' volume pumped, not their
+# number: at one fiber length the two differ by a constant (the intercept's), but at a fixed loading longer
+# fibers are fewer, so per fiber the exposure falls as L rises and no sign on ln(L/D_t) could keep P from
+# falling with L. The sets with S = E I / (mu U L^3) are left out: S falls with L, against the fiber length's
+# sign.
 GEOMETRY = "+geometry"
-GEOMETRY_INPUTS = {"log_length_ratio": +1, "log_hole_ratio": -1}
+GEOMETRY_INPUTS = {"log_length_ratio": +1, "log_aspect_ratio": +1}
 GEOMETRY_SETS = ("raw", "exposure", "volume", "exposure_drag")
 for _name in GEOMETRY_SETS:
     _inputs = {k: v for k, v in MODEL_FEATURES[_name].items() if k != EXPOSURE}
@@ -180,6 +189,7 @@ def physics_features(values, base, volume: float | None = None) -> "pandas.DataF
     table["log_fiber_volume_pumped"] = np.log(phi * volume)  # m³ of fiber pumped
     table["log_length_ratio"] = np.log(L / D_t)
     table["log_hole_ratio"] = np.log(D_t / d)
+    table["log_aspect_ratio"] = np.log(c)
     for name in ("loading", "stiffness", "rate", "viscosity"):
         table[f"log_{name}"] = np.log(v[name])
     table["cohesion"] = v["cohesion"]

@@ -421,7 +421,7 @@ def build_table(model, model_sha256: str = "", tolerance: float = 0.02, band_tol
     2.5 % point of 200 refits has a sampling error of that size itself); the measured errors go into
     ``table.error``. An exposure-form model is tabulated as eta = ln(expected plugs), multilinear in the log
     axes for the pairwise hazard (interpolated exactly up to float32, but for the product of two inputs of one
-    axis, such as ln(L/D_t) ln(D_t/d)); a gated one as its hazard's eta and its gate's logit (linear in the
+    axis, such as ln(L/D_t) ln(L/d)); a gated one as its hazard's eta and its gate's logit (linear in the
     log axes), exact alike."""
     from scipy.stats import qmc
 

@@ -1,6 +1,6 @@
 """A campaign over the fiber length and the restriction diameter, and a surrogate trained over them (issue 25,
 item 3), on synthetic run folders drawn from a known rule: training offers only the forms with the geometry's
-groups (ln L/D_t, ln D_t/d), the model is monotone in both as beta is (longer fibers and smaller holes bridge
+groups (ln L/D_t, ln L/d), the model is monotone in both as beta is (longer fibers and smaller holes bridge
 more), and its answers follow the rule."""
 
 import numpy as np

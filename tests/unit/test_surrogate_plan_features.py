@@ -115,13 +115,14 @@ def test_model_features_move_the_way_table3_says():
 
 
 def test_the_geometry_groups_and_the_fiber_volume_pumped():
-    """ln(L/D_t), ln(D_t/d) and the fibers' volume pumped, phi V (reference: their definitions, features.py;
+    """ln(L/D_t), ln(L/d), ln(D_t/d) and the fibers' volume pumped, phi V (reference: their definitions, features.py;
     tolerance 1e-12): 15 mm over 0.25 in is 2.362; at 15 g/L of 1400 kg/m³ fibers in 1.083 L, 11.6 cm³."""
     scene = Scene()
     f = physics_features({"loading": [15.0], "fiber_length": [0.015], "restriction_diameter": [0.00635]},
                          scene).iloc[0]
     assert math.exp(f.log_length_ratio) == pytest.approx(0.015 / 0.00635, rel=1e-12)
     assert math.exp(f.log_hole_ratio) == pytest.approx(0.00635 / scene.fiber.diameter, rel=1e-12)
+    assert math.exp(f.log_aspect_ratio) == pytest.approx(0.015 / scene.fiber.diameter, rel=1e-12)
     volume = scene.operation.injection_time * scene.operation.mass_flow_rate / scene.fluid.density
     assert math.exp(f.log_fiber_volume_pumped) == pytest.approx(15.0 / scene.fiber.density * volume, rel=1e-12)
     # at one fiber length the fiber volume and the fiber count differ by the fiber's volume alone
