@@ -7,7 +7,8 @@
 #                   the paper's scene size (one bridging run), check/envelope against one run, two-way against one-way,
 #                   a full bridging run per atom-step against bare LAMMPS (per preset)
 #   make fig14      the paper's Fig. 14 study (least bridging loading against rate; about 50 min on 2 cores)
-#   make geometry   least loading against the restriction diameter (0.2-0.5 in, 7.5/15/30 g/L, 8 seeds; hours on 2 cores)
+#   make geometry   least loading against the restriction diameter (0.2-0.5 in, 7.5/15/30 g/L, 8 seeds) and the
+#                   fiber length (6/10/20 mm at 0.25 in, 6 seeds); hours on 2 cores
 #   make ladders    loading ladders (7.5/15/30 g/L, 1 kg/s, 12 seeds) at E = 180 and 270 MPa beside Fig. 14 (about 25 min)
 #   make table3     the paper's Table 3 sweep (about 1 h on 2 cores; fig14 then reuses its shared runs)
 #   make table3-two-way  cohesion and viscosity with two-way coupled runs (32 runs, about 40 min on 2 cores)
@@ -16,8 +17,8 @@
 #   make time-vs-error  run time against error of the numerical knobs and the coupling interval, Pareto fronts (about 80 min)
 #   make stability  extreme inputs x time-step multipliers: completed or named, none hangs (about 1 h)
 #   make campaign   the shipped campaign (data/campaign/plan.toml, then replicates.toml: 32 of its points
-#                   with 4 more seeds; the Table 3 box and geometry batches; resumable; hours on 2 cores; the
-#                   adaptive batches: README)
+#                   with 4 more seeds; the Table 3 box batch and the geometry's two batches; resumable; hours
+#                   on 2 cores; the adaptive batches: README)
 #   make model      train the shipped model on it (data/bridging_model.skops + card, dataset, plots)
 
 PYTHON ?= python3
@@ -98,9 +99,14 @@ campaign: $(STAMP)
 	$(VENV)/bin/fiberdesign sample studies/plans/geometry.toml --out data/campaign_geometry --workers 2
 	$(PY) studies/campaign_summary.py data/campaign_geometry --plan studies/plans/geometry.toml \
 		--out studies/results/campaign_geometry --by fiber_length restriction_diameter
+	$(VENV)/bin/fiberdesign sample studies/plans/geometry_second.toml --out data/campaign_geometry_second --workers 2
+	$(PY) studies/campaign_summary.py data/campaign_geometry_second --plan studies/plans/geometry_second.toml \
+		--out studies/results/campaign_geometry_second --by fiber_length restriction_diameter
 
 geometry: $(STAMP)
 	$(PY) studies/geometry.py --base data/campaign/base.toml --out out/geometry --runs out/runs --seeds 8
+	$(PY) studies/geometry.py --base data/campaign/base.toml --out out/geometry_length --runs out/runs \
+		--diameters 0.25 --lengths 6 10 20 --seeds 6
 
 model: $(STAMP)
 	$(VENV)/bin/fiberdesign train data/campaign data/campaign_* data/studies/* --out data/bridging_model --overwrite

@@ -327,11 +327,13 @@ class MonotonePairwiseLogistic(_Logit, ClassifierMixin, BaseEstimator):
 
     MAX_FEATURES = 10
 
-    def __init__(self, signs=None, alpha: float = 1e-3, pair_alpha: float = 0.03, squares: bool = False):
+    def __init__(self, signs=None, alpha: float = 1e-3, pair_alpha: float = 0.03, squares: bool = False,
+                 unpaired=()):
         self.signs = signs
         self.alpha = alpha
         self.pair_alpha = pair_alpha
         self.squares = squares
+        self.unpaired = unpaired
 
     def _design(self, X):
         Z = (X - self.mean_) / self.scale_
@@ -351,9 +353,14 @@ class MonotonePairwiseLogistic(_Logit, ClassifierMixin, BaseEstimator):
         if d > self.MAX_FEATURES:
             raise ValueError(f"{type(self).__name__} takes at most {self.MAX_FEATURES} features; got {d}")
         Z = _standardise(self, X)
-        # with squares, the pair (j, j) is z_j²: its slope 2 w_jj z_j is linear in z too (corner rule holds)
-        self.pairs_ = list(itertools.combinations_with_replacement(range(d), 2) if self.squares
-                           else itertools.combinations(range(d), 2))
+        # with squares, the pair (j, j) is z_j²: its slope 2 w_jj z_j is linear in z too (corner rule holds);
+        # no pair of two ``unpaired`` columns (X's indices; e.g. two inputs of one variable's axis, whose product
+        # the fast table could not interpolate)
+        kept = self._kept(X.shape[1] + (offset is not None))
+        alone = {kept.index(j) for j in self.unpaired if j in kept}
+        self.pairs_ = [(a, b) for a, b in (itertools.combinations_with_replacement(range(d), 2) if self.squares
+                                           else itertools.combinations(range(d), 2))
+                       if a == b or not {a, b} <= alone]
         A = self._design(X)
         C = self._corner_rows(Z, signs, 1 + A.shape[1])
         constraints = [{"type": "ineq", "fun": lambda theta: C @ theta, "jac": lambda theta: C}] if len(C) else []
@@ -391,6 +398,10 @@ class MonotonePairwiseLogistic(_Logit, ClassifierMixin, BaseEstimator):
         """(features, their signs, exposure column or None): the logistic form has no exposure."""
         return X, signs, None
 
+    def _kept(self, n_columns: int) -> list[int]:
+        """The columns of X that :meth:`_split` keeps as features."""
+        return list(range(n_columns))
+
     def decision_function(self, X):
         check_is_fitted(self)
         X = validate_data(self, X, reset=False)
@@ -408,9 +419,12 @@ class MonotonePairwiseHazard(MonotonePairwiseLogistic):
     """
 
     def __init__(self, signs=None, exposure: int = 0, alpha: float = 1e-3, pair_alpha: float = 0.03,
-                 squares: bool = False):
-        super().__init__(signs=signs, alpha=alpha, pair_alpha=pair_alpha, squares=squares)
+                 squares: bool = False, unpaired=()):
+        super().__init__(signs=signs, alpha=alpha, pair_alpha=pair_alpha, squares=squares, unpaired=unpaired)
         self.exposure = exposure
+
+    def _kept(self, n_columns: int) -> list[int]:
+        return [j for j in range(n_columns) if j != self.exposure]
 
     def _split(self, X, signs):
         if not 0 <= self.exposure < X.shape[1]:
@@ -453,8 +467,9 @@ class GatedPairwiseHazard(MonotonePairwiseHazard):
     ungated hazard's optimum by maximum likelihood under both sets of constraints (SLSQP)."""
 
     def __init__(self, signs=None, exposure: int = 0, alpha: float = 1e-3, pair_alpha: float = 0.03,
-                 squares: bool = False, gate_alpha: float = 1e-3):
-        super().__init__(signs=signs, exposure=exposure, alpha=alpha, pair_alpha=pair_alpha, squares=squares)
+                 squares: bool = False, gate_alpha: float = 1e-3, unpaired=()):
+        super().__init__(signs=signs, exposure=exposure, alpha=alpha, pair_alpha=pair_alpha, squares=squares,
+                         unpaired=unpaired)
         self.gate_alpha = gate_alpha
 
     def fit(self, X, y):
@@ -522,12 +537,14 @@ class BridgingClassifier(ClassifierMixin, BaseEstimator):
     alpha : L2 penalty of the logistic, additive and hazard families
     knots : inner knots per feature of the additive and hazard families (at the training quantiles)
     pair_alpha : L2 penalty on the pairwise family's interaction weights
+    unpaired : names of features the pairwise families pair with none of the others in it (by name: X a
+        DataFrame), such as two inputs of one variable's axis
     """
 
     def __init__(self, family: str = "boosting", monotone=None, calibration: str | None = "sigmoid", cv: int = 5,
                  max_iter: int = 200, learning_rate: float = 0.05, max_leaf_nodes: int = 8,
                  min_samples_leaf: int = 10, l2_regularization: float = 1.0, alpha: float = 1e-3,
-                 knots: int = 3, pair_alpha: float = 0.03, squares: bool = False, random_state=0):
+                 knots: int = 3, pair_alpha: float = 0.03, squares: bool = False, unpaired=(), random_state=0):
         self.family = family
         self.monotone = monotone
         self.calibration = calibration
@@ -541,6 +558,7 @@ class BridgingClassifier(ClassifierMixin, BaseEstimator):
         self.knots = knots
         self.pair_alpha = pair_alpha
         self.squares = squares
+        self.unpaired = unpaired
         self.random_state = random_state
 
     def _signs(self, n_features: int) -> np.ndarray:
@@ -559,6 +577,13 @@ class BridgingClassifier(ClassifierMixin, BaseEstimator):
             raise ValueError(f"monotone must hold -1, 0 or 1 for each of the {n_features} features; got {self.monotone}")
         return signs
 
+    def _unpaired_columns(self) -> tuple[int, ...]:
+        names = list(getattr(self, "feature_names_in_", []))
+        missing = set(self.unpaired) - set(names)
+        if missing:
+            raise ValueError(f"unpaired names unknown features: {', '.join(sorted(missing))}")
+        return tuple(names.index(name) for name in self.unpaired)
+
     def _family(self, signs):
         if self.family == "logistic":
             return SignConstrainedLogisticRegression(signs=signs, alpha=self.alpha)
@@ -571,12 +596,12 @@ class BridgingClassifier(ClassifierMixin, BaseEstimator):
                 return MonotoneHazard(signs=signs, exposure=exposure, knots=self.knots, alpha=self.alpha)
             hazard = GatedPairwiseHazard if self.family == "hazard-gated" else MonotonePairwiseHazard
             return hazard(signs=signs, exposure=exposure, alpha=self.alpha, pair_alpha=self.pair_alpha,
-                          squares=self.squares)
+                          squares=self.squares, unpaired=self._unpaired_columns())
         if self.family == "additive":
             return MonotoneAdditiveLogistic(signs=signs, knots=self.knots, alpha=self.alpha)
         if self.family == "pairwise":
             return MonotonePairwiseLogistic(signs=signs, alpha=self.alpha, pair_alpha=self.pair_alpha,
-                                            squares=self.squares)
+                                            squares=self.squares, unpaired=self._unpaired_columns())
         if self.family == "boosting":
             from sklearn.ensemble import HistGradientBoostingClassifier
 

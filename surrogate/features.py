@@ -84,6 +84,10 @@ MODEL_FEATURES["exposure_drag"] = {EXPOSURE: 0, "log_loading": +1, "log_stiffnes
 # sign.
 GEOMETRY = "+geometry"
 GEOMETRY_INPUTS = {"log_length_ratio": +1, "log_aspect_ratio": +1}
+# inputs the pairwise forms pair with each other not at all: both of the geometry's lie on the fiber length's
+# axis, so their product is quadratic in ln L, which the fast table's multilinear nodes, and its band from the
+# refits at the box's corners, cannot carry (surrogate.table; with the product the band missed by 0.37)
+UNPAIRED = tuple(GEOMETRY_INPUTS)
 GEOMETRY_SETS = ("raw", "exposure", "volume", "exposure_drag")
 for _name in GEOMETRY_SETS:
     _inputs = {k: v for k, v in MODEL_FEATURES[_name].items() if k != EXPOSURE}

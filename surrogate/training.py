@@ -25,7 +25,7 @@ import time
 import numpy as np
 
 from .classifier import BridgingClassifier
-from .features import BLEND, EXPOSURE_SETS, GEOMETRY, GEOMETRY_SETS, MODEL_FEATURES
+from .features import BLEND, EXPOSURE_SETS, GEOMETRY, GEOMETRY_SETS, MODEL_FEATURES, UNPAIRED
 from .variables import VARIABLES
 
 CANDIDATES = {
@@ -108,7 +108,8 @@ def candidates_for(candidates: dict, table) -> dict:
 
 def make_classifier(spec: dict) -> BridgingClassifier:
     params = {k: v for k, v in spec.items() if k != "features"}
-    return BridgingClassifier(monotone=MODEL_FEATURES[spec["features"]], **params)
+    inputs = MODEL_FEATURES[spec["features"]]
+    return BridgingClassifier(monotone=inputs, unpaired=tuple(name for name in UNPAIRED if name in inputs), **params)
 
 
 def _cv(table, repeats: int, seed: int) -> list:

@@ -93,6 +93,24 @@ def test_pairwise_family_lets_one_input_change_anothers_effect_and_stays_monoton
         assert grad[0] >= -1e-8 and grad[1] <= 1e-8, (corner, grad)
 
 
+def test_unpaired_inputs_get_no_pair_of_their_own_and_keep_their_pairs_with_the_others():
+    """``unpaired`` (the geometry's two inputs, both on the fiber length's axis: features.UNPAIRED): the
+    pairwise hazard and its gated form fit no weight on their product, keep their pairs with every other
+    input, and drop nothing else; a name the data do not hold is refused by name."""
+    rng = np.random.default_rng(4)
+    X = pd.DataFrame({"log_fibers_pumped": rng.normal(6, 0.5, 400), "a": rng.normal(size=400),
+                      "b": rng.normal(size=400), "c": rng.normal(size=400)})
+    y = (rng.uniform(size=400) < 1 - np.exp(-np.exp(X.a - X.b + X.log_fibers_pumped - 6))).astype(int)
+    for family in ("hazard-pairwise", "hazard-gated"):
+        free = BridgingClassifier(family=family, monotone={"a": 1, "b": 1, "c": -1}, calibration=None).fit(X, y)
+        alone = BridgingClassifier(family=family, monotone={"a": 1, "b": 1, "c": -1}, calibration=None,
+                                   unpaired=("a", "b")).fit(X, y)
+        assert free.model_.pairs_ == [(0, 1), (0, 2), (1, 2)]  # a, b, c after the exposure
+        assert alone.model_.pairs_ == [(0, 2), (1, 2)] and len(alone.model_.pair_coef_) == 2
+    with pytest.raises(ValueError, match="unpaired names unknown features: d"):
+        BridgingClassifier(family="hazard-pairwise", calibration=None, unpaired=("a", "d")).fit(X, y)
+
+
 def test_squares_follow_a_steepening_hazard_and_stay_monotone_in_the_box():
     """Truth: ln(expected plugs) = ln n - 1 + 1.5 z + 1.0 z² on z in [-0.7, 1] (steeper as z grows, monotone
     there: d/dz = 1.5 + 2 z > 0), the exposure n log-uniform over a decade. On fresh draws the hazard with
