@@ -142,6 +142,11 @@ def plot(cells, least, path) -> None:
     right.set(xlabel="fiber length, mm" if unit == "mm" else "restriction diameter, in",
               ylabel="least loading, g/L", yscale="log")
     right.axhline(max(cells.loading), color="grey", ls=":", lw=1, label="largest loading run")
+    for row in least[~least.index.isin(fitted.index)].itertuples():  # no half point inside the loadings run
+        right.annotate(f"{row.plugs}/{row.runs} bridged", (getattr(row, along), max(cells.loading)),
+                       textcoords="offset points", xytext=(0, -14), ha="center", fontsize=8)
+    span = (least[along].max() - least[along].min()) or 1.0
+    right.set_xlim(least[along].min() - 0.1 * span, least[along].max() + 0.1 * span)
     right.legend(fontsize=8)
     fixed = (f"{cells.restriction_diameter_in.iloc[0]:g} in restriction" if unit == "mm"
              else f"{cells.fiber_length_mm.iloc[0]:g} mm fibers")

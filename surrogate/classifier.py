@@ -328,12 +328,13 @@ class MonotonePairwiseLogistic(_Logit, ClassifierMixin, BaseEstimator):
     MAX_FEATURES = 10
 
     def __init__(self, signs=None, alpha: float = 1e-3, pair_alpha: float = 0.03, squares: bool = False,
-                 unpaired=()):
+                 unpaired=(), bounds=None):
         self.signs = signs
         self.alpha = alpha
         self.pair_alpha = pair_alpha
         self.squares = squares
         self.unpaired = unpaired
+        self.bounds = bounds
 
     def _design(self, X):
         Z = (X - self.mean_) / self.scale_
@@ -362,7 +363,7 @@ class MonotonePairwiseLogistic(_Logit, ClassifierMixin, BaseEstimator):
                                            else itertools.combinations(range(d), 2))
                        if a == b or not {a, b} <= alone]
         A = self._design(X)
-        C = self._corner_rows(Z, signs, 1 + A.shape[1])
+        C = self._corner_rows(self._box(Z, X.shape[1] + (offset is not None)), signs, 1 + A.shape[1])
         constraints = [{"type": "ineq", "fun": lambda theta: C @ theta, "jac": lambda theta: C}] if len(C) else []
         penalty = np.concatenate([np.full(d, self.alpha), np.full(len(self.pairs_), self.pair_alpha)])
         loss = (_penalised_log_loss(A, target, penalty) if offset is None
@@ -376,13 +377,25 @@ class MonotonePairwiseLogistic(_Logit, ClassifierMixin, BaseEstimator):
         self.n_iter_ = int(result.nit)
         return self
 
-    def _corner_rows(self, Z, signs, width: int) -> np.ndarray:
+    def _box(self, Z, n_columns: int) -> tuple[np.ndarray, np.ndarray]:
+        """(low, high) of the standardised features over which the signs are kept: the training data's, widened
+        to ``bounds`` (rows low and high by X's columns, NaN: none), such as the features at the corners of the
+        design box the model answers in, where a combined feature (the drag viscosity at the highest rate and
+        viscosity) can lie beyond every training run."""
+        low, high = Z.min(axis=0), Z.max(axis=0)
+        if self.bounds is not None:
+            kept = self._kept(n_columns)
+            given = (np.asarray(self.bounds, float)[:, kept] - self.mean_) / self.scale_
+            low, high = np.fmin(low, given[0]), np.fmax(high, given[1])
+        return low, high
+
+    def _corner_rows(self, box, signs, width: int) -> np.ndarray:
         """Rows acting on theta = (b, w_j.., w_jk..) padded to ``width``: s_j * d logit / d z_j at each corner
-        of the training box (the constraints C theta >= 0), duplicates dropped."""
+        of ``box`` (the constraints C theta >= 0), duplicates dropped."""
         import itertools
 
-        d, rows = Z.shape[1], []
-        for corner in itertools.product(*zip(Z.min(axis=0), Z.max(axis=0))):
+        d, rows = len(box[0]), []
+        for corner in itertools.product(*zip(*box)):
             for j in np.flatnonzero(signs):
                 row = np.zeros(width)
                 row[1 + j] = signs[j]
@@ -419,8 +432,9 @@ class MonotonePairwiseHazard(MonotonePairwiseLogistic):
     """
 
     def __init__(self, signs=None, exposure: int = 0, alpha: float = 1e-3, pair_alpha: float = 0.03,
-                 squares: bool = False, unpaired=()):
-        super().__init__(signs=signs, alpha=alpha, pair_alpha=pair_alpha, squares=squares, unpaired=unpaired)
+                 squares: bool = False, unpaired=(), bounds=None):
+        super().__init__(signs=signs, alpha=alpha, pair_alpha=pair_alpha, squares=squares, unpaired=unpaired,
+                         bounds=bounds)
         self.exposure = exposure
 
     def _kept(self, n_columns: int) -> list[int]:
@@ -467,9 +481,9 @@ class GatedPairwiseHazard(MonotonePairwiseHazard):
     ungated hazard's optimum by maximum likelihood under both sets of constraints (SLSQP)."""
 
     def __init__(self, signs=None, exposure: int = 0, alpha: float = 1e-3, pair_alpha: float = 0.03,
-                 squares: bool = False, gate_alpha: float = 1e-3, unpaired=()):
+                 squares: bool = False, gate_alpha: float = 1e-3, unpaired=(), bounds=None):
         super().__init__(signs=signs, exposure=exposure, alpha=alpha, pair_alpha=pair_alpha, squares=squares,
-                         unpaired=unpaired)
+                         unpaired=unpaired, bounds=bounds)
         self.gate_alpha = gate_alpha
 
     def fit(self, X, y):
@@ -481,7 +495,7 @@ class GatedPairwiseHazard(MonotonePairwiseHazard):
         features, signs, offset = self._split(X, _signs_for(self.signs, X.shape[1]))
         A, Z = self._design(features), (features - self.mean_) / self.scale_
         d, width = Z.shape[1], 1 + A.shape[1]
-        C = self._corner_rows(Z, signs, width + 1 + d)
+        C = self._corner_rows(self._box(Z, X.shape[1]), signs, width + 1 + d)
         gate_rows = np.zeros((int(np.count_nonzero(signs)), width + 1 + d))
         for row, j in enumerate(np.flatnonzero(signs)):
             gate_rows[row, width + 1 + j] = signs[j]  # s_j g_j >= 0
@@ -539,12 +553,15 @@ class BridgingClassifier(ClassifierMixin, BaseEstimator):
     pair_alpha : L2 penalty on the pairwise family's interaction weights
     unpaired : names of features the pairwise families pair with none of the others in it (by name: X a
         DataFrame), such as two inputs of one variable's axis
+    bounds : {feature name: (low, high)} the pairwise families keep the signs over besides the training data's
+        range (the features at the design box's corners: training.feature_bounds)
     """
 
     def __init__(self, family: str = "boosting", monotone=None, calibration: str | None = "sigmoid", cv: int = 5,
                  max_iter: int = 200, learning_rate: float = 0.05, max_leaf_nodes: int = 8,
                  min_samples_leaf: int = 10, l2_regularization: float = 1.0, alpha: float = 1e-3,
-                 knots: int = 3, pair_alpha: float = 0.03, squares: bool = False, unpaired=(), random_state=0):
+                 knots: int = 3, pair_alpha: float = 0.03, squares: bool = False, unpaired=(), bounds=None,
+                 random_state=0):
         self.family = family
         self.monotone = monotone
         self.calibration = calibration
@@ -559,6 +576,7 @@ class BridgingClassifier(ClassifierMixin, BaseEstimator):
         self.pair_alpha = pair_alpha
         self.squares = squares
         self.unpaired = unpaired
+        self.bounds = bounds
         self.random_state = random_state
 
     def _signs(self, n_features: int) -> np.ndarray:
@@ -584,6 +602,13 @@ class BridgingClassifier(ClassifierMixin, BaseEstimator):
             raise ValueError(f"unpaired names unknown features: {', '.join(sorted(missing))}")
         return tuple(names.index(name) for name in self.unpaired)
 
+    def _bounds_columns(self):
+        """``bounds`` as rows (low, high) by X's columns, NaN where none is given; None without bounds."""
+        if self.bounds is None:
+            return None
+        names = list(getattr(self, "feature_names_in_", []))
+        return np.array([[self.bounds.get(name, (np.nan, np.nan))[i] for name in names] for i in (0, 1)], float)
+
     def _family(self, signs):
         if self.family == "logistic":
             return SignConstrainedLogisticRegression(signs=signs, alpha=self.alpha)
@@ -596,12 +621,14 @@ class BridgingClassifier(ClassifierMixin, BaseEstimator):
                 return MonotoneHazard(signs=signs, exposure=exposure, knots=self.knots, alpha=self.alpha)
             hazard = GatedPairwiseHazard if self.family == "hazard-gated" else MonotonePairwiseHazard
             return hazard(signs=signs, exposure=exposure, alpha=self.alpha, pair_alpha=self.pair_alpha,
-                          squares=self.squares, unpaired=self._unpaired_columns())
+                          squares=self.squares, unpaired=self._unpaired_columns(),
+                          bounds=self._bounds_columns())
         if self.family == "additive":
             return MonotoneAdditiveLogistic(signs=signs, knots=self.knots, alpha=self.alpha)
         if self.family == "pairwise":
             return MonotonePairwiseLogistic(signs=signs, alpha=self.alpha, pair_alpha=self.pair_alpha,
-                                            squares=self.squares, unpaired=self._unpaired_columns())
+                                            squares=self.squares, unpaired=self._unpaired_columns(),
+                          bounds=self._bounds_columns())
         if self.family == "boosting":
             from sklearn.ensemble import HistGradientBoostingClassifier
 

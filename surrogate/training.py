@@ -106,6 +106,31 @@ def candidates_for(candidates: dict, table) -> dict:
     return blend_candidates(geometry_candidates(candidates, table), table)
 
 
+def feature_bounds(table, base) -> dict:
+    """{feature: (low, high)} over the corners of the runs' design box (each variable that varies at its least
+    and greatest value): the pairwise forms keep their signs over that whole box, not only over the runs' own
+    features, since a combined feature (the drag viscosity at the highest rate and viscosity) can lie beyond
+    every run there. The features are monotone in each variable, so their extremes lie at the corners."""
+    import itertools
+
+    from .features import physics_features
+
+    names = [name for name in VARIABLES if varies(table, name)]
+    corners = np.array(list(itertools.product(*[(table[n].min(), table[n].max()) for n in names])), float)
+    values = {name: corners[:, i] for i, name in enumerate(names)}
+    values |= {name: np.full(len(corners), float(table[name].iloc[0])) for name in VARIABLES
+               if name in table and name not in names}
+    features = physics_features(values, base)
+    return {name: (float(features[name].min()), float(features[name].max())) for name in features.columns}
+
+
+def with_bounds(candidates: dict, table, base) -> dict:
+    """Each candidate with the bounds of its inputs over the runs' design box (:func:`feature_bounds`)."""
+    bounds = feature_bounds(table, base)
+    return {name: {**spec, "bounds": {f: bounds[f] for f in MODEL_FEATURES[spec["features"]] if f in bounds}}
+            for name, spec in candidates.items()}
+
+
 def make_classifier(spec: dict) -> BridgingClassifier:
     params = {k: v for k, v in spec.items() if k != "features"}
     inputs = MODEL_FEATURES[spec["features"]]
@@ -460,7 +485,7 @@ def _train(table, base, *, candidates, repeats, seed, command, noise_draws, boot
     if len(counts) < 2 or counts.min() < 10:
         raise InputError("training runs", "at least 10 runs of each outcome (bridged and not)",
                          f"{int(counts.get(True, 0))} bridged, {int(counts.get(False, 0))} not")
-    candidates = candidates_for(candidates, data)
+    candidates = with_bounds(candidates_for(candidates, data), data, base)
     comparison = compare_candidates(data, candidates, repeats=repeats, seed=seed)
     ranges = {name: (float(data[name].min()), float(data[name].max())) for name in VARIABLES if varies(data, name)}
     name, model, limit = choose(comparison, data, base, candidates, ranges, repeats)

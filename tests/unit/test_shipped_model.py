@@ -67,12 +67,10 @@ def test_shipped_model_is_made_from_the_shipped_runs(shipped):
 
 
 def test_the_fast_table_answers_as_the_model_on_ten_thousand_points_and_refuses_outside(shipped):
-    """10⁴ Sobol points inside the training box: the table's P within its tolerance of the model's, and within
-    a quarter above the largest difference the table measured on its own 4096 probes (and prints). It stores
-    ln of the expected plugs, multilinear in the log axes, exact up to float32 but for the product of the
-    geometry's two inputs, ln(L/D_t) ln(L/d), both on the fiber length's axis (quadratic in ln L: 0.0035 at
-    7 nodes per axis); outside the box the table refuses and the CLI answers from the model
-    (tests/unit/test_surrogate_workflow)."""
+    """10⁴ Sobol points inside the training box: the table's P within its tolerance of the model's (it stores
+    ln of the expected plugs, multilinear for the pairwise hazard, so the difference is float32 round-off: the
+    geometry's two inputs share the fiber length's axis and are not paired, features.UNPAIRED);
+    outside the box the table refuses and the CLI answers from the model (tests/unit/test_surrogate_workflow)."""
     from scipy.stats import qmc
 
     from fiberdesign import InputError
@@ -83,8 +81,7 @@ def test_the_fast_table_answers_as_the_model_on_ten_thousand_points_and_refuses_
     unit = qmc.Sobol(len(names), seed=2026).random(10_000)
     values = {n: VARIABLES[n].from_unit(*model.ranges[n], unit[:, j]) for j, n in enumerate(names)}
     difference = np.abs(table.probability(values) - model.probability(values))
-    assert difference.max() <= table.error["tolerance"], difference.max()
-    assert difference.max() <= 1.25 * table.error["bound"], (difference.max(), table.error["bound"])  # it prints
+    assert difference.max() <= table.error["bound"] <= table.error["tolerance"], difference.max()  # what it prints
     low, high = table.band(values)
     exact_low, exact_high = model.band(values)
     assert max(np.abs(low - exact_low).max(), np.abs(high - exact_high).max()) <= table.error["band_tolerance"]

@@ -111,6 +111,22 @@ def test_unpaired_inputs_get_no_pair_of_their_own_and_keep_their_pairs_with_the_
         BridgingClassifier(family="hazard-pairwise", calibration=None, unpaired=("a", "d")).fit(X, y)
 
 
+def test_bounds_keep_the_signs_beyond_the_training_data_to_the_box_they_name():
+    """``bounds`` (training.feature_bounds: the features at the design box's corners): the pairwise forms keep
+    d logit / d z_j to its sign at every corner of the training data's box widened to the bounds, so at a
+    point beyond every training run (x1 = 3, the runs reach 1) where a fit without bounds turns its slope;
+    truth: logit = x0 - 2 x0 x1 + x1, whose slope along x0 (sign +1) is 1 - 2 x1 < 0 beyond x1 = 1/2."""
+    rng = np.random.default_rng(6)
+    X = pd.DataFrame({"a": rng.uniform(-1, 1, 2000), "b": rng.uniform(-1, 1, 2000)})
+    y = (rng.uniform(size=2000) < 1 / (1 + np.exp(-(X.a - 2 * X.a * X.b + X.b)))).astype(int)
+    far = pd.DataFrame({"a": [-1.0, 1.0], "b": [3.0, 3.0]})
+    free = BridgingClassifier(family="pairwise", monotone={"a": 1, "b": 0}, calibration=None).fit(X, y)
+    bounded = BridgingClassifier(family="pairwise", monotone={"a": 1, "b": 0}, calibration=None,
+                                 bounds={"b": (-1.0, 3.0)}).fit(X, y)
+    assert np.diff(free.predict_proba(far)[:, 1])[0] < 0  # without bounds: P falls along a out there
+    assert np.diff(bounded.predict_proba(far)[:, 1])[0] >= -1e-9
+
+
 def test_squares_follow_a_steepening_hazard_and_stay_monotone_in_the_box():
     """Truth: ln(expected plugs) = ln n - 1 + 1.5 z + 1.0 z² on z in [-0.7, 1] (steeper as z grows, monotone
     there: d/dz = 1.5 + 2 z > 0), the exposure n log-uniform over a decade. On fresh draws the hazard with

@@ -167,3 +167,22 @@ def test_campaign_runs_use_the_campaign_preset_unless_the_plan_names_another():
     assert _plan(preset="custom").base.numerics == Scene().numerics  # the base scene's numerics as written
     with pytest.raises(InputError, match="plan.preset.*one of custom, accurate, balanced, fast"):
         _plan(preset="quick")
+
+
+def test_feature_bounds_span_the_design_boxs_corners_beyond_the_runs_own_features():
+    """training.feature_bounds: two runs at (0.5 kg/s, 300 cP) and (2 kg/s, 12 cP) span a box whose corner
+    (2 kg/s, 300 cP) has a larger drag viscosity than either run (reference: features.drag_viscosity there,
+    tolerance 1e-12), and ln loading's bounds are the runs' own."""
+    import pandas as pd
+
+    from fiberdesign.surrogate.features import drag_viscosity, physics_features
+    from fiberdesign.surrogate.training import feature_bounds
+
+    scene = Scene()
+    table = pd.DataFrame({"loading": [7.5, 30.0], "rate": [0.5, 2.0], "viscosity": [0.3, 0.012]})
+    runs = physics_features({k: table[k].to_numpy() for k in table}, scene)
+    bounds = feature_bounds(table, scene)
+    corner = math.log(float(drag_viscosity(2.0, 0.3, scene)))
+    assert bounds["log_drag_viscosity"][1] == pytest.approx(corner, rel=1e-12)
+    assert corner > runs.log_drag_viscosity.max() + 0.3
+    assert bounds["log_loading"] == pytest.approx((math.log(7.5), math.log(30.0)), rel=1e-12)
