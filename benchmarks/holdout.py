@@ -170,7 +170,7 @@ def main() -> None:
         p = model.probability(values)
         draws = model.member_probabilities(values)
         # the same candidate fitted on every run, the cell's own included: can the form fit the cell at all?
-        spec = candidates_for(shipped, table)[model.card["candidate"]]  # the forms train compared
+        spec = candidates_for(shipped, training)[model.card["candidate"]]  # the forms train compared there
         with_cells = Surrogate(make_classifier(spec).fit(feature_table(table, spec["features"]),
                                                          table.bridged.astype(int)), spec["features"], gathered.base)
         p_with = with_cells.probability(values)
@@ -304,14 +304,14 @@ def _plot_geometry(model, point, least_rows, path, along: str = "restriction_dia
     line = [least_loading(model, {**point, along: v / per_si}) for v in dense]
     ax.plot(dense, line, color="tab:blue", label="model trained without the study (P = 0.5)")
     model_mid = np.array([r["model_least_loading_g_per_L"] for r in rows], float)
-    ax.errorbar(at - nudge, model_mid, yerr=[model_mid - [r["model_95_low"] for r in rows],
-                                             np.array([r["model_95_high"] for r in rows]) - model_mid],
+    ax.errorbar(at - nudge, model_mid, yerr=[np.maximum(0, model_mid - [r["model_95_low"] for r in rows]),
+                                             np.maximum(0, np.array([r["model_95_high"] for r in rows]) - model_mid)],
                 fmt="o", mfc="none", color="tab:blue", capsize=3, label="its bootstrap refits, 95 %")
     for r in rows:
         if r["direct_least_loading_g_per_L"] is not None and np.isfinite(r["direct_95_low"]):
             mid = r["direct_least_loading_g_per_L"]
-            ax.errorbar([r[column] + nudge], [mid], yerr=[[mid - r["direct_95_low"]], [r["direct_95_high"] - mid]],
-                        fmt="ks", capsize=4)
+            bars = np.maximum(0, [[mid - r["direct_95_low"]], [r["direct_95_high"] - mid]])  # a pinned fit: 0
+            ax.errorbar([r[column] + nudge], [mid], yerr=bars, fmt="ks", capsize=4)
         else:
             ax.annotate(f"{r['direct_bridged']}/{r['direct_runs']} bridged", (r[column], 30), ha="center", fontsize=7)
     ax.plot([], [], "ks", label="direct runs: half bridge (logistic fit, 95 %)")

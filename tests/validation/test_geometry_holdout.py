@@ -16,9 +16,11 @@ Tolerances:
   so the model trained over the geometry must also score the held-out runs better than that blind model
   (mean log loss, the same 96 runs) -- what shows it learned the geometry.
 
-Measured 2026-12-25 (``benchmarks/results/holdout_geometry``): 9 of 12 inside and log loss 0.725 against the
-blind model's 0.566, so the first and third checks fail: issue 25's must-show is not met (its README says what
-would meet it). The least loading does rise with the diameter.
+Measured 2026-12-25 (``benchmarks/results/holdout_geometry``), the shipped model of 1301 runs less the study's
+96: 10 of 12 inside and log loss 0.704 against the blind model's 0.566, so the first and third checks fail:
+issue 25's must-show is not met (its README says what would meet it). The least loading does rise with the
+diameter. The fiber-length study, which no choice of the form had seen, passes its checks
+(``test_geometry_length_holdout.py``).
 """
 
 import json

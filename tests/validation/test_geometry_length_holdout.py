@@ -19,6 +19,9 @@ of the model's form has seen:
 * the model trained over the geometry scores the held-out runs better (mean log loss, the same runs) than a
   model blind to the geometry (``benchmarks/results/holdout_geometry_length_blind``: trained without the
   geometry batches and studies, one P for every length).
+
+Measured 2026-12-25 (``benchmarks/results/holdout_geometry_length``): 9 of 9 inside; least loading 101, 32.5
+and 8.6 g/L at 6, 10 and 20 mm; log loss 0.314 against the blind model's 1.33: all three checks pass.
 """
 
 import json
