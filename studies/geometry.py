@@ -44,9 +44,10 @@ def geometry_changes(base, diameter_in: float, length_mm: float) -> dict:
     return changes
 
 
-def moved(values: dict) -> str:
-    """The ladder column a study moves: the fiber length when it runs more than one, else the diameter."""
-    return "fiber_length_mm" if len(set(values["fiber_length_mm"])) > 1 else "restriction_diameter_in"
+def moved(cells) -> str:
+    """The ladder column a study's cells move: the fiber length when they hold more than one, else the diameter
+    (a study moves one of the two)."""
+    return "fiber_length_mm" if cells["fiber_length_mm"].nunique() > 1 else "restriction_diameter_in"
 
 
 def main() -> None:
