@@ -12,8 +12,10 @@ log-log fit of P = 1 - exp(-exp(b + sum_j w_j ln x_j)) over the six design varia
 hazard's link; maximum likelihood), its slopes with bootstrap 95 % intervals (``--draws`` resamples of the
 batch runs), the study's own slopes in ln D_t (or ln L) and ln loading fitted the same way on its runs, and
 the batch fit's prediction of each study cell: P, the bootstrap 95 % predictive interval of its count
-(the refits' binomial mixture, as the holdout's), and the held-out log loss. Writes ``slopes.csv``,
-``cells.csv`` and ``summary.json``.
+(the refits' binomial mixture, as the holdout's), and the held-out log loss; and whether the diameter's slope
+changes across the box: each product of ln D_t with another variable's log, added alone, with its
+likelihood-ratio test and the slope it gives at the study's point. Writes ``slopes.csv``, ``cells.csv``,
+``interactions.csv`` and ``summary.json``.
 """
 
 from __future__ import annotations
@@ -72,6 +74,36 @@ def slope_row(variable: str, value: float, refits) -> dict:
     """A slope (per unit ln of the variable) with its refits' 95 % interval."""
     return {"variable": variable, "batch_slope": value, "batch_95_low": float(np.percentile(refits, 2.5)),
             "batch_95_high": float(np.percentile(refits, 97.5))}
+
+
+def log_likelihood(theta, X, y) -> float:
+    p = np.clip(cloglog_p(theta, X), 1e-12, 1 - 1e-12)
+    return float(np.sum(y * np.log(p) + (1 - y) * np.log1p(-p)))
+
+
+def diameter_interactions(batch, at: dict):
+    """Each product of ln D_t with another variable's log added to the free fit, one at a time (logs centred on
+    the batch runs' means): its weight, the likelihood-ratio statistic against the fit without it and its
+    chi²(1) p-value, and the diameter's slope per ln at the point ``at`` (SI values) with it."""
+    import pandas as pd
+    from scipy.stats import chi2
+
+    logs = pd.DataFrame({v: np.log(batch[v].to_numpy(float)) for v in VARIABLES})
+    centre = logs.mean()
+    X, y = (logs - centre).to_numpy(), batch.bridged.to_numpy(int)
+    without = log_likelihood(cloglog_fit(X, y), X, y)
+    d = VARIABLES.index("restriction_diameter")
+    rows = []
+    for j, other in enumerate(VARIABLES):
+        if j == d:
+            continue
+        A = np.column_stack([X, X[:, d] * X[:, j]])
+        theta = cloglog_fit(A, y)
+        statistic = 2 * (log_likelihood(theta, A, y) - without)
+        slope = theta[1 + d] + theta[-1] * (np.log(at[other]) - centre[other])
+        rows.append({"interaction": f"ln D_t x ln {other}", "weight": theta[-1], "likelihood_ratio": statistic,
+                     "p_value": float(chi2.sf(statistic, 1)), "diameter_slope_at_study": slope})
+    return pd.DataFrame(rows)
 
 
 def study_cells(study, theta, refits):
@@ -133,12 +165,16 @@ def main() -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     slopes.to_csv(out / "slopes.csv", index=False)
+    at = {v: float(np.exp(np.log(study[v].to_numpy(float)).mean())) for v in VARIABLES}  # its (geometric) centre
+    interactions = diameter_interactions(batch, at)
+    interactions.to_csv(out / "interactions.csv", index=False)
     shown = cells.assign(**{DESIGN[v].field_column: DESIGN[v].in_unit(cells[v].to_numpy(float)) for v in VARIABLES})
     shown.drop(columns=list(VARIABLES)).to_csv(out / "cells.csv", index=False)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(slopes.to_string(index=False, float_format=lambda v: f"{v:.2f}"))
     print(shown[["k", "n", *[DESIGN[v].field_column for v in ("loading", *moved)], "batch_p", "predictive_k_low",
                  "predictive_k_high", "inside_predictive"]].to_string(index=False, float_format=lambda v: f"{v:.3g}"))
+    print(interactions.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
     print(f"{summary['inside_predictive']}/{len(cells)} study cells inside the batch fit's 95 % predictive "
           f"interval; held-out log loss {summary['held_out_log_loss']:.3f} ({len(batch)} batch runs)")
 

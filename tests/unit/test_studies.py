@@ -575,3 +575,23 @@ def test_geometry_slopes_recovers_the_slopes_of_a_known_complementary_log_log_la
     p = slopes.cloglog_p(theta, np.zeros((1, len(slopes.VARIABLES))))[0]
     assert (row.predictive_k_low, row.predictive_k_high) == (int(binom.ppf(0.025, 8, p)), int(binom.ppf(0.975, 8, p)))
     assert row.inside_predictive and row.k == 3
+
+
+def test_geometry_slopes_finds_a_diameter_interaction_that_is_there_and_none_that_is_not():
+    """studies/geometry_slopes.py's interaction check: runs drawn from a law whose diameter slope grows with the
+    fiber length (reference: the law's product weight 1.5 per ln D_t ln L; tolerance 0.5, about 3 standard
+    errors at 3000 runs) give that weight with p < 1e-6, and the products with variables the law leaves out
+    get p > 0.001; the diameter's slope at the point is the law's there."""
+    slopes = _load("geometry_slopes")
+    rng = np.random.default_rng(8)
+    n = 3000
+    table = pd.DataFrame({v: np.exp(rng.uniform(-0.7, 0.7, n)) for v in slopes.VARIABLES})
+    logs = np.log(table)
+    eta = -0.3 + logs.loading - 1.0 * logs.restriction_diameter + 1.5 * logs.restriction_diameter * logs.fiber_length
+    table["bridged"] = rng.uniform(size=n) < slopes.cloglog_p(np.array([0.0, 1.0]), eta.to_numpy()[:, None])
+    at = {v: 1.0 for v in slopes.VARIABLES} | {"fiber_length": float(np.exp(0.4))}
+    found = slopes.diameter_interactions(table, at).set_index("interaction")
+    length = found.loc["ln D_t x ln fiber_length"]
+    assert length.weight == pytest.approx(1.5, abs=0.5) and length.p_value < 1e-6
+    assert (found.drop("ln D_t x ln fiber_length").p_value > 1e-3).all(), found.to_string()
+    assert length.diameter_slope_at_study == pytest.approx(-1.0 + 1.5 * 0.4, abs=0.35)
