@@ -357,13 +357,14 @@ class MonotonePairwiseLogistic(_Logit, ClassifierMixin, BaseEstimator):
         # with squares, the pair (j, j) is z_j²: its slope 2 w_jj z_j is linear in z too (corner rule holds);
         # no pair of two ``unpaired`` columns (X's indices; e.g. two inputs of one variable's axis, whose product
         # the fast table could not interpolate)
-        kept = self._kept(X.shape[1] + (offset is not None))
+        n_columns = X.shape[1] + (offset is not None)  # X's before the split
+        kept = self._kept(n_columns)
         alone = {kept.index(j) for j in self.unpaired if j in kept}
         self.pairs_ = [(a, b) for a, b in (itertools.combinations_with_replacement(range(d), 2) if self.squares
                                            else itertools.combinations(range(d), 2))
                        if a == b or not {a, b} <= alone]
         A = self._design(X)
-        C = self._corner_rows(self._box(Z, X.shape[1] + (offset is not None)), signs, 1 + A.shape[1])
+        C = self._corner_rows(self._box(Z, n_columns), signs, 1 + A.shape[1])
         constraints = [{"type": "ineq", "fun": lambda theta: C @ theta, "jac": lambda theta: C}] if len(C) else []
         penalty = np.concatenate([np.full(d, self.alpha), np.full(len(self.pairs_), self.pair_alpha)])
         loss = (_penalised_log_loss(A, target, penalty) if offset is None
@@ -628,7 +629,7 @@ class BridgingClassifier(ClassifierMixin, BaseEstimator):
         if self.family == "pairwise":
             return MonotonePairwiseLogistic(signs=signs, alpha=self.alpha, pair_alpha=self.pair_alpha,
                                             squares=self.squares, unpaired=self._unpaired_columns(),
-                          bounds=self._bounds_columns())
+                                            bounds=self._bounds_columns())
         if self.family == "boosting":
             from sklearn.ensemble import HistGradientBoostingClassifier
 
