@@ -57,7 +57,7 @@ GEOMETRY_LENGTH = "geometry_length"  # studies/geometry.py --lengths: a fiber-le
 # study -> the variable its ladders move
 LEAST_LOADING_ALONG = {FIG14: "rate", GEOMETRY: "restriction_diameter", GEOMETRY_LENGTH: "fiber_length"}
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "studies"))
-from bridging_statistics import logistic_half_point, predictive_interval  # noqa: E402  (the studies' own statistics)
+from bridging_statistics import held_out_scores, logistic_half_point, predictive_interval  # noqa: E402
 
 
 def least_loading(model, point: dict, low: float = 0.5, high: float = 200.0, which=None) -> float:
@@ -72,18 +72,6 @@ def least_loading(model, point: dict, low: float = 0.5, high: float = 200.0, whi
         mid = math.sqrt(low * high)
         low, high = (mid, high) if p(mid) < 0.5 else (low, mid)
     return math.sqrt(low * high)
-
-
-def held_out_scores(bridged, runs, p) -> dict:
-    """The held-out runs' mean log loss and Brier score under the model's P of their cells (sklearn.metrics,
-    each cell's k bridged and n - k not as two weighted labels at its P); P is clipped to [1e-12, 1 - 1e-12]."""
-    from sklearn.metrics import brier_score_loss, log_loss
-
-    k, n = np.asarray(bridged, float), np.asarray(runs, float)
-    p = np.clip(np.asarray(p, float), 1e-12, 1 - 1e-12)
-    labels, probability, weight = np.r_[np.ones_like(k), np.zeros_like(k)], np.r_[p, p], np.r_[k, n - k]
-    return {"held_out_log_loss": float(log_loss(labels, probability, sample_weight=weight, labels=[0, 1])),
-            "held_out_brier": float(brier_score_loss(labels, probability, sample_weight=weight))}
 
 
 def least_loading_row(model, at: dict, held, study: str, along: str) -> dict:

@@ -2,7 +2,7 @@
 
 A study counts runs that end with a permanent plug; these helpers turn counts
 into intervals (Clopper-Pearson for fractions of runs, Garwood for plugs per
-fiber, a model's predictive interval of a count) and fits (logistic in ln x for
+fiber, a model's predictive interval of a count, held-out scores) and fits (logistic in ln x for
 the value where half the runs bridge).
 """
 
@@ -38,6 +38,19 @@ def predictive_interval(n: int, members, level: float = 0.95) -> tuple[int, int]
     cdf = np.cumsum(pmf)
     tail = (1 - level) / 2
     return int(np.searchsorted(cdf, tail - 1e-12)), int(np.searchsorted(cdf, 1 - tail - 1e-12))
+
+
+def held_out_scores(bridged, runs, p) -> dict:
+    """The held-out runs' mean log loss and Brier score under the model's P of their cells (sklearn.metrics,
+    each cell's k bridged and n - k not as two weighted labels at its P); P is clipped to [1e-12, 1 - 1e-12]."""
+    import numpy as np
+    from sklearn.metrics import brier_score_loss, log_loss
+
+    k, n = np.asarray(bridged, float), np.asarray(runs, float)
+    p = np.clip(np.asarray(p, float), 1e-12, 1 - 1e-12)
+    labels, probability, weight = np.r_[np.ones_like(k), np.zeros_like(k)], np.r_[p, p], np.r_[k, n - k]
+    return {"held_out_log_loss": float(log_loss(labels, probability, sample_weight=weight, labels=[0, 1])),
+            "held_out_brier": float(brier_score_loss(labels, probability, sample_weight=weight))}
 
 
 def half_chance_loading(plugs: int, exposure: float, fibers_per_loading: float) -> tuple[float, float]:

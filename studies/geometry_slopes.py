@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bridging_statistics import predictive_interval  # noqa: E402
+from bridging_statistics import held_out_scores, predictive_interval  # noqa: E402
 
 VARIABLES = ("loading", "stiffness", "rate", "viscosity", "fiber_length", "restriction_diameter")
 
@@ -60,9 +60,10 @@ def design(table, names) -> np.ndarray:
     return np.column_stack([np.log(table[name].to_numpy(float)) for name in names])
 
 
-def batch_slopes(batch, draws: int, seed: int = 0):
-    """(the fit on every batch run, its bootstrap refits) over the six variables' logs."""
-    X, y = design(batch, VARIABLES), batch.bridged.to_numpy(int)
+def bootstrap_fit(table, names, draws: int, seed: int):
+    """(the fit on every run of ``table`` over the logs of ``names``, its ``draws`` refits on the runs drawn
+    with replacement)."""
+    X, y = design(table, names), table.bridged.to_numpy(int)
     theta = cloglog_fit(X, y)
     rng = np.random.default_rng(seed)
     refits = np.array([cloglog_fit(X[i], y[i], start=theta) for i in
@@ -70,10 +71,10 @@ def batch_slopes(batch, draws: int, seed: int = 0):
     return theta, refits
 
 
-def slope_row(variable: str, value: float, refits) -> dict:
-    """A slope (per unit ln of the variable) with its refits' 95 % interval."""
-    return {"variable": variable, "batch_slope": value, "batch_95_low": float(np.percentile(refits, 2.5)),
-            "batch_95_high": float(np.percentile(refits, 97.5))}
+def slope_row(prefix: str, value: float, refits) -> dict:
+    """A slope (per unit ln of the variable) with its refits' 95 % interval, the columns named by ``prefix``."""
+    return {f"{prefix}_slope": value, f"{prefix}_95_low": float(np.percentile(refits, 2.5)),
+            f"{prefix}_95_high": float(np.percentile(refits, 97.5))}
 
 
 def log_likelihood(theta, X, y) -> float:
@@ -123,7 +124,6 @@ def study_cells(study, theta, refits):
 
 def main() -> None:
     import pandas as pd
-    from sklearn.metrics import log_loss
 
     from fiberdesign import __version__
     from fiberdesign.provenance import script_command
@@ -141,27 +141,19 @@ def main() -> None:
     study_name = Path(args.study).name
     in_study = table.studies.str.split(";").apply(lambda s: study_name in s)
     batch, study = table[~in_study], table[in_study]
-    theta, refits = batch_slopes(batch, args.draws)
+    theta, refits = bootstrap_fit(batch, VARIABLES, args.draws, seed=0)
     moved = [v for v in ("restriction_diameter", "fiber_length") if study[v].nunique() > 1]
-    slopes = pd.DataFrame([slope_row(v, theta[1 + j], refits[:, 1 + j]) for j, v in enumerate(VARIABLES)])
     own_names = ["loading", *moved]
-    X, y = design(study, own_names), study.bridged.to_numpy(int)
-    own = cloglog_fit(X, y)
-    rng = np.random.default_rng(1)
-    own_refits = np.array([cloglog_fit(X[i], y[i], start=own) for i in
-                           (rng.integers(0, len(y), len(y)) for _ in range(args.draws))])
-    for j, v in enumerate(own_names):
-        mine = slope_row(v, own[1 + j], own_refits[:, 1 + j])
-        slopes.loc[slopes.variable == v, ["study_slope", "study_95_low", "study_95_high"]] = (
-            mine["batch_slope"], mine["batch_95_low"], mine["batch_95_high"])
+    own, own_refits = bootstrap_fit(study, own_names, args.draws, seed=1)
+    slopes = pd.DataFrame([{"variable": v, **slope_row("batch", theta[1 + j], refits[:, 1 + j]),
+                            **(slope_row("study", own[1 + own_names.index(v)], own_refits[:, 1 + own_names.index(v)])
+                               if v in own_names else {})} for j, v in enumerate(VARIABLES)])
     cells = study_cells(study, theta, refits)
-    labels = np.r_[np.ones(len(cells)), np.zeros(len(cells))]
-    weights, p = np.r_[cells.k, cells.n - cells.k], np.clip(np.r_[cells.batch_p, cells.batch_p], 1e-12, 1 - 1e-12)
     summary = {"command": script_command(), "fiberdesign_version": __version__, "batches": args.batches,
                "study": args.study, "batch_runs": len(batch), "batch_bridged": int(batch.bridged.sum()),
                "study_runs": len(study), "draws": args.draws, "cells": len(cells),
                "inside_predictive": int(cells.inside_predictive.sum()),
-               "held_out_log_loss": float(log_loss(labels, p, sample_weight=weights, labels=[0, 1]))}
+               "held_out_log_loss": held_out_scores(cells.k, cells.n, cells.batch_p)["held_out_log_loss"]}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     slopes.to_csv(out / "slopes.csv", index=False)
